@@ -1,0 +1,11 @@
+# powerflex::core: pure numerics (vehicle model, reachable sets, DP, MLP, ADP).
+# Depends on Eigen and OpenMP only: no DDS, no file or console I/O.
+file(GLOB POWERFLEX_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
+add_library(powerflex_core ${POWERFLEX_CORE_SOURCES})
+add_library(powerflex::core ALIAS powerflex_core)
+target_include_directories(powerflex_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(powerflex_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+set_target_properties(powerflex_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+powerflex_set_warnings(powerflex_core)

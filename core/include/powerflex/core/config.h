@@ -1,0 +1,140 @@
+#pragma once
+// The problem configuration: vehicle parameters (paper Table A.I), bounds, terminal set,
+// input grid and the options of each algorithm. Defaults are the paper's values plus the
+// project defaults of DESIGN.md section 1. Every struct validates itself up front with
+// IsValid(), whose message names the key, its value and the violated constraint.
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace powerflex {
+
+/// A closed interval [lo, hi].
+struct Interval {
+  double lo = 0.0;
+  double hi = 0.0;
+  bool Contains(double x) const { return x >= lo && x <= hi; }
+  double Width() const { return hi - lo; }
+};
+
+/// Vehicle, powertrain and battery parameters (paper Table A.I).
+struct VehicleParams {
+  double mass_kg = 1350.0;                 ///< m, (0, inf)
+  double wheel_radius_m = 0.28;            ///< r, (0, inf)
+  double ring_radius_m = 0.078;            ///< r_r, (0, inf)
+  double sun_radius_m = 0.030;             ///< r_s, (0, inf)
+  double rolling_coeff = 0.007;            ///< mu_R, [0, 1)
+  double air_density_kg_m3 = 1.225;        ///< rho, [0, inf)
+  double drag_coeff = 0.3;                 ///< C_d, [0, inf)
+  double frontal_area_m2 = 2.2;            ///< A_f, [0, inf)
+  double final_drive_ratio = 3.9;          ///< k_c, (0, inf)
+  double generator_eff = 0.9;              ///< mu_g, (0, 1]
+  double motor_eff = 0.9;                  ///< mu_m, (0, 1]
+  double battery_voltage_V = 202.0;        ///< V_batt, (0, inf)
+  double battery_capacity_As = 23400.0;    ///< Q_batt, (0, inf)
+  double battery_resistance_ohm = 0.45;    ///< R_batt, (0, inf)
+  double gravity_m_s2 = 9.81;              ///< g, (0, inf)
+
+  /// Largest battery power for which Eq. (10) is real: V^2 / (4 R), in W.
+  double MaxBatteryPower_W() const {
+    return battery_voltage_V * battery_voltage_V / (4.0 * battery_resistance_ohm);
+  }
+  bool IsValid(std::string* error) const;
+};
+
+/// State box, input box, terminal set and terminal penalty (Eqs. (34)-(35), Table A.I).
+struct ProblemBounds {
+  Interval dx_m{-3.5, 3.5};          ///< state box of dx
+  Interval dv_mps{-2.5, 2.5};        ///< state box of dv
+  Interval soc{0.50, 0.70};          ///< state box of SoC, within [0, 1]
+  Interval dT_Nm{-150.0, 150.0};     ///< input box of dT_d (wheel torque deviation)
+  Interval w_e_rad_s{0.0, 450.0};    ///< input box of the engine speed; lo must be 0 (engine off)
+
+  Interval terminal_dx_m{-2.0, 2.0};     ///< R(N), inside the state box
+  Interval terminal_dv_mps{-1.5, 1.5};
+  Interval terminal_soc{0.53, 0.67};
+  Interval zero_cost_dx_m{-0.5, 0.5};    ///< zero-cost box, inside the terminal set
+  Interval zero_cost_dv_mps{-0.5, 0.5};
+  Interval zero_cost_soc{0.59, 0.63};
+  double penalty_ceiling_g = 100.0;      ///< gamma of Eq. (35), (0, inf)
+
+  /// Project choice: the actual speed v + dv may not become negative (a car does not
+  /// reverse at a red light to save fuel). It narrows the dv box to [-v(k), ...] at step k.
+  bool forbid_reverse = true;
+
+  bool IsValid(std::string* error) const;
+};
+
+/// The input grid searched by the Bellman targets, DP and the controller.
+struct InputGridOptions {
+  double w_e_step_rad_s = 10.0;  ///< engine speed grid step, (0, w_e range]
+  double dT_step_Nm = 10.0;      ///< torque deviation grid step, (0, dT range]
+  bool IsValid(std::string* error) const;
+};
+
+/// How the engine map is adapted to the optimal-torque line (see data/PROVENANCE.md).
+struct EngineOptions {
+  /// ADVISOR-style scale: torque axis and fuel rate both times this factor (BSFC kept).
+  /// 0 means automatic: the smallest factor that puts Eq. (13) under the scaled full-load
+  /// curve over the map's speed range (about 1.10 for the Prius I map). Else in [0.5, 3].
+  double torque_scale = 0.0;
+  bool IsValid(std::string* error) const;
+};
+
+/// Reachable-set grid over (dx, dv): cells of this size; the SoC bounds are per cell.
+struct ReachOptions {
+  double cell_dx_m = 0.05;    ///< (0, 1]
+  double cell_dv_mps = 0.05;  ///< (0, 1]
+  bool IsValid(std::string* error) const;
+};
+
+/// Exact grid dynamic programming.
+struct DpOptions {
+  double soc_step = 0.0005;      ///< SoC grid step (both modes), (0, 0.05]
+  double dx_step_m = 0.25;       ///< 3-D DP only, (0, 2]
+  double dv_step_mps = 0.25;     ///< 3-D DP only, (0, 2]
+  bool IsValid(std::string* error) const;
+};
+
+/// Approximate dynamic programming (Algorithm 1) and its networks.
+struct AdpOptions {
+  int samples_per_step = 400;               ///< h, [10, 1000000]
+  std::vector<int> hidden_layers{8, 8};     ///< tanh hidden layer widths, each [1, 256], 1..4 layers
+  int max_iterations = 200;                 ///< IterMax of Algorithm 1, [1, 100000]
+  double param_change_tol = 1e-6;           ///< alpha of Algorithm 1 (RMS parameter change), (0, 1)
+  bool warm_start = true;                   ///< start phi_k from phi_{k+1}
+  double holdout_fraction = 0.1;            ///< share of samples kept for the held-out error, [0, 0.5]
+  bool refine_w_e = false;                  ///< golden-section refinement of the best w_e
+  std::uint64_t seed = 1;                   ///< seeds samples and initial weights
+  bool IsValid(std::string* error) const;
+};
+
+/// Fuel compensation, Eq. (37).
+struct FuelCompOptions {
+  /// kappa in g per unit SoC (0.01 SoC = 1 %). Unset: fitted (see FitKappa).
+  std::optional<double> kappa_g_per_unit_soc;
+  bool IsValid(std::string* error) const;
+};
+
+/// Everything that defines a job besides the drive cycle.
+struct ProblemConfig {
+  VehicleParams vehicle;
+  ProblemBounds bounds;
+  InputGridOptions input_grid;
+  EngineOptions engine;
+  ReachOptions reach;
+  DpOptions dp;
+  AdpOptions adp;
+  FuelCompOptions fuel_comp;
+  double time_step_s = 1.0;                          ///< dt, (0, 10]
+  std::array<double, 3> initial_state{0.0, 0.0, 0.60};  ///< [dx, dv, SoC], inside the state box
+
+  /// Validates every part; the message names the key as written in the config file
+  /// (e.g. "vehicle.mass_kg = -1: must be > 0").
+  bool IsValid(std::string* error) const;
+};
+
+}  // namespace powerflex

@@ -1,0 +1,84 @@
+#pragma once
+// One-step decisions over the input grid (the min of Eq. (36) and the argmin of Algorithm 2),
+// and the closed-loop rollout of Algorithm 2 that steps the plant model. Shared by exact DP
+// (with interpolated value tables), ADP (with the networks) and the service's controller.
+
+#include <Eigen/Dense>
+#include <string>
+#include <vector>
+
+#include "powerflex/core/reachable_set.h"
+#include "powerflex/core/terminal_penalty.h"
+#include "powerflex/core/vehicle_model.h"
+
+namespace powerflex {
+
+/// A cost-to-go approximation phi_k for k = 1 .. N (k = N is evaluated as the exact psi by
+/// the callers, never through this interface).
+class CostToGo {
+ public:
+  virtual ~CostToGo() = default;
+  /// out(i) = phi_k(X.col(i)), X rows = [dx, dv, SoC]. Must be thread-safe.
+  virtual void Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
+                        Eigen::Ref<Eigen::VectorXd> out) const = 0;
+};
+
+/// The admissible candidates of one state at step k: inputs u on the grid with the plant step
+/// feasible and X' in R(k+1). Reused buffers (no allocation once grown).
+struct CandidateSet {
+  std::vector<Input> inputs;
+  std::vector<double> fuel_g;
+  Eigen::Matrix3Xd next;     ///< columns 0 .. size()-1 valid
+  Eigen::VectorXd value;     ///< cost-to-go of each candidate's next state
+  int size() const { return static_cast<int>(inputs.size()); }
+};
+
+/// Fills `out` with the admissible candidates (in a fixed order: dT_d major, then w_e).
+void GenerateCandidates(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                        const State& x, CandidateSet* out);
+
+/// The result of one minimisation over the grid.
+struct Decision {
+  bool found = false;   ///< false: no admissible input
+  Input u;              ///< the argmin (first minimum in candidate order)
+  double cost = 0.0;    ///< dt * fuel + phi_{k+1}(X'), Eq. (36)
+  State next;
+  double fuel_g = 0.0;
+};
+
+/// min over the grid of dt*fuel + phi_{k+1}(X') (phi_N = psi), Eq. (36) / Algorithm 2 line 2.
+/// `phi` may be null only when k + 1 == N.
+Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                const State& x, const CostToGo* phi, CandidateSet* scratch);
+
+/// Per step of a closed-loop run: the columns of trajectory.csv.
+struct TrajectoryPoint {
+  double t_s = 0.0;
+  double v_mps = 0.0;       ///< planned speed v(k)
+  State x;                  ///< state at k
+  Input u;                  ///< applied input (zero on the final row)
+  double T_e_Nm = 0.0;
+  double P_e_W = 0.0;
+  double P_batt_W = 0.0;
+  double fuel_cum_g = 0.0;  ///< fuel used before step k
+};
+
+struct RolloutResult {
+  bool feasible = false;   ///< reached the terminal set
+  std::string reason;      ///< why not, when infeasible
+  std::vector<TrajectoryPoint> trajectory;  ///< k = 0 .. N (or up to the failure)
+  State terminal;
+  double fuel_g = 0.0;
+  double terminal_penalty_g = 0.0;
+};
+
+/// Algorithm 2 from x0: at each k pick the Decide() argmin and step the plant model; fuel and
+/// states come from the plant, never from phi. A state outside R(k) or without admissible
+/// input ends the run as infeasible with the reason.
+RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                            const State& x0, const CostToGo& phi);
+
+/// The initial state for a mode (fixed demand zeroes dx, dv).
+State InitialState(const ProblemConfig& config, Mode mode);
+
+}  // namespace powerflex

@@ -1,0 +1,112 @@
+#pragma once
+// Levenberg-Marquardt training of an Mlp with Bayesian regularisation, as MATLAB's trainbr
+// (MacKay 1992; Foresee and Hagan 1997): the "Bayesian regularization backpropagation" with
+// which the paper fits phi_k, and the stopping rule of its Algorithm 1 (DESIGN.md section 3).
+//
+// Everything is in the network's normalised output space: with t = (y - output_offset) /
+// output_scale and e = y_norm - t,
+//   E_D = sum_s e_s^2,  E_W = sum_p w_p^2,  F = beta * E_D + alpha * E_W.
+// Each iteration takes the Levenberg-Marquardt step
+//   (H + mu I) dp = -grad F,  H = 2 beta J^T J + 2 alpha I  (Gauss-Newton Hessian),
+// with J = d y_norm / d params. A step is accepted if it lowers F (then mu *= mu_decrease),
+// otherwise mu *= mu_increase and the step is recomputed. After each accepted step, with J
+// and H at the new parameters and the old alpha, beta:
+//   gamma = P - 2 alpha tr(H^-1),  alpha = gamma / (2 E_W),  beta = (n - gamma) / (2 E_D),
+// (P parameters, n samples; initially gamma = P). Guards:
+//   - gamma is clamped to [0, P] (rounding in the trace can push it a hair outside);
+//   - n - gamma is floored at 1 (at least one residual degree of freedom for the noise
+//     estimate; mathematically gamma < min(n, P), but with n <= P it can reach n);
+//   - E_D is floored at 1e-20 * n and E_W at 1e-20 * P (RMS 1e-10 in normalised units), so
+//     an exact fit or all-zero parameters do not divide by zero;
+//   - alpha is floored at 1e-300 (gamma = 0 would make it 0);
+//   - if H is numerically not positive definite (Cholesky fails), alpha, beta and gamma keep
+//     their previous values;
+//   - a trial step whose Cholesky fails, or whose F is not finite, counts as rejected.
+// Serial and deterministic: no OpenMP, and no Eigen product that Eigen parallelises (only its
+// general matrix-matrix product is); the same inputs give bit-identical results on the same
+// build and machine.
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "powerflex/core/mlp.h"
+
+namespace powerflex {
+
+/// Options of TrainLm. Defaults follow MATLAB's trainbr (mu 0.005, x10, x0.1, mu_max 1e10,
+/// min_grad 1e-7) and the project's Algorithm 1 settings (AdpOptions).
+struct LmTrainerOptions {
+  /// IterMax of Algorithm 1: at most this many accepted steps. [0, 10000000]; 0 only
+  /// evaluates the current network.
+  int max_iterations = 200;
+  /// alpha of Algorithm 1: stop when the accepted step's RMS parameter change
+  /// ||dp||_2 / sqrt(P) is <= this (parameters are dimensionless, acting on normalised
+  /// inputs and outputs). [0, inf); 0 stops only on an exactly zero change.
+  double param_change_tol = 1e-6;
+  /// Stop when ||grad F||_2 < this before a step (F as in the file comment, so the scale is
+  /// that of beta * E_D, about n / 2 with Bayesian regularisation). [0, inf); 0 disables.
+  double min_gradient = 1e-7;
+  /// Initial Levenberg-Marquardt damping mu (units of H). (0, mu_max].
+  double mu_initial = 0.005;
+  /// Factor on mu after a rejected step. (1, inf).
+  double mu_increase = 10.0;
+  /// Factor on mu after an accepted step. (0, 1). mu never drops below 1e-20 (as trainbr).
+  double mu_decrease = 0.1;
+  /// Stop when mu exceeds this. [mu_initial, inf), finite.
+  double mu_max = 1e10;
+  /// true: Bayesian regularisation (alpha, beta re-estimated after each accepted step).
+  /// false: plain Levenberg-Marquardt on F = E_D + plain_ridge * E_W (beta = 1 fixed).
+  bool bayesian = true;
+  /// alpha of the plain mode (a tiny ridge that keeps H definite). [0, inf), finite.
+  double plain_ridge = 1e-10;
+
+  /// True if every field is in range. Otherwise false, and *error (if not null) names the
+  /// first bad field, its value and the violated constraint, e.g.
+  /// "LmTrainerOptions.mu_decrease = 2: must be in (0, 1)".
+  bool IsValid(std::string* error) const;
+};
+
+/// The outcome of TrainLm.
+struct FitSummary {
+  /// Why training stopped.
+  enum class Termination {
+    kParamChange,    ///< RMS parameter change <= param_change_tol (Algorithm 1)
+    kMaxIterations,  ///< max_iterations accepted steps were taken
+    kMuLimit,        ///< mu exceeded mu_max: no step lowers F any more
+    kGradient,       ///< ||grad F|| < min_gradient
+  };
+
+  int iterations = 0;  ///< accepted steps (parameter updates)
+  Termination termination = Termination::kMaxIterations;
+  double train_rmse = std::numeric_limits<double>::quiet_NaN();  ///< physical output units
+  /// RMS error on the holdout set, physical output units; NaN if there is no holdout set.
+  double holdout_rmse = std::numeric_limits<double>::quiet_NaN();
+  /// gamma = P - 2 alpha tr(H^-1) at the final parameters: the number of parameters the data
+  /// determine. In plain mode computed once at the end with alpha = plain_ridge, beta = 1.
+  double effective_params = std::numeric_limits<double>::quiet_NaN();
+  double alpha = std::numeric_limits<double>::quiet_NaN();  ///< final weight-decay weight
+  double beta = std::numeric_limits<double>::quiet_NaN();   ///< final data-misfit weight
+
+  /// One line: termination, iterations, RMSEs, gamma, alpha, beta.
+  std::string BriefReport() const;
+};
+
+/// "param_change", "max_iterations", "mu_limit" or "gradient".
+const char* ToString(FitSummary::Termination termination);
+
+/// Trains `net` in place from its current parameters (pass a trained network to warm-start),
+/// using its normalisation (set it first, e.g. with NormalizationFromBounds). X_train is
+/// inputs x n_train (one sample per column, physical units), y_train has n_train >= 1 values;
+/// the holdout set (may have 0 columns) is only evaluated, never trained on.
+/// Throws std::invalid_argument if `options` is invalid (with the IsValid message), `net` is
+/// null, shapes do not match, or the data contain a non-finite value.
+FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
+                   const Eigen::Ref<const Eigen::VectorXd>& y_train,
+                   const Eigen::Ref<const Eigen::MatrixXd>& X_holdout,
+                   const Eigen::Ref<const Eigen::VectorXd>& y_holdout,
+                   const LmTrainerOptions& options, Mlp* net);
+
+}  // namespace powerflex

@@ -1,0 +1,22 @@
+#pragma once
+// The terminal penalty psi, Eqs. (34)-(35).
+
+#include "powerflex/core/config.h"
+#include "powerflex/core/vehicle_model.h"
+
+namespace powerflex {
+
+/// Demand mode: fixed (state [SoC], input [w_e]) or flexible (state [dx, dv, SoC]).
+enum class Mode { kFixed, kFlexible };
+const char* ToString(Mode mode);
+
+/// One c_i of Eq. (35): 0 inside [low, high], rising linearly to gamma at the terminal bound;
+/// +infinity outside the terminal interval (such a state is not in R(N)).
+double PenaltyComponent(double x, const Interval& terminal, const Interval& zero_cost,
+                        double gamma);
+
+/// psi(X) = max(c1, c2, c3), Eq. (34). In fixed mode dx = dv = 0 by construction and only the
+/// SoC component counts. +infinity outside the terminal set.
+double TerminalPenalty(const State& x, const ProblemBounds& bounds, Mode mode);
+
+}  // namespace powerflex

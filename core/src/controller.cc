@@ -1,0 +1,148 @@
+#include "powerflex/core/controller.h"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "powerflex/core/check.h"
+
+namespace powerflex {
+
+State InitialState(const ProblemConfig& config, Mode mode) {
+  State x{config.initial_state[0], config.initial_state[1], config.initial_state[2]};
+  if (mode == Mode::kFixed) {
+    x.dx_m = 0.0;
+    x.dv_mps = 0.0;
+  }
+  return x;
+}
+
+void GenerateCandidates(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                        const State& x, CandidateSet* out) {
+  out->inputs.clear();
+  out->fuel_g.clear();
+  const std::vector<double>& w_grid = model.engine_speed_grid();
+  static const std::vector<double> kZero{0.0};
+  const std::vector<double>& t_grid = mode == Mode::kFlexible ? model.torque_deviation_grid() : kZero;
+  const std::size_t capacity = w_grid.size() * t_grid.size();
+  if (static_cast<std::size_t>(out->next.cols()) < capacity) {
+    out->next.resize(3, static_cast<Eigen::Index>(capacity));
+    out->value.resize(static_cast<Eigen::Index>(capacity));
+  }
+  out->inputs.reserve(capacity);
+  out->fuel_g.reserve(capacity);
+  for (double dT : t_grid) {
+    double dx1 = 0.0;
+    double dv1 = 0.0;
+    if (mode == Mode::kFlexible) model.StepFlexible(k, x.dx_m, x.dv_mps, dT, &dx1, &dv1);
+    double lo = 0.0;
+    double hi = 0.0;
+    if (!reach.SocInterval(k + 1, dx1, dv1, &lo, &hi)) continue;
+    for (double w : w_grid) {
+      const Input u{w, dT};
+      double dsoc = 0.0;
+      double fuel = 0.0;
+      if (model.SocDeltaAndFuel(k, x.dv_mps, u, &dsoc, &fuel) != Infeasibility::kNone) continue;
+      const double soc1 = x.soc + dsoc;
+      if (!(soc1 >= lo && soc1 <= hi)) continue;
+      const Eigen::Index c = static_cast<Eigen::Index>(out->inputs.size());
+      out->inputs.push_back(u);
+      out->fuel_g.push_back(fuel);
+      out->next(0, c) = dx1;
+      out->next(1, c) = dv1;
+      out->next(2, c) = soc1;
+    }
+  }
+}
+
+Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                const State& x, const CostToGo* phi, CandidateSet* scratch) {
+  Decision d;
+  GenerateCandidates(model, reach, mode, k, x, scratch);
+  const int n = scratch->size();
+  if (n == 0) return d;
+  if (k + 1 == model.steps()) {
+    for (int c = 0; c < n; ++c) {
+      const State s{scratch->next(0, c), scratch->next(1, c), scratch->next(2, c)};
+      scratch->value(c) = TerminalPenalty(s, model.bounds(), mode);  // phi_N = psi, Eq. (36)
+    }
+  } else {
+    PF_CHECK(phi != nullptr);
+    phi->Evaluate(k + 1, scratch->next.leftCols(n), scratch->value.head(n));
+  }
+  double best = std::numeric_limits<double>::infinity();
+  int arg = -1;
+  for (int c = 0; c < n; ++c) {
+    const double cost = scratch->fuel_g[static_cast<std::size_t>(c)] + scratch->value(c);
+    if (cost < best) {
+      best = cost;
+      arg = c;
+    }
+  }
+  if (arg < 0) return d;  // every candidate had an infinite or NaN cost-to-go
+  d.found = true;
+  d.u = scratch->inputs[static_cast<std::size_t>(arg)];
+  d.cost = best;
+  d.fuel_g = scratch->fuel_g[static_cast<std::size_t>(arg)];
+  d.next = State{scratch->next(0, arg), scratch->next(1, arg), scratch->next(2, arg)};
+  return d;
+}
+
+RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                            const State& x0, const CostToGo& phi) {
+  RolloutResult r;
+  const int n = model.steps();
+  State x = x0;
+  double fuel = 0.0;
+  CandidateSet scratch;
+  r.trajectory.reserve(static_cast<std::size_t>(n) + 1);
+  if (!reach.Contains(0, x)) {
+    std::ostringstream os;
+    os << "initial state [" << x.dx_m << ", " << x.dv_mps << ", " << x.soc
+       << "] is not in R(0): no admissible control sequence reaches the terminal set";
+    r.reason = os.str();
+    r.terminal = x;
+    return r;
+  }
+  for (int k = 0; k < n; ++k) {
+    TrajectoryPoint tp;
+    tp.t_s = k * model.dt_s();
+    tp.v_mps = model.plan()[static_cast<std::size_t>(k)].v_mps;
+    tp.x = x;
+    tp.fuel_cum_g = fuel;
+    const Decision d = Decide(model, reach, mode, k, x, &phi, &scratch);
+    if (!d.found) {
+      std::ostringstream os;
+      os << "no admissible input at step " << k << " from state [" << x.dx_m << ", " << x.dv_mps
+         << ", " << x.soc << "]";
+      r.reason = os.str();
+      r.trajectory.push_back(tp);
+      r.terminal = x;
+      r.fuel_g = fuel;
+      return r;
+    }
+    const StepResult s = model.Step(k, x, d.u);  // the plant, not phi, decides what happens
+    PF_CHECK(s.feasible());
+    tp.u = d.u;
+    tp.T_e_Nm = s.pt.T_e_Nm;
+    tp.P_e_W = s.pt.P_e_W;
+    tp.P_batt_W = s.pt.P_batt_W;
+    r.trajectory.push_back(tp);
+    fuel += s.fuel_g;
+    x = s.next;
+  }
+  TrajectoryPoint last;
+  last.t_s = n * model.dt_s();
+  last.v_mps = model.cycle().speed_mps.back();
+  last.x = x;
+  last.fuel_cum_g = fuel;
+  r.trajectory.push_back(last);
+  r.terminal = x;
+  r.fuel_g = fuel;
+  r.terminal_penalty_g = TerminalPenalty(x, model.bounds(), mode);
+  r.feasible = std::isfinite(r.terminal_penalty_g);
+  if (!r.feasible) r.reason = "terminal state outside the terminal set";
+  return r;
+}
+
+}  // namespace powerflex

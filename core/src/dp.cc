@@ -1,0 +1,250 @@
+#include "powerflex/core/dp.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "powerflex/core/check.h"
+#include "powerflex/core/parallel_for.h"
+
+namespace powerflex {
+namespace internal {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Linear-interpolation bracket on a node vector: x = (1 - w) * n[i0] + w * n[i1].
+struct Bracket {
+  bool valid = false;
+  std::size_t i0 = 0;
+  std::size_t i1 = 0;
+  double w = 0.0;
+};
+
+Bracket BracketOf(const std::vector<double>& nodes, double x) {
+  Bracket b;
+  if (nodes.size() == 1) {
+    b.valid = true;  // degenerate axis (fixed demand): the single node
+    return b;
+  }
+  if (!(x >= nodes.front() && x <= nodes.back())) return b;
+  const auto it = std::upper_bound(nodes.begin(), nodes.end(), x);
+  std::size_t i = static_cast<std::size_t>(it - nodes.begin());
+  i = std::min(std::max<std::size_t>(i, 1), nodes.size() - 1);
+  b.valid = true;
+  b.i0 = i - 1;
+  b.i1 = i;
+  b.w = (x - nodes[b.i0]) / (nodes[b.i1] - nodes[b.i0]);
+  return b;
+}
+
+// Weighted mean over the finite values with positive weight; +inf if there is none.
+inline double FiniteMean2(double v0, double w0, double v1, double w1) {
+  double s = 0.0;
+  double W = 0.0;
+  if (w0 > 0.0 && std::isfinite(v0)) {
+    s += w0 * v0;
+    W += w0;
+  }
+  if (w1 > 0.0 && std::isfinite(v1)) {
+    s += w1 * v1;
+    W += w1;
+  }
+  return W > 0.0 ? s / W : kInf;
+}
+
+}  // namespace
+}  // namespace internal
+
+DpGrid MakeDpGrid(const ProblemConfig& config, Mode mode) {
+  const ProblemBounds& b = config.bounds;
+  DpGrid g;
+  if (mode == Mode::kFlexible) {
+    g.dx_m = UniformGrid(b.dx_m.lo, b.dx_m.hi, config.dp.dx_step_m);
+    g.dv_mps = UniformGrid(b.dv_mps.lo, b.dv_mps.hi, config.dp.dv_step_mps);
+  } else {
+    g.dx_m = {0.0};
+    g.dv_mps = {0.0};
+  }
+  g.soc_lo = b.soc.lo;
+  g.soc_step = config.dp.soc_step;
+  g.nsoc = static_cast<int>(UniformGrid(b.soc.lo, b.soc.hi, config.dp.soc_step).size());
+  return g;
+}
+
+DpValueFunction::DpValueFunction(Mode mode, DpGrid grid, int steps)
+    : mode_(mode), grid_(std::move(grid)), steps_(steps) {
+  values_.assign(grid_.nodes() * static_cast<std::size_t>(steps_),
+                 std::numeric_limits<double>::infinity());
+}
+
+double& DpValueFunction::At(int k, std::size_t ix, std::size_t iv, int is) {
+  const std::size_t nx = grid_.dx_m.size();
+  const std::size_t nv = grid_.dv_mps.size();
+  return values_[((static_cast<std::size_t>(k) * nv + iv) * nx + ix) *
+                     static_cast<std::size_t>(grid_.nsoc) +
+                 static_cast<std::size_t>(is)];
+}
+
+double DpValueFunction::At(int k, std::size_t ix, std::size_t iv, int is) const {
+  return const_cast<DpValueFunction*>(this)->At(k, ix, iv, is);
+}
+
+namespace internal {
+namespace {
+
+// Stage 1: bilinear in (dx, dv) at SoC node `is` over the finite corners.
+double Bilinear(const DpValueFunction& f, int k, const Bracket& bx, const Bracket& bv, int is) {
+  const double a = FiniteMean2(f.At(k, bx.i0, bv.i0, is), 1.0 - bx.w, f.At(k, bx.i1, bv.i0, is),
+                               bx.w);
+  const double c = FiniteMean2(f.At(k, bx.i0, bv.i1, is), 1.0 - bx.w, f.At(k, bx.i1, bv.i1, is),
+                               bx.w);
+  return FiniteMean2(a, 1.0 - bv.w, c, bv.w);
+}
+
+// SoC position: node index and weight of the upper node; false outside the grid.
+bool SocBracket(const DpGrid& g, double soc, int* is0, double* w) {
+  const double t = (soc - g.soc_lo) / g.soc_step;
+  if (!(t >= 0.0) || t > g.nsoc - 1 + 1e-9) return false;
+  int i = static_cast<int>(std::floor(t));
+  if (i >= g.nsoc - 1) {
+    *is0 = g.nsoc - 1;
+    *w = 0.0;
+    return true;
+  }
+  *is0 = i;
+  *w = t - i;
+  return true;
+}
+
+// Stage 2: linear in SoC between two stage-1 values.
+double SocStage(const double* column, int nsoc, int is0, double w) {
+  const double v0 = column[is0];
+  const double v1 = is0 + 1 < nsoc ? column[is0 + 1] : kInf;
+  return FiniteMean2(v0, 1.0 - w, v1, w);
+}
+
+}  // namespace
+}  // namespace internal
+
+double DpValueFunction::Value(int k, const State& x) const {
+  using namespace internal;
+  PF_CHECK(k >= 0 && k < steps_);
+  const Bracket bx = BracketOf(grid_.dx_m, mode_ == Mode::kFlexible ? x.dx_m : 0.0);
+  const Bracket bv = BracketOf(grid_.dv_mps, mode_ == Mode::kFlexible ? x.dv_mps : 0.0);
+  int is0 = 0;
+  double w = 0.0;
+  if (!bx.valid || !bv.valid || !SocBracket(grid_, x.soc, &is0, &w)) return kInf;
+  double col[2];
+  col[0] = Bilinear(*this, k, bx, bv, is0);
+  col[1] = is0 + 1 < grid_.nsoc ? Bilinear(*this, k, bx, bv, is0 + 1) : kInf;
+  return FiniteMean2(col[0], 1.0 - w, col[1], w);
+}
+
+void DpValueFunction::Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
+                               Eigen::Ref<Eigen::VectorXd> out) const {
+  for (Eigen::Index i = 0; i < X.cols(); ++i) {
+    out(i) = Value(k, State{X(0, i), X(1, i), X(2, i)});
+  }
+}
+
+DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                        int threads, DpSolveReport* report, const DpProgress& progress) {
+  using namespace internal;
+  PF_CHECK(reach.mode() == mode && reach.steps() == model.steps());
+  const int n_steps = model.steps();
+  DpValueFunction f(mode, MakeDpGrid(model.config(), mode), n_steps);
+  const DpGrid& g = f.grid();
+  const std::vector<double>& w_grid = model.engine_speed_grid();
+  static const std::vector<double> kZero{0.0};
+  const std::vector<double>& t_grid = mode == Mode::kFlexible ? model.torque_deviation_grid() : kZero;
+  const std::size_t nx = g.dx_m.size();
+  const std::size_t nv = g.dv_mps.size();
+  const std::size_t nt = t_grid.size();
+  const std::size_t nw = w_grid.size();
+  const int ns = g.nsoc;
+  std::vector<std::size_t> without_value(static_cast<std::size_t>(ThreadCount(threads)), 0);
+
+  for (int k = n_steps - 1; k >= 0; --k) {
+    // dSoC and fuel per (dv node, dT, w_e): they do not depend on dx or SoC.
+    std::vector<double> dsoc(nv * nt * nw, 0.0);
+    std::vector<double> fuel(nv * nt * nw, 0.0);
+    std::vector<unsigned char> ok(nv * nt * nw, 0);
+    for (std::size_t j = 0; j < nv; ++j) {
+      for (std::size_t t = 0; t < nt; ++t) {
+        for (std::size_t w = 0; w < nw; ++w) {
+          const std::size_t idx = (j * nt + t) * nw + w;
+          ok[idx] = model.SocDeltaAndFuel(k, g.dv_mps[j], Input{w_grid[w], t_grid[t]},
+                                          &dsoc[idx], &fuel[idx]) == Infeasibility::kNone;
+        }
+      }
+    }
+    const bool terminal_next = (k + 1 == n_steps);
+    ParallelForWithThread(
+        0, static_cast<std::int64_t>(nx * nv), threads,
+        [&](int thread, std::int64_t node2d) {
+          const std::size_t j = static_cast<std::size_t>(node2d) / nx;
+          const std::size_t i = static_cast<std::size_t>(node2d) % nx;
+          const double dx = g.dx_m[i];
+          const double dv = g.dv_mps[j];
+          double lo = 0.0;
+          double hi = 0.0;
+          if (!reach.SocInterval(k, dx, dv, &lo, &hi)) return;  // whole column +inf
+          // Nodes of this column inside R(k).
+          const int n_lo = std::max(0, static_cast<int>(std::ceil((lo - g.soc_lo) / g.soc_step - 1e-9)));
+          const int n_hi = std::min(ns - 1, static_cast<int>(std::floor((hi - g.soc_lo) / g.soc_step + 1e-9)));
+          if (n_lo > n_hi) return;
+          std::vector<double> best(static_cast<std::size_t>(ns), kInf);
+          std::vector<double> column(static_cast<std::size_t>(ns), kInf);
+          for (std::size_t t = 0; t < nt; ++t) {
+            double dx1 = 0.0;
+            double dv1 = 0.0;
+            if (mode == Mode::kFlexible) model.StepFlexible(k, dx, dv, t_grid[t], &dx1, &dv1);
+            double lo1 = 0.0;
+            double hi1 = 0.0;
+            if (!reach.SocInterval(k + 1, dx1, dv1, &lo1, &hi1)) continue;
+            Bracket bx, bv;
+            if (!terminal_next) {
+              bx = BracketOf(g.dx_m, dx1);
+              bv = BracketOf(g.dv_mps, dv1);
+              if (!bx.valid || !bv.valid) continue;
+              for (int s = 0; s < ns; ++s) column[static_cast<std::size_t>(s)] = Bilinear(f, k + 1, bx, bv, s);
+            }
+            for (std::size_t w = 0; w < nw; ++w) {
+              const std::size_t idx = (j * nt + t) * nw + w;
+              if (!ok[idx]) continue;
+              for (int n = n_lo; n <= n_hi; ++n) {
+                const double s1 = g.soc_lo + n * g.soc_step + dsoc[idx];
+                if (!(s1 >= lo1 && s1 <= hi1)) continue;  // X' in R(k+1), Eq. (31)
+                double value;
+                if (terminal_next) {
+                  value = TerminalPenalty(State{dx1, dv1, s1}, model.bounds(), mode);
+                } else {
+                  int is0 = 0;
+                  double ws = 0.0;
+                  if (!SocBracket(g, s1, &is0, &ws)) continue;
+                  value = SocStage(column.data(), ns, is0, ws);
+                }
+                const double cost = fuel[idx] + value;
+                if (cost < best[static_cast<std::size_t>(n)]) best[static_cast<std::size_t>(n)] = cost;
+              }
+            }
+          }
+          for (int n = n_lo; n <= n_hi; ++n) {
+            f.At(k, i, j, n) = best[static_cast<std::size_t>(n)];
+            if (!std::isfinite(best[static_cast<std::size_t>(n)])) ++without_value[static_cast<std::size_t>(thread)];
+          }
+        },
+        1);
+    if (progress) progress(k, n_steps);
+  }
+  if (report != nullptr) {
+    report->value_memory_bytes = f.MemoryBytes();
+    report->nodes_per_step = g.nodes();
+    report->reachable_nodes_without_value = 0;
+    for (std::size_t c : without_value) report->reachable_nodes_without_value += c;
+  }
+  return f;
+}
+
+}  // namespace powerflex

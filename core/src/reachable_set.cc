@@ -1,0 +1,451 @@
+#include "powerflex/core/reachable_set.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+#include "powerflex/core/check.h"
+#include "powerflex/core/parallel_for.h"
+#include "powerflex/core/rng.h"
+
+namespace powerflex {
+namespace internal {
+namespace {
+
+constexpr double kShrink = 1e-12;  // inward margin on every stored interval
+
+// Rounds toward +inf / -inf when narrowing to float, so stored intervals only shrink.
+float FloatUp(double x) {
+  float f = static_cast<float>(x);
+  if (static_cast<double>(f) < x) f = std::nextafter(f, std::numeric_limits<float>::infinity());
+  return f;
+}
+float FloatDown(double x) {
+  float f = static_cast<float>(x);
+  if (static_cast<double>(f) > x) f = std::nextafter(f, -std::numeric_limits<float>::infinity());
+  return f;
+}
+
+struct Span {
+  double lo;
+  double hi;
+};
+
+// The widest connected component of a union of closed intervals (unsorted input). Returns
+// an empty span (lo > hi) when there is none.
+Span WidestComponent(std::vector<Span>* spans) {
+  Span best{1.0, 0.0};
+  if (spans->empty()) return best;
+  std::sort(spans->begin(), spans->end(),
+            [](const Span& a, const Span& b) { return a.lo < b.lo || (a.lo == b.lo && a.hi < b.hi); });
+  Span cur = (*spans)[0];
+  auto consider = [&best](const Span& s) {
+    if (!(best.lo <= best.hi) || s.hi - s.lo > best.hi - best.lo) best = s;
+  };
+  for (std::size_t i = 1; i < spans->size(); ++i) {
+    const Span& s = (*spans)[i];
+    if (s.lo <= cur.hi) {
+      cur.hi = std::max(cur.hi, s.hi);
+    } else {
+      consider(cur);
+      cur = s;
+    }
+  }
+  consider(cur);
+  return best;
+}
+
+// Battery power at step k for dv and input (dT, w_e) with the engine torque T_e given: the
+// same arithmetic as VehicleModel::Powertrain (a test checks they agree), without the map.
+struct FastPower {
+  double kc, r, rs, rr, mu_m, mu_g;
+  double operator()(double v_plan, double T_d, double dv, double dT, double w_e,
+                    double T_e) const {
+    const double w_r = kc * (v_plan + dv) / r;
+    const double w_g = ((rs + rr) * w_e - rr * w_r) / rs;
+    const double T_m = (T_d + dT) / kc - (rr / (rs + rr)) * T_e;
+    const double T_g = -(rs / (rs + rr)) * T_e;
+    const double pm = T_m * w_r;
+    const double pg = T_g * w_g;
+    return (pm > 0.0 ? pm / mu_m : pm * mu_m) + (pg > 0.0 ? pg / mu_g : pg * mu_g);
+  }
+};
+
+}  // namespace
+}  // namespace internal
+
+int ReachGrid::CellX(double dx_m) const {
+  const double t = (dx_m - dx_lo_m) / cell_dx_m;
+  if (!(t >= 0.0) || t > nx) return -1;
+  return std::min(static_cast<int>(t), nx - 1);
+}
+
+int ReachGrid::CellV(double dv_mps) const {
+  const double t = (dv_mps - dv_lo_mps) / cell_dv_mps;
+  if (!(t >= 0.0) || t > nv) return -1;
+  return std::min(static_cast<int>(t), nv - 1);
+}
+
+ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int threads,
+                                     const Progress& progress) {
+  using internal::Span;
+  const ProblemConfig& cfg = model.config();
+  const ProblemBounds& b = cfg.bounds;
+  const VehicleParams& p = cfg.vehicle;
+  const int n_steps = model.steps();
+  const double dt = model.dt_s();
+  const double p_max = p.MaxBatteryPower_W();
+
+  ReachableSets out;
+  out.mode_ = mode;
+  ReachGrid& g = out.grid_;
+  if (mode == Mode::kFlexible) {
+    g.cell_dx_m = cfg.reach.cell_dx_m;
+    g.cell_dv_mps = cfg.reach.cell_dv_mps;
+    g.dx_lo_m = b.dx_m.lo;
+    g.dv_lo_mps = b.dv_mps.lo;
+    g.nx = static_cast<int>(std::floor(b.dx_m.Width() / g.cell_dx_m + 1e-9));
+    g.nv = static_cast<int>(std::floor(b.dv_mps.Width() / g.cell_dv_mps + 1e-9));
+    if (g.nx < 1 || g.nv < 1) {
+      throw std::invalid_argument("reach cells larger than the state box");
+    }
+  } else {
+    g = ReachGrid{0.0, 0.0, 1.0, 1.0, 1, 1};
+  }
+  const int ncell = g.cells();
+  out.layers_.assign(static_cast<std::size_t>(n_steps) + 1, ReachLayer{});
+  for (ReachLayer& layer : out.layers_) {
+    layer.soc_lo.assign(static_cast<std::size_t>(ncell), 1.0f);
+    layer.soc_hi.assign(static_cast<std::size_t>(ncell), 0.0f);
+  }
+
+  // Engine torque per w_e grid value (it depends on nothing else).
+  const std::vector<double>& w_grid = model.engine_speed_grid();
+  std::vector<double> T_e(w_grid.size());
+  for (std::size_t w = 0; w < w_grid.size(); ++w) {
+    T_e[w] = w_grid[w] > 0.0 ? model.engine().OperatingTorque_Nm(w_grid[w]) : 0.0;
+  }
+  const internal::FastPower power{p.final_drive_ratio, p.wheel_radius_m, p.sun_radius_m,
+                                  p.ring_radius_m,     p.motor_eff,      p.generator_eff};
+  const double soc_lo_box = b.soc.lo;
+  const double soc_hi_box = b.soc.hi;
+
+  // R(N): the terminal set (cells wholly inside it; SoC interval clipped to the box).
+  {
+    ReachLayer& last = out.layers_.back();
+    const double lo = std::max(b.terminal_soc.lo, soc_lo_box) + internal::kShrink;
+    const double hi = std::min(b.terminal_soc.hi, soc_hi_box) - internal::kShrink;
+    if (mode == Mode::kFixed) {
+      last.soc_lo[0] = internal::FloatUp(lo);
+      last.soc_hi[0] = internal::FloatDown(hi);
+    } else {
+      const double min_dv = model.MinDv(n_steps);
+      for (int iv = 0; iv < g.nv; ++iv) {
+        const double v0 = g.dv_lo_mps + iv * g.cell_dv_mps;
+        const double v1 = v0 + g.cell_dv_mps;
+        if (v0 < b.terminal_dv_mps.lo - 1e-12 || v1 > b.terminal_dv_mps.hi + 1e-12) continue;
+        if (v0 < min_dv - 1e-12) continue;
+        for (int ix = 0; ix < g.nx; ++ix) {
+          const double x0 = g.dx_lo_m + ix * g.cell_dx_m;
+          const double x1 = x0 + g.cell_dx_m;
+          if (x0 < b.terminal_dx_m.lo - 1e-12 || x1 > b.terminal_dx_m.hi + 1e-12) continue;
+          last.soc_lo[static_cast<std::size_t>(iv * g.nx + ix)] = internal::FloatUp(lo);
+          last.soc_hi[static_cast<std::size_t>(iv * g.nx + ix)] = internal::FloatDown(hi);
+        }
+      }
+    }
+  }
+  if (progress) progress(n_steps, n_steps);
+
+  const std::vector<double>& t_grid =
+      mode == Mode::kFlexible ? model.torque_deviation_grid() : std::vector<double>{0.0};
+  const std::size_t nt = t_grid.size();
+  const std::size_t nw = w_grid.size();
+
+  for (int k = n_steps - 1; k >= 0; --k) {
+    const ReachLayer& next = out.layers_[static_cast<std::size_t>(k) + 1];
+    ReachLayer& cur = out.layers_[static_cast<std::size_t>(k)];
+    const PlanPoint& plan = model.plan()[static_cast<std::size_t>(k)];
+
+    if (mode == Mode::kFixed) {
+      if (next.CellEmpty(0)) continue;
+      std::vector<Span> spans;
+      for (std::size_t w = 0; w < nw; ++w) {
+        const double P = power(plan.v_mps, plan.T_d_Nm, 0.0, 0.0, w_grid[w], T_e[w]);
+        if (!(P <= p_max)) continue;
+        const double d = dt * model.SocRate_per_s(P);
+        Span s{std::max(static_cast<double>(next.soc_lo[0]) - d, soc_lo_box) + internal::kShrink,
+               std::min(static_cast<double>(next.soc_hi[0]) - d, soc_hi_box) - internal::kShrink};
+        if (s.lo <= s.hi) spans.push_back(s);
+      }
+      const Span best = internal::WidestComponent(&spans);
+      if (best.lo <= best.hi) {
+        cur.soc_lo[0] = internal::FloatUp(best.lo);
+        cur.soc_hi[0] = internal::FloatDown(best.hi);
+      }
+      if (progress) progress(k, n_steps);
+      continue;
+    }
+
+    // Flexible demand. Per dv row j and input (t, w): the bracket [dmin, dmax] of dSoC over
+    // the row's dv range, or infeasible (P_batt limit somewhere in the row).
+    const int nv = g.nv;
+    const int nx = g.nx;
+    const double min_dv = model.MinDv(k);
+    std::vector<double> edge_power(static_cast<std::size_t>(nv + 1) * nt * nw);
+    auto ep = [&](int e, std::size_t t, std::size_t w) -> double& {
+      return edge_power[(static_cast<std::size_t>(e) * nt + t) * nw + w];
+    };
+    for (int e = 0; e <= nv; ++e) {
+      const double dv = g.dv_lo_mps + e * g.cell_dv_mps;
+      for (std::size_t t = 0; t < nt; ++t) {
+        for (std::size_t w = 0; w < nw; ++w) {
+          ep(e, t, w) = power(plan.v_mps, plan.T_d_Nm, dv, t_grid[t], w_grid[w], T_e[w]);
+        }
+      }
+    }
+    const std::size_t row_size = nt * nw;
+    std::vector<double> dmin(static_cast<std::size_t>(nv) * row_size);
+    std::vector<double> dmax(static_cast<std::size_t>(nv) * row_size);
+    std::vector<unsigned char> ok(static_cast<std::size_t>(nv) * row_size, 0);
+    // Per row and t: the w indices sorted by dmin descending (interval lo ascending).
+    std::vector<int> order(static_cast<std::size_t>(nv) * row_size);
+    std::vector<int> next_cell_v_lo(static_cast<std::size_t>(nv) * nt, -1);
+    std::vector<int> next_cell_v_hi(static_cast<std::size_t>(nv) * nt, -1);
+    const double rs = p.sun_radius_m;
+    const double rr = p.ring_radius_m;
+    for (int j = 0; j < nv; ++j) {
+      const double v0 = g.dv_lo_mps + j * g.cell_dv_mps;
+      const double v1 = v0 + g.cell_dv_mps;
+      if (v0 < min_dv - 1e-12) continue;  // part of the row would reverse
+      for (std::size_t t = 0; t < nt; ++t) {
+        // Image dv' range; dv' is increasing in dv (checked).
+        double x_unused, a, c;
+        model.StepFlexible(k, 0.0, v0, t_grid[t], &x_unused, &a);
+        model.StepFlexible(k, 0.0, v1, t_grid[t], &x_unused, &c);
+        PF_CHECK(c >= a);
+        const int ja = g.CellV(a);
+        const int jc = g.CellV(c);
+        if (ja >= 0 && jc >= 0) {
+          next_cell_v_lo[static_cast<std::size_t>(j) * nt + t] = ja;
+          next_cell_v_hi[static_cast<std::size_t>(j) * nt + t] = jc;
+        }
+        const std::size_t base = static_cast<std::size_t>(j) * row_size + t * nw;
+        for (std::size_t w = 0; w < nw; ++w) {
+          const double pa = ep(j, t, w);
+          const double pb = ep(j + 1, t, w);
+          const double pmax = std::max(pa, pb);
+          double pmin = std::min(pa, pb);
+          // Kinks: motor speed zero (v + dv = 0) and generator speed zero.
+          const double kink_motor = -plan.v_mps;
+          const double kink_gen =
+              (rs + rr) * w_grid[w] * p.wheel_radius_m / (rr * p.final_drive_ratio) - plan.v_mps;
+          for (double kink : {kink_motor, kink_gen}) {
+            if (kink > v0 && kink < v1) {
+              pmin = std::min(pmin, power(plan.v_mps, plan.T_d_Nm, kink, t_grid[t], w_grid[w],
+                                          T_e[w]));
+            }
+          }
+          if (!(pmax <= p_max)) continue;
+          ok[base + w] = 1;
+          dmin[base + w] = dt * model.SocRate_per_s(pmax);
+          dmax[base + w] = dt * model.SocRate_per_s(pmin);
+        }
+        int* ord = &order[base];
+        std::iota(ord, ord + nw, 0);
+        std::sort(ord, ord + nw, [&](int x, int y) {
+          return dmin[base + static_cast<std::size_t>(x)] > dmin[base + static_cast<std::size_t>(y)];
+        });
+      }
+    }
+
+    ParallelFor(
+        0, ncell, threads,
+        [&](std::int64_t cell) {
+          const int j = static_cast<int>(cell / nx);
+          const int i = static_cast<int>(cell % nx);
+          const double v0 = g.dv_lo_mps + j * g.cell_dv_mps;
+          const double v1 = v0 + g.cell_dv_mps;
+          if (v0 < min_dv - 1e-12) return;
+          const double x0 = g.dx_lo_m + i * g.cell_dx_m;
+          const double x1 = x0 + g.cell_dx_m;
+          const int ia = g.CellX(x0 + dt * v0);
+          const int ib = g.CellX(x1 + dt * v1);
+          if (ia < 0 || ib < 0) return;
+          std::vector<Span> spans;
+          spans.reserve(nt * 2);
+          for (std::size_t t = 0; t < nt; ++t) {
+            const int ja = next_cell_v_lo[static_cast<std::size_t>(j) * nt + t];
+            const int jb = next_cell_v_hi[static_cast<std::size_t>(j) * nt + t];
+            if (ja < 0) continue;
+            double lo_next = -std::numeric_limits<double>::infinity();
+            double hi_next = std::numeric_limits<double>::infinity();
+            bool all = true;
+            for (int jj = ja; jj <= jb && all; ++jj) {
+              for (int ii = ia; ii <= ib; ++ii) {
+                const int c = jj * nx + ii;
+                if (next.CellEmpty(c)) {
+                  all = false;
+                  break;
+                }
+                lo_next = std::max(lo_next, static_cast<double>(next.soc_lo[static_cast<std::size_t>(c)]));
+                hi_next = std::min(hi_next, static_cast<double>(next.soc_hi[static_cast<std::size_t>(c)]));
+              }
+            }
+            if (!all || !(lo_next <= hi_next)) continue;
+            // Merge over w in lo order.
+            const std::size_t base = static_cast<std::size_t>(j) * row_size + t * nw;
+            const int* ord = &order[base];
+            Span run{1.0, 0.0};
+            for (std::size_t q = 0; q < nw; ++q) {
+              const std::size_t w = static_cast<std::size_t>(ord[q]);
+              if (!ok[base + w]) continue;
+              Span s{std::max(lo_next - dmin[base + w], soc_lo_box) + internal::kShrink,
+                     std::min(hi_next - dmax[base + w], soc_hi_box) - internal::kShrink};
+              if (!(s.lo <= s.hi)) continue;
+              if (!(run.lo <= run.hi)) {
+                run = s;
+              } else if (s.lo <= run.hi) {
+                run.hi = std::max(run.hi, s.hi);
+              } else {
+                spans.push_back(run);
+                run = s;
+              }
+            }
+            if (run.lo <= run.hi) spans.push_back(run);
+          }
+          const Span best = internal::WidestComponent(&spans);
+          if (best.lo <= best.hi) {
+            cur.soc_lo[static_cast<std::size_t>(cell)] = internal::FloatUp(best.lo);
+            cur.soc_hi[static_cast<std::size_t>(cell)] = internal::FloatDown(best.hi);
+          }
+        },
+        64);
+    if (progress) progress(k, n_steps);
+  }
+  return out;
+}
+
+ReachableSets ReachableSets::FromLayers(Mode mode, const ReachGrid& grid,
+                                        std::vector<ReachLayer> layers) {
+  const std::size_t n = static_cast<std::size_t>(grid.cells());
+  for (std::size_t k = 0; k < layers.size(); ++k) {
+    if (layers[k].soc_lo.size() != n || layers[k].soc_hi.size() != n) {
+      std::ostringstream os;
+      os << "reachable set layer " << k << " has " << layers[k].soc_lo.size() << "/"
+         << layers[k].soc_hi.size() << " cells, expected " << n;
+      throw std::invalid_argument(os.str());
+    }
+  }
+  ReachableSets out;
+  out.mode_ = mode;
+  out.grid_ = grid;
+  out.layers_ = std::move(layers);
+  return out;
+}
+
+bool ReachableSets::SocInterval(int k, double dx_m, double dv_mps, double* lo,
+                                double* hi) const {
+  if (k < 0 || k > steps()) return false;
+  int cell = 0;
+  if (mode_ == Mode::kFlexible) {
+    const int ix = grid_.CellX(dx_m);
+    const int iv = grid_.CellV(dv_mps);
+    if (ix < 0 || iv < 0) return false;
+    cell = iv * grid_.nx + ix;
+  }
+  const ReachLayer& layer = layers_[static_cast<std::size_t>(k)];
+  if (layer.CellEmpty(cell)) return false;
+  *lo = layer.soc_lo[static_cast<std::size_t>(cell)];
+  *hi = layer.soc_hi[static_cast<std::size_t>(cell)];
+  return true;
+}
+
+bool ReachableSets::Contains(int k, const State& x) const {
+  double lo = 0.0;
+  double hi = 0.0;
+  if (!SocInterval(k, x.dx_m, x.dv_mps, &lo, &hi)) return false;
+  return x.soc >= lo && x.soc <= hi;
+}
+
+bool ReachableSets::Empty(int k) const {
+  const ReachLayer& layer = layers_[static_cast<std::size_t>(k)];
+  for (int c = 0; c < grid_.cells(); ++c) {
+    if (!layer.CellEmpty(c)) return false;
+  }
+  return true;
+}
+
+ReachReport ReachableSets::Report(int k) const {
+  ReachReport r;
+  r.step = k;
+  const ReachLayer& layer = layers_[static_cast<std::size_t>(k)];
+  const double cell_area = mode_ == Mode::kFlexible ? grid_.cell_dx_m * grid_.cell_dv_mps : 0.0;
+  double width_sum = 0.0;
+  r.soc_min = std::numeric_limits<double>::infinity();
+  r.soc_max = -std::numeric_limits<double>::infinity();
+  for (int c = 0; c < grid_.cells(); ++c) {
+    if (layer.CellEmpty(c)) continue;
+    const double lo = layer.soc_lo[static_cast<std::size_t>(c)];
+    const double hi = layer.soc_hi[static_cast<std::size_t>(c)];
+    ++r.cells;
+    width_sum += hi - lo;
+    r.area_m_mps += cell_area;
+    r.volume += (mode_ == Mode::kFlexible ? cell_area : 1.0) * (hi - lo);
+    r.soc_min = std::min(r.soc_min, lo);
+    r.soc_max = std::max(r.soc_max, hi);
+  }
+  if (r.cells > 0) {
+    r.mean_soc_width = width_sum / r.cells;
+  } else {
+    r.soc_min = r.soc_max = 0.0;
+  }
+  return r;
+}
+
+ReachSampler::ReachSampler(const ReachableSets& sets, int k) : sets_(&sets), k_(k) {
+  const ReachLayer& layer = sets.layer(k);
+  for (int c = 0; c < sets.grid().cells(); ++c) {
+    if (layer.CellEmpty(c)) continue;
+    const double w = static_cast<double>(layer.soc_hi[static_cast<std::size_t>(c)]) -
+                     static_cast<double>(layer.soc_lo[static_cast<std::size_t>(c)]);
+    if (w <= 0.0) continue;
+    total_ += w;
+    cells_.push_back(c);
+    cumulative_.push_back(total_);
+  }
+}
+
+State ReachSampler::Draw(std::uint64_t seed, std::uint64_t index) const {
+  PF_CHECK(!empty());
+  CounterRng rng(seed, 0x5eac4ab1eULL + static_cast<std::uint64_t>(k_), index);
+  const double u = rng.Uniform() * total_;
+  std::size_t pos = static_cast<std::size_t>(
+      std::upper_bound(cumulative_.begin(), cumulative_.end(), u) - cumulative_.begin());
+  pos = std::min(pos, cells_.size() - 1);
+  const int cell = cells_[pos];
+  const ReachLayer& layer = sets_->layer(k_);
+  const ReachGrid& g = sets_->grid();
+  State x;
+  if (sets_->mode() == Mode::kFlexible) {
+    const int ix = cell % g.nx;
+    const int iv = cell / g.nx;
+    // Uniform in the half-open cell so the point's cell is this one by the floor rule.
+    x.dx_m = g.dx_lo_m + (ix + rng.Uniform()) * g.cell_dx_m;
+    x.dv_mps = g.dv_lo_mps + (iv + rng.Uniform()) * g.cell_dv_mps;
+    if (g.CellX(x.dx_m) != ix) x.dx_m = g.dx_lo_m + ix * g.cell_dx_m;
+    if (g.CellV(x.dv_mps) != iv) x.dv_mps = g.dv_lo_mps + iv * g.cell_dv_mps;
+  } else {
+    x.dx_m = 0.0;
+    x.dv_mps = 0.0;
+  }
+  const double lo = layer.soc_lo[static_cast<std::size_t>(cell)];
+  const double hi = layer.soc_hi[static_cast<std::size_t>(cell)];
+  x.soc = std::min(hi, lo + rng.Uniform() * (hi - lo));
+  return x;
+}
+
+}  // namespace powerflex

@@ -1,0 +1,29 @@
+#include "powerflex/core/terminal_penalty.h"
+
+#include <algorithm>
+#include <limits>
+
+namespace powerflex {
+
+const char* ToString(Mode mode) { return mode == Mode::kFixed ? "fixed" : "flexible"; }
+
+// Eq. (35).
+double PenaltyComponent(double x, const Interval& terminal, const Interval& zero_cost,
+                        double gamma) {
+  if (!(x >= terminal.lo && x <= terminal.hi)) return std::numeric_limits<double>::infinity();
+  if (x < zero_cost.lo) return gamma * (zero_cost.lo - x) / (zero_cost.lo - terminal.lo);
+  if (x > zero_cost.hi) return gamma * (x - zero_cost.hi) / (terminal.hi - zero_cost.hi);
+  return 0.0;
+}
+
+// Eq. (34).
+double TerminalPenalty(const State& x, const ProblemBounds& b, Mode mode) {
+  const double gamma = b.penalty_ceiling_g;
+  const double c3 = PenaltyComponent(x.soc, b.terminal_soc, b.zero_cost_soc, gamma);
+  if (mode == Mode::kFixed) return c3;
+  const double c1 = PenaltyComponent(x.dx_m, b.terminal_dx_m, b.zero_cost_dx_m, gamma);
+  const double c2 = PenaltyComponent(x.dv_mps, b.terminal_dv_mps, b.zero_cost_dv_mps, gamma);
+  return std::max({c1, c2, c3});
+}
+
+}  // namespace powerflex

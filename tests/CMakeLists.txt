@@ -1,0 +1,26 @@
+include(GoogleTest)
+
+# Shared test utilities (CompareMatrices, data paths).
+add_library(powerflex_test_util STATIC util/test_util.cc)
+target_include_directories(powerflex_test_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/util)
+target_link_libraries(powerflex_test_util PUBLIC powerflex::core GTest::gtest)
+target_compile_definitions(powerflex_test_util PUBLIC
+  POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  POWERFLEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# One binary per component: every tests/<area>/<name>_test.cc becomes <area>_<name>_test.
+function(powerflex_add_test_dir area)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cc)
+  foreach(src IN LISTS sources)
+    get_filename_component(name ${src} NAME_WE)
+    set(target ${area}_${name})
+    add_executable(${target} ${src})
+    target_link_libraries(${target} PRIVATE powerflex_test_util ${ARGN} GTest::gtest_main GTest::gmock)
+    powerflex_set_warnings(${target})
+    gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${area})
+  endforeach()
+endfunction()
+
+powerflex_add_test_dir(core powerflex::core)
+powerflex_add_test_dir(io powerflex::io)
+powerflex_add_test_dir(app powerflex::app)

@@ -1,0 +1,52 @@
+#include "test_util.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+#include <vector>
+
+namespace powerflex::test {
+
+::testing::AssertionResult CompareMatrices(const Eigen::Ref<const Eigen::MatrixXd>& a,
+                                           const Eigen::Ref<const Eigen::MatrixXd>& b,
+                                           double tol) {
+  if (a.rows() != b.rows() || a.cols() != b.cols()) {
+    return ::testing::AssertionFailure() << "shape " << a.rows() << "x" << a.cols()
+                                         << " != " << b.rows() << "x" << b.cols();
+  }
+  for (Eigen::Index j = 0; j < a.cols(); ++j) {
+    for (Eigen::Index i = 0; i < a.rows(); ++i) {
+      const double x = a(i, j);
+      const double y = b(i, j);
+      if (std::isnan(x) && std::isnan(y)) continue;
+      if (std::isinf(x) || std::isinf(y)) {
+        if (x == y) continue;
+      } else if (std::abs(x - y) <= tol) {
+        continue;
+      }
+      std::ostringstream os;
+      os.precision(17);
+      os << "entry (" << i << ", " << j << "): " << x << " vs " << y << ", |diff| = "
+         << std::abs(x - y) << " > tol " << tol;
+      return ::testing::AssertionFailure() << os.str();
+    }
+  }
+  return ::testing::AssertionSuccess();
+}
+
+std::string DataPath(const std::string& name) {
+  return std::string(POWERFLEX_DATA_DIR) + "/" + name;
+}
+
+std::string MakeTempDir(const std::string& prefix) {
+  std::string pattern =
+      (std::filesystem::temp_directory_path() / (prefix + "-XXXXXX")).string();
+  std::vector<char> buf(pattern.begin(), pattern.end());
+  buf.push_back('\0');
+  if (mkdtemp(buf.data()) == nullptr) throw std::runtime_error("mkdtemp failed for " + pattern);
+  return std::string(buf.data());
+}
+
+}  // namespace powerflex::test

@@ -1,0 +1,17 @@
+# The `powerflex` command-line tool (solve, experiment). The solve logic is a small
+# library so the service processes can write the same outputs.
+file(GLOB POWERFLEX_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/app/*.cc)
+add_library(powerflex_app ${POWERFLEX_APP_SOURCES})
+add_library(powerflex::app ALIAS powerflex_app)
+target_include_directories(powerflex_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/app/include)
+target_link_libraries(powerflex_app PUBLIC powerflex::core powerflex::io)
+powerflex_set_warnings(powerflex_app)
+
+add_executable(powerflex powerflex/main.cc)
+target_compile_definitions(powerflex PRIVATE POWERFLEX_VERSION_STRING="${PROJECT_VERSION}")
+target_link_libraries(powerflex PRIVATE powerflex::app CLI11::CLI11)
+powerflex_set_warnings(powerflex)
+target_compile_definitions(powerflex_app PRIVATE
+  POWERFLEX_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  POWERFLEX_INSTALL_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/powerflex/data"
+  POWERFLEX_VERSION="${PROJECT_VERSION}")

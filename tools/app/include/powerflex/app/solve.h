@@ -1,0 +1,68 @@
+#pragma once
+// `powerflex solve`: one method on one cycle window, with the outputs scripts rely on.
+// Shared by the CLI, the experiment runner and (later) the service's controller.
+
+#include <functional>
+#include <optional>
+#include <ostream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "powerflex/core/config.h"
+#include "powerflex/core/controller.h"
+#include "powerflex/core/drive_cycle.h"
+#include "powerflex/core/engine_map.h"
+#include "powerflex/core/terminal_penalty.h"
+
+namespace powerflex::app {
+
+enum class Method { kDp, kAdp };
+const char* ToString(Method method);
+
+/// Everything a solve needs, already loaded.
+struct SolveInputs {
+  ProblemConfig config;
+  DriveCycle cycle;          ///< already cut to the window
+  EngineMapData engine;
+  Mode mode = Mode::kFlexible;
+  Method method = Method::kDp;
+  int threads = 0;           ///< ParallelFor convention: <= 0 all cores
+  /// kappa to use when the config has none (e.g. fitted once by the experiment); unset and
+  /// absent from the config: fitted here with FitKappa.
+  std::optional<double> kappa_g_per_unit_soc;
+};
+
+/// Progress lines (already formatted) go here; empty = quiet.
+using ProgressSink = std::function<void(const std::string& line)>;
+
+struct SolveOutput {
+  RolloutResult rollout;
+  nlohmann::json summary;   ///< the summary.json object
+};
+
+/// Runs the method and builds the summary (does not write files).
+SolveOutput Solve(const SolveInputs& inputs, const ProgressSink& progress = {});
+
+/// Writes trajectory.csv and summary.json into dir (created if needed). Throws
+/// std::runtime_error naming the path on failure.
+void WriteSolveOutputs(const std::string& dir, const SolveOutput& output);
+
+/// Writes trajectory.csv for a rollout (columns: t_s, v_mps, dx_m, dv_mps, soc, w_e_rad_s,
+/// T_e_Nm, P_e_W, P_batt_W, dT_Nm, fuel_cum_g).
+void WriteTrajectoryCsv(const std::string& path, const RolloutResult& rollout);
+
+/// Loads the bundled engine data from a data directory.
+EngineMapData LoadBundledEngine(const std::string& data_dir);
+
+/// The data directory: $POWERFLEX_DATA_DIR, else the installed share dir, else the source
+/// tree's data/ (compiled in).
+std::string DefaultDataDir();
+
+/// Peak resident set size of this process, bytes.
+long long PeakRssBytes();
+
+/// The paper's Table 1 columns for a set of summaries, as aligned text.
+std::string FormatResultsTable(const std::vector<nlohmann::json>& summaries);
+
+}  // namespace powerflex::app

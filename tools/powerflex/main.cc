@@ -1,0 +1,104 @@
+// powerflex: command-line tool. `powerflex solve ...` runs one method on one drive-cycle
+// window and writes trajectory.csv and summary.json.
+//
+// Exit codes: 0 done (feasible), 2 bad usage or input (message names what and where),
+// 3 done but infeasible (no admissible control sequence reaches the terminal set),
+// 1 any other failure.
+
+#include <CLI/CLI.hpp>
+
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include "powerflex/app/solve.h"
+#include "powerflex/io/config_loader.h"
+#include "powerflex/io/cycle_loader.h"
+#include "powerflex/io/errors.h"
+
+namespace {
+
+struct SolveArgs {
+  std::string config_path;
+  std::string cycle_path;
+  std::optional<double> from_s;
+  std::optional<double> to_s;
+  std::optional<int> vehicle;
+  std::optional<double> resample_dt_s;
+  std::string mode = "flexible";
+  std::string method = "dp";
+  std::string out_dir;
+  std::string data_dir;
+  int threads = 0;
+  bool quiet = false;
+};
+
+int RunSolveCommand(const SolveArgs& a) {
+  using namespace powerflex;
+  app::SolveInputs in;
+  in.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
+  io::CycleLoadOptions copt;
+  copt.vehicle = a.vehicle;
+  copt.resample_dt_s = a.resample_dt_s;
+  DriveCycle cycle = io::LoadDriveCycleCsv(a.cycle_path, copt);
+  if (a.from_s || a.to_s) {
+    cycle = cycle.Segment(a.from_s.value_or(0.0),
+                          a.to_s.value_or(cycle.Steps() * cycle.time_step_s));
+  }
+  in.cycle = cycle;
+  in.engine = app::LoadBundledEngine(a.data_dir.empty() ? app::DefaultDataDir() : a.data_dir);
+  in.mode = a.mode == "fixed" ? Mode::kFixed : Mode::kFlexible;
+  in.method = a.method == "adp" ? app::Method::kAdp : app::Method::kDp;
+  in.threads = a.threads;
+  app::ProgressSink sink;
+  if (!a.quiet) sink = [](const std::string& line) { std::cerr << line << std::endl; };
+  const app::SolveOutput out = app::Solve(in, sink);
+  app::WriteSolveOutputs(a.out_dir, out);
+  std::cout << app::FormatResultsTable({out.summary});
+  if (!a.quiet) std::cerr << "wrote " << a.out_dir << "/trajectory.csv and summary.json\n";
+  return out.rollout.feasible ? 0 : 3;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App cli{"powerflex: energy management of autonomous hybrids with flexible power demand"};
+  cli.set_version_flag("--version", std::string("powerflex ") + POWERFLEX_VERSION_STRING);
+  cli.require_subcommand(1);
+  SolveArgs a;
+  CLI::App* solve = cli.add_subcommand("solve", "Run one method on one drive-cycle window");
+  solve->add_option("--config", a.config_path, "Config file (TOML); default: built-in defaults")
+      ->check(CLI::ExistingFile);
+  solve->add_option("--cycle", a.cycle_path, "Drive cycle CSV (time_s,speed_mps or NGSIM)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  solve->add_option("--from", a.from_s, "Window start, s");
+  solve->add_option("--to", a.to_s, "Window end, s");
+  solve->add_option("--vehicle", a.vehicle, "Vehicle column k of an NGSIM platoon file");
+  solve->add_option("--resample-dt", a.resample_dt_s, "Resample the cycle to this step, s");
+  solve->add_option("--mode", a.mode, "Demand mode")->check(CLI::IsMember({"fixed", "flexible"}));
+  solve->add_option("--method", a.method, "Method")->check(CLI::IsMember({"dp", "adp"}));
+  solve->add_option("--out", a.out_dir, "Output directory")->required();
+  solve->add_option("--data-dir", a.data_dir, "Directory of the engine data (default: bundled)");
+  solve->add_option("--threads", a.threads, "OpenMP threads (0: all cores)")
+      ->check(CLI::NonNegativeNumber);
+  solve->add_flag("--quiet", a.quiet, "No progress output");
+  try {
+    cli.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return cli.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    if (*solve) return RunSolveCommand(a);
+  } catch (const powerflex::io::LoadError& e) {
+    std::cerr << "powerflex: " << e.what() << "\n";
+    return 2;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "powerflex: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "powerflex: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}
