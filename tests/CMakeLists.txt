@@ -3,7 +3,7 @@ include(GoogleTest)
 # Shared test utilities (CompareMatrices, data paths).
 add_library(powerflex_test_util STATIC util/test_util.cc)
 target_include_directories(powerflex_test_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/util)
-target_link_libraries(powerflex_test_util PUBLIC powerflex::core GTest::gtest)
+target_link_libraries(powerflex_test_util PUBLIC powerflex::core powerflex::io GTest::gtest)
 target_compile_definitions(powerflex_test_util PUBLIC
   POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
   POWERFLEX_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -42,8 +42,8 @@ bool CheckNonNegative(double x, const std::string& key, std::string* error) {
 }
 
 // x in the range [lo, hi] with either end open; the message spells the range.
-bool CheckRange(double x, double lo, bool lo_open, double hi, bool hi_open,
-                const std::string& key, std::string* error) {
+bool CheckRange(double x, double lo, bool lo_open, double hi, bool hi_open, const std::string& key,
+                std::string* error) {
   const bool above = lo_open ? x > lo : x >= lo;
   const bool below = hi_open ? x < hi : x <= hi;
   if (std::isfinite(x) && above && below) return true;
@@ -107,8 +107,7 @@ bool ProblemBounds::IsValid(std::string* error) const {
   using internal::FormatInterval;
   // Every interval well formed first, so the nesting checks below compare real intervals.
   if (!CheckInterval(dx_m, "bounds.dx_m", error) ||
-      !CheckInterval(dv_mps, "bounds.dv_mps", error) ||
-      !CheckInterval(soc, "bounds.soc", error) ||
+      !CheckInterval(dv_mps, "bounds.dv_mps", error) || !CheckInterval(soc, "bounds.soc", error) ||
       !CheckInterval(dT_Nm, "bounds.dT_Nm", error) ||
       !CheckInterval(w_e_rad_s, "bounds.w_e_rad_s", error) ||
       !CheckInterval(terminal_dx_m, "bounds.terminal_dx_m", error) ||
@@ -123,19 +122,17 @@ bool ProblemBounds::IsValid(std::string* error) const {
     return Fail(error, "bounds.soc", FormatInterval(soc), "must lie inside [0, 1]");
   }
   if (w_e_rad_s.lo != 0.0) {
-    return Fail(error, "bounds.w_e_rad_s", FormatInterval(w_e_rad_s),
-                "lo must be 0 (engine off)");
+    return Fail(error, "bounds.w_e_rad_s", FormatInterval(w_e_rad_s), "lo must be 0 (engine off)");
   }
   // dT_d = 0 is the planned torque (and the whole input of the fixed-demand baseline).
   if (!dT_Nm.Contains(0.0)) {
     return Fail(error, "bounds.dT_Nm", FormatInterval(dT_Nm), "must contain 0 (no deviation)");
   }
   return CheckInside(terminal_dx_m, "bounds.terminal_dx_m", dx_m, "bounds.dx_m", error) &&
-         CheckInside(terminal_dv_mps, "bounds.terminal_dv_mps", dv_mps, "bounds.dv_mps",
-                     error) &&
+         CheckInside(terminal_dv_mps, "bounds.terminal_dv_mps", dv_mps, "bounds.dv_mps", error) &&
          CheckInside(terminal_soc, "bounds.terminal_soc", soc, "bounds.soc", error) &&
-         CheckInside(zero_cost_dx_m, "bounds.zero_cost_dx_m", terminal_dx_m,
-                     "bounds.terminal_dx_m", error) &&
+         CheckInside(zero_cost_dx_m, "bounds.zero_cost_dx_m", terminal_dx_m, "bounds.terminal_dx_m",
+                     error) &&
          CheckInside(zero_cost_dv_mps, "bounds.zero_cost_dv_mps", terminal_dv_mps,
                      "bounds.terminal_dv_mps", error) &&
          CheckInside(zero_cost_soc, "bounds.zero_cost_soc", terminal_soc, "bounds.terminal_soc",
@@ -183,8 +180,7 @@ bool AdpOptions::IsValid(std::string* error) const {
   }
   for (const int width : hidden_layers) {
     if (width < 1 || width > 256) {
-      return internal::Fail(error, "adp.hidden_layers", layers,
-                            "each width must be in [1, 256]");
+      return internal::Fail(error, "adp.hidden_layers", layers, "each width must be in [1, 256]");
     }
   }
   return CheckIntRange(max_iterations, 1, 100000, "adp.max_iterations", error) &&
@@ -195,8 +191,7 @@ bool AdpOptions::IsValid(std::string* error) const {
 bool FuelCompOptions::IsValid(std::string* error) const {
   if (!kappa_g_per_unit_soc.has_value()) return true;
   // Stored charge is worth fuel: a negative kappa would reward draining the battery.
-  return internal::CheckNonNegative(*kappa_g_per_unit_soc, "fuel_comp.kappa_g_per_unit_soc",
-                                    error);
+  return internal::CheckNonNegative(*kappa_g_per_unit_soc, "fuel_comp.kappa_g_per_unit_soc", error);
 }
 
 bool ProblemConfig::IsValid(std::string* error) const {
@@ -218,8 +213,8 @@ bool ProblemConfig::IsValid(std::string* error) const {
                 "must be <= the width of bounds.dT_Nm " + FormatInterval(bounds.dT_Nm));
   }
   const std::string state = "[" + FormatValue(initial_state[0]) + ", " +
-                            FormatValue(initial_state[1]) + ", " +
-                            FormatValue(initial_state[2]) + "]";
+                            FormatValue(initial_state[1]) + ", " + FormatValue(initial_state[2]) +
+                            "]";
   const char* const names[3] = {"dx", "dv", "soc"};
   const char* const boxes[3] = {"bounds.dx_m", "bounds.dv_mps", "bounds.soc"};
   const Interval* const box[3] = {&bounds.dx_m, &bounds.dv_mps, &bounds.soc};

@@ -22,8 +22,7 @@ DriveCycle DriveCycle::Segment(double from_s, double to_s) const {
   const double end_s = static_cast<double>(Steps()) * time_step_s;
   const std::string what = "DriveCycle::Segment(from_s = " + FormatSeconds(from_s) +
                            ", to_s = " + FormatSeconds(to_s) + ") on '" + name + "' (0.." +
-                           FormatSeconds(end_s) + " s, dt " + FormatSeconds(time_step_s) +
-                           " s): ";
+                           FormatSeconds(end_s) + " s, dt " + FormatSeconds(time_step_s) + " s): ";
   if (!std::isfinite(from_s) || !std::isfinite(to_s)) {
     throw std::invalid_argument(what + "bounds must be finite");
   }

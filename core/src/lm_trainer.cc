@@ -14,7 +14,6 @@ namespace {
 // Guards of the file comment in lm_trainer.h.
 constexpr double kMuMin = 1e-20;             // floor of mu after an accepted step (trainbr)
 constexpr double kSumSquaresFloor = 1e-20;   // E_D >= this * n, E_W >= this * P
-constexpr double kMinResidualDof = 1.0;      // n - gamma >= this
 constexpr double kMinAlpha = 1e-300;         // alpha >= this
 
 std::string Num(double x) {
@@ -29,40 +28,49 @@ bool Fail(std::string* error, const std::string& field, const std::string& value
   return false;
 }
 
-// Lower triangle of J^T J (the strict upper triangle is left zero). Eigen's symmetric rank
-// update is serial (Eigen parallelises only its general matrix-matrix product) and never
-// depends on a thread count.
+// Lower triangle of J^T J (the strict upper triangle is left zero), one column dot product
+// per entry: serial, with a summation order fixed by the build alone (a blocked product's
+// order would depend on the cache sizes detected at run time), and for these shapes (P a
+// few hundred, n a few thousand) faster than Eigen's symmetric rank update.
 void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram) {
+  const Eigen::Index P = J.cols();
   gram->setZero();
-  gram->selfadjointView<Eigen::Lower>().rankUpdate(J.transpose());
+  for (Eigen::Index j = 0; j < P; ++j) {
+    for (Eigen::Index i = j; i < P; ++i) (*gram)(i, j) = J.col(i).dot(J.col(j));
+  }
 }
 
 // gamma = P - 2 alpha tr(H^-1) with H = 2 beta J^T J + 2 alpha I (lower triangle of J^T J in
-// `gram`). Returns false if H is numerically not positive definite.
-bool EffectiveParams(const Eigen::MatrixXd& gram, double alpha, double beta, double* gamma) {
+// `gram`). Returns false if H is numerically not positive definite. `llt` and `scratch`
+// (P x P) are reused buffers.
+bool EffectiveParams(const Eigen::MatrixXd& gram, double alpha, double beta,
+                     Eigen::LLT<Eigen::MatrixXd, Eigen::Lower>* llt, Eigen::MatrixXd* scratch,
+                     double* gamma) {
   const Eigen::Index P = gram.rows();
-  Eigen::MatrixXd H = 2.0 * beta * gram;
-  H.diagonal().array() += 2.0 * alpha;
-  const Eigen::LLT<Eigen::MatrixXd, Eigen::Lower> llt(H);
-  if (llt.info() != Eigen::Success) return false;
+  *scratch = 2.0 * beta * gram;
+  scratch->diagonal().array() += 2.0 * alpha;
+  llt->compute(*scratch);
+  if (llt->info() != Eigen::Success) return false;
   // tr(H^-1) = tr(L^-T L^-1) = ||L^-1||_F^2.
-  Eigen::MatrixXd l_inv = Eigen::MatrixXd::Identity(P, P);
-  llt.matrixL().solveInPlace(l_inv);
-  const double trace = l_inv.squaredNorm();
+  scratch->setIdentity();
+  llt->matrixL().solveInPlace(*scratch);
+  const double trace = scratch->squaredNorm();
   if (!std::isfinite(trace)) return false;
   *gamma = std::clamp(static_cast<double>(P) - 2.0 * alpha * trace, 0.0,
                       static_cast<double>(P));
   return true;
 }
 
-// MacKay's re-estimation (Foresee and Hagan 1997, Eq. (8)) with the guards of lm_trainer.h.
+// MacKay's re-estimation (Foresee and Hagan 1997, Eq. (8)) with the guards of lm_trainer.h:
+// alpha = gamma / (2 E_W), beta = (n - gamma) / (2 E_D); beta keeps its value if n - gamma
+// <= 0.
 void AlphaBetaFromGamma(double gamma, double e_d, double e_w, Eigen::Index n, Eigen::Index P,
                         double* alpha, double* beta) {
   const double e_w_floor = kSumSquaresFloor * static_cast<double>(P);
   const double e_d_floor = kSumSquaresFloor * static_cast<double>(n);
   *alpha = std::max(gamma / (2.0 * std::max(e_w, e_w_floor)), kMinAlpha);
-  *beta = std::max(static_cast<double>(n) - gamma, kMinResidualDof) /
-          (2.0 * std::max(e_d, e_d_floor));
+  const double residual_dof = static_cast<double>(n) - gamma;
+  if (residual_dof > 0.0) *beta = residual_dof / (2.0 * std::max(e_d, e_d_floor));
 }
 
 void CheckData(const Eigen::Ref<const Eigen::MatrixXd>& X,
@@ -191,7 +199,8 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   double beta = 1.0;
   double gamma = static_cast<double>(P);
   if (options.bayesian) {
-    // Foresee and Hagan step 0: gamma = P.
+    // Foresee and Hagan step 0: gamma = P; beta = 1 (trainbr's rule) if n <= P.
+    beta = 1.0;
     internal::AlphaBetaFromGamma(gamma, e_d, e_w, n, P, &alpha, &beta);
   }
   double F = beta * e_d + alpha * e_w;
@@ -246,7 +255,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
     e_d = linearize();  // the same forward pass as the trial: equal to e_d_trial
     if (options.bayesian) {
       double new_gamma = gamma;
-      if (internal::EffectiveParams(gram, alpha, beta, &new_gamma)) {
+      if (internal::EffectiveParams(gram, alpha, beta, &llt, &A, &new_gamma)) {
         gamma = new_gamma;
         internal::AlphaBetaFromGamma(gamma, e_d, e_w, n, P, &alpha, &beta);
       }
@@ -260,7 +269,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
 
   if (!options.bayesian) {
     double plain_gamma = std::numeric_limits<double>::quiet_NaN();
-    internal::EffectiveParams(gram, alpha, beta, &plain_gamma);
+    internal::EffectiveParams(gram, alpha, beta, &llt, &A, &plain_gamma);
     gamma = plain_gamma;
   }
   summary.effective_params = gamma;

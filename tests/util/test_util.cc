@@ -50,3 +50,23 @@ std::string MakeTempDir(const std::string& prefix) {
 }
 
 }  // namespace powerflex::test
+
+#include "powerflex/io/engine_data_loader.h"
+
+namespace powerflex::test {
+
+const EngineMapData& PriusEngine() {
+  static const EngineMapData data = io::LoadEngineMapData(
+      DataPath("fc_prius_jpn_fuel_map.csv"), DataPath("fc_prius_jpn_max_torque.csv"));
+  return data;
+}
+
+DriveCycle MakeCycle(std::vector<double> speeds_mps, double dt_s, const std::string& name) {
+  DriveCycle c;
+  c.name = name;
+  c.time_step_s = dt_s;
+  c.speed_mps = std::move(speeds_mps);
+  return c;
+}
+
+}  // namespace powerflex::test

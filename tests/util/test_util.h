@@ -21,3 +21,18 @@ std::string DataPath(const std::string& name);
 std::string MakeTempDir(const std::string& prefix);
 
 }  // namespace powerflex::test
+
+#include "powerflex/core/config.h"
+#include "powerflex/core/drive_cycle.h"
+#include "powerflex/core/engine_map.h"
+
+namespace powerflex::test {
+
+/// The vendored Prius engine data (data/fc_prius_jpn_*.csv).
+const EngineMapData& PriusEngine();
+
+/// A cycle from explicit speeds (dt = 1 s unless given).
+DriveCycle MakeCycle(std::vector<double> speeds_mps, double dt_s = 1.0,
+                     const std::string& name = "test");
+
+}  // namespace powerflex::test
