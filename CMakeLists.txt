@@ -11,6 +11,7 @@ endif()
 
 option(POWERFLEX_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(POWERFLEX_BUILD_TESTS "Build the test suite" ON)
+option(POWERFLEX_WERROR "Treat warnings in our own targets as errors" OFF)
 option(POWERFLEX_BUILD_BENCH "Build the benchmarks" ON)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")

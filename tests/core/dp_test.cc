@@ -1,0 +1,230 @@
+// Exact grid DP against closed forms and exhaustive enumeration, and fixed vs flexible.
+
+#include "powerflex/core/dp.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <limits>
+
+#include "powerflex/core/controller.h"
+#include "powerflex/core/fuel_compensation.h"
+#include "powerflex/io/cycle_loader.h"
+#include "test_util.h"
+
+namespace powerflex {
+namespace {
+
+using test::MakeCycle;
+using test::PriusEngine;
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+DriveCycle UddsWindow(double from_s, double to_s) {
+  return io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(from_s, to_s);
+}
+
+// A toy with a known cost-to-go: standing still with no rolling resistance (T_d = 0) and one
+// engine speed. Each engine-on step charges exactly delta (P_batt = -mu_g T_e w_e) for fuel c;
+// off steps change nothing. With the SoC grid step equal to delta, nodes map onto nodes and
+//   V_0(s) = min over j = 0..N of  j c + psi(s + j delta).
+TEST(DpTest, StandstillSingleIntegratorClosedForm) {
+  ProblemConfig cfg;
+  cfg.vehicle.rolling_coeff = 0.0;
+  cfg.bounds.w_e_rad_s = Interval{0.0, 200.0};
+  cfg.input_grid.w_e_step_rad_s = 200.0;  // grid {0, 200}
+  const int n = 6;
+  const DriveCycle cycle = MakeCycle(std::vector<double>(n + 1, 0.0));
+  VehicleModel probe(cfg, PriusEngine(), cycle);
+  ASSERT_EQ(probe.engine_speed_grid().size(), 2u);
+  const StepResult on = probe.Step(0, State{0, 0, 0.55}, Input{200.0, 0.0});
+  ASSERT_TRUE(on.feasible());
+  const double delta = on.next.soc - 0.55;
+  const double c = on.fuel_g;
+  // P_batt = -mu_g T_e w_e (the whole engine power through the generator).
+  EXPECT_NEAR(on.pt.P_batt_W, -0.9 * on.pt.T_e_Nm * 200.0, 1e-9);
+  ASSERT_GT(delta, 0.003);
+  cfg.dp.soc_step = delta;
+  const VehicleModel model(cfg, PriusEngine(), cycle);
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFixed, 1);
+  DpSolveReport report;
+  const DpValueFunction v = SolveDp(model, reach, Mode::kFixed, 1, &report);
+  int compared = 0;
+  for (int node = 0; node < v.grid().nsoc; ++node) {
+    const double s = v.grid().soc_lo + node * delta;
+    if (!reach.Contains(0, State{0, 0, s})) {
+      EXPECT_TRUE(std::isinf(v.At(0, 0, 0, node)));
+      continue;
+    }
+    double expected = kInf;
+    for (int j = 0; j <= n; ++j) {
+      expected = std::min(expected, j * c + TerminalPenalty(State{0, 0, s + j * delta},
+                                                            cfg.bounds, Mode::kFixed));
+    }
+    ASSERT_TRUE(std::isfinite(expected)) << "s " << s;
+    EXPECT_NEAR(v.At(0, 0, 0, node), expected, 1e-6) << "s " << s;
+    ++compared;
+  }
+  EXPECT_GT(compared, 30);
+  // From SoC 0.55 the rollout charges just enough (or pays the penalty) as the closed form.
+  cfg.initial_state = {0.0, 0.0, 0.55};
+  const VehicleModel m55(cfg, PriusEngine(), cycle);
+  const RolloutResult run = RunController(m55, reach, Mode::kFixed, State{0, 0, 0.55}, v);
+  ASSERT_TRUE(run.feasible) << run.reason;
+  double best = kInf;
+  for (int j = 0; j <= n; ++j) {
+    best = std::min(best, j * c + TerminalPenalty(State{0, 0, 0.55 + j * delta}, cfg.bounds,
+                                                  Mode::kFixed));
+  }
+  EXPECT_NEAR(run.fuel_g + run.terminal_penalty_g, best, 1e-6);
+}
+
+// One step to go: V_{N-1} at every node equals the exhaustive minimum over the input grid.
+TEST(DpTest, LastStepEqualsExhaustiveMinimum) {
+  ProblemConfig cfg;
+  cfg.dp.dx_step_m = 0.5;
+  cfg.dp.dv_step_mps = 0.5;
+  cfg.dp.soc_step = 0.005;
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(30, 31));
+  ASSERT_EQ(model.steps(), 1);
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  DpSolveReport report;
+  const DpValueFunction v = SolveDp(model, reach, Mode::kFlexible, 2, &report);
+  const DpGrid& g = v.grid();
+  int finite = 0;
+  for (std::size_t i = 0; i < g.dx_m.size(); ++i) {
+    for (std::size_t j = 0; j < g.dv_mps.size(); ++j) {
+      for (int s = 0; s < g.nsoc; ++s) {
+        const State x{g.dx_m[i], g.dv_mps[j], g.soc_lo + s * g.soc_step};
+        double brute = kInf;
+        if (reach.Contains(0, x)) {
+          for (double dT : model.torque_deviation_grid()) {
+            for (double w : model.engine_speed_grid()) {
+              const StepResult r = model.Step(0, x, Input{w, dT});
+              if (!r.feasible() || !reach.Contains(1, r.next)) continue;
+              brute = std::min(brute,
+                               r.fuel_g + TerminalPenalty(r.next, cfg.bounds, Mode::kFlexible));
+            }
+          }
+        }
+        if (std::isinf(brute)) {
+          EXPECT_TRUE(std::isinf(v.At(0, i, j, s)));
+        } else {
+          EXPECT_NEAR(v.At(0, i, j, s), brute, 1e-9);
+          ++finite;
+        }
+      }
+    }
+  }
+  EXPECT_GT(finite, 1000);
+}
+
+// Three steps of fixed demand: every one of the 32^3 input sequences, stepped through the
+// plant, gives the true optimum over the grid; the DP rollout cannot beat it and, with a fine
+// SoC grid, comes within a small interpolation error of it.
+TEST(DpTest, FixedDemandRolloutAgainstEnumeration) {
+  ProblemConfig cfg;
+  cfg.initial_state = {0.0, 0.0, 0.587};  // just below the zero-cost band: charging pays
+  cfg.dp.soc_step = 0.0001;
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(60, 63));
+  ASSERT_EQ(model.steps(), 3);
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFixed, 1);
+  DpSolveReport report;
+  const DpValueFunction v = SolveDp(model, reach, Mode::kFixed, 1, &report);
+  const State x0{0, 0, 0.587};
+  const RolloutResult run = RunController(model, reach, Mode::kFixed, x0, v);
+  ASSERT_TRUE(run.feasible) << run.reason;
+  const double dp_cost = run.fuel_g + run.terminal_penalty_g;
+
+  const std::vector<double>& w = model.engine_speed_grid();
+  double best = kInf;
+  std::function<void(int, State, double)> search = [&](int k, State x, double fuel) {
+    if (k == model.steps()) {
+      best = std::min(best, fuel + TerminalPenalty(x, cfg.bounds, Mode::kFixed));
+      return;
+    }
+    for (double we : w) {
+      const StepResult r = model.Step(k, x, Input{we, 0.0});
+      if (r.feasible()) search(k + 1, r.next, fuel + r.fuel_g);
+    }
+  };
+  search(0, x0, 0.0);
+  ASSERT_TRUE(std::isfinite(best));
+  EXPECT_GE(dp_cost, best - 1e-9);
+  // SoC grid 1e-4 with psi's slope of 100 g / 0.06 = 1667 g per unit SoC: the interpolation
+  // error of V is at most about 1667 * 1e-4 / 4 = 0.04 g per step near a kink.
+  EXPECT_LE(dp_cost, best + 0.15) << "dp " << dp_cost << " enumeration " << best;
+}
+
+// Fixed demand is the special case dT_d = 0 of flexible demand, so the flexible optimum is
+// no worse. Both DPs are approximations (the flexible grid is coarse), hence the tolerance.
+TEST(DpTest, FlexibleNoWorseThanFixedAndEndsInTerminalSet) {
+  ProblemConfig cfg;
+  cfg.dp.dx_step_m = 0.5;
+  cfg.dp.dv_step_mps = 0.5;
+  cfg.dp.soc_step = 0.001;
+  cfg.reach.cell_dx_m = 0.1;
+  cfg.reach.cell_dv_mps = 0.1;
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(40, 60));
+  double cost[2] = {0, 0};
+  for (Mode mode : {Mode::kFixed, Mode::kFlexible}) {
+    const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+    DpSolveReport report;
+    const DpValueFunction v = SolveDp(model, reach, mode, 2, &report);
+    const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), v);
+    ASSERT_TRUE(run.feasible) << ToString(mode) << ": " << run.reason;
+    EXPECT_TRUE(std::isfinite(TerminalPenalty(run.terminal, cfg.bounds, mode)));
+    EXPECT_GT(report.value_memory_bytes, 0u);
+    cost[mode == Mode::kFlexible] = run.fuel_g + run.terminal_penalty_g;
+  }
+  EXPECT_LE(cost[1], cost[0] + 0.05) << "flexible " << cost[1] << " fixed " << cost[0];
+}
+
+TEST(DpTest, ThreadCountDoesNotChangeValues) {
+  ProblemConfig cfg;
+  cfg.dp.dx_step_m = 0.5;
+  cfg.dp.dv_step_mps = 0.5;
+  cfg.dp.soc_step = 0.005;
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(30, 34));
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  const DpValueFunction a = SolveDp(model, reach, Mode::kFlexible, 1, nullptr);
+  const DpValueFunction b = SolveDp(model, reach, Mode::kFlexible, 2, nullptr);
+  const DpGrid& g = a.grid();
+  for (int k = 0; k < model.steps(); ++k) {
+    for (std::size_t i = 0; i < g.dx_m.size(); ++i) {
+      for (std::size_t j = 0; j < g.dv_mps.size(); ++j) {
+        for (int s = 0; s < g.nsoc; ++s) {
+          const double x = a.At(k, i, j, s);
+          const double y = b.At(k, i, j, s);
+          ASSERT_TRUE(x == y || (std::isinf(x) && std::isinf(y)));
+        }
+      }
+    }
+  }
+}
+
+// kappa: ending 1 % of SoC higher costs fuel; the fitted slope is positive and of the
+// physically expected size (1 unit SoC = V Q = 4.73 MJ; at about 230 g/kWh and 80 % charging
+// efficiency, roughly 380 g; DESIGN.md's "1 % of SoC is about 3 g").
+TEST(KappaTest, FittedSlopeIsPhysical) {
+  const KappaFit fit = FitKappa(ProblemConfig{}, PriusEngine(), UddsWindow(0, 200),
+                                DefaultKappaTargets(ProblemConfig{}));
+  ASSERT_TRUE(fit.ok);
+  EXPECT_GE(fit.final_soc.size(), 4u);
+  EXPECT_GT(fit.kappa_g_per_unit_soc, 150.0);
+  EXPECT_LT(fit.kappa_g_per_unit_soc, 600.0);
+  EXPECT_GT(fit.r_squared, 0.9);
+}
+
+TEST(KappaTest, LineFitByHand) {
+  const KappaFit f = FitLine({0.58, 0.60, 0.62}, {10.0, 16.0, 22.0});
+  ASSERT_TRUE(f.ok);
+  EXPECT_NEAR(f.kappa_g_per_unit_soc, 300.0, 1e-9);
+  EXPECT_NEAR(f.r_squared, 1.0, 1e-12);
+  EXPECT_FALSE(FitLine({0.6}, {1.0}).ok);
+  EXPECT_NEAR(CompensatedFuel_g(10.0, 300.0, 0.59, 0.60), 13.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace powerflex
