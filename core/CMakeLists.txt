@@ -7,5 +7,7 @@ target_include_directories(powerflex_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(powerflex_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+# Eigen must not parallelise products on its own: results must not depend on thread counts.
+target_compile_definitions(powerflex_core PUBLIC EIGEN_DONT_PARALLELIZE)
 set_target_properties(powerflex_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 powerflex_set_warnings(powerflex_core)

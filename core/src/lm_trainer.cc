@@ -1,20 +1,19 @@
 #include "powerflex/core/lm_trainer.h"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
-
-#include <Eigen/Cholesky>
 
 namespace powerflex {
 namespace internal {
 namespace {
 
 // Guards of the file comment in lm_trainer.h.
-constexpr double kMuMin = 1e-20;             // floor of mu after an accepted step (trainbr)
-constexpr double kSumSquaresFloor = 1e-20;   // E_D >= this * n, E_W >= this * P
-constexpr double kMinAlpha = 1e-300;         // alpha >= this
+constexpr double kMuMin = 1e-20;            // floor of mu after an accepted step (trainbr)
+constexpr double kSumSquaresFloor = 1e-20;  // E_D >= this * n, E_W >= this * P
+constexpr double kMinAlpha = 1e-300;        // alpha >= this
 
 std::string Num(double x) {
   std::ostringstream os;
@@ -56,8 +55,7 @@ bool EffectiveParams(const Eigen::MatrixXd& gram, double alpha, double beta,
   llt->matrixL().solveInPlace(*scratch);
   const double trace = scratch->squaredNorm();
   if (!std::isfinite(trace)) return false;
-  *gamma = std::clamp(static_cast<double>(P) - 2.0 * alpha * trace, 0.0,
-                      static_cast<double>(P));
+  *gamma = std::clamp(static_cast<double>(P) - 2.0 * alpha * trace, 0.0, static_cast<double>(P));
   return true;
 }
 
@@ -74,8 +72,8 @@ void AlphaBetaFromGamma(double gamma, double e_d, double e_w, Eigen::Index n, Ei
 }
 
 void CheckData(const Eigen::Ref<const Eigen::MatrixXd>& X,
-               const Eigen::Ref<const Eigen::VectorXd>& y, const char* x_name,
-               const char* y_name, int inputs) {
+               const Eigen::Ref<const Eigen::VectorXd>& y, const char* x_name, const char* y_name,
+               int inputs) {
   if (X.cols() > 0 && X.rows() != inputs) {
     throw std::invalid_argument(std::string("TrainLm: ") + x_name + " has " +
                                 std::to_string(X.rows()) + " rows, the network has " +
@@ -145,9 +143,9 @@ const char* ToString(FitSummary::Termination termination) {
 
 std::string FitSummary::BriefReport() const {
   std::ostringstream os;
-  os << "LM: " << ToString(termination) << " after " << iterations
-     << " iterations, train RMSE " << train_rmse << ", holdout RMSE " << holdout_rmse
-     << ", effective params " << effective_params << ", alpha " << alpha << ", beta " << beta;
+  os << "LM: " << ToString(termination) << " after " << iterations << " iterations, train RMSE "
+     << train_rmse << ", holdout RMSE " << holdout_rmse << ", effective params " << effective_params
+     << ", alpha " << alpha << ", beta " << beta;
   return os.str();
 }
 
@@ -171,8 +169,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   const Eigen::Index P = net->num_params();
   const MlpNormalization& norm = net->normalization();
   // Targets in normalised output space.
-  const Eigen::VectorXd t =
-      ((y_train.array() - norm.output_offset) / norm.output_scale).matrix();
+  const Eigen::VectorXd t = ((y_train.array() - norm.output_offset) / norm.output_scale).matrix();
 
   MlpWorkspace ws(*net, n);
   Eigen::VectorXd y_norm(n);
@@ -199,8 +196,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   double beta = 1.0;
   double gamma = static_cast<double>(P);
   if (options.bayesian) {
-    // Foresee and Hagan step 0: gamma = P; beta = 1 (trainbr's rule) if n <= P.
-    beta = 1.0;
+    // Foresee and Hagan step 0: gamma = P; beta stays 1 (trainbr's rule) if n <= P.
     internal::AlphaBetaFromGamma(gamma, e_d, e_w, n, P, &alpha, &beta);
   }
   double F = beta * e_d + alpha * e_w;
@@ -279,8 +275,8 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   if (X_holdout.cols() > 0) {
     Eigen::VectorXd y_pred(X_holdout.cols());
     net->Evaluate(X_holdout, y_pred, &ws);
-    summary.holdout_rmse = std::sqrt((y_pred - y_holdout).squaredNorm() /
-                                     static_cast<double>(X_holdout.cols()));
+    summary.holdout_rmse =
+        std::sqrt((y_pred - y_holdout).squaredNorm() / static_cast<double>(X_holdout.cols()));
   }
   return summary;
 }

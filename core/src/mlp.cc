@@ -72,8 +72,8 @@ MlpNormalization NormalizationFromBounds(const Eigen::Ref<const Eigen::VectorXd>
   for (Eigen::Index i = 0; i < lo.size(); ++i) {
     if (hi(i) < lo(i)) {
       throw std::invalid_argument("NormalizationFromBounds: input " + std::to_string(i) +
-                                  " has hi = " + internal::Num(hi(i)) + " < lo = " +
-                                  internal::Num(lo(i)));
+                                  " has hi = " + internal::Num(hi(i)) +
+                                  " < lo = " + internal::Num(lo(i)));
     }
     if (!(norm.input_scale(i) > 0.0)) norm.input_scale(i) = 1.0;  // degenerate box side
   }
@@ -136,8 +136,7 @@ std::vector<int> Mlp::hidden() const {
 void Mlp::SetParams(const Eigen::Ref<const Eigen::VectorXd>& params) {
   if (params.size() != num_params()) {
     throw std::invalid_argument("Mlp::SetParams: got " + std::to_string(params.size()) +
-                                " parameters, the network has " +
-                                std::to_string(num_params()));
+                                " parameters, the network has " + std::to_string(num_params()));
   }
   params_ = params;
 }
@@ -181,8 +180,8 @@ void Mlp::set_normalization(const MlpNormalization& normalization) {
   auto check_size = [n](const Eigen::VectorXd& v, const char* name) {
     if (v.size() != 0 && v.size() != n) {
       throw std::invalid_argument(std::string("MlpNormalization.") + name + " has size " +
-                                  std::to_string(v.size()) + ": must be 0 or inputs = " +
-                                  std::to_string(n));
+                                  std::to_string(v.size()) +
+                                  ": must be 0 or inputs = " + std::to_string(n));
     }
   };
   check_size(normalization.input_offset, "input_offset");
@@ -192,14 +191,12 @@ void Mlp::set_normalization(const MlpNormalization& normalization) {
   if (norm.input_scale.size() == 0) norm.input_scale = Eigen::VectorXd::Ones(n);
   for (Eigen::Index i = 0; i < n; ++i) {
     if (!std::isfinite(norm.input_offset(i))) {
-      throw std::invalid_argument("MlpNormalization.input_offset[" + std::to_string(i) +
-                                  "] = " + internal::Num(norm.input_offset(i)) +
-                                  ": must be finite");
+      throw std::invalid_argument("MlpNormalization.input_offset[" + std::to_string(i) + "] = " +
+                                  internal::Num(norm.input_offset(i)) + ": must be finite");
     }
     if (!std::isfinite(norm.input_scale(i)) || norm.input_scale(i) == 0.0) {
-      throw std::invalid_argument("MlpNormalization.input_scale[" + std::to_string(i) +
-                                  "] = " + internal::Num(norm.input_scale(i)) +
-                                  ": must be finite and != 0");
+      throw std::invalid_argument("MlpNormalization.input_scale[" + std::to_string(i) + "] = " +
+                                  internal::Num(norm.input_scale(i)) + ": must be finite and != 0");
     }
   }
   if (!std::isfinite(norm.output_offset)) {
@@ -208,8 +205,7 @@ void Mlp::set_normalization(const MlpNormalization& normalization) {
   }
   if (!std::isfinite(norm.output_scale) || norm.output_scale == 0.0) {
     throw std::invalid_argument("MlpNormalization.output_scale = " +
-                                internal::Num(norm.output_scale) +
-                                ": must be finite and != 0");
+                                internal::Num(norm.output_scale) + ": must be finite and != 0");
   }
   normalization_ = std::move(norm);
 }
@@ -319,8 +315,7 @@ Eigen::VectorXd Mlp::InputGradient(const Eigen::Ref<const Eigen::VectorXd>& x) c
     g.array() *= 1.0 - ws.activations_[kk].col(0).array().square();
     g = W(k - 1).transpose() * g;
   }
-  return (normalization_.output_scale * g.array() / normalization_.input_scale.array())
-      .matrix();
+  return (normalization_.output_scale * g.array() / normalization_.input_scale.array()).matrix();
 }
 
 void Mlp::InitializeNguyenWidrow(std::uint64_t seed) {
@@ -342,8 +337,7 @@ void Mlp::InitializeNguyenWidrow(std::uint64_t seed) {
     }
     const Eigen::Index S = w.rows();
     const Eigen::Index R = w.cols();
-    const double magnitude =
-        0.7 * std::pow(static_cast<double>(S), 1.0 / static_cast<double>(R));
+    const double magnitude = 0.7 * std::pow(static_cast<double>(S), 1.0 / static_cast<double>(R));
     for (Eigen::Index j = 0; j < R; ++j) {
       for (Eigen::Index i = 0; i < S; ++i) w(i, j) = rng.Uniform(-1.0, 1.0);
     }

@@ -79,6 +79,8 @@ void VisitFields(Config& c, Visitor& visit) {
   visit("adp", "warm_start", a.warm_start);
   visit("adp", "holdout_fraction", a.holdout_fraction);
   visit("adp", "refine_w_e", a.refine_w_e);
+  visit("adp", "clamp_nonnegative", a.clamp_nonnegative);
+  visit("adp", "target_log_scale_g", a.target_log_scale_g);
   visit("adp", "seed", a.seed);
 
   visit("fuel_comp", "kappa_g_per_unit_soc", c.fuel_comp.kappa_g_per_unit_soc);

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -11,8 +12,6 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
-
 #include "powerflex/core/mlp.h"
 #include "powerflex/core/rng.h"
 #include "test_util.h"
@@ -20,8 +19,8 @@
 namespace powerflex {
 namespace {
 
-using ::testing::HasSubstr;
 using test::CompareMatrices;
+using ::testing::HasSubstr;
 using Termination = FitSummary::Termination;
 
 constexpr double kPi = 3.14159265358979323846;
@@ -96,10 +95,8 @@ TEST(LmTrainerOptionsTest, MessagesNameFieldValueAndConstraint) {
   };
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const std::vector<Case> cases{
-      {[](LmTrainerOptions* o) { o->max_iterations = -1; }, "max_iterations = -1",
-       "[0, 10000000]"},
-      {[](LmTrainerOptions* o) { o->param_change_tol = -0.5; }, "param_change_tol = -0.5",
-       ">= 0"},
+      {[](LmTrainerOptions* o) { o->max_iterations = -1; }, "max_iterations = -1", "[0, 10000000]"},
+      {[](LmTrainerOptions* o) { o->param_change_tol = -0.5; }, "param_change_tol = -0.5", ">= 0"},
       {[nan](LmTrainerOptions* o) { o->param_change_tol = nan; }, "param_change_tol = nan",
        "finite"},
       {[](LmTrainerOptions* o) { o->min_gradient = -1; }, "min_gradient = -1", ">= 0"},
@@ -133,8 +130,7 @@ TEST(TrainLmTest, RejectsBadArguments) {
     EXPECT_THAT(e.what(), HasSubstr("mu_decrease = 3"));
   }
   const LmTrainerOptions options;
-  EXPECT_THROW(TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, options, nullptr),
-               std::invalid_argument);
+  EXPECT_THROW(TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, options, nullptr), std::invalid_argument);
   try {
     TrainLm(X.topRows(2), y, kNoHoldoutX, kNoHoldoutY, options, &net);
     FAIL() << "expected an exception";
@@ -202,7 +198,7 @@ TEST(TrainLmTest, PlainLmRecoversAffineFunction) {
 // shifted tanh curves); ten units therefore admit a fit well below 1e-3. We allow 5e-3
 // (0.6 % of the target standard deviation, 0.83) for an optimiser that stops at 200
 // iterations short of the best fit; a broken gradient, step or regularisation update leaves
-// errors of 0.05 or more (a linear fit has RMSE 0.29).
+// errors of 0.05 or more (the best affine fit has RMSE 0.30).
 TEST(TrainLmTest, FitsSmoothFunction) {
   const Eigen::MatrixXd X = UniformSamples(3, 400, -1.0, 1.0, 10);
   const Eigen::VectorXd y = SmoothFunction(X);
@@ -226,11 +222,11 @@ TEST(TrainLmTest, FitsSmoothFunction) {
 
 // Noisy targets (sigma = 0.1) from the smooth function, 100 training samples and a 3-15-1
 // network with 76 parameters. An estimator with gamma well-determined parameters has an
-// expected held-out RMSE of about sigma * sqrt(1 + gamma / n) plus its bias: about 1.1 to
-// 1.2 sigma for the 20-30 parameters Bayesian regularisation should keep; we allow 1.35
-// sigma. Plain LM uses (nearly) all 76 parameters on 100 samples and fits the noise, which
-// sqrt(1 + 76 / 100) = 1.33 sigma bounds only from below; Bayesian regularisation must do
-// better. Three initialisations, each of which must pass.
+// expected held-out RMSE of about sigma * sqrt(1 + gamma / n) plus its bias; for the
+// gamma < 0.6 P = 45.6 required below that is at most 1.2 sigma, and we allow 1.35 sigma for
+// the bias and the finite holdout set. Plain LM uses (nearly) all 76 parameters on 100
+// samples and fits the noise, for which sqrt(1 + 76 / 100) = 1.33 sigma is only a lower
+// bound; Bayesian regularisation must do better. Three initialisations, each must pass.
 TEST(TrainLmTest, BayesianRegularizationDoesNotOverfit) {
   const double sigma = 0.1;
   const Eigen::MatrixXd X = UniformSamples(3, 100, -1.0, 1.0, 20);
@@ -257,6 +253,33 @@ TEST(TrainLmTest, BayesianRegularizationDoesNotOverfit) {
         << br.BriefReport();
     // Plain LM fits the training noise: its training error is below the noise level.
     EXPECT_LT(lm.train_rmse, sigma) << lm.BriefReport();
+  }
+}
+
+// More parameters than samples (3-8-8-1: 113 parameters, 80 noisy samples). This is where
+// the initial estimate beta = (n - P) / (2 E_D) is undefined; with trainbr's rule (beta = 1)
+// the fit must not collapse to a constant (RMSE 0.83 against the noise-free function, the
+// target's standard deviation) nor stop at an affine fit (0.30: the x0^2 term is missed).
+// 0.2 requires the curvature; plain LM interpolates the noise and must do worse.
+TEST(TrainLmTest, BayesianRegularizationWithMoreParametersThanSamples) {
+  const double sigma = 0.1;
+  const Eigen::MatrixXd X = UniformSamples(3, 80, -1.0, 1.0, 80);
+  const Eigen::VectorXd y = SmoothFunction(X) + GaussianNoise(80, sigma, 81);
+  const Eigen::MatrixXd X_hold = UniformSamples(3, 1000, -1.0, 1.0, 82);
+  const Eigen::VectorXd f_hold = SmoothFunction(X_hold);
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    Mlp bayes = MakeNet({8, 8}, y, seed);
+    Mlp plain = bayes;
+    ASSERT_GT(bayes.num_params(), X.cols());
+    const FitSummary br = TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, LmTrainerOptions{}, &bayes);
+    LmTrainerOptions plain_options;
+    plain_options.bayesian = false;
+    TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, plain_options, &plain);
+    const double br_error = Rmse(Predict(bayes, X_hold), f_hold);
+    EXPECT_LT(br_error, 0.2) << br.BriefReport();
+    EXPECT_LT(br_error, Rmse(Predict(plain, X_hold), f_hold)) << br.BriefReport();
+    EXPECT_GT(br.effective_params, 5.0) << br.BriefReport();
+    EXPECT_LT(br.effective_params, static_cast<double>(X.cols())) << br.BriefReport();
   }
 }
 
@@ -297,10 +320,9 @@ TEST(TrainLmTest, BayesianHyperparametersAreSelfConsistentAtConvergence) {
     probe.mutable_params()(k) = net.params()(k);
     J.col(k) = (plus - minus) / (2 * h);
   }
-  const Eigen::MatrixXd H = 2 * summary.beta * J.transpose() * J +
-                            2 * summary.alpha * Eigen::MatrixXd::Identity(P, P);
-  const double gamma =
-      static_cast<double>(P) - 2 * summary.alpha * H.inverse().trace();
+  const Eigen::MatrixXd H =
+      2 * summary.beta * J.transpose() * J + 2 * summary.alpha * Eigen::MatrixXd::Identity(P, P);
+  const double gamma = static_cast<double>(P) - 2 * summary.alpha * H.inverse().trace();
   EXPECT_NEAR(summary.effective_params, gamma, 1e-6 * static_cast<double>(P));
   EXPECT_NEAR(summary.alpha, summary.effective_params / (2 * e_w), 1e-10 * summary.alpha);
   EXPECT_NEAR(summary.beta, (static_cast<double>(n) - summary.effective_params) / (2 * e_d),

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <Eigen/Core>
 #include <atomic>
 #include <cerrno>
 #include <cmath>
@@ -12,8 +13,6 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "powerflex/core/rng.h"
 #include "test_util.h"
@@ -51,8 +50,11 @@
 namespace powerflex::test {
 namespace {
 std::atomic<bool> g_count_allocations{false};
-std::atomic<long> g_allocations{0};
+std::atomic<std::int64_t> g_allocations{0};
 }  // namespace
+
+/// Where the positive control's pointers escape to.
+std::atomic<const void*> g_escape{nullptr};
 
 void NoteAllocation() {
   if (g_count_allocations.load(std::memory_order_relaxed)) {
@@ -70,7 +72,7 @@ class AllocationCounter {
   ~AllocationCounter() { g_count_allocations.store(false); }
   AllocationCounter(const AllocationCounter&) = delete;
   AllocationCounter& operator=(const AllocationCounter&) = delete;
-  long count() const { return g_allocations.load(); }
+  std::int64_t count() const { return g_allocations.load(); }
 };
 
 }  // namespace powerflex::test
@@ -117,8 +119,8 @@ int posix_memalign(void** out, std::size_t alignment, std::size_t size) noexcept
 namespace powerflex {
 namespace {
 
-using ::testing::HasSubstr;
 using test::CompareMatrices;
+using ::testing::HasSubstr;
 
 // Uniform [lo, hi) matrix, entry (i, j) from its own counter, so it does not depend on order.
 Eigen::MatrixXd RandomMatrix(Eigen::Index rows, Eigen::Index cols, double lo, double hi,
@@ -150,8 +152,8 @@ struct Shape {
 };
 
 const std::vector<Shape>& TestShapes() {
-  static const std::vector<Shape> shapes{
-      {3, {}}, {3, {1}}, {3, {6}}, {3, {5, 4}}, {2, {3, 4, 2}}, {3, {2, 3, 2, 3}}};
+  static const std::vector<Shape> shapes{{3, {}},     {3, {1}},       {3, {6}},
+                                         {3, {5, 4}}, {2, {3, 4, 2}}, {3, {2, 3, 2, 3}}};
   return shapes;
 }
 
@@ -167,7 +169,7 @@ TEST(MlpTest, SizesAndLayout) {
     EXPECT_EQ(net.num_layers(), static_cast<int>(shape.hidden.size()) + 1);
     Eigen::Index expected_params = 0;
     for (std::size_t l = 0; l + 1 < sizes.size(); ++l) {
-      expected_params += sizes[l + 1] * (sizes[l] + 1);
+      expected_params += Eigen::Index{sizes[l + 1]} * (sizes[l] + 1);
     }
     ASSERT_EQ(net.num_params(), expected_params);
     EXPECT_TRUE(net.params().isZero(0.0));
@@ -227,8 +229,8 @@ TEST(MlpTest, MutableViewsWriteIntoFlatVector) {
 TEST(MlpTest, ConstructorRejectsBadSizes) {
   EXPECT_THROW(Mlp(0, {3}), std::invalid_argument);
   try {
-    Mlp(3, {4, 0});
-    FAIL() << "expected an exception";
+    const Mlp net(3, {4, 0});
+    FAIL() << "expected an exception, got a network with " << net.num_params() << " params";
   } catch (const std::invalid_argument& e) {
     EXPECT_THAT(e.what(), HasSubstr("hidden[1] = 0"));
   }
@@ -255,8 +257,7 @@ TEST(MlpTest, HandComputedOneHiddenUnit) {
   norm.output_offset = oo;
   norm.output_scale = os;
   net.set_normalization(norm);
-  const double y_norm =
-      v * std::tanh(w0 * (x(0) - c0) / s0 + w1 * (x(1) - c1) / s1 + b1) + b2;
+  const double y_norm = v * std::tanh(w0 * (x(0) - c0) / s0 + w1 * (x(1) - c1) / s1 + b1) + b2;
   EXPECT_NEAR(net.Evaluate(x), oo + os * y_norm, 1e-13);
   MlpWorkspace ws;
   Eigen::VectorXd out(1);
@@ -386,11 +387,13 @@ TEST(MlpTest, InputGradientMatchesCentralDifferences) {
 TEST(MlpTest, RepeatedEvaluationDoesNotAllocate) {
   if (!POWERFLEX_TEST_COUNT_MALLOC) GTEST_SKIP() << "allocation hooks unavailable here";
   {
-    // Positive control: the hooks see Eigen's and the standard library's allocations.
+    // Positive control: the hooks see Eigen's and the standard library's allocations. The
+    // pointers escape into a global so the compiler cannot elide the allocations.
     test::AllocationCounter counter;
     Eigen::VectorXd v(1000);
     std::vector<int> w(1000);
-    v.setZero();
+    test::g_escape.store(v.data());
+    test::g_escape.store(w.data());
     EXPECT_GE(counter.count(), 2);
   }
   for (const Shape& shape : TestShapes()) {
@@ -399,7 +402,7 @@ TEST(MlpTest, RepeatedEvaluationDoesNotAllocate) {
     Eigen::VectorXd y(64), y_norm(64);
     Eigen::MatrixXd J(64, net.num_params());
     MlpWorkspace ws;
-    net.Evaluate(X, y, &ws);                 // first use: allocates the buffers
+    net.Evaluate(X, y, &ws);                  // first use: allocates the buffers
     net.EvaluateJacobian(X, y_norm, J, &ws);  // first Jacobian: allocates the deltas
     {
       test::AllocationCounter counter;
@@ -472,8 +475,8 @@ TEST(MlpTest, NguyenWidrowRule) {
 
 TEST(MlpTest, NormalizationFromData) {
   Eigen::MatrixXd X(2, 4);
-  X << 1.0, 3.0, 2.0, 5.0,  //
-      7.0, 7.0, 7.0, 7.0;   // constant row: guarded scale 1
+  X << 1.0, 3.0, 2.0, 5.0,                      //
+      7.0, 7.0, 7.0, 7.0;                       // constant row: guarded scale 1
   const Eigen::Vector4d y(1.0, 2.0, 3.0, 6.0);  // mean 3, population variance 3.5
   const MlpNormalization norm = NormalizationFromData(X, y);
   EXPECT_TRUE(CompareMatrices(norm.input_offset, Eigen::Vector2d(3.0, 7.0), 1e-15));

@@ -74,7 +74,7 @@ TEST(DigestTest, ConfigDigestIsTheCanonicalJsonHash) {
   const ProblemConfig c;
   const std::string dump = ConfigToJson(c).dump();
   // Canonical: sorted keys ("adp" first, "hidden_layers" first inside it), no whitespace.
-  EXPECT_EQ(dump.rfind("{\"adp\":{\"hidden_layers\":[8,8],\"holdout_fraction\":0.1,", 0), 0u)
+  EXPECT_EQ(dump.rfind("{\"adp\":{\"clamp_nonnegative\":true,\"hidden_layers\":[8,8],\"holdout_fraction\":0.1,", 0), 0u)
       << dump;
   EXPECT_EQ(dump.find(' '), std::string::npos);
   EXPECT_EQ(ConfigDigest(c), Sha256Hex(dump));

@@ -96,6 +96,8 @@ inline void ExpectSameConfig(const ProblemConfig& a, const ProblemConfig& b) {
   PF_EXPECT_FIELD(adp.warm_start);
   PF_EXPECT_FIELD(adp.holdout_fraction);
   PF_EXPECT_FIELD(adp.refine_w_e);
+  PF_EXPECT_FIELD(adp.clamp_nonnegative);
+  PF_EXPECT_FIELD(adp.target_log_scale_g);
   PF_EXPECT_FIELD(adp.seed);
   PF_EXPECT_FIELD(fuel_comp.kappa_g_per_unit_soc);
 #undef PF_EXPECT_FIELD

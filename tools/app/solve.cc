@@ -12,6 +12,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "powerflex/core/adp.h"
 #include "powerflex/core/dp.h"
 #include "powerflex/core/fuel_compensation.h"
 #include "powerflex/core/reachable_set.h"
@@ -19,6 +20,7 @@
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/digest.h"
 #include "powerflex/io/engine_data_loader.h"
+#include "powerflex/io/model_set_io.h"
 
 namespace powerflex::app {
 namespace {
@@ -85,9 +87,6 @@ EngineMapData LoadBundledEngine(const std::string& data_dir) {
 
 SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   const auto t0 = Clock::now();
-  if (in.method != Method::kDp) {
-    throw std::invalid_argument("method 'adp' is not available in this build");
-  }
   const VehicleModel model(in.config, in.engine, in.cycle);
   const int n = model.steps();
   if (progress) {
@@ -103,11 +102,61 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   const ReachReport r0 = reach.Report(0);
 
   SolveOutput out;
-  DpSolveReport dp_report;
-  StepProgress dp_progress(progress, "dp", n);
-  const DpValueFunction values = SolveDp(model, reach, in.mode, in.threads, &dp_report,
-                                         [&](int k, int) { dp_progress.Update(k); });
-  out.rollout = RunController(model, reach, in.mode, InitialState(in.config, in.mode), values);
+  out.reach_reports.reserve(static_cast<std::size_t>(n) + 1);
+  for (int k = 0; k <= n; ++k) out.reach_reports.push_back(reach.Report(k));
+  std::size_t value_memory = 0;
+  nlohmann::json method_info;
+  if (in.method == Method::kDp) {
+    DpSolveReport dp_report;
+    StepProgress dp_progress(progress, "dp", n);
+    const DpValueFunction values = SolveDp(model, reach, in.mode, in.threads, &dp_report,
+                                           [&](int k, int) { dp_progress.Update(k); });
+    out.rollout = RunController(model, reach, in.mode, InitialState(in.config, in.mode), values);
+    value_memory = dp_report.value_memory_bytes;
+    method_info["dp_nodes_per_step"] = dp_report.nodes_per_step;
+    method_info["dp_reachable_nodes_without_value"] = dp_report.reachable_nodes_without_value;
+  } else {
+    const auto t_train = Clock::now();
+    auto last_line = t_train;
+    AdpModelSet set = TrainAdp(
+        model, reach, in.mode, in.threads, &out.adp_reports,
+        [&](const AdpStepReport& r, int total) {
+          if (!progress) return;
+          const auto now = Clock::now();
+          const int done = total - r.step;
+          if (r.step != 0 && std::chrono::duration<double>(now - last_line).count() < 1.0) return;
+          last_line = now;
+          const double elapsed = std::chrono::duration<double>(now - t_train).count();
+          std::ostringstream os;
+          os << "adp: step " << r.step << " (" << done << "/" << total << "), " << r.samples
+             << " samples (" << r.dropped << " dropped), fit " << ToString(r.fit.termination)
+             << " after " << r.fit.iterations << " it, rmse " << std::setprecision(3)
+             << r.fit.train_rmse << " g (held out " << r.fit.holdout_rmse << " g), ~"
+             << std::fixed << std::setprecision(1) << elapsed * (total - done) / done
+             << " s left";
+          progress(os.str());
+        });
+    out.rollout = RunController(model, reach, in.mode, InitialState(in.config, in.mode), set);
+    value_memory = set.MemoryBytes();
+    double hold = 0.0;
+    double train = 0.0;
+    int dropped = 0;
+    int hold_n = 0;
+    for (const AdpStepReport& r : out.adp_reports) {
+      train += r.fit.train_rmse / n;
+      if (std::isfinite(r.fit.holdout_rmse)) {
+        hold += r.fit.holdout_rmse;
+        ++hold_n;
+      }
+      dropped += r.dropped;
+    }
+    method_info["model_digest"] = io::ModelSetDigest(set);
+    method_info["adp_samples_per_step"] = in.config.adp.samples_per_step;
+    method_info["adp_dropped_samples"] = dropped;
+    method_info["adp_mean_train_rmse_g"] = train;
+    method_info["adp_mean_holdout_rmse_g"] = hold_n > 0 ? hold / hold_n : -1.0;
+    out.model_set = std::make_shared<AdpModelSet>(std::move(set));
+  }
 
   // Eq. (37).
   double kappa = 0.0;
@@ -145,9 +194,8 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   s["kappa_source"] = kappa_source;
   s["feasible"] = ro.feasible;
   if (!ro.feasible) s["reason"] = ro.reason;
-  s["value_memory_bytes"] = dp_report.value_memory_bytes;
-  s["dp_nodes_per_step"] = dp_report.nodes_per_step;
-  s["dp_reachable_nodes_without_value"] = dp_report.reachable_nodes_without_value;
+  s["value_memory_bytes"] = value_memory;
+  for (auto it = method_info.begin(); it != method_info.end(); ++it) s[it.key()] = it.value();
   s["reach_r0_cells"] = r0.cells;
   s["reach_r0_area_m_mps"] = r0.area_m_mps;
   s["reach_r0_soc"] = {r0.soc_min, r0.soc_max};
@@ -178,6 +226,36 @@ void WriteSolveOutputs(const std::string& dir, const SolveOutput& output) {
   std::filesystem::create_directories(dir, ec);
   if (ec) throw std::runtime_error(dir + ": cannot create directory: " + ec.message());
   WriteTrajectoryCsv(dir + "/trajectory.csv", output.rollout);
+  {
+    const std::string path = dir + "/reach.csv";
+    std::ofstream f(path);
+    if (!f) throw std::runtime_error(path + ": cannot open for writing");
+    f << "step,cells,area_m_mps,mean_soc_width,volume,soc_min,soc_max\n" << std::setprecision(10);
+    for (const ReachReport& r : output.reach_reports) {
+      f << r.step << ',' << r.cells << ',' << r.area_m_mps << ',' << r.mean_soc_width << ','
+        << r.volume << ',' << r.soc_min << ',' << r.soc_max << '\n';
+    }
+  }
+  if (!output.adp_reports.empty()) {
+    const std::string path = dir + "/fits.csv";
+    std::ofstream f(path);
+    if (!f) throw std::runtime_error(path + ": cannot open for writing");
+    f << "step,samples,dropped,iterations,termination,train_rmse_g,holdout_rmse_g,"
+         "effective_params,target_min_g,target_mean_g,target_max_g,targets_s,fit_s\n"
+      << std::setprecision(10);
+    for (auto it = output.adp_reports.rbegin(); it != output.adp_reports.rend(); ++it) {
+      const AdpStepReport& r = *it;
+      f << r.step << ',' << r.samples << ',' << r.dropped << ',' << r.fit.iterations << ','
+        << ToString(r.fit.termination) << ',' << r.fit.train_rmse << ',' << r.fit.holdout_rmse
+        << ',' << r.fit.effective_params << ',' << r.target_min << ',' << r.target_mean << ','
+        << r.target_max << ',' << r.targets_s << ',' << r.fit_s << '\n';
+    }
+  }
+  if (output.model_set) {
+    io::SaveModelSetJson(dir + "/model_set.json", *output.model_set,
+                         output.summary.value("config_digest", ""),
+                         output.summary.value("cycle_digest", ""));
+  }
   const std::string path = dir + "/summary.json";
   std::ofstream f(path);
   if (!f) throw std::runtime_error(path + ": cannot open for writing");

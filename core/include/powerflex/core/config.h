@@ -108,6 +108,15 @@ struct AdpOptions {
   bool warm_start = true;                   ///< start phi_k from phi_{k+1}
   double holdout_fraction = 0.1;            ///< share of samples kept for the held-out error, [0, 0.5]
   bool refine_w_e = false;                  ///< golden-section refinement of the best w_e
+  /// phi_k(X) = max(0, net(X)). Every stage cost and psi are >= 0, so V* >= 0; without the
+  /// clamp the min over ~1000 candidates picks the networks' negative ripples on the zero-cost
+  /// plateau and the bias compounds backward (measured: a third of the targets < 0, down to
+  /// -11 g on UDDS 0-60 s).
+  bool clamp_nonnegative = true;
+  /// > 0: the networks fit z = log(1 + V / scale) and phi = scale * (exp(z) - 1), which
+  /// compresses the terminal penalty's steep walls (up to gamma) so the interior, where the
+  /// decisions are made, is fitted finely. 0: fit V itself. g, [0, 1000].
+  double target_log_scale_g = 0.0;
   std::uint64_t seed = 1;                   ///< seeds samples and initial weights
   bool IsValid(std::string* error) const;
 };

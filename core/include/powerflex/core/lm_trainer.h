@@ -10,27 +10,27 @@
 //   (H + mu I) dp = -grad F,  H = 2 beta J^T J + 2 alpha I  (Gauss-Newton Hessian),
 // with J = d y_norm / d params. A step is accepted if it lowers F (then mu *= mu_decrease),
 // otherwise mu *= mu_increase and the step is recomputed. After each accepted step, with J
-// and H at the new parameters and the old alpha, beta:
+// and H at the new parameters and the old alpha, beta (as trainbr):
 //   gamma = P - 2 alpha tr(H^-1),  alpha = gamma / (2 E_W),  beta = (n - gamma) / (2 E_D),
-// (P parameters, n samples; initially gamma = P). Guards:
+// with P parameters and n samples. Initially (Foresee and Hagan's step 0) gamma = P, and
+// beta = 1 if n <= P (trainbr's rule; (n - P) / (2 E_D) would be <= 0). Guards:
 //   - gamma is clamped to [0, P] (rounding in the trace can push it a hair outside);
-//   - n - gamma is floored at 1 (at least one residual degree of freedom for the noise
-//     estimate; mathematically gamma < min(n, P), but with n <= P it can reach n);
+//   - beta keeps its value if n - gamma <= 0 (gamma < rank(J) <= n holds exactly, so this
+//     only catches rounding);
 //   - E_D is floored at 1e-20 * n and E_W at 1e-20 * P (RMS 1e-10 in normalised units), so
-//     an exact fit or all-zero parameters do not divide by zero;
-//   - alpha is floored at 1e-300 (gamma = 0 would make it 0);
+//     an exact fit or all-zero parameters do not divide by zero; alpha is floored at 1e-300;
 //   - if H is numerically not positive definite (Cholesky fails), alpha, beta and gamma keep
 //     their previous values;
 //   - a trial step whose Cholesky fails, or whose F is not finite, counts as rejected.
-// Serial and deterministic: no OpenMP, and no Eigen product that Eigen parallelises (only its
-// general matrix-matrix product is); the same inputs give bit-identical results on the same
-// build and machine.
-
-#include <cmath>
-#include <limits>
-#include <string>
+// Serial and deterministic: no OpenMP, no Eigen general matrix-matrix product (the only
+// product Eigen parallelises), J^T J by column dot products; the same inputs give
+// bit-identical results for the same build on the same machine. (Eigen's blocked Cholesky
+// picks its kernel blocking from the detected cache sizes; on another machine it could in
+// principle round differently.)
 
 #include <Eigen/Core>
+#include <limits>
+#include <string>
 
 #include "powerflex/core/mlp.h"
 

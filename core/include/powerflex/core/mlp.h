@@ -8,10 +8,9 @@
 // one sample per column and reuse the buffers of an MlpWorkspace, so repeated evaluation does
 // not allocate.
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace powerflex {
 

@@ -9,9 +9,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include <memory>
+#include <vector>
+
+#include "powerflex/core/adp.h"
 #include "powerflex/core/config.h"
 #include "powerflex/core/controller.h"
 #include "powerflex/core/drive_cycle.h"
+#include "powerflex/core/reachable_set.h"
 #include "powerflex/core/engine_map.h"
 #include "powerflex/core/terminal_penalty.h"
 
@@ -38,6 +43,9 @@ using ProgressSink = std::function<void(const std::string& line)>;
 
 struct SolveOutput {
   RolloutResult rollout;
+  std::vector<ReachReport> reach_reports;     ///< k = 0 .. N
+  std::vector<AdpStepReport> adp_reports;     ///< ADP only, k = N-1 .. 0
+  std::shared_ptr<AdpModelSet> model_set;     ///< ADP only
   nlohmann::json summary;   ///< the summary.json object
 };
 

@@ -1,0 +1,113 @@
+#pragma once
+// Customised ADP (DESIGN.md section 3): Algorithm 1 trains phi_{N-1} .. phi_0 backward in
+// time inside the reachable sets, with Bellman targets from Eq. (36); Algorithm 2 is
+// RunController (controller.h) with the trained set as the cost-to-go.
+//
+// The pieces are separate so the distributed service runs exactly the same arithmetic:
+// DrawSamples (coordinator), ComputeBellmanTargets (workers), FitStep (coordinator). TrainAdp
+// strings them together in one process. Every result is a pure function of (config, cycle,
+// seed): samples are seeded per (step, index), targets are computed per sample, fits are
+// serial, so the models do not depend on threads, workers or arrival order.
+
+#include <Eigen/Dense>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <vector>
+
+#include "powerflex/core/controller.h"
+#include "powerflex/core/lm_trainer.h"
+#include "powerflex/core/mlp.h"
+
+namespace powerflex {
+
+/// phi_0 .. phi_{N-1} for one mode (phi_N = psi exactly, never a network). In fixed mode the
+/// networks take [SoC] only; in flexible mode [dx, dv, SoC].
+class AdpModelSet final : public CostToGo {
+ public:
+  AdpModelSet() = default;
+  /// clamp_nonnegative: see AdpOptions::clamp_nonnegative.
+  /// clamp_nonnegative, log_scale_g: see AdpOptions.
+  AdpModelSet(Mode mode, int steps, bool clamp_nonnegative = true, double log_scale_g = 0.0);
+  bool clamp_nonnegative() const { return clamp_nonnegative_; }
+  double log_scale_g() const { return log_scale_g_; }
+
+  Mode mode() const { return mode_; }
+  int steps() const { return static_cast<int>(nets_.size()); }
+  bool Has(int k) const { return k >= 0 && k < steps() && nets_[static_cast<std::size_t>(k)].has_value(); }
+  bool Complete() const;
+  const Mlp& net(int k) const { return *nets_[static_cast<std::size_t>(k)]; }
+  const FitSummary& fit(int k) const { return fits_[static_cast<std::size_t>(k)]; }
+  void Set(int k, Mlp net, const FitSummary& fit);
+
+  /// phi_k of each column; thread-safe (one workspace per thread).
+  void Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
+                Eigen::Ref<Eigen::VectorXd> out) const override;
+
+  /// Bytes of the parameters and normalisations (the paper's memory comparison).
+  std::size_t MemoryBytes() const;
+
+  /// Network inputs of a mode: 1 ([SoC]) or 3.
+  static int Inputs(Mode mode) { return mode == Mode::kFixed ? 1 : 3; }
+
+ private:
+  Mode mode_ = Mode::kFlexible;
+  bool clamp_nonnegative_ = true;
+  double log_scale_g_ = 0.0;
+  std::vector<std::optional<Mlp>> nets_;
+  std::vector<FitSummary> fits_;
+};
+
+/// The h training states of step k (3 x h), sample l seeded by (seed, k, l).
+Eigen::Matrix3Xd DrawSamples(const ReachableSets& reach, int k, int h, std::uint64_t seed);
+
+/// Status of one Bellman target.
+enum class TargetStatus : std::uint8_t {
+  kOk = 0,
+  kNoAdmissibleInput = 1,  ///< no grid input keeps the state in R(k+1) (the sample is dropped)
+  kNonFinite = 2,          ///< the best cost was not finite (phi_{k+1} returned inf/NaN)
+};
+
+/// Eq. (36) for a batch of states at step k: targets(i) = min over the grid of
+/// dt*fuel + phi_{k+1}(X'), argmin input, status. phi_next is null when k + 1 == N (psi).
+/// Parallel over samples with ParallelFor; each sample's candidates are one batched network
+/// evaluation, so results do not depend on `threads`.
+void ComputeBellmanTargets(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                           int k, const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                           const CostToGo* phi_next, int threads, Eigen::Ref<Eigen::VectorXd> targets,
+                           std::vector<Input>* argmin, std::vector<TargetStatus>* status);
+
+/// Fits phi_k to the valid targets (Algorithm 1 lines 5-10). The last holdout_fraction of the
+/// valid samples (by index) is held out. Inputs are normalised by the state box, the output by
+/// the targets' mean and spread. Initialisation: phi_{k+1} when warm_start and warm is given
+/// (its output layer rescaled so it is the same function under the new normalisation), else
+/// Nguyen-Widrow seeded by (seed, k).
+Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
+            const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+            const Eigen::Ref<const Eigen::VectorXd>& targets,
+            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary);
+
+/// What happened at one step of Algorithm 1.
+struct AdpStepReport {
+  int step = 0;
+  int samples = 0;
+  int dropped = 0;          ///< samples without a valid target
+  FitSummary fit;
+  double target_min = 0.0;
+  double target_mean = 0.0;
+  double target_max = 0.0;
+  double targets_s = 0.0;   ///< wall time of the targets
+  double fit_s = 0.0;       ///< wall time of the fit
+};
+
+using AdpProgress = std::function<void(const AdpStepReport& report, int steps_total)>;
+
+/// Algorithm 1 in one process.
+AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                     int threads, std::vector<AdpStepReport>* reports,
+                     const AdpProgress& progress = {});
+
+/// The LM options Algorithm 1 uses for a config.
+LmTrainerOptions TrainerOptions(const AdpOptions& adp);
+
+}  // namespace powerflex

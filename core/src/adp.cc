@@ -1,0 +1,222 @@
+#include "powerflex/core/adp.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "powerflex/core/check.h"
+#include "powerflex/core/parallel_for.h"
+#include "powerflex/core/rng.h"
+
+namespace powerflex {
+
+AdpModelSet::AdpModelSet(Mode mode, int steps, bool clamp_nonnegative, double log_scale_g)
+    : mode_(mode), clamp_nonnegative_(clamp_nonnegative), log_scale_g_(log_scale_g), nets_(static_cast<std::size_t>(steps)), fits_(static_cast<std::size_t>(steps)) {}
+
+bool AdpModelSet::Complete() const {
+  return std::all_of(nets_.begin(), nets_.end(), [](const auto& n) { return n.has_value(); });
+}
+
+void AdpModelSet::Set(int k, Mlp net, const FitSummary& fit) {
+  PF_CHECK(k >= 0 && k < steps());
+  PF_CHECK(net.inputs() == Inputs(mode_));
+  nets_[static_cast<std::size_t>(k)] = std::move(net);
+  fits_[static_cast<std::size_t>(k)] = fit;
+}
+
+void AdpModelSet::Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
+                           Eigen::Ref<Eigen::VectorXd> out) const {
+  PF_CHECK(Has(k));
+  const Mlp& net = *nets_[static_cast<std::size_t>(k)];
+  thread_local MlpWorkspace ws;
+  if (mode_ == Mode::kFlexible) {
+    net.Evaluate(X, out, &ws);
+  } else {
+    // Fixed demand: the network sees [SoC] only.
+    thread_local Eigen::MatrixXd soc;
+    if (soc.cols() < X.cols()) soc.resize(1, X.cols());
+    soc.leftCols(X.cols()) = X.row(2);
+    net.Evaluate(soc.leftCols(X.cols()), out, &ws);
+  }
+  if (log_scale_g_ > 0.0) {
+    out = log_scale_g_ * out.array().min(50.0).exp() - log_scale_g_;  // inverse of log1p(V/s)
+  }
+  if (clamp_nonnegative_) out = out.cwiseMax(0.0);
+}
+
+std::size_t AdpModelSet::MemoryBytes() const {
+  std::size_t bytes = 0;
+  for (const auto& n : nets_) {
+    if (!n) continue;
+    bytes += static_cast<std::size_t>(n->num_params()) * sizeof(double);
+    bytes += (2 * static_cast<std::size_t>(n->inputs()) + 2) * sizeof(double);  // normalisation
+  }
+  return bytes;
+}
+
+Eigen::Matrix3Xd DrawSamples(const ReachableSets& reach, int k, int h, std::uint64_t seed) {
+  const ReachSampler sampler(reach, k);
+  if (sampler.empty()) return Eigen::Matrix3Xd(3, 0);
+  Eigen::Matrix3Xd X(3, h);
+  for (int l = 0; l < h; ++l) {
+    const State x = sampler.Draw(seed, static_cast<std::uint64_t>(l));
+    X.col(l) << x.dx_m, x.dv_mps, x.soc;
+  }
+  return X;
+}
+
+void ComputeBellmanTargets(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                           int k, const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                           const CostToGo* phi_next, int threads,
+                           Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
+                           std::vector<TargetStatus>* status) {
+  const Eigen::Index n = states.cols();
+  PF_CHECK(targets.size() == n);
+  PF_CHECK(k + 1 == model.steps() || phi_next != nullptr);
+  argmin->assign(static_cast<std::size_t>(n), Input{});
+  status->assign(static_cast<std::size_t>(n), TargetStatus::kOk);
+  std::vector<CandidateSet> scratch(static_cast<std::size_t>(ThreadCount(threads)));
+  ParallelForWithThread(
+      0, n, threads,
+      [&](int thread, std::int64_t i) {
+        const State x{states(0, i), states(1, i), states(2, i)};
+        const Decision d =
+            Decide(model, reach, mode, k, x, phi_next, &scratch[static_cast<std::size_t>(thread)]);
+        const std::size_t si = static_cast<std::size_t>(i);
+        if (!d.found) {
+          targets(i) = std::numeric_limits<double>::quiet_NaN();
+          (*status)[si] = scratch[static_cast<std::size_t>(thread)].size() == 0
+                              ? TargetStatus::kNoAdmissibleInput
+                              : TargetStatus::kNonFinite;
+          return;
+        }
+        targets(i) = d.cost;  // Eq. (36)
+        (*argmin)[si] = d.u;
+        if (!std::isfinite(d.cost)) (*status)[si] = TargetStatus::kNonFinite;
+      },
+      8);
+}
+
+LmTrainerOptions TrainerOptions(const AdpOptions& adp) {
+  LmTrainerOptions o;
+  o.max_iterations = adp.max_iterations;
+  o.param_change_tol = adp.param_change_tol;
+  o.bayesian = true;
+  return o;
+}
+
+Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
+            const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+            const Eigen::Ref<const Eigen::VectorXd>& targets,
+            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary) {
+  const AdpOptions& adp = config.adp;
+  const int inputs = AdpModelSet::Inputs(mode);
+  std::vector<Eigen::Index> valid;
+  for (Eigen::Index i = 0; i < states.cols(); ++i) {
+    if (status[static_cast<std::size_t>(i)] == TargetStatus::kOk) valid.push_back(i);
+  }
+  const Eigen::Index n_valid = static_cast<Eigen::Index>(valid.size());
+  const Eigen::Index n_hold =
+      static_cast<Eigen::Index>(std::floor(adp.holdout_fraction * static_cast<double>(n_valid)));
+  const Eigen::Index n_train = n_valid - n_hold;
+  if (n_train < 1) {
+    throw std::runtime_error("step " + std::to_string(k) + ": no valid Bellman target to fit");
+  }
+  Eigen::MatrixXd X(inputs, n_valid);
+  Eigen::VectorXd y(n_valid);
+  for (Eigen::Index c = 0; c < n_valid; ++c) {
+    const Eigen::Index i = valid[static_cast<std::size_t>(c)];
+    if (mode == Mode::kFixed) {
+      X(0, c) = states(2, i);
+    } else {
+      X.col(c) = states.col(i);
+    }
+    // The fitted quantity: V, or log(1 + V / s) (V >= 0 by construction; see AdpOptions).
+    y(c) = adp.target_log_scale_g > 0.0 ? std::log1p(std::max(0.0, targets(i)) / adp.target_log_scale_g)
+                                        : targets(i);
+  }
+  const ProblemBounds& b = config.bounds;
+  Eigen::VectorXd lo(inputs);
+  Eigen::VectorXd hi(inputs);
+  if (mode == Mode::kFixed) {
+    lo << b.soc.lo;
+    hi << b.soc.hi;
+  } else {
+    lo << b.dx_m.lo, b.dv_mps.lo, b.soc.lo;
+    hi << b.dx_m.hi, b.dv_mps.hi, b.soc.hi;
+  }
+  const MlpNormalization norm = NormalizationFromBounds(lo, hi, y.head(n_train));
+
+  Mlp net(inputs, adp.hidden_layers);
+  if (adp.warm_start && warm != nullptr && warm->layer_sizes() == net.layer_sizes()) {
+    // phi_{k+1} as the starting point, rewritten for this step's output normalisation:
+    // y = off_old + sc_old (W h + b) = off_new + sc_new (W' h + b').
+    net.SetParams(warm->params());
+    const double sc_old = warm->normalization().output_scale;
+    const double off_old = warm->normalization().output_offset;
+    const int last = net.num_layers() - 1;
+    net.mutable_W(last) *= sc_old / norm.output_scale;
+    net.mutable_b(last) = (net.b(last).array() * sc_old + off_old - norm.output_offset) /
+                          norm.output_scale;
+  } else {
+    net.InitializeNguyenWidrow(Mix64(adp.seed ^ Mix64(static_cast<std::uint64_t>(k) + 0x1f17)));
+  }
+  net.set_normalization(norm);
+  const FitSummary fit = TrainLm(X.leftCols(n_train), y.head(n_train), X.rightCols(n_hold),
+                                 y.tail(n_hold), TrainerOptions(adp), &net);
+  if (summary != nullptr) *summary = fit;
+  return net;
+}
+
+AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                     int threads, std::vector<AdpStepReport>* reports,
+                     const AdpProgress& progress) {
+  using Clock = std::chrono::steady_clock;
+  const ProblemConfig& cfg = model.config();
+  const int n = model.steps();
+  AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);
+  if (reports != nullptr) reports->clear();
+  for (int k = n - 1; k >= 0; --k) {
+    AdpStepReport rep;
+    rep.step = k;
+    const auto t0 = Clock::now();
+    const Eigen::Matrix3Xd X = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
+    if (X.cols() == 0) {
+      throw std::runtime_error("R(" + std::to_string(k) + ") is empty: nothing to train on");
+    }
+    Eigen::VectorXd targets(X.cols());
+    std::vector<Input> argmin;
+    std::vector<TargetStatus> status;
+    ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads, targets,
+                          &argmin, &status);
+    const auto t1 = Clock::now();
+    rep.samples = static_cast<int>(X.cols());
+    double sum = 0.0;
+    rep.target_min = std::numeric_limits<double>::infinity();
+    rep.target_max = -std::numeric_limits<double>::infinity();
+    for (Eigen::Index i = 0; i < X.cols(); ++i) {
+      if (status[static_cast<std::size_t>(i)] != TargetStatus::kOk) {
+        ++rep.dropped;
+        continue;
+      }
+      sum += targets(i);
+      rep.target_min = std::min(rep.target_min, targets(i));
+      rep.target_max = std::max(rep.target_max, targets(i));
+    }
+    rep.target_mean = sum / std::max(1, rep.samples - rep.dropped);
+    const Mlp* warm = k + 1 < n ? &set.net(k + 1) : nullptr;
+    Mlp net = FitStep(cfg, mode, k, X, targets, status, warm, &rep.fit);
+    set.Set(k, std::move(net), rep.fit);
+    const auto t2 = Clock::now();
+    rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
+    rep.fit_s = std::chrono::duration<double>(t2 - t1).count();
+    if (reports != nullptr) reports->push_back(rep);
+    if (progress) progress(rep, n);
+  }
+  return set;
+}
+
+}  // namespace powerflex

@@ -1,0 +1,42 @@
+#pragma once
+// The trained model set on disk, and its digest.
+//
+// File format (JSON, UTF-8), "model_set.json":
+//   {
+//     "format": "powerflex-model-set", "version": 1,
+//     "mode": "fixed" | "flexible", "steps": N, "clamp_nonnegative": true | false,
+//     "config_digest": "<sha256 hex of the config>", "cycle_digest": "<sha256 hex>",
+//     "model_digest": "<ModelSetDigest>",
+//     "models": [ { "step": k, "layer_sizes": [in, h1, ..., 1],
+//                   "params": [p_0, ...],            // Mlp flat layout, doubles, round-trip exact
+//                   "input_offset": [...], "input_scale": [...],
+//                   "output_offset": o, "output_scale": s,
+//                   "fit": { "iterations": i, "termination": "...", "train_rmse": r,
+//                            "holdout_rmse": r | null, "effective_params": g } }, ... ]   // k = 0 .. N-1
+//   }
+// phi_N is the terminal penalty psi and is not stored.
+
+#include <string>
+
+#include "powerflex/core/adp.h"
+#include "powerflex/core/config.h"
+
+namespace powerflex::io {
+
+/// SHA-256 over, for k = 0 .. N-1 in order: k, the layer sizes, the parameters, the input
+/// offsets and scales, the output offset and scale (int64 little-endian and IEEE-754 double
+/// bytes), preceded by the mode and N. Two runs that trained the same models give the same
+/// string.
+std::string ModelSetDigest(const AdpModelSet& set);
+
+/// Writes the model set (all steps must be present). Throws std::runtime_error naming the path.
+void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
+                      const std::string& config_digest, const std::string& cycle_digest);
+
+/// Loads a model set and checks it was trained for this config and cycle: a mismatch is a
+/// LoadError that says which digest differs and both values. Malformed files are LoadErrors
+/// naming the path and the field.
+AdpModelSet LoadModelSetJson(const std::string& path, const std::string& expected_config_digest,
+                             const std::string& expected_cycle_digest);
+
+}  // namespace powerflex::io

@@ -1,0 +1,235 @@
+#include "powerflex/io/model_set_io.h"
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "powerflex/io/digest.h"
+#include "powerflex/io/errors.h"
+
+namespace powerflex::io {
+namespace {
+
+constexpr const char* kFormat = "powerflex-model-set";
+constexpr int kVersion = 1;
+
+FitSummary::Termination TerminationFromString(const std::string& s, const std::string& where) {
+  using T = FitSummary::Termination;
+  for (T t : {T::kParamChange, T::kMaxIterations, T::kMuLimit, T::kGradient}) {
+    if (s == ToString(t)) return t;
+  }
+  throw LoadError(where + ": unknown termination '" + s + "'");
+}
+
+std::vector<double> DoubleArray(const nlohmann::json& j, const std::string& where) {
+  if (!j.is_array()) throw LoadError(where + ": expected an array of numbers");
+  std::vector<double> v;
+  v.reserve(j.size());
+  for (const auto& x : j) {
+    if (!x.is_number()) throw LoadError(where + ": expected numbers only");
+    const double d = x.get<double>();
+    if (!std::isfinite(d)) throw LoadError(where + ": non-finite value");
+    v.push_back(d);
+  }
+  return v;
+}
+
+}  // namespace
+
+std::string ModelSetDigest(const AdpModelSet& set) {
+  Sha256 h;
+  h.Update(std::string_view(ToString(set.mode())));
+  h.Update(static_cast<std::int64_t>(set.steps()));
+  h.Update(static_cast<std::int64_t>(set.clamp_nonnegative() ? 1 : 0));
+  h.Update(set.log_scale_g());
+  for (int k = 0; k < set.steps(); ++k) {
+    h.Update(static_cast<std::int64_t>(k));
+    if (!set.Has(k)) {
+      h.Update(static_cast<std::int64_t>(-1));
+      continue;
+    }
+    const Mlp& net = set.net(k);
+    h.Update(static_cast<std::int64_t>(net.layer_sizes().size()));
+    for (int s : net.layer_sizes()) h.Update(static_cast<std::int64_t>(s));
+    const Eigen::VectorXd& p = net.params();
+    h.Update(static_cast<std::int64_t>(p.size()));
+    for (Eigen::Index i = 0; i < p.size(); ++i) h.Update(p(i));
+    const MlpNormalization& n = net.normalization();
+    for (Eigen::Index i = 0; i < net.inputs(); ++i) {
+      h.Update(n.input_offset.size() > i ? n.input_offset(i) : 0.0);
+      h.Update(n.input_scale.size() > i ? n.input_scale(i) : 1.0);
+    }
+    h.Update(n.output_offset);
+    h.Update(n.output_scale);
+  }
+  return h.HexDigest();
+}
+
+void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
+                      const std::string& config_digest, const std::string& cycle_digest) {
+  if (!set.Complete()) throw std::runtime_error(path + ": model set is incomplete");
+  nlohmann::json j;
+  j["format"] = kFormat;
+  j["version"] = kVersion;
+  j["mode"] = ToString(set.mode());
+  j["steps"] = set.steps();
+  j["clamp_nonnegative"] = set.clamp_nonnegative();
+  j["log_scale_g"] = set.log_scale_g();
+  j["config_digest"] = config_digest;
+  j["cycle_digest"] = cycle_digest;
+  j["model_digest"] = ModelSetDigest(set);
+  nlohmann::json models = nlohmann::json::array();
+  for (int k = 0; k < set.steps(); ++k) {
+    const Mlp& net = set.net(k);
+    const MlpNormalization& n = net.normalization();
+    nlohmann::json m;
+    m["step"] = k;
+    m["layer_sizes"] = net.layer_sizes();
+    m["params"] = std::vector<double>(net.params().data(), net.params().data() + net.num_params());
+    Eigen::VectorXd off = n.input_offset.size() ? n.input_offset : Eigen::VectorXd::Zero(net.inputs());
+    Eigen::VectorXd sc = n.input_scale.size() ? n.input_scale : Eigen::VectorXd::Ones(net.inputs());
+    m["input_offset"] = std::vector<double>(off.data(), off.data() + off.size());
+    m["input_scale"] = std::vector<double>(sc.data(), sc.data() + sc.size());
+    m["output_offset"] = n.output_offset;
+    m["output_scale"] = n.output_scale;
+    const FitSummary& f = set.fit(k);
+    nlohmann::json fit;
+    fit["iterations"] = f.iterations;
+    fit["termination"] = ToString(f.termination);
+    fit["train_rmse"] = std::isfinite(f.train_rmse) ? nlohmann::json(f.train_rmse) : nlohmann::json();
+    fit["holdout_rmse"] =
+        std::isfinite(f.holdout_rmse) ? nlohmann::json(f.holdout_rmse) : nlohmann::json();
+    fit["effective_params"] =
+        std::isfinite(f.effective_params) ? nlohmann::json(f.effective_params) : nlohmann::json();
+    m["fit"] = fit;
+    models.push_back(std::move(m));
+  }
+  j["models"] = std::move(models);
+  std::ofstream out(path);
+  if (!out) throw std::runtime_error(path + ": cannot open for writing");
+  out << j.dump() << '\n';
+  if (!out) throw std::runtime_error(path + ": write failed");
+}
+
+AdpModelSet LoadModelSetJson(const std::string& path, const std::string& expected_config_digest,
+                             const std::string& expected_cycle_digest) {
+  std::ifstream in(path);
+  if (!in) throw LoadError(path + ": cannot open");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw LoadError(path + ": not valid JSON: " + e.what());
+  }
+  auto need = [&](const char* key) -> const nlohmann::json& {
+    if (!j.is_object() || !j.contains(key)) throw LoadError(path + ": missing field '" + key + "'");
+    return j.at(key);
+  };
+  if (!need("format").is_string() || need("format").get<std::string>() != kFormat) {
+    throw LoadError(path + ": not a powerflex model set (field 'format')");
+  }
+  if (!need("version").is_number_integer() || need("version").get<int>() != kVersion) {
+    throw LoadError(path + ": unsupported model-set version (expected " + std::to_string(kVersion) + ")");
+  }
+  const std::string cfg = need("config_digest").get<std::string>();
+  if (cfg != expected_config_digest) {
+    throw LoadError(path + ": trained for another config (config_digest " + cfg +
+                    ", this config is " + expected_config_digest + ")");
+  }
+  const std::string cyc = need("cycle_digest").get<std::string>();
+  if (cyc != expected_cycle_digest) {
+    throw LoadError(path + ": trained for another drive cycle (cycle_digest " + cyc +
+                    ", this cycle is " + expected_cycle_digest + ")");
+  }
+  const std::string mode_s = need("mode").get<std::string>();
+  if (mode_s != "fixed" && mode_s != "flexible") {
+    throw LoadError(path + ": field 'mode' must be fixed or flexible, got '" + mode_s + "'");
+  }
+  const Mode mode = mode_s == "fixed" ? Mode::kFixed : Mode::kFlexible;
+  if (!need("steps").is_number_integer() || need("steps").get<long long>() < 1 ||
+      need("steps").get<long long>() > 10000000) {
+    throw LoadError(path + ": field 'steps' must be an integer in [1, 10000000]");
+  }
+  const int steps = need("steps").get<int>();
+  const nlohmann::json& models = need("models");
+  if (!models.is_array() || static_cast<int>(models.size()) != steps) {
+    throw LoadError(path + ": field 'models' must hold " + std::to_string(steps) + " entries");
+  }
+  bool clamp = true;
+  if (j.contains("clamp_nonnegative")) {
+    if (!j.at("clamp_nonnegative").is_boolean()) {
+      throw LoadError(path + ": field 'clamp_nonnegative' must be true or false");
+    }
+    clamp = j.at("clamp_nonnegative").get<bool>();
+  }
+  double log_scale = 0.0;
+  if (j.contains("log_scale_g")) {
+    if (!j.at("log_scale_g").is_number() || !(j.at("log_scale_g").get<double>() >= 0.0)) {
+      throw LoadError(path + ": field 'log_scale_g' must be a number >= 0");
+    }
+    log_scale = j.at("log_scale_g").get<double>();
+  }
+  AdpModelSet set(mode, steps, clamp, log_scale);
+  for (int k = 0; k < steps; ++k) {
+    const std::string where = path + ": models[" + std::to_string(k) + "]";
+    const nlohmann::json& m = models[static_cast<std::size_t>(k)];
+    try {
+      if (m.at("step").get<int>() != k) throw LoadError(where + ": field 'step' must be " + std::to_string(k));
+      const std::vector<int> sizes = m.at("layer_sizes").get<std::vector<int>>();
+      if (sizes.size() < 2 || sizes.front() != AdpModelSet::Inputs(mode) || sizes.back() != 1) {
+        throw LoadError(where + ": layer_sizes must be [" +
+                        std::to_string(AdpModelSet::Inputs(mode)) + ", ..., 1]");
+      }
+      for (int s : sizes) {
+        if (s < 1 || s > 4096) throw LoadError(where + ": layer size out of range [1, 4096]");
+      }
+      Mlp net(sizes.front(), std::vector<int>(sizes.begin() + 1, sizes.end() - 1));
+      const std::vector<double> p = DoubleArray(m.at("params"), where + ".params");
+      if (static_cast<Eigen::Index>(p.size()) != net.num_params()) {
+        throw LoadError(where + ": params has " + std::to_string(p.size()) + " values, layer_sizes need " +
+                        std::to_string(net.num_params()));
+      }
+      net.SetParams(Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size())));
+      MlpNormalization n;
+      const std::vector<double> off = DoubleArray(m.at("input_offset"), where + ".input_offset");
+      const std::vector<double> sc = DoubleArray(m.at("input_scale"), where + ".input_scale");
+      if (static_cast<int>(off.size()) != net.inputs() || static_cast<int>(sc.size()) != net.inputs()) {
+        throw LoadError(where + ": input_offset/input_scale must have " + std::to_string(net.inputs()) + " values");
+      }
+      n.input_offset = Eigen::Map<const Eigen::VectorXd>(off.data(), net.inputs());
+      n.input_scale = Eigen::Map<const Eigen::VectorXd>(sc.data(), net.inputs());
+      n.output_offset = m.at("output_offset").get<double>();
+      n.output_scale = m.at("output_scale").get<double>();
+      for (double s : sc) {
+        if (!(s != 0.0)) throw LoadError(where + ": input_scale must be non-zero");
+      }
+      if (!std::isfinite(n.output_offset) || !std::isfinite(n.output_scale) || n.output_scale == 0.0) {
+        throw LoadError(where + ": output_offset/output_scale must be finite, scale non-zero");
+      }
+      net.set_normalization(n);
+      FitSummary f;
+      const nlohmann::json& fit = m.at("fit");
+      f.iterations = fit.at("iterations").get<int>();
+      f.termination = TerminationFromString(fit.at("termination").get<std::string>(), where);
+      auto opt = [&](const char* key) {
+        return fit.at(key).is_null() ? std::numeric_limits<double>::quiet_NaN() : fit.at(key).get<double>();
+      };
+      f.train_rmse = opt("train_rmse");
+      f.holdout_rmse = opt("holdout_rmse");
+      f.effective_params = opt("effective_params");
+      set.Set(k, std::move(net), f);
+    } catch (const nlohmann::json::exception& e) {
+      throw LoadError(where + ": " + e.what());
+    }
+  }
+  if (j.contains("model_digest") && j.at("model_digest").is_string() &&
+      j.at("model_digest").get<std::string>() != ModelSetDigest(set)) {
+    throw LoadError(path + ": model_digest does not match the stored models (corrupted file)");
+  }
+  return set;
+}
+
+}  // namespace powerflex::io
