@@ -81,7 +81,10 @@ TEST_P(ReachSoundnessTest, SampledStatesReachTheTerminalSet) {
 }
 
 INSTANTIATE_TEST_SUITE_P(BothModes, ReachSoundnessTest,
-                         ::testing::Values(Mode::kFixed, Mode::kFlexible));
+                         ::testing::Values(Mode::kFixed, Mode::kFlexible),
+                         [](const ::testing::TestParamInfo<Mode>& p) {
+                           return std::string(ToString(p.param));
+                         });
 
 // Independent of the set's own representation: at k = N-1, a state in R(N-1) has a grid
 // input whose exact plant step ends inside the terminal box; a state from which no grid input

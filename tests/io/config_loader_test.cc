@@ -300,7 +300,7 @@ TEST(ConfigLoaderTest, JsonLayout) {
   EXPECT_EQ(j.at("dp").at("soc_step"), 0.0005);
   EXPECT_EQ(j.at("adp").at("hidden_layers"), nlohmann::json::array({8, 8}));
   EXPECT_EQ(j.at("adp").at("seed"), 1u);
-  EXPECT_EQ(j.at("adp").size(), 9u);
+  EXPECT_EQ(j.at("adp").size(), 10u);
   EXPECT_TRUE(j.at("fuel_comp").at("kappa_g_per_unit_soc").is_null());
   EXPECT_EQ(j.size(), 10u);  // 2 top-level keys + 8 sections
   ProblemConfig k;

@@ -11,6 +11,7 @@
 #include <optional>
 #include <string>
 
+#include "powerflex/app/experiment.h"
 #include "powerflex/app/solve.h"
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
@@ -59,6 +60,29 @@ int RunSolveCommand(const SolveArgs& a) {
   return out.rollout.feasible ? 0 : 3;
 }
 
+struct ExperimentArgs {
+  std::string config_path;
+  std::string out_dir = "out/experiment";
+  std::string data_dir;
+  int threads = 0;
+  bool quiet = false;
+};
+
+int RunExperimentCommand(const ExperimentArgs& a) {
+  using namespace powerflex;
+  app::ExperimentOptions opt;
+  opt.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
+  opt.data_dir = a.data_dir.empty() ? app::DefaultDataDir() : a.data_dir;
+  opt.out_dir = a.out_dir;
+  opt.threads = a.threads;
+  opt.windows = app::DefaultExperimentWindows();
+  app::ProgressSink sink;
+  if (!a.quiet) sink = [](const std::string& line) { std::cerr << line << std::endl; };
+  std::cout << app::RunExperiment(opt, sink);
+  if (!a.quiet) std::cerr << "wrote " << a.out_dir << "/results.md and results.json\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -83,6 +107,15 @@ int main(int argc, char** argv) {
   solve->add_option("--threads", a.threads, "OpenMP threads (0: all cores)")
       ->check(CLI::NonNegativeNumber);
   solve->add_flag("--quiet", a.quiet, "No progress output");
+  ExperimentArgs ex;
+  CLI::App* experiment = cli.add_subcommand(
+      "experiment", "The paper's Table 1 on the bundled data (ADP and DP, fixed and flexible)");
+  experiment->add_option("--config", ex.config_path, "Config file (TOML)")->check(CLI::ExistingFile);
+  experiment->add_option("--out", ex.out_dir, "Output directory")->capture_default_str();
+  experiment->add_option("--data-dir", ex.data_dir, "Directory of the bundled data");
+  experiment->add_option("--threads", ex.threads, "OpenMP threads (0: all cores)")
+      ->check(CLI::NonNegativeNumber);
+  experiment->add_flag("--quiet", ex.quiet, "No progress output");
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -90,6 +123,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*solve) return RunSolveCommand(a);
+    if (*experiment) return RunExperimentCommand(ex);
   } catch (const powerflex::io::LoadError& e) {
     std::cerr << "powerflex: " << e.what() << "\n";
     return 2;

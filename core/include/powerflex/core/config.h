@@ -101,7 +101,7 @@ struct DpOptions {
 
 /// Approximate dynamic programming (Algorithm 1) and its networks.
 struct AdpOptions {
-  int samples_per_step = 400;               ///< h, [10, 1000000]
+  int samples_per_step = 1000;              ///< h, [10, 1000000]
   std::vector<int> hidden_layers{8, 8};     ///< tanh hidden layer widths, each [1, 256], 1..4 layers
   int max_iterations = 200;                 ///< IterMax of Algorithm 1, [1, 100000]
   double param_change_tol = 1e-6;           ///< alpha of Algorithm 1 (RMS parameter change), (0, 1)

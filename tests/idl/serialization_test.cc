@@ -1,0 +1,153 @@
+// The generated code works: messages go through the generated TopicDataTypes (CDR into a
+// SerializedPayload_t and back) unchanged, keys distinguish instances as declared in the IDL,
+// and malformed payloads (truncated, hostile declared lengths) are refused without crashing.
+
+#include <fastdds/rtps/common/InstanceHandle.h>
+#include <fastdds/rtps/common/SerializedPayload.h>
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <functional>
+
+#include "powerflex/idl/conversion.h"
+#include "powerflex/idl/powerflex.h"
+#include "powerflex/idl/powerflexPubSubTypes.h"
+
+namespace powerflex::idl {
+namespace {
+
+using eprosima::fastrtps::rtps::InstanceHandle_t;
+using eprosima::fastrtps::rtps::SerializedPayload_t;
+
+template <typename PubSubType, typename Msg>
+bool RoundTrip(const Msg& in, Msg* out, SerializedPayload_t* payload_out = nullptr) {
+  PubSubType type;
+  Msg copy = in;  // serialize() takes a non-const pointer
+  SerializedPayload_t payload(type.getSerializedSizeProvider(&copy)());
+  if (!type.serialize(&copy, &payload)) return false;
+  if (payload_out) {
+    payload_out->reserve(payload.length);
+    std::memcpy(payload_out->data, payload.data, payload.length);
+    payload_out->length = payload.length;
+    payload_out->encapsulation = payload.encapsulation;
+  }
+  return type.deserialize(&payload, out);
+}
+
+msg::ModelMsg BigModel(int step, std::uint64_t version) {
+  // 3 inputs, four 200-wide hidden layers: 800 + 3 * 40200 + 201 = 121,601 parameters (about 1 MB).
+  AdpModelSet set(Mode::kFlexible, 50);
+  Mlp net(3, {200, 200, 200, 200});
+  net.InitializeNguyenWidrow(static_cast<std::uint64_t>(step));
+  MlpNormalization norm;
+  norm.input_offset = Eigen::Vector3d(0.0, 0.0, 0.6);
+  norm.input_scale = Eigen::Vector3d(3.5, 2.5, 0.1);
+  norm.output_offset = 10.0;
+  norm.output_scale = 2.0;
+  net.set_normalization(norm);
+  FitSummary fit;
+  fit.train_rmse = 0.25;
+  fit.holdout_rmse = 0.5;  // no NaN: the generated operator== compares with ==
+  fit.effective_params = 1000.0;
+  fit.alpha = 0.125;
+  fit.beta = 8.0;
+  set.Set(step, net, fit);
+  return ToModelMsg("job-1", set, step, version, std::string(64, 'f'));
+}
+
+TEST(Serialization, ModelMsgRoundTrip) {
+  const msg::ModelMsg in = BigModel(7, 3);
+  ASSERT_EQ(in.params().size(), 121601u);
+  msg::ModelMsg out;
+  ASSERT_TRUE((RoundTrip<msg::ModelMsgPubSubType>(in, &out)));
+  EXPECT_TRUE(in == out);
+  EXPECT_EQ(
+      std::memcmp(in.params().data(), out.params().data(), in.params().size() * sizeof(double)), 0);
+  const JobContext job{"job-1", 50, Mode::kFlexible, std::string(64, 'f')};
+  EXPECT_TRUE(ValidateModelMsg(out, job, 3).ok) << ValidateModelMsg(out, job, 3).reason;
+}
+
+TEST(Serialization, NaNSurvivesTheWire) {
+  AdpModelSet set(Mode::kFixed, 2);
+  set.Set(1, Mlp(1, {2}), FitSummary{});  // FitSummary defaults are NaN
+  const msg::ModelMsg in = ToModelMsg("j", set, 1, 1, "");
+  msg::ModelMsg out;
+  ASSERT_TRUE((RoundTrip<msg::ModelMsgPubSubType>(in, &out)));
+  EXPECT_TRUE(std::isnan(out.fit_holdout_rmse()));
+  EXPECT_TRUE(std::isnan(out.fit_train_rmse()));
+}
+
+TEST(Serialization, TaskMsgRoundTrip) {
+  Eigen::Matrix3Xd states(3, 1000);
+  for (Eigen::Index i = 0; i < states.cols(); ++i) {
+    states.col(i) << 0.001 * static_cast<double>(i), -1.0 / static_cast<double>(i + 1),
+        0.5 + 1e-4 * static_cast<double>(i);
+  }
+  const msg::TaskMsg in = ToTaskMsg("job-1", 12, 0xFFFFFFFFFFFFULL, 4, "worker-9", 9000, states);
+  msg::TaskMsg out;
+  ASSERT_TRUE((RoundTrip<msg::TaskMsgPubSubType>(in, &out)));
+  EXPECT_TRUE(in == out);
+  EXPECT_EQ(FromTaskMsg(out), states);
+}
+
+TEST(Serialization, ModelKeyIsJobAndStep) {
+  msg::ModelMsgPubSubType type;
+  ASSERT_TRUE(type.m_isGetKeyDefined);
+  auto key = [&type](msg::ModelMsg m) {
+    InstanceHandle_t h;
+    EXPECT_TRUE(type.getKey(&m, &h, false));
+    return h;
+  };
+  msg::ModelMsg a;
+  a.job_id("job-1");
+  a.step(3);
+  a.version(1);
+  msg::ModelMsg newer = a;
+  newer.version(2);
+  newer.params({1.0, 2.0});
+  msg::ModelMsg other_step = a;
+  other_step.step(4);
+  msg::ModelMsg other_job = a;
+  other_job.job_id("job-2");
+  EXPECT_EQ(key(a), key(newer));  // a new version replaces the old one (KEEP_LAST 1 per key)
+  EXPECT_NE(key(a), key(other_step));
+  EXPECT_NE(key(a), key(other_job));
+  // Tasks and results are not keyed.
+  EXPECT_FALSE(msg::TaskMsgPubSubType().m_isGetKeyDefined);
+  EXPECT_FALSE(msg::ResultMsgPubSubType().m_isGetKeyDefined);
+  EXPECT_TRUE(msg::ReachLayerMsgPubSubType().m_isGetKeyDefined);
+  EXPECT_TRUE(msg::JobSpecPubSubType().m_isGetKeyDefined);
+  EXPECT_TRUE(msg::WorkerStatusMsgPubSubType().m_isGetKeyDefined);
+  EXPECT_TRUE(msg::JobProgressMsgPubSubType().m_isGetKeyDefined);
+}
+
+TEST(Serialization, TruncatedPayloadIsRefused) {
+  const msg::TaskMsg in = ToTaskMsg("job-1", 1, 1, 0, "w", 0, Eigen::Matrix3Xd::Ones(3, 10));
+  SerializedPayload_t payload;
+  msg::TaskMsg out;
+  ASSERT_TRUE((RoundTrip<msg::TaskMsgPubSubType>(in, &out, &payload)));
+  payload.length /= 2;
+  msg::TaskMsgPubSubType type;
+  EXPECT_FALSE(type.deserialize(&payload, &out));
+}
+
+TEST(Serialization, HostileDeclaredSequenceLengthIsRefused) {
+  // With an empty states sequence its 4-byte length is the last thing in the payload.
+  msg::TaskMsg in;
+  in.job_id("job-1");
+  in.worker_id("w");
+  in.count(3);
+  SerializedPayload_t payload;
+  msg::TaskMsg out;
+  ASSERT_TRUE((RoundTrip<msg::TaskMsgPubSubType>(in, &out, &payload)));
+  ASSERT_GE(payload.length, 8u);
+  std::uint32_t zero = 0;
+  ASSERT_EQ(std::memcmp(payload.data + payload.length - 4, &zero, 4), 0);
+  const std::uint32_t hostile = 0x7FFFFFFFu;  // 2^31 - 1 doubles = 16 GiB if believed
+  std::memcpy(payload.data + payload.length - 4, &hostile, 4);  // little-endian host
+  msg::TaskMsgPubSubType type;
+  EXPECT_FALSE(type.deserialize(&payload, &out));
+}
+
+}  // namespace
+}  // namespace powerflex::idl
