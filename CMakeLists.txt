@@ -40,10 +40,16 @@ if(POWERFLEX_BUILD_SERVICE)
   add_subdirectory(idl)
 endif()
 
+
 if(POWERFLEX_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+endif()
+# The DDS-free service logic (scheduling, transports behind interfaces); after the tests block
+# so its tests can use the shared test utilities.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/service/CMakeLists.txt)
+  add_subdirectory(service)
 endif()
 if(POWERFLEX_BUILD_BENCH)
   find_package(benchmark QUIET)

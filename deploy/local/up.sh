@@ -4,14 +4,16 @@
 #
 #   ./deploy/local/up.sh [--config FILE] [--cycle FILE] [--from S --to S] [--out DIR]
 #
-# Defaults: configs/paper.toml, data/cycle_udds.csv, window 0-60 s, out/ in the repository.
+# Defaults: configs/paper.toml, data/cycle_udds.csv, window 190-250 s (the 60 s of highest wheel
+# energy: the engine has to run), out/local in the repository. Runs ADP (the method) and exact DP
+# (the optimum) for fixed and flexible demand, about 2-3 minutes on 2 cores.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$(pwd)
 CONFIG="$ROOT/configs/paper.toml"
 CYCLE="$ROOT/data/cycle_udds.csv"
-FROM=0
-TO=60
+FROM=190
+TO=250
 OUT="$ROOT/out/local"
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -32,14 +34,18 @@ cmake --build "$BUILD_DIR" -j "$(nproc)" --target powerflex
 PF="$BUILD_DIR/tools/powerflex"
 
 mkdir -p "$OUT"
-for mode in fixed flexible; do
-  echo "== $mode demand, exact DP, $(basename "$CYCLE") ${FROM}-${TO} s" >&2
+RUNS=(fixed-adp flexible-adp fixed-dp flexible-dp)
+for run in "${RUNS[@]}"; do
+  mode=${run%-*}
+  method=${run#*-}
+  echo "== $mode demand, $method, $(basename "$CYCLE") ${FROM}-${TO} s" >&2
+  rc=0
   "$PF" solve --config "$CONFIG" --cycle "$CYCLE" --from "$FROM" --to "$TO" \
-    --mode "$mode" --method dp --out "$OUT/$mode-dp" --quiet > "$OUT/$mode-dp.table" || {
-      rc=$?; [ $rc -eq 3 ] || exit $rc; }
+    --mode "$mode" --method "$method" --out "$OUT/$run" > "$OUT/$run.table" || rc=$?
+  # Exit code 3 is a finished but infeasible run: it is reported in the table.
+  if [ $rc -ne 0 ] && [ $rc -ne 3 ]; then exit $rc; fi
 done
 echo
 echo "Results ($(basename "$CYCLE"), ${FROM}-${TO} s; outputs under $OUT):"
-head -1 "$OUT/fixed-dp.table"
-tail -n +2 "$OUT/fixed-dp.table"
-tail -n +2 "$OUT/flexible-dp.table"
+head -1 "$OUT/${RUNS[0]}.table"
+for run in "${RUNS[@]}"; do tail -n +2 "$OUT/$run.table"; done

@@ -9,6 +9,7 @@
 #include <limits>
 
 #include "powerflex/core/dp.h"
+#include "powerflex/core/fuel_compensation.h"
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/errors.h"
 #include "powerflex/io/model_set_io.h"
@@ -162,12 +163,23 @@ TEST(AdpTest, ModelSetRoundTripsThroughJson) {
   }
 }
 
-// Algorithm 1 + 2 end to end on a 30 s window where the engine must run (UDDS 190-220 s).
-// The controller's fuel and terminal state come from the plant.
+// Algorithm 1 + 2 end to end on a 30 s window where the engine must run (UDDS 190-220 s),
+// with the default config (h = 1000, 8-8 tanh networks). The controller's fuel and terminal
+// state come from the plant; kappa is fitted once and used for every run.
+//
+// Tolerances, from measurements on this window: the fixed-demand ADP is a 1-D fit and lands
+// within 0.2 % of DP. Flexible ADP fits a 3-D value function with walls up to gamma = 100 g
+// from ~1000 samples; over seeds 1, 2, 3 its Fuel_comp was 26.33, 26.81 and 28.20 g against
+// 26.56 g for the 3-D DP (itself on a 0.25 m x 0.25 m/s grid, so ADP can beat it) and 28.18 g
+// for fixed ADP. Hence: within 8 % of DP, and not worse than fixed ADP by more than 0.5 %
+// (seed 3 ties it); the default seed is 1.
 TEST(AdpTest, EndToEndThirtySeconds) {
   ProblemConfig cfg;
-  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 220));
-  double cost[2] = {0, 0};
+  const DriveCycle cycle = UddsWindow(190, 220);
+  const VehicleModel model(cfg, PriusEngine(), cycle);
+  const KappaFit kappa = FitKappa(cfg, PriusEngine(), cycle, DefaultKappaTargets(cfg), 0.002, 2);
+  ASSERT_TRUE(kappa.ok);
+  double comp[2][2] = {{0, 0}, {0, 0}};  // [mode][method: 0 adp, 1 dp]
   for (Mode mode : {Mode::kFixed, Mode::kFlexible}) {
     const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
     const AdpModelSet set = TrainAdp(model, reach, mode, 2, nullptr);
@@ -176,15 +188,26 @@ TEST(AdpTest, EndToEndThirtySeconds) {
     EXPECT_TRUE(std::isfinite(TerminalPenalty(adp.terminal, cfg.bounds, mode)));
     // Physically consistent step by step: re-stepping the plant reproduces every state.
     for (std::size_t k = 0; k + 1 < adp.trajectory.size(); ++k) {
-      const StepResult r = model.Step(static_cast<int>(k), adp.trajectory[k].x, adp.trajectory[k].u);
+      const StepResult r =
+          model.Step(static_cast<int>(k), adp.trajectory[k].x, adp.trajectory[k].u);
       ASSERT_TRUE(r.feasible());
       EXPECT_EQ(r.next.soc, adp.trajectory[k + 1].x.soc);
-      EXPECT_NEAR(adp.trajectory[k + 1].fuel_cum_g, adp.trajectory[k].fuel_cum_g + r.fuel_g, 1e-12);
+      EXPECT_EQ(r.next.dx_m, adp.trajectory[k + 1].x.dx_m);
+      EXPECT_NEAR(adp.trajectory[k + 1].fuel_cum_g, adp.trajectory[k].fuel_cum_g + r.fuel_g,
+                  1e-12);
     }
-    cost[mode == Mode::kFlexible] = adp.fuel_g + adp.terminal_penalty_g;
+    DpSolveReport report;
+    const DpValueFunction values = SolveDp(model, reach, mode, 2, &report);
+    const RolloutResult dp = RunController(model, reach, mode, InitialState(cfg, mode), values);
+    ASSERT_TRUE(dp.feasible) << dp.reason;
+    const int m = mode == Mode::kFlexible;
+    comp[m][0] = CompensatedFuel_g(adp.fuel_g, kappa.kappa_g_per_unit_soc, adp.terminal.soc, 0.6);
+    comp[m][1] = CompensatedFuel_g(dp.fuel_g, kappa.kappa_g_per_unit_soc, dp.terminal.soc, 0.6);
   }
-  RecordProperty("fixed_cost_g", std::to_string(cost[0]));
-  RecordProperty("flexible_cost_g", std::to_string(cost[1]));
+  EXPECT_NEAR(comp[0][0], comp[0][1], 0.02 * comp[0][1]) << "fixed: ADP vs DP";
+  EXPECT_NEAR(comp[1][0], comp[1][1], 0.08 * comp[1][1]) << "flexible: ADP vs DP";
+  EXPECT_LE(comp[1][0], 1.005 * comp[0][0]) << "flexible ADP vs fixed ADP";
+  EXPECT_LT(comp[1][1], comp[0][1]) << "flexible DP vs fixed DP";
 }
 
 }  // namespace
