@@ -1,5 +1,6 @@
 #include "powerflex/core/controller.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -85,7 +86,79 @@ Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode
   d.cost = best;
   d.fuel_g = scratch->fuel_g[static_cast<std::size_t>(arg)];
   d.next = State{scratch->next(0, arg), scratch->next(1, arg), scratch->next(2, arg)};
+  if (model.config().adp.refine_w_e && d.u.w_e_rad_s > 0.0) {
+    RefineEngineSpeed(model, reach, mode, k, x, phi, &d);
+  }
   return d;
+}
+
+namespace {
+
+// Cost of (w_e, dT) from x at step k, +inf when inadmissible (X' must stay in R(k+1)).
+double InputCost(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                 const State& x, const CostToGo* phi, const Input& u, State* next, double* fuel) {
+  const StepResult r = model.Step(k, x, u);
+  if (!r.feasible() || !reach.Contains(k + 1, r.next)) {
+    return std::numeric_limits<double>::infinity();
+  }
+  double v = 0.0;
+  if (k + 1 == model.steps()) {
+    v = TerminalPenalty(r.next, model.bounds(), mode);
+  } else {
+    Eigen::Matrix3Xd one(3, 1);
+    one << r.next.dx_m, r.next.dv_mps, r.next.soc;
+    Eigen::VectorXd out(1);
+    phi->Evaluate(k + 1, one, out);
+    v = out(0);
+  }
+  *next = r.next;
+  *fuel = r.fuel_g;
+  return r.fuel_g + v;
+}
+
+}  // namespace
+
+void RefineEngineSpeed(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                       const State& x, const CostToGo* phi, Decision* d) {
+  // Golden-section search on w_e within one grid step of the best grid value, dT_d fixed.
+  // The cost need not be unimodal there; the result is kept only if it beats the grid point.
+  const double step = model.config().input_grid.w_e_step_rad_s;
+  double a = std::max(d->u.w_e_rad_s - step, model.engine().min_speed_rad_s());
+  double b = std::min(d->u.w_e_rad_s + step, model.engine().max_speed_rad_s());
+  if (!(b > a)) return;
+  constexpr double kInvPhi = 0.6180339887498949;
+  State next;
+  double fuel = 0.0;
+  auto f = [&](double w) {
+    return InputCost(model, reach, mode, k, x, phi, Input{w, d->u.dT_Nm}, &next, &fuel);
+  };
+  double c = b - kInvPhi * (b - a);
+  double e = a + kInvPhi * (b - a);
+  double fc = f(c);
+  double fe = f(e);
+  for (int it = 0; it < 24 && b - a > 1e-3; ++it) {
+    if (fc < fe) {
+      b = e;
+      e = c;
+      fe = fc;
+      c = b - kInvPhi * (b - a);
+      fc = f(c);
+    } else {
+      a = c;
+      c = e;
+      fc = fe;
+      e = a + kInvPhi * (b - a);
+      fe = f(e);
+    }
+  }
+  const double w = fc < fe ? c : e;
+  const double cost = f(w);
+  if (cost < d->cost) {
+    d->u.w_e_rad_s = w;
+    d->cost = cost;
+    d->next = next;
+    d->fuel_g = fuel;
+  }
 }
 
 RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,

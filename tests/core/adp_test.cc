@@ -130,6 +130,37 @@ TEST(BellmanTest, WithDpValuesReproducesDp) {
   EXPECT_NEAR(run.fuel_g + run.terminal_penalty_g, dp.Value(0, InitialState(cfg, mode)), 0.5);
 }
 
+// The golden-section refinement of w_e never makes a decision worse than the grid argmin,
+// stays within one grid step, and its input is admissible (X' in R(k+1)).
+TEST(BellmanTest, RefinementNeverWorseAndAdmissible) {
+  ProblemConfig cfg = SmallConfig();
+  const VehicleModel grid_model(cfg, PriusEngine(), UddsWindow(190, 200));
+  cfg.adp.refine_w_e = true;
+  const VehicleModel refine_model(cfg, PriusEngine(), UddsWindow(190, 200));
+  const ReachableSets reach = ReachableSets::Compute(grid_model, Mode::kFlexible, 2);
+  const AdpModelSet set = TrainAdp(grid_model, reach, Mode::kFlexible, 2, nullptr);
+  CandidateSet scratch;
+  int improved = 0;
+  for (int k : {0, 5, grid_model.steps() - 1}) {
+    const Eigen::Matrix3Xd X = DrawSamples(reach, k, 40, 77);
+    const CostToGo* phi = k + 1 < grid_model.steps() ? &set : nullptr;
+    for (Eigen::Index i = 0; i < X.cols(); ++i) {
+      const State x{X(0, i), X(1, i), X(2, i)};
+      const Decision g = Decide(grid_model, reach, Mode::kFlexible, k, x, phi, &scratch);
+      const Decision r = Decide(refine_model, reach, Mode::kFlexible, k, x, phi, &scratch);
+      ASSERT_TRUE(g.found && r.found);
+      EXPECT_LE(r.cost, g.cost);
+      EXPECT_EQ(r.u.dT_Nm, g.u.dT_Nm);
+      EXPECT_LE(std::abs(r.u.w_e_rad_s - g.u.w_e_rad_s), cfg.input_grid.w_e_step_rad_s + 1e-9);
+      const StepResult s = refine_model.Step(k, x, r.u);
+      ASSERT_TRUE(s.feasible());
+      EXPECT_TRUE(reach.Contains(k + 1, s.next));
+      improved += r.cost < g.cost;
+    }
+  }
+  EXPECT_GT(improved, 0);  // it does something
+}
+
 TEST(AdpTest, SameModelsWithOneAndTwoThreads) {
   const ProblemConfig cfg = SmallConfig();
   const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 198));

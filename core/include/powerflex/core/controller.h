@@ -51,6 +51,12 @@ struct Decision {
 Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                 const State& x, const CostToGo* phi, CandidateSet* scratch);
 
+/// The optional local refinement (AdpOptions::refine_w_e, applied by Decide): golden-section
+/// search on w_e within one grid step of the grid argmin, dT_d fixed, X' kept in R(k+1); the
+/// refined input replaces the grid one only if its cost is lower.
+void RefineEngineSpeed(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                       const State& x, const CostToGo* phi, Decision* d);
+
 /// Per step of a closed-loop run: the columns of trajectory.csv.
 struct TrajectoryPoint {
   double t_s = 0.0;
