@@ -38,6 +38,8 @@ add_subdirectory(tools)
 option(POWERFLEX_BUILD_SERVICE "Build the DDS service (needs Fast DDS and fastddsgen)" ON)
 if(POWERFLEX_BUILD_SERVICE)
   add_subdirectory(idl)
+  add_subdirectory(dds)
+  add_subdirectory(worker)
 endif()
 
 
@@ -48,8 +50,9 @@ if(POWERFLEX_BUILD_TESTS)
 endif()
 # The DDS-free service logic (scheduling, transports behind interfaces); after the tests block
 # so its tests can use the shared test utilities.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/service/CMakeLists.txt)
-  add_subdirectory(service)
+add_subdirectory(service)
+if(POWERFLEX_BUILD_SERVICE)
+  add_subdirectory(coordinator)
 endif()
 if(POWERFLEX_BUILD_BENCH)
   find_package(benchmark QUIET)

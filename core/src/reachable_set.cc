@@ -347,6 +347,24 @@ ReachableSets ReachableSets::FromLayers(Mode mode, const ReachGrid& grid,
   return out;
 }
 
+ReachableSets ReachableSets::Empty(Mode mode, const ReachGrid& grid, int steps) {
+  if (steps < 1) throw std::invalid_argument("reachable sets need at least one step");
+  ReachLayer empty;
+  empty.soc_lo.assign(static_cast<std::size_t>(grid.cells()), 1.0f);
+  empty.soc_hi.assign(static_cast<std::size_t>(grid.cells()), 0.0f);
+  return FromLayers(mode, grid, std::vector<ReachLayer>(static_cast<std::size_t>(steps) + 1, empty));
+}
+
+void ReachableSets::SetLayer(int k, ReachLayer layer) {
+  const std::size_t n = static_cast<std::size_t>(grid_.cells());
+  if (k < 0 || k > steps() || layer.soc_lo.size() != n || layer.soc_hi.size() != n) {
+    throw std::invalid_argument("reachable set layer " + std::to_string(k) + " does not fit (" +
+                                std::to_string(layer.soc_lo.size()) + " cells, expected " +
+                                std::to_string(n) + ", steps " + std::to_string(steps()) + ")");
+  }
+  layers_[static_cast<std::size_t>(k)] = std::move(layer);
+}
+
 bool ReachableSets::SocInterval(int k, double dx_m, double dv_mps, double* lo,
                                 double* hi) const {
   if (k < 0 || k > steps()) return false;

@@ -99,8 +99,6 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   StepProgress reach_progress(progress, "reachable sets", n);
   const ReachableSets reach = ReachableSets::Compute(
       model, in.mode, in.threads, [&](int k, int) { reach_progress.Update(k); });
-  const ReachReport r0 = reach.Report(0);
-
   SolveOutput out;
   out.reach_reports.reserve(static_cast<std::size_t>(n) + 1);
   for (int k = 0; k <= n; ++k) out.reach_reports.push_back(reach.Report(k));
@@ -158,6 +156,17 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
     out.model_set = std::make_shared<AdpModelSet>(std::move(set));
   }
 
+  out.summary = BuildSummary(in, model, reach, out.rollout, value_memory, method_info, progress);
+  out.summary["wall_s"] = SecondsSince(t0);
+  return out;
+}
+
+nlohmann::json BuildSummary(const SolveInputs& in, const VehicleModel& model,
+                            const ReachableSets& reach, const RolloutResult& ro,
+                            std::size_t value_memory, const nlohmann::json& method_info,
+                            const ProgressSink& progress) {
+  const int n = model.steps();
+  const ReachReport r0 = reach.Report(0);
   // Eq. (37).
   double kappa = 0.0;
   std::string kappa_source;
@@ -176,7 +185,6 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   }
 
   const State x0 = InitialState(in.config, in.mode);
-  const RolloutResult& ro = out.rollout;
   nlohmann::json s;
   s["mode"] = ToString(in.mode);
   s["method"] = ToString(in.method);
@@ -202,10 +210,8 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   s["engine_torque_scale"] = model.engine().scale();
   s["config_digest"] = io::ConfigDigest(in.config);
   s["cycle_digest"] = io::CycleDigest(in.cycle);
-  s["wall_s"] = SecondsSince(t0);
   s["peak_rss_bytes"] = PeakRssBytes();
-  out.summary = s;
-  return out;
+  return s;
 }
 
 void WriteTrajectoryCsv(const std::string& path, const RolloutResult& ro) {

@@ -89,6 +89,11 @@ class ReachableSets {
 
   ReachReport Report(int k) const;
 
+  /// Sets with every layer empty (a receiver fills them with SetLayer as they arrive).
+  static ReachableSets Empty(Mode mode, const ReachGrid& grid, int steps);
+  /// Replaces layer k (0 <= k <= N); throws std::invalid_argument on a size mismatch.
+  void SetLayer(int k, ReachLayer layer);
+
   /// Rebuilds from layers (e.g. received over the network); sizes are checked.
   static ReachableSets FromLayers(Mode mode, const ReachGrid& grid, std::vector<ReachLayer> layers);
 

@@ -19,6 +19,7 @@
 #include "powerflex/core/reachable_set.h"
 #include "powerflex/core/engine_map.h"
 #include "powerflex/core/terminal_penalty.h"
+#include "powerflex/core/vehicle_model.h"
 
 namespace powerflex::app {
 
@@ -51,6 +52,13 @@ struct SolveOutput {
 
 /// Runs the method and builds the summary (does not write files).
 SolveOutput Solve(const SolveInputs& inputs, const ProgressSink& progress = {});
+
+/// The summary.json object of a finished run (kappa as Solve resolves it: config, given, or
+/// fitted here). wall_s is left to the caller.
+nlohmann::json BuildSummary(const SolveInputs& inputs, const VehicleModel& model,
+                            const ReachableSets& reach, const RolloutResult& rollout,
+                            std::size_t value_memory_bytes, const nlohmann::json& method_info,
+                            const ProgressSink& progress = {});
 
 /// Writes trajectory.csv and summary.json into dir (created if needed). Throws
 /// std::runtime_error naming the path on failure.

@@ -1,0 +1,42 @@
+#pragma once
+// powerflex-coordinator: owns one job (config + cycle + mode). Computes R(N) .. R(0) and
+// publishes them with the job, walks k = N-1 .. 0 dispatching the sampled states to the live
+// workers (service::RunDistributedTraining), fits and publishes phi_k, and writes the job
+// directory: summary.json (with the same model_digest as `powerflex solve --method adp`),
+// model_set.json, fits.csv, reach.csv. It then keeps serving the models (TRANSIENT_LOCAL) to
+// late joiners until stopped, unless --exit-when-done.
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "powerflex/core/config.h"
+#include "powerflex/core/drive_cycle.h"
+#include "powerflex/core/engine_map.h"
+#include "powerflex/core/terminal_penalty.h"
+#include "powerflex/dds/node.h"
+#include "powerflex/service/scheduler.h"
+
+namespace powerflex::coordinator {
+
+struct CoordinatorOptions {
+  dds::NodeOptions node;
+  ProblemConfig config;
+  DriveCycle cycle;
+  EngineMapData engine;
+  Mode mode = Mode::kFlexible;
+  std::string job_id;               ///< IsValidId
+  std::string job_dir;              ///< created if needed
+  std::uint64_t model_version = 1;  ///< version of the published models
+  int threads = 1;                  ///< for R(k) and the fits (workers have the rest)
+  service::SchedulerOptions scheduler;
+  double worker_lease_s = 3.0;      ///< no heartbeat for this long: the worker is lost
+  bool exit_when_done = false;
+  bool quiet = false;               ///< no progress lines
+  std::string log_level = "info";
+};
+
+/// Runs the job; returns the process exit code (0 done, 1 failed).
+int RunCoordinator(const CoordinatorOptions& options);
+
+}  // namespace powerflex::coordinator

@@ -1,0 +1,93 @@
+// powerflex-coordinator: trains a job's ADP models with the workers on the DDS domain.
+//
+//   powerflex-coordinator --cycle FILE [--config FILE] [--from S --to S] [--vehicle K]
+//       [--resample-dt S] [--mode fixed|flexible] [--job ID] --job-dir DIR [--domain D]
+//       [--prefix P] [--qos FILE] [--task-size N] [--model-version V] [--exit-when-done]
+//
+// Exit codes: 0 done (or stopped after finishing), 2 bad options or input, 1 failure.
+
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "powerflex/app/solve.h"
+#include "powerflex/coordinator/coordinator_app.h"
+#include "powerflex/io/config_loader.h"
+#include "powerflex/io/cycle_loader.h"
+#include "powerflex/io/errors.h"
+
+int main(int argc, char** argv) {
+  using namespace powerflex;
+  coordinator::CoordinatorOptions o;
+  std::string config_path, cycle_path, mode = "flexible", data_dir;
+  std::optional<double> from_s, to_s, resample;
+  std::optional<int> vehicle;
+  int task_size = o.scheduler.task_size;
+  CLI::App cli{"powerflex-coordinator: distributed ADP training over DDS"};
+  cli.set_version_flag("--version", std::string("powerflex-coordinator ") + POWERFLEX_VERSION_STRING);
+  cli.add_option("--config", config_path, "Config file (TOML)")->check(CLI::ExistingFile);
+  cli.add_option("--cycle", cycle_path, "Drive cycle CSV")->required()->check(CLI::ExistingFile);
+  cli.add_option("--from", from_s, "Window start, s");
+  cli.add_option("--to", to_s, "Window end, s");
+  cli.add_option("--vehicle", vehicle, "Vehicle column of an NGSIM platoon file");
+  cli.add_option("--resample-dt", resample, "Resample the cycle to this step, s");
+  cli.add_option("--mode", mode, "Demand mode")->check(CLI::IsMember({"fixed", "flexible"}))->capture_default_str();
+  cli.add_option("--job", o.job_id, "Job id (default: <cycle>-<mode>)");
+  cli.add_option("--job-dir", o.job_dir, "Job directory")->required();
+  cli.add_option("--domain", o.node.domain_id, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
+  cli.add_option("--prefix", o.node.topic_prefix, "Topic prefix")->capture_default_str();
+  cli.add_option("--qos", o.node.profiles_file, "Fast DDS XML profiles file");
+  cli.add_option("--data-dir", data_dir, "Directory of the engine data (default: bundled)");
+  cli.add_option("--threads", o.threads, "Threads for R(k) and the fits")->check(CLI::Range(1, 256))->capture_default_str();
+  cli.add_option("--task-size", task_size, "States per task")->check(CLI::Range(1, 100000))->capture_default_str();
+  cli.add_option("--model-version", o.model_version, "Version of the published models")->check(CLI::PositiveNumber)->capture_default_str();
+  cli.add_option("--worker-lease", o.worker_lease_s, "Seconds without heartbeat before a worker is lost")->capture_default_str();
+  cli.add_flag("--exit-when-done", o.exit_when_done, "Exit after writing the job directory");
+  cli.add_flag("--quiet", o.quiet, "No progress lines");
+  cli.add_option("--log-level", o.log_level, "debug, info, warn or error")->capture_default_str();
+  try {
+    cli.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return cli.exit(e) == 0 ? 0 : 2;
+  }
+  try {
+    o.config = config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(config_path);
+    io::CycleLoadOptions copt;
+    copt.vehicle = vehicle;
+    copt.resample_dt_s = resample;
+    o.cycle = io::LoadDriveCycleCsv(cycle_path, copt);
+    if (from_s || to_s) {
+      o.cycle = o.cycle.Segment(from_s.value_or(0.0), to_s.value_or(o.cycle.Steps() * o.cycle.time_step_s));
+    }
+    o.engine = app::LoadBundledEngine(data_dir.empty() ? app::DefaultDataDir() : data_dir);
+    o.mode = mode == "fixed" ? Mode::kFixed : Mode::kFlexible;
+    o.scheduler.task_size = task_size;
+    if (o.job_id.empty()) {
+      // "cycle_udds[190-250s]" -> "cycle_udds-190-250s-flexible"
+      std::string id;
+      for (char c : o.cycle.name + "-" + mode) {
+        const bool keep = std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '.' || c == '_';
+        if (keep) {
+          id += c;
+        } else if (!id.empty() && id.back() != '-') {
+          id += '-';
+        }
+      }
+      std::string clean;
+      for (char c : id) {
+        if (!(c == '-' && !clean.empty() && clean.back() == '-')) clean += c;
+      }
+      o.job_id = clean.substr(0, 64);
+    }
+    powerflex::dds::InstallSignalHandlers();
+    return coordinator::RunCoordinator(o);
+  } catch (const io::LoadError& e) {
+    std::cerr << "powerflex-coordinator: " << e.what() << "\n";
+    return 2;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "powerflex-coordinator: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "powerflex-coordinator: " << e.what() << "\n";
+    return 1;
+  }
+}

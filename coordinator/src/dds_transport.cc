@@ -1,0 +1,128 @@
+#include "powerflex/coordinator/dds_transport.h"
+
+namespace powerflex::coordinator {
+namespace {
+
+template <std::size_t N>
+std::string Str(const eprosima::fastrtps::fixed_string<N>& s) {
+  return std::string(s.c_str());
+}
+
+}  // namespace
+
+DdsTransport::DdsTransport(dds::Node* node, const idl::JobContext& job, const AdpOptions& adp,
+                           std::shared_ptr<spdlog::logger> log, double lease_s)
+    : node_(node),
+      job_(job),
+      log_(std::move(log)),
+      lease_s_(lease_s),
+      drops_(log_),
+      staging_(job.mode, job.steps, adp.clamp_nonnegative, adp.target_log_scale_g) {
+  task_writer_ = node_->MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
+  model_writer_ = node_->MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+  result_reader_ = node_->MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
+  status_reader_ = node_->MakeReader<msg::WorkerStatusMsg, msg::WorkerStatusMsgPubSubType>(
+      idl::kWorkerStatusTopic);
+}
+
+void DdsTransport::Send(const service::TaskAssignment& t) {
+  msg::TaskMsg m = idl::ToTaskMsg(t.job_id, t.step, t.task_id, static_cast<std::uint32_t>(t.attempt),
+                                  t.worker_id, t.first_sample, t.states);
+  issued_[t.task_id] = m;
+  if (!task_writer_->Write(m)) log_->error("could not write task {}", t.task_id);
+}
+
+std::vector<service::TaskOutcome> DdsTransport::Wait(service::Duration timeout) {
+  node_->Wait(std::chrono::duration_cast<std::chrono::milliseconds>(timeout));
+  PollStatus();
+  std::vector<service::TaskOutcome> out;
+  msg::ResultMsg m;
+  std::string sender;
+  while (result_reader_->Take(&m, &sender)) {
+    auto it = issued_.find(m.task_id());
+    if (it == issued_.end()) {
+      drops_.Drop("result", sender, "task " + std::to_string(m.task_id()) + " was never issued");
+      continue;
+    }
+    const idl::ValidationResult v = idl::ValidateResultMsg(m, job_, it->second);
+    if (!v) {
+      drops_.Drop("result", sender, v.reason);
+      continue;
+    }
+    service::TaskOutcome o;
+    o.job_id = Str(m.job_id());
+    o.step = m.step();
+    o.task_id = m.task_id();
+    o.attempt = static_cast<int>(m.attempt());
+    o.worker_id = Str(m.worker_id());
+    o.first_sample = static_cast<int>(m.first_sample());
+    o.compute_s = m.compute_s();
+    o.status_code = m.status();
+    if (m.status() == idl::kResultOk) {
+      idl::TaskResult r = idl::FromResultMsg(m);
+      o.targets = std::move(r.targets);
+      o.argmin = std::move(r.argmin);
+      o.status = std::move(r.sample_status);
+    } else {
+      o.error = m.error_message();
+    }
+    out.push_back(std::move(o));
+  }
+  return out;
+}
+
+void DdsTransport::PollStatus() {
+  msg::WorkerStatusMsg s;
+  std::string sender;
+  const auto now = std::chrono::steady_clock::now();
+  while (status_reader_->Take(&s, &sender)) {
+    const idl::ValidationResult v = idl::ValidateWorkerStatusMsg(s);
+    if (!v) {
+      drops_.Drop("worker_status", sender, v.reason);
+      continue;
+    }
+    const std::string id = Str(s.worker_id());
+    service::WorkerInfo& w = workers_[id];
+    if (w.id.empty()) log_->info("worker {} joined ({} thread(s))", id, s.threads());
+    w.id = id;
+    w.threads = s.threads();
+    w.in_flight = s.in_flight();
+    w.state = Str(s.state());
+    w.last_seen = now;
+  }
+  for (auto it = workers_.begin(); it != workers_.end();) {
+    const double age = std::chrono::duration<double>(now - it->second.last_seen).count();
+    if (age > lease_s_ || it->second.state == idl::kWorkerStopping) {
+      log_->warn("worker {} lost ({})", it->first,
+                 age > lease_s_ ? "no heartbeat for " + std::to_string(age) + " s" : "stopping");
+      lost_.push_back(it->first);
+      it = workers_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+std::vector<service::WorkerInfo> DdsTransport::LiveWorkers() {
+  PollStatus();
+  std::vector<service::WorkerInfo> live;
+  for (const auto& [id, w] : workers_) live.push_back(w);
+  return live;
+}
+
+std::vector<std::string> DdsTransport::TakeLostWorkers() {
+  PollStatus();
+  std::vector<std::string> lost;
+  lost.swap(lost_);
+  return lost;
+}
+
+void DdsTransport::Publish(const std::string& job_id, int step, std::uint64_t version,
+                           const Mlp& net, const FitSummary& fit) {
+  staging_.Set(step, net, fit);
+  if (!model_writer_->Write(idl::ToModelMsg(job_id, staging_, step, version, job_.config_digest))) {
+    log_->error("could not write model {} of job {}", step, job_id);
+  }
+}
+
+}  // namespace powerflex::coordinator

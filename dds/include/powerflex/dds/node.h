@@ -1,0 +1,192 @@
+#pragma once
+// A small wrapper around one Fast DDS participant for the powerflex processes: QoS comes from
+// the XML profile file (deploy/qos/powerflex_profiles.xml), topics are named
+// "<prefix>/<name>", entities are created in constructors that throw naming the entity that
+// failed, and everything is deleted in the destructor (delete_contained_entities).
+//
+// Data arrival wakes one condition variable (Wait()), so a process's main loop sleeps until
+// any reader has data, a timeout passes or Stop() is called. Listener callbacks never throw.
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/ContentFilteredTopic.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include "powerflex/idl/conversion.h"
+
+namespace powerflex::dds {
+
+namespace fdds = eprosima::fastdds::dds;
+
+struct NodeOptions {
+  int domain_id = 0;                    ///< [0, 232]
+  std::string topic_prefix = "powerflex";
+  std::string profiles_file;            ///< Fast DDS XML profiles; empty: the installed default
+  std::string participant_profile = idl::kParticipantProfile;
+  std::string name = "powerflex";       ///< participant name (role-id), shown in discovery
+};
+
+/// The profile file bundled with the sources or the installation.
+std::string DefaultProfilesFile();
+
+/// A printable id of the writer that sent a sample (its GUID).
+std::string SenderOf(const fdds::SampleInfo& info);
+
+class Node;
+
+/// Typed writer. T is the generated struct, P its PubSubType.
+template <class T>
+class Writer {
+ public:
+  explicit Writer(fdds::DataWriter* w) : writer_(w) {}
+  /// false when the write failed (e.g. resource limits); never throws.
+  bool Write(const T& sample) { return writer_->write(const_cast<T*>(&sample)); }
+  int Matched() const {
+    fdds::PublicationMatchedStatus s;
+    writer_->get_publication_matched_status(s);
+    return s.current_count;
+  }
+  fdds::DataWriter* raw() { return writer_; }
+
+ private:
+  fdds::DataWriter* writer_;
+};
+
+/// Typed reader; samples are taken by the owner's loop.
+template <class T>
+class Reader {
+ public:
+  explicit Reader(fdds::DataReader* r) : reader_(r) {}
+  /// Takes the next valid sample; false when there is none.
+  bool Take(T* sample, std::string* sender = nullptr) {
+    fdds::SampleInfo info;
+    while (reader_->take_next_sample(sample, &info) == ReturnCode_t::RETCODE_OK) {
+      if (!info.valid_data) continue;  // disposals and unregistrations
+      if (sender != nullptr) *sender = SenderOf(info);
+      return true;
+    }
+    return false;
+  }
+  int Matched() const {
+    fdds::SubscriptionMatchedStatus s;
+    reader_->get_subscription_matched_status(s);
+    return s.current_count;
+  }
+
+ private:
+  fdds::DataReader* reader_;
+};
+
+class Node {
+ public:
+  /// Creates the participant (throws std::runtime_error naming what failed).
+  explicit Node(const NodeOptions& options);
+  ~Node();
+  Node(const Node&) = delete;
+  Node& operator=(const Node&) = delete;
+
+  /// Registers the type (once) and creates the topic "<prefix>/<spec.name>" (once).
+  template <class P>
+  fdds::Topic* TopicFor(const idl::TopicSpec& spec) {
+    std::lock_guard<std::mutex> lock(mu_);
+    const std::string name = idl::TopicName(options_.topic_prefix, spec.name);
+    if (fdds::Topic* t = FindTopicLocked(name)) return t;
+    fdds::TypeSupport type(new P());
+    if (participant_->find_type(type.get_type_name()).empty() &&
+        type.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
+      throw std::runtime_error("cannot register type " + type.get_type_name());
+    }
+    fdds::Topic* t = participant_->create_topic(name, type.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+    if (t == nullptr) throw std::runtime_error("cannot create topic " + name);
+    topics_.push_back(t);
+    return t;
+  }
+
+  template <class T, class P>
+  std::unique_ptr<Writer<T>> MakeWriter(const idl::TopicSpec& spec) {
+    fdds::Topic* topic = TopicFor<P>(spec);
+    fdds::DataWriter* w = publisher_->create_datawriter_with_profile(topic, spec.writer_profile);
+    if (w == nullptr) {
+      throw std::runtime_error(std::string("cannot create data writer for topic ") + spec.name +
+                               " with profile " + spec.writer_profile);
+    }
+    return std::make_unique<Writer<T>>(w);
+  }
+
+  /// A reader; with a non-empty worker_id filter, only tasks addressed to that worker.
+  template <class T, class P>
+  std::unique_ptr<Reader<T>> MakeReader(const idl::TopicSpec& spec,
+                                        const std::string& worker_filter = "") {
+    fdds::Topic* topic = TopicFor<P>(spec);
+    fdds::TopicDescription* desc = topic;
+    if (!worker_filter.empty()) {
+      const std::string name =
+          idl::TopicName(options_.topic_prefix, spec.name) + "/for/" + worker_filter;
+      fdds::ContentFilteredTopic* cft = participant_->create_contentfilteredtopic(
+          name, topic, idl::kTaskFilterExpression, {idl::TaskFilterParameter(worker_filter)});
+      if (cft == nullptr) throw std::runtime_error("cannot create content filter " + name);
+      desc = cft;
+    }
+    fdds::DataReader* r =
+        subscriber_->create_datareader_with_profile(desc, spec.reader_profile, &listener_,
+                                                    fdds::StatusMask::data_available());
+    if (r == nullptr) {
+      throw std::runtime_error(std::string("cannot create data reader for topic ") + spec.name +
+                               " with profile " + spec.reader_profile);
+    }
+    return std::make_unique<Reader<T>>(r);
+  }
+
+  /// Sleeps until data arrives on any reader, `timeout` passes or Stop() is called.
+  void Wait(std::chrono::milliseconds timeout);
+  void Stop();
+  bool stopped() const { return stop_.load(); }
+  const NodeOptions& options() const { return options_; }
+
+ private:
+  class Listener : public fdds::DataReaderListener {
+   public:
+    explicit Listener(Node* node) : node_(node) {}
+    void on_data_available(fdds::DataReader*) override { node_->Notify(); }
+
+   private:
+    Node* node_;
+  };
+  void Notify();
+  fdds::Topic* FindTopicLocked(const std::string& name);
+
+  NodeOptions options_;
+  fdds::DomainParticipant* participant_ = nullptr;
+  fdds::Publisher* publisher_ = nullptr;
+  fdds::Subscriber* subscriber_ = nullptr;
+  std::vector<fdds::Topic*> topics_;
+  Listener listener_{this};
+  std::mutex mu_;
+  std::mutex wait_mu_;
+  std::condition_variable cv_;
+  bool pending_ = false;
+  std::atomic<bool> stop_{false};
+};
+
+/// SIGINT / SIGTERM set a flag that Stopping() reports; Node::Wait() returns within 100 ms of
+/// it, so every main loop notices.
+void InstallSignalHandlers();
+bool Stopping();
+
+}  // namespace powerflex::dds

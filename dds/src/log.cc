@@ -1,0 +1,33 @@
+#include "powerflex/dds/log.h"
+
+#include <stdexcept>
+
+#include <spdlog/sinks/stdout_sinks.h>
+
+namespace powerflex::dds {
+
+std::shared_ptr<spdlog::logger> MakeLogger(const std::string& role, const std::string& id,
+                                           const std::string& level) {
+  auto sink = std::make_shared<spdlog::sinks::stderr_sink_mt>();
+  auto log = std::make_shared<spdlog::logger>(role + "[" + id + "]", sink);
+  log->set_pattern("%Y-%m-%dT%H:%M:%S.%e %l %n %v");
+  const spdlog::level::level_enum l = spdlog::level::from_str(level);
+  if (l == spdlog::level::off && level != "off") {
+    throw std::invalid_argument("unknown log level '" + level + "' (debug, info, warn, error)");
+  }
+  log->set_level(l);
+  log->flush_on(spdlog::level::info);
+  return log;
+}
+
+void DropCounter::Drop(const std::string& topic, const std::string& sender,
+                       const std::string& reason) {
+  ++total_;
+  if (logged_ < 20) {
+    ++logged_;
+    log_->warn("dropped a {} message from {}: {}{}", topic, sender, reason,
+               logged_ == 20 ? " (further drops are only counted)" : "");
+  }
+}
+
+}  // namespace powerflex::dds

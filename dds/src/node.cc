@@ -1,0 +1,121 @@
+#include "powerflex/dds/node.h"
+
+#include <csignal>
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+
+#include <fastdds/rtps/common/Guid.h>
+
+namespace powerflex::dds {
+namespace {
+
+std::atomic<bool> g_stop{false};
+
+extern "C" void HandleStopSignal(int) { g_stop.store(true); }
+
+}  // namespace
+
+void InstallSignalHandlers() {
+  std::signal(SIGINT, HandleStopSignal);
+  std::signal(SIGTERM, HandleStopSignal);
+}
+
+bool Stopping() { return g_stop.load(); }
+
+std::string DefaultProfilesFile() {
+  if (const char* env = std::getenv("POWERFLEX_QOS_FILE"); env != nullptr && *env != '\0') {
+    return env;
+  }
+  const std::filesystem::path installed =
+      std::filesystem::path(POWERFLEX_INSTALL_QOS_DIR) / "powerflex_profiles.xml";
+  if (std::filesystem::exists(installed)) return installed.string();
+  return std::string(POWERFLEX_SOURCE_QOS_DIR) + "/powerflex_profiles.xml";
+}
+
+std::string SenderOf(const fdds::SampleInfo& info) {
+  std::ostringstream os;
+  os << info.sample_identity.writer_guid();
+  return os.str();
+}
+
+Node::Node(const NodeOptions& options) : options_(options) {
+  if (options_.domain_id < 0 || options_.domain_id > 232) {
+    throw std::runtime_error("domain id " + std::to_string(options_.domain_id) +
+                             " outside [0, 232]");
+  }
+  if (!idl::IsValidId(options_.topic_prefix)) {
+    throw std::runtime_error("topic prefix '" + options_.topic_prefix +
+                             "' must be 1-64 characters of [A-Za-z0-9._-]");
+  }
+  const std::string file =
+      options_.profiles_file.empty() ? DefaultProfilesFile() : options_.profiles_file;
+  auto* factory = fdds::DomainParticipantFactory::get_instance();
+  if (factory->load_XML_profiles_file(file) != ReturnCode_t::RETCODE_OK) {
+    throw std::runtime_error("cannot load the Fast DDS profiles file " + file);
+  }
+  idl::RegisterTypeObjects();
+  fdds::DomainParticipantQos qos;
+  if (factory->get_participant_qos_from_profile(options_.participant_profile, qos) !=
+      ReturnCode_t::RETCODE_OK) {
+    throw std::runtime_error("no participant profile '" + options_.participant_profile + "' in " +
+                             file);
+  }
+  qos.name(options_.name);
+  participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options_.domain_id),
+                                             qos, nullptr, fdds::StatusMask::none());
+  if (participant_ == nullptr) {
+    throw std::runtime_error("cannot create the DDS participant (domain " +
+                             std::to_string(options_.domain_id) + ", profile " +
+                             options_.participant_profile + ")");
+  }
+  publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+  subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  if (publisher_ == nullptr || subscriber_ == nullptr) {
+    participant_->delete_contained_entities();
+    factory->delete_participant(participant_);
+    throw std::runtime_error("cannot create the DDS publisher/subscriber");
+  }
+}
+
+Node::~Node() {
+  if (participant_ != nullptr) {
+    participant_->delete_contained_entities();
+    fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+  }
+}
+
+fdds::Topic* Node::FindTopicLocked(const std::string& name) {
+  for (fdds::Topic* t : topics_) {
+    if (t->get_name() == name) return t;
+  }
+  return nullptr;
+}
+
+void Node::Notify() {
+  {
+    std::lock_guard<std::mutex> lock(wait_mu_);
+    pending_ = true;
+  }
+  cv_.notify_all();
+}
+
+void Node::Wait(std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  std::unique_lock<std::mutex> lock(wait_mu_);
+  while (!pending_ && !stop_.load() && !Stopping()) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= deadline) break;
+    const auto slice = std::min<std::chrono::steady_clock::duration>(
+        deadline - now, std::chrono::milliseconds(100));
+    cv_.wait_for(lock, slice);
+  }
+  pending_ = false;
+}
+
+void Node::Stop() {
+  stop_.store(true);
+  cv_.notify_all();
+}
+
+}  // namespace powerflex::dds

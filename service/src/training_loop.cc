@@ -1,0 +1,116 @@
+#include "powerflex/service/training_loop.h"
+
+#include <algorithm>
+#include <chrono>
+#include <limits>
+#include <stdexcept>
+#include <utility>
+
+namespace powerflex::service {
+
+bool DistributedTrainingOptions::IsValid(std::string* error) const {
+  auto fail = [&](std::string why) {
+    if (error != nullptr) *error = std::move(why);
+    return false;
+  };
+  if (job_id.empty()) return fail("DistributedTrainingOptions.job_id is empty: must be set");
+  if (model_version < 1) {
+    return fail("DistributedTrainingOptions.model_version = 0: must be >= 1");
+  }
+  if (poll_interval <= Duration::zero()) {
+    return fail("DistributedTrainingOptions.poll_interval = " +
+                std::to_string(std::chrono::duration<double>(poll_interval).count()) +
+                " s: must be > 0");
+  }
+  return scheduler.IsValid(error);
+}
+
+AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSets& reach,
+                                   Mode mode, const DistributedTrainingOptions& options,
+                                   const ServiceTransport& transport, const Clock& clock,
+                                   std::vector<AdpStepReport>* reports,
+                                   const DistributedCallbacks& callbacks,
+                                   const AdpModelSet* resume) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  if (transport.tasks == nullptr || transport.results == nullptr ||
+      transport.workers == nullptr || transport.models == nullptr) {
+    throw std::invalid_argument("RunDistributedTraining: the transport has a null interface");
+  }
+  const ProblemConfig& cfg = model.config();
+  const int n = model.steps();
+  AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);
+  if (reports != nullptr) reports->clear();
+
+  int k = n - 1;
+  if (resume != nullptr) {
+    if (resume->mode() != mode || resume->steps() != n ||
+        resume->clamp_nonnegative() != cfg.adp.clamp_nonnegative ||
+        resume->log_scale_g() != cfg.adp.target_log_scale_g) {
+      throw std::invalid_argument(
+          "RunDistributedTraining: the resume set does not belong to this job (mode, steps "
+          "or target options differ)");
+    }
+    for (; k >= 0 && resume->Has(k); --k) {
+      set.Set(k, resume->net(k), resume->fit(k));
+      transport.models->Publish(options.job_id, k, options.model_version, set.net(k), set.fit(k));
+    }
+  }
+
+  StepScheduler scheduler(options.scheduler, clock);
+  auto stop = [&] { return callbacks.should_stop && callbacks.should_stop(); };
+  for (; k >= 0; --k) {
+    AdpStepReport rep;
+    rep.step = k;
+    const TimePoint t0 = clock.Now();
+    Eigen::Matrix3Xd drawn = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
+    if (drawn.cols() == 0) {
+      throw std::runtime_error("R(" + std::to_string(k) + ") is empty: nothing to train on");
+    }
+    scheduler.BeginStep(options.job_id, k, std::move(drawn));
+    while (!scheduler.Complete()) {
+      if (stop()) return set;
+      for (const std::string& id : transport.workers->TakeLostWorkers()) {
+        scheduler.OnWorkerLost(id);
+      }
+      scheduler.UpdateWorkers(transport.workers->LiveWorkers());
+      for (const TaskAssignment& task : scheduler.Dispatch()) transport.tasks->Send(task);
+      if (callbacks.on_poll) callbacks.on_poll(scheduler.Progress());
+      for (const TaskOutcome& o : transport.results->Wait(options.poll_interval)) {
+        scheduler.OnResult(o);
+      }
+      if (scheduler.Failed()) throw std::runtime_error(scheduler.failure());
+    }
+    const TimePoint t1 = clock.Now();
+    // From here on exactly TrainAdp's arithmetic (core/src/adp.cc).
+    const Eigen::Matrix3Xd& X = scheduler.states();
+    const Eigen::VectorXd& targets = scheduler.targets();
+    const std::vector<TargetStatus>& status = scheduler.status();
+    rep.samples = static_cast<int>(X.cols());
+    double sum = 0.0;
+    rep.target_min = std::numeric_limits<double>::infinity();
+    rep.target_max = -std::numeric_limits<double>::infinity();
+    for (Eigen::Index i = 0; i < X.cols(); ++i) {
+      if (status[static_cast<std::size_t>(i)] != TargetStatus::kOk) {
+        ++rep.dropped;
+        continue;
+      }
+      sum += targets(i);
+      rep.target_min = std::min(rep.target_min, targets(i));
+      rep.target_max = std::max(rep.target_max, targets(i));
+    }
+    rep.target_mean = sum / std::max(1, rep.samples - rep.dropped);
+    const Mlp* warm = k + 1 < n ? &set.net(k + 1) : nullptr;
+    Mlp net = FitStep(cfg, mode, k, X, targets, status, warm, &rep.fit);
+    set.Set(k, std::move(net), rep.fit);
+    transport.models->Publish(options.job_id, k, options.model_version, set.net(k), rep.fit);
+    const TimePoint t2 = clock.Now();
+    rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
+    rep.fit_s = std::chrono::duration<double>(t2 - t1).count();
+    if (reports != nullptr) reports->push_back(rep);
+    if (callbacks.on_step) callbacks.on_step(rep, n);
+  }
+  return set;
+}
+
+}  // namespace powerflex::service

@@ -1,0 +1,83 @@
+#pragma once
+// powerflex-worker: announces itself, takes the tasks addressed to it, computes Bellman targets
+// (Eq. (36)) with the core kernel on N OpenMP threads and returns them. It builds the job's
+// model from the JobSpec and takes phi_{k+1} and R(k+1) from the model and reachable-set topics
+// (RELIABLE + TRANSIENT_LOCAL, so a worker that joins late gets them), caching them.
+
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "powerflex/core/adp.h"
+#include "powerflex/dds/log.h"
+#include "powerflex/dds/node.h"
+#include "powerflex/idl/conversion.h"
+#include "powerflex/idl/powerflexPubSubTypes.h"
+
+namespace powerflex::worker {
+
+struct WorkerOptions {
+  dds::NodeOptions node;
+  std::string worker_id;            ///< unique on the domain + prefix; IsValidId
+  int threads = 1;                  ///< OpenMP threads for the targets, [1, 256]
+  std::string job_id;               ///< empty: serve whatever job is announced
+  double status_period_s = 0.5;     ///< WorkerStatus heartbeat
+  double missing_inputs_timeout_s = 60.0;  ///< a task waits this long for phi_{k+1}, R(k+1)
+  std::string log_level = "info";
+};
+
+class WorkerApp {
+ public:
+  explicit WorkerApp(const WorkerOptions& options);  // throws naming the failed entity
+  /// Runs until Stop() or SIGINT/SIGTERM.
+  void Run();
+  void Stop() { node_->Stop(); }
+  std::uint64_t tasks_done() const { return tasks_done_; }
+
+ private:
+  struct Job {
+    idl::JobContent content;
+    std::unique_ptr<VehicleModel> model;
+    std::unique_ptr<ReachableSets> reach;
+    std::vector<bool> have_reach;
+    std::unique_ptr<AdpModelSet> models;
+    std::vector<std::uint64_t> versions;
+  };
+  struct Pending {
+    msg::TaskMsg task;
+    std::chrono::steady_clock::time_point received;
+  };
+
+  void PollJob();
+  void PollReach();
+  void PollModels();
+  void PollTasks();
+  void ProcessPending();
+  void PublishStatus(const char* state);
+  bool InputsReady(int step) const;
+
+  WorkerOptions options_;
+  std::shared_ptr<spdlog::logger> log_;
+  std::unique_ptr<dds::Node> node_;
+  dds::DropCounter drops_;
+  std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
+  std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;
+  std::unique_ptr<dds::Reader<msg::ModelMsg>> model_reader_;
+  std::unique_ptr<dds::Reader<msg::TaskMsg>> task_reader_;
+  std::unique_ptr<dds::Writer<msg::ResultMsg>> result_writer_;
+  std::unique_ptr<dds::Writer<msg::WorkerStatusMsg>> status_writer_;
+  std::optional<Job> job_;
+  std::deque<Pending> pending_;
+  static constexpr std::size_t kMaxEarly = 2000000;  // messages held until the job is known
+  std::deque<std::pair<msg::ReachLayerMsg, std::string>> early_reach_;
+  std::deque<std::pair<msg::ModelMsg, std::string>> early_models_;
+  std::uint64_t tasks_done_ = 0;
+  std::chrono::steady_clock::time_point last_status_{};
+};
+
+}  // namespace powerflex::worker

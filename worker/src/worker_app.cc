@@ -1,0 +1,240 @@
+#include "powerflex/worker/worker_app.h"
+
+#include <stdexcept>
+
+namespace powerflex::worker {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
+
+template <std::size_t N>
+std::string Str(const eprosima::fastrtps::fixed_string<N>& s) {
+  return std::string(s.c_str());
+}
+
+}  // namespace
+
+WorkerApp::WorkerApp(const WorkerOptions& options)
+    : options_(options),
+      log_(dds::MakeLogger("worker", options.worker_id, options.log_level)),
+      drops_(log_) {
+  if (!idl::IsValidId(options_.worker_id)) {
+    throw std::invalid_argument("--id '" + options_.worker_id +
+                                "' must be 1-64 characters of [A-Za-z0-9._-]");
+  }
+  if (options_.threads < 1 || options_.threads > 256) {
+    throw std::invalid_argument("--threads " + std::to_string(options_.threads) +
+                                " outside [1, 256]");
+  }
+  options_.node.name = "worker-" + options_.worker_id;
+  node_ = std::make_unique<dds::Node>(options_.node);
+  job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
+  model_reader_ = node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+  task_reader_ = node_->MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic,
+                                                                         options_.worker_id);
+  result_writer_ = node_->MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
+  status_writer_ =
+      node_->MakeWriter<msg::WorkerStatusMsg, msg::WorkerStatusMsgPubSubType>(idl::kWorkerStatusTopic);
+}
+
+void WorkerApp::Run() {
+  log_->info("up: {} thread(s), domain {}, prefix '{}'", options_.threads,
+             options_.node.domain_id, options_.node.topic_prefix);
+  PublishStatus(idl::kWorkerIdle);
+  while (!node_->stopped() && !dds::Stopping()) {
+    node_->Wait(std::chrono::milliseconds(50));
+    PollJob();
+    PollReach();
+    PollModels();
+    PollTasks();
+    ProcessPending();
+    if (Seconds(Clock::now() - last_status_) >= options_.status_period_s) {
+      PublishStatus(pending_.empty() ? idl::kWorkerIdle : idl::kWorkerBusy);
+    }
+  }
+  PublishStatus(idl::kWorkerStopping);
+  log_->info("stopping: {} tasks done, {} messages dropped", tasks_done_, drops_.total());
+}
+
+void WorkerApp::PollJob() {
+  msg::JobSpec spec;
+  std::string sender;
+  while (job_reader_->Take(&spec, &sender)) {
+    const std::string expected = options_.job_id;
+    const std::uint64_t held = job_ && job_->content.job_id == Str(spec.job_id()) ? job_->content.epoch : 0;
+    if (job_ && job_->content.job_id == Str(spec.job_id()) && spec.epoch() == job_->content.epoch) {
+      continue;  // re-delivery of the job we have
+    }
+    idl::JobContent content;
+    const idl::ValidationResult v = idl::ValidateJobSpec(spec, expected, held, {}, &content);
+    if (!v) {
+      drops_.Drop("job", sender, v.reason);
+      continue;
+    }
+    Job job;
+    job.content = std::move(content);
+    job.model = std::make_unique<VehicleModel>(job.content.config, job.content.engine,
+                                               job.content.cycle);
+    const int n = job.model->steps();
+    // The grid comes with the first layer; until then a placeholder of the right mode.
+    job.have_reach.assign(static_cast<std::size_t>(n) + 1, false);
+    job.models = std::make_unique<AdpModelSet>(job.content.mode, n,
+                                               job.content.config.adp.clamp_nonnegative,
+                                               job.content.config.adp.target_log_scale_g);
+    job.versions.assign(static_cast<std::size_t>(n), 0);
+    log_->info("job {} (epoch {}): {} {} steps on {}", job.content.job_id, job.content.epoch,
+               ToString(job.content.mode), n, job.content.cycle.name);
+    job_ = std::move(job);
+  }
+}
+
+void WorkerApp::PollReach() {
+  msg::ReachLayerMsg taken;
+  std::string from;
+  while (reach_reader_->Take(&taken, &from)) {
+    // Layers may arrive before the job (another topic): keep them until it is known.
+    if (early_reach_.size() >= kMaxEarly) {
+      drops_.Drop("reach", from, "too many layers before the job");
+      continue;
+    }
+    early_reach_.push_back({taken, from});
+  }
+  if (!job_) return;
+  while (!early_reach_.empty()) {
+    const msg::ReachLayerMsg m = std::move(early_reach_.front().first);
+    const std::string sender = std::move(early_reach_.front().second);
+    early_reach_.pop_front();
+    const ReachGrid* grid = job_->reach ? &job_->reach->grid() : nullptr;
+    const idl::ValidationResult v =
+        idl::ValidateReachLayerMsg(m, job_->content.Context(), {}, grid);
+    if (!v) {
+      drops_.Drop("reach", sender, v.reason);
+      continue;
+    }
+    idl::ReachLayerStep layer = idl::FromReachLayerMsg(m);
+    if (!job_->reach) {
+      job_->reach = std::make_unique<ReachableSets>(
+          ReachableSets::Empty(job_->content.mode, layer.grid, job_->model->steps()));
+    }
+    job_->reach->SetLayer(layer.step, std::move(layer.layer));
+    job_->have_reach[static_cast<std::size_t>(layer.step)] = true;
+  }
+}
+
+void WorkerApp::PollModels() {
+  msg::ModelMsg taken;
+  std::string from;
+  while (model_reader_->Take(&taken, &from)) {
+    if (early_models_.size() >= kMaxEarly) {
+      drops_.Drop("model", from, "too many models before the job");
+      continue;
+    }
+    early_models_.push_back({taken, from});
+  }
+  if (!job_) return;
+  while (!early_models_.empty()) {
+    const msg::ModelMsg m = std::move(early_models_.front().first);
+    const std::string sender = std::move(early_models_.front().second);
+    early_models_.pop_front();
+    const int k = m.step();
+    const std::uint64_t held =
+        k >= 0 && k < job_->model->steps() ? job_->versions[static_cast<std::size_t>(k)] : 0;
+    const idl::ValidationResult v = idl::ValidateModelMsg(m, job_->content.Context(), held);
+    if (!v) {
+      drops_.Drop("model", sender, v.reason);
+      continue;
+    }
+    idl::ApplyModelMsg(m, job_->models.get());
+    job_->versions[static_cast<std::size_t>(k)] = m.version();
+  }
+}
+
+void WorkerApp::PollTasks() {
+  msg::TaskMsg t;
+  std::string sender;
+  while (task_reader_->Take(&t, &sender)) {
+    if (pending_.size() >= 10000) {
+      drops_.Drop("task", sender, "more than 10000 tasks pending");
+      continue;
+    }
+    pending_.push_back(Pending{t, Clock::now()});
+  }
+}
+
+bool WorkerApp::InputsReady(int step) const {
+  if (!job_ || !job_->reach) return false;
+  const int n = job_->model->steps();
+  if (!job_->have_reach[static_cast<std::size_t>(step) + 1]) return false;
+  return step + 1 == n || job_->models->Has(step + 1);
+}
+
+void WorkerApp::ProcessPending() {
+  std::deque<Pending> waiting;
+  while (!pending_.empty()) {
+    Pending p = std::move(pending_.front());
+    pending_.pop_front();
+    const msg::TaskMsg& t = p.task;
+    if (!job_) {
+      if (Seconds(Clock::now() - p.received) > options_.missing_inputs_timeout_s) {
+        drops_.Drop("task", "coordinator", "no job announced for task " + std::to_string(t.task_id()));
+      } else {
+        waiting.push_back(std::move(p));
+      }
+      continue;
+    }
+    const idl::ValidationResult v =
+        idl::ValidateTaskMsg(t, job_->content.Context(), options_.worker_id);
+    if (!v) {
+      drops_.Drop("task", "coordinator", v.reason);
+      continue;
+    }
+    if (!InputsReady(t.step())) {
+      if (Seconds(Clock::now() - p.received) > options_.missing_inputs_timeout_s) {
+        result_writer_->Write(idl::ToErrorResultMsg(t, options_.worker_id,
+                                                    idl::kResultMissingInputs,
+                                                    "phi_{k+1} or R(k+1) not received in time", 0.0));
+      } else {
+        waiting.push_back(std::move(p));
+      }
+      continue;
+    }
+    const auto t0 = Clock::now();
+    const Eigen::Matrix3Xd states = idl::FromTaskMsg(t);
+    Eigen::VectorXd targets(states.cols());
+    std::vector<Input> argmin;
+    std::vector<TargetStatus> status;
+    const int n = job_->model->steps();
+    try {
+      ComputeBellmanTargets(*job_->model, *job_->reach, job_->content.mode, t.step(), states,
+                            t.step() + 1 < n ? job_->models.get() : nullptr, options_.threads,
+                            targets, &argmin, &status);
+    } catch (const std::exception& e) {
+      result_writer_->Write(idl::ToErrorResultMsg(t, options_.worker_id, idl::kResultComputeError,
+                                                  e.what(), Seconds(Clock::now() - t0)));
+      continue;
+    }
+    if (!result_writer_->Write(idl::ToResultMsg(t, options_.worker_id, targets, argmin, status,
+                                                Seconds(Clock::now() - t0)))) {
+      log_->error("could not write the result of task {}", t.task_id());
+    }
+    ++tasks_done_;
+  }
+  pending_ = std::move(waiting);
+}
+
+void WorkerApp::PublishStatus(const char* state) {
+  msg::WorkerStatusMsg s;
+  s.worker_id(options_.worker_id);
+  s.threads(options_.threads);
+  s.state(state);
+  s.in_flight(static_cast<std::int32_t>(pending_.size()));
+  s.tasks_done(tasks_done_);
+  s.job_id(job_ ? job_->content.job_id : std::string());
+  status_writer_->Write(s);
+  last_status_ = Clock::now();
+}
+
+}  // namespace powerflex::worker
