@@ -27,3 +27,13 @@ powerflex_add_test_dir(app powerflex::app)
 if(POWERFLEX_BUILD_SERVICE)
   powerflex_add_test_dir(idl powerflex::idl)
 endif()
+
+# Real processes over Fast DDS (isolated by domain id and topic prefix from the process id).
+if(POWERFLEX_BUILD_SERVICE)
+  foreach(case equal late version)
+    add_test(NAME service_integration_${case}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/service_test.sh
+                     ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})
+    set_tests_properties(service_integration_${case} PROPERTIES LABELS integration TIMEOUT 400)
+  endforeach()
+endif()

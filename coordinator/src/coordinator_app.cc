@@ -195,6 +195,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   while (!dds::Stopping()) {
     node.Wait(std::chrono::milliseconds(200));
     transport.LiveWorkers();  // keeps the worker table fresh for the log
+    transport.DrainResults();
   }
   return 0;
 }

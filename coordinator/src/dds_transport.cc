@@ -71,6 +71,12 @@ std::vector<service::TaskOutcome> DdsTransport::Wait(service::Duration timeout) 
   return out;
 }
 
+void DdsTransport::DrainResults() {
+  msg::ResultMsg m;
+  while (result_reader_->Take(&m)) {
+  }
+}
+
 void DdsTransport::PollStatus() {
   msg::WorkerStatusMsg s;
   std::string sender;

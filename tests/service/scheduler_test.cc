@@ -259,6 +259,7 @@ TEST(SchedulerTest, DeadlineExpiryReassignsWithTheNextAttempt) {
   ASSERT_EQ(again.size(), 1u);
   EXPECT_EQ(again[0].task_id, slow_task.task_id);
   EXPECT_EQ(again[0].attempt, 1);
+  EXPECT_EQ(again[0].worker_id, "fast");  // not back to the worker that missed the deadline
   EXPECT_EQ(s.Progress().counters.reassigned_deadline, 1);
   // The slow worker's answer of attempt 0 comes first: accepted (same computation); the
   // answer of attempt 1 is then a duplicate.
@@ -269,6 +270,32 @@ TEST(SchedulerTest, DeadlineExpiryReassignsWithTheNextAttempt) {
   EXPECT_EQ(p.counters.duplicates, 1);
   ExpectAssembled(s, 10);
   EXPECT_EQ(p.workers.at("slow").in_flight + p.workers.at("fast").in_flight, 0);
+}
+
+TEST(SchedulerTest, ATaskThatMissedItsDeadlineDoesNotGoBackToThatWorker) {
+  ManualClock clock;
+  StepScheduler s(Options(5, 1), clock);
+  s.BeginStep("job", 0, MakeStates(10));
+  s.UpdateWorkers({Worker("a-hung", 1), Worker("b", 1)});
+  std::vector<TaskAssignment> t = s.Dispatch();
+  ASSERT_EQ(t.size(), 2u);
+  ASSERT_EQ(t[0].worker_id, "a-hung");  // tie at load 0: by id
+  ASSERT_EQ(t[1].worker_id, "b");
+  EXPECT_EQ(s.OnResult(Answer(t[1])), ResultDisposition::kAccepted);
+  // Both are idle now; by load and id a-hung would win, but it missed the deadline.
+  clock.Advance(seconds(10));
+  t = s.Dispatch();
+  ASSERT_EQ(t.size(), 1u);
+  EXPECT_EQ(t[0].worker_id, "b");
+  EXPECT_EQ(t[0].attempt, 1);
+  // b misses it too: with no other worker left, either may have it again.
+  clock.Advance(seconds(10));
+  t = s.Dispatch();
+  ASSERT_EQ(t.size(), 1u);
+  EXPECT_EQ(t[0].attempt, 2);
+  EXPECT_EQ(s.OnResult(Answer(t[0])), ResultDisposition::kAccepted);
+  ExpectAssembled(s, 10);
+  EXPECT_EQ(s.Progress().counters.reassigned_deadline, 2);
 }
 
 TEST(SchedulerTest, OlderAttemptDroppedWhenNotAccepted) {

@@ -9,7 +9,6 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include <cstdio>
 #include <memory>
 #include <stdexcept>
 
@@ -33,7 +32,7 @@ ProblemConfig SmallConfig() {
 
 // One problem per mode, with its in-process reference, shared by the tests.
 struct Problem {
-  Problem(Mode m)
+  explicit Problem(Mode m)
       : mode(m),
         model(SmallConfig(), test::PriusEngine(),
               io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(190, 196)),
@@ -69,7 +68,7 @@ DistributedTrainingOptions Options(int task_size = 7) {
 
 // A transport, its clock, and what the loop reported.
 struct Harness {
-  Harness(const Problem& p, const InMemoryTransportOptions& topt = {})
+  explicit Harness(const Problem& p, const InMemoryTransportOptions& topt = {})
       : problem(p), transport(p.model, p.reach, p.mode, &clock, topt) {}
 
   AdpModelSet Run(const DistributedTrainingOptions& options, DistributedCallbacks callbacks = {},
@@ -81,11 +80,17 @@ struct Harness {
       if (progress.waiting_for_workers) ++waiting_polls;
       if (user_poll) user_poll(progress);
     };
+    // A bound instead of a hang if the loop stopped making progress (the test then fails).
+    auto user_stop = callbacks.should_stop;
+    callbacks.should_stop = [&, user_stop] {
+      return polls > kMaxPolls || (user_stop && user_stop());
+    };
     ServiceTransport t{&transport, &transport, &transport, &transport};
     return RunDistributedTraining(problem.model, problem.reach, problem.mode, options, t, clock,
                                   &reports, callbacks, resume);
   }
 
+  static constexpr int kMaxPolls = 20000;
   const Problem& problem;
   ManualClock clock;
   InMemoryTransport transport;
@@ -165,7 +170,6 @@ TEST(DistributedTrainingTest, HungWorkerIsCaughtByTheDeadlineAndItsLateResultsDr
   // It wakes up during step 2 and delivers everything it held: late, some already done.
   cb.on_poll = [&](const StepProgress& p) {
     if (p.step == 2) h.transport.SetHung("hung", false);
-    if (h.polls % 50 == 0 && h.polls < 2000) std::fprintf(stderr, "%d %s sent %lld dl %lld\n", h.polls, p.Describe().c_str(), (long long)p.counters.tasks_sent, (long long)p.counters.reassigned_deadline);
   };
   DistributedTrainingOptions o = Options();
   o.scheduler.task_deadline = std::chrono::seconds(2);

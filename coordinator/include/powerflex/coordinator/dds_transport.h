@@ -35,6 +35,9 @@ class DdsTransport final : public service::TaskSink,
                const FitSummary& fit) override;
 
   std::uint64_t dropped() const { return drops_.total(); }
+  /// After training: takes and discards results (another coordinator's, or late duplicates) so
+  /// the reader's history never fills and blocks the workers' writers.
+  void DrainResults();
 
  private:
   void PollStatus();
