@@ -183,6 +183,8 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   s["train_wall_s"] = train_s;
   s["targets_wait_s"] = targets_s;   // waiting on the workers (dispatch, compute, transport)
   s["fit_s"] = fit_s;                // the coordinator's own fitting (the workers wait on it)
+  s["workers_compute_s"] = transport.workers_compute_s();  // summed over workers and tasks
+  s["workers_seen"] = transport.LiveWorkers().size();
   s["dropped_messages"] = transport.dropped();
   s["wall_s"] = Since(t0);
   s["peak_rss_bytes"] = app::PeakRssBytes();

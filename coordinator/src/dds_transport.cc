@@ -57,6 +57,7 @@ std::vector<service::TaskOutcome> DdsTransport::Wait(service::Duration timeout) 
     o.worker_id = Str(m.worker_id());
     o.first_sample = static_cast<int>(m.first_sample());
     o.compute_s = m.compute_s();
+    compute_s_ += m.compute_s();
     o.status_code = m.status();
     if (m.status() == idl::kResultOk) {
       idl::TaskResult r = idl::FromResultMsg(m);

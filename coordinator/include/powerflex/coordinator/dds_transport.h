@@ -35,6 +35,8 @@ class DdsTransport final : public service::TaskSink,
                const FitSummary& fit) override;
 
   std::uint64_t dropped() const { return drops_.total(); }
+  /// Sum of the workers' reported compute time over all accepted-or-not results, s.
+  double workers_compute_s() const { return compute_s_; }
   /// After training: takes and discards results (another coordinator's, or late duplicates) so
   /// the reader's history never fills and blocks the workers' writers.
   void DrainResults();
@@ -48,6 +50,7 @@ class DdsTransport final : public service::TaskSink,
   double lease_s_;
   dds::DropCounter drops_;
   AdpModelSet staging_;  // one model at a time, for ToModelMsg
+  double compute_s_ = 0.0;
   std::unique_ptr<dds::Writer<msg::TaskMsg>> task_writer_;
   std::unique_ptr<dds::Writer<msg::ModelMsg>> model_writer_;
   std::unique_ptr<dds::Reader<msg::ResultMsg>> result_reader_;
