@@ -123,10 +123,43 @@ int RunCoordinator(const CoordinatorOptions& opt) {
       log->info("{}", os.str());
     }
   };
+  // Each finished step goes to the job directory as it is done: steps/phi_<k>.json and a line
+  // of fits.csv; R(k) sizes go to reach.csv now.
+  std::filesystem::create_directories(opt.job_dir + "/steps");
+  const std::string config_digest = io::ConfigDigest(opt.config);
+  const std::string cycle_digest = io::CycleDigest(opt.cycle);
+  {
+    std::ostringstream f;
+    f << "step,cells,area_m_mps,mean_soc_width,volume,soc_min,soc_max\n" << std::setprecision(10);
+    for (int k = 0; k <= n; ++k) {
+      const ReachReport r = reach.Report(k);
+      f << r.step << ',' << r.cells << ',' << r.area_m_mps << ',' << r.mean_soc_width << ','
+        << r.volume << ',' << r.soc_min << ',' << r.soc_max << '\n';
+    }
+    WriteText(opt.job_dir + "/reach.csv", f.str());
+  }
+  std::ofstream fits_progress(opt.job_dir + "/fits.csv");
+  fits_progress << "step,samples,dropped,iterations,termination,train_rmse_g,holdout_rmse_g,"
+                   "effective_params,target_min_g,target_mean_g,target_max_g,targets_s,fit_s\n"
+                << std::setprecision(10);
+  AdpModelSet staged(opt.mode, n, opt.config.adp.clamp_nonnegative,
+                     opt.config.adp.target_log_scale_g);
   cb.on_step = [&](const AdpStepReport& r, int) {
     ++steps_done;
     last_rmse = r.fit.train_rmse;
+    fits_progress << r.step << ',' << r.samples << ',' << r.dropped << ',' << r.fit.iterations
+                  << ',' << ToString(r.fit.termination) << ',' << r.fit.train_rmse << ','
+                  << r.fit.holdout_rmse << ',' << r.fit.effective_params << ',' << r.target_min
+                  << ',' << r.target_mean << ',' << r.target_max << ',' << r.targets_s << ','
+                  << r.fit_s << std::endl;
   };
+  std::function<void(int, const Mlp&, const FitSummary&)> on_model =
+      [&](int k, const Mlp& net, const FitSummary& fit) {
+        staged.Set(k, net, fit);
+        io::SaveModelStepJson(opt.job_dir + "/steps/phi_" + std::to_string(k) + ".json", staged, k,
+                              config_digest, cycle_digest);
+      };
+  transport.set_on_publish(on_model);
   std::vector<AdpStepReport> reports;
   AdpModelSet set;
   try {
@@ -142,25 +175,9 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   const double train_s = Since(t_train);
   publish_progress(0, 0, 0, static_cast<int>(transport.LiveWorkers().size()), idl::kJobDone);
 
-  // The job directory: the same files and digest as `powerflex solve --method adp`.
-  std::filesystem::create_directories(opt.job_dir);
-  const std::string config_digest = io::ConfigDigest(opt.config);
-  const std::string cycle_digest = io::CycleDigest(opt.cycle);
+  // The job directory: the same model set and digest as `powerflex solve --method adp`.
+  fits_progress.close();
   io::SaveModelSetJson(opt.job_dir + "/model_set.json", set, config_digest, cycle_digest);
-  {
-    std::ostringstream f;
-    f << "step,samples,dropped,iterations,termination,train_rmse_g,holdout_rmse_g,"
-         "effective_params,target_min_g,target_mean_g,target_max_g,targets_s,fit_s\n"
-      << std::setprecision(10);
-    for (auto it = reports.rbegin(); it != reports.rend(); ++it) {
-      f << it->step << ',' << it->samples << ',' << it->dropped << ',' << it->fit.iterations << ','
-        << ToString(it->fit.termination) << ',' << it->fit.train_rmse << ','
-        << it->fit.holdout_rmse << ',' << it->fit.effective_params << ',' << it->target_min << ','
-        << it->target_mean << ',' << it->target_max << ',' << it->targets_s << ',' << it->fit_s
-        << '\n';
-    }
-    WriteText(opt.job_dir + "/fits.csv", f.str());
-  }
   double targets_s = 0.0;
   double fit_s = 0.0;
   for (const AdpStepReport& r : reports) {

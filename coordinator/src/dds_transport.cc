@@ -127,6 +127,7 @@ std::vector<std::string> DdsTransport::TakeLostWorkers() {
 void DdsTransport::Publish(const std::string& job_id, int step, std::uint64_t version,
                            const Mlp& net, const FitSummary& fit) {
   staging_.Set(step, net, fit);
+  if (on_publish_) on_publish_(step, net, fit);
   if (!model_writer_->Write(idl::ToModelMsg(job_id, staging_, step, version, job_.config_digest))) {
     log_->error("could not write model {} of job {}", step, job_id);
   }

@@ -1,6 +1,7 @@
 #include "powerflex/io/model_set_io.h"
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -37,7 +38,60 @@ std::vector<double> DoubleArray(const nlohmann::json& j, const std::string& wher
   return v;
 }
 
+nlohmann::json ModelToJson(const AdpModelSet& set, int k) {
+  const Mlp& net = set.net(k);
+  const MlpNormalization& n = net.normalization();
+  nlohmann::json m;
+  m["step"] = k;
+  m["layer_sizes"] = net.layer_sizes();
+  m["params"] = std::vector<double>(net.params().data(), net.params().data() + net.num_params());
+  Eigen::VectorXd off = n.input_offset.size() ? n.input_offset : Eigen::VectorXd::Zero(net.inputs());
+  Eigen::VectorXd sc = n.input_scale.size() ? n.input_scale : Eigen::VectorXd::Ones(net.inputs());
+  m["input_offset"] = std::vector<double>(off.data(), off.data() + off.size());
+  m["input_scale"] = std::vector<double>(sc.data(), sc.data() + sc.size());
+  m["output_offset"] = n.output_offset;
+  m["output_scale"] = n.output_scale;
+  const FitSummary& f = set.fit(k);
+  nlohmann::json fit;
+  fit["iterations"] = f.iterations;
+  fit["termination"] = ToString(f.termination);
+  fit["train_rmse"] = std::isfinite(f.train_rmse) ? nlohmann::json(f.train_rmse) : nlohmann::json();
+  fit["holdout_rmse"] =
+      std::isfinite(f.holdout_rmse) ? nlohmann::json(f.holdout_rmse) : nlohmann::json();
+  fit["effective_params"] =
+      std::isfinite(f.effective_params) ? nlohmann::json(f.effective_params) : nlohmann::json();
+  m["fit"] = fit;
+  return m;
+}
+
 }  // namespace
+
+void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
+                       const std::string& config_digest, const std::string& cycle_digest) {
+  if (!set.Has(k)) throw std::runtime_error(path + ": step " + std::to_string(k) + " is not trained");
+  nlohmann::json j;
+  j["format"] = "powerflex-model-step";
+  j["version"] = kVersion;
+  j["mode"] = ToString(set.mode());
+  j["steps"] = set.steps();
+  j["clamp_nonnegative"] = set.clamp_nonnegative();
+  j["log_scale_g"] = set.log_scale_g();
+  j["config_digest"] = config_digest;
+  j["cycle_digest"] = cycle_digest;
+  j["model"] = ModelToJson(set, k);
+  // Atomically: a reader never sees a torn file.
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp);
+    if (!out) throw std::runtime_error(tmp + ": cannot open for writing");
+    out << j.dump() << '\n';
+    out.flush();
+    if (!out) throw std::runtime_error(tmp + ": write failed");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    throw std::runtime_error(path + ": cannot rename " + tmp + " into place");
+  }
+}
 
 std::string ModelSetDigest(const AdpModelSet& set) {
   Sha256 h;
@@ -82,31 +136,7 @@ void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
   j["cycle_digest"] = cycle_digest;
   j["model_digest"] = ModelSetDigest(set);
   nlohmann::json models = nlohmann::json::array();
-  for (int k = 0; k < set.steps(); ++k) {
-    const Mlp& net = set.net(k);
-    const MlpNormalization& n = net.normalization();
-    nlohmann::json m;
-    m["step"] = k;
-    m["layer_sizes"] = net.layer_sizes();
-    m["params"] = std::vector<double>(net.params().data(), net.params().data() + net.num_params());
-    Eigen::VectorXd off = n.input_offset.size() ? n.input_offset : Eigen::VectorXd::Zero(net.inputs());
-    Eigen::VectorXd sc = n.input_scale.size() ? n.input_scale : Eigen::VectorXd::Ones(net.inputs());
-    m["input_offset"] = std::vector<double>(off.data(), off.data() + off.size());
-    m["input_scale"] = std::vector<double>(sc.data(), sc.data() + sc.size());
-    m["output_offset"] = n.output_offset;
-    m["output_scale"] = n.output_scale;
-    const FitSummary& f = set.fit(k);
-    nlohmann::json fit;
-    fit["iterations"] = f.iterations;
-    fit["termination"] = ToString(f.termination);
-    fit["train_rmse"] = std::isfinite(f.train_rmse) ? nlohmann::json(f.train_rmse) : nlohmann::json();
-    fit["holdout_rmse"] =
-        std::isfinite(f.holdout_rmse) ? nlohmann::json(f.holdout_rmse) : nlohmann::json();
-    fit["effective_params"] =
-        std::isfinite(f.effective_params) ? nlohmann::json(f.effective_params) : nlohmann::json();
-    m["fit"] = fit;
-    models.push_back(std::move(m));
-  }
+  for (int k = 0; k < set.steps(); ++k) models.push_back(ModelToJson(set, k));
   j["models"] = std::move(models);
   std::ofstream out(path);
   if (!out) throw std::runtime_error(path + ": cannot open for writing");

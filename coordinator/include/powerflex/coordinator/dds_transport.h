@@ -5,6 +5,7 @@
 // heartbeat is older than `lease` or that says "stopping" is lost), models out (keyed by job and
 // step, RELIABLE + TRANSIENT_LOCAL).
 
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -37,6 +38,10 @@ class DdsTransport final : public service::TaskSink,
   std::uint64_t dropped() const { return drops_.total(); }
   /// Sum of the workers' reported compute time over all accepted-or-not results, s.
   double workers_compute_s() const { return compute_s_; }
+  /// Called for every published model (the coordinator writes it to the job directory).
+  void set_on_publish(std::function<void(int, const Mlp&, const FitSummary&)> f) {
+    on_publish_ = std::move(f);
+  }
   /// After training: takes and discards results (another coordinator's, or late duplicates) so
   /// the reader's history never fills and blocks the workers' writers.
   void DrainResults();
@@ -51,6 +56,7 @@ class DdsTransport final : public service::TaskSink,
   dds::DropCounter drops_;
   AdpModelSet staging_;  // one model at a time, for ToModelMsg
   double compute_s_ = 0.0;
+  std::function<void(int, const Mlp&, const FitSummary&)> on_publish_;
   std::unique_ptr<dds::Writer<msg::TaskMsg>> task_writer_;
   std::unique_ptr<dds::Writer<msg::ModelMsg>> model_writer_;
   std::unique_ptr<dds::Reader<msg::ResultMsg>> result_reader_;

@@ -33,6 +33,12 @@ std::string ModelSetDigest(const AdpModelSet& set);
 void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
                       const std::string& config_digest, const std::string& cycle_digest);
 
+/// Writes one trained step as "powerflex-model-step" JSON (the set's header fields plus one
+/// entry of "models" under "model"), atomically (temp file, then rename). The coordinator
+/// writes one per finished step into its job directory.
+void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
+                       const std::string& config_digest, const std::string& cycle_digest);
+
 /// Loads a model set and checks it was trained for this config and cycle: a mismatch is a
 /// LoadError that says which digest differs and both values. Malformed files are LoadErrors
 /// naming the path and the field.
