@@ -75,66 +75,28 @@ class Session {
     log_->info("running Algorithm 2 with model version {}", active_version);
     const Mode mode = job_->mode;
     const VehicleModel& model = *model_;
-    const int n = model.steps();
-    State x = InitialState(job_->config, mode);
-    RolloutResult ro;
-    ro.trajectory.reserve(static_cast<std::size_t>(n) + 1);
-    CandidateSet scratch;
-    double fuel = 0.0;
     std::vector<std::uint64_t> versions_used;
-    bool failed = false;
-    if (!reach_->Contains(0, x)) {
-      ro.reason = "initial state is not in R(0)";
-      failed = true;
-    }
-    for (int k = 0; k < n && !failed; ++k) {
-      if (dds::Stopping()) return 130;
-      Poll();
-      if (best_version_ > active_version) {
-        active_version = best_version_;
-        active = Snapshot(active_version);
-        log_->info("switched to model version {} at step {}", active_version, k);
-      }
-      versions_used.push_back(active_version);
-      TrajectoryPoint tp;
-      tp.t_s = k * model.dt_s();
-      tp.v_mps = model.plan()[static_cast<std::size_t>(k)].v_mps;
-      tp.x = x;
-      tp.fuel_cum_g = fuel;
-      const Decision d = Decide(model, *reach_, mode, k, x, active.get(), &scratch);
-      if (!d.found) {
-        std::ostringstream os;
-        os << "no admissible input at step " << k;
-        ro.reason = os.str();
-        ro.trajectory.push_back(tp);
-        failed = true;
-        break;
-      }
-      const StepResult s = model.Step(k, x, d.u);
-      tp.u = d.u;
-      tp.T_e_Nm = s.pt.T_e_Nm;
-      tp.P_e_W = s.pt.P_e_W;
-      tp.P_batt_W = s.pt.P_batt_W;
-      ro.trajectory.push_back(tp);
-      fuel += s.fuel_g;
-      x = s.next;
-      if (opt_.step_period_s > 0.0) {
-        std::this_thread::sleep_for(std::chrono::duration<double>(opt_.step_period_s));
-      }
-    }
-    if (!failed) {
-      TrajectoryPoint last;
-      last.t_s = n * model.dt_s();
-      last.v_mps = model.cycle().speed_mps.back();
-      last.x = x;
-      last.fuel_cum_g = fuel;
-      ro.trajectory.push_back(last);
-      ro.terminal_penalty_g = TerminalPenalty(x, model.bounds(), mode);
-      ro.feasible = std::isfinite(ro.terminal_penalty_g);
-      if (!ro.feasible) ro.reason = "terminal state outside the terminal set";
-    }
-    ro.terminal = x;
-    ro.fuel_g = fuel;
+    bool stopped = false;
+    const RolloutResult ro = powerflex::RunController(
+        model, *reach_, mode, InitialState(job_->config, mode),
+        [&](int k) -> const CostToGo* {
+          if (k > 0 && opt_.step_period_s > 0.0) {
+            std::this_thread::sleep_for(std::chrono::duration<double>(opt_.step_period_s));
+          }
+          if (dds::Stopping()) {
+            stopped = true;
+            return nullptr;
+          }
+          Poll();
+          if (best_version_ > active_version) {  // between decisions, never within one
+            active_version = best_version_;
+            active = Snapshot(active_version);
+            log_->info("switched to model version {} at step {}", active_version, k);
+          }
+          versions_used.push_back(active_version);
+          return active.get();
+        });
+    if (stopped) return 130;
 
     app::SolveInputs in;
     in.config = job_->config;

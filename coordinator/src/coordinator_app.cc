@@ -129,29 +129,18 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   const std::string config_digest = io::ConfigDigest(opt.config);
   const std::string cycle_digest = io::CycleDigest(opt.cycle);
   {
-    std::ostringstream f;
-    f << "step,cells,area_m_mps,mean_soc_width,volume,soc_min,soc_max\n" << std::setprecision(10);
-    for (int k = 0; k <= n; ++k) {
-      const ReachReport r = reach.Report(k);
-      f << r.step << ',' << r.cells << ',' << r.area_m_mps << ',' << r.mean_soc_width << ','
-        << r.volume << ',' << r.soc_min << ',' << r.soc_max << '\n';
-    }
-    WriteText(opt.job_dir + "/reach.csv", f.str());
+    std::vector<ReachReport> sizes;
+    for (int k = 0; k <= n; ++k) sizes.push_back(reach.Report(k));
+    WriteText(opt.job_dir + "/reach.csv", app::ReachCsv(sizes));
   }
   std::ofstream fits_progress(opt.job_dir + "/fits.csv");
-  fits_progress << "step,samples,dropped,iterations,termination,train_rmse_g,holdout_rmse_g,"
-                   "effective_params,target_min_g,target_mean_g,target_max_g,targets_s,fit_s\n"
-                << std::setprecision(10);
+  fits_progress << app::FitsCsvHeader() << std::flush;
   AdpModelSet staged(opt.mode, n, opt.config.adp.clamp_nonnegative,
                      opt.config.adp.target_log_scale_g);
   cb.on_step = [&](const AdpStepReport& r, int) {
     ++steps_done;
     last_rmse = r.fit.train_rmse;
-    fits_progress << r.step << ',' << r.samples << ',' << r.dropped << ',' << r.fit.iterations
-                  << ',' << ToString(r.fit.termination) << ',' << r.fit.train_rmse << ','
-                  << r.fit.holdout_rmse << ',' << r.fit.effective_params << ',' << r.target_min
-                  << ',' << r.target_mean << ',' << r.target_max << ',' << r.targets_s << ','
-                  << r.fit_s << std::endl;
+    fits_progress << app::FitsCsvRow(r) << std::flush;
   };
   std::function<void(int, const Mlp&, const FitSummary&)> on_model =
       [&](int k, const Mlp& net, const FitSummary& fit) {

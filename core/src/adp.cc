@@ -171,6 +171,32 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
   return net;
 }
 
+void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                     const Eigen::Ref<const Eigen::VectorXd>& targets,
+                     const std::vector<TargetStatus>& status, AdpModelSet* set,
+                     AdpStepReport* rep) {
+  rep->step = k;
+  rep->samples = static_cast<int>(states.cols());
+  rep->dropped = 0;
+  double sum = 0.0;
+  rep->target_min = std::numeric_limits<double>::infinity();
+  rep->target_max = -std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i < states.cols(); ++i) {
+    if (status[static_cast<std::size_t>(i)] != TargetStatus::kOk) {
+      ++rep->dropped;
+      continue;
+    }
+    sum += targets(i);
+    rep->target_min = std::min(rep->target_min, targets(i));
+    rep->target_max = std::max(rep->target_max, targets(i));
+  }
+  rep->target_mean = sum / std::max(1, rep->samples - rep->dropped);
+  const Mlp* warm = k + 1 < set->steps() ? &set->net(k + 1) : nullptr;
+  Mlp net = FitStep(config, mode, k, states, targets, status, warm, &rep->fit);
+  set->Set(k, std::move(net), rep->fit);
+}
+
 AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                      int threads, std::vector<AdpStepReport>* reports,
                      const AdpProgress& progress) {
@@ -193,23 +219,7 @@ AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode
     ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads, targets,
                           &argmin, &status);
     const auto t1 = Clock::now();
-    rep.samples = static_cast<int>(X.cols());
-    double sum = 0.0;
-    rep.target_min = std::numeric_limits<double>::infinity();
-    rep.target_max = -std::numeric_limits<double>::infinity();
-    for (Eigen::Index i = 0; i < X.cols(); ++i) {
-      if (status[static_cast<std::size_t>(i)] != TargetStatus::kOk) {
-        ++rep.dropped;
-        continue;
-      }
-      sum += targets(i);
-      rep.target_min = std::min(rep.target_min, targets(i));
-      rep.target_max = std::max(rep.target_max, targets(i));
-    }
-    rep.target_mean = sum / std::max(1, rep.samples - rep.dropped);
-    const Mlp* warm = k + 1 < n ? &set.net(k + 1) : nullptr;
-    Mlp net = FitStep(cfg, mode, k, X, targets, status, warm, &rep.fit);
-    set.Set(k, std::move(net), rep.fit);
+    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep);
     const auto t2 = Clock::now();
     rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();

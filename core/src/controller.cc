@@ -163,6 +163,12 @@ void RefineEngineSpeed(const VehicleModel& model, const ReachableSets& reach, Mo
 
 RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                             const State& x0, const CostToGo& phi) {
+  return RunController(model, reach, mode, x0, [&phi](int) { return &phi; });
+}
+
+RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                            const State& x0,
+                            const std::function<const CostToGo*(int k)>& phi_for_step) {
   RolloutResult r;
   const int n = model.steps();
   State x = x0;
@@ -183,7 +189,14 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
     tp.v_mps = model.plan()[static_cast<std::size_t>(k)].v_mps;
     tp.x = x;
     tp.fuel_cum_g = fuel;
-    const Decision d = Decide(model, reach, mode, k, x, &phi, &scratch);
+    const CostToGo* phi = phi_for_step(k);
+    if (phi == nullptr) {
+      r.reason = "stopped";
+      r.terminal = x;
+      r.fuel_g = fuel;
+      return r;
+    }
+    const Decision d = Decide(model, reach, mode, k, x, phi, &scratch);
     if (!d.found) {
       std::ostringstream os;
       os << "no admissible input at step " << k << " from state [" << x.dx_m << ", " << x.dv_mps

@@ -86,23 +86,7 @@ AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSet
     const Eigen::Matrix3Xd& X = scheduler.states();
     const Eigen::VectorXd& targets = scheduler.targets();
     const std::vector<TargetStatus>& status = scheduler.status();
-    rep.samples = static_cast<int>(X.cols());
-    double sum = 0.0;
-    rep.target_min = std::numeric_limits<double>::infinity();
-    rep.target_max = -std::numeric_limits<double>::infinity();
-    for (Eigen::Index i = 0; i < X.cols(); ++i) {
-      if (status[static_cast<std::size_t>(i)] != TargetStatus::kOk) {
-        ++rep.dropped;
-        continue;
-      }
-      sum += targets(i);
-      rep.target_min = std::min(rep.target_min, targets(i));
-      rep.target_max = std::max(rep.target_max, targets(i));
-    }
-    rep.target_mean = sum / std::max(1, rep.samples - rep.dropped);
-    const Mlp* warm = k + 1 < n ? &set.net(k + 1) : nullptr;
-    Mlp net = FitStep(cfg, mode, k, X, targets, status, warm, &rep.fit);
-    set.Set(k, std::move(net), rep.fit);
+    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep);
     transport.models->Publish(options.job_id, k, options.model_version, set.net(k), rep.fit);
     const TimePoint t2 = clock.Now();
     rep.targets_s = std::chrono::duration<double>(t1 - t0).count();

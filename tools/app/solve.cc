@@ -227,35 +227,48 @@ void WriteTrajectoryCsv(const std::string& path, const RolloutResult& ro) {
   if (!f) throw std::runtime_error(path + ": write failed");
 }
 
+std::string FitsCsvHeader() {
+  return "step,samples,dropped,iterations,termination,train_rmse_g,holdout_rmse_g,"
+         "effective_params,target_min_g,target_mean_g,target_max_g,targets_s,fit_s\n";
+}
+
+std::string FitsCsvRow(const AdpStepReport& r) {
+  std::ostringstream f;
+  f << std::setprecision(10) << r.step << ',' << r.samples << ',' << r.dropped << ','
+    << r.fit.iterations << ',' << ToString(r.fit.termination) << ',' << r.fit.train_rmse << ','
+    << r.fit.holdout_rmse << ',' << r.fit.effective_params << ',' << r.target_min << ','
+    << r.target_mean << ',' << r.target_max << ',' << r.targets_s << ',' << r.fit_s << '\n';
+  return f.str();
+}
+
+std::string ReachCsv(const std::vector<ReachReport>& reports) {
+  std::ostringstream f;
+  f << "step,cells,area_m_mps,mean_soc_width,volume,soc_min,soc_max\n" << std::setprecision(10);
+  for (const ReachReport& r : reports) {
+    f << r.step << ',' << r.cells << ',' << r.area_m_mps << ',' << r.mean_soc_width << ','
+      << r.volume << ',' << r.soc_min << ',' << r.soc_max << '\n';
+  }
+  return f.str();
+}
+
 void WriteSolveOutputs(const std::string& dir, const SolveOutput& output) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throw std::runtime_error(dir + ": cannot create directory: " + ec.message());
   WriteTrajectoryCsv(dir + "/trajectory.csv", output.rollout);
-  {
-    const std::string path = dir + "/reach.csv";
+  auto write = [](const std::string& path, const std::string& text) {
     std::ofstream f(path);
     if (!f) throw std::runtime_error(path + ": cannot open for writing");
-    f << "step,cells,area_m_mps,mean_soc_width,volume,soc_min,soc_max\n" << std::setprecision(10);
-    for (const ReachReport& r : output.reach_reports) {
-      f << r.step << ',' << r.cells << ',' << r.area_m_mps << ',' << r.mean_soc_width << ','
-        << r.volume << ',' << r.soc_min << ',' << r.soc_max << '\n';
-    }
-  }
+    f << text;
+    if (!f) throw std::runtime_error(path + ": write failed");
+  };
+  write(dir + "/reach.csv", ReachCsv(output.reach_reports));
   if (!output.adp_reports.empty()) {
-    const std::string path = dir + "/fits.csv";
-    std::ofstream f(path);
-    if (!f) throw std::runtime_error(path + ": cannot open for writing");
-    f << "step,samples,dropped,iterations,termination,train_rmse_g,holdout_rmse_g,"
-         "effective_params,target_min_g,target_mean_g,target_max_g,targets_s,fit_s\n"
-      << std::setprecision(10);
+    std::string fits = FitsCsvHeader();
     for (auto it = output.adp_reports.rbegin(); it != output.adp_reports.rend(); ++it) {
-      const AdpStepReport& r = *it;
-      f << r.step << ',' << r.samples << ',' << r.dropped << ',' << r.fit.iterations << ','
-        << ToString(r.fit.termination) << ',' << r.fit.train_rmse << ',' << r.fit.holdout_rmse
-        << ',' << r.fit.effective_params << ',' << r.target_min << ',' << r.target_mean << ','
-        << r.target_max << ',' << r.targets_s << ',' << r.fit_s << '\n';
+      fits += FitsCsvRow(*it);
     }
+    write(dir + "/fits.csv", fits);
   }
   if (output.model_set) {
     io::SaveModelSetJson(dir + "/model_set.json", *output.model_set,

@@ -100,6 +100,15 @@ struct AdpStepReport {
   double fit_s = 0.0;       ///< wall time of the fit
 };
 
+/// The end of one step of Algorithm 1, shared by TrainAdp and the distributed coordinator so
+/// both run the same arithmetic: the target statistics into `rep`, then FitStep warm-started
+/// from phi_{k+1} in `set`, stored as phi_k.
+void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                     const Eigen::Ref<const Eigen::VectorXd>& targets,
+                     const std::vector<TargetStatus>& status, AdpModelSet* set,
+                     AdpStepReport* rep);
+
 using AdpProgress = std::function<void(const AdpStepReport& report, int steps_total)>;
 
 /// Algorithm 1 in one process.

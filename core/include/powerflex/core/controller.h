@@ -4,6 +4,7 @@
 // (with interpolated value tables), ADP (with the networks) and the service's controller.
 
 #include <Eigen/Dense>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -83,6 +84,13 @@ struct RolloutResult {
 /// input ends the run as infeasible with the reason.
 RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                             const State& x0, const CostToGo& phi);
+
+/// The same with the cost-to-go chosen before each decision: phi_for_step(k) returns the
+/// phi used for the decision at step k (a controller that swaps in newer models between
+/// decisions, never within one); returning null stops the run (reason "stopped").
+RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                            const State& x0,
+                            const std::function<const CostToGo*(int k)>& phi_for_step);
 
 /// The initial state for a mode (fixed demand zeroes dx, dv).
 State InitialState(const ProblemConfig& config, Mode mode);

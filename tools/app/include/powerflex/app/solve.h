@@ -68,6 +68,12 @@ void WriteSolveOutputs(const std::string& dir, const SolveOutput& output);
 /// T_e_Nm, P_e_W, P_batt_W, dT_Nm, fuel_cum_g).
 void WriteTrajectoryCsv(const std::string& path, const RolloutResult& rollout);
 
+/// fits.csv: the header line and one row per ADP step (with '\n').
+std::string FitsCsvHeader();
+std::string FitsCsvRow(const AdpStepReport& report);
+/// reach.csv: R(k) size per step, k = 0 .. N.
+std::string ReachCsv(const std::vector<ReachReport>& reports);
+
 /// Loads the bundled engine data from a data directory.
 EngineMapData LoadBundledEngine(const std::string& data_dir);
 
