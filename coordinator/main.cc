@@ -40,6 +40,9 @@ int main(int argc, char** argv) {
   cli.add_option("--threads", o.threads, "Threads for R(k) and the fits")->check(CLI::Range(1, 256))->capture_default_str();
   cli.add_option("--task-size", task_size, "States per task")->check(CLI::Range(1, 100000))->capture_default_str();
   cli.add_option("--model-version", o.model_version, "Version of the published models")->check(CLI::PositiveNumber)->capture_default_str();
+  double deadline_s = 30.0;
+  cli.add_option("--task-deadline", deadline_s, "Seconds before an unanswered task is re-assigned")
+      ->check(CLI::PositiveNumber)->capture_default_str();
   cli.add_option("--worker-lease", o.worker_lease_s, "Seconds without heartbeat before a worker is lost")->capture_default_str();
   cli.add_flag("--exit-when-done", o.exit_when_done, "Exit after writing the job directory");
   cli.add_flag("--quiet", o.quiet, "No progress lines");
@@ -61,6 +64,8 @@ int main(int argc, char** argv) {
     o.engine = app::LoadBundledEngine(data_dir.empty() ? app::DefaultDataDir() : data_dir);
     o.mode = mode == "fixed" ? Mode::kFixed : Mode::kFlexible;
     o.scheduler.task_size = task_size;
+    o.scheduler.task_deadline = std::chrono::duration_cast<powerflex::service::Duration>(
+        std::chrono::duration<double>(deadline_s));
     if (o.job_id.empty()) {
       // "cycle_udds[190-250s]" -> "cycle_udds-190-250s-flexible"
       std::string id;

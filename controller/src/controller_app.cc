@@ -1,6 +1,7 @@
 #include "powerflex/controller/controller_app.h"
 
 #include <chrono>
+#include <iostream>
 #include <map>
 #include <memory>
 #include <optional>

@@ -103,6 +103,7 @@ void DdsTransport::PollStatus() {
       log_->warn("worker {} lost ({})", it->first,
                  age > lease_s_ ? "no heartbeat for " + std::to_string(age) + " s" : "stopping");
       lost_.push_back(it->first);
+      confirmed_.erase(it->first);
       it = workers_.erase(it);
     } else {
       ++it;
@@ -112,8 +113,18 @@ void DdsTransport::PollStatus() {
 
 std::vector<service::WorkerInfo> DdsTransport::LiveWorkers() {
   PollStatus();
+  // Tasks are VOLATILE: a task written before the worker's filtered reader has matched our
+  // writer would be lost. A worker seen through its heartbeat becomes assignable only once
+  // our task writer has matched as many readers as there are known workers (each worker has
+  // one), and stays assignable after that.
+  const int matched = task_writer_->Matched();
+  if (matched >= static_cast<int>(workers_.size())) {
+    for (const auto& [id, w] : workers_) confirmed_.insert(id);
+  }
   std::vector<service::WorkerInfo> live;
-  for (const auto& [id, w] : workers_) live.push_back(w);
+  for (const auto& [id, w] : workers_) {
+    if (confirmed_.count(id) != 0) live.push_back(w);
+  }
   return live;
 }
 

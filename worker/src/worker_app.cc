@@ -43,8 +43,18 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
 void WorkerApp::Run() {
   log_->info("up: {} thread(s), domain {}, prefix '{}'", options_.threads,
              options_.node.domain_id, options_.node.topic_prefix);
-  PublishStatus(idl::kWorkerIdle);
+  // The first heartbeat waits until our task reader has matched a coordinator's writer, so a
+  // coordinator does not assign tasks to a reader that cannot receive them yet.
+  bool announced = false;
   while (!node_->stopped() && !dds::Stopping()) {
+    if (!announced) {
+      if (task_reader_->Matched() == 0) {
+        node_->Wait(std::chrono::milliseconds(50));
+        continue;
+      }
+      announced = true;
+      PublishStatus(idl::kWorkerIdle);
+    }
     node_->Wait(std::chrono::milliseconds(50));
     PollJob();
     PollReach();

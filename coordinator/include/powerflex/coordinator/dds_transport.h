@@ -7,6 +7,7 @@
 
 #include <functional>
 #include <map>
+#include <set>
 #include <memory>
 #include <string>
 
@@ -63,6 +64,7 @@ class DdsTransport final : public service::TaskSink,
   std::unique_ptr<dds::Reader<msg::WorkerStatusMsg>> status_reader_;
   std::map<std::uint64_t, msg::TaskMsg> issued_;
   std::map<std::string, service::WorkerInfo> workers_;
+  std::set<std::string> confirmed_;  // workers whose task reader our writer has matched
   std::vector<std::string> lost_;
 };
 
