@@ -7,6 +7,8 @@
 // 130 stopped by SIGINT/SIGTERM before finishing.
 
 #include <CLI/CLI.hpp>
+
+#include "powerflex/dds/cli.h"
 #include <iostream>
 
 #include "powerflex/controller/controller_app.h"
@@ -17,12 +19,9 @@ int main(int argc, char** argv) {
   cli.set_version_flag("--version", std::string("powerflex-controller ") + POWERFLEX_VERSION_STRING);
   cli.add_option("--job", o.job_id, "Job id")->required();
   cli.add_option("--out", o.out_dir, "Output directory (trajectory.csv, summary.json)")->required();
-  cli.add_option("--domain", o.node.domain_id, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
-  cli.add_option("--prefix", o.node.topic_prefix, "Topic prefix")->capture_default_str();
-  cli.add_option("--qos", o.node.profiles_file, "Fast DDS XML profiles file");
+  powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--step-period", o.step_period_s, "Wall-clock seconds per control step")->check(CLI::NonNegativeNumber)->capture_default_str();
   cli.add_option("--timeout", o.wait_timeout_s, "Give up waiting for the models after S s (0: never)")->check(CLI::NonNegativeNumber)->capture_default_str();
-  cli.add_option("--log-level", o.log_level, "debug, info, warn or error")->capture_default_str();
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -7,6 +7,8 @@
 // Exit codes: 0 done (or stopped after finishing), 2 bad options or input, 1 failure.
 
 #include <CLI/CLI.hpp>
+
+#include "powerflex/dds/cli.h"
 #include <iostream>
 
 #include "powerflex/app/solve.h"
@@ -33,9 +35,7 @@ int main(int argc, char** argv) {
   cli.add_option("--mode", mode, "Demand mode")->check(CLI::IsMember({"fixed", "flexible"}))->capture_default_str();
   cli.add_option("--job", o.job_id, "Job id (default: <cycle>-<mode>)");
   cli.add_option("--job-dir", o.job_dir, "Job directory")->required();
-  cli.add_option("--domain", o.node.domain_id, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
-  cli.add_option("--prefix", o.node.topic_prefix, "Topic prefix")->capture_default_str();
-  cli.add_option("--qos", o.node.profiles_file, "Fast DDS XML profiles file");
+  powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--data-dir", data_dir, "Directory of the engine data (default: bundled)");
   cli.add_option("--threads", o.threads, "Threads for R(k) and the fits")->check(CLI::Range(1, 256))->capture_default_str();
   cli.add_option("--task-size", task_size, "States per task")->check(CLI::Range(1, 100000))->capture_default_str();
@@ -46,7 +46,6 @@ int main(int argc, char** argv) {
   cli.add_option("--worker-lease", o.worker_lease_s, "Seconds without heartbeat before a worker is lost")->capture_default_str();
   cli.add_flag("--exit-when-done", o.exit_when_done, "Exit after writing the job directory");
   cli.add_flag("--quiet", o.quiet, "No progress lines");
-  cli.add_option("--log-level", o.log_level, "debug, info, warn or error")->capture_default_str();
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

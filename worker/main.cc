@@ -7,6 +7,8 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+
+#include "powerflex/dds/cli.h"
 #include <iostream>
 
 #include "powerflex/worker/worker_app.h"
@@ -18,11 +20,8 @@ int main(int argc, char** argv) {
   cli.set_version_flag("--version", std::string("powerflex-worker ") + POWERFLEX_VERSION_STRING);
   cli.add_option("--id", o.worker_id, "Worker id, unique per domain and prefix")->capture_default_str();
   cli.add_option("--threads", o.threads, "OpenMP threads")->check(CLI::Range(1, 256))->capture_default_str();
-  cli.add_option("--domain", o.node.domain_id, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
-  cli.add_option("--prefix", o.node.topic_prefix, "Topic prefix")->capture_default_str();
-  cli.add_option("--qos", o.node.profiles_file, "Fast DDS XML profiles file");
+  powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--job", o.job_id, "Serve only this job id");
-  cli.add_option("--log-level", o.log_level, "debug, info, warn or error")->capture_default_str();
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
