@@ -231,10 +231,6 @@ void WorkerApp::ProcessPending() {
       log_->error("could not write the result of task {}", t.task_id());
     }
     ++tasks_done_;
-    // Keep the heartbeat going between tasks, so a long queue never looks like a dead worker.
-    if (Seconds(Clock::now() - last_status_) >= options_.status_period_s) {
-      PublishStatus(idl::kWorkerBusy);
-    }
   }
   pending_ = std::move(waiting);
 }
