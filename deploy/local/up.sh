@@ -53,14 +53,11 @@ mkdir -p "$OUT/pids" "$OUT/logs" "$OUT/jobs"
 # A domain and topic prefix of our own, so other jobs on this machine are not disturbed.
 DOMAIN=$(( ($$ % 200) + 10 ))
 PREFIX="up$$"
+source "$ROOT/deploy/lib/procs.sh"
 PIDS=()
 cleanup() {
   local rc=$?
-  for pid in "${PIDS[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
-  for pid in "${PIDS[@]}"; do
-    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$pid" 2>/dev/null || true
-  done
+  pf_stop_pids "${PIDS[@]}"
   rm -f "$OUT"/pids/*.pid
   exit $rc
 }
@@ -76,17 +73,20 @@ start() {  # start ROLE-N LOGNAME command...
 }
 
 echo "powerflex: domain $DOMAIN, prefix $PREFIX, $WORKERS worker(s), $(basename "$CYCLE") ${FROM}-${TO} s" >&2
-for i in $(seq "$WORKERS"); do
-  start "worker-$i" "$WORKER" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX"
-done
 TABLES=()
 for mode in fixed flexible; do
   job="up-$mode"
+  # One topic prefix and one set of processes per job: a second job on a prefix whose first
+  # coordinator still serves was seen to stall on a task deadline now and then (see the notes).
+  PIDS=()
+  for i in $(seq "$WORKERS"); do
+    start "worker-$i" "$WORKER" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX-$mode"
+  done
   echo "== $mode demand: training job $job (logs in $OUT/logs)" >&2
   start "coordinator-$mode" "$COORD" --config "$CONFIG" --cycle "$CYCLE" --from "$FROM" --to "$TO" \
-    --mode "$mode" --job "$job" --job-dir "$OUT/jobs/$mode" --domain "$DOMAIN" --prefix "$PREFIX"
+    --mode "$mode" --job "$job" --job-dir "$OUT/jobs/$mode" --domain "$DOMAIN" --prefix "$PREFIX-$mode"
   rc=0
-  "$CTRL" --job "$job" --out "$OUT/$mode-adp" --domain "$DOMAIN" --prefix "$PREFIX" \
+  "$CTRL" --job "$job" --out "$OUT/$mode-adp" --domain "$DOMAIN" --prefix "$PREFIX-$mode" \
     --timeout 3600 > "$OUT/$mode-adp.table" 2> "$OUT/logs/controller-$mode.log" || rc=$?
   # Exit code 3: finished but infeasible, reported in the table.
   if [ $rc -ne 0 ] && [ $rc -ne 3 ]; then
@@ -96,6 +96,9 @@ for mode in fixed flexible; do
   fi
   TABLES+=("$OUT/$mode-adp.table")
   grep -h "trained in" "$OUT/logs/coordinator-$mode.log" | sed 's/^.*job /   job /' >&2 || true
+  pf_stop_pids "${PIDS[@]}"
+  PIDS=()
+  rm -f "$OUT"/pids/*.pid
 done
 if [ "$DP" -eq 1 ]; then
   for mode in fixed flexible; do

@@ -64,13 +64,11 @@ nlohmann::json ModelToJson(const AdpModelSet& set, int k) {
   return m;
 }
 
-}  // namespace
-
-void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
-                       const std::string& config_digest, const std::string& cycle_digest) {
-  if (!set.Has(k)) throw std::runtime_error(path + ": step " + std::to_string(k) + " is not trained");
+// The fields a model set file and a model step file share.
+nlohmann::json Header(const char* format, const AdpModelSet& set, const std::string& config_digest,
+                      const std::string& cycle_digest) {
   nlohmann::json j;
-  j["format"] = "powerflex-model-step";
+  j["format"] = format;
   j["version"] = kVersion;
   j["mode"] = ToString(set.mode());
   j["steps"] = set.steps();
@@ -78,8 +76,11 @@ void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
   j["log_scale_g"] = set.log_scale_g();
   j["config_digest"] = config_digest;
   j["cycle_digest"] = cycle_digest;
-  j["model"] = ModelToJson(set, k);
-  // Atomically: a reader never sees a torn file.
+  return j;
+}
+
+// Temp file, then rename: a reader never sees a torn file.
+void WriteAtomically(const std::string& path, const nlohmann::json& j) {
   const std::string tmp = path + ".tmp";
   {
     std::ofstream out(tmp);
@@ -91,6 +92,16 @@ void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     throw std::runtime_error(path + ": cannot rename " + tmp + " into place");
   }
+}
+
+}  // namespace
+
+void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
+                       const std::string& config_digest, const std::string& cycle_digest) {
+  if (!set.Has(k)) throw std::runtime_error(path + ": step " + std::to_string(k) + " is not trained");
+  nlohmann::json j = Header("powerflex-model-step", set, config_digest, cycle_digest);
+  j["model"] = ModelToJson(set, k);
+  WriteAtomically(path, j);
 }
 
 std::string ModelSetDigest(const AdpModelSet& set) {
@@ -125,23 +136,12 @@ std::string ModelSetDigest(const AdpModelSet& set) {
 void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
                       const std::string& config_digest, const std::string& cycle_digest) {
   if (!set.Complete()) throw std::runtime_error(path + ": model set is incomplete");
-  nlohmann::json j;
-  j["format"] = kFormat;
-  j["version"] = kVersion;
-  j["mode"] = ToString(set.mode());
-  j["steps"] = set.steps();
-  j["clamp_nonnegative"] = set.clamp_nonnegative();
-  j["log_scale_g"] = set.log_scale_g();
-  j["config_digest"] = config_digest;
-  j["cycle_digest"] = cycle_digest;
+  nlohmann::json j = Header(kFormat, set, config_digest, cycle_digest);
   j["model_digest"] = ModelSetDigest(set);
   nlohmann::json models = nlohmann::json::array();
   for (int k = 0; k < set.steps(); ++k) models.push_back(ModelToJson(set, k));
   j["models"] = std::move(models);
-  std::ofstream out(path);
-  if (!out) throw std::runtime_error(path + ": cannot open for writing");
-  out << j.dump() << '\n';
-  if (!out) throw std::runtime_error(path + ": write failed");
+  WriteAtomically(path, j);
 }
 
 AdpModelSet LoadModelSetJson(const std::string& path, const std::string& expected_config_digest,

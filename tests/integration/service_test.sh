@@ -19,14 +19,11 @@ CTRL="$BUILD/controller/powerflex-controller"
 TMP=$(mktemp -d "/tmp/pf-it-$CASE-XXXXXX")
 DOMAIN=$(( ($$ % 180) + 30 ))
 PREFIX="it$$"
+source "$SRC/deploy/lib/procs.sh"
 PIDS=()
 cleanup() {
   local rc=$?
-  for pid in "${PIDS[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
-  for pid in "${PIDS[@]}"; do
-    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$pid" 2>/dev/null || true
-  done
+  pf_stop_pids "${PIDS[@]}"
   if [ $rc -ne 0 ] || [ -n "${KEEP_TMP:-}" ]; then
     echo "---- logs ($TMP) ----"
     tail -n 15 "$TMP"/*.log 2>/dev/null || true
