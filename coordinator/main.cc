@@ -3,6 +3,9 @@
 //   powerflex-coordinator --cycle FILE [--config FILE] [--from S --to S] [--vehicle K]
 //       [--resample-dt S] [--mode fixed|flexible] [--job ID] --job-dir DIR [--domain D]
 //       [--prefix P] [--qos FILE] [--task-size N] [--model-version V] [--exit-when-done]
+//       [--max-samples-per-step N] [--max-tasks-per-step N] [--max-params N] [--max-steps N]
+//
+// Restarted on the same --job-dir, it resumes from the checkpoints steps/phi_k.json.
 //
 // Exit codes: 0 done (or stopped after finishing), 2 bad options or input, 1 failure.
 
@@ -44,6 +47,13 @@ int main(int argc, char** argv) {
   cli.add_option("--task-deadline", deadline_s, "Seconds before an unanswered task is re-assigned")
       ->check(CLI::PositiveNumber)->capture_default_str();
   cli.add_option("--worker-lease", o.worker_lease_s, "Seconds without heartbeat before a worker is lost")->capture_default_str();
+  cli.add_option("--max-samples-per-step", o.limits.max_samples_per_step,
+                 "Refuse a job with more samples per step")->capture_default_str();
+  cli.add_option("--max-tasks-per-step", o.limits.max_tasks_per_step,
+                 "Refuse a job with more tasks per step")->capture_default_str();
+  cli.add_option("--max-params", o.limits.max_params,
+                 "Refuse a job whose networks have more parameters")->capture_default_str();
+  cli.add_option("--max-steps", o.limits.max_steps, "Refuse a job with more steps")->capture_default_str();
   cli.add_flag("--exit-when-done", o.exit_when_done, "Exit after writing the job directory");
   cli.add_flag("--quiet", o.quiet, "No progress lines");
   try {

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <limits>
 #include <sstream>
+#include <random>
 #include <thread>
 
 #include "powerflex/app/solve.h"
@@ -18,6 +19,7 @@
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
 #include "powerflex/io/digest.h"
+#include "powerflex/io/errors.h"
 #include "powerflex/io/model_set_io.h"
 #include "powerflex/service/training_loop.h"
 
@@ -37,7 +39,73 @@ void WriteText(const std::string& path, const std::string& text) {
   if (!f) throw std::runtime_error(path + ": write failed");
 }
 
+std::string CheckpointPath(const std::string& job_dir, int k) {
+  return job_dir + "/steps/phi_" + std::to_string(k) + ".json";
+}
+
 }  // namespace
+
+int LoadCheckpoints(const std::string& job_dir, const std::string& config_digest,
+                    const std::string& cycle_digest, AdpModelSet* set, spdlog::logger& log) {
+  namespace fs = std::filesystem;
+  const int n = set->steps();
+  int k = n - 1;
+  for (; k >= 0; --k) {
+    const std::string path = CheckpointPath(job_dir, k);
+    if (!fs::exists(path)) break;
+    try {
+      io::LoadModelStepJson(path, config_digest, cycle_digest, k, set);
+    } catch (const io::LoadError& e) {
+      log.warn("checkpoint refused, step {} will be retrained: {}", k, e.what());
+      std::error_code ec;
+      fs::rename(path, path + ".corrupt", ec);
+      break;
+    }
+  }
+  // Checkpoints below the first gap were made from a phi_{k+1} that is no longer on disk:
+  // they are retrained (and come out the same, the training being deterministic).
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(job_dir + "/steps", ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.size() > 4 && name.compare(name.size() - 4, 4, ".tmp") == 0) {
+      fs::remove(entry.path(), ec);  // a write that a crash interrupted
+    }
+  }
+  for (int j = k - 1; j >= 0; --j) {
+    if (fs::exists(CheckpointPath(job_dir, j))) fs::remove(CheckpointPath(job_dir, j), ec);
+  }
+  return n - 1 - k;
+}
+
+std::ofstream OpenFitsCsv(const std::string& path, const AdpModelSet& resumed) {
+  // Keep the rows of the resumed steps (whole lines only: a crash may have torn the last).
+  std::vector<std::string> keep;
+  {
+    std::ifstream in(path);
+    std::string line;
+    bool header = true;
+    while (in && std::getline(in, line)) {
+      if (header) {
+        header = false;
+        continue;
+      }
+      if (in.eof()) break;  // no newline: torn
+      const std::size_t comma = line.find(',');
+      if (comma == std::string::npos) continue;
+      try {
+        const int k = std::stoi(line.substr(0, comma));
+        if (k >= 0 && k < resumed.steps() && resumed.Has(k)) keep.push_back(line);
+      } catch (const std::exception&) {
+      }
+    }
+  }
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw std::runtime_error(path + ": cannot open for writing");
+  out << app::FitsCsvHeader();
+  for (const std::string& l : keep) out << l << '\n';
+  out << std::flush;
+  return out;
+}
 
 int RunCoordinator(const CoordinatorOptions& opt) {
   auto log = dds::MakeLogger("coordinator", opt.job_id, opt.log_level);
@@ -48,6 +116,12 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   const auto t0 = Clock::now();
   const VehicleModel model(opt.config, opt.engine, opt.cycle);
   const int n = model.steps();
+  // Refused before anything starts when the job exceeds a configured bound.
+  if (const idl::ValidationResult v =
+          idl::CheckJobWithinLimits(opt.config, n, opt.scheduler.task_size, opt.limits);
+      !v) {
+    throw std::invalid_argument("job " + opt.job_id + " refused: " + v.reason);
+  }
   log->info("job {}: {} demand, {} steps of {} s on {}, h = {} samples per step", opt.job_id,
             ToString(opt.mode), n, model.dt_s(), opt.cycle.name, opt.config.adp.samples_per_step);
   const ReachableSets reach = ReachableSets::Compute(model, opt.mode, opt.threads);
@@ -60,7 +134,12 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   auto reach_writer = node.MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
   auto progress_writer =
       node.MakeWriter<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
-  if (!job_writer->Write(idl::ToJobSpec(opt.job_id, 1, opt.config, opt.cycle, opt.engine, opt.mode))) {
+  // A new epoch per start (ms since 1970): workers holding this job from an earlier run of a
+  // different config replace it, those holding the same content keep what they have.
+  const auto epoch = static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::milliseconds>(
+          std::chrono::system_clock::now().time_since_epoch()).count());
+  if (!job_writer->Write(idl::ToJobSpec(opt.job_id, epoch, opt.config, opt.cycle, opt.engine, opt.mode))) {
     throw std::runtime_error("could not publish the job");
   }
   for (int k = 0; k <= n; ++k) {
@@ -75,6 +154,11 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   dopt.job_id = opt.job_id;
   dopt.model_version = opt.model_version;
   dopt.scheduler = opt.scheduler;
+  {
+    // Task ids unique across coordinators and restarts: a random upper half.
+    std::random_device rd;
+    dopt.scheduler.first_task_id = (static_cast<std::uint64_t>(rd() & 0x7fffffffu) << 32) + 1;
+  }
   service::ServiceTransport st{&transport, &transport, &transport, &transport};
   const service::SteadyClock clock;
   const auto t_train = Clock::now();
@@ -133,10 +217,16 @@ int RunCoordinator(const CoordinatorOptions& opt) {
     for (int k = 0; k <= n; ++k) sizes.push_back(reach.Report(k));
     WriteText(opt.job_dir + "/reach.csv", app::ReachCsv(sizes));
   }
-  std::ofstream fits_progress(opt.job_dir + "/fits.csv");
-  fits_progress << app::FitsCsvHeader() << std::flush;
   AdpModelSet staged(opt.mode, n, opt.config.adp.clamp_nonnegative,
                      opt.config.adp.target_log_scale_g);
+  // Resume: the finished steps N-1 .. k+1 from their checkpoints; a torn or corrupted one is
+  // set aside (never loaded) and its step retrained with everything below it.
+  const int resumed = LoadCheckpoints(opt.job_dir, config_digest, cycle_digest, &staged, *log);
+  if (resumed > 0) {
+    log->info("resuming job {}: {} of {} steps finished in {}/steps, training from step {}",
+              opt.job_id, resumed, n, opt.job_dir, n - 1 - resumed);
+  }
+  std::ofstream fits_progress = OpenFitsCsv(opt.job_dir + "/fits.csv", staged);
   cb.on_step = [&](const AdpStepReport& r, int) {
     ++steps_done;
     last_rmse = r.fit.train_rmse;
@@ -144,6 +234,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   };
   std::function<void(int, const Mlp&, const FitSummary&)> on_model =
       [&](int k, const Mlp& net, const FitSummary& fit) {
+        if (k >= n - resumed) return;  // republished from its checkpoint: already on disk
         staged.Set(k, net, fit);
         io::SaveModelStepJson(opt.job_dir + "/steps/phi_" + std::to_string(k) + ".json", staged, k,
                               config_digest, cycle_digest);
@@ -152,7 +243,8 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   std::vector<AdpStepReport> reports;
   AdpModelSet set;
   try {
-    set = service::RunDistributedTraining(model, reach, opt.mode, dopt, st, clock, &reports, cb);
+    set = service::RunDistributedTraining(model, reach, opt.mode, dopt, st, clock, &reports, cb,
+                                          resumed > 0 ? &staged : nullptr);
   } catch (const std::exception& e) {
     publish_progress(-1, 0, 0, 0, idl::kJobFailed);
     throw;

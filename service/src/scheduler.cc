@@ -36,6 +36,13 @@ bool SchedulerOptions::IsValid(std::string* error) const {
     }
     return false;
   }
+  if (first_task_id < 1 || first_task_id > (std::uint64_t{1} << 63)) {
+    if (error != nullptr) {
+      *error = "SchedulerOptions.first_task_id = " + std::to_string(first_task_id) +
+               ": must be in [1, 2^63]";
+    }
+    return false;
+  }
   return true;
 }
 
@@ -63,7 +70,7 @@ std::string StepProgress::Describe() const {
 }
 
 StepScheduler::StepScheduler(const SchedulerOptions& options, const Clock& clock)
-    : options_(options), clock_(clock) {
+    : options_(options), clock_(clock), next_task_id_(options.first_task_id) {
   std::string error;
   if (!options_.IsValid(&error)) throw std::invalid_argument(error);
 }

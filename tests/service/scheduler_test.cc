@@ -133,6 +133,28 @@ TEST(SchedulerTest, TaskIdsAreUniqueAcrossSteps) {
   EXPECT_EQ(ids.size(), 12u);
 }
 
+TEST(SchedulerTest, TaskIdsStartAtFirstTaskIdAndAForeignIdIsMismatched) {
+  ManualClock clock;
+  SchedulerOptions o = Options(4, 100);
+  o.first_task_id = (std::uint64_t{0xABCD} << 32) + 1;
+  StepScheduler s(o, clock);
+  s.UpdateWorkers({Worker("a", 1)});
+  s.BeginStep("job", 0, MakeStates(8));
+  const std::vector<TaskAssignment> tasks = s.Dispatch();
+  ASSERT_EQ(tasks.size(), 2u);
+  EXPECT_EQ(tasks[0].task_id, o.first_task_id);
+  EXPECT_EQ(tasks[1].task_id, o.first_task_id + 1);
+  // The same task from a coordinator whose ids start at 1 (e.g. before a restart) is not ours.
+  TaskOutcome foreign = Answer(tasks[0]);
+  foreign.task_id = 1;
+  EXPECT_EQ(s.OnResult(foreign), ResultDisposition::kMismatched);
+  SchedulerOptions bad;
+  bad.first_task_id = 0;
+  std::string error;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_EQ(error, "SchedulerOptions.first_task_id = 0: must be in [1, 2^63]");
+}
+
 TEST(SchedulerTest, AssignmentRespectsMaxInFlightAndBalancesByLoad) {
   ManualClock clock;
   StepScheduler s(Options(1, 2), clock);

@@ -1,6 +1,7 @@
 #include "powerflex/worker/worker_app.h"
 
 #include <stdexcept>
+#include <thread>
 
 namespace powerflex::worker {
 namespace {
@@ -45,28 +46,36 @@ void WorkerApp::Run() {
              options_.node.domain_id, options_.node.topic_prefix);
   // The first heartbeat waits until our task reader has matched a coordinator's writer, so a
   // coordinator does not assign tasks to a reader that cannot receive them yet.
-  bool announced = false;
-  while (!node_->stopped() && !dds::Stopping()) {
-    if (!announced) {
-      if (task_reader_->Matched() == 0) {
-        node_->Wait(std::chrono::milliseconds(50));
-        continue;
-      }
-      announced = true;
-      PublishStatus(idl::kWorkerIdle);
+  while (!node_->stopped() && !dds::Stopping() && task_reader_->Matched() == 0) {
+    node_->Wait(std::chrono::milliseconds(50));
+  }
+  // Heartbeats come from their own thread, so a long computation never looks like a lost
+  // worker to the coordinator.
+  std::thread heartbeat([this] {
+    while (!node_->stopped() && !dds::Stopping()) {
+      PublishStatus(busy_.load() ? idl::kWorkerBusy : idl::kWorkerIdle);
+      std::unique_lock<std::mutex> lock(heartbeat_mutex_);
+      heartbeat_cv_.wait_for(lock, std::chrono::duration<double>(options_.status_period_s),
+                             [this] { return heartbeat_stop_; });
+      if (heartbeat_stop_) break;
     }
+  });
+  while (!node_->stopped() && !dds::Stopping()) {
     node_->Wait(std::chrono::milliseconds(50));
     PollJob();
     PollReach();
     PollModels();
     PollTasks();
     ProcessPending();
-    if (Seconds(Clock::now() - last_status_) >= options_.status_period_s) {
-      PublishStatus(pending_.empty() ? idl::kWorkerIdle : idl::kWorkerBusy);
-    }
   }
+  {
+    std::lock_guard<std::mutex> lock(heartbeat_mutex_);
+    heartbeat_stop_ = true;
+  }
+  heartbeat_cv_.notify_all();
+  heartbeat.join();
   PublishStatus(idl::kWorkerStopping);
-  log_->info("stopping: {} tasks done, {} messages dropped", tasks_done_, drops_.total());
+  log_->info("stopping: {} tasks done, {} messages dropped", tasks_done_.load(), drops_.total());
 }
 
 void WorkerApp::PollJob() {
@@ -84,6 +93,20 @@ void WorkerApp::PollJob() {
       drops_.Drop("job", sender, v.reason);
       continue;
     }
+    if (job_ && job_->content.job_id == content.job_id &&
+        job_->content.config_digest == content.config_digest &&
+        job_->content.cycle_digest == content.cycle_digest && job_->content.mode == content.mode &&
+        job_->content.engine.speed_rad_s == content.engine.speed_rad_s &&
+        job_->content.engine.torque_Nm == content.engine.torque_Nm &&
+        job_->content.engine.fuel_g_s == content.engine.fuel_g_s &&
+        job_->content.engine.full_load_speed_rad_s == content.engine.full_load_speed_rad_s &&
+        job_->content.engine.full_load_torque_Nm == content.engine.full_load_torque_Nm) {
+      // The same job from a restarted coordinator: what we hold (R(k), phi_k) stays valid.
+      log_->info("job {} re-announced (epoch {}), same content: keeping its inputs",
+                 content.job_id, content.epoch);
+      job_->content.epoch = content.epoch;
+      continue;
+    }
     Job job;
     job.content = std::move(content);
     job.model = std::make_unique<VehicleModel>(job.content.config, job.content.engine,
@@ -98,6 +121,8 @@ void WorkerApp::PollJob() {
     log_->info("job {} (epoch {}): {} {} steps on {}", job.content.job_id, job.content.epoch,
                ToString(job.content.mode), n, job.content.cycle.name);
     job_ = std::move(job);
+    std::lock_guard<std::mutex> lock(status_mutex_);
+    status_job_id_ = job_->content.job_id;
   }
 }
 
@@ -182,6 +207,8 @@ bool WorkerApp::InputsReady(int step) const {
 }
 
 void WorkerApp::ProcessPending() {
+  busy_ = !pending_.empty();
+  in_flight_ = static_cast<std::int32_t>(pending_.size());
   std::deque<Pending> waiting;
   while (!pending_.empty()) {
     Pending p = std::move(pending_.front());
@@ -231,8 +258,11 @@ void WorkerApp::ProcessPending() {
       log_->error("could not write the result of task {}", t.task_id());
     }
     ++tasks_done_;
+    in_flight_ = static_cast<std::int32_t>(pending_.size() + waiting.size());
   }
   pending_ = std::move(waiting);
+  busy_ = !pending_.empty();
+  in_flight_ = static_cast<std::int32_t>(pending_.size());
 }
 
 void WorkerApp::PublishStatus(const char* state) {
@@ -240,11 +270,11 @@ void WorkerApp::PublishStatus(const char* state) {
   s.worker_id(options_.worker_id);
   s.threads(options_.threads);
   s.state(state);
-  s.in_flight(static_cast<std::int32_t>(pending_.size()));
-  s.tasks_done(tasks_done_);
-  s.job_id(job_ ? job_->content.job_id : std::string());
+  s.in_flight(in_flight_.load());
+  s.tasks_done(tasks_done_.load());
+  std::lock_guard<std::mutex> lock(status_mutex_);
+  s.job_id(status_job_id_);
   status_writer_->Write(s);
-  last_status_ = Clock::now();
 }
 
 }  // namespace powerflex::worker

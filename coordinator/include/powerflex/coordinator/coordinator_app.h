@@ -6,6 +6,7 @@
 // model_set.json, fits.csv, reach.csv. It then keeps serving the models (TRANSIENT_LOCAL) to
 // late joiners until stopped, unless --exit-when-done.
 
+#include <fstream>
 #include <memory>
 #include <optional>
 #include <string>
@@ -14,8 +15,12 @@
 #include "powerflex/core/drive_cycle.h"
 #include "powerflex/core/engine_map.h"
 #include "powerflex/core/terminal_penalty.h"
+#include "powerflex/core/adp.h"
 #include "powerflex/dds/node.h"
+#include "powerflex/idl/conversion.h"
 #include "powerflex/service/scheduler.h"
+
+#include <spdlog/spdlog.h>
 
 namespace powerflex::coordinator {
 
@@ -30,11 +35,23 @@ struct CoordinatorOptions {
   std::uint64_t model_version = 1;  ///< version of the published models
   int threads = 1;                  ///< for R(k) and the fits (workers have the rest)
   service::SchedulerOptions scheduler;
+  /// Bounds a job must fit before it starts (samples, tasks, network size, steps).
+  idl::Limits limits;
   double worker_lease_s = 3.0;      ///< no heartbeat for this long: the worker is lost
   bool exit_when_done = false;
   bool quiet = false;               ///< no progress lines
   std::string log_level = "info";
 };
+
+/// Loads the checkpoints job_dir/steps/phi_k.json for k = N-1 down to the first missing or
+/// refused one (a refused file is renamed to .corrupt and logged), removes the checkpoints
+/// below that gap and leftover .tmp files, and returns how many steps were loaded into *set.
+int LoadCheckpoints(const std::string& job_dir, const std::string& config_digest,
+                    const std::string& cycle_digest, AdpModelSet* set, spdlog::logger& log);
+
+/// Rewrites fits.csv with the header and the complete rows of the steps `resumed` holds, and
+/// returns it open for appending the rest.
+std::ofstream OpenFitsCsv(const std::string& path, const AdpModelSet& resumed);
 
 /// Runs the job; returns the process exit code (0 done, 1 failed).
 int RunCoordinator(const CoordinatorOptions& options);

@@ -130,6 +130,9 @@ struct Limits {
   std::int64_t max_config_bytes = 1 << 20;
   /// WorkerStatusMsg.threads. [1, 10^6].
   std::int64_t max_threads = 4096;
+  /// Tasks of one step, ceil(samples / task size). [1, 10^7]. Every task is one message each
+  /// way and one entry of the coordinator's tables.
+  std::int64_t max_tasks_per_step = 100000;
 
   /// True if every field is within its range; otherwise false and *error (if not null)
   /// names the field, its value and the range ("Limits.max_cells = 0: must be in [1, 1e9]").
@@ -145,6 +148,15 @@ struct ValidationResult {
   static ValidationResult Ok() { return {}; }
   static ValidationResult Fail(std::string why) { return {false, std::move(why)}; }
 };
+
+/// Whether a job fits `limits` before it starts: the samples of a step
+/// (adp.samples_per_step <= max_samples_per_step), the tasks of a step (ceil(samples /
+/// task_size) <= max_tasks_per_step, task_size <= max_states_per_task), the network (hidden
+/// layers, widths, parameters of the widest model) and the steps. The reason names the
+/// configured field, its value and the bound, e.g. "adp.samples_per_step = 2000000 exceeds
+/// Limits.max_samples_per_step = 1000000".
+ValidationResult CheckJobWithinLimits(const ProblemConfig& config, int steps, int task_size,
+                                      const Limits& limits);
 
 /// What a receiver knows about the job a message must belong to.
 struct JobContext {

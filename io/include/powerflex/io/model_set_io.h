@@ -33,11 +33,23 @@ std::string ModelSetDigest(const AdpModelSet& set);
 void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
                       const std::string& config_digest, const std::string& cycle_digest);
 
-/// Writes one trained step as "powerflex-model-step" JSON (the set's header fields plus one
-/// entry of "models" under "model"), atomically (temp file, then rename). The coordinator
-/// writes one per finished step into its job directory.
+/// Writes one trained step as "powerflex-model-step" JSON (the set's header fields, one entry
+/// of "models" under "model" and "checksum": StepChecksum), atomically: temp file, fsync,
+/// rename, fsync of the directory. The coordinator writes one per finished step into its job
+/// directory (its checkpoints).
 void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
                        const std::string& config_digest, const std::string& cycle_digest);
+
+/// SHA-256 over one trained step: the header fields, k, the network (sizes, parameters,
+/// normalisation) and its fit summary. Throws std::invalid_argument if step k is not trained.
+std::string StepChecksum(const AdpModelSet& set, int k);
+
+/// Loads a checkpoint written by SaveModelStepJson into step k of *set, after checking the
+/// format, the config and cycle digests, that it belongs to a set of *set's shape, and its
+/// checksum. A torn, corrupted or foreign file is a LoadError naming the path and what is
+/// wrong; *set is then unchanged.
+void LoadModelStepJson(const std::string& path, const std::string& expected_config_digest,
+                       const std::string& expected_cycle_digest, int k, AdpModelSet* set);
 
 /// Loads a model set and checks it was trained for this config and cycle: a mismatch is a
 /// LoadError that says which digest differs and both values. Malformed files are LoadErrors

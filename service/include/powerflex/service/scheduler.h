@@ -40,6 +40,11 @@ struct SchedulerOptions {
   /// (targets are a pure function of the states), so this only saves time. When false such
   /// results are dropped and counted as stale.
   bool accept_older_attempts = true;
+  /// Id of the first task; later tasks count up from it, across steps. A coordinator starts
+  /// from a random value in the upper 32 bits, so the task ids of a restarted or another
+  /// coordinator on the same topics never collide with its own (a worker's or the DDS
+  /// history's leftovers are then "never issued", not mistaken for an answer). >= 1.
+  std::uint64_t first_task_id = 1;
 
   /// False (and *error names the field, its value and the range) if a field is out of range.
   bool IsValid(std::string* error) const;
@@ -169,7 +174,7 @@ class StepScheduler {
 
   SchedulerOptions options_;
   const Clock& clock_;
-  std::uint64_t next_task_id_ = 1;
+  std::uint64_t next_task_id_;
   std::string job_id_;
   int step_ = -1;
   Eigen::Matrix3Xd states_;

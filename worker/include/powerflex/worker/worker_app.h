@@ -4,7 +4,10 @@
 // model from the JobSpec and takes phi_{k+1} and R(k+1) from the model and reachable-set topics
 // (RELIABLE + TRANSIENT_LOCAL, so a worker that joins late gets them), caching them.
 
+#include <atomic>
 #include <chrono>
+#include <condition_variable>
+#include <mutex>
 #include <cstdint>
 #include <deque>
 #include <map>
@@ -37,7 +40,7 @@ class WorkerApp {
   /// Runs until Stop() or SIGINT/SIGTERM.
   void Run();
   void Stop() { node_->Stop(); }
-  std::uint64_t tasks_done() const { return tasks_done_; }
+  std::uint64_t tasks_done() const { return tasks_done_.load(); }
 
  private:
   struct Job {
@@ -76,8 +79,15 @@ class WorkerApp {
   static constexpr std::size_t kMaxEarly = 2000000;  // messages held until the job is known
   std::deque<std::pair<msg::ReachLayerMsg, std::string>> early_reach_;
   std::deque<std::pair<msg::ModelMsg, std::string>> early_models_;
-  std::uint64_t tasks_done_ = 0;
-  std::chrono::steady_clock::time_point last_status_{};
+  // Read by the heartbeat thread.
+  std::atomic<std::uint64_t> tasks_done_{0};
+  std::atomic<std::int32_t> in_flight_{0};
+  std::atomic<bool> busy_{false};
+  std::mutex status_mutex_;  ///< status_job_id_ and the status writer
+  std::string status_job_id_;
+  std::mutex heartbeat_mutex_;
+  std::condition_variable heartbeat_cv_;
+  bool heartbeat_stop_ = false;
 };
 
 }  // namespace powerflex::worker
