@@ -36,4 +36,19 @@ if(POWERFLEX_BUILD_SERVICE)
                      ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})
     set_tests_properties(service_integration_${case} PROPERTIES LABELS integration TIMEOUT 400)
   endforeach()
+  # Faults (issue 5): processes killed at random steps; the models must come out bit-identical.
+  foreach(case worker_kill workers_gone coordinator_restart controller_restart limits)
+    add_test(NAME faults_${case}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/faults_test.sh
+                     ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})
+    set_tests_properties(faults_${case} PROPERTIES LABELS "integration;faults" TIMEOUT 400)
+  endforeach()
+  # A participant publishing bad messages on every topic during a job.
+  add_executable(powerflex-hostile-peer integration/hostile_peer.cc)
+  target_link_libraries(powerflex-hostile-peer PRIVATE powerflex::dds powerflex::app CLI11::CLI11)
+  powerflex_set_warnings(powerflex-hostile-peer)
+  add_test(NAME hostile_messages
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/hostile_test.sh
+                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults" TIMEOUT 400)
 endif()

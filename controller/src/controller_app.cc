@@ -115,6 +115,8 @@ class Session {
     out.rollout = ro;
     out.summary = app::BuildSummary(in, model, *reach_, ro, active->MemoryBytes(), info);
     out.summary["wall_s"] = Since(t0);
+    out.summary["dropped_messages"] = drops_.total();
+    out.summary["dropped_by_topic"] = drops_.by_topic();
     app::WriteSolveOutputs(opt_.out_dir, out);
     log_->info("done: fuel {:.2f} g, fuel_comp {:.2f} g, SoC_N {:.4f}, feasible {}; wrote {}",
                ro.fuel_g, out.summary.value("fuel_comp_g", 0.0), ro.terminal.soc, ro.feasible,

@@ -184,7 +184,9 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   };
   service::DistributedCallbacks cb;
   cb.should_stop = [&] { return dds::Stopping(); };
+  service::SchedulerCounters counters;
   cb.on_poll = [&](const service::StepProgress& p) {
+    counters = p.counters;
     if (p.waiting_for_workers && !waiting_said) {
       log->warn("no live worker: waiting for one to join (step {})", p.step);
       waiting_said = true;
@@ -284,6 +286,16 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   s["workers_compute_s"] = transport.workers_compute_s();  // summed over workers and tasks
   s["workers_seen"] = transport.LiveWorkers().size();
   s["dropped_messages"] = transport.dropped();
+  s["dropped_by_topic"] = transport.drops().by_topic();
+  s["scheduler"] = {{"tasks_sent", counters.tasks_sent},
+                    {"results_accepted", counters.results_accepted},
+                    {"older_attempts_accepted", counters.older_attempts_accepted},
+                    {"duplicates", counters.duplicates},
+                    {"stale", counters.stale},
+                    {"mismatched", counters.mismatched},
+                    {"error_results", counters.error_results},
+                    {"reassigned_lost", counters.reassigned_lost},
+                    {"reassigned_deadline", counters.reassigned_deadline}};
   s["wall_s"] = Since(t0);
   s["peak_rss_bytes"] = app::PeakRssBytes();
   WriteText(opt.job_dir + "/summary.json", s.dump(2) + "\n");

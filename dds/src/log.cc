@@ -23,11 +23,21 @@ std::shared_ptr<spdlog::logger> MakeLogger(const std::string& role, const std::s
 void DropCounter::Drop(const std::string& topic, const std::string& sender,
                        const std::string& reason) {
   ++total_;
-  if (logged_ < 20) {
-    ++logged_;
+  const std::uint64_t n = ++by_topic_[topic];
+  if (n <= kLoggedPerTopic) {
     log_->warn("dropped a {} message from {}: {}{}", topic, sender, reason,
-               logged_ == 20 ? " (further drops are only counted)" : "");
+               n == kLoggedPerTopic ? " (further drops on this topic are only counted)" : "");
   }
+}
+
+std::string DropCounter::Describe() const {
+  if (by_topic_.empty()) return "none";
+  std::string out;
+  for (const auto& [topic, n] : by_topic_) {
+    if (!out.empty()) out += ", ";
+    out += topic + " " + std::to_string(n);
+  }
+  return out;
 }
 
 }  // namespace powerflex::dds

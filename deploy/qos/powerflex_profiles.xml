@@ -21,6 +21,11 @@
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 100000 instances
     powerflex_reach_*     topic "reach" (ReachLayerMsg, key job_id + step)
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 100000 instances
+                          The readers of these three keep the last 8 per key (writers 1): a
+                          bad sample from another writer of the same key (any participant
+                          can write one without DDS Security) must not push the real one out
+                          of the reader's history before the process has taken and
+                          validated it, and a late joiner gets one sample from each writer.
     powerflex_tasks_*     topic "task" (TaskMsg, no key)
                           RELIABLE, VOLATILE, KEEP_ALL (at most 5000 unacknowledged samples)
     powerflex_results_*   topic "result" (ResultMsg, no key)
@@ -141,12 +146,12 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>8</depth>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
+          <max_samples>8000</max_samples>
           <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
+          <max_samples_per_instance>8</max_samples_per_instance>
           <allocated_samples>100</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -198,12 +203,12 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>8</depth>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>100000</max_samples>
+          <max_samples>800000</max_samples>
           <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
+          <max_samples_per_instance>8</max_samples_per_instance>
           <allocated_samples>100</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -255,12 +260,12 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>8</depth>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>100000</max_samples>
+          <max_samples>800000</max_samples>
           <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
+          <max_samples_per_instance>8</max_samples_per_instance>
           <allocated_samples>100</allocated_samples>
         </resourceLimitsQos>
       </topic>

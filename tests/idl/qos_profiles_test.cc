@@ -158,7 +158,13 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
     EXPECT_EQ(rq.history().kind, want.history);
     if (want.history == dds::KEEP_LAST_HISTORY_QOS) {
       EXPECT_EQ(wq.history().depth, 1);
-      EXPECT_EQ(rq.history().depth, 1);
+      // Job, reach and model readers keep 8 per key so that samples from another writer of
+      // the same key cannot push the real one out before it is taken and validated.
+      const bool deep = spec.name == std::string(kJobTopic.name) ||
+                        spec.name == std::string(kReachTopic.name) ||
+                        spec.name == std::string(kModelTopic.name);
+      EXPECT_EQ(rq.history().depth, deep ? 8 : 1);
+      EXPECT_GE(rq.resource_limits().max_samples_per_instance, rq.history().depth);
     }
     for (const dds::ResourceLimitsQosPolicy& rl : {wq.resource_limits(), rq.resource_limits()}) {
       EXPECT_TRUE(AtLeast(rl.max_instances, want.min_instances)) << rl.max_instances;

@@ -12,42 +12,13 @@ set -euo pipefail
 BUILD=$1
 SRC=$2
 CASE=$3
-PF="$BUILD/tools/powerflex"
-COORD="$BUILD/coordinator/powerflex-coordinator"
-WORKER="$BUILD/worker/powerflex-worker"
-CTRL="$BUILD/controller/powerflex-controller"
-TMP=$(mktemp -d "/tmp/pf-it-$CASE-XXXXXX")
-DOMAIN=$(( ($$ % 180) + 30 ))
-PREFIX="it$$"
-source "$SRC/deploy/lib/procs.sh"
-PIDS=()
-cleanup() {
-  local rc=$?
-  pf_stop_pids "${PIDS[@]}"
-  if [ $rc -ne 0 ] || [ -n "${KEEP_TMP:-}" ]; then
-    echo "---- logs ($TMP) ----"
-    tail -n 15 "$TMP"/*.log 2>/dev/null || true
-  else
-    rm -rf "$TMP"
-  fi
-  exit $rc
-}
-trap cleanup EXIT
-fail() { echo "FAIL: $*"; exit 1; }
-wait_for_file() {  # wait_for_file PATH SECONDS
-  for _ in $(seq $(( $2 * 10 ))); do [ -s "$1" ] && return 0; sleep 0.1; done
-  fail "timed out after $2 s waiting for $1"
-}
-json() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }
+source "$SRC/tests/integration/lib.sh"
 
 # A small job: 10 s of UDDS where the engine must run, h = 200.
 sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
 COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 --to 200 --mode flexible)
-NET=(--domain "$DOMAIN" --prefix "$PREFIX")
 
 "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
-
-start() { local name=$1; shift; timeout 300 "$@" > "$TMP/$name.log" 2>&1 & PIDS+=("$!"); }
 
 start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
 start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
@@ -87,15 +58,7 @@ case "$CASE" in
   *) fail "unknown case $CASE" ;;
 esac
 
-# The coordinator's models are the in-process models, bit for bit.
-d_job=$(json "$TMP/job/summary.json" model_digest)
+expect_same_models "$TMP/job" "$TMP/inproc"
+expect_same_drive "$TMP/ctl" "$TMP/inproc"
 d_in=$(json "$TMP/inproc/summary.json" model_digest)
-[ "$d_job" = "$d_in" ] || fail "model_digest differs: coordinator $d_job, in-process $d_in"
-# The controller drove the same models to the same trajectory as powerflex solve.
-[ "$(json "$TMP/ctl/summary.json" model_digest)" = "$d_in" ] || fail "controller model_digest differs"
-cmp -s "$TMP/ctl/trajectory.csv" "$TMP/inproc/trajectory.csv" || fail "trajectory.csv differs from powerflex solve"
-for key in fuel_g terminal_soc terminal_dx_m terminal_dv_mps feasible; do
-  [ "$(json "$TMP/ctl/summary.json" $key)" = "$(json "$TMP/inproc/summary.json" $key)" ] ||
-    fail "summary.json $key differs"
-done
 echo "PASS: $CASE (model_digest $d_in)"

@@ -75,7 +75,8 @@ void WorkerApp::Run() {
   heartbeat_cv_.notify_all();
   heartbeat.join();
   PublishStatus(idl::kWorkerStopping);
-  log_->info("stopping: {} tasks done, {} messages dropped", tasks_done_.load(), drops_.total());
+  log_->info("stopping: {} tasks done, {} messages dropped ({})", tasks_done_.load(), drops_.total(),
+             drops_.Describe());
 }
 
 void WorkerApp::PollJob() {
@@ -195,7 +196,7 @@ void WorkerApp::PollTasks() {
       drops_.Drop("task", sender, "more than 10000 tasks pending");
       continue;
     }
-    pending_.push_back(Pending{t, Clock::now()});
+    pending_.push_back(Pending{t, Clock::now(), sender});
   }
 }
 
@@ -216,7 +217,7 @@ void WorkerApp::ProcessPending() {
     const msg::TaskMsg& t = p.task;
     if (!job_) {
       if (Seconds(Clock::now() - p.received) > options_.missing_inputs_timeout_s) {
-        drops_.Drop("task", "coordinator", "no job announced for task " + std::to_string(t.task_id()));
+        drops_.Drop("task", p.sender, "no job announced for task " + std::to_string(t.task_id()));
       } else {
         waiting.push_back(std::move(p));
       }
@@ -225,7 +226,7 @@ void WorkerApp::ProcessPending() {
     const idl::ValidationResult v =
         idl::ValidateTaskMsg(t, job_->content.Context(), options_.worker_id);
     if (!v) {
-      drops_.Drop("task", "coordinator", v.reason);
+      drops_.Drop("task", p.sender, v.reason);
       continue;
     }
     if (!InputsReady(t.step())) {

@@ -37,6 +37,7 @@ class DdsTransport final : public service::TaskSink,
                const FitSummary& fit) override;
 
   std::uint64_t dropped() const { return drops_.total(); }
+  const dds::DropCounter& drops() const { return drops_; }
   /// Sum of the workers' reported compute time over all accepted-or-not results, s.
   double workers_compute_s() const { return compute_s_; }
   /// Called for every published model (the coordinator writes it to the job directory).

@@ -101,6 +101,9 @@ class Node {
   Node(const Node&) = delete;
   Node& operator=(const Node&) = delete;
 
+  /// The underlying participant (its GUID, for tests and diagnostics).
+  fdds::DomainParticipant* participant() { return participant_; }
+
   /// Registers the type (once) and creates the topic "<prefix>/<spec.name>" (once).
   template <class P>
   fdds::Topic* TopicFor(const idl::TopicSpec& spec) {

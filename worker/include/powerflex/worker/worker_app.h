@@ -54,6 +54,7 @@ class WorkerApp {
   struct Pending {
     msg::TaskMsg task;
     std::chrono::steady_clock::time_point received;
+    std::string sender;  ///< the writer's GUID, for the log of a dropped task
   };
 
   void PollJob();
