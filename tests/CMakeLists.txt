@@ -36,4 +36,6 @@ if(POWERFLEX_BUILD_SERVICE)
                      ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})
     set_tests_properties(service_integration_${case} PROPERTIES LABELS integration TIMEOUT 400)
   endforeach()
+  # DDS Security as a deployment option (deploy/security): security_test.sh and its probe.
+  add_subdirectory(security)
 endif()

@@ -1,0 +1,307 @@
+// powerflex-security-probe: one Fast DDS participant, created from a given profiles file (the
+// secured per-role files of deploy/security/make-pki.sh, or the plain one), with one data writer
+// or one data reader on one powerflex topic, reporting what DDS Security allowed. Used by
+// tests/security/security_test.sh; it does not use the powerflex processes' code, only the
+// generated message types (so it matches their endpoints) and the topic/profile names.
+//
+//   powerflex-security-probe --qos FILE --domain D --prefix P --topic NAME write|read
+//                            [--wait S] [--matches N] [--count N]
+//
+//   write: creates a writer on "<P>/<NAME>" with the topic's writer profile, waits up to S s
+//          for N matched readers, writes --count default samples (keys 0..count-1) and waits
+//          for their acknowledgment.
+//   read:  creates a reader with the topic's reader profile and waits up to S s for --count
+//          samples.
+//
+// Prints one "key: value" line per fact (participant, writer/reader, matched = writers/readers
+// ever matched, written/samples)
+// and exits 0 when it did what was asked, 3 when the participant could not be created, 4 when
+// the writer/reader could not be created (e.g. refused by access control), 5 when fewer than N
+// readers/writers matched or fewer samples arrived within S s (or before SIGINT/SIGTERM, which
+// end the wait early), 2 on bad usage.
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include "powerflex/idl/conversion.h"
+#include "powerflex/idl/powerflexPubSubTypes.h"
+
+namespace {
+
+namespace fdds = eprosima::fastdds::dds;
+namespace msg = powerflex::msg;
+namespace idl = powerflex::idl;
+using Clock = std::chrono::steady_clock;
+
+std::atomic<bool> g_stop{false};
+extern "C" void HandleStopSignal(int) { g_stop.store(true); }
+
+struct Options {
+  std::string qos_file;
+  int domain = -1;
+  std::string prefix;
+  std::string topic;
+  std::string mode;  // write | read
+  double wait_s = 10.0;
+  int matches = 1;
+  int count = 1;
+};
+
+[[noreturn]] void Usage(const std::string& why) {
+  std::fprintf(stderr,
+               "powerflex-security-probe: %s\nusage: powerflex-security-probe --qos FILE "
+               "--domain D --prefix P --topic NAME write|read [--wait S] [--matches N] "
+               "[--count N]\n",
+               why.c_str());
+  std::exit(2);
+}
+
+Options Parse(int argc, char** argv) {
+  Options o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) Usage(a + " needs a value");
+      return argv[++i];
+    };
+    auto number = [&](const std::string& v) {
+      try {
+        size_t used = 0;
+        const double d = std::stod(v, &used);
+        if (used != v.size()) throw std::invalid_argument(v);
+        return d;
+      } catch (const std::exception&) {
+        Usage(a + " '" + v + "': expected a number");
+      }
+    };
+    if (a == "--qos") {
+      o.qos_file = value();
+    } else if (a == "--domain") {
+      o.domain = static_cast<int>(number(value()));
+    } else if (a == "--prefix") {
+      o.prefix = value();
+    } else if (a == "--topic") {
+      o.topic = value();
+    } else if (a == "--wait") {
+      o.wait_s = number(value());
+    } else if (a == "--matches") {
+      o.matches = static_cast<int>(number(value()));
+    } else if (a == "--count") {
+      o.count = static_cast<int>(number(value()));
+    } else if (a == "write" || a == "read") {
+      o.mode = a;
+    } else {
+      Usage("unknown argument '" + a + "'");
+    }
+  }
+  if (o.qos_file.empty()) Usage("--qos is required");
+  if (o.domain < 0 || o.domain > 232) Usage("--domain must be in [0, 232]");
+  if (!idl::IsValidId(o.prefix)) Usage("--prefix must be 1-64 characters of [A-Za-z0-9._-]");
+  if (o.mode.empty()) Usage("write or read is required");
+  if (o.wait_s < 0 || o.matches < 0 || o.count < 0 || o.count > 1000) {
+    Usage("--wait, --matches >= 0 and --count in [0, 1000] expected");
+  }
+  return o;
+}
+
+// The generated type of each topic, and a function that writes sample number i of it.
+struct TopicType {
+  const idl::TopicSpec* spec;
+  std::function<fdds::TopicDataType*()> make;
+  std::function<bool(fdds::DataWriter*, int)> write;
+  std::function<bool(fdds::DataReader*)> take;
+};
+
+template <class T, class P>
+TopicType Typed(const idl::TopicSpec& spec, std::function<void(T*, int)> fill) {
+  return {&spec, [] { return new P(); },
+          [fill](fdds::DataWriter* w, int i) {
+            T sample;
+            fill(&sample, i);
+            return w->write(&sample);
+          },
+          [](fdds::DataReader* r) {
+            T sample;
+            fdds::SampleInfo info;
+            return r->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK &&
+                   info.valid_data;
+          }};
+}
+
+TopicType ForTopic(const std::string& name) {
+  const std::string job = "probe";
+  if (name == idl::kJobTopic.name) {
+    return Typed<msg::JobSpec, msg::JobSpecPubSubType>(
+        idl::kJobTopic, [job](msg::JobSpec* m, int i) { m->job_id(job + std::to_string(i)); });
+  }
+  if (name == idl::kReachTopic.name) {
+    return Typed<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
+        idl::kReachTopic, [job](msg::ReachLayerMsg* m, int i) {
+          m->job_id(job);
+          m->step(i);
+        });
+  }
+  if (name == idl::kTaskTopic.name) {
+    return Typed<msg::TaskMsg, msg::TaskMsgPubSubType>(
+        idl::kTaskTopic, [job](msg::TaskMsg* m, int i) {
+          m->job_id(job);
+          m->worker_id("w1");
+          m->task_id(static_cast<decltype(m->task_id())>(i));
+        });
+  }
+  if (name == idl::kResultTopic.name) {
+    return Typed<msg::ResultMsg, msg::ResultMsgPubSubType>(
+        idl::kResultTopic, [job](msg::ResultMsg* m, int i) {
+          m->job_id(job);
+          m->task_id(static_cast<decltype(m->task_id())>(i));
+        });
+  }
+  if (name == idl::kModelTopic.name) {
+    return Typed<msg::ModelMsg, msg::ModelMsgPubSubType>(
+        idl::kModelTopic, [job](msg::ModelMsg* m, int i) {
+          m->job_id(job);
+          m->step(i);
+          m->version(1);
+        });
+  }
+  if (name == idl::kWorkerStatusTopic.name) {
+    return Typed<msg::WorkerStatusMsg, msg::WorkerStatusMsgPubSubType>(
+        idl::kWorkerStatusTopic,
+        [](msg::WorkerStatusMsg* m, int i) { m->worker_id("probe" + std::to_string(i)); });
+  }
+  if (name == idl::kJobProgressTopic.name) {
+    return Typed<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(
+        idl::kJobProgressTopic,
+        [job](msg::JobProgressMsg* m, int i) { m->job_id(job + std::to_string(i)); });
+  }
+  Usage("--topic '" + name + "': not a powerflex topic (conversion.h kAllTopics)");
+}
+
+bool WaitUntil(double seconds, const std::function<bool()>& done) {
+  const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
+  while (!done()) {
+    if (Clock::now() >= deadline || g_stop.load()) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return true;
+}
+
+int Run(const Options& o) {
+  const TopicType type = ForTopic(o.topic);
+  auto* factory = fdds::DomainParticipantFactory::get_instance();
+  if (factory->load_XML_profiles_file(o.qos_file) != ReturnCode_t::RETCODE_OK) {
+    std::fprintf(stderr, "cannot load the profiles file %s\n", o.qos_file.c_str());
+    return 2;
+  }
+  idl::RegisterTypeObjects();
+  fdds::DomainParticipantQos qos;
+  if (factory->get_participant_qos_from_profile(idl::kParticipantProfile, qos) !=
+      ReturnCode_t::RETCODE_OK) {
+    std::fprintf(stderr, "no participant profile %s in %s\n", idl::kParticipantProfile,
+                 o.qos_file.c_str());
+    return 2;
+  }
+  qos.name("security-probe");
+  fdds::DomainParticipant* participant = factory->create_participant(
+      static_cast<fdds::DomainId_t>(o.domain), qos, nullptr, fdds::StatusMask::none());
+  if (participant == nullptr) {
+    std::printf("participant: refused\n");
+    return 3;
+  }
+  std::printf("participant: created\n");
+  std::fflush(stdout);
+  int rc = 0;
+  {
+    fdds::TypeSupport ts(type.make());
+    ts.register_type(participant);
+    const std::string topic_name = idl::TopicName(o.prefix, type.spec->name);
+    fdds::Topic* topic =
+        participant->create_topic(topic_name, ts.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+    if (topic == nullptr) {
+      std::printf("topic: refused\n");
+      rc = 4;
+    } else if (o.mode == "write") {
+      fdds::Publisher* pub = participant->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+      fdds::DataWriter* w =
+          pub == nullptr ? nullptr
+                         : pub->create_datawriter_with_profile(topic, type.spec->writer_profile);
+      if (w == nullptr) {
+        std::printf("writer: refused (%s)\n", topic_name.c_str());
+        rc = 4;
+      } else {
+        std::printf("writer: created (%s)\n", topic_name.c_str());
+        std::fflush(stdout);
+        fdds::PublicationMatchedStatus st;
+        const bool matched = WaitUntil(o.wait_s, [&] {
+          w->get_publication_matched_status(st);
+          return st.current_count >= o.matches;
+        });
+        std::printf("matched: %d\n", st.total_count);
+        int written = 0;
+        for (int i = 0; i < o.count; ++i) written += type.write(w, i) ? 1 : 0;
+        const bool acked =
+            w->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(o.wait_s)) ==
+            ReturnCode_t::RETCODE_OK;
+        std::printf("written: %d\nacknowledged: %s\n", written, acked ? "yes" : "no");
+        if (!matched || written != o.count) rc = 5;
+      }
+    } else {
+      fdds::Subscriber* sub = participant->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+      fdds::DataReader* r =
+          sub == nullptr ? nullptr
+                         : sub->create_datareader_with_profile(topic, type.spec->reader_profile);
+      if (r == nullptr) {
+        std::printf("reader: refused (%s)\n", topic_name.c_str());
+        rc = 4;
+      } else {
+        std::printf("reader: created (%s)\n", topic_name.c_str());
+        std::fflush(stdout);
+        int samples = 0;
+        fdds::SubscriptionMatchedStatus st;
+        const bool got = WaitUntil(o.wait_s, [&] {
+          while (type.take(r)) ++samples;
+          return samples >= o.count;
+        });
+        r->get_subscription_matched_status(st);
+        std::printf("matched: %d\nsamples: %d\n", st.total_count, samples);
+        if (!got || st.total_count < o.matches) rc = 5;
+      }
+    }
+  }
+  std::fflush(stdout);
+  participant->delete_contained_entities();
+  factory->delete_participant(participant);
+  return rc;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // SIGINT / SIGTERM end the wait early; the probe still reports what it saw and cleans up.
+  std::signal(SIGINT, HandleStopSignal);
+  std::signal(SIGTERM, HandleStopSignal);
+  try {
+    return Run(Parse(argc, argv));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "powerflex-security-probe: %s\n", e.what());
+    return 1;
+  }
+}
