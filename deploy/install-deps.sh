@@ -10,6 +10,7 @@ BUILD_PKGS=(
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3
+  openssl tcpdump  # deploy/security/make-pki.sh; tests/security/security_test.sh capture
 )
 
 missing=()
