@@ -61,11 +61,15 @@ umask 077
 cd "$OUT"
 
 # ---- CA and identities (ECDSA P-256, SHA-256) -------------------------------------------------
+# The CA signs the governance and permissions documents itself (S/MIME), so its keyUsage needs
+# digitalSignature besides keyCertSign; without it PKCS7_verify fails ("unsuitable certificate
+# purpose") and Fast DDS refuses to create the participant with no reason given.
 ORG=powerflex
 COUNTRY=DE
 openssl genpkey -algorithm EC -pkeyopt ec_paramgen_curve:P-256 -out ca.key 2> /dev/null
 openssl req -x509 -new -key ca.key -sha256 -days "$DAYS" -subj "/C=$COUNTRY/O=$ORG/CN=powerflex CA" \
-  -addext "basicConstraints=critical,CA:TRUE" -addext "keyUsage=critical,keyCertSign,cRLSign" \
+  -addext "basicConstraints=critical,CA:TRUE" \
+  -addext "keyUsage=critical,keyCertSign,cRLSign,digitalSignature" \
   -out ca.pem
 ROLES=(coordinator worker controller)
 for role in "${ROLES[@]}"; do
@@ -167,7 +171,12 @@ permissions worker "result worker_status" "job reach model task"
 permissions controller "" "job reach model job_progress"
 
 # ---- signatures ------------------------------------------------------------------------------
-sign() { openssl smime -sign -text -in "$1.xml" -out "$1.p7s" -signer ca.pem -inkey ca.key; }
+# Each signature is verified the way Fast DDS does it (PKCS7_verify against the CA, text mode).
+sign() {
+  openssl smime -sign -text -in "$1.xml" -out "$1.p7s" -signer ca.pem -inkey ca.key
+  openssl smime -verify -text -in "$1.p7s" -CAfile ca.pem -out /dev/null 2> /dev/null ||
+    die "the signature of $OUT/$1.p7s does not verify against $OUT/ca.pem"
+}
 sign governance
 for role in "${ROLES[@]}"; do sign "permissions_$role"; done
 

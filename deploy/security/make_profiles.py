@@ -5,7 +5,7 @@ The output is a full copy of the base file (comments kept) with, on request:
   --security ca=F certificate=F private_key=F governance=F permissions=F
       a propertiesPolicy on every participant profile that enables builtin.PKI-DH,
       builtin.Access-Permissions and builtin.AES-GCM-GMAC with those files (file: URIs,
-      absolute paths; the CA is both the identity CA and the permissions CA).
+      "file://" + absolute path, as Fast DDS 2.9 expects; the CA is both the identity CA and the permissions CA).
   --no-shm
       the shared-memory transports removed from every participant profile's userTransports,
       so all traffic goes over UDP where a packet capture sees it (tests/security).
@@ -33,7 +33,7 @@ def die(msg):
 
 
 def security_properties(files):
-    uri = {k: "file:" + os.path.abspath(v) for k, v in files.items()}
+    uri = {k: "file://" + os.path.abspath(v) for k, v in files.items()}
     auth = "dds.sec.auth.builtin.PKI-DH."
     access = "dds.sec.access.builtin.Access-Permissions."
     return [

@@ -22,6 +22,7 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -164,14 +165,14 @@ TopicType ForTopic(const std::string& name) {
         idl::kTaskTopic, [job](msg::TaskMsg* m, int i) {
           m->job_id(job);
           m->worker_id("w1");
-          m->task_id(static_cast<decltype(m->task_id())>(i));
+          m->task_id(static_cast<std::uint64_t>(i));
         });
   }
   if (name == idl::kResultTopic.name) {
     return Typed<msg::ResultMsg, msg::ResultMsgPubSubType>(
         idl::kResultTopic, [job](msg::ResultMsg* m, int i) {
           m->job_id(job);
-          m->task_id(static_cast<decltype(m->task_id())>(i));
+          m->task_id(static_cast<std::uint64_t>(i));
         });
   }
   if (name == idl::kModelTopic.name) {
