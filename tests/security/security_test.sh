@@ -19,11 +19,18 @@
 #                          shared memory (make_profiles.py --no-shm, UDP on 127.0.0.1 only), so
 #                          every byte goes through the loopback interface; tcpdump records the
 #                          domain's UDP ports (7400+250*d .. +249) during a whole secured job, then
-#                          during the same job unsecured. The raw capture files are searched for
-#                          the seven topic names, the job id and the IEEE-754 little-endian bytes
-#                          of 8 weights of the job's model_set.json. The secured capture must hold
-#                          none of them; the unsecured one must hold every one (proof that the
-#                          search finds them when they are sent). tcpdump must report no drops.
+#                          during the same job unsecured (tcpdump must report no drops). The raw
+#                          capture files are searched for the seven topic names, the job id and
+#                          the IEEE-754 little-endian bytes of 8 weights of the job's
+#                          model_set.json. The weights must be absent from the secured capture.
+#                          The topic names may occur there only inside "<topic>...</topic>" (the
+#                          permissions documents, which the PKI-DH handshake sends in clear) and
+#                          the job id only in the participant names "coordinator-<job>" and
+#                          "controller-<job>" (SPDP is never encrypted); anywhere else is a leak.
+#                          The unsecured capture must hold every marker outside those contexts
+#                          (proof that the search finds them when they are sent), and the secured
+#                          one at least 100 protected (SRTPS) RTPS messages with at least half the
+#                          bytes of the unsecured job (proof that it recorded the job).
 # Exit 77 (skip, with the reason) when openssl, tcpdump or the right to capture is missing.
 set -euo pipefail
 BUILD=$1
@@ -135,9 +142,14 @@ case "$CASE" in
     intruder=${PIDS[-1]}
     start probe-model "$PROBE" --qos "$PLAIN_QOS" "${NET[@]}" --topic model read --wait 150 \
       --count 1
-    probe=${PIDS[-1]}
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}" --qos "$TMP/pki/worker.xml"
-    w1=${PIDS[-1]}
+    # All three up, then two announcement periods (1 s each) for discovery, before the job.
+    for _ in $(seq 100); do
+      grep -q "up:" "$TMP/intruder.log" && grep -q "^reader: created" "$TMP/probe-model.log" &&
+        grep -q "up:" "$TMP/worker-1.log" && break
+      sleep 0.1
+    done
+    sleep 2
     start coordinator "$COORD" "${COMMON[@]}" --job "$JOB" --job-dir "$TMP/job" "${NET[@]}" \
       --qos "$TMP/pki/coordinator.xml" --task-size 40
     wait_for_file "$TMP/job/summary.json" 150
@@ -213,7 +225,10 @@ case "$CASE" in
     port0=$(( 7400 + 250 * DOMAIN ))
     capture() {  # capture TAG COORD_QOS WORKER_QOS CTRL_QOS
       local tag=$1 pid; shift
-      tcpdump -i lo -U -n -B 16384 -w "$TMP/$tag.pcap" "udp and portrange $port0-$(( port0 + 249 ))" \
+      # --immediate-mode: without it libpcap hands packets over in blocks (up to 1 s late)
+      # and what is still in the ring buffer at SIGINT is lost from the file.
+      tcpdump -i lo -U -n --immediate-mode -B 16384 -w "$TMP/$tag.pcap" \
+        "udp and portrange $port0-$(( port0 + 249 ))" \
         > "$TMP/$tag-tcpdump.log" 2>&1 &
       pid=$!
       PIDS+=("$pid")
@@ -222,9 +237,9 @@ case "$CASE" in
         skip "tcpdump cannot capture on lo (root / CAP_NET_RAW needed): $(head -n 3 "$TMP/$tag-tcpdump.log")"
       fi
       run_job "$tag" "$@"
-      sleep 0.5
+      sleep 1
       stop "$pid"
-      grep -q " 0 packets dropped by kernel" "$TMP/$tag-tcpdump.log" ||
+      grep -q "^0 packets dropped by kernel" "$TMP/$tag-tcpdump.log" ||
         fail "$tag: tcpdump dropped packets: $(tr '\n' ' ' < "$TMP/$tag-tcpdump.log")"
       grep "packets captured" "$TMP/$tag-tcpdump.log" | sed "s/^/$tag: /"
     }
@@ -232,28 +247,69 @@ case "$CASE" in
     capture plain "$TMP/udp_plain.xml" "$TMP/udp_plain.xml" "$TMP/udp_plain.xml"
     [ "$(json "$TMP/secure-job/summary.json" model_digest)" = "$(json "$TMP/plain-job/summary.json" model_digest)" ] ||
       fail "the secured and the plain run trained different models"
-    # Known plaintext: topic names, job id, 8 weights (2 of each of 4 steps) as CDR sends them.
+    # Known plaintext: the topic names, the job id, and 8 doubles of the models of 4 steps (the
+    # first and the last trained among them) as CDR sends them (IEEE-754 little endian).
     python3 - "$TMP/secure-job/model_set.json" "$TMP/secure.pcap" "$TMP/plain.pcap" \
-      "$PREFIX" "$JOB" <<'PY' || fail "plaintext check failed (see above)"
-import json, struct, sys
+      "$PREFIX" "$JOB" <<'PY' || fail "plaintext found in the secured capture (see above)"
+import json, re, struct, sys
 model_set, secure, plain, prefix, job = sys.argv[1:]
-markers = {prefix + "/" + t: (prefix + "/" + t).encode() for t in
-           ("job", "reach", "task", "result", "model", "worker_status", "job_progress")}
-markers["job id " + job] = job.encode()
+# label -> (pattern, allowed context). An occurrence inside its allowed context is the known,
+# documented exposure of DDS Security (README): a permissions document, which the PKI-DH
+# handshake sends unencrypted, lists the topic names; the participant name, which SPDP sends
+# unencrypted, is "<role>-<job id>" for the coordinator and the controller. Anything else is a
+# leak. Names must not be followed by a name character ("P/job" vs "P/job_progress").
+markers = {}
+for t in ("job", "reach", "task", "result", "model", "worker_status", "job_progress"):
+    name = re.escape((prefix + "/" + t).encode())
+    markers[prefix + "/" + t] = (name + rb"(?![A-Za-z0-9_.-])", rb"<topic>" + name + rb"</topic>")
+jid = re.escape(job.encode())
+markers["job id " + job] = (jid + rb"(?![A-Za-z0-9_.-])",
+                            rb"(?:coordinator|controller)-" + jid + rb"(?![A-Za-z0-9_.-])")
+# Doubles whose 8 bytes hold at least 7 distinct values: a weight like 2^-600 is mostly zero
+# bytes and turns up by chance in any capture. The largest weights first, then the output
+# offset and scale (also model data) when the weights are not specific enough.
 models = json.load(open(model_set))["models"]
 assert len(models) >= 4, "model_set.json has fewer than 4 steps"
 for m in (models[0], models[len(models) // 3], models[2 * len(models) // 3], models[-1]):
-    for i in (0, len(m["params"]) // 2):
-        v = float(m["params"][i])
-        markers["step %d param %d (%r)" % (m["step"], i, v)] = struct.pack("<d", v)
-data = {name: open(path, "rb").read() for name, path in (("secure", secure), ("plain", plain))}
+    cands = [("params[%d]" % i, v) for i, v in
+             sorted(enumerate(m["params"]), key=lambda iv: abs(iv[1]), reverse=True)]
+    cands += [("output_offset", m["output_offset"]), ("output_scale", m["output_scale"])]
+    chosen = [(w, v) for w, v in cands if len(set(struct.pack("<d", v))) >= 7][:2]
+    assert len(chosen) == 2, "step %d: no two specific doubles in its model" % m["step"]
+    for what, v in chosen:
+        markers["step %d %s %r" % (m["step"], what, v)] = (re.escape(struct.pack("<d", v)), None)
+data = {"secure": open(secure, "rb").read(), "plain": open(plain, "rb").read()}
+def outside(blob, pattern, allowed):  # occurrences not inside the allowed context
+    n = len(re.findall(pattern, blob))
+    return n - (len(re.findall(allowed, blob)) if allowed else 0), n
 ok = True
-for label, needle in markers.items():
-    found = {name: needle in blob for name, blob in data.items()}
-    print("%-40s secured: %-7s plain: %s" % (label, "FOUND" if found["secure"] else "absent",
-                                                "found" if found["plain"] else "ABSENT"))
-    if found["secure"] or not found["plain"]:
-        ok = False
+print("%-36s %-24s %s" % ("known plaintext", "secured (elsewhere/all)", "plain (elsewhere/all)"))
+for label, (pattern, allowed) in markers.items():
+    s_out, s_all = outside(data["secure"], pattern, allowed)
+    p_out, p_all = outside(data["plain"], pattern, allowed)
+    bad = s_out != 0 or p_out == 0
+    ok = ok and not bad
+    print("%-36s %-24s %s%s" % (label, "%d/%d" % (s_out, s_all), "%d/%d" % (p_out, p_all),
+                                "   <-- FAIL" if bad else ""))
+# The secured capture is not vacuous: the job's traffic is in it, as RTPS messages whose first
+# submessage is SRTPS_PREFIX (0x33, a protected message), carrying at least half the bytes the
+# plain job sent. pcap records: 16-byte header, Ethernet 14, IPv4 (IHL), UDP 8, RTPS.
+def rtps(blob):
+    o = 24
+    while o + 16 <= len(blob):
+        incl = struct.unpack_from("<I", blob, o + 8)[0]
+        pkt = blob[o + 16:o + 16 + incl]
+        o += 16 + incl
+        payload = pkt[14 + (pkt[14] & 15) * 4 + 8:]
+        if payload[:4] == b"RTPS" and len(payload) > 20:
+            yield payload
+protected = [r for r in rtps(data["secure"]) if r[20] == 0x33]
+plain_bytes = sum(len(r) for r in rtps(data["plain"]))
+print("secured capture: %d protected RTPS messages, %d bytes; plain capture: %d RTPS bytes"
+      % (len(protected), sum(map(len, protected)), plain_bytes))
+if len(protected) < 100 or 2 * sum(map(len, protected)) < plain_bytes:
+    print("the secured capture does not hold the job's protected traffic")
+    ok = False
 sys.exit(0 if ok else 1)
 PY
     ;;
