@@ -4,7 +4,12 @@
 # in time, stops every process it started and prints the logs on failure.
 #
 #   security_test.sh BUILD_DIR SOURCE_DIR CASE
-#   CASE: job              coordinator + 2 workers + controller, all with their secured
+#   CASE: pki              make-pki.sh alone: certificates and signatures verify with openssl, the
+#                          subject names match, each role's permissions are exactly the table of
+#                          deploy/security/README.md, each profile file is the base file plus
+#                          only the propertiesPolicy (naming that role's files), --no-shm drops
+#                          only the SHM transports, bad options are refused naming the option.
+#         job              coordinator + 2 workers + controller, all with their secured
 #                          profiles: the job completes and model_digest equals the in-process
 #                          `powerflex solve --method adp`; the controller drives the same trajectory.
 #         unauthenticated  a worker (and a model reader probe) with the plain
@@ -128,6 +133,103 @@ check_same_as_inproc() {  # check_same_as_inproc JOB_DIR CTL_DIR
 }
 
 case "$CASE" in
+  pki)
+    make_pki "$TMP/pki"
+    for role in coordinator worker controller; do
+      openssl verify -CAfile "$TMP/pki/ca.pem" "$TMP/pki/$role.pem" > /dev/null ||
+        fail "$role.pem does not verify against ca.pem"
+      openssl x509 -in "$TMP/pki/$role.pem" -noout -text | grep -q "ASN1 OID: prime256v1" ||
+        fail "$role.pem is not an ECDSA P-256 key"
+    done
+    for doc in governance permissions_coordinator permissions_worker permissions_controller; do
+      openssl smime -verify -text -in "$TMP/pki/$doc.p7s" -CAfile "$TMP/pki/ca.pem" \
+        -out "$TMP/$doc.signed" 2> /dev/null || fail "$doc.p7s does not verify"
+      # The signed text is the .xml (smime -text adds a Content-Type header and CRLFs).
+      diff <(tr -d '\r' < "$TMP/$doc.signed") "$TMP/pki/$doc.xml" > /dev/null ||
+        fail "$doc.p7s does not sign $doc.xml"
+    done
+    python3 - "$TMP/pki" "$PLAIN_QOS" "$PREFIX" "$DOMAIN" <<'PY' || fail "PKI contents (see above)"
+import os, subprocess, sys, xml.etree.ElementTree as ET
+pki, base, prefix, domain = sys.argv[1:]
+NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
+errors = []
+# The role table of deploy/security/README.md, written out independently of make-pki.sh.
+expected = {
+    "coordinator": ({"job", "reach", "task", "model", "job_progress"}, {"result", "worker_status"}),
+    "worker": ({"result", "worker_status"}, {"job", "reach", "model", "task"}),
+    "controller": (set(), {"job", "reach", "model", "job_progress"}),
+}
+g = ET.parse(os.path.join(pki, "governance.xml")).getroot().find("domain_access_rules/domain_rule")
+for tag, want in (("allow_unauthenticated_participants", "false"),
+                  ("enable_join_access_control", "true"), ("discovery_protection_kind", "ENCRYPT"),
+                  ("liveliness_protection_kind", "ENCRYPT"), ("rtps_protection_kind", "ENCRYPT"),
+                  ("topic_access_rules/topic_rule/metadata_protection_kind", "ENCRYPT"),
+                  ("topic_access_rules/topic_rule/data_protection_kind", "ENCRYPT"),
+                  ("domains/id", domain)):
+    if (g.findtext(tag) or "").strip() != want:
+        errors.append("governance %s = %r, expected %r" % (tag, g.findtext(tag), want))
+for role, (pub, sub) in expected.items():
+    grant = ET.parse(os.path.join(pki, "permissions_%s.xml" % role)).getroot().find("permissions/grant")
+    subject = subprocess.run(["openssl", "x509", "-in", os.path.join(pki, role + ".pem"), "-noout",
+                              "-subject", "-nameopt", "RFC2253"], capture_output=True, text=True,
+                             check=True).stdout.strip().removeprefix("subject=")
+    if grant.findtext("subject_name") != subject:
+        errors.append("%s: subject_name %r, certificate %r" % (role, grant.findtext("subject_name"), subject))
+    if not subject.startswith("CN="):
+        errors.append("%s: subject %r not in RFC 2253 order" % (role, subject))
+    for kind, want in (("publish", pub), ("subscribe", sub)):
+        got = {t.text for t in grant.findall("allow_rule/%s/topics/topic" % kind)}
+        if got != {prefix + "/" + t for t in want}:
+            errors.append("%s %s %s, expected %s" % (role, kind, sorted(got), sorted(want)))
+    if grant.findtext("allow_rule/domains/id") != domain or grant.findtext("default") != "DENY":
+        errors.append("%s: domain or default wrong" % role)
+    # The profile file: the base file plus one propertiesPolicy per participant profile.
+    prof = ET.parse(os.path.join(pki, role + ".xml")).getroot()
+    files = {"ca.pem", role + ".pem", role + ".key", "governance.p7s", "permissions_%s.p7s" % role}
+    parts = prof.findall(NS + "profiles/" + NS + "participant")
+    for part in parts:
+        rtps = part.find(NS + "rtps")
+        pol = rtps.find(NS + "propertiesPolicy")
+        props = {p.findtext(NS + "name"): p.findtext(NS + "value")
+                 for p in pol.iter(NS + "property")}
+        uris = {v for k, v in props.items() if v.startswith("file://")}
+        if {os.path.basename(u) for u in uris} != files or \
+                not all(os.path.isfile(u[len("file://"):]) for u in uris):
+            errors.append("%s.xml %s: files %s" % (role, part.get("profile_name"), sorted(uris)))
+        for k, v in (("dds.sec.auth.plugin", "builtin.PKI-DH"),
+                     ("dds.sec.access.plugin", "builtin.Access-Permissions"),
+                     ("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC")):
+            if props.get(k) != v:
+                errors.append("%s.xml: %s = %r" % (role, k, props.get(k)))
+        rtps.remove(pol)
+    canon = lambda root: ET.canonicalize(ET.tostring(root), strip_text=True)
+    if len(parts) < 2 or canon(prof) != canon(ET.parse(base).getroot()):
+        errors.append("%s.xml is not the base profiles file plus the propertiesPolicy" % role)
+for e in errors:
+    print("PKI:", e)
+sys.exit(1 if errors else 0)
+PY
+    # --no-shm removes exactly the SHM transport ids from the participants.
+    python3 "$MAKE_PROFILES" --base "$PLAIN_QOS" --out "$TMP/noshm.xml" --no-shm ||
+      fail "make_profiles.py --no-shm failed"
+    grep -q "<transport_id>powerflex_shm</transport_id>" "$PLAIN_QOS" || fail "base has no powerflex_shm"
+    [ "$(grep -c "<transport_id>powerflex_shm</transport_id>" "$TMP/noshm.xml")" = 1 ] ||
+      fail "--no-shm left powerflex_shm in a participant (only its descriptor may remain)"
+    # Bad input: exit 2 and a message naming the option.
+    bad() {  # bad "MESSAGE" ARGS...
+      local want=$1 rc=0; shift
+      "$MAKE_PKI" "$@" > "$TMP/bad.log" 2>&1 || rc=$?
+      [ $rc = 2 ] && grep -q -- "$want" "$TMP/bad.log" ||
+        fail "make-pki.sh $*: exit $rc, expected 2 and '$want': $(cat "$TMP/bad.log")"
+    }
+    bad "--prefix 'a b'" "$TMP/bad1" --prefix "a b"
+    bad "--domain '300'" "$TMP/bad2" --domain 300
+    bad "unknown option '--colour'" "$TMP/bad3" --colour
+    bad "ca.pem exists" "$TMP/pki"
+    bad "base profiles file" "$TMP/bad4" --qos "$TMP/missing.xml"
+    echo "certificates, signatures, permissions table, profiles and bad options checked"
+    ;;
+
   job)
     make_pki "$TMP/pki"
     "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
