@@ -49,7 +49,9 @@ PROBE="$BUILD/tests/security/powerflex-security-probe"
 PLAIN_QOS="$SRC/deploy/qos/powerflex_profiles.xml"
 MAKE_PKI="$SRC/deploy/security/make-pki.sh"
 MAKE_PROFILES="$SRC/deploy/security/make_profiles.py"
-DOMAIN=$(( ($$ % 180) + 30 ))
+# Domains 210-232: apart from tests/integration/service_test.sh (30-209), whose plain runs of the
+# same small job would put identical model bytes on the wire of a shared domain.
+DOMAIN=$(( ($$ % 23) + 210 ))
 PREFIX="sec$$"
 JOB="secjob$$"
 source "$SRC/deploy/lib/procs.sh"
