@@ -26,12 +26,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <functional>
-#include <memory>
-#include <stdexcept>
-#include <string>
-#include <thread>
-
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
@@ -41,6 +35,11 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <thread>
 
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
@@ -161,12 +160,12 @@ TopicType ForTopic(const std::string& name) {
         });
   }
   if (name == idl::kTaskTopic.name) {
-    return Typed<msg::TaskMsg, msg::TaskMsgPubSubType>(
-        idl::kTaskTopic, [job](msg::TaskMsg* m, int i) {
-          m->job_id(job);
-          m->worker_id("w1");
-          m->task_id(static_cast<std::uint64_t>(i));
-        });
+    return Typed<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic,
+                                                       [job](msg::TaskMsg* m, int i) {
+                                                         m->job_id(job);
+                                                         m->worker_id("w1");
+                                                         m->task_id(static_cast<std::uint64_t>(i));
+                                                       });
   }
   if (name == idl::kResultTopic.name) {
     return Typed<msg::ResultMsg, msg::ResultMsgPubSubType>(
@@ -176,12 +175,12 @@ TopicType ForTopic(const std::string& name) {
         });
   }
   if (name == idl::kModelTopic.name) {
-    return Typed<msg::ModelMsg, msg::ModelMsgPubSubType>(
-        idl::kModelTopic, [job](msg::ModelMsg* m, int i) {
-          m->job_id(job);
-          m->step(i);
-          m->version(1);
-        });
+    return Typed<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic,
+                                                         [job](msg::ModelMsg* m, int i) {
+                                                           m->job_id(job);
+                                                           m->step(i);
+                                                           m->version(1);
+                                                         });
   }
   if (name == idl::kWorkerStatusTopic.name) {
     return Typed<msg::WorkerStatusMsg, msg::WorkerStatusMsgPubSubType>(
@@ -258,9 +257,8 @@ int Run(const Options& o) {
         std::printf("matched: %d\n", st.total_count);
         int written = 0;
         for (int i = 0; i < o.count; ++i) written += type.write(w, i) ? 1 : 0;
-        const bool acked =
-            w->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(o.wait_s)) ==
-            ReturnCode_t::RETCODE_OK;
+        const bool acked = w->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(o.wait_s)) ==
+                           ReturnCode_t::RETCODE_OK;
         std::printf("written: %d\nacknowledged: %s\n", written, acked ? "yes" : "no");
         if (!matched || written != o.count) rc = 5;
       }
