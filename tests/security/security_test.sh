@@ -109,7 +109,7 @@ make_pki() {  # make_pki DIR [make-pki options]
 # run_job TAG COORD_QOS WORKER_QOS CTRL_QOS: the whole job (2 workers, controller) into
 # $TMP/TAG-job and $TMP/TAG-ctl; every process of it is stopped on return.
 run_job() {
-  local tag=$1 cq=$2 wq=$3 kq=$4 ctl coord
+  local tag=$1 cq=$2 wq=$3 kq=$4 ctl first=${#PIDS[@]}
   start "$tag-worker-1" "$WORKER" --id w1 --threads 1 "${NET[@]}" --qos "$wq"
   start "$tag-worker-2" "$WORKER" --id w2 --threads 1 "${NET[@]}" --qos "$wq"
   start "$tag-controller" "$CTRL" --job "$JOB" "${NET[@]}" --qos "$kq" --out "$TMP/$tag-ctl" \
@@ -117,10 +117,10 @@ run_job() {
   ctl=${PIDS[-1]}
   start "$tag-coordinator" "$COORD" "${COMMON[@]}" --job "$JOB" --job-dir "$TMP/$tag-job" \
     "${NET[@]}" --qos "$cq" --task-size 40
-  coord=${PIDS[-1]}
   wait_for_file "$TMP/$tag-job/summary.json" 150
   wait "$ctl" || fail "$tag: controller exited with $?"
-  stop "${PIDS[@]}"
+  forget "$ctl"
+  stop "${PIDS[@]:$first}"
 }
 
 check_same_as_inproc() {  # check_same_as_inproc JOB_DIR CTL_DIR
