@@ -51,4 +51,6 @@ if(POWERFLEX_BUILD_SERVICE)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/hostile_test.sh
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
   set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults" TIMEOUT 400)
+  # DDS Security as a deployment option (deploy/security): security_test.sh and its probe.
+  add_subdirectory(security)
 endif()
