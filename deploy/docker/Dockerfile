@@ -1,0 +1,51 @@
+# syntax=docker/dockerfile:1
+# powerflex service image: Debian 12, Debian packages only, two stages.
+#
+#   docker build -f deploy/docker/Dockerfile -t powerflex:0.1.0 .     (from the repository root)
+#
+# The build stage installs the build dependencies with deploy/install-deps.sh and builds the
+# three processes and the `powerflex` tool with CMake (tests and benchmarks off). The runtime
+# stage has only the shared libraries they link (Fast DDS 2.9, fastcdr, OpenMP, spdlog/fmt,
+# toml++), fastdds-tools for fast-discovery-server, python3 for the entrypoint's profile
+# rendering and the health check, the binaries, data/, configs/ and deploy/qos/.
+# This image was NOT built on the machine where these files were written (no Docker engine
+# there); tests/deploy only checks this file's structure. See docs/user-guide.md.
+
+FROM debian:12 AS build
+ENV DEBIAN_FRONTEND=noninteractive
+WORKDIR /src
+COPY deploy/install-deps.sh deploy/install-deps.sh
+RUN ./deploy/install-deps.sh && rm -rf /var/lib/apt/lists/*
+COPY . .
+RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PREFIX=/usr/local \
+      -DPOWERFLEX_BUILD_TESTS=OFF -DPOWERFLEX_BUILD_BENCH=OFF \
+ && cmake --build /build -j"$(nproc)" --target powerflex powerflex-coordinator powerflex-worker \
+      powerflex-controller \
+ && mkdir -p /stage/usr/local/bin /stage/usr/local/share/powerflex \
+ && cp /build/tools/powerflex /build/coordinator/powerflex-coordinator \
+      /build/worker/powerflex-worker /build/controller/powerflex-controller \
+      tools/health/check-health /stage/usr/local/bin/ \
+ && cp deploy/docker/entrypoint.sh /stage/usr/local/bin/powerflex-entrypoint \
+ && cp -r data configs /stage/usr/local/share/powerflex/ \
+ && mkdir -p /stage/usr/local/share/powerflex/qos \
+ && cp deploy/qos/*.xml deploy/qos/make_profiles.py /stage/usr/local/share/powerflex/qos/
+
+FROM debian:12 AS runtime
+ENV DEBIAN_FRONTEND=noninteractive
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends \
+      libfastrtps2.9 libfastcdr1 libgomp1 libspdlog1.10 libfmt9 libtomlplusplus3 \
+      fastdds-tools python3 \
+ && rm -rf /var/lib/apt/lists/*
+COPY --from=build /stage/ /
+# The processes find data/ and the default profiles under /usr/local/share/powerflex (the
+# install prefix compiled in); jobs and outputs go to the volume at /var/lib/powerflex; the
+# rendered profile and the health file to /run/powerflex.
+RUN useradd --system --uid 10001 --home-dir /var/lib/powerflex --shell /usr/sbin/nologin powerflex \
+ && mkdir -p /var/lib/powerflex /run/powerflex \
+ && chown powerflex:powerflex /var/lib/powerflex /run/powerflex
+USER powerflex
+WORKDIR /var/lib/powerflex
+VOLUME ["/var/lib/powerflex"]
+ENTRYPOINT ["/usr/local/bin/powerflex-entrypoint"]
+CMD ["powerflex", "--help"]
