@@ -37,3 +37,36 @@ if(POWERFLEX_BUILD_SERVICE)
     set_tests_properties(service_integration_${case} PROPERTIES LABELS integration TIMEOUT 400)
   endforeach()
 endif()
+
+# Deployment files (deploy/, tools/health, tools/plot): tests/deploy.
+# Debian's interpreter, for the Debian packages python3-yaml and python3-matplotlib.
+find_program(POWERFLEX_DEBIAN_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(POWERFLEX_DEBIAN_PYTHON3)
+  add_test(NAME deploy_qos_generated_up_to_date
+           COMMAND ${POWERFLEX_DEBIAN_PYTHON3} ${PROJECT_SOURCE_DIR}/deploy/qos/make_profiles.py --check)
+  add_test(NAME deploy_files
+           COMMAND ${POWERFLEX_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/deploy_files_test.py
+                   ${PROJECT_SOURCE_DIR})
+  add_test(NAME deploy_plot
+           COMMAND ${POWERFLEX_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/plot_test.py
+                   $<TARGET_FILE:powerflex> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(deploy_qos_generated_up_to_date deploy_files deploy_plot
+                       PROPERTIES LABELS deploy TIMEOUT 300)
+endif()
+if(POWERFLEX_BUILD_SERVICE)
+  # One process per profiles file: Fast DDS refuses a second file with the same profile names.
+  add_executable(deploy_qos_variants_test deploy/qos_variants_test.cc)
+  target_link_libraries(deploy_qos_variants_test PRIVATE powerflex_test_util powerflex::idl
+                        GTest::gtest_main)
+  powerflex_set_warnings(deploy_qos_variants_test)
+  foreach(kind one_machine lan discovery_client)
+    add_test(NAME deploy_qos_${kind} COMMAND deploy_qos_variants_test)
+    set_tests_properties(deploy_qos_${kind} PROPERTIES LABELS deploy TIMEOUT 120 ENVIRONMENT
+      "POWERFLEX_TEST_QOS_FILE=${PROJECT_SOURCE_DIR}/deploy/qos/powerflex_${kind}.xml;POWERFLEX_TEST_QOS_KIND=${kind}")
+  endforeach()
+  # The client profile against a real fast-discovery-server on a free loopback port.
+  add_test(NAME deploy_qos_discovery_live
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/qos_discovery_test.sh
+                   $<TARGET_FILE:deploy_qos_variants_test> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(deploy_qos_discovery_live PROPERTIES LABELS deploy TIMEOUT 120)
+endif()
