@@ -8,7 +8,9 @@ target_link_libraries(powerflex_app PUBLIC powerflex::core powerflex::io)
 powerflex_set_warnings(powerflex_app)
 
 add_executable(powerflex powerflex/main.cc)
-target_compile_definitions(powerflex PRIVATE POWERFLEX_VERSION_STRING="${PROJECT_VERSION}")
+target_compile_definitions(powerflex PRIVATE POWERFLEX_VERSION_STRING="${PROJECT_VERSION}"
+  POWERFLEX_SOURCE_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/tools/plot/powerflex_plot.py"
+  POWERFLEX_INSTALL_PLOT_SCRIPT="${CMAKE_INSTALL_PREFIX}/share/powerflex/plot/powerflex_plot.py")
 target_link_libraries(powerflex PRIVATE powerflex::app CLI11::CLI11)
 powerflex_set_warnings(powerflex)
 target_compile_definitions(powerflex_app PRIVATE

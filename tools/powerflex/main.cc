@@ -1,5 +1,7 @@
 // powerflex: command-line tool. `powerflex solve ...` runs one method on one drive-cycle
-// window and writes trajectory.csv and summary.json.
+// window and writes trajectory.csv and summary.json; `powerflex plot RUN_DIR... [--out DIR]`
+// draws the paper's figures from run directories (tools/plot/powerflex_plot.py, which it
+// execs with its arguments unchanged).
 //
 // Exit codes: 0 done (feasible), 2 bad usage or input (message names what and where),
 // 3 done but infeasible (no admissible control sequence reaches the terminal set),
@@ -7,9 +9,16 @@
 
 #include <CLI/CLI.hpp>
 
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "powerflex/app/experiment.h"
 #include "powerflex/app/solve.h"
@@ -83,6 +92,52 @@ int RunExperimentCommand(const ExperimentArgs& a) {
   return 0;
 }
 
+// The plot script: $POWERFLEX_PLOT_SCRIPT, else next to this binary, else the installed share
+// directory, else the source tree. Empty when none exists.
+std::string FindPlotScript() {
+  namespace fs = std::filesystem;
+  if (const char* env = std::getenv("POWERFLEX_PLOT_SCRIPT"); env != nullptr && *env != '\0') {
+    return env;
+  }
+  std::vector<fs::path> candidates;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    candidates.push_back(exe.parent_path() / "powerflex_plot.py");
+    candidates.push_back(exe.parent_path().parent_path() / "share/powerflex/plot/powerflex_plot.py");
+  }
+  candidates.emplace_back(POWERFLEX_INSTALL_PLOT_SCRIPT);
+  candidates.emplace_back(POWERFLEX_SOURCE_PLOT_SCRIPT);
+  for (const fs::path& p : candidates) {
+    if (fs::is_regular_file(p, ec)) return p.string();
+  }
+  return {};
+}
+
+// Replaces this process with `python3 powerflex_plot.py args...`; returns only on failure.
+int ExecPlot(const std::vector<std::string>& args) {
+  const std::string script = FindPlotScript();
+  if (script.empty()) {
+    std::cerr << "powerflex plot: cannot find powerflex_plot.py (looked next to the binary, in "
+              << POWERFLEX_INSTALL_PLOT_SCRIPT << " and " << POWERFLEX_SOURCE_PLOT_SCRIPT
+              << "; set POWERFLEX_PLOT_SCRIPT)\n";
+    return 1;
+  }
+  // Debian's interpreter by default: python3-matplotlib is installed for it.
+  const char* env_python = std::getenv("POWERFLEX_PYTHON");
+  const std::string python = env_python != nullptr && *env_python != '\0' ? env_python
+                                                                          : "/usr/bin/python3";
+  std::vector<std::string> argv_s{python, script};
+  argv_s.insert(argv_s.end(), args.begin(), args.end());
+  std::vector<char*> argv_c;
+  for (std::string& a : argv_s) argv_c.push_back(a.data());
+  argv_c.push_back(nullptr);
+  ::execv(python.c_str(), argv_c.data());
+  std::cerr << "powerflex plot: cannot run " << python << " " << script << ": "
+            << std::strerror(errno) << " (set POWERFLEX_PYTHON)\n";
+  return 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -116,6 +171,12 @@ int main(int argc, char** argv) {
   experiment->add_option("--threads", ex.threads, "OpenMP threads (0: all cores)")
       ->check(CLI::NonNegativeNumber);
   experiment->add_flag("--quiet", ex.quiet, "No progress output");
+  // Everything after `plot` goes to the script unparsed (its own --help lists the options).
+  CLI::App* plot = cli.add_subcommand(
+      "plot", "Figures (PNG, SVG) from run directories: plot RUN_DIR... [--out DIR]");
+  plot->set_help_flag();
+  plot->allow_extras();
+  plot->prefix_command();
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -124,6 +185,7 @@ int main(int argc, char** argv) {
   try {
     if (*solve) return RunSolveCommand(a);
     if (*experiment) return RunExperimentCommand(ex);
+    if (*plot) return ExecPlot(plot->remaining());
   } catch (const powerflex::io::LoadError& e) {
     std::cerr << "powerflex: " << e.what() << "\n";
     return 2;
