@@ -10,6 +10,8 @@ BUILD_PKGS=(
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   python3
+  # tests/deploy and `powerflex plot`: compose validation, manifest parsing, the figures
+  docker-compose python3-yaml python3-matplotlib
 )
 
 missing=()
