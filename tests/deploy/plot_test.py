@@ -141,6 +141,19 @@ class PlotTest(unittest.TestCase):
         p = plot()
         self.assertEqual(p.returncode, 2)  # argparse: RUN_DIR required
 
+    def test_header_only_file_is_skipped(self):
+        # A controller's reach.csv holds only the header.
+        run = os.path.join(self.dir, "ctl")
+        write_run(run, "flexible", "adp", fits=False)
+        with open(os.path.join(run, "reach.csv"), "w") as f:
+            f.write("step,cells,area_m_mps,mean_soc_width,volume,soc_min,soc_max\n")
+        out = os.path.join(self.dir, "out")
+        p = plot(run, "--out", out)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertIn("reach.csv has no data rows", p.stderr)
+        self.assertFalse(os.path.exists(os.path.join(out, "reach.png")))
+        png_size(os.path.join(out, "speed.png"))
+
 
 if __name__ == "__main__":
     BIN, SRC = sys.argv[1], sys.argv[2]

@@ -65,7 +65,7 @@ def read_csv(path, required):
                 raise InputError("%s:%d: column %s: %r is not a number" % (path, line, c, text))
             out[c].append(value)
     if not out[required[0]]:
-        raise InputError("%s: no data rows" % path)
+        return None  # a header only (e.g. a controller's reach.csv): nothing to draw
     return out
 
 
@@ -92,9 +92,12 @@ class Run:
             fpath = os.path.join(path, fname)
             if os.path.exists(fpath):
                 setattr(self, attr, read_csv(fpath, cols))
+                if getattr(self, attr) is None:
+                    print("powerflex plot: %s has no data rows; not drawn" % fpath,
+                          file=sys.stderr)
         if self.trajectory is None and self.reach is None and self.fits is None:
-            raise InputError("%s: no trajectory.csv, reach.csv or fits.csv: not a run directory"
-                             % path)
+            raise InputError("%s: no trajectory.csv, reach.csv or fits.csv with data: not a run "
+                             "directory" % path)
         mode = self.summary.get("mode")
         method = self.summary.get("method")
         parts = [str(p) for p in (mode, method.upper() if isinstance(method, str) else method)
