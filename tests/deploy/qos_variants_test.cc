@@ -31,8 +31,8 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <functional>
 #include <map>
-#include <sstream>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -150,8 +150,8 @@ struct Endpoints {
 void MakeEndpoints(dds::DomainId_t domain, const std::string& prefix, Endpoints* e) {
   auto* factory = dds::DomainParticipantFactory::get_instance();
   e->participant = factory->create_participant_with_profile(domain, kParticipantProfile);
-  ASSERT_NE(e->participant, nullptr) << "create_participant_with_profile(" << kParticipantProfile
-                                     << ")";
+  ASSERT_NE(e->participant, nullptr)
+      << "create_participant_with_profile(" << kParticipantProfile << ")";
   e->publisher = e->participant->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
   e->subscriber = e->participant->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
   ASSERT_NE(e->publisher, nullptr);
@@ -169,10 +169,11 @@ void MakeEndpoints(dds::DomainId_t domain, const std::string& prefix, Endpoints*
     SCOPED_TRACE(spec.name);
     dds::TypeSupport type(types.at(spec.name)());
     ASSERT_EQ(type.register_type(e->participant), ReturnCode_t::RETCODE_OK);
-    dds::Topic* topic = e->participant->create_topic(
-        TopicName(prefix, spec.name), type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
+    dds::Topic* topic = e->participant->create_topic(TopicName(prefix, spec.name),
+                                                     type.get_type_name(), dds::TOPIC_QOS_DEFAULT);
     ASSERT_NE(topic, nullptr);
-    e->writers[spec.name] = e->publisher->create_datawriter_with_profile(topic, spec.writer_profile);
+    e->writers[spec.name] =
+        e->publisher->create_datawriter_with_profile(topic, spec.writer_profile);
     e->readers[spec.name] =
         e->subscriber->create_datareader_with_profile(topic, spec.reader_profile);
     EXPECT_NE(e->writers[spec.name], nullptr) << spec.writer_profile;

@@ -104,7 +104,8 @@ std::string FindPlotScript() {
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) {
     candidates.push_back(exe.parent_path() / "powerflex_plot.py");
-    candidates.push_back(exe.parent_path().parent_path() / "share/powerflex/plot/powerflex_plot.py");
+    candidates.push_back(exe.parent_path().parent_path() /
+                         "share/powerflex/plot/powerflex_plot.py");
   }
   candidates.emplace_back(POWERFLEX_INSTALL_PLOT_SCRIPT);
   candidates.emplace_back(POWERFLEX_SOURCE_PLOT_SCRIPT);
@@ -125,8 +126,8 @@ int ExecPlot(const std::vector<std::string>& args) {
   }
   // Debian's interpreter by default: python3-matplotlib is installed for it.
   const char* env_python = std::getenv("POWERFLEX_PYTHON");
-  const std::string python = env_python != nullptr && *env_python != '\0' ? env_python
-                                                                          : "/usr/bin/python3";
+  const std::string python =
+      env_python != nullptr && *env_python != '\0' ? env_python : "/usr/bin/python3";
   std::vector<std::string> argv_s{python, script};
   argv_s.insert(argv_s.end(), args.begin(), args.end());
   std::vector<char*> argv_c;
