@@ -11,6 +11,8 @@ BUILD_PKGS=(
   libgtest-dev libgmock-dev libbenchmark-dev
   python3
   openssl tcpdump  # deploy/security/make-pki.sh; tests/security/security_test.sh capture
+  # tests/deploy and `powerflex plot`: compose validation, manifest parsing, the figures
+  docker-compose python3-yaml python3-matplotlib
 )
 
 missing=()
