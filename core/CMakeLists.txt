@@ -11,3 +11,11 @@ target_link_libraries(powerflex_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
 target_compile_definitions(powerflex_core PUBLIC EIGEN_DONT_PARALLELIZE)
 set_target_properties(powerflex_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 powerflex_set_warnings(powerflex_core)
+# The single-precision network of the Bellman-target kernel is also compiled for AVX2+FMA and
+# chosen at run time by CPUID (mlp_float.h); OFF keeps the x86-64 baseline only, whose results
+# are the same bits on every x86-64 machine.
+option(POWERFLEX_KERNEL_AVX2 "Runtime-dispatched AVX2+FMA path of the Bellman-target kernel" ON)
+if(POWERFLEX_KERNEL_AVX2)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/mlp_float.cc PROPERTIES
+    COMPILE_DEFINITIONS POWERFLEX_KERNEL_AVX2)
+endif()

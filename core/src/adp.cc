@@ -73,6 +73,17 @@ void ComputeBellmanTargets(const VehicleModel& model, const ReachableSets& reach
                            const CostToGo* phi_next, int threads,
                            Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
                            std::vector<TargetStatus>* status) {
+  ComputeBellmanTargetsWith(BellmanKernelOptions{}, model, reach, mode, k, states, phi_next,
+                            threads, targets, argmin, status);
+}
+
+void internal::ComputeBellmanTargetsReference(const VehicleModel& model,
+                                              const ReachableSets& reach, Mode mode, int k,
+                                              const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                                              const CostToGo* phi_next, int threads,
+                                              Eigen::Ref<Eigen::VectorXd> targets,
+                                              std::vector<Input>* argmin,
+                                              std::vector<TargetStatus>* status) {
   const Eigen::Index n = states.cols();
   PF_CHECK(targets.size() == n);
   PF_CHECK(k + 1 == model.steps() || phi_next != nullptr);

@@ -36,6 +36,8 @@ ProblemConfig SmallConfig() {
 
 // Eq. (36) by brute force: every grid input, the plant step, membership of X' in R(k+1), and
 // phi evaluated one state at a time; the kernel evaluates each sample's candidates as a batch.
+// The kernel with the double network must agree to rounding (1e-9); the default
+// single-precision kernel is checked against this brute force in bellman_kernel_test.cc.
 TEST(BellmanTest, TargetsEqualBruteForce) {
   const ProblemConfig cfg = SmallConfig();
   const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 200));
@@ -49,7 +51,9 @@ TEST(BellmanTest, TargetsEqualBruteForce) {
     std::vector<Input> argmin;
     std::vector<TargetStatus> status;
     const CostToGo* phi = k + 1 < model.steps() ? &set : nullptr;
-    ComputeBellmanTargets(model, reach, mode, k, X, phi, 2, targets, &argmin, &status);
+    BellmanKernelOptions exact;
+    exact.precision = KernelPrecision::kDouble;
+    ComputeBellmanTargetsWith(exact, model, reach, mode, k, X, phi, 2, targets, &argmin, &status);
     for (Eigen::Index i = 0; i < X.cols(); ++i) {
       const State x{X(0, i), X(1, i), X(2, i)};
       double best = std::numeric_limits<double>::infinity();

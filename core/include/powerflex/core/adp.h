@@ -15,6 +15,7 @@
 #include <optional>
 #include <vector>
 
+#include "powerflex/core/bellman_kernel.h"
 #include "powerflex/core/controller.h"
 #include "powerflex/core/lm_trainer.h"
 #include "powerflex/core/mlp.h"
@@ -70,12 +71,34 @@ enum class TargetStatus : std::uint8_t {
 
 /// Eq. (36) for a batch of states at step k: targets(i) = min over the grid of
 /// dt*fuel + phi_{k+1}(X'), argmin input, status. phi_next is null when k + 1 == N (psi).
-/// Parallel over samples with ParallelFor; each sample's candidates are one batched network
-/// evaluation, so results do not depend on `threads`.
+/// The kernel of bellman_kernel.h with default BellmanKernelOptions (phi_{k+1} in single
+/// precision when it is an AdpModelSet); parallel over chunks of samples with ParallelFor;
+/// each candidate's value is a function of its own next state only, so results do not depend
+/// on `threads` or on the chunking.
 void ComputeBellmanTargets(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                            int k, const Eigen::Ref<const Eigen::Matrix3Xd>& states,
                            const CostToGo* phi_next, int threads, Eigen::Ref<Eigen::VectorXd> targets,
                            std::vector<Input>* argmin, std::vector<TargetStatus>* status);
+
+/// ComputeBellmanTargets with explicit kernel options. The fast path applies when phi_next
+/// is an AdpModelSet (or k + 1 == N) and adp.refine_w_e is off; otherwise it is
+/// internal::ComputeBellmanTargetsReference.
+void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const VehicleModel& model,
+                               const ReachableSets& reach, Mode mode, int k,
+                               const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                               const CostToGo* phi_next, int threads,
+                               Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
+                               std::vector<TargetStatus>* status);
+
+namespace internal {
+/// The reference: Decide (double, batched per sample) for every sample; any CostToGo.
+void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSets& reach,
+                                    Mode mode, int k,
+                                    const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                                    const CostToGo* phi_next, int threads,
+                                    Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
+                                    std::vector<TargetStatus>* status);
+}  // namespace internal
 
 /// Fits phi_k to the valid targets (Algorithm 1 lines 5-10). The last holdout_fraction of the
 /// valid samples (by index) is held out. Inputs are normalised by the state box, the output by

@@ -1,0 +1,234 @@
+#include "powerflex/core/mlp_float.h"
+
+#include <cstdint>
+#include <cstring>
+#include <memory>
+
+#include "powerflex/core/check.h"
+
+namespace powerflex {
+namespace internal {
+namespace {
+
+// GCC/Clang vector extensions: 8 floats, one candidate per lane. On the baseline target a
+// vector op is two SSE ops; under target("avx2,fma") one AVX op, and a * b + c contracts to
+// one FMA.
+typedef float V __attribute__((vector_size(32)));
+typedef std::int32_t VI __attribute__((vector_size(32)));
+
+#define PF_AI inline __attribute__((always_inline))
+
+constexpr float kClamp = 9.0f;
+constexpr float kLog2e = 1.44269504088896341f;
+constexpr float kLn2Hi = 0.693145751953125f;     // ln 2 rounded to 16 bits: n * kLn2Hi exact
+constexpr float kLn2Lo = 1.42860682030941723e-6f;
+constexpr float kRoundMagic = 12582912.0f;       // 1.5 * 2^23: t + magic rounds t to an integer
+
+// tanh in place on a vector (see mlp_float.h). Every step is a lane-wise IEEE operation.
+PF_AI void VTanh(V& x) {
+  const V hi = V{} + kClamp;
+  const V lo = V{} - kClamp;
+  x = x > hi ? hi : x;
+  x = x < lo ? lo : x;
+  const V y = x + x;
+  const V t = y * kLog2e + kRoundMagic;
+  const V n = t - kRoundMagic;
+  V r = y - n * kLn2Hi;
+  r = r - n * kLn2Lo;
+  V p = r * (1.0f / 720.0f) + (1.0f / 120.0f);
+  p = p * r + (1.0f / 24.0f);
+  p = p * r + (1.0f / 6.0f);
+  p = p * r + 0.5f;
+  p = p * r + 1.0f;
+  p = p * r + 1.0f;
+  // 2^n from the integer in t's low mantissa bits: (n + 127) << 23.
+  const V magic = V{} + kRoundMagic;
+  const VI ni = __builtin_bit_cast(VI, t) - __builtin_bit_cast(VI, magic);
+  const VI bits = (ni + 127) << 23;
+  const V e = p * __builtin_bit_cast(V, bits);
+  x = (e - 1.0f) / (e + 1.0f);
+}
+
+PF_AI void Load(const float* p, V& v) { std::memcpy(&v, p, sizeof(V)); }
+PF_AI void Store(float* p, const V& v) { std::memcpy(p, &v, sizeof(V)); }
+
+// z = act(W a + b) for one block; W row-major OUT x IN. Summation order: b, then j = 0..IN-1.
+template <int IN, int OUT, bool kTanh>
+PF_AI void Layer(const float* W, const float* b, const V* a, V* z) {
+  V acc[OUT];
+#pragma GCC unroll 16
+  for (int i = 0; i < OUT; ++i) acc[i] = V{} + b[i];
+#pragma GCC unroll 16
+  for (int j = 0; j < IN; ++j) {
+#pragma GCC unroll 16
+    for (int i = 0; i < OUT; ++i) acc[i] = acc[i] + W[i * IN + j] * a[j];
+  }
+#pragma GCC unroll 16
+  for (int i = 0; i < OUT; ++i) {
+    if (kTanh) VTanh(acc[i]);
+    z[i] = acc[i];
+  }
+}
+
+struct NetView {
+  const int* sizes;
+  int layers;
+  const float* W;
+  const float* b;
+  const long* w_off;
+  const long* b_off;
+};
+
+// The default shapes (I, H1, H2, 1) with everything in registers.
+template <int I, int H1, int H2, bool kTanh>
+PF_AI void FixedNet(const NetView& net, const float* in, long stride, long n, float* out) {
+  const float* W0 = net.W + net.w_off[0];
+  const float* W1 = net.W + net.w_off[1];
+  const float* W2 = net.W + net.w_off[2];
+  const float* b0 = net.b + net.b_off[0];
+  const float* b1 = net.b + net.b_off[1];
+  const float* b2 = net.b + net.b_off[2];
+  for (long c = 0; c < n; c += FloatMlp::kLanes) {
+    V a0[I], a1[H1], a2[H2], y[1];
+    for (int j = 0; j < I; ++j) Load(in + j * stride + c, a0[j]);
+    Layer<I, H1, kTanh>(W0, b0, a0, a1);
+    Layer<H1, H2, kTanh>(W1, b1, a1, a2);
+    Layer<H2, 1, false>(W2, b2, a2, y);
+    Store(out + c, y[0]);
+  }
+}
+
+// Any shape, the same arithmetic order as Layer; activations in a thread-local buffer.
+template <bool kTanh>
+PF_AI void GenericNet(const NetView& net, const float* in, long stride, long n, float* out,
+                      V* buf, int width) {
+  V* cur = buf;
+  V* nxt = buf + width;
+  for (long c = 0; c < n; c += FloatMlp::kLanes) {
+    for (int j = 0; j < net.sizes[0]; ++j) Load(in + j * stride + c, cur[j]);
+    for (int l = 0; l < net.layers; ++l) {
+      const int ni = net.sizes[l];
+      const int no = net.sizes[l + 1];
+      const float* W = net.W + net.w_off[l];
+      const float* b = net.b + net.b_off[l];
+      for (int i = 0; i < no; ++i) {
+        V acc = V{} + b[i];
+        for (int j = 0; j < ni; ++j) acc = acc + W[i * ni + j] * cur[j];
+        if (kTanh && l + 1 < net.layers) VTanh(acc);
+        nxt[i] = acc;
+      }
+      V* t = cur;
+      cur = nxt;
+      nxt = t;
+    }
+    Store(out + c, cur[0]);
+  }
+}
+
+template <bool kTanh>
+PF_AI void Dispatch(const NetView& net, const float* in, long stride, long n, float* out, V* buf,
+                    int width) {
+  const int* s = net.sizes;
+  if (net.layers == 3 && s[1] == 8 && s[2] == 8) {
+    if (s[0] == 3) return FixedNet<3, 8, 8, kTanh>(net, in, stride, n, out);
+    if (s[0] == 1) return FixedNet<1, 8, 8, kTanh>(net, in, stride, n, out);
+  }
+  GenericNet<kTanh>(net, in, stride, n, out, buf, width);
+}
+
+void EvalBaseline(const NetView& net, const float* in, long stride, long n, float* out, V* buf,
+                  int width, bool tanh) {
+  if (tanh) {
+    Dispatch<true>(net, in, stride, n, out, buf, width);
+  } else {
+    Dispatch<false>(net, in, stride, n, out, buf, width);
+  }
+}
+
+#if defined(POWERFLEX_KERNEL_AVX2) && (defined(__x86_64__) || defined(__i386__))
+__attribute__((target("avx2,fma"))) void EvalAvx2(const NetView& net, const float* in,
+                                                  long stride, long n, float* out, V* buf,
+                                                  int width, bool tanh) {
+  if (tanh) {
+    Dispatch<true>(net, in, stride, n, out, buf, width);
+  } else {
+    Dispatch<false>(net, in, stride, n, out, buf, width);
+  }
+}
+bool UseAvx2() {
+  static const bool use = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  }();
+  return use;
+}
+#else
+bool UseAvx2() { return false; }
+#endif
+
+void Eval(const NetView& net, const float* in, long stride, long n, float* out, bool tanh) {
+  PF_CHECK(n % FloatMlp::kLanes == 0);
+  int width = 0;
+  for (int l = 0; l <= net.layers; ++l) width = width > net.sizes[l] ? width : net.sizes[l];
+  // Activations of the generic path: 2 * width vectors, 32-byte aligned by hand (the
+  // allocator only guarantees 16).
+  thread_local std::vector<float> storage;
+  const std::size_t need = static_cast<std::size_t>(2 * width + 1) * FloatMlp::kLanes;
+  if (storage.size() < need) storage.resize(need);
+  void* raw = storage.data();
+  std::size_t space = storage.size() * sizeof(float);
+  V* buf = static_cast<V*>(std::align(alignof(V), sizeof(V) * 2 * static_cast<std::size_t>(width),
+                                      raw, space));
+  PF_CHECK(buf != nullptr);
+#if defined(POWERFLEX_KERNEL_AVX2) && (defined(__x86_64__) || defined(__i386__))
+  if (UseAvx2()) return EvalAvx2(net, in, stride, n, out, buf, width, tanh);
+#endif
+  EvalBaseline(net, in, stride, n, out, buf, width, tanh);
+}
+
+}  // namespace
+}  // namespace internal
+
+FloatMlp::FloatMlp(const Mlp& net) : sizes_(net.layer_sizes()), norm_(net.normalization()) {
+  for (int l = 0; l < net.num_layers(); ++l) {
+    const Eigen::Map<const Eigen::MatrixXd> W = net.W(l);
+    const Eigen::Map<const Eigen::VectorXd> b = net.b(l);
+    w_off_.push_back(static_cast<long>(W_.size()));
+    b_off_.push_back(static_cast<long>(b_.size()));
+    for (Eigen::Index i = 0; i < W.rows(); ++i) {
+      for (Eigen::Index j = 0; j < W.cols(); ++j) W_.push_back(static_cast<float>(W(i, j)));
+    }
+    for (Eigen::Index i = 0; i < b.size(); ++i) b_.push_back(static_cast<float>(b(i)));
+  }
+}
+
+void FloatMlp::EvaluateNormalized(const float* in, long stride, long n, float* out) const {
+  const internal::NetView v{sizes_.data(), static_cast<int>(sizes_.size()) - 1, W_.data(),
+                            b_.data(), w_off_.data(), b_off_.data()};
+  internal::Eval(v, in, stride, n, out, /*tanh=*/true);
+}
+
+void FloatMlp::MatmulOnly(const float* in, long stride, long n, float* out) const {
+  const internal::NetView v{sizes_.data(), static_cast<int>(sizes_.size()) - 1, W_.data(),
+                            b_.data(), w_off_.data(), b_off_.data()};
+  internal::Eval(v, in, stride, n, out, /*tanh=*/false);
+}
+
+double FloatMlp::MatmulFlopsPerCandidate() const {
+  double f = 0.0;
+  for (std::size_t l = 0; l + 1 < sizes_.size(); ++l) f += 2.0 * sizes_[l] * sizes_[l + 1];
+  return f;
+}
+
+const char* FloatMlp::Isa() { return internal::UseAvx2() ? "avx2+fma" : "sse2"; }
+
+float FastTanh(float x) {
+  float in[FloatMlp::kLanes] = {x};
+  internal::V v;
+  internal::Load(in, v);
+  internal::VTanh(v);
+  internal::Store(in, v);
+  return in[0];
+}
+
+}  // namespace powerflex

@@ -1,0 +1,244 @@
+// The fast Bellman-target kernel (bellman_kernel.h, mlp_float.h) against the reference:
+// candidates bit-identical to GenerateCandidates, the double kernel bit-identical to Decide,
+// the float kernel within a stated tolerance of the double brute force, and results
+// independent of threads and chunking.
+
+#include "powerflex/core/bellman_kernel.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "powerflex/core/adp.h"
+#include "powerflex/core/mlp_float.h"
+#include "powerflex/core/rng.h"
+#include "powerflex/io/cycle_loader.h"
+#include "test_util.h"
+
+namespace powerflex {
+namespace {
+
+using test::PriusEngine;
+
+DriveCycle UddsWindow(double from_s, double to_s) {
+  return io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(from_s, to_s);
+}
+
+ProblemConfig SmallConfig(std::vector<int> hidden) {
+  ProblemConfig cfg;
+  cfg.adp.samples_per_step = 150;
+  cfg.adp.hidden_layers = std::move(hidden);
+  cfg.adp.max_iterations = 40;
+  cfg.reach.cell_dx_m = 0.1;
+  cfg.reach.cell_dv_mps = 0.1;
+  return cfg;
+}
+
+// One trained model set per (mode, shape), shared by the tests below.
+struct Trained {
+  ProblemConfig cfg;
+  VehicleModel model;
+  ReachableSets reach;
+  AdpModelSet set;
+  Trained(std::vector<int> hidden, Mode mode)
+      : cfg(SmallConfig(std::move(hidden))),
+        model(cfg, PriusEngine(), UddsWindow(190, 200)),
+        reach(ReachableSets::Compute(model, mode, 2)),
+        set(TrainAdp(model, reach, mode, 2, nullptr)) {}
+};
+
+TEST(FastTanhTest, CloseToStdTanhEverywhere) {
+  // Bound of mlp_float.h: truncation 1.2e-7 relative in exp, a few float roundings in the
+  // reduction and the quotient; 5e-7 absolute leaves room for both.
+  double worst = 0.0;
+  for (int i = -400000; i <= 400000; ++i) {
+    const float x = static_cast<float>(i) * 5e-5f;  // [-20, 20]
+    worst = std::max(worst, std::abs(static_cast<double>(FastTanh(x)) - std::tanh(double{x})));
+  }
+  EXPECT_LT(worst, 5e-7);
+  EXPECT_EQ(FastTanh(0.0f), 0.0f);
+  EXPECT_EQ(FastTanh(100.0f), 1.0f);
+  EXPECT_EQ(FastTanh(-100.0f), -1.0f);
+}
+
+// The float network against the double Mlp on random inputs, for the specialised shapes
+// (3-8-8-1, 1-8-8-1) and the generic path (3-6-1, 2-5-4-3-1). Float keeps 24 bits: with
+// weights of size ~2 (Nguyen-Widrow) and <= 8 terms per sum, each layer adds < 1e-5 absolute
+// error; 1e-4 in normalised output units is a safe bound.
+TEST(FloatMlpTest, MatchesDoubleNetwork) {
+  const std::vector<std::pair<int, std::vector<int>>> shapes = {
+      {3, {8, 8}}, {1, {8, 8}}, {3, {6}}, {2, {5, 4, 3}}};
+  for (const auto& [inputs, hidden] : shapes) {
+    Mlp net(inputs, hidden);
+    net.InitializeNguyenWidrow(42);
+    const FloatMlp fnet(net);
+    const long n = 64;
+    Eigen::MatrixXd X(inputs, n);
+    CounterRng rng(7, 1, 2);
+    for (long c = 0; c < n; ++c) {
+      for (int i = 0; i < inputs; ++i) X(i, c) = rng.Uniform(-1.0, 1.0);
+    }
+    std::vector<float> in(static_cast<std::size_t>(inputs * n));
+    for (long c = 0; c < n; ++c) {
+      for (int i = 0; i < inputs; ++i) in[static_cast<std::size_t>(i * n + c)] = static_cast<float>(X(i, c));
+    }
+    std::vector<float> out(static_cast<std::size_t>(n));
+    fnet.EvaluateNormalized(in.data(), n, n, out.data());
+    Eigen::VectorXd ref(n);
+    MlpWorkspace ws;
+    net.EvaluateNormalized(X, ref, &ws);
+    for (long c = 0; c < n; ++c) {
+      EXPECT_NEAR(out[static_cast<std::size_t>(c)], ref(c), 1e-4) << "inputs " << inputs << " sample " << c;
+    }
+  }
+}
+
+// The hoisted plant of AppendCandidates performs the same operations as Powertrain /
+// SocDeltaAndFuel, so candidates, fuel and next states are equal to the last bit.
+TEST(BellmanKernelTest, CandidatesBitIdenticalToGenerateCandidates) {
+  for (Mode mode : {Mode::kFlexible, Mode::kFixed}) {
+    const ProblemConfig cfg = SmallConfig({8, 8});
+    const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 200));
+    const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+    int total = 0;
+    for (int k : {0, 3, model.steps() - 1}) {
+      const internal::PlantTables tables = internal::MakePlantTables(model, mode, k);
+      const Eigen::Matrix3Xd X = DrawSamples(reach, k, 60, 99);
+      CandidateSet ref;
+      for (Eigen::Index i = 0; i < X.cols(); ++i) {
+        const State x{X(0, i), X(1, i), X(2, i)};
+        GenerateCandidates(model, reach, mode, k, x, &ref);
+        std::vector<int> idx;
+        std::vector<double> fuel, dx, dv, soc;
+        internal::AppendCandidates(model, reach, mode, k, tables, x, &idx, &fuel, &dx, &dv, &soc);
+        ASSERT_EQ(static_cast<int>(idx.size()), ref.size()) << "k " << k << " sample " << i;
+        const std::size_t nw = tables.w_e.size();
+        for (int c = 0; c < ref.size(); ++c) {
+          const std::size_t u = static_cast<std::size_t>(c);
+          const std::size_t id = static_cast<std::size_t>(idx[u]);
+          EXPECT_EQ(tables.w_e[id % nw], ref.inputs[u].w_e_rad_s);
+          EXPECT_EQ(tables.dT[id / nw], ref.inputs[u].dT_Nm);
+          EXPECT_EQ(fuel[u], ref.fuel_g[u]);
+          EXPECT_EQ(dx[u], ref.next(0, c));
+          EXPECT_EQ(dv[u], ref.next(1, c));
+          EXPECT_EQ(soc[u], ref.next(2, c));
+        }
+        total += ref.size();
+      }
+    }
+    EXPECT_GT(total, 1000) << ToString(mode);  // the comparison is not vacuous
+  }
+}
+
+// kDouble evaluates phi_{k+1} with the double network on the same candidates: the same
+// targets and argmins as the reference (Decide per sample), bit for bit.
+TEST(BellmanKernelTest, DoubleKernelBitIdenticalToReference) {
+  for (Mode mode : {Mode::kFlexible, Mode::kFixed}) {
+    const Trained t({8, 8}, mode);
+    for (int k : {0, 4, t.model.steps() - 2, t.model.steps() - 1}) {
+      const Eigen::Matrix3Xd X = DrawSamples(t.reach, k, 200, 5);
+      const CostToGo* phi = k + 1 < t.model.steps() ? &t.set : nullptr;
+      Eigen::VectorXd a(X.cols()), b(X.cols());
+      std::vector<Input> ua, ub;
+      std::vector<TargetStatus> sa, sb;
+      BellmanKernelOptions exact;
+      exact.precision = KernelPrecision::kDouble;
+      ComputeBellmanTargetsWith(exact, t.model, t.reach, mode, k, X, phi, 2, a, &ua, &sa);
+      internal::ComputeBellmanTargetsReference(t.model, t.reach, mode, k, X, phi, 2, b, &ub, &sb);
+      for (Eigen::Index i = 0; i < X.cols(); ++i) {
+        const std::size_t s = static_cast<std::size_t>(i);
+        ASSERT_EQ(sa[s], sb[s]);
+        if (sa[s] != TargetStatus::kOk) continue;
+        EXPECT_EQ(a(i), b(i)) << "k " << k << " sample " << i;
+        EXPECT_EQ(ua[s].w_e_rad_s, ub[s].w_e_rad_s);
+        EXPECT_EQ(ua[s].dT_Nm, ub[s].dT_Nm);
+      }
+    }
+  }
+}
+
+// The float kernel against the double reference. Tolerance: the network output differs by at
+// most 1e-4 normalised units (FloatMlpTest; inputs are rounded to float, 6e-8 relative, which
+// moves the output by |grad| * 6e-8, far less), i.e. 1e-4 * output_scale grams, plus the
+// relative rounding of the sum fuel + phi. The argmin may differ only where two candidates
+// are within that tolerance of each other: then the reference cost of the float argmin must
+// be within 2 tol of the reference minimum.
+TEST(BellmanKernelTest, FloatKernelWithinToleranceOfDouble) {
+  for (const auto& hidden : std::vector<std::vector<int>>{{8, 8}, {6}}) {
+    for (Mode mode : {Mode::kFlexible, Mode::kFixed}) {
+      const Trained t(hidden, mode);
+      int compared = 0;
+      int same_argmin = 0;
+      for (int k : {0, 4, t.model.steps() - 2}) {
+        const Eigen::Matrix3Xd X = DrawSamples(t.reach, k, 200, 11);
+        Eigen::VectorXd f(X.cols()), d(X.cols());
+        std::vector<Input> uf, ud;
+        std::vector<TargetStatus> sf, sd;
+        ComputeBellmanTargets(t.model, t.reach, mode, k, X, &t.set, 2, f, &uf, &sf);
+        internal::ComputeBellmanTargetsReference(t.model, t.reach, mode, k, X, &t.set, 2, d, &ud,
+                                                 &sd);
+        const double tol = 1e-4 * std::abs(t.set.net(k + 1).normalization().output_scale);
+        for (Eigen::Index i = 0; i < X.cols(); ++i) {
+          const std::size_t s = static_cast<std::size_t>(i);
+          ASSERT_EQ(sf[s], sd[s]);
+          if (sf[s] != TargetStatus::kOk) continue;
+          ++compared;
+          EXPECT_NEAR(f(i), d(i), tol + 1e-12 * std::abs(d(i))) << "k " << k << " sample " << i;
+          if (uf[s].w_e_rad_s == ud[s].w_e_rad_s && uf[s].dT_Nm == ud[s].dT_Nm) {
+            ++same_argmin;
+            continue;
+          }
+          // Reference cost of the float argmin.
+          const State x{X(0, i), X(1, i), X(2, i)};
+          const StepResult r = t.model.Step(k, x, uf[s]);
+          ASSERT_TRUE(r.feasible() && t.reach.Contains(k + 1, r.next));
+          Eigen::Matrix3Xd one(3, 1);
+          one << r.next.dx_m, r.next.dv_mps, r.next.soc;
+          Eigen::VectorXd v(1);
+          t.set.Evaluate(k + 1, one, v);
+          EXPECT_LE(r.fuel_g + v(0), d(i) + 2.0 * tol) << "k " << k << " sample " << i;
+        }
+      }
+      EXPECT_GT(compared, 300);
+      EXPECT_GT(same_argmin, compared * 9 / 10);  // near-ties are the exception
+    }
+  }
+}
+
+// Targets are a pure function of the states: the same bits for 1 and 2 threads and for any
+// chunk size (a candidate's lane and block never change its value).
+TEST(BellmanKernelTest, IndependentOfThreadsAndChunking) {
+  const Trained t({8, 8}, Mode::kFlexible);
+  const int k = 3;
+  const Eigen::Matrix3Xd X = DrawSamples(t.reach, k, 300, 21);
+  Eigen::VectorXd ref(X.cols());
+  std::vector<Input> uref;
+  std::vector<TargetStatus> sref;
+  ComputeBellmanTargets(t.model, t.reach, Mode::kFlexible, k, X, &t.set, 1, ref, &uref, &sref);
+  for (int threads : {1, 2}) {
+    for (int chunk : {1, 3, 4, 17}) {
+      BellmanKernelOptions o;
+      o.chunk_samples = chunk;
+      Eigen::VectorXd got(X.cols());
+      std::vector<Input> u;
+      std::vector<TargetStatus> s;
+      ComputeBellmanTargetsWith(o, t.model, t.reach, Mode::kFlexible, k, X, &t.set, threads, got,
+                                &u, &s);
+      EXPECT_TRUE(test::CompareMatrices(got, ref, 0.0)) << threads << " threads, chunk " << chunk;
+      for (std::size_t i = 0; i < s.size(); ++i) {
+        EXPECT_EQ(u[i].w_e_rad_s, uref[i].w_e_rad_s);
+        EXPECT_EQ(u[i].dT_Nm, uref[i].dT_Nm);
+      }
+    }
+  }
+  // A state evaluated alone gets the same target as inside the batch.
+  Eigen::VectorXd one(1);
+  std::vector<Input> u1;
+  std::vector<TargetStatus> s1;
+  ComputeBellmanTargets(t.model, t.reach, Mode::kFlexible, k, X.col(7), &t.set, 1, one, &u1, &s1);
+  EXPECT_EQ(one(0), ref(7));
+}
+
+}  // namespace
+}  // namespace powerflex
