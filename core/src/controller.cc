@@ -5,6 +5,7 @@
 #include <limits>
 #include <sstream>
 
+#include "powerflex/core/bellman_kernel.h"
 #include "powerflex/core/check.h"
 
 namespace powerflex {
@@ -59,7 +60,33 @@ void GenerateCandidates(const VehicleModel& model, const ReachableSets& reach, M
 Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                 const State& x, const CostToGo* phi, CandidateSet* scratch) {
   Decision d;
-  GenerateCandidates(model, reach, mode, k, x, scratch);
+  // The hoisted plant of the Bellman kernel: the same candidates as GenerateCandidates, bit
+  // for bit (bellman_kernel_test.cc), without an engine-map lookup per candidate.
+  {
+    thread_local std::vector<int> index;
+    thread_local std::vector<double> dx, dv, soc;
+    index.clear();
+    dx.clear();
+    dv.clear();
+    soc.clear();
+    scratch->inputs.clear();
+    scratch->fuel_g.clear();
+    const internal::PlantTables tables = internal::MakePlantTables(model, mode, k);
+    internal::AppendCandidates(model, reach, mode, k, tables, x, &index, &scratch->fuel_g, &dx,
+                               &dv, &soc);
+    const Eigen::Index m = static_cast<Eigen::Index>(index.size());
+    if (scratch->next.cols() < m) {
+      scratch->next.resize(3, m);
+      scratch->value.resize(m);
+    }
+    const std::size_t nw = tables.w_e.size();
+    for (Eigen::Index c = 0; c < m; ++c) {
+      const std::size_t u = static_cast<std::size_t>(index[static_cast<std::size_t>(c)]);
+      scratch->inputs.push_back(Input{tables.w_e[u % nw], tables.dT[u / nw]});
+      const std::size_t cc = static_cast<std::size_t>(c);
+      scratch->next.col(c) << dx[cc], dv[cc], soc[cc];
+    }
+  }
   const int n = scratch->size();
   if (n == 0) return d;
   if (k + 1 == model.steps()) {

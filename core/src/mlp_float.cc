@@ -2,7 +2,6 @@
 
 #include <cstdint>
 #include <cstring>
-#include <memory>
 
 #include "powerflex/core/check.h"
 
@@ -98,14 +97,20 @@ PF_AI void FixedNet(const NetView& net, const float* in, long stride, long n, fl
   }
 }
 
-// Any shape, the same arithmetic order as Layer; activations in a thread-local buffer.
+// Any shape, the same arithmetic order as Layer; activations in a thread-local float buffer
+// (2 * width vectors of kLanes floats, read and written with unaligned moves).
 template <bool kTanh>
 PF_AI void GenericNet(const NetView& net, const float* in, long stride, long n, float* out,
-                      V* buf, int width) {
-  V* cur = buf;
-  V* nxt = buf + width;
-  for (long c = 0; c < n; c += FloatMlp::kLanes) {
-    for (int j = 0; j < net.sizes[0]; ++j) Load(in + j * stride + c, cur[j]);
+                      float* buf, int width) {
+  constexpr int L = FloatMlp::kLanes;
+  for (long c = 0; c < n; c += L) {
+    float* cur = buf;
+    float* nxt = buf + width * L;
+    for (int j = 0; j < net.sizes[0]; ++j) {
+      V a;
+      Load(in + j * stride + c, a);
+      Store(cur + j * L, a);
+    }
     for (int l = 0; l < net.layers; ++l) {
       const int ni = net.sizes[l];
       const int no = net.sizes[l + 1];
@@ -113,21 +118,25 @@ PF_AI void GenericNet(const NetView& net, const float* in, long stride, long n, 
       const float* b = net.b + net.b_off[l];
       for (int i = 0; i < no; ++i) {
         V acc = V{} + b[i];
-        for (int j = 0; j < ni; ++j) acc = acc + W[i * ni + j] * cur[j];
+        for (int j = 0; j < ni; ++j) {
+          V a;
+          Load(cur + j * L, a);
+          acc = acc + W[i * ni + j] * a;
+        }
         if (kTanh && l + 1 < net.layers) VTanh(acc);
-        nxt[i] = acc;
+        Store(nxt + i * L, acc);
       }
-      V* t = cur;
+      float* t = cur;
       cur = nxt;
       nxt = t;
     }
-    Store(out + c, cur[0]);
+    std::memcpy(out + c, cur, sizeof(V));
   }
 }
 
 template <bool kTanh>
-PF_AI void Dispatch(const NetView& net, const float* in, long stride, long n, float* out, V* buf,
-                    int width) {
+PF_AI void Dispatch(const NetView& net, const float* in, long stride, long n, float* out,
+                    float* buf, int width) {
   const int* s = net.sizes;
   if (net.layers == 3 && s[1] == 8 && s[2] == 8) {
     if (s[0] == 3) return FixedNet<3, 8, 8, kTanh>(net, in, stride, n, out);
@@ -136,8 +145,8 @@ PF_AI void Dispatch(const NetView& net, const float* in, long stride, long n, fl
   GenericNet<kTanh>(net, in, stride, n, out, buf, width);
 }
 
-void EvalBaseline(const NetView& net, const float* in, long stride, long n, float* out, V* buf,
-                  int width, bool tanh) {
+void EvalBaseline(const NetView& net, const float* in, long stride, long n, float* out,
+                  float* buf, int width, bool tanh) {
   if (tanh) {
     Dispatch<true>(net, in, stride, n, out, buf, width);
   } else {
@@ -147,8 +156,8 @@ void EvalBaseline(const NetView& net, const float* in, long stride, long n, floa
 
 #if defined(POWERFLEX_KERNEL_AVX2) && (defined(__x86_64__) || defined(__i386__))
 __attribute__((target("avx2,fma"))) void EvalAvx2(const NetView& net, const float* in,
-                                                  long stride, long n, float* out, V* buf,
-                                                  int width, bool tanh) {
+                                                  long stride, long n, float* out,
+                                                  float* buf, int width, bool tanh) {
   if (tanh) {
     Dispatch<true>(net, in, stride, n, out, buf, width);
   } else {
@@ -170,16 +179,10 @@ void Eval(const NetView& net, const float* in, long stride, long n, float* out, 
   PF_CHECK(n % FloatMlp::kLanes == 0);
   int width = 0;
   for (int l = 0; l <= net.layers; ++l) width = width > net.sizes[l] ? width : net.sizes[l];
-  // Activations of the generic path: 2 * width vectors, 32-byte aligned by hand (the
-  // allocator only guarantees 16).
   thread_local std::vector<float> storage;
-  const std::size_t need = static_cast<std::size_t>(2 * width + 1) * FloatMlp::kLanes;
+  const std::size_t need = static_cast<std::size_t>(2 * width) * FloatMlp::kLanes;
   if (storage.size() < need) storage.resize(need);
-  void* raw = storage.data();
-  std::size_t space = storage.size() * sizeof(float);
-  V* buf = static_cast<V*>(std::align(alignof(V), sizeof(V) * 2 * static_cast<std::size_t>(width),
-                                      raw, space));
-  PF_CHECK(buf != nullptr);
+  float* buf = storage.data();
 #if defined(POWERFLEX_KERNEL_AVX2) && (defined(__x86_64__) || defined(__i386__))
   if (UseAvx2()) return EvalAvx2(net, in, stride, n, out, buf, width, tanh);
 #endif

@@ -1,0 +1,262 @@
+// Kernel benchmarks of docs/performance.md (run them all with bench/run.sh).
+//
+// The fixture: the default config (configs/paper.toml = ProblemConfig defaults), UDDS
+// 190-198 s, flexible demand, phi_0..phi_7 trained by Algorithm 1; the kernels compute the
+// Bellman targets of step kStep against phi_{kStep+1}. "cand/s" counts grid candidates
+// (46 x 31 = 1426 per sample, admissible or not), the same for every variant.
+
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include "powerflex/core/adp.h"
+#include "powerflex/core/mlp_float.h"
+#include "powerflex/io/cycle_loader.h"
+#include "powerflex/io/engine_data_loader.h"
+
+namespace powerflex::bench {
+
+double GemmAvx2(int n, int reps);
+
+namespace {
+
+constexpr int kStep = 2;
+
+EngineMapData Prius() {
+  const std::string d = POWERFLEX_DATA_DIR;
+  return io::LoadEngineMapData(d + "/fc_prius_jpn_fuel_map.csv", d + "/fc_prius_jpn_max_torque.csv");
+}
+
+struct Fixture {
+  ProblemConfig cfg;
+  std::unique_ptr<VehicleModel> model;
+  std::unique_ptr<ReachableSets> reach;
+  AdpModelSet set;
+  Eigen::Matrix3Xd X;  // 1000 samples of step kStep
+  double grid = 0.0;   // candidates per sample
+};
+
+const Fixture& F() {
+  static const Fixture* f = [] {
+    auto* x = new Fixture;
+    const DriveCycle cycle =
+        io::LoadDriveCycleCsv(std::string(POWERFLEX_DATA_DIR) + "/cycle_udds.csv").Segment(190, 198);
+    x->model = std::make_unique<VehicleModel>(x->cfg, Prius(), cycle);
+    x->reach = std::make_unique<ReachableSets>(ReachableSets::Compute(*x->model, Mode::kFlexible, 2));
+    x->set = TrainAdp(*x->model, *x->reach, Mode::kFlexible, 2, nullptr);
+    x->X = DrawSamples(*x->reach, kStep, x->cfg.adp.samples_per_step, x->cfg.adp.seed);
+    x->grid = static_cast<double>(x->model->engine_speed_grid().size() *
+                                  x->model->torque_deviation_grid().size());
+    return x;
+  }();
+  return *f;
+}
+
+void SetCandidateRate(benchmark::State& st, double samples) {
+  st.counters["cand_per_s"] =
+      benchmark::Counter(samples * F().grid, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+// (a) The straightforward scalar evaluation: for every grid input the plant step, membership
+// of X' in R(k+1), phi_{k+1} of that one state (double), as the brute-force test does.
+void BM_KernelScalar(benchmark::State& st) {
+  const Fixture& f = F();
+  const int samples = 20;
+  Eigen::Matrix3Xd one(3, 1);
+  Eigen::VectorXd out(1);
+  for (auto _ : st) {
+    double sum = 0.0;
+    for (int i = 0; i < samples; ++i) {
+      const State x{f.X(0, i), f.X(1, i), f.X(2, i)};
+      double best = INFINITY;
+      for (double dT : f.model->torque_deviation_grid()) {
+        for (double w : f.model->engine_speed_grid()) {
+          const StepResult r = f.model->Step(kStep, x, Input{w, dT});
+          if (!r.feasible() || !f.reach->Contains(kStep + 1, r.next)) continue;
+          one << r.next.dx_m, r.next.dv_mps, r.next.soc;
+          f.set.Evaluate(kStep + 1, one, out);
+          best = std::min(best, r.fuel_g + out(0));
+        }
+      }
+      sum += best;
+    }
+    benchmark::DoNotOptimize(sum);
+  }
+  SetCandidateRate(st, samples);
+}
+BENCHMARK(BM_KernelScalar)->Unit(benchmark::kMillisecond);
+
+// The previous kernel: Decide per sample (double network, one batch per sample).
+void BM_KernelReference(benchmark::State& st) {
+  const Fixture& f = F();
+  Eigen::VectorXd t(f.X.cols());
+  std::vector<Input> u;
+  std::vector<TargetStatus> s;
+  for (auto _ : st) {
+    internal::ComputeBellmanTargetsReference(*f.model, *f.reach, Mode::kFlexible, kStep, f.X,
+                                             &f.set, 1, t, &u, &s);
+    benchmark::DoNotOptimize(t.data());
+  }
+  SetCandidateRate(st, static_cast<double>(f.X.cols()));
+}
+BENCHMARK(BM_KernelReference)->Unit(benchmark::kMillisecond);
+
+void RunKernel(benchmark::State& st, KernelPrecision p, int threads) {
+  const Fixture& f = F();
+  BellmanKernelOptions o;
+  o.precision = p;
+  Eigen::VectorXd t(f.X.cols());
+  std::vector<Input> u;
+  std::vector<TargetStatus> s;
+  for (auto _ : st) {
+    ComputeBellmanTargetsWith(o, *f.model, *f.reach, Mode::kFlexible, kStep, f.X, &f.set,
+                              threads, t, &u, &s);
+    benchmark::DoNotOptimize(t.data());
+  }
+  SetCandidateRate(st, static_cast<double>(f.X.cols()));
+  // Max |float - double| target error, once.
+  if (p == KernelPrecision::kFloat) {
+    Eigen::VectorXd d(f.X.cols());
+    o.precision = KernelPrecision::kDouble;
+    ComputeBellmanTargetsWith(o, *f.model, *f.reach, Mode::kFlexible, kStep, f.X, &f.set, 1, d,
+                              &u, &s);
+    double worst = 0.0;
+    for (Eigen::Index i = 0; i < d.size(); ++i) {
+      if (std::isfinite(d(i))) worst = std::max(worst, std::abs(t(i) - d(i)));
+    }
+    st.counters["max_err_g"] = worst;
+  }
+}
+void BM_KernelFloat(benchmark::State& st) { RunKernel(st, KernelPrecision::kFloat, 1); }
+void BM_KernelDouble(benchmark::State& st) { RunKernel(st, KernelPrecision::kDouble, 1); }
+void BM_KernelFloat2Threads(benchmark::State& st) { RunKernel(st, KernelPrecision::kFloat, 2); }
+BENCHMARK(BM_KernelFloat)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_KernelDouble)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_KernelFloat2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The network part alone on 16384 candidates: full (with tanh) and the layer products only.
+void RunNet(benchmark::State& st, bool matmul_only) {
+  const FloatMlp net(F().set.net(kStep + 1));
+  const long n = 16384;
+  std::vector<float> in(static_cast<std::size_t>(3 * n)), out(static_cast<std::size_t>(n));
+  for (std::size_t i = 0; i < in.size(); ++i) in[i] = std::sin(0.37f * static_cast<float>(i));
+  for (auto _ : st) {
+    if (matmul_only) {
+      net.MatmulOnly(in.data(), n, n, out.data());
+    } else {
+      net.EvaluateNormalized(in.data(), n, n, out.data());
+    }
+    benchmark::DoNotOptimize(out.data());
+  }
+  st.counters["cand_per_s"] =
+      benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
+  st.counters["flops"] = benchmark::Counter(static_cast<double>(n) * net.MatmulFlopsPerCandidate(),
+                                            benchmark::Counter::kIsIterationInvariantRate);
+  st.SetLabel(FloatMlp::Isa());
+}
+void BM_NetFloat(benchmark::State& st) { RunNet(st, false); }
+void BM_NetMatmulOnly(benchmark::State& st) { RunNet(st, true); }
+BENCHMARK(BM_NetFloat)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_NetMatmulOnly)->Unit(benchmark::kMicrosecond);
+
+// The machine's dense matmul rate: Eigen float GEMM, AVX2+FMA, n = 256, one thread.
+void BM_GemmFloatAvx2(benchmark::State& st) {
+  const int n = 256;
+  const int reps = 8;
+  for (auto _ : st) benchmark::DoNotOptimize(GemmAvx2(n, reps));
+  st.counters["flops"] = benchmark::Counter(2.0 * n * n * n * reps,
+                                            benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_GemmFloatAvx2)->Unit(benchmark::kMillisecond);
+
+// One LM fit of phi_kStep (default network 3-8-8-1, h = 1000), warm-started from
+// phi_{kStep+1} or Nguyen-Widrow.
+void RunFit(benchmark::State& st, bool warm) {
+  const Fixture& f = F();
+  Eigen::VectorXd t(f.X.cols());
+  std::vector<Input> u;
+  std::vector<TargetStatus> s;
+  ComputeBellmanTargets(*f.model, *f.reach, Mode::kFlexible, kStep, f.X, &f.set, 2, t, &u, &s);
+  FitSummary fit;
+  for (auto _ : st) {
+    Mlp net = FitStep(f.cfg, Mode::kFlexible, kStep, f.X, t, s,
+                      warm ? &f.set.net(kStep + 1) : nullptr, &fit);
+    benchmark::DoNotOptimize(net.params().data());
+  }
+  st.counters["iterations"] = fit.iterations;
+  st.counters["train_rmse_g"] = fit.train_rmse;
+}
+void BM_FitWarm(benchmark::State& st) { RunFit(st, true); }
+void BM_FitCold(benchmark::State& st) { RunFit(st, false); }
+BENCHMARK(BM_FitWarm)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FitCold)->Unit(benchmark::kMillisecond);
+
+// J^T J of the fit's shape (n = 900, P = 113): one dot product per entry (the previous
+// trainer) against Eigen's symmetric rank update (the trainer now).
+void RunGram(benchmark::State& st, bool syrk) {
+  const Eigen::MatrixXd J = Eigen::MatrixXd::Random(900, 113);
+  Eigen::MatrixXd gram(113, 113);
+  for (auto _ : st) {
+    gram.setZero();
+    if (syrk) {
+      gram.selfadjointView<Eigen::Lower>().rankUpdate(J.transpose());
+    } else {
+      for (Eigen::Index j = 0; j < 113; ++j) {
+        for (Eigen::Index i = j; i < 113; ++i) gram(i, j) = J.col(i).dot(J.col(j));
+      }
+    }
+    benchmark::DoNotOptimize(gram.data());
+  }
+}
+void BM_GramDots(benchmark::State& st) { RunGram(st, false); }
+void BM_GramSyrk(benchmark::State& st) { RunGram(st, true); }
+BENCHMARK(BM_GramDots)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_GramSyrk)->Unit(benchmark::kMicrosecond);
+
+// Reachable sets, flexible demand, UDDS 190-210 s, one thread: time per step.
+void BM_ReachablePerStep(benchmark::State& st) {
+  const Fixture& f = F();
+  const DriveCycle cycle =
+      io::LoadDriveCycleCsv(std::string(POWERFLEX_DATA_DIR) + "/cycle_udds.csv").Segment(190, 210);
+  const VehicleModel model(f.cfg, Prius(), cycle);
+  for (auto _ : st) {
+    ReachableSets r = ReachableSets::Compute(model, Mode::kFlexible, 1);
+    benchmark::DoNotOptimize(&r);
+  }
+  st.counters["steps"] = model.steps();
+  st.counters["ms_per_step"] = benchmark::Counter(
+      static_cast<double>(model.steps()) * 1e-3,
+      benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_ReachablePerStep)->Unit(benchmark::kMillisecond);
+
+// One Algorithm-2 decision (Decide, the controller's call) with the trained phi_{kStep+1}, on
+// the 1000 sampled states of step kStep; p50 and p99 of the single decisions.
+void BM_ControllerDecide(benchmark::State& st) {
+  const Fixture& f = F();
+  CandidateSet scratch;
+  std::vector<double> us;
+  Eigen::Index i = 0;
+  for (auto _ : st) {
+    const State x{f.X(0, i), f.X(1, i), f.X(2, i)};
+    const auto t0 = std::chrono::steady_clock::now();
+    const Decision d = Decide(*f.model, *f.reach, Mode::kFlexible, kStep, x, &f.set, &scratch);
+    const auto t1 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(d.cost);
+    us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    i = (i + 1) % f.X.cols();
+  }
+  std::sort(us.begin(), us.end());
+  st.counters["p50_us"] = us[us.size() / 2];
+  st.counters["p99_us"] = us[std::min(us.size() - 1, us.size() * 99 / 100)];
+}
+BENCHMARK(BM_ControllerDecide)->Unit(benchmark::kMicrosecond)->Iterations(5000);
+
+}  // namespace
+}  // namespace powerflex::bench
+
+BENCHMARK_MAIN();
