@@ -70,7 +70,9 @@ for W in 1 2; do
   DOMAIN=$(( ($$ % 100) + 120 + W ))
   PREFIX="pfbench$$w$W"
   for i in $(seq "$W"); do
-    $TIME -f "%M" -o "$TMP/rss_w$W-$i" "$BUILD/worker/powerflex-worker" --id "w$i" --threads 1 \
+    # Not under /usr/bin/time: it ignores SIGINT, so the stop would never reach the worker.
+    # Its peak RSS is read from /proc (VmHWM) before it is stopped.
+    "$BUILD/worker/powerflex-worker" --id "w$i" --threads 1 \
       --domain "$DOMAIN" --prefix "$PREFIX" > "$TMP/w$W-$i.log" 2>&1 &
     PIDS+=("$!")
   done
@@ -81,6 +83,11 @@ for W in 1 2; do
     --domain "$DOMAIN" --prefix "$PREFIX" --exit-when-done --quiet 2> "$TMP/coord$W.log"
   e=$(date +%s.%N)
   echo "$s $e" > "$TMP/time_w$W"
+  i=0
+  for p in "${PIDS[@]}"; do
+    i=$((i + 1))
+    awk '/VmHWM/ {print $2}' "/proc/$p/status" > "$TMP/rss_w$W-$i" 2>/dev/null || true
+  done
   cleanup
 done
 
