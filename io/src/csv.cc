@@ -31,12 +31,19 @@ std::vector<std::string> SplitCommas(std::string_view line) {
 
 }  // namespace
 
-CsvFile ReadCsv(const std::string& path) {
+std::string ReadFileText(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw LoadError(path + ": cannot open file");
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (in.bad()) throw LoadError(path + ": read error");
-  if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);
+  return text;
+}
+
+CsvFile ReadCsv(const std::string& path) { return ParseCsv(ReadFileText(path), path); }
+
+CsvFile ParseCsv(std::string_view text, const std::string& source) {
+  const std::string& path = source;
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
 
   std::vector<std::string_view> lines;
   std::string_view rest(text);

@@ -22,8 +22,16 @@ struct CsvFile {
   std::vector<CsvRow> rows;         ///< every non-blank line after the header
 };
 
-/// Reads `path`. Accepts "\r\n" line endings, a UTF-8 byte-order mark and trailing blank lines.
-/// Throws LoadError when the file cannot be opened, is empty, or has a blank line inside.
+/// The whole file at `path`, byte for byte. Throws LoadError "<path>: cannot open file" or
+/// "<path>: read error".
+std::string ReadFileText(const std::string& path);
+
+/// Splits CSV text; `source` (a path or another name) starts every message and becomes
+/// CsvFile::path. Accepts "\r\n" line endings, a UTF-8 byte-order mark and trailing blank
+/// lines. Throws LoadError when the text is empty or has a blank line inside.
+CsvFile ParseCsv(std::string_view text, const std::string& source);
+
+/// ParseCsv(ReadFileText(path), path).
 CsvFile ReadCsv(const std::string& path);
 
 /// The header joined with commas, for messages.

@@ -55,8 +55,14 @@ double Interpolate(const std::vector<double>& v, double t0, double dt, double t)
 }  // namespace
 
 DriveCycle LoadDriveCycleCsv(const std::string& path, const CycleLoadOptions& options) {
+  return ParseDriveCycleCsv(internal::ReadFileText(path), path, options);
+}
+
+DriveCycle ParseDriveCycleCsv(std::string_view text, const std::string& source_name,
+                              const CycleLoadOptions& options) {
   using internal::FormatDouble;
-  const internal::CsvFile file = internal::ReadCsv(path);
+  const std::string& path = source_name;
+  const internal::CsvFile file = internal::ParseCsv(text, path);
   const std::string expected_header =
       "expected 'time_s,speed_mps' or an NGSIM platoon header 'time_s,v0_mps,...'";
   const std::string header_text = internal::JoinHeader(file.header);

@@ -3,6 +3,8 @@
 #include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include "csv.h"
@@ -23,9 +25,9 @@ void ExpectHeader(const internal::CsvFile& file, const std::string& expected) {
   throw LoadError(file.path, 1, "wrong header '" + header + "': expected '" + expected + "'");
 }
 
-void LoadFuelMap(const std::string& path, EngineMapData* data) {
+void ParseFuelMap(std::string_view text, const std::string& path, EngineMapData* data) {
   using internal::FormatDouble;
-  const internal::CsvFile file = internal::ReadCsv(path);
+  const internal::CsvFile file = internal::ParseCsv(text, path);
   ExpectHeader(file, "speed_rad_s,torque_Nm,fuel_g_s");
   std::size_t block_start_line = 0;  // first line of the current speed block
   std::size_t in_block = 0;          // rows of the current speed block so far
@@ -101,8 +103,8 @@ void LoadFuelMap(const std::string& path, EngineMapData* data) {
   }
 }
 
-void LoadMaxTorque(const std::string& path, EngineMapData* data) {
-  const internal::CsvFile file = internal::ReadCsv(path);
+void ParseMaxTorque(std::string_view text, const std::string& path, EngineMapData* data) {
+  const internal::CsvFile file = internal::ParseCsv(text, path);
   ExpectHeader(file, "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm");
   for (const internal::CsvRow& row : file.rows) {
     internal::CheckFieldCount(file, row);
@@ -129,19 +131,35 @@ void LoadMaxTorque(const std::string& path, EngineMapData* data) {
   }
 }
 
-}  // namespace
-
-EngineMapData LoadEngineMapData(const std::string& fuel_map_csv,
-                                const std::string& max_torque_csv) {
-  EngineMapData data;
-  LoadFuelMap(fuel_map_csv, &data);
-  LoadMaxTorque(max_torque_csv, &data);
+// EngineMapData::Validate, its message prefixed with both source names.
+EngineMapData Validated(EngineMapData data, const std::string& fuel_map_csv,
+                        const std::string& max_torque_csv) {
   try {
     data.Validate();
   } catch (const std::invalid_argument& e) {
     throw LoadError(fuel_map_csv + ", " + max_torque_csv + ": " + e.what());
   }
   return data;
+}
+
+}  // namespace
+
+EngineMapData LoadEngineMapData(const std::string& fuel_map_csv,
+                                const std::string& max_torque_csv) {
+  // Read one file after the other, so a bad fuel map is reported before a missing curve.
+  EngineMapData data;
+  ParseFuelMap(internal::ReadFileText(fuel_map_csv), fuel_map_csv, &data);
+  ParseMaxTorque(internal::ReadFileText(max_torque_csv), max_torque_csv, &data);
+  return Validated(std::move(data), fuel_map_csv, max_torque_csv);
+}
+
+EngineMapData ParseEngineMapData(std::string_view fuel_map_text, const std::string& fuel_map_csv,
+                                 std::string_view max_torque_text,
+                                 const std::string& max_torque_csv) {
+  EngineMapData data;
+  ParseFuelMap(fuel_map_text, fuel_map_csv, &data);
+  ParseMaxTorque(max_torque_text, max_torque_csv, &data);
+  return Validated(std::move(data), fuel_map_csv, max_torque_csv);
 }
 
 }  // namespace powerflex::io

@@ -1,10 +1,16 @@
 #include "powerflex/io/model_set_io.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
+#include <string_view>
+#include <utility>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -15,6 +21,15 @@ namespace powerflex::io {
 namespace {
 
 constexpr const char* kFormat = "powerflex-model-set";
+
+// The whole file, byte for byte; LoadError naming the path when it cannot be read.
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw LoadError(path + ": cannot open");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw LoadError(path + ": read error");
+  return text;
+}
 constexpr int kVersion = 1;
 
 FitSummary::Termination TerminationFromString(const std::string& s, const std::string& where) {
@@ -144,122 +159,283 @@ void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
   WriteAtomically(path, j);
 }
 
-AdpModelSet LoadModelSetJson(const std::string& path, const std::string& expected_config_digest,
-                             const std::string& expected_cycle_digest) {
-  std::ifstream in(path);
-  if (!in) throw LoadError(path + ": cannot open");
-  nlohmann::json j;
+namespace {
+
+// Typed reads of the members of one JSON object; every failure is a LoadError that names
+// `where` (the path, and the entry inside the file) and the field.
+class Fields {
+ public:
+  Fields(const nlohmann::json& object, std::string where)
+      : object_(object), where_(std::move(where)) {
+    if (!object_.is_object()) throw LoadError(where_ + ": expected a JSON object");
+  }
+
+  const std::string& where() const { return where_; }
+  bool Has(const char* key) const { return object_.contains(key); }
+
+  const nlohmann::json& Need(const char* key) const {
+    const auto it = object_.find(key);
+    if (it == object_.end()) throw LoadError(where_ + ": missing field '" + key + "'");
+    return *it;
+  }
+  std::string String(const char* key) const {
+    const nlohmann::json& v = Need(key);
+    if (!v.is_string()) throw LoadError(where_ + ": field '" + key + "' must be a string");
+    return v.get<std::string>();
+  }
+  bool Bool(const char* key) const {
+    const nlohmann::json& v = Need(key);
+    if (!v.is_boolean()) throw LoadError(where_ + ": field '" + key + "' must be true or false");
+    return v.get<bool>();
+  }
+  // An integer (JSON number without fraction or exponent) in [lo, hi].
+  std::int64_t Integer(const char* key, std::int64_t lo, std::int64_t hi) const {
+    return IntegerIn(Need(key), where_ + ": field '" + key + "'", lo, hi);
+  }
+  double Finite(const char* key) const {
+    const nlohmann::json& v = Need(key);
+    if (!v.is_number() || !std::isfinite(v.get<double>())) {
+      throw LoadError(where_ + ": field '" + key + "' must be a finite number");
+    }
+    return v.get<double>();
+  }
+  // A number, or null for "not available" (NaN).
+  double NumberOrNull(const char* key) const {
+    const nlohmann::json& v = Need(key);
+    if (v.is_null()) return std::numeric_limits<double>::quiet_NaN();
+    if (!v.is_number()) throw LoadError(where_ + ": field '" + key + "' must be a number or null");
+    return v.get<double>();
+  }
+
+  static std::int64_t IntegerIn(const nlohmann::json& v, const std::string& what,
+                                std::int64_t lo, std::int64_t hi) {
+    const std::string range = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+    if (v.is_number_unsigned()) {
+      if (v.get<std::uint64_t>() > static_cast<std::uint64_t>(hi)) {
+        throw LoadError(what + " must be " + range);
+      }
+      return static_cast<std::int64_t>(v.get<std::uint64_t>());
+    }
+    if (!v.is_number_integer() || v.get<std::int64_t>() < lo || v.get<std::int64_t>() > hi) {
+      throw LoadError(what + " must be " + range);
+    }
+    return v.get<std::int64_t>();
+  }
+
+ private:
+  const nlohmann::json& object_;
+  std::string where_;
+};
+
+// Bounds of what a file may ask us to allocate: a network of at most kMaxLayerSize units per
+// layer, and never more parameters than the file actually holds (checked before the network is
+// built, so a short file cannot make us allocate a huge one).
+constexpr int kMaxLayerSize = 4096;
+constexpr std::int64_t kMaxSteps = 10000000;
+
+struct SetHeader {
+  Mode mode = Mode::kFlexible;
+  int steps = 0;
+  bool clamp_nonnegative = true;
+  double log_scale_g = 0.0;
+};
+
+nlohmann::json ParseJson(std::string_view text, const std::string& path) {
   try {
-    j = nlohmann::json::parse(in);
+    return nlohmann::json::parse(text.begin(), text.end());
   } catch (const nlohmann::json::exception& e) {
     throw LoadError(path + ": not valid JSON: " + e.what());
   }
-  auto need = [&](const char* key) -> const nlohmann::json& {
-    if (!j.is_object() || !j.contains(key)) throw LoadError(path + ": missing field '" + key + "'");
-    return j.at(key);
-  };
-  if (!need("format").is_string() || need("format").get<std::string>() != kFormat) {
-    throw LoadError(path + ": not a powerflex model set (field 'format')");
+}
+
+// The fields a model set file and a model step file share, checked against the expected
+// format and digests.
+SetHeader ReadHeader(const Fields& f, const char* format, const char* what,
+                     const std::string& expected_config_digest,
+                     const std::string& expected_cycle_digest) {
+  const std::string& path = f.where();
+  if (!f.Has("format") || !f.Need("format").is_string() || f.String("format") != format) {
+    throw LoadError(path + ": not a powerflex " + what + " (field 'format')");
   }
-  if (!need("version").is_number_integer() || need("version").get<int>() != kVersion) {
-    throw LoadError(path + ": unsupported model-set version (expected " + std::to_string(kVersion) + ")");
+  if (!f.Need("version").is_number_integer() || f.Need("version") != kVersion) {
+    throw LoadError(path + ": unsupported " + what + " version (expected " +
+                    std::to_string(kVersion) + ")");
   }
-  const std::string cfg = need("config_digest").get<std::string>();
+  const std::string cfg = f.String("config_digest");
   if (cfg != expected_config_digest) {
     throw LoadError(path + ": trained for another config (config_digest " + cfg +
                     ", this config is " + expected_config_digest + ")");
   }
-  const std::string cyc = need("cycle_digest").get<std::string>();
+  const std::string cyc = f.String("cycle_digest");
   if (cyc != expected_cycle_digest) {
     throw LoadError(path + ": trained for another drive cycle (cycle_digest " + cyc +
                     ", this cycle is " + expected_cycle_digest + ")");
   }
-  const std::string mode_s = need("mode").get<std::string>();
+  SetHeader h;
+  const std::string mode_s = f.String("mode");
   if (mode_s != "fixed" && mode_s != "flexible") {
     throw LoadError(path + ": field 'mode' must be fixed or flexible, got '" + mode_s + "'");
   }
-  const Mode mode = mode_s == "fixed" ? Mode::kFixed : Mode::kFlexible;
-  if (!need("steps").is_number_integer() || need("steps").get<long long>() < 1 ||
-      need("steps").get<long long>() > 10000000) {
-    throw LoadError(path + ": field 'steps' must be an integer in [1, 10000000]");
-  }
-  const int steps = need("steps").get<int>();
-  const nlohmann::json& models = need("models");
-  if (!models.is_array() || static_cast<int>(models.size()) != steps) {
-    throw LoadError(path + ": field 'models' must hold " + std::to_string(steps) + " entries");
-  }
-  bool clamp = true;
-  if (j.contains("clamp_nonnegative")) {
-    if (!j.at("clamp_nonnegative").is_boolean()) {
-      throw LoadError(path + ": field 'clamp_nonnegative' must be true or false");
+  h.mode = mode_s == "fixed" ? Mode::kFixed : Mode::kFlexible;
+  h.steps = static_cast<int>(f.Integer("steps", 1, kMaxSteps));
+  if (f.Has("clamp_nonnegative")) h.clamp_nonnegative = f.Bool("clamp_nonnegative");
+  if (f.Has("log_scale_g")) {
+    const nlohmann::json& v = f.Need("log_scale_g");
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || !(v.get<double>() >= 0.0)) {
+      throw LoadError(path + ": field 'log_scale_g' must be a finite number >= 0");
     }
-    clamp = j.at("clamp_nonnegative").get<bool>();
+    h.log_scale_g = v.get<double>();
   }
-  double log_scale = 0.0;
-  if (j.contains("log_scale_g")) {
-    if (!j.at("log_scale_g").is_number() || !(j.at("log_scale_g").get<double>() >= 0.0)) {
-      throw LoadError(path + ": field 'log_scale_g' must be a number >= 0");
+  return h;
+}
+
+struct StepModel {
+  int step = 0;
+  Mlp net{1, {}};
+  FitSummary fit;
+};
+
+// One entry of "models" (or the "model" of a step file). `step` is the step it must have, or
+// -1 for any step in [0, steps).
+StepModel ReadModel(const nlohmann::json& json, const std::string& where, const SetHeader& h,
+                    int step) {
+  const Fields m(json, where);
+  StepModel out;
+  if (step >= 0) {
+    if (m.Integer("step", 0, h.steps - 1) != step) {
+      throw LoadError(where + ": field 'step' must be " + std::to_string(step));
     }
-    log_scale = j.at("log_scale_g").get<double>();
+    out.step = step;
+  } else {
+    out.step = static_cast<int>(m.Integer("step", 0, h.steps - 1));
   }
-  AdpModelSet set(mode, steps, clamp, log_scale);
-  for (int k = 0; k < steps; ++k) {
-    const std::string where = path + ": models[" + std::to_string(k) + "]";
-    const nlohmann::json& m = models[static_cast<std::size_t>(k)];
-    try {
-      if (m.at("step").get<int>() != k) throw LoadError(where + ": field 'step' must be " + std::to_string(k));
-      const std::vector<int> sizes = m.at("layer_sizes").get<std::vector<int>>();
-      if (sizes.size() < 2 || sizes.front() != AdpModelSet::Inputs(mode) || sizes.back() != 1) {
-        throw LoadError(where + ": layer_sizes must be [" +
-                        std::to_string(AdpModelSet::Inputs(mode)) + ", ..., 1]");
-      }
-      for (int s : sizes) {
-        if (s < 1 || s > 4096) throw LoadError(where + ": layer size out of range [1, 4096]");
-      }
-      Mlp net(sizes.front(), std::vector<int>(sizes.begin() + 1, sizes.end() - 1));
-      const std::vector<double> p = DoubleArray(m.at("params"), where + ".params");
-      if (static_cast<Eigen::Index>(p.size()) != net.num_params()) {
-        throw LoadError(where + ": params has " + std::to_string(p.size()) + " values, layer_sizes need " +
-                        std::to_string(net.num_params()));
-      }
-      net.SetParams(Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size())));
-      MlpNormalization n;
-      const std::vector<double> off = DoubleArray(m.at("input_offset"), where + ".input_offset");
-      const std::vector<double> sc = DoubleArray(m.at("input_scale"), where + ".input_scale");
-      if (static_cast<int>(off.size()) != net.inputs() || static_cast<int>(sc.size()) != net.inputs()) {
-        throw LoadError(where + ": input_offset/input_scale must have " + std::to_string(net.inputs()) + " values");
-      }
-      n.input_offset = Eigen::Map<const Eigen::VectorXd>(off.data(), net.inputs());
-      n.input_scale = Eigen::Map<const Eigen::VectorXd>(sc.data(), net.inputs());
-      n.output_offset = m.at("output_offset").get<double>();
-      n.output_scale = m.at("output_scale").get<double>();
-      for (double s : sc) {
-        if (!(s != 0.0)) throw LoadError(where + ": input_scale must be non-zero");
-      }
-      if (!std::isfinite(n.output_offset) || !std::isfinite(n.output_scale) || n.output_scale == 0.0) {
-        throw LoadError(where + ": output_offset/output_scale must be finite, scale non-zero");
-      }
-      net.set_normalization(n);
-      FitSummary f;
-      const nlohmann::json& fit = m.at("fit");
-      f.iterations = fit.at("iterations").get<int>();
-      f.termination = TerminationFromString(fit.at("termination").get<std::string>(), where);
-      auto opt = [&](const char* key) {
-        return fit.at(key).is_null() ? std::numeric_limits<double>::quiet_NaN() : fit.at(key).get<double>();
-      };
-      f.train_rmse = opt("train_rmse");
-      f.holdout_rmse = opt("holdout_rmse");
-      f.effective_params = opt("effective_params");
-      set.Set(k, std::move(net), f);
-    } catch (const nlohmann::json::exception& e) {
-      throw LoadError(where + ": " + e.what());
+
+  const nlohmann::json& sizes_json = m.Need("layer_sizes");
+  const int inputs = AdpModelSet::Inputs(h.mode);
+  const std::string sizes_expected =
+      ": layer_sizes must be [" + std::to_string(inputs) + ", ..., 1]";
+  if (!sizes_json.is_array() || sizes_json.size() < 2) throw LoadError(where + sizes_expected);
+  std::vector<int> sizes;
+  sizes.reserve(sizes_json.size());
+  for (std::size_t i = 0; i < sizes_json.size(); ++i) {
+    sizes.push_back(static_cast<int>(Fields::IntegerIn(
+        sizes_json[i], where + ": layer_sizes[" + std::to_string(i) + "]", 1, kMaxLayerSize)));
+  }
+  if (sizes.front() != inputs || sizes.back() != 1) throw LoadError(where + sizes_expected);
+
+  const std::vector<double> p = DoubleArray(m.Need("params"), where + ".params");
+  // Mlp's count, sum of out * (in + 1); each term <= 4096 * 4097, so no overflow.
+  std::int64_t num_params = 0;
+  for (std::size_t l = 0; l + 1 < sizes.size(); ++l) {
+    num_params += static_cast<std::int64_t>(sizes[l + 1]) * (sizes[l] + 1);
+    if (num_params > static_cast<std::int64_t>(p.size())) break;
+  }
+  if (num_params != static_cast<std::int64_t>(p.size())) {
+    throw LoadError(where + ": params has " + std::to_string(p.size()) +
+                    " values, layer_sizes need " +
+                    (num_params > static_cast<std::int64_t>(p.size()) ? "more"
+                                                                      : std::to_string(num_params)));
+  }
+  out.net = Mlp(inputs, std::vector<int>(sizes.begin() + 1, sizes.end() - 1));
+  out.net.SetParams(Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size())));
+
+  const std::vector<double> off = DoubleArray(m.Need("input_offset"), where + ".input_offset");
+  const std::vector<double> sc = DoubleArray(m.Need("input_scale"), where + ".input_scale");
+  if (static_cast<int>(off.size()) != inputs || static_cast<int>(sc.size()) != inputs) {
+    throw LoadError(where + ": input_offset/input_scale must have " + std::to_string(inputs) +
+                    " values");
+  }
+  for (double s : sc) {
+    if (!(s != 0.0)) throw LoadError(where + ": input_scale must be non-zero");
+  }
+  MlpNormalization n;
+  n.input_offset = Eigen::Map<const Eigen::VectorXd>(off.data(), inputs);
+  n.input_scale = Eigen::Map<const Eigen::VectorXd>(sc.data(), inputs);
+  n.output_offset = m.Finite("output_offset");
+  n.output_scale = m.Finite("output_scale");
+  if (n.output_scale == 0.0) throw LoadError(where + ": field 'output_scale' must be non-zero");
+  out.net.set_normalization(n);
+
+  const Fields fit(m.Need("fit"), where + ".fit");
+  out.fit.iterations =
+      static_cast<int>(fit.Integer("iterations", 0, std::numeric_limits<int>::max()));
+  out.fit.termination = TerminationFromString(fit.String("termination"), where);
+  out.fit.train_rmse = fit.NumberOrNull("train_rmse");
+  out.fit.holdout_rmse = fit.NumberOrNull("holdout_rmse");
+  out.fit.effective_params = fit.NumberOrNull("effective_params");
+  return out;
+}
+
+// Runs `load`; a JSON access error or a rejected network that slipped past the checks above
+// still becomes a LoadError naming the source.
+template <typename Load>
+auto AsLoadError(const std::string& path, Load load) -> decltype(load()) {
+  try {
+    return load();
+  } catch (const nlohmann::json::exception& e) {
+    throw LoadError(path + ": " + e.what());
+  } catch (const std::invalid_argument& e) {
+    throw LoadError(path + ": " + e.what());
+  }
+}
+
+}  // namespace
+
+AdpModelSet ParseModelSetJson(std::string_view text, const std::string& path,
+                              const std::string& expected_config_digest,
+                              const std::string& expected_cycle_digest) {
+  return AsLoadError(path, [&] {
+    const nlohmann::json j = ParseJson(text, path);
+    const Fields f(j, path);
+    const SetHeader h =
+        ReadHeader(f, kFormat, "model set", expected_config_digest, expected_cycle_digest);
+    const nlohmann::json& models = f.Need("models");
+    if (!models.is_array() || models.size() != static_cast<std::size_t>(h.steps)) {
+      throw LoadError(path + ": field 'models' must hold " + std::to_string(h.steps) + " entries");
     }
-  }
-  if (j.contains("model_digest") && j.at("model_digest").is_string() &&
-      j.at("model_digest").get<std::string>() != ModelSetDigest(set)) {
-    throw LoadError(path + ": model_digest does not match the stored models (corrupted file)");
-  }
-  return set;
+    AdpModelSet set(h.mode, h.steps, h.clamp_nonnegative, h.log_scale_g);
+    for (int k = 0; k < h.steps; ++k) {
+      StepModel m = ReadModel(models[static_cast<std::size_t>(k)],
+                              path + ": models[" + std::to_string(k) + "]", h, k);
+      set.Set(k, std::move(m.net), m.fit);
+    }
+    if (f.Has("model_digest") && f.Need("model_digest").is_string() &&
+        f.String("model_digest") != ModelSetDigest(set)) {
+      throw LoadError(path + ": model_digest does not match the stored models (corrupted file)");
+    }
+    return set;
+  });
+}
+
+AdpModelSet LoadModelSetJson(const std::string& path, const std::string& expected_config_digest,
+                             const std::string& expected_cycle_digest) {
+  return ParseModelSetJson(ReadText(path), path, expected_config_digest, expected_cycle_digest);
+}
+
+ModelStepFile ParseModelStepJson(std::string_view text, const std::string& path,
+                                 const std::string& expected_config_digest,
+                                 const std::string& expected_cycle_digest) {
+  return AsLoadError(path, [&] {
+    const nlohmann::json j = ParseJson(text, path);
+    const Fields f(j, path);
+    const SetHeader h = ReadHeader(f, "powerflex-model-step", "model step", expected_config_digest,
+                                   expected_cycle_digest);
+    StepModel m = ReadModel(f.Need("model"), path + ": model", h, -1);
+    ModelStepFile out;
+    out.mode = h.mode;
+    out.steps = h.steps;
+    out.clamp_nonnegative = h.clamp_nonnegative;
+    out.log_scale_g = h.log_scale_g;
+    out.step = m.step;
+    out.net = std::move(m.net);
+    out.fit = m.fit;
+    return out;
+  });
+}
+
+ModelStepFile LoadModelStepJson(const std::string& path, const std::string& expected_config_digest,
+                                const std::string& expected_cycle_digest) {
+  return ParseModelStepJson(ReadText(path), path, expected_config_digest, expected_cycle_digest);
 }
 
 }  // namespace powerflex::io

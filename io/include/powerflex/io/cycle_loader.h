@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "powerflex/core/drive_cycle.h"
 
@@ -29,5 +30,10 @@ struct CycleLoadOptions {
 /// endings and trailing blank lines are accepted. The name is the file stem, plus "#v<k>" for
 /// a platoon vehicle. Throws LoadError naming the file, the line and the problem.
 DriveCycle LoadDriveCycleCsv(const std::string& path, const CycleLoadOptions& options = {});
+
+/// LoadDriveCycleCsv on CSV text already in memory: `source_name` takes the place of the
+/// path (it starts every message and its stem is the cycle's name).
+DriveCycle ParseDriveCycleCsv(std::string_view text, const std::string& source_name,
+                              const CycleLoadOptions& options = {});
 
 }  // namespace powerflex::io

@@ -3,6 +3,7 @@
 // data/PROVENANCE.md for the vendored Prius files.
 
 #include <string>
+#include <string_view>
 
 #include "powerflex/core/engine_map.h"
 
@@ -18,5 +19,11 @@ namespace powerflex::io {
 /// Then EngineMapData::Validate() runs (its message is prefixed with both paths). Throws
 /// LoadError naming the file, the line and the problem.
 EngineMapData LoadEngineMapData(const std::string& fuel_map_csv, const std::string& max_torque_csv);
+
+/// LoadEngineMapData on CSV text already in memory; the two source names take the place of
+/// the paths in every message.
+EngineMapData ParseEngineMapData(std::string_view fuel_map_text, const std::string& fuel_map_csv,
+                                 std::string_view max_torque_text,
+                                 const std::string& max_torque_csv);
 
 }  // namespace powerflex::io

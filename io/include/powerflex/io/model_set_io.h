@@ -14,9 +14,12 @@
 //                   "fit": { "iterations": i, "termination": "...", "train_rmse": r,
 //                            "holdout_rmse": r | null, "effective_params": g } }, ... ]   // k = 0 .. N-1
 //   }
-// phi_N is the terminal penalty psi and is not stored.
+// phi_N is the terminal penalty psi and is not stored. A step file, "steps/phi_<k>.json", has
+// the same header fields with "format": "powerflex-model-step", no "model_digest", and one
+// entry of "models" under "model".
 
 #include <string>
+#include <string_view>
 
 #include "powerflex/core/adp.h"
 #include "powerflex/core/config.h"
@@ -42,7 +45,35 @@ void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
 /// Loads a model set and checks it was trained for this config and cycle: a mismatch is a
 /// LoadError that says which digest differs and both values. Malformed files are LoadErrors
 /// naming the path and the field.
+/// Throws only LoadError.
 AdpModelSet LoadModelSetJson(const std::string& path, const std::string& expected_config_digest,
                              const std::string& expected_cycle_digest);
+
+/// LoadModelSetJson on JSON text already in memory; `source_name` takes the place of the path
+/// in every message.
+AdpModelSet ParseModelSetJson(std::string_view text, const std::string& source_name,
+                              const std::string& expected_config_digest,
+                              const std::string& expected_cycle_digest);
+
+/// One step file read back: the header of the set it belongs to and its one model.
+struct ModelStepFile {
+  Mode mode = Mode::kFlexible;
+  int steps = 0;                   ///< N of the set, >= 1
+  bool clamp_nonnegative = true;
+  double log_scale_g = 0.0;
+  int step = 0;                    ///< k, in [0, steps)
+  Mlp net{1, {}};                  ///< phi_k, inputs AdpModelSet::Inputs(mode)
+  FitSummary fit;
+};
+
+/// Loads a step file written by SaveModelStepJson, with the same checks as LoadModelSetJson
+/// (digests, header, the model). Throws only LoadError, naming the path and the field.
+ModelStepFile LoadModelStepJson(const std::string& path, const std::string& expected_config_digest,
+                                const std::string& expected_cycle_digest);
+
+/// LoadModelStepJson on JSON text already in memory.
+ModelStepFile ParseModelStepJson(std::string_view text, const std::string& source_name,
+                                 const std::string& expected_config_digest,
+                                 const std::string& expected_cycle_digest);
 
 }  // namespace powerflex::io
