@@ -25,6 +25,19 @@ if(POWERFLEX_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# libFuzzer targets of fuzz/ (clang only, in a build dir of its own: tests/fuzz/run.sh). Every
+# target is then instrumented for coverage and built with ASan + UBSan.
+option(POWERFLEX_FUZZ "Build the libFuzzer targets of fuzz/ (needs clang)" OFF)
+if(POWERFLEX_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "POWERFLEX_FUZZ needs clang (libFuzzer): configure with "
+                        "-DCMAKE_CXX_COMPILER=clang++ in a separate build directory")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(nlohmann_json 3.10 REQUIRED)
@@ -35,6 +48,7 @@ find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(tools)
+add_subdirectory(fuzz)
 option(POWERFLEX_BUILD_SERVICE "Build the DDS service (needs Fast DDS and fastddsgen)" ON)
 if(POWERFLEX_BUILD_SERVICE)
   add_subdirectory(idl)

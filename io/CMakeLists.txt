@@ -6,6 +6,16 @@ target_include_directories(powerflex_io PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(powerflex_io PUBLIC powerflex::core nlohmann_json::nlohmann_json
-  PRIVATE tomlplusplus::tomlplusplus OpenSSL::Crypto)
+  PRIVATE OpenSSL::Crypto)
+if(POWERFLEX_FUZZ)
+  # Fuzz build: toml++'s parser compiled in (header-only) so that it is instrumented too,
+  # instead of Debian's uninstrumented libtomlplusplus.so.
+  get_target_property(POWERFLEX_TOML_INCLUDE tomlplusplus::tomlplusplus
+                      INTERFACE_INCLUDE_DIRECTORIES)
+  target_include_directories(powerflex_io SYSTEM PRIVATE ${POWERFLEX_TOML_INCLUDE})
+  target_compile_definitions(powerflex_io PRIVATE TOML_HEADER_ONLY=1)
+else()
+  target_link_libraries(powerflex_io PRIVATE tomlplusplus::tomlplusplus)
+endif()
 set_target_properties(powerflex_io PROPERTIES POSITION_INDEPENDENT_CODE ON)
 powerflex_set_warnings(powerflex_io)

@@ -37,3 +37,17 @@ if(POWERFLEX_BUILD_SERVICE)
     set_tests_properties(service_integration_${case} PROPERTIES LABELS integration TIMEOUT 400)
   endforeach()
 endif()
+
+# Fuzzing the file loaders (fuzz/, tests/fuzz/): the corpus and every crash reproducer replayed
+# through the fuzz target bodies with the normal compiler (label io), and a short bounded
+# libFuzzer run of every target, built with clang in a build dir of its own (label fuzz;
+# skipped, exit 77, without clang).
+add_executable(fuzz_replay_test fuzz/replay_test.cc)
+target_link_libraries(fuzz_replay_test PRIVATE powerflex::fuzz_targets powerflex_test_util
+                      GTest::gtest_main)
+powerflex_set_warnings(fuzz_replay_test)
+gtest_discover_tests(fuzz_replay_test DISCOVERY_TIMEOUT 60 PROPERTIES LABELS io)
+add_test(NAME fuzz_short
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --seconds 15
+                 --build ${PROJECT_BINARY_DIR}/fuzz-build)
+set_tests_properties(fuzz_short PROPERTIES LABELS fuzz TIMEOUT 1800 SKIP_RETURN_CODE 77)

@@ -324,17 +324,15 @@ StepModel ReadModel(const nlohmann::json& json, const std::string& where, const 
   if (sizes.front() != inputs || sizes.back() != 1) throw LoadError(where + sizes_expected);
 
   const std::vector<double> p = DoubleArray(m.Need("params"), where + ".params");
-  // Mlp's count, sum of out * (in + 1); each term <= 4096 * 4097, so no overflow.
+  // Mlp's count, sum of out * (in + 1), compared before the network is allocated. Each term is
+  // at most 4096 * 4097 and there are fewer terms than bytes in the file: no overflow.
   std::int64_t num_params = 0;
   for (std::size_t l = 0; l + 1 < sizes.size(); ++l) {
     num_params += static_cast<std::int64_t>(sizes[l + 1]) * (sizes[l] + 1);
-    if (num_params > static_cast<std::int64_t>(p.size())) break;
   }
   if (num_params != static_cast<std::int64_t>(p.size())) {
     throw LoadError(where + ": params has " + std::to_string(p.size()) +
-                    " values, layer_sizes need " +
-                    (num_params > static_cast<std::int64_t>(p.size()) ? "more"
-                                                                      : std::to_string(num_params)));
+                    " values, layer_sizes need " + std::to_string(num_params));
   }
   out.net = Mlp(inputs, std::vector<int>(sizes.begin() + 1, sizes.end() - 1));
   out.net.SetParams(Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size())));
