@@ -16,6 +16,11 @@ namespace powerflex::io {
 namespace {
 
 constexpr double kUniformTolerance = 1e-6;  // relative to the first time step
+// At most this many samples after resampling (80 MB of speeds, 116 days at 1 s): a two-line
+// file with a long time span must not make the loader allocate a lot (under the old bound of
+// 1e8, "0,1 / 99999,2" with resample_dt_s = 1e-3 allocated 800 MB: libFuzzer's malloc limit,
+// tests/fuzz/regressions/drive_cycle_csv/).
+constexpr double kMaxResampledSamples = 1e7;
 
 // k when `name` is "v<k>_mps" with k a plain decimal integer, else -1.
 int PlatoonVehicleIndex(const std::string& name) {
@@ -172,9 +177,9 @@ DriveCycle ParseDriveCycleCsv(std::string_view text, const std::string& source_n
                     ": must be finite and > 0");
   }
   const double duration = t_prev - t0;
-  if (duration / d > 1e8) {
+  if (!(duration / d <= kMaxResampledSamples)) {
     throw LoadError(path + ": CycleLoadOptions::resample_dt_s = " + FormatDouble(d) +
-                    ": more than 1e8 samples over the cycle's " + FormatDouble(duration) + " s");
+                    ": more than 1e7 samples over the cycle's " + FormatDouble(duration) + " s");
   }
   // A sample within 1e-9 d of t_end counts as t <= t_end (rounding of k*d).
   const auto count = static_cast<std::size_t>(std::floor(duration / d + 1e-9)) + 1;

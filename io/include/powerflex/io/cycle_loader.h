@@ -18,7 +18,8 @@ struct CycleLoadOptions {
   /// Unset: the cycle keeps the file's own sample time (1 s for EPA cycles, 0.1 s for NGSIM).
   /// Set to d > 0 (s): the speeds are linearly interpolated onto t = t0 + k*d for every k with
   /// t <= t_end (t0, t_end: first and last time in the file); the tail shorter than d is
-  /// dropped. Resampling happens only when asked for explicitly.
+  /// dropped. Resampling happens only when asked for explicitly. At most 1e7 samples may
+  /// result (more is a LoadError).
   std::optional<double> resample_dt_s;
 };
 
