@@ -6,17 +6,18 @@
 // Names say what the replay test expects: "ok-*" must load, "bad-*" must be rejected with a
 // LoadError. Files the fuzzer adds (--merge) have hash names and may do either.
 
+#include <unistd.h>
+
 #include <Eigen/Core>
 #include <cstdio>
 #include <filesystem>
-#include <functional>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <iterator>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
-#include <unistd.h>
 
 #include "powerflex/core/adp.h"
 #include "powerflex/core/mlp.h"
@@ -210,7 +211,8 @@ void EngineSeeds(const fs::path& src, Writer& w) {
     "speed_rad_s,torque_Nm,fuel_g_s\n100,10,0.1\n100,20,0.2\n200,10,0.3\n" + nul + tiny_curve);
   w(t, "bad-extra-torque",
     "speed_rad_s,torque_Nm,fuel_g_s\n100,10,0.1\n100,20,0.2\n200,10,0.3\n200,20,0.4\n"
-    "200,30,0.5\n" + nul + tiny_curve);
+    "200,30,0.5\n" +
+        nul + tiny_curve);
   w(t, "bad-other-torque",
     "speed_rad_s,torque_Nm,fuel_g_s\n100,10,0.1\n100,20,0.2\n200,10,0.3\n200,25,0.4\n" + nul +
         tiny_curve);
@@ -220,21 +222,27 @@ void EngineSeeds(const fs::path& src, Writer& w) {
   w(t, "bad-negative-fuel",
     "speed_rad_s,torque_Nm,fuel_g_s\n100,10,0.1\n100,20,-0.2\n200,10,0.3\n200,20,0.4\n" + nul +
         tiny_curve);
-  w(t, "bad-one-speed", "speed_rad_s,torque_Nm,fuel_g_s\n100,10,0.1\n100,20,0.2\n" + nul + tiny_curve);
+  w(t, "bad-one-speed",
+    "speed_rad_s,torque_Nm,fuel_g_s\n100,10,0.1\n100,20,0.2\n" + nul + tiny_curve);
   w(t, "bad-curve-not-covering",
-    tiny_fuel + nul + "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n100,50,-10\n150,60,-10\n");
+    tiny_fuel + nul +
+        "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n100,50,-10\n150,60,-10\n");
   w(t, "bad-curve-zero-torque",
-    tiny_fuel + nul + "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n100,0,-10\n200,60,-10\n");
+    tiny_fuel + nul +
+        "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n100,0,-10\n200,60,-10\n");
   w(t, "bad-curve-decreasing",
-    tiny_fuel + nul + "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n200,50,-10\n100,60,-10\n");
+    tiny_fuel + nul +
+        "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n200,50,-10\n100,60,-10\n");
   w(t, "bad-curve-nan-closed-throttle",
-    tiny_fuel + nul + "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n100,50,nan\n200,60,-10\n");
+    tiny_fuel + nul +
+        "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n100,50,nan\n200,60,-10\n");
   w(t, "bad-curve-one-row",
     tiny_fuel + nul + "speed_rad_s,max_torque_Nm,closed_throttle_torque_Nm\n100,50,-10\n");
 }
 
 void ModelSeeds(Writer& w) {
-  const fs::path dir = fs::temp_directory_path() / ("powerflex-seeds-" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("powerflex-seeds-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const AdpModelSet flex = MakeSet(Mode::kFlexible, 2, {8, 8});
   const AdpModelSet fixed = MakeSet(Mode::kFixed, 1, {});
@@ -245,7 +253,8 @@ void ModelSeeds(Writer& w) {
   w(t, "ok-flexible-2-steps.json", flex_json);
   w(t, "ok-fixed-affine.json", SaveSet(dir, fixed, pf::kConfigDigest));
   w(t, "ok-flexible-deep.json", SaveSet(dir, deep, pf::kConfigDigest));
-  w(t, "ok-no-model-digest.json", Edit(flex_json, [](nlohmann::json& j) { j.erase("model_digest"); }));
+  w(t, "ok-no-model-digest.json",
+    Edit(flex_json, [](nlohmann::json& j) { j.erase("model_digest"); }));
   w(t, "ok-no-optional-header.json", Edit(flex_json, [](nlohmann::json& j) {
       j.erase("model_digest");
       j.erase("clamp_nonnegative");
@@ -282,14 +291,16 @@ void ModelSeeds(Writer& w) {
   w(t, "ok-flexible-step-1.json", step_json);
   w(t, "ok-flexible-step-0.json", SaveStep(dir, flex, 0));
   w(t, "ok-fixed-step-0.json", SaveStep(dir, fixed, 0));
-  w(t, "bad-step-out-of-range.json", Edit(step_json, [](nlohmann::json& j) { j["model"]["step"] = 2; }));
+  w(t, "bad-step-out-of-range.json",
+    Edit(step_json, [](nlohmann::json& j) { j["model"]["step"] = 2; }));
   w(t, "bad-set-format.json",
     Edit(step_json, [](nlohmann::json& j) { j["format"] = "powerflex-model-set"; }));
   w(t, "bad-cycle-digest.json",
     Edit(step_json, [](nlohmann::json& j) { j["cycle_digest"] = std::string(64, 'f'); }));
   w(t, "bad-no-model.json", Edit(step_json, [](nlohmann::json& j) { j.erase("model"); }));
-  w(t, "bad-layer-sizes.json",
-    Edit(step_json, [](nlohmann::json& j) { j["model"]["layer_sizes"] = {1, 8, 8, 1}; }));
+  w(t, "bad-layer-sizes.json", Edit(step_json, [](nlohmann::json& j) {
+      j["model"]["layer_sizes"] = {1, 8, 8, 1};
+    }));
   w(t, "bad-log-scale.json", Edit(step_json, [](nlohmann::json& j) { j["log_scale_g"] = -1.0; }));
   fs::remove_all(dir);
 }

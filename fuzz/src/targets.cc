@@ -79,8 +79,7 @@ void CheckNet(const Mlp& net, Mode mode, const std::string& where) {
   Require(n.input_offset.allFinite() && n.input_scale.allFinite() &&
               (n.input_scale.array() != 0.0).all(),
           where + ": bad input normalisation");
-  Require(std::isfinite(n.output_offset) && std::isfinite(n.output_scale) &&
-              n.output_scale != 0.0,
+  Require(std::isfinite(n.output_offset) && std::isfinite(n.output_scale) && n.output_scale != 0.0,
           where + ": bad output normalisation");
 }
 
@@ -107,16 +106,25 @@ void EvaluateOnce(const AdpModelSet& set, int k) {
 
 }  // namespace
 
-io::CycleLoadOptions CycleOptionsFromBytes(unsigned char vehicle_byte, unsigned char resample_byte) {
+io::CycleLoadOptions CycleOptionsFromBytes(unsigned char vehicle_byte,
+                                           unsigned char resample_byte) {
   io::CycleLoadOptions options;
   const int v = vehicle_byte % 10;
   if (v >= 1 && v <= 7) options.vehicle = v - 1;
   if (v == 8) options.vehicle = -1;
   if (v == 9) options.vehicle = 1000000;
-  static const double kResample[] = {0.0,  1.0, 0.1, 0.5,
-                                     0.3,  2.5, 1e-3, 0.0,
-                                     -1.0, std::numeric_limits<double>::quiet_NaN(),
-                                     std::numeric_limits<double>::infinity(), 1e-300};
+  static const double kResample[] = {0.0,
+                                     1.0,
+                                     0.1,
+                                     0.5,
+                                     0.3,
+                                     2.5,
+                                     1e-3,
+                                     0.0,
+                                     -1.0,
+                                     std::numeric_limits<double>::quiet_NaN(),
+                                     std::numeric_limits<double>::infinity(),
+                                     1e-300};
   const int r = resample_byte % 12;
   if (r != 0) options.resample_dt_s = kResample[r];
   return options;
@@ -193,8 +201,7 @@ Result FuzzEngineDataCsv(std::string_view data) {
   const std::string_view curve =
       nul == std::string_view::npos ? std::string_view() : data.substr(nul + 1);
   return Run({kFuelMapSource, kMaxTorqueSource}, [&] {
-    const EngineMapData m =
-        io::ParseEngineMapData(fuel, kFuelMapSource, curve, kMaxTorqueSource);
+    const EngineMapData m = io::ParseEngineMapData(fuel, kFuelMapSource, curve, kMaxTorqueSource);
     // engine_data_loader.h / engine_map.h: a full rectangular grid on strictly increasing
     // axes, finite non-negative fuel, a strictly increasing full-load curve with torques > 0.
     Require(m.speed_rad_s.size() >= 2 && m.torque_Nm.size() >= 2, "grid smaller than 2 x 2");
@@ -262,10 +269,8 @@ Result FuzzModelStepJson(std::string_view data) {
 
 const std::vector<Target>& Targets() {
   static const std::vector<Target> kTargets = {
-      {"config_toml", &FuzzConfigToml, 8192},
-      {"drive_cycle_csv", &FuzzDriveCycleCsv, 4096},
-      {"engine_data_csv", &FuzzEngineDataCsv, 8192},
-      {"model_set_json", &FuzzModelSetJson, 16384},
+      {"config_toml", &FuzzConfigToml, 8192},        {"drive_cycle_csv", &FuzzDriveCycleCsv, 4096},
+      {"engine_data_csv", &FuzzEngineDataCsv, 8192}, {"model_set_json", &FuzzModelSetJson, 16384},
       {"model_step_json", &FuzzModelStepJson, 8192},
   };
   return kTargets;

@@ -209,7 +209,8 @@ class Fields {
 
   static std::int64_t IntegerIn(const nlohmann::json& v, const std::string& what,
                                 std::int64_t lo, std::int64_t hi) {
-    const std::string range = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+    const std::string range =
+        "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
     if (v.is_number_unsigned()) {
       if (v.get<std::uint64_t>() > static_cast<std::uint64_t>(hi)) {
         throw LoadError(what + " must be " + range);
@@ -335,7 +336,8 @@ StepModel ReadModel(const nlohmann::json& json, const std::string& where, const 
                     " values, layer_sizes need " + std::to_string(num_params));
   }
   out.net = Mlp(inputs, std::vector<int>(sizes.begin() + 1, sizes.end() - 1));
-  out.net.SetParams(Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size())));
+  out.net.SetParams(
+      Eigen::Map<const Eigen::VectorXd>(p.data(), static_cast<Eigen::Index>(p.size())));
 
   const std::vector<double> off = DoubleArray(m.Need("input_offset"), where + ".input_offset");
   const std::vector<double> sc = DoubleArray(m.Need("input_scale"), where + ".input_scale");

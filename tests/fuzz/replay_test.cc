@@ -61,7 +61,8 @@ Counts Replay(const Target& target, const std::vector<fs::path>& files) {
     }
     if (result.outcome == Outcome::kLoaded) {
       ++counts.loaded;
-      EXPECT_EQ(name.rfind("bad-", 0), std::string::npos) << file << " loaded, expected a LoadError";
+      EXPECT_EQ(name.rfind("bad-", 0), std::string::npos)
+          << file << " loaded, expected a LoadError";
     } else {
       ++counts.rejected;
       EXPECT_FALSE(result.message.empty()) << file;

@@ -191,13 +191,15 @@ TEST(FromMemoryTest, EngineTextGivesTheSameDataAsTheFiles) {
   const std::string fuel = DataPath("fc_prius_jpn_fuel_map.csv");
   const std::string curve = DataPath("fc_prius_jpn_max_torque.csv");
   const EngineMapData a = LoadEngineMapData(fuel, curve);
-  const EngineMapData b = ParseEngineMapData(ReadText(fuel), "mem/fuel", ReadText(curve), "mem/curve");
+  const EngineMapData b =
+      ParseEngineMapData(ReadText(fuel), "mem/fuel", ReadText(curve), "mem/curve");
   EXPECT_EQ(b.speed_rad_s, a.speed_rad_s);
   EXPECT_EQ(b.torque_Nm, a.torque_Nm);
   EXPECT_EQ(b.fuel_g_s, a.fuel_g_s);
   EXPECT_EQ(b.full_load_torque_Nm, a.full_load_torque_Nm);
-  EXPECT_THAT(LoadErrorMessage([&] { ParseEngineMapData(ReadText(fuel), "mem/fuel", "", "mem/curve"); }),
-              StartsWith("mem/curve: file is empty"));
+  EXPECT_THAT(
+      LoadErrorMessage([&] { ParseEngineMapData(ReadText(fuel), "mem/fuel", "", "mem/curve"); }),
+      StartsWith("mem/curve: file is empty"));
 }
 
 }  // namespace

@@ -48,12 +48,12 @@ extern const char* const kConfigDigest;
 extern const char* const kCycleDigest;
 
 /// The source names the targets pass to the parsers (they start every message).
-extern const char* const kConfigSource;      ///< "fuzz/config.toml"
-extern const char* const kCycleSource;       ///< "fuzz/cycle.csv" (cycle name "cycle")
-extern const char* const kFuelMapSource;     ///< "fuzz/fuel_map.csv"
-extern const char* const kMaxTorqueSource;   ///< "fuzz/max_torque.csv"
-extern const char* const kModelSetSource;    ///< "fuzz/model_set.json"
-extern const char* const kModelStepSource;   ///< "fuzz/phi_k.json"
+extern const char* const kConfigSource;     ///< "fuzz/config.toml"
+extern const char* const kCycleSource;      ///< "fuzz/cycle.csv" (cycle name "cycle")
+extern const char* const kFuelMapSource;    ///< "fuzz/fuel_map.csv"
+extern const char* const kMaxTorqueSource;  ///< "fuzz/max_torque.csv"
+extern const char* const kModelSetSource;   ///< "fuzz/model_set.json"
+extern const char* const kModelStepSource;  ///< "fuzz/phi_k.json"
 
 /// Byte 0 modulo 10: 0 no vehicle, 1..7 vehicle 0..6, 8 vehicle -1, 9 vehicle 1000000.
 /// Byte 1 modulo 12 indexes {unset, 1, 0.1, 0.5, 0.3, 2.5, 1e-3, 0, -1, NaN, +inf, 1e-300}.

@@ -12,7 +12,8 @@
 //                   "input_offset": [...], "input_scale": [...],
 //                   "output_offset": o, "output_scale": s,
 //                   "fit": { "iterations": i, "termination": "...", "train_rmse": r,
-//                            "holdout_rmse": r | null, "effective_params": g } }, ... ]   // k = 0 .. N-1
+//                            "holdout_rmse": r | null, "effective_params": g } },
+//                 ... ]                                           // k = 0 .. N-1
 //   }
 // phi_N is the terminal penalty psi and is not stored. A step file, "steps/phi_<k>.json", has
 // the same header fields with "format": "powerflex-model-step", no "model_digest", and one
@@ -58,11 +59,11 @@ AdpModelSet ParseModelSetJson(std::string_view text, const std::string& source_n
 /// One step file read back: the header of the set it belongs to and its one model.
 struct ModelStepFile {
   Mode mode = Mode::kFlexible;
-  int steps = 0;                   ///< N of the set, >= 1
+  int steps = 0;  ///< N of the set, >= 1
   bool clamp_nonnegative = true;
   double log_scale_g = 0.0;
-  int step = 0;                    ///< k, in [0, steps)
-  Mlp net{1, {}};                  ///< phi_k, inputs AdpModelSet::Inputs(mode)
+  int step = 0;    ///< k, in [0, steps)
+  Mlp net{1, {}};  ///< phi_k, inputs AdpModelSet::Inputs(mode)
   FitSummary fit;
 };
 
