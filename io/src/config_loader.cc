@@ -342,9 +342,106 @@ struct JsonWriter {
   }
 };
 
+// Throws a LoadError at the first byte >= 0x80 outside a TOML comment. The keys and values
+// of a powerflex config are ASCII, and toml++ 3.3.0 (Debian 12) reaches a
+// __builtin_unreachable() -- undefined behaviour -- when it classifies some non-ASCII code
+// points as whitespace or not (marzer/tomlplusplus#190, #295; found here by
+// fuzz/config_toml, reproducers in tests/fuzz/regressions/config_toml/). Comments are
+// consumed without that check, so non-ASCII stays allowed there. The scan tracks TOML's four
+// string forms so that '#' inside a string does not start a comment: a run of three or more
+// quotes opens or closes a multi-line string (TOML allows up to two quotes of content right
+// before the closing delimiter), "\\" escapes the next byte in basic strings, and single-line
+// strings end at a line break.
+void RejectNonAsciiOutsideComments(std::string_view text, const std::string& source) {
+  enum class State { kNormal, kComment, kBasic, kMultiBasic, kLiteral, kMultiLiteral };
+  State state = State::kNormal;
+  std::size_t line = 1;
+  std::size_t line_start = 0;
+  std::size_t i = text.substr(0, 3) == "\xEF\xBB\xBF" ? 3 : 0;  // a UTF-8 byte-order mark
+  auto run_of = [&](char quote) {
+    std::size_t n = 0;
+    while (i + n < text.size() && text[i + n] == quote) ++n;
+    return n;
+  };
+  while (i < text.size()) {
+    const char c = text[i];
+    if (static_cast<unsigned char>(c) >= 0x80 && state != State::kComment) {
+      throw LoadError(source + ":" + std::to_string(line) + ":" +
+                      std::to_string(i - line_start + 1) +
+                      ": non-ASCII character outside a comment (byte 0x" +
+                      "0123456789ABCDEF"[static_cast<unsigned char>(c) >> 4] +
+                      "0123456789ABCDEF"[static_cast<unsigned char>(c) & 0xF] +
+                      "); keys and values of a powerflex config are ASCII");
+    }
+    if (c == '\n') {
+      ++line;
+      line_start = i + 1;
+      if (state != State::kMultiBasic && state != State::kMultiLiteral) state = State::kNormal;
+      ++i;
+      continue;
+    }
+    switch (state) {
+      case State::kNormal:
+        if (c == '#') {
+          state = State::kComment;
+        } else if (c == '"' || c == '\'') {
+          const std::size_t n = run_of(c);
+          if (n >= 3) {
+            state = c == '"' ? State::kMultiBasic : State::kMultiLiteral;
+            i += 3;  // further quotes of the run are content
+            continue;
+          }
+          if (n == 1) state = c == '"' ? State::kBasic : State::kLiteral;
+          i += n;  // n == 2: an empty string
+          continue;
+        }
+        break;
+      case State::kComment:
+        break;
+      case State::kBasic:
+      case State::kMultiBasic:
+        if (c == '\\') {
+          // Skip the backslash and an escaped ASCII byte; a line break or a non-ASCII byte is
+          // left for the next iteration (line count, resp. the error).
+          ++i;
+          if (i < text.size() && text[i] != '\n' && static_cast<unsigned char>(text[i]) < 0x80) ++i;
+          continue;
+        }
+        if (c == '"') {
+          if (state == State::kBasic) {
+            state = State::kNormal;
+          } else {
+            const std::size_t n = run_of('"');
+            if (n >= 3) {
+              state = State::kNormal;
+              i += n;
+              continue;
+            }
+            i += n;
+            continue;
+          }
+        }
+        break;
+      case State::kLiteral:
+        if (c == '\'') state = State::kNormal;
+        break;
+      case State::kMultiLiteral:
+        if (c == '\'') {
+          const std::size_t n = run_of('\'');
+          if (n >= 3) state = State::kNormal;
+          i += n;
+          continue;
+        }
+        break;
+    }
+    ++i;
+  }
+}
+
 }  // namespace
 
 ProblemConfig ParseConfigToml(std::string_view text, const std::string& source_name) {
+  RejectNonAsciiOutsideComments(text, source_name);
   toml::table root;
   try {
     root = toml::parse(text, source_name);
