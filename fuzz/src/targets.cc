@@ -34,6 +34,11 @@ namespace {
 
 [[noreturn]] void Violated(const std::string& what) { throw InvariantViolation(what); }
 
+// Two overloads so that checks in loops over samples or parameters build no message unless
+// they fail (a string per sample made a 1e7-sample cycle time out).
+void Require(bool ok, const char* what) {
+  if (!ok) Violated(what);
+}
 void Require(bool ok, const std::string& what) {
   if (!ok) Violated(what);
 }
@@ -90,8 +95,9 @@ void CheckParamsAgainstJson(const Mlp& net, const nlohmann::json& model, const s
   Require(params.is_array() && params.size() == static_cast<std::size_t>(net.num_params()),
           where + ": parameter count differs from the file");
   for (std::size_t i = 0; i < params.size(); ++i) {
-    Require(params[i].get<double>() == net.params()(static_cast<Eigen::Index>(i)),
-            where + ": params[" + std::to_string(i) + "] differs from the file");
+    if (params[i].get<double>() != net.params()(static_cast<Eigen::Index>(i))) {
+      Violated(where + ": params[" + std::to_string(i) + "] differs from the file");
+    }
   }
 }
 

@@ -211,11 +211,11 @@ class Fields {
                                 std::int64_t lo, std::int64_t hi) {
     const std::string range =
         "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
-    if (v.is_number_unsigned()) {
-      if (v.get<std::uint64_t>() > static_cast<std::uint64_t>(hi)) {
-        throw LoadError(what + " must be " + range);
-      }
-      return static_cast<std::int64_t>(v.get<std::uint64_t>());
+    // nlohmann stores every non-negative integer as unsigned: compare as unsigned only when it
+    // does not fit the signed range (then it is above any hi).
+    constexpr auto kInt64Max = static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max());
+    if (v.is_number_unsigned() && v.get<std::uint64_t>() > kInt64Max) {
+      throw LoadError(what + " must be " + range);
     }
     if (!v.is_number_integer() || v.get<std::int64_t>() < lo || v.get<std::int64_t>() > hi) {
       throw LoadError(what + " must be " + range);

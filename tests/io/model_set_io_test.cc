@@ -156,6 +156,12 @@ TEST_F(ModelSetIoTest, NonIntegersAreRefusedNotConverted) {
             "FILE: models[0]: layer_sizes[1] must be an integer in [1, 4096]");
   EXPECT_EQ(ErrorForSetEdit([](nlohmann::json& j) { j["steps"] = 18446744073709551615ULL; }),
             "FILE: field 'steps' must be an integer in [1, 10000000]");
+  // nlohmann reads 0 as an unsigned integer; the lower bound still applies (the fuzzer found a
+  // step file with "steps": 0 that loaded).
+  EXPECT_EQ(ErrorForSetEdit([](nlohmann::json& j) { j["steps"] = 0; }),
+            "FILE: field 'steps' must be an integer in [1, 10000000]");
+  EXPECT_EQ(ErrorForSetEdit([](nlohmann::json& j) { j["models"][0]["fit"]["iterations"] = -1; }),
+            "FILE: models[0].fit: field 'iterations' must be an integer in [0, 2147483647]");
 }
 
 // Before, the network was allocated from layer_sizes before the parameter count was checked:
