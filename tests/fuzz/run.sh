@@ -13,7 +13,8 @@
 #   --no-build      use the executables already in DIR
 #
 # New inputs of a run go to DIR/fuzz-work/<target>/, logs to DIR/fuzz-logs/<target>.log, crash,
-# timeout and out-of-memory reproducers to DIR/fuzz-artifacts/<target>/. Exits 0 when no target
+# timeout and out-of-memory reproducers to DIR/fuzz-artifacts/<target>/ (those of the run
+# before are moved to DIR/fuzz-artifacts/<target>.previous/). Exits 0 when no target
 # found anything, 1 when one did (its artifacts are listed), 2 on bad usage, 77 (skip) when
 # clang++ or libFuzzer is not installed.
 set -euo pipefail
@@ -84,6 +85,11 @@ for t in "${TARGETS[@]}"; do
   work=$BUILD_DIR/fuzz-work/$t
   artifacts=$BUILD_DIR/fuzz-artifacts/$t
   log=$BUILD_DIR/fuzz-logs/$t.log
+  # Reproducers of an earlier run are kept one run longer, in <target>.previous/.
+  if [ -d "$artifacts" ] && [ -n "$(ls -A "$artifacts")" ]; then
+    rm -rf "$artifacts.previous"
+    mv "$artifacts" "$artifacts.previous"
+  fi
   mkdir -p "$work" "$artifacts" "$(dirname "$log")"
   seeds=("$ROOT/tests/fuzz/corpus/$t")
   [ -d "$ROOT/tests/fuzz/regressions/$t" ] && seeds+=("$ROOT/tests/fuzz/regressions/$t")
