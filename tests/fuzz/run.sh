@@ -34,7 +34,7 @@ while [ $# -gt 0 ]; do
     --target) TARGETS+=("${2:?--target needs a name}"); shift 2 ;;
     --merge) MERGE=1; shift ;;
     --no-build) BUILD=0; shift ;;
-    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
     *) echo "tests/fuzz/run.sh: unknown option $1" >&2; exit 2 ;;
   esac
 done
