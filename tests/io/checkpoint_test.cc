@@ -138,7 +138,7 @@ TEST_F(Checkpoint, ForeignCheckpointsAreRefused) {
   msg = test::LoadErrorMessage([&] { io::LoadModelStepJson(path_, "cfg", "other", 1, &back); });
   EXPECT_NE(msg.find("another drive cycle"), std::string::npos) << msg;
   msg = test::LoadErrorMessage([&] { io::LoadModelStepJson(path_, "cfg", "cyc", 2, &back); });
-  EXPECT_NE(msg.find("'step' must be 2"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("holds step 1, expected step 2"), std::string::npos) << msg;
   AdpModelSet fixed(Mode::kFixed, 3, true, 0.0);
   msg = test::LoadErrorMessage([&] { io::LoadModelStepJson(path_, "cfg", "cyc", 1, &fixed); });
   EXPECT_NE(msg.find("another job"), std::string::npos) << msg;

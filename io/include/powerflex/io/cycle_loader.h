@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "powerflex/core/drive_cycle.h"
 
@@ -17,7 +18,8 @@ struct CycleLoadOptions {
   /// Unset: the cycle keeps the file's own sample time (1 s for EPA cycles, 0.1 s for NGSIM).
   /// Set to d > 0 (s): the speeds are linearly interpolated onto t = t0 + k*d for every k with
   /// t <= t_end (t0, t_end: first and last time in the file); the tail shorter than d is
-  /// dropped. Resampling happens only when asked for explicitly.
+  /// dropped. Resampling happens only when asked for explicitly. At most 1e7 samples may
+  /// result (more is a LoadError).
   std::optional<double> resample_dt_s;
 };
 
@@ -29,5 +31,10 @@ struct CycleLoadOptions {
 /// endings and trailing blank lines are accepted. The name is the file stem, plus "#v<k>" for
 /// a platoon vehicle. Throws LoadError naming the file, the line and the problem.
 DriveCycle LoadDriveCycleCsv(const std::string& path, const CycleLoadOptions& options = {});
+
+/// LoadDriveCycleCsv on CSV text already in memory: `source_name` takes the place of the
+/// path (it starts every message and its stem is the cycle's name).
+DriveCycle ParseDriveCycleCsv(std::string_view text, const std::string& source_name,
+                              const CycleLoadOptions& options = {});
 
 }  // namespace powerflex::io
