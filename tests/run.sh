@@ -3,7 +3,8 @@
 # Installs missing Debian packages first (as root). Idempotent.
 #
 #   ./tests/run.sh              default suite
-#   ./tests/run.sh --long       also the long soak/scale tests (label "long")
+#   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood) and
+#                               the bounded fuzzing run (label "fuzz", ~4 min)
 #   BUILD_DIR=... ./tests/run.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,6 +27,8 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 
 CTEST_ARGS=(--test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600)
 if [ "$LONG" -eq 0 ]; then
-  CTEST_ARGS+=(-LE long)
+  # long: soak/scale and the flaky-by-Fast-DDS hostile flood; fuzz: the bounded libFuzzer run
+  # (its corpus replay is in the default run, label io).
+  CTEST_ARGS+=(-LE "long|fuzz")
 fi
 ctest "${CTEST_ARGS[@]}"

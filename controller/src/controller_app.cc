@@ -41,7 +41,7 @@ class Session {
                                   "' must be 1-64 characters of [A-Za-z0-9._-]");
     }
     dds::NodeOptions no = opt_.node;
-    no.name = "controller-" + opt_.job_id;
+    no.name = "powerflex-controller";  // sent in clear in discovery: no job id
     node_ = std::make_unique<dds::Node>(no);
     job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
     reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);

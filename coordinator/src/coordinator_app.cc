@@ -128,7 +128,8 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   log->info("reachable sets R({})..R(0) computed in {:.1f} s", n, Since(t0));
 
   dds::NodeOptions node_options = opt.node;
-  node_options.name = "coordinator-" + opt.job_id;
+  // The participant name goes out unencrypted in discovery even with DDS Security: no job id.
+  node_options.name = "powerflex-coordinator";
   dds::Node node(node_options);
   auto job_writer = node.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
   auto reach_writer = node.MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);

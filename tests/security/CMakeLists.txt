@@ -10,5 +10,6 @@ foreach(case pki job unauthenticated permissions capture)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/security_test.sh
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})
   set_tests_properties(security_${case} PROPERTIES
-                       LABELS "integration;security" TIMEOUT 300 SKIP_RETURN_CODE 77)
+                       LABELS "integration;security" TIMEOUT 300 SKIP_RETURN_CODE 77
+                       RESOURCE_LOCK dds_processes)
 endforeach()

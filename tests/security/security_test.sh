@@ -30,8 +30,8 @@
 #                          model_set.json. The weights must be absent from the secured capture.
 #                          The topic names may occur there only inside "<topic>...</topic>" (the
 #                          permissions documents, which the PKI-DH handshake sends in clear) and
-#                          the job id only in the participant names "coordinator-<job>" and
-#                          "controller-<job>" (SPDP is never encrypted); anywhere else is a leak.
+#                          the job id nowhere (the participant names, which SPDP never
+#                          encrypts, carry the role only).
 #                          The unsecured capture must hold every marker outside those contexts
 #                          (proof that the search finds them when they are sent), and the secured
 #                          one at least 100 protected (SRTPS) RTPS messages with at least half the
@@ -359,16 +359,15 @@ import json, re, struct, sys
 model_set, secure, plain, prefix, job = sys.argv[1:]
 # label -> (pattern, allowed context). An occurrence inside its allowed context is the known,
 # documented exposure of DDS Security (README): a permissions document, which the PKI-DH
-# handshake sends unencrypted, lists the topic names; the participant name, which SPDP sends
-# unencrypted, is "<role>-<job id>" for the coordinator and the controller. Anything else is a
-# leak. Names must not be followed by a name character ("P/job" vs "P/job_progress").
+# handshake sends unencrypted, lists the topic names. The participant names, which SPDP sends
+# unencrypted, are the roles only ("powerflex-coordinator", "powerflex-controller",
+# "worker-<id>"), so the job id must not appear at all. Anything else is a leak. Names must not be followed by a name character ("P/job" vs "P/job_progress").
 markers = {}
 for t in ("job", "reach", "task", "result", "model", "worker_status", "job_progress"):
     name = re.escape((prefix + "/" + t).encode())
     markers[prefix + "/" + t] = (name + rb"(?![A-Za-z0-9_.-])", rb"<topic>" + name + rb"</topic>")
 jid = re.escape(job.encode())
-markers["job id " + job] = (jid + rb"(?![A-Za-z0-9_.-])",
-                            rb"(?:coordinator|controller)-" + jid + rb"(?![A-Za-z0-9_.-])")
+markers["job id " + job] = (jid + rb"(?![A-Za-z0-9_.-])", None)  # participant names hold none
 # Doubles whose 8 bytes hold at least 7 distinct values: a weight like 2^-600 is mostly zero
 # bytes and turns up by chance in any capture. The largest weights first, then the output
 # offset and scale (also model data) when the weights are not specific enough.
