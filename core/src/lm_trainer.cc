@@ -27,16 +27,16 @@ bool Fail(std::string* error, const std::string& field, const std::string& value
   return false;
 }
 
-// Lower triangle of J^T J (the strict upper triangle is left zero) by Eigen's symmetric
-// rank-n update (a blocked, register-tiled SYRK; EIGEN_DONT_PARALLELIZE keeps it serial).
-// Its summation order depends on the blocking Eigen derives from the cache sizes it detects,
-// so like the Cholesky below it is deterministic on one machine, not across machines.
-// Measured (bench/): several times faster than one column dot product per entry at n = 900,
-// P = 113.
+// Lower triangle of J^T J (the strict upper triangle is left zero), one column dot product
+// per entry: serial, with a summation order fixed by the build alone (a blocked product's
+// order would depend on the cache sizes detected at run time), and for these shapes (P a
+// few hundred, n a few thousand) faster than Eigen's symmetric rank update.
 void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram) {
+  const Eigen::Index P = J.cols();
   gram->setZero();
-  gram->selfadjointView<Eigen::Lower>().rankUpdate(J.transpose());
-  gram->triangularView<Eigen::StrictlyUpper>().setZero();
+  for (Eigen::Index j = 0; j < P; ++j) {
+    for (Eigen::Index i = j; i < P; ++i) (*gram)(i, j) = J.col(i).dot(J.col(j));
+  }
 }
 
 // gamma = P - 2 alpha tr(H^-1) with H = 2 beta J^T J + 2 alpha I (lower triangle of J^T J in

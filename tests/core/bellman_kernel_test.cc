@@ -175,7 +175,9 @@ TEST(BellmanKernelTest, FloatKernelWithinToleranceOfDouble) {
         Eigen::VectorXd f(X.cols()), d(X.cols());
         std::vector<Input> uf, ud;
         std::vector<TargetStatus> sf, sd;
-        ComputeBellmanTargets(t.model, t.reach, mode, k, X, &t.set, 2, f, &uf, &sf);
+        BellmanKernelOptions fast;
+        fast.precision = KernelPrecision::kFloat;
+        ComputeBellmanTargetsWith(fast, t.model, t.reach, mode, k, X, &t.set, 2, f, &uf, &sf);
         internal::ComputeBellmanTargetsReference(t.model, t.reach, mode, k, X, &t.set, 2, d, &ud,
                                                  &sd);
         const double tol = 1e-4 * std::abs(t.set.net(k + 1).normalization().output_scale);
@@ -215,10 +217,15 @@ TEST(BellmanKernelTest, IndependentOfThreadsAndChunking) {
   Eigen::VectorXd ref(X.cols());
   std::vector<Input> uref;
   std::vector<TargetStatus> sref;
-  ComputeBellmanTargets(t.model, t.reach, Mode::kFlexible, k, X, &t.set, 1, ref, &uref, &sref);
+  for (KernelPrecision p : {KernelPrecision::kFloat, KernelPrecision::kDouble}) {
+  BellmanKernelOptions first;
+  first.precision = p;
+  ComputeBellmanTargetsWith(first, t.model, t.reach, Mode::kFlexible, k, X, &t.set, 1, ref, &uref,
+                            &sref);
   for (int threads : {1, 2}) {
     for (int chunk : {1, 3, 4, 17}) {
       BellmanKernelOptions o;
+      o.precision = p;
       o.chunk_samples = chunk;
       Eigen::VectorXd got(X.cols());
       std::vector<Input> u;
@@ -236,8 +243,10 @@ TEST(BellmanKernelTest, IndependentOfThreadsAndChunking) {
   Eigen::VectorXd one(1);
   std::vector<Input> u1;
   std::vector<TargetStatus> s1;
-  ComputeBellmanTargets(t.model, t.reach, Mode::kFlexible, k, X.col(7), &t.set, 1, one, &u1, &s1);
+  ComputeBellmanTargetsWith(first, t.model, t.reach, Mode::kFlexible, k, X.col(7), &t.set, 1, one,
+                            &u1, &s1);
   EXPECT_EQ(one(0), ref(7));
+  }
 }
 
 }  // namespace

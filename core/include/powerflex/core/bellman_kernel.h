@@ -29,13 +29,16 @@ namespace powerflex {
 
 /// Arithmetic of phi_{k+1} inside the kernel.
 enum class KernelPrecision {
-  kFloat,   ///< single precision SIMD network with fast tanh (the default)
-  kDouble,  ///< the double reference network (AdpModelSet::Evaluate)
+  kFloat,   ///< single precision SIMD network with fast tanh (measured in bench/)
+  kDouble,  ///< the double reference network (AdpModelSet::Evaluate); the default
 };
 
 /// Options of the Bellman-target kernel.
 struct BellmanKernelOptions {
-  KernelPrecision precision = KernelPrecision::kFloat;
+  /// Double by default: float changes the trained models (targets move by up to 1.3e-4 g,
+  /// which 30 chained fits turn into a +2 % Fuel_comp change on UDDS 190-220 s), so it stays
+  /// opt-in until issue 7 decides it with the experiment re-measured (docs/performance.md).
+  KernelPrecision precision = KernelPrecision::kDouble;
   /// Samples whose candidates are evaluated as one batch; [1, 64]. Affects speed only.
   int chunk_samples = 4;
 };
