@@ -3,7 +3,8 @@
 # to the undisturbed in-process run (model_digest) whatever is killed, and when.
 #
 #   faults_test.sh BUILD_DIR SOURCE_DIR CASE [SEED]
-#   CASE: worker_kill          SIGKILL one of two workers at a random step; a third joins mid-job
+#   CASE: worker_kill          SIGKILL one of two workers at a random step and pause the other; a
+#                              third joins mid-job and must finish steps alone
 #         workers_gone         SIGKILL every worker; the coordinator waits, saying so, and goes on
 #                              when one comes back
 #         coordinator_restart  SIGKILL the coordinator twice at random steps and restart it on the
@@ -57,13 +58,26 @@ kill_at() {  # kill_at ROWS PID: SIGKILL PID once ROWS steps are finished, plus 
 case "$CASE" in
   worker_kill)
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"; W1=$LAST_PID
-    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"; W2=$LAST_PID
     start coordinator "${CO[@]}"
+    # Discovery can miss an announcement (FASTDDS_NOTES.md): both must be in the job before one
+    # is killed, or the kill tests nothing.
+    wait_for_log "$TMP/coordinator.log" "worker w1 joined" 60
+    wait_for_log "$TMP/coordinator.log" "worker w2 joined" 60
     AT=$(( 2 + RANDOM % 14 ))
     kill_at "$AT" "$W1"
-    echo "killed w1 after $AT steps"
+    # w2 is paused (SIGSTOP) until w3 has joined and finished work: otherwise w2 alone may finish
+    # the job before w3 is discovered, and "a worker joining mid-job gets work" is not tested. A
+    # pause longer than the lease also makes w2 lost, and then found again, when it goes on.
+    pkill -STOP -P "$W2"
+    echo "killed w1 and paused w2 after $AT steps"
     start worker-3 "$WORKER" --id w3 --threads 1 "${NET[@]}"; W3=$LAST_PID
     wait_for_log "$TMP/coordinator.log" "worker w1 lost" 30
+    wait_for_log "$TMP/coordinator.log" "worker w3 joined" 60
+    # Two more finished steps: with w1 dead and w2 paused, only w3 can have done their tasks.
+    wait_for_fits "$TMP/job/fits.csv" "$(( $(fits_rows "$TMP/job/fits.csv") + 2 ))" 120
+    pkill -CONT -P "$W2"
+    echo "w3 joined and finished steps alone; w2 resumed"
     wait_for_file "$TMP/job/summary.json" 240
     [ "$(fits_rows "$TMP/job/fits.csv")" -eq "$N" ] || fail "fits.csv has $(fits_rows "$TMP/job/fits.csv") rows"
     grep -q "worker w3 joined" "$TMP/coordinator.log" || fail "w3 never joined"

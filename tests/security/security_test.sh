@@ -84,6 +84,12 @@ wait_for_file() {  # wait_for_file PATH SECONDS
 }
 json() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }
 start() { local name=$1; shift; timeout 200 "$@" > "$TMP/$name.log" 2>&1 & PIDS+=("$!"); }
+# start_probe NAME ARGS...: the probe's own lines (stdout) apart from Fast DDS's log (stderr), which
+# comes from another thread and would otherwise land in the middle of them.
+start_probe() {
+  local name=$1; shift
+  timeout 200 "$PROBE" "$@" > "$TMP/$name.log" 2> "$TMP/$name.stderr.log" & PIDS+=("$!")
+}
 # forget PID...: drop them from PIDS (they have ended; cleanup must not signal a reused pid).
 forget() {
   local keep=() p q
@@ -244,7 +250,7 @@ PY
     # The intruders come first, so they are there for the whole job.
     start intruder "$WORKER" --id intruder --threads 1 "${NET[@]}" --qos "$PLAIN_QOS"
     intruder=${PIDS[-1]}
-    start probe-model "$PROBE" --qos "$PLAIN_QOS" "${NET[@]}" --topic model read --wait 150 \
+    start_probe probe-model --qos "$PLAIN_QOS" "${NET[@]}" --topic model read --wait 150 \
       --count 1
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}" --qos "$TMP/pki/worker.xml"
     # All three up, then two announcement periods (1 s each) for discovery, before the job.
@@ -285,11 +291,11 @@ PY
     probe() {  # probe LOG ARGS...: runs the probe in the foreground, returns its exit code
       local log=$1; shift
       local rc=0
-      timeout 60 "$PROBE" "${P[@]}" "$@" > "$TMP/$log.log" 2>&1 || rc=$?
+      timeout 60 "$PROBE" "${P[@]}" "$@" > "$TMP/$log.log" 2> "$TMP/$log.stderr.log" || rc=$?
       echo $rc
     }
     # Positive control: the coordinator identity publishes a model, a secured controller reads it.
-    start ctl-reads-model "$PROBE" "${P[@]}" --qos "$TMP/pki/controller.xml" --topic model read \
+    start_probe ctl-reads-model "${P[@]}" --qos "$TMP/pki/controller.xml" --topic model read \
       --wait 40 --count 1
     reader=${PIDS[-1]}
     rc=$(probe coord-writes-model --qos "$TMP/pki/coordinator.xml" --topic model write --wait 30)
@@ -299,7 +305,7 @@ PY
     expect 0 "samples: 1" ctl-reads-model "$rc"
     echo "coordinator identity: model writer created, matched by the secured controller, delivered"
     # A worker identity publishes results (matched by a coordinator-identity reader) ...
-    start coord-reads-result "$PROBE" "${P[@]}" --qos "$TMP/pki/coordinator.xml" --topic result \
+    start_probe coord-reads-result "${P[@]}" --qos "$TMP/pki/coordinator.xml" --topic result \
       read --wait 40 --count 1
     reader=${PIDS[-1]}
     rc=$(probe worker-writes-result --qos "$TMP/pki/worker.xml" --topic result write --wait 30)
