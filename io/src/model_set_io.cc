@@ -146,31 +146,45 @@ void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
   WriteAtomically(path, j);
 }
 
+namespace {
+
+// What both hashes below cover of the set's options: mode, horizon and target transform.
+void HashSetOptions(const AdpModelSet& set, Sha256* h) {
+  h->Update(std::string_view(ToString(set.mode())));
+  h->Update(static_cast<std::int64_t>(set.steps()));
+  h->Update(static_cast<std::int64_t>(set.clamp_nonnegative() ? 1 : 0));
+  h->Update(set.log_scale_g());
+}
+
+// One network: layer sizes, parameters (preceded by their count when count_params, as the model
+// digest has always done; step checksums never did) and normalisation.
+void HashNet(const Mlp& net, bool count_params, Sha256* h) {
+  h->Update(static_cast<std::int64_t>(net.layer_sizes().size()));
+  for (int s : net.layer_sizes()) h->Update(static_cast<std::int64_t>(s));
+  const Eigen::VectorXd& p = net.params();
+  if (count_params) h->Update(static_cast<std::int64_t>(p.size()));
+  for (Eigen::Index i = 0; i < p.size(); ++i) h->Update(p(i));
+  const MlpNormalization& n = net.normalization();
+  for (Eigen::Index i = 0; i < net.inputs(); ++i) {
+    h->Update(n.input_offset.size() > i ? n.input_offset(i) : 0.0);
+    h->Update(n.input_scale.size() > i ? n.input_scale(i) : 1.0);
+  }
+  h->Update(n.output_offset);
+  h->Update(n.output_scale);
+}
+
+}  // namespace
+
 std::string ModelSetDigest(const AdpModelSet& set) {
   Sha256 h;
-  h.Update(std::string_view(ToString(set.mode())));
-  h.Update(static_cast<std::int64_t>(set.steps()));
-  h.Update(static_cast<std::int64_t>(set.clamp_nonnegative() ? 1 : 0));
-  h.Update(set.log_scale_g());
+  HashSetOptions(set, &h);
   for (int k = 0; k < set.steps(); ++k) {
     h.Update(static_cast<std::int64_t>(k));
     if (!set.Has(k)) {
       h.Update(static_cast<std::int64_t>(-1));
       continue;
     }
-    const Mlp& net = set.net(k);
-    h.Update(static_cast<std::int64_t>(net.layer_sizes().size()));
-    for (int s : net.layer_sizes()) h.Update(static_cast<std::int64_t>(s));
-    const Eigen::VectorXd& p = net.params();
-    h.Update(static_cast<std::int64_t>(p.size()));
-    for (Eigen::Index i = 0; i < p.size(); ++i) h.Update(p(i));
-    const MlpNormalization& n = net.normalization();
-    for (Eigen::Index i = 0; i < net.inputs(); ++i) {
-      h.Update(n.input_offset.size() > i ? n.input_offset(i) : 0.0);
-      h.Update(n.input_scale.size() > i ? n.input_scale(i) : 1.0);
-    }
-    h.Update(n.output_offset);
-    h.Update(n.output_scale);
+    HashNet(set.net(k), /*count_params=*/true, &h);
   }
   return h.HexDigest();
 }
@@ -480,23 +494,9 @@ std::string StepChecksum(const AdpModelSet& set, int k) {
   if (!set.Has(k)) throw std::invalid_argument("StepChecksum: step " + std::to_string(k) + " is not trained");
   Sha256 h;
   h.Update(std::string_view("powerflex-model-step"));
-  h.Update(std::string_view(ToString(set.mode())));
-  h.Update(static_cast<std::int64_t>(set.steps()));
-  h.Update(static_cast<std::int64_t>(set.clamp_nonnegative() ? 1 : 0));
-  h.Update(set.log_scale_g());
+  HashSetOptions(set, &h);
   h.Update(static_cast<std::int64_t>(k));
-  const Mlp& net = set.net(k);
-  h.Update(static_cast<std::int64_t>(net.layer_sizes().size()));
-  for (int s : net.layer_sizes()) h.Update(static_cast<std::int64_t>(s));
-  const Eigen::VectorXd& p = net.params();
-  for (Eigen::Index i = 0; i < p.size(); ++i) h.Update(p(i));
-  const MlpNormalization& n = net.normalization();
-  for (Eigen::Index i = 0; i < net.inputs(); ++i) {
-    h.Update(n.input_offset.size() > i ? n.input_offset(i) : 0.0);
-    h.Update(n.input_scale.size() > i ? n.input_scale(i) : 1.0);
-  }
-  h.Update(n.output_offset);
-  h.Update(n.output_scale);
+  HashNet(set.net(k), /*count_params=*/false, &h);
   const FitSummary& f = set.fit(k);
   h.Update(static_cast<std::int64_t>(f.iterations));
   h.Update(std::string_view(ToString(f.termination)));

@@ -15,6 +15,13 @@ PIDS=()
 cleanup() {
   local rc=$?
   pf_stop_pids "${PIDS[@]}"
+  # A sanitizer report of any process fails the test, even of one whose exit code is not checked
+  # (a worker that died of it is survived by design). UBSan next to ASan ignores log_path, so its
+  # reports are in the process logs.
+  if grep -l -E "runtime error: |==[0-9]+==ERROR: " "$TMP"/*.log 2>/dev/null; then
+    echo "FAIL: sanitizer report in the logs above"
+    [ $rc -eq 0 ] && rc=1
+  fi
   if [ $rc -ne 0 ] && [ $rc -ne 77 ] || [ -n "${KEEP_TMP:-}" ]; then
     echo "---- logs ($TMP) ----"
     tail -n 25 "$TMP"/*.log 2>/dev/null || true
