@@ -75,3 +75,9 @@ if(POWERFLEX_BUILD_BENCH)
     add_subdirectory(bench)
   endif()
 endif()
+
+# Installation: the binaries, the library headers (core, io, the generated idl types), the
+# IDL, the Fast DDS profiles, the bundled data and a CMake package config, so that another
+# project can `find_package(powerflex CONFIG REQUIRED)` and link powerflex::core, powerflex::io
+# and (component idl) powerflex::idl. See cmake/PowerflexInstall.cmake.
+include(PowerflexInstall)

@@ -4,6 +4,7 @@
 //       [--resample-dt S] [--mode fixed|flexible] [--job ID] --job-dir DIR [--domain D]
 //       [--prefix P] [--qos FILE] [--task-size N] [--model-version V] [--exit-when-done]
 //       [--max-samples-per-step N] [--max-tasks-per-step N] [--max-params N] [--max-steps N]
+//       [--health-file PATH] [--quiet] [--json] [--log-level L] [--options FILE]
 //
 // Restarted on the same --job-dir, it resumes from the checkpoints steps/phi_k.json.
 //
@@ -11,8 +12,11 @@
 
 #include <CLI/CLI.hpp>
 
-#include "powerflex/dds/cli.h"
 #include <iostream>
+
+#include "powerflex/app/cli_common.h"
+#include "powerflex/dds/cli.h"
+#include "powerflex/dds/health.h"
 
 #include "powerflex/app/solve.h"
 #include "powerflex/coordinator/coordinator_app.h"
@@ -37,7 +41,9 @@ int main(int argc, char** argv) {
   cli.add_option("--resample-dt", resample, "Resample the cycle to this step, s");
   cli.add_option("--mode", mode, "Demand mode")->check(CLI::IsMember({"fixed", "flexible"}))->capture_default_str();
   cli.add_option("--job", o.job_id, "Job id (default: <cycle>-<mode>)");
-  cli.add_option("--job-dir", o.job_dir, "Job directory")->required();
+  cli.add_option("--job-dir,--out", o.job_dir,
+                 "Job directory (checkpoints, summary.json, model_set.json, fits.csv)")
+      ->required();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--data-dir", data_dir, "Directory of the engine data (default: bundled)");
   cli.add_option("--threads", o.threads, "Threads for R(k) and the fits")->check(CLI::Range(1, 256))->capture_default_str();
@@ -55,12 +61,13 @@ int main(int argc, char** argv) {
                  "Refuse a job whose networks have more parameters")->capture_default_str();
   cli.add_option("--max-steps", o.limits.max_steps, "Refuse a job with more steps")->capture_default_str();
   cli.add_flag("--exit-when-done", o.exit_when_done, "Exit after writing the job directory");
-  cli.add_flag("--quiet", o.quiet, "No progress lines");
-  try {
-    cli.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return cli.exit(e) == 0 ? 0 : 2;
-  }
+  powerflex::dds::ProcessOptions p;
+  powerflex::dds::AddProcessOptions(cli, &p);
+  cli.footer(app::ExitCodesFooter());
+  if (const int rc = app::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
+  o.log_level = p.EffectiveLogLevel(o.log_level);
+  app::Reporter reporter(p.output.Mode(), "coordinator");
+  o.reporter = &reporter;
   try {
     o.config = config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(config_path);
     io::CycleLoadOptions copt;
@@ -92,16 +99,18 @@ int main(int argc, char** argv) {
       }
       o.job_id = clean.substr(0, 64);
     }
+    powerflex::dds::HealthFile health(p.health_file, "coordinator", o.job_id);
+    o.health = &health;
     powerflex::dds::InstallSignalHandlers();
-    return coordinator::RunCoordinator(o);
+    return coordinator::RunCoordinator(o);  // ~HealthFile writes "stopped"
   } catch (const io::LoadError& e) {
-    std::cerr << "powerflex-coordinator: " << e.what() << "\n";
-    return 2;
+    reporter.Error("powerflex-coordinator", e.what(), app::kExitUsage);
+    return app::kExitUsage;
   } catch (const std::invalid_argument& e) {
-    std::cerr << "powerflex-coordinator: " << e.what() << "\n";
-    return 2;
+    reporter.Error("powerflex-coordinator", e.what(), app::kExitUsage);
+    return app::kExitUsage;
   } catch (const std::exception& e) {
-    std::cerr << "powerflex-coordinator: " << e.what() << "\n";
-    return 1;
+    reporter.Error("powerflex-coordinator", e.what(), app::kExitFailure);
+    return app::kExitFailure;
   }
 }

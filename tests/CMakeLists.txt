@@ -26,6 +26,7 @@ powerflex_add_test_dir(io powerflex::io)
 powerflex_add_test_dir(app powerflex::app)
 if(POWERFLEX_BUILD_SERVICE)
   powerflex_add_test_dir(idl powerflex::idl)
+  powerflex_add_test_dir(dds powerflex::dds)
 endif()
 
 # Real processes over Fast DDS (isolated by domain id and topic prefix from the process id).
@@ -64,6 +65,14 @@ if(POWERFLEX_BUILD_SERVICE)
   # the default run and reported; DDS Security (deploy/security) keeps such a peer out.
   set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults;long" TIMEOUT 400
                        RESOURCE_LOCK dds_processes)
+  # The command lines of the three processes: health files, options files, --json/--quiet.
+  foreach(case health options output)
+    add_test(NAME cli_${case}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/cli_test.sh
+                     ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})
+    set_tests_properties(cli_${case} PROPERTIES LABELS integration TIMEOUT 400
+                         RESOURCE_LOCK dds_processes)
+  endforeach()
   # DDS Security as a deployment option (deploy/security): security_test.sh and its probe.
   add_subdirectory(security)
 endif()
@@ -82,6 +91,17 @@ if(POWERFLEX_DEBIAN_PYTHON3)
                    $<TARGET_FILE:powerflex> ${PROJECT_SOURCE_DIR})
   set_tests_properties(deploy_qos_generated_up_to_date deploy_files deploy_plot
                        PROPERTIES LABELS deploy TIMEOUT 300)
+endif()
+# cmake --install into a temporary prefix and a tiny consumer built against it.
+add_test(NAME deploy_install_consumer
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/install_test.sh ${PROJECT_BINARY_DIR}
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(deploy_install_consumer PROPERTIES LABELS deploy TIMEOUT 300)
+if(POWERFLEX_BUILD_SERVICE)
+  add_test(NAME deploy_install_consumer_idl
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/install_test.sh ${PROJECT_BINARY_DIR}
+                   ${PROJECT_SOURCE_DIR} idl)
+  set_tests_properties(deploy_install_consumer_idl PROPERTIES LABELS deploy TIMEOUT 300)
 endif()
 if(POWERFLEX_BUILD_SERVICE)
   # One process per profiles file: Fast DDS refuses a second file with the same profile names.

@@ -4,7 +4,7 @@ file(GLOB POWERFLEX_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/ap
 add_library(powerflex_app ${POWERFLEX_APP_SOURCES})
 add_library(powerflex::app ALIAS powerflex_app)
 target_include_directories(powerflex_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/app/include)
-target_link_libraries(powerflex_app PUBLIC powerflex::core powerflex::io)
+target_link_libraries(powerflex_app PUBLIC powerflex::core powerflex::io CLI11::CLI11)
 powerflex_set_warnings(powerflex_app)
 
 add_executable(powerflex powerflex/main.cc)

@@ -1,6 +1,7 @@
 // powerflex-worker: computes Bellman targets for a coordinator over DDS.
 //
 //   powerflex-worker --id ID [--threads N] [--domain D] [--prefix P] [--qos FILE] [--job JOB]
+//       [--health-file PATH] [--quiet] [--json] [--log-level L] [--options FILE]
 //
 // Exit codes: 0 stopped by SIGINT/SIGTERM, 2 bad options, 1 a failure (message on stderr).
 
@@ -8,12 +9,16 @@
 
 #include <CLI/CLI.hpp>
 
-#include "powerflex/dds/cli.h"
 #include <iostream>
+
+#include "powerflex/app/cli_common.h"
+#include "powerflex/dds/cli.h"
+#include "powerflex/dds/health.h"
 
 #include "powerflex/worker/worker_app.h"
 
 int main(int argc, char** argv) {
+  namespace app = powerflex::app;
   powerflex::worker::WorkerOptions o;
   o.worker_id = "w" + std::to_string(getpid());
   CLI::App cli{"powerflex-worker: Bellman targets for the powerflex coordinator"};
@@ -22,21 +27,25 @@ int main(int argc, char** argv) {
   cli.add_option("--threads", o.threads, "OpenMP threads")->check(CLI::Range(1, 256))->capture_default_str();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--job", o.job_id, "Serve only this job id");
+  powerflex::dds::ProcessOptions p;
+  powerflex::dds::AddProcessOptions(cli, &p);
+  cli.footer(app::ExitCodesFooter(" (0 also when stopped by SIGINT/SIGTERM)"));
+  if (const int rc = app::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
+  o.log_level = p.EffectiveLogLevel(o.log_level);
+  app::Reporter reporter(p.output.Mode(), "worker");
+  o.reporter = &reporter;
   try {
-    cli.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return cli.exit(e) == 0 ? 0 : 2;
-  }
-  try {
+    powerflex::dds::HealthFile health(p.health_file, "worker", o.worker_id);
+    o.health = &health;
     powerflex::dds::InstallSignalHandlers();
-    powerflex::worker::WorkerApp app(o);
-    app.Run();
-    return 0;
+    powerflex::worker::WorkerApp worker(o);
+    worker.Run();
+    return app::kExitOk;  // ~HealthFile writes "stopped"
   } catch (const std::invalid_argument& e) {
-    std::cerr << "powerflex-worker: " << e.what() << "\n";
-    return 2;
+    reporter.Error("powerflex-worker", e.what(), app::kExitUsage);
+    return app::kExitUsage;
   } catch (const std::exception& e) {
-    std::cerr << "powerflex-worker: " << e.what() << "\n";
-    return 1;
+    reporter.Error("powerflex-worker", e.what(), app::kExitFailure);
+    return app::kExitFailure;
   }
 }

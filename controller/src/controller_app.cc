@@ -1,5 +1,6 @@
 #include "powerflex/controller/controller_app.h"
 
+#include <algorithm>
 #include <chrono>
 #include <iostream>
 #include <map>
@@ -35,7 +36,12 @@ struct VersionSet {
 class Session {
  public:
   explicit Session(const ControllerOptions& o)
-      : opt_(o), log_(dds::MakeLogger("controller", o.job_id, o.log_level)), drops_(log_) {
+      : opt_(o),
+        log_(dds::MakeLogger("controller", o.job_id, o.log_level)),
+        drops_(log_),
+        no_output_(app::OutputMode::kQuiet, "controller"),
+        rep_(o.reporter != nullptr ? *o.reporter : no_output_) {
+    rep_.set_plain_sink([log = log_](const std::string& line) { log->info("{}", line); });
     if (!idl::IsValidId(opt_.job_id)) {
       throw std::invalid_argument("--job '" + opt_.job_id +
                                   "' must be 1-64 characters of [A-Za-z0-9._-]");
@@ -53,27 +59,30 @@ class Session {
     log_->info("waiting for job {} on domain {}, prefix '{}'", opt_.job_id, opt_.node.domain_id,
                opt_.node.topic_prefix);
     // Phase 1: every step's model of some version, and every reachable set.
-    auto last_note = Clock::now();
+    Health("waiting_for_models", false);
     while (!Ready()) {
-      if (dds::Stopping()) return 130;
+      if (dds::Stopping()) return Stopped();
       if (opt_.wait_timeout_s > 0.0 && Since(t0) > opt_.wait_timeout_s) {
         log_->error("timed out after {:.0f} s waiting for the models of job {}", Since(t0), opt_.job_id);
+        rep_.Event("error", {{"exit_code", 1}, {"message", "timed out waiting for the models"}});
         return 1;
       }
       node_->Wait(std::chrono::milliseconds(100));
       Poll();
-      if (Since(last_note) > 5.0) {
-        last_note = Clock::now();
-        log_->info("waiting: job {}, {} reachable sets, best version {} with {} of {} models",
-                   job_ ? "known" : "not yet announced", reach_count_, best_version_,
-                   best_version_ ? versions_[best_version_].count : 0, steps_);
-      }
+      Beat();
+      int best_count = 0;
+      for (const auto& [version, vs] : versions_) best_count = std::max(best_count, vs.count);
+      rep_.Progress(app::ProgressEvent{
+          "waiting_for_models", best_count, std::max(steps_, 0),
+          std::string(job_ ? "job known" : "job not yet announced") + ", " +
+              std::to_string(reach_count_) + " reachable sets"});
     }
     // Phase 2: Algorithm 2, stepping the plant; newer complete versions swap in between
     // decisions.
     std::uint64_t active_version = best_version_;
     std::shared_ptr<AdpModelSet> active = Snapshot(active_version);
     log_->info("running Algorithm 2 with model version {}", active_version);
+    Health("driving", true);
     const Mode mode = job_->mode;
     const VehicleModel& model = *model_;
     std::vector<std::uint64_t> versions_used;
@@ -88,6 +97,9 @@ class Session {
             stopped = true;
             return nullptr;
           }
+          Beat();
+          rep_.Progress(app::ProgressEvent{"driving", k, steps_,
+                                           "model version " + std::to_string(active_version)});
           Poll();
           if (best_version_ > active_version) {  // between decisions, never within one
             active_version = best_version_;
@@ -97,7 +109,8 @@ class Session {
           versions_used.push_back(active_version);
           return active.get();
         });
-    if (stopped) return 130;
+    if (stopped) return Stopped();
+    rep_.Progress(app::ProgressEvent{"driving", steps_, steps_, "done"});
 
     app::SolveInputs in;
     in.config = job_->config;
@@ -121,11 +134,27 @@ class Session {
     log_->info("done: fuel {:.2f} g, fuel_comp {:.2f} g, SoC_N {:.4f}, feasible {}; wrote {}",
                ro.fuel_g, out.summary.value("fuel_comp_g", 0.0), ro.terminal.soc, ro.feasible,
                opt_.out_dir);
-    std::cout << app::FormatResultsTable({out.summary});
-    return ro.feasible ? 0 : 3;
+    Health("done", true);
+    const int rc = ro.feasible ? 0 : 3;
+    nlohmann::json js = out.summary;
+    js["out"] = opt_.out_dir;
+    rep_.Summary(js, rc);
+    if (rep_.human()) std::cout << app::FormatResultsTable({out.summary}) << std::flush;
+    return rc;
   }
 
  private:
+  void Health(const char* state, bool ready) {
+    if (opt_.health != nullptr) opt_.health->Set(state, ready);
+  }
+  void Beat() {
+    if (opt_.health != nullptr) opt_.health->Beat();
+  }
+  int Stopped() {
+    rep_.Event("error", {{"exit_code", 130}, {"message", "stopped by a signal before finishing"}});
+    return 130;
+  }
+
   bool Ready() const {
     return job_ && reach_count_ == steps_ + 1 && best_version_ > 0;
   }
@@ -202,6 +231,8 @@ class Session {
   ControllerOptions opt_;
   std::shared_ptr<spdlog::logger> log_;
   dds::DropCounter drops_;
+  app::Reporter no_output_;
+  app::Reporter& rep_;
   std::unique_ptr<dds::Node> node_;
   std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
   std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;

@@ -109,6 +109,16 @@ std::ofstream OpenFitsCsv(const std::string& path, const AdpModelSet& resumed) {
 
 int RunCoordinator(const CoordinatorOptions& opt) {
   auto log = dds::MakeLogger("coordinator", opt.job_id, opt.log_level);
+  app::Reporter no_output(app::OutputMode::kQuiet, "coordinator");
+  app::Reporter& rep = opt.reporter != nullptr ? *opt.reporter : no_output;
+  // Plain progress lines go to the log (time, role and id in each line).
+  rep.set_plain_sink([log](const std::string& line) { log->info("{}", line); });
+  auto health = [&](const char* state, bool ready) {
+    if (opt.health != nullptr) opt.health->Set(state, ready);
+  };
+  auto beat = [&] {
+    if (opt.health != nullptr) opt.health->Beat();
+  };
   if (!idl::IsValidId(opt.job_id)) {
     throw std::invalid_argument("--job '" + opt.job_id +
                                 "' must be 1-64 characters of [A-Za-z0-9._-]");
@@ -124,7 +134,12 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   }
   log->info("job {}: {} demand, {} steps of {} s on {}, h = {} samples per step", opt.job_id,
             ToString(opt.mode), n, model.dt_s(), opt.cycle.name, opt.config.adp.samples_per_step);
-  const ReachableSets reach = ReachableSets::Compute(model, opt.mode, opt.threads);
+  health("reachable_sets", false);
+  const ReachableSets reach =
+      ReachableSets::Compute(model, opt.mode, opt.threads, [&](int k, int total) {
+        beat();
+        rep.Progress(app::ProgressEvent{"reachable_sets", total - k, total, ""});
+      });
   log->info("reachable sets R({})..R(0) computed in {:.1f} s", n, Since(t0));
 
   dds::NodeOptions node_options = opt.node;
@@ -148,6 +163,8 @@ int RunCoordinator(const CoordinatorOptions& opt) {
       throw std::runtime_error("could not publish R(" + std::to_string(k) + ")");
     }
   }
+  // The job is out: the coordinator is doing its work from here on.
+  health("training", true);
   idl::JobContext job{opt.job_id, n, opt.mode, io::ConfigDigest(opt.config)};
   DdsTransport transport(&node, job, opt.config.adp, log, opt.worker_lease_s);
 
@@ -166,6 +183,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   double last_rmse = std::numeric_limits<double>::quiet_NaN();
   auto last_line = Clock::now() - std::chrono::seconds(10);
   int steps_done = 0;
+  int resumed_steps = 0;
   bool waiting_said = false;
   auto publish_progress = [&](int step, std::uint64_t done, std::uint64_t total, int workers,
                               const char* state) {
@@ -188,27 +206,23 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   service::SchedulerCounters counters;
   cb.on_poll = [&](const service::StepProgress& p) {
     counters = p.counters;
+    health(p.waiting_for_workers ? "waiting_for_workers" : "training", true);
     if (p.waiting_for_workers && !waiting_said) {
       log->warn("no live worker: waiting for one to join (step {})", p.step);
       waiting_said = true;
     }
     if (!p.waiting_for_workers) waiting_said = false;
-    if (Since(last_line) < 1.0) return;
+    if (Since(last_line) < 1.0) return;  // the progress message: once a second
     last_line = Clock::now();
     publish_progress(p.step, static_cast<std::uint64_t>(p.tasks_done),
                      static_cast<std::uint64_t>(p.tasks_total), static_cast<int>(p.workers.size()),
                      idl::kJobTraining);
-    if (!opt.quiet) {
-      const double elapsed = Since(t_train);
-      std::ostringstream os;
-      os << p.Describe() << " (" << steps_done << "/" << n << " steps done)";
-      if (steps_done > 0) {
-        os << ", ~" << std::fixed << std::setprecision(0)
-           << elapsed * (n - steps_done) / steps_done << " s left";
-      }
-      if (std::isfinite(last_rmse)) os << ", last fit rmse " << std::setprecision(3) << last_rmse << " g";
-      log->info("{}", os.str());
+    std::ostringstream os;
+    os << p.Describe();
+    if (std::isfinite(last_rmse)) {
+      os << ", last fit rmse " << std::setprecision(3) << last_rmse << " g";
     }
+    rep.Progress(app::ProgressEvent{"training", resumed_steps + steps_done, n, os.str()});
   };
   // Each finished step goes to the job directory as it is done: steps/phi_<k>.json and a line
   // of fits.csv; R(k) sizes go to reach.csv now.
@@ -225,12 +239,14 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   // Resume: the finished steps N-1 .. k+1 from their checkpoints; a torn or corrupted one is
   // set aside (never loaded) and its step retrained with everything below it.
   const int resumed = LoadCheckpoints(opt.job_dir, config_digest, cycle_digest, &staged, *log);
+  resumed_steps = resumed;
   if (resumed > 0) {
     log->info("resuming job {}: {} of {} steps finished in {}/steps, training from step {}",
               opt.job_id, resumed, n, opt.job_dir, n - 1 - resumed);
   }
   std::ofstream fits_progress = OpenFitsCsv(opt.job_dir + "/fits.csv", staged);
   cb.on_step = [&](const AdpStepReport& r, int) {
+    beat();
     ++steps_done;
     last_rmse = r.fit.train_rmse;
     fits_progress << app::FitsCsvRow(r) << std::flush;
@@ -254,8 +270,10 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   }
   if (!set.Complete()) {
     log->warn("stopped before the job finished ({} of {} steps trained)", steps_done, n);
+    rep.Event("error", {{"exit_code", 1}, {"message", "stopped before the job finished"}});
     return 1;
   }
+  rep.Progress(app::ProgressEvent{"training", n, n, "done"});
   const double train_s = Since(t_train);
   publish_progress(0, 0, 0, static_cast<int>(transport.LiveWorkers().size()), idl::kJobDone);
 
@@ -303,9 +321,14 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   log->info("job {} trained in {:.1f} s ({:.1f} s waiting on targets, {:.1f} s fitting); "
             "model_digest {}; wrote {}", opt.job_id, train_s, targets_s, fit_s,
             s["model_digest"].get<std::string>(), opt.job_dir);
+  nlohmann::json js = s;
+  js["job_dir"] = opt.job_dir;
+  rep.Summary(js, 0);
   if (opt.exit_when_done) return 0;
+  health("serving", true);
   log->info("serving the models until stopped (SIGINT/SIGTERM)");
   while (!dds::Stopping()) {
+    beat();
     node.Wait(std::chrono::milliseconds(200));
     transport.LiveWorkers();  // keeps the worker table fresh for the log
     transport.DrainResults();

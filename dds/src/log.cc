@@ -2,13 +2,31 @@
 
 #include <stdexcept>
 
-#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/sinks/base_sink.h>
+
+#include "powerflex/app/progress.h"
 
 namespace powerflex::dds {
+namespace {
+
+// stderr through app::Console, so a log line never lands inside a progress status line.
+class ConsoleSink : public spdlog::sinks::base_sink<std::mutex> {
+ protected:
+  void sink_it_(const spdlog::details::log_msg& msg) override {
+    spdlog::memory_buf_t buf;
+    formatter_->format(msg, buf);
+    std::string line(buf.data(), buf.size());
+    while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
+    app::Console::Get().Line(line);
+  }
+  void flush_() override {}
+};
+
+}  // namespace
 
 std::shared_ptr<spdlog::logger> MakeLogger(const std::string& role, const std::string& id,
                                            const std::string& level) {
-  auto sink = std::make_shared<spdlog::sinks::stderr_sink_mt>();
+  auto sink = std::make_shared<ConsoleSink>();
   auto log = std::make_shared<spdlog::logger>(role + "[" + id + "]", sink);
   log->set_pattern("%Y-%m-%dT%H:%M:%S.%e %l %n %v");
   const spdlog::level::level_enum l = spdlog::level::from_str(level);

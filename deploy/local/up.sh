@@ -105,7 +105,8 @@ if [ "$DP" -eq 1 ]; then
     echo "== $mode demand: exact DP (the optimum, in process)" >&2
     rc=0
     "$PF" solve --config "$CONFIG" --cycle "$CYCLE" --from "$FROM" --to "$TO" --mode "$mode" \
-      --method dp --out "$OUT/$mode-dp" --quiet > "$OUT/$mode-dp.table" || rc=$?
+      --method dp --out "$OUT/$mode-dp" > "$OUT/$mode-dp.table" \
+      2> "$OUT/logs/solve-$mode-dp.log" || rc=$?
     if [ $rc -ne 0 ] && [ $rc -ne 3 ]; then exit $rc; fi
     TABLES+=("$OUT/$mode-dp.table")
   done

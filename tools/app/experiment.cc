@@ -55,6 +55,7 @@ std::string RunExperiment(const ExperimentOptions& opt, const ProgressSink& prog
   const EngineMapData engine = LoadBundledEngine(opt.data_dir);
   nlohmann::json results;
   results["windows"] = nlohmann::json::array();
+  int runs_done = 0;
   for (const ExperimentWindow& w : opt.windows) {
     io::CycleLoadOptions copt;
     copt.vehicle = w.vehicle;
@@ -64,7 +65,11 @@ std::string RunExperiment(const ExperimentOptions& opt, const ProgressSink& prog
       cycle = cycle.Segment(w.from_s.value_or(0.0),
                             w.to_s.value_or(cycle.Steps() * cycle.time_step_s));
     }
-    if (progress) progress("experiment: " + w.label + " (" + std::to_string(cycle.Steps()) + " steps)");
+    const int runs_total = 4 * static_cast<int>(opt.windows.size());
+    if (progress) {
+      progress(ProgressEvent{"experiment", runs_done, runs_total,
+                             w.label + " (" + std::to_string(cycle.Steps()) + " steps)"});
+    }
     // kappa once per window, the same for every method and mode (DESIGN.md section 3).
     double kappa = 0.0;
     std::string kappa_source = "config";
@@ -99,15 +104,18 @@ std::string RunExperiment(const ExperimentOptions& opt, const ProgressSink& prog
         in.method = method;
         in.threads = opt.threads;
         const std::string name = std::string(ToString(mode)) + "-" + ToString(method);
-        if (progress) progress("  " + name);
+        if (progress) progress(ProgressEvent{"experiment", runs_done, runs_total, w.label + ": " + name});
         SolveOutput out = Solve(in, {});
         out.summary["kappa_source"] = kappa_source;
         WriteSolveOutputs(dir + "/" + name, out);
         entry["runs"][name] = out.summary;
+        ++runs_done;
       }
     }
     results["windows"].push_back(entry);
-    if (progress) progress(FormatExperimentTable(results));
+    if (progress) {
+      progress(ProgressEvent{"experiment", runs_done, runs_total, w.label + " done"});
+    }
   }
   results["paper"] = {{"flexible", {{"terminal_dx_m", -0.20}, {"terminal_dv_mps", -0.14},
                                     {"terminal_soc", 0.5945}, {"fuel_comp_g", 10.81}}},

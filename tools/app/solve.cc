@@ -31,32 +31,19 @@ double SecondsSince(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Throttled "phase: step i/N, eta" lines for backward passes (steps counted down).
+// Reports a backward pass (steps counted down from N-1 to 0) as steps done of N.
 class StepProgress {
  public:
   StepProgress(const ProgressSink& sink, std::string phase, int total)
-      : sink_(sink), phase_(std::move(phase)), total_(total), start_(Clock::now()),
-        last_(start_) {}
+      : sink_(sink), phase_(std::move(phase)), total_(total) {}
   void Update(int step) {
-    if (!sink_) return;
-    const int done = total_ - step;
-    const auto now = Clock::now();
-    if (done < total_ && std::chrono::duration<double>(now - last_).count() < 1.0) return;
-    last_ = now;
-    const double elapsed = std::chrono::duration<double>(now - start_).count();
-    const double eta = done > 0 ? elapsed * (total_ - done) / done : 0.0;
-    std::ostringstream os;
-    os << phase_ << ": step " << step << " (" << done << "/" << total_ << " done), "
-       << std::fixed << std::setprecision(1) << elapsed << " s elapsed, ~" << eta << " s left";
-    sink_(os.str());
+    if (sink_) sink_(ProgressEvent{phase_, total_ - step, total_, "step " + std::to_string(step)});
   }
 
  private:
   const ProgressSink& sink_;
   std::string phase_;
   int total_;
-  Clock::time_point start_;
-  Clock::time_point last_;
 };
 
 }  // namespace
@@ -94,9 +81,9 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
     os << "solve: " << ToString(in.mode) << " " << ToString(in.method) << " on " << in.cycle.name
        << ", " << n << " steps of " << model.dt_s() << " s, engine map scale "
        << std::setprecision(4) << model.engine().scale();
-    progress(os.str());
+    progress(ProgressEvent{"solve", 0, 0, os.str()});
   }
-  StepProgress reach_progress(progress, "reachable sets", n);
+  StepProgress reach_progress(progress, "reachable_sets", n);
   const ReachableSets reach = ReachableSets::Compute(
       model, in.mode, in.threads, [&](int k, int) { reach_progress.Update(k); });
   SolveOutput out;
@@ -114,25 +101,16 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
     method_info["dp_nodes_per_step"] = dp_report.nodes_per_step;
     method_info["dp_reachable_nodes_without_value"] = dp_report.reachable_nodes_without_value;
   } else {
-    const auto t_train = Clock::now();
-    auto last_line = t_train;
     AdpModelSet set = TrainAdp(
         model, reach, in.mode, in.threads, &out.adp_reports,
         [&](const AdpStepReport& r, int total) {
           if (!progress) return;
-          const auto now = Clock::now();
-          const int done = total - r.step;
-          if (r.step != 0 && std::chrono::duration<double>(now - last_line).count() < 1.0) return;
-          last_line = now;
-          const double elapsed = std::chrono::duration<double>(now - t_train).count();
           std::ostringstream os;
-          os << "adp: step " << r.step << " (" << done << "/" << total << "), " << r.samples
-             << " samples (" << r.dropped << " dropped), fit " << ToString(r.fit.termination)
-             << " after " << r.fit.iterations << " it, rmse " << std::setprecision(3)
-             << r.fit.train_rmse << " g (held out " << r.fit.holdout_rmse << " g), ~"
-             << std::fixed << std::setprecision(1) << elapsed * (total - done) / done
-             << " s left";
-          progress(os.str());
+          os << "step " << r.step << ", " << r.samples << " samples (" << r.dropped
+             << " dropped), fit " << ToString(r.fit.termination) << " after "
+             << r.fit.iterations << " it, rmse " << std::setprecision(3) << r.fit.train_rmse
+             << " g (held out " << r.fit.holdout_rmse << " g)";
+          progress(ProgressEvent{"adp", total - r.step, total, os.str()});
         });
     out.rollout = RunController(model, reach, in.mode, InitialState(in.config, in.mode), set);
     value_memory = set.MemoryBytes();
@@ -177,7 +155,7 @@ nlohmann::json BuildSummary(const SolveInputs& in, const VehicleModel& model,
     kappa = *in.kappa_g_per_unit_soc;
     kappa_source = "given";
   } else {
-    if (progress) progress("fuel compensation: fitting kappa with fixed-demand DP");
+    if (progress) progress(ProgressEvent{"kappa", 0, 0, "fitting kappa with fixed-demand DP"});
     const KappaFit fit = FitKappa(in.config, in.engine, in.cycle,
                                   DefaultKappaTargets(in.config), 0.002, in.threads);
     kappa = fit.ok ? fit.kappa_g_per_unit_soc : 0.0;

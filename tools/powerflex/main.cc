@@ -5,7 +5,8 @@
 //
 // Exit codes: 0 done (feasible), 2 bad usage or input (message names what and where),
 // 3 done but infeasible (no admissible control sequence reaches the terminal set),
-// 1 any other failure.
+// 1 any other failure. --quiet: errors only; --json: one JSON object per line on stdout
+// (powerflex/app/progress.h); --options FILE: options from TOML ([solve], [experiment]).
 
 #include <CLI/CLI.hpp>
 
@@ -20,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "powerflex/app/cli_common.h"
 #include "powerflex/app/experiment.h"
 #include "powerflex/app/solve.h"
 #include "powerflex/io/config_loader.h"
@@ -40,10 +42,15 @@ struct SolveArgs {
   std::string out_dir;
   std::string data_dir;
   int threads = 0;
-  bool quiet = false;
+  powerflex::app::OutputOptions output;
 };
 
-int RunSolveCommand(const SolveArgs& a) {
+powerflex::app::ProgressSink SinkFor(powerflex::app::Reporter* reporter) {
+  if (reporter->mode() == powerflex::app::OutputMode::kQuiet) return {};
+  return [reporter](const powerflex::app::ProgressEvent& e) { reporter->Progress(e); };
+}
+
+int RunSolveCommand(const SolveArgs& a, powerflex::app::Reporter* reporter) {
   using namespace powerflex;
   app::SolveInputs in;
   in.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
@@ -60,13 +67,17 @@ int RunSolveCommand(const SolveArgs& a) {
   in.mode = a.mode == "fixed" ? Mode::kFixed : Mode::kFlexible;
   in.method = a.method == "adp" ? app::Method::kAdp : app::Method::kDp;
   in.threads = a.threads;
-  app::ProgressSink sink;
-  if (!a.quiet) sink = [](const std::string& line) { std::cerr << line << std::endl; };
-  const app::SolveOutput out = app::Solve(in, sink);
+  const app::SolveOutput out = app::Solve(in, SinkFor(reporter));
   app::WriteSolveOutputs(a.out_dir, out);
-  std::cout << app::FormatResultsTable({out.summary});
-  if (!a.quiet) std::cerr << "wrote " << a.out_dir << "/trajectory.csv and summary.json\n";
-  return out.rollout.feasible ? 0 : 3;
+  const int rc = out.rollout.feasible ? app::kExitOk : app::kExitInfeasible;
+  nlohmann::json summary = out.summary;
+  summary["out"] = a.out_dir;
+  reporter->Summary(summary, rc);
+  if (reporter->human()) {
+    std::cout << app::FormatResultsTable({out.summary}) << std::flush;
+    reporter->Note("wrote " + a.out_dir + "/trajectory.csv and summary.json");
+  }
+  return rc;
 }
 
 struct ExperimentArgs {
@@ -74,10 +85,10 @@ struct ExperimentArgs {
   std::string out_dir = "out/experiment";
   std::string data_dir;
   int threads = 0;
-  bool quiet = false;
+  powerflex::app::OutputOptions output;
 };
 
-int RunExperimentCommand(const ExperimentArgs& a) {
+int RunExperimentCommand(const ExperimentArgs& a, powerflex::app::Reporter* reporter) {
   using namespace powerflex;
   app::ExperimentOptions opt;
   opt.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
@@ -85,11 +96,15 @@ int RunExperimentCommand(const ExperimentArgs& a) {
   opt.out_dir = a.out_dir;
   opt.threads = a.threads;
   opt.windows = app::DefaultExperimentWindows();
-  app::ProgressSink sink;
-  if (!a.quiet) sink = [](const std::string& line) { std::cerr << line << std::endl; };
-  std::cout << app::RunExperiment(opt, sink);
-  if (!a.quiet) std::cerr << "wrote " << a.out_dir << "/results.md and results.json\n";
-  return 0;
+  const std::string table = app::RunExperiment(opt, SinkFor(reporter));
+  reporter->Summary({{"out", a.out_dir}, {"results_md", a.out_dir + "/results.md"},
+                     {"results_json", a.out_dir + "/results.json"}},
+                    app::kExitOk);
+  if (reporter->human()) {
+    std::cout << table << std::flush;
+    reporter->Note("wrote " + a.out_dir + "/results.md and results.json");
+  }
+  return app::kExitOk;
 }
 
 // The plot script: $POWERFLEX_PLOT_SCRIPT, else next to this binary, else the installed share
@@ -142,9 +157,13 @@ int ExecPlot(const std::vector<std::string>& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  namespace app = powerflex::app;
   CLI::App cli{"powerflex: energy management of autonomous hybrids with flexible power demand"};
   cli.set_version_flag("--version", std::string("powerflex ") + POWERFLEX_VERSION_STRING);
   cli.require_subcommand(1);
+  // Options of the subcommands also from a file: [solve] / [experiment] sections.
+  app::AddOptionsFile(cli);
+  cli.footer(app::ExitCodesFooter(", 3 done but infeasible (solve)"));
   SolveArgs a;
   CLI::App* solve = cli.add_subcommand("solve", "Run one method on one drive-cycle window");
   solve->add_option("--config", a.config_path, "Config file (TOML); default: built-in defaults")
@@ -162,7 +181,9 @@ int main(int argc, char** argv) {
   solve->add_option("--data-dir", a.data_dir, "Directory of the engine data (default: bundled)");
   solve->add_option("--threads", a.threads, "OpenMP threads (0: all cores)")
       ->check(CLI::NonNegativeNumber);
-  solve->add_flag("--quiet", a.quiet, "No progress output");
+  app::AddOutputOptions(*solve, &a.output);
+  solve->footer(app::ExitCodesFooter(", 3 done but infeasible (no admissible control sequence "
+                                     "reaches the terminal set)"));
   ExperimentArgs ex;
   CLI::App* experiment = cli.add_subcommand(
       "experiment", "The paper's Table 1 on the bundled data (ADP and DP, fixed and flexible)");
@@ -171,31 +192,30 @@ int main(int argc, char** argv) {
   experiment->add_option("--data-dir", ex.data_dir, "Directory of the bundled data");
   experiment->add_option("--threads", ex.threads, "OpenMP threads (0: all cores)")
       ->check(CLI::NonNegativeNumber);
-  experiment->add_flag("--quiet", ex.quiet, "No progress output");
+  app::AddOutputOptions(*experiment, &ex.output);
+  experiment->footer(app::ExitCodesFooter());
   // Everything after `plot` goes to the script unparsed (its own --help lists the options).
   CLI::App* plot = cli.add_subcommand(
       "plot", "Figures (PNG, SVG) from run directories: plot RUN_DIR... [--out DIR]");
   plot->set_help_flag();
   plot->allow_extras();
   plot->prefix_command();
+  if (const int rc = app::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
+  const app::OutputOptions& output = *solve ? a.output : ex.output;
+  app::Reporter reporter(output.Mode(), *solve ? "solve" : "experiment");
   try {
-    cli.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return cli.exit(e) == 0 ? 0 : 2;
-  }
-  try {
-    if (*solve) return RunSolveCommand(a);
-    if (*experiment) return RunExperimentCommand(ex);
+    if (*solve) return RunSolveCommand(a, &reporter);
+    if (*experiment) return RunExperimentCommand(ex, &reporter);
     if (*plot) return ExecPlot(plot->remaining());
   } catch (const powerflex::io::LoadError& e) {
-    std::cerr << "powerflex: " << e.what() << "\n";
-    return 2;
+    reporter.Error("powerflex", e.what(), app::kExitUsage);
+    return app::kExitUsage;
   } catch (const std::invalid_argument& e) {
-    std::cerr << "powerflex: " << e.what() << "\n";
-    return 2;
+    reporter.Error("powerflex", e.what(), app::kExitUsage);
+    return app::kExitUsage;
   } catch (const std::exception& e) {
-    std::cerr << "powerflex: " << e.what() << "\n";
-    return 1;
+    reporter.Error("powerflex", e.what(), app::kExitFailure);
+    return app::kExitFailure;
   }
-  return 0;
+  return app::kExitOk;
 }

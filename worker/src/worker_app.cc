@@ -39,6 +39,31 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
   result_writer_ = node_->MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
   status_writer_ =
       node_->MakeWriter<msg::WorkerStatusMsg, msg::WorkerStatusMsgPubSubType>(idl::kWorkerStatusTopic);
+  // The participant and its endpoints are up.
+  if (options_.health != nullptr) options_.health->Set("idle", true);
+}
+
+void WorkerApp::ReportStatus(bool force) {
+  const char* state = busy_.load() ? "working" : "idle";
+  if (options_.health != nullptr) options_.health->Set(state, true);
+  if (options_.reporter == nullptr || !options_.reporter->json()) return;
+  const auto now = Clock::now();
+  const std::uint64_t done = tasks_done_.load();
+  if (!force && (state == reported_state_ && done == reported_tasks_)) return;
+  if (!force && Seconds(now - reported_at_) < 1.0) return;
+  reported_state_ = state;
+  reported_tasks_ = done;
+  reported_at_ = now;
+  std::string job;
+  {
+    std::lock_guard<std::mutex> lock(status_mutex_);
+    job = status_job_id_;
+  }
+  options_.reporter->Event("status", {{"id", options_.worker_id},
+                                      {"state", state},
+                                      {"job_id", job},
+                                      {"tasks_done", done},
+                                      {"in_flight", in_flight_.load()}});
 }
 
 void WorkerApp::Run() {
@@ -46,8 +71,10 @@ void WorkerApp::Run() {
              options_.node.domain_id, options_.node.topic_prefix);
   // The first heartbeat waits until our task reader has matched a coordinator's writer, so a
   // coordinator does not assign tasks to a reader that cannot receive them yet.
+  ReportStatus(true);
   while (!node_->stopped() && !dds::Stopping() && task_reader_->Matched() == 0) {
     node_->Wait(std::chrono::milliseconds(50));
+    ReportStatus(false);
   }
   // Heartbeats come from their own thread, so a long computation never looks like a lost
   // worker to the coordinator.
@@ -67,6 +94,7 @@ void WorkerApp::Run() {
     PollModels();
     PollTasks();
     ProcessPending();
+    ReportStatus(false);
   }
   {
     std::lock_guard<std::mutex> lock(heartbeat_mutex_);
@@ -77,6 +105,13 @@ void WorkerApp::Run() {
   PublishStatus(idl::kWorkerStopping);
   log_->info("stopping: {} tasks done, {} messages dropped ({})", tasks_done_.load(), drops_.total(),
              drops_.Describe());
+  if (options_.reporter != nullptr) {
+    options_.reporter->Summary({{"id", options_.worker_id},
+                                {"tasks_done", tasks_done_.load()},
+                                {"dropped_messages", drops_.total()},
+                                {"dropped_by_topic", drops_.by_topic()}},
+                               0);
+  }
 }
 
 void WorkerApp::PollJob() {

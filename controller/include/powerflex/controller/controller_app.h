@@ -7,6 +7,8 @@
 
 #include <string>
 
+#include "powerflex/app/progress.h"
+#include "powerflex/dds/health.h"
 #include "powerflex/dds/node.h"
 
 namespace powerflex::controller {
@@ -18,6 +20,12 @@ struct ControllerOptions {
   double step_period_s = 0.0;     ///< wall time per control step (0: as fast as possible)
   double wait_timeout_s = 0.0;    ///< give up waiting for the models after this (0: never)
   std::string log_level = "info";
+  /// Progress output (--quiet, --json, terminal or plain); null: none. Not owned.
+  app::Reporter* reporter = nullptr;
+  /// --health-file; null: none. Not owned. States: "waiting_for_models" (not ready), then,
+  /// once a complete model set is held, "driving" and "done" (ready); the owner's Stop()
+  /// writes "stopped".
+  dds::HealthFile* health = nullptr;
 };
 
 /// Returns the process exit code: 0 done (feasible), 3 done but infeasible, 1 failure or

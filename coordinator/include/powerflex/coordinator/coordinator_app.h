@@ -16,6 +16,8 @@
 #include "powerflex/core/engine_map.h"
 #include "powerflex/core/terminal_penalty.h"
 #include "powerflex/core/adp.h"
+#include "powerflex/app/progress.h"
+#include "powerflex/dds/health.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/service/scheduler.h"
@@ -39,8 +41,13 @@ struct CoordinatorOptions {
   idl::Limits limits;
   double worker_lease_s = 3.0;      ///< no heartbeat for this long: the worker is lost
   bool exit_when_done = false;
-  bool quiet = false;               ///< no progress lines
   std::string log_level = "info";
+  /// Progress output (--quiet, --json, terminal or plain); null: none. Not owned.
+  app::Reporter* reporter = nullptr;
+  /// --health-file; null: none. Not owned. States: "starting", "reachable_sets" (not ready),
+  /// then, once the job is published, "training" / "waiting_for_workers" and "serving"
+  /// (ready); the owner's Stop() writes "stopped".
+  dds::HealthFile* health = nullptr;
 };
 
 /// Loads the checkpoints job_dir/steps/phi_k.json for k = N-1 down to the first missing or

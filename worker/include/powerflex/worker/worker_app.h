@@ -17,6 +17,8 @@
 #include <vector>
 
 #include "powerflex/core/adp.h"
+#include "powerflex/app/progress.h"
+#include "powerflex/dds/health.h"
 #include "powerflex/dds/log.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
@@ -32,6 +34,11 @@ struct WorkerOptions {
   double status_period_s = 0.5;     ///< WorkerStatus heartbeat
   double missing_inputs_timeout_s = 60.0;  ///< a task waits this long for phi_{k+1}, R(k+1)
   std::string log_level = "info";
+  /// --json status events and the final summary (progress.h); null: none. Not owned.
+  app::Reporter* reporter = nullptr;
+  /// --health-file; null: none. Not owned. States: "starting" (not ready), then, once the
+  /// DDS participant is up, "idle" or "working" (ready); the owner's Stop() writes "stopped".
+  dds::HealthFile* health = nullptr;
 };
 
 class WorkerApp {
@@ -64,6 +71,8 @@ class WorkerApp {
   void ProcessPending();
   void PublishStatus(const char* state);
   bool InputsReady(int step) const;
+  /// Health state and --json status events (at most one a second), from the main loop.
+  void ReportStatus(bool force);
 
   WorkerOptions options_;
   std::shared_ptr<spdlog::logger> log_;
@@ -86,6 +95,9 @@ class WorkerApp {
   std::atomic<bool> busy_{false};
   std::mutex status_mutex_;  ///< status_job_id_ and the status writer
   std::string status_job_id_;
+  std::string reported_state_;
+  std::uint64_t reported_tasks_ = 0;
+  std::chrono::steady_clock::time_point reported_at_{};
   std::mutex heartbeat_mutex_;
   std::condition_variable heartbeat_cv_;
   bool heartbeat_stop_ = false;

@@ -12,6 +12,7 @@
 #include <memory>
 #include <vector>
 
+#include "powerflex/app/progress.h"
 #include "powerflex/core/adp.h"
 #include "powerflex/core/config.h"
 #include "powerflex/core/controller.h"
@@ -39,8 +40,8 @@ struct SolveInputs {
   std::optional<double> kappa_g_per_unit_soc;
 };
 
-/// Progress lines (already formatted) go here; empty = quiet.
-using ProgressSink = std::function<void(const std::string& line)>;
+/// Progress reports go here, unthrottled (app::Reporter throttles); empty = quiet.
+using ProgressSink = std::function<void(const ProgressEvent& event)>;
 
 struct SolveOutput {
   RolloutResult rollout;

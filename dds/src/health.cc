@@ -1,0 +1,174 @@
+#include "powerflex/dds/health.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+namespace powerflex::dds {
+namespace {
+
+double UnixNow() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+std::string SysError(const std::string& what, const std::string& path) {
+  return path + ": " + what + ": " + std::strerror(errno);
+}
+
+}  // namespace
+
+std::string HealthJson(const std::string& role, const std::string& id, const std::string& state,
+                       bool ready, double updated_unix_s) {
+  // Key order as documented (nlohmann::ordered_json keeps insertion order).
+  nlohmann::ordered_json j;
+  j["role"] = role;
+  j["id"] = id;
+  j["state"] = state;
+  j["ready"] = ready;
+  j["updated_unix_s"] = updated_unix_s;
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+}
+
+void WriteFileAtomically(const std::string& path, const std::string& text) {
+  namespace fs = std::filesystem;
+  const fs::path target(path);
+  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  const std::string tmp =
+      (dir / ("." + target.filename().string() + ".tmp." + std::to_string(::getpid()))).string();
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error(SysError("cannot create", tmp));
+  std::size_t written = 0;
+  while (written < text.size()) {
+    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const std::string err = SysError("write failed", tmp);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      throw std::runtime_error(err);
+    }
+    written += static_cast<std::size_t>(n);
+  }
+  // No fsync: a health file describes the running process and need not survive a crash.
+  if (::close(fd) != 0) {
+    const std::string err = SysError("close failed", tmp);
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(err);
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string err = SysError("cannot rename " + tmp + " to it", path);
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(err);
+  }
+}
+
+HealthFile::HealthFile(std::string path, std::string role, std::string id,
+                       HealthFileOptions options)
+    : path_(std::move(path)), role_(std::move(role)), id_(std::move(id)), options_(options) {
+  if (path_.empty()) return;
+  if (!(options_.period_s > 0.0) || !(options_.stall_s > 0.0)) {
+    throw std::invalid_argument("health file: period_s and stall_s must be > 0");
+  }
+  std::error_code ec;
+  const std::filesystem::path parent = std::filesystem::path(path_).parent_path();
+  if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+  if (ec) {
+    throw std::invalid_argument("--health-file " + path_ + ": cannot create its directory " +
+                                parent.string() + ": " + ec.message());
+  }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    last_beat_ = std::chrono::steady_clock::now();
+    WriteLocked();
+    if (!last_error_.empty()) throw std::invalid_argument("--health-file " + last_error_);
+  }
+  thread_ = std::thread([this] { Loop(); });
+}
+
+HealthFile::~HealthFile() { Stop(); }
+
+void HealthFile::WriteLocked() {
+  try {
+    WriteFileAtomically(path_, HealthJson(role_, id_, state_, ready_, UnixNow()));
+    last_error_.clear();
+    error_reported_ = false;
+  } catch (const std::exception& e) {
+    last_error_ = e.what();
+    if (!error_reported_ && thread_.joinable()) {
+      // Once per run of failures; the refresh goes on (the directory may come back).
+      std::fprintf(stderr, "health file: %s\n", last_error_.c_str());
+      error_reported_ = true;
+    }
+  }
+}
+
+void HealthFile::Loop() {
+  std::unique_lock<std::mutex> lock(mu_);
+  const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(options_.period_s));
+  const auto stall = std::chrono::duration<double>(options_.stall_s);
+  while (!stop_) {
+    cv_.wait_for(lock, period, [this] { return stop_; });
+    if (stop_) break;
+    // A main loop silent for longer than stall_s is hung: let the file go stale.
+    if (std::chrono::steady_clock::now() - last_beat_ <= stall) WriteLocked();
+  }
+}
+
+void HealthFile::Set(const std::string& state, bool ready) {
+  if (path_.empty()) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (stopped_) return;
+  last_beat_ = std::chrono::steady_clock::now();
+  if (state == state_ && ready == ready_) return;
+  state_ = state;
+  ready_ = ready;
+  WriteLocked();
+}
+
+void HealthFile::Beat() {
+  if (path_.empty()) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  last_beat_ = std::chrono::steady_clock::now();
+}
+
+void HealthFile::Stop() {
+  if (path_.empty()) return;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stopped_) return;
+    stop_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+  std::lock_guard<std::mutex> lock(mu_);
+  state_ = "stopped";
+  ready_ = false;
+  stopped_ = true;
+  WriteLocked();
+}
+
+std::string HealthFile::state() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return state_;
+}
+
+bool HealthFile::ready() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return ready_;
+}
+
+std::string HealthFile::last_error() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return last_error_;
+}
+
+}  // namespace powerflex::dds
