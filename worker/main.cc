@@ -29,7 +29,7 @@ int main(int argc, char** argv) {
   cli.add_option("--job", o.job_id, "Serve only this job id");
   powerflex::dds::ProcessOptions p;
   powerflex::dds::AddProcessOptions(cli, &p);
-  cli.footer(app::ExitCodesFooter(" (0 also when stopped by SIGINT/SIGTERM)"));
+  cli.footer(app::ExitCodesFooter("; stopped by SIGINT/SIGTERM is 0"));
   if (const int rc = app::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
   o.log_level = p.EffectiveLogLevel(o.log_level);
   app::Reporter reporter(p.output.Mode(), "worker");

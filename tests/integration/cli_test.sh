@@ -35,14 +35,23 @@ wait_for_state() {  # wait_for_state FILE STATE SECONDS
   done
   fail "timed out after $3 s waiting for state '$2' in $1 (now: $(cat "$1" 2>/dev/null))"
 }
+wait_for_seen() {  # wait_for_seen STATES_FILE STATE SECONDS: watch_health recorded STATE
+  for _ in $(seq $(( $3 * 10 ))); do
+    grep -q "^$2 " "$1" 2>/dev/null && return 0
+    sleep 0.1
+  done
+  fail "timed out after $3 s waiting for state '$2' in $1 ($(tr '\n' ',' < "$1" 2>/dev/null))"
+}
 # watch_health FILE OUT: records every state change of FILE into OUT, in the background.
 watch_health() {
   python3 - "$1" "$2" <<'PY' &
-import json, sys, time
+import json, os, sys, time
 path, out = sys.argv[1], sys.argv[2]
 last = None
 end = time.time() + 380
-while time.time() < end:
+parent = os.getppid()
+open(out + ".up", "w").close()
+while time.time() < end and os.getppid() == parent:  # ends with the test script
     try:
         with open(path) as f:
             d = json.load(f)  # atomic writes: a parse error here would be a torn file
@@ -58,8 +67,15 @@ while time.time() < end:
             o.write("TORN %s\n" % e)
     time.sleep(0.02)
 PY
-  PIDS+=("$!")
+  WATCHERS+=("$!")
+  wait_for_file_exists "$2.up" 30  # the watcher runs before the process starts
 }
+wait_for_file_exists() {
+  for _ in $(seq $(( $2 * 10 ))); do [ -e "$1" ] && return 0; sleep 0.1; done
+  fail "timed out after $2 s waiting for $1"
+}
+WATCHERS=()
+stop_watchers() { kill "${WATCHERS[@]}" 2>/dev/null || true; wait "${WATCHERS[@]}" 2>/dev/null || true; }
 # expect_order OUT STATE...: the states seen in OUT, in the given order (each one seen).
 expect_order() {
   local out=$1; shift
@@ -89,8 +105,8 @@ case "$CASE" in
   health)
     "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet
     H=$TMP/health
+    for f in coordinator controller w1 w2; do watch_health "$H/$f.json" "$TMP/$f.states"; done
     # The coordinator first, with no worker: it publishes the job and waits.
-    watch_health "$H/coordinator.json" "$TMP/coordinator.states"
     start coordinator "$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}" \
       --health-file "$H/coordinator.json"
     COORD_PID=$LAST_PID
@@ -98,14 +114,12 @@ case "$CASE" in
     expect_ready "$H/coordinator.json" coordinator
     [ "$(health_field "$H/coordinator.json" id)" = j ] || fail "coordinator id is not the job id"
     # A controller before any model: not ready.
-    watch_health "$H/controller.json" "$TMP/controller.states"
     start controller "$CTRL" --job j "${NET[@]}" --out "$TMP/ctl" --timeout 240 \
-      --step-period 0.3 --health-file "$H/controller.json"
+      --step-period 1 --health-file "$H/controller.json"
     CTL_PID=$LAST_PID
     wait_for_state "$H/controller.json" waiting_for_models 30
     expect_not_ready "$H/controller.json" "not ready (state 'waiting_for_models')"
     for w in w1 w2; do
-      watch_health "$H/$w.json" "$TMP/$w.states"
       start "worker-$w" "$WORKER" --id "$w" --threads 1 "${NET[@]}" --health-file "$H/$w.json"
       eval "PID_$w=$LAST_PID"
     done
@@ -115,9 +129,9 @@ case "$CASE" in
       expect_ready "$H/$w.json" worker
       [ "$(health_field "$H/$w.json" id)" = "$w" ] || fail "$w: wrong id in its health file"
     done
-    wait_for_state "$H/controller.json" driving 240
-    expect_ready "$H/controller.json" controller
-    wait_for_state "$H/coordinator.json" serving 240
+    wait_for_seen "$TMP/controller.states" driving 240
+    expect_ready "$H/controller.json" controller  # 10 steps of 1 s: still driving
+    wait_for_seen "$TMP/coordinator.states" serving 240
     expect_ready "$H/coordinator.json" coordinator
     wait "$CTL_PID" || fail "controller exited with $?"
     [ "$(health_field "$H/controller.json" state)" = stopped ] || fail "controller: no final write"
@@ -139,6 +153,7 @@ case "$CASE" in
       expect_not_ready "$H/$f.json" "not ready (state 'stopped')"
     done
     sleep 0.5
+    stop_watchers
     expect_order "$TMP/coordinator.states" waiting_for_workers training serving stopped
     expect_order "$TMP/controller.states" waiting_for_models driving stopped
     expect_order "$TMP/w2.states" idle stopped

@@ -44,7 +44,11 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
 }
 
 void WorkerApp::ReportStatus(bool force) {
-  const char* state = busy_.load() ? "working" : "idle";
+  // "working" while tasks are pending and for a second after the last one, so that a reader
+  // of the health file sees more than a flicker between short tasks.
+  const bool recent = last_task_at_ != Clock::time_point{} &&
+                      Seconds(Clock::now() - last_task_at_) < 1.0;
+  const char* state = busy_.load() || recent ? "working" : "idle";
   if (options_.health != nullptr) options_.health->Set(state, true);
   if (options_.reporter == nullptr || !options_.reporter->json()) return;
   const auto now = Clock::now();
@@ -294,6 +298,7 @@ void WorkerApp::ProcessPending() {
       log_->error("could not write the result of task {}", t.task_id());
     }
     ++tasks_done_;
+    last_task_at_ = Clock::now();
     in_flight_ = static_cast<std::int32_t>(pending_.size() + waiting.size());
   }
   pending_ = std::move(waiting);

@@ -98,6 +98,7 @@ class WorkerApp {
   std::string reported_state_;
   std::uint64_t reported_tasks_ = 0;
   std::chrono::steady_clock::time_point reported_at_{};
+  std::chrono::steady_clock::time_point last_task_at_{};  ///< end of the last computed task
   std::mutex heartbeat_mutex_;
   std::condition_variable heartbeat_cv_;
   bool heartbeat_stop_ = false;
