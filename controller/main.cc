@@ -14,6 +14,7 @@
 #include "powerflex/app/cli_common.h"
 #include "powerflex/dds/cli.h"
 #include "powerflex/dds/health.h"
+#include "powerflex/dds/log.h"
 
 #include "powerflex/controller/controller_app.h"
 
@@ -38,6 +39,7 @@ int main(int argc, char** argv) {
   try {
     powerflex::dds::HealthFile health(p.health_file, "controller", o.job_id);
     o.health = &health;
+    powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
     powerflex::dds::InstallSignalHandlers();
     return powerflex::controller::RunController(o);  // ~HealthFile writes "stopped"
   } catch (const std::invalid_argument& e) {

@@ -17,6 +17,7 @@
 #include "powerflex/app/cli_common.h"
 #include "powerflex/dds/cli.h"
 #include "powerflex/dds/health.h"
+#include "powerflex/dds/log.h"
 
 #include "powerflex/app/solve.h"
 #include "powerflex/coordinator/coordinator_app.h"
@@ -101,6 +102,7 @@ int main(int argc, char** argv) {
     }
     powerflex::dds::HealthFile health(p.health_file, "coordinator", o.job_id);
     o.health = &health;
+    powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
     powerflex::dds::InstallSignalHandlers();
     return coordinator::RunCoordinator(o);  // ~HealthFile writes "stopped"
   } catch (const io::LoadError& e) {

@@ -14,6 +14,7 @@
 #include "powerflex/app/cli_common.h"
 #include "powerflex/dds/cli.h"
 #include "powerflex/dds/health.h"
+#include "powerflex/dds/log.h"
 
 #include "powerflex/worker/worker_app.h"
 
@@ -37,6 +38,7 @@ int main(int argc, char** argv) {
   try {
     powerflex::dds::HealthFile health(p.health_file, "worker", o.worker_id);
     o.health = &health;
+    powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
     powerflex::dds::InstallSignalHandlers();
     powerflex::worker::WorkerApp worker(o);
     worker.Run();

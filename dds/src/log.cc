@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include <fastdds/dds/log/Log.hpp>
+#include <fastdds/dds/log/StdoutErrConsumer.hpp>
 #include <spdlog/sinks/base_sink.h>
 
 #include "powerflex/app/progress.h"
@@ -36,6 +38,14 @@ std::shared_ptr<spdlog::logger> MakeLogger(const std::string& role, const std::s
   log->set_level(l);
   log->flush_on(spdlog::level::info);
   return log;
+}
+
+void RouteFastDdsLogToStderr() {
+  namespace fdds = eprosima::fastdds::dds;
+  auto consumer = std::make_unique<fdds::StdoutErrConsumer>();
+  consumer->stderr_threshold(fdds::Log::Kind::Info);  // every kind to stderr
+  fdds::Log::ClearConsumers();
+  fdds::Log::RegisterConsumer(std::move(consumer));
 }
 
 void DropCounter::Drop(const std::string& topic, const std::string& sender,

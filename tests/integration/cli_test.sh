@@ -227,6 +227,38 @@ EOF
     "$PF" --options "$TMP/pf.toml" solve "${COMMON[@]:0:8}" --quiet
     [ "$(json "$TMP/solve-file/summary.json" method)" = dp ] || fail "powerflex [solve] method not used"
     [ "$(json "$TMP/solve-file/summary.json" mode)" = fixed ] || fail "powerflex [solve] mode not used"
+    # What deploy/ passes (compose, Kubernetes, systemd) is what the binaries accept.
+    for b in "$WORKER" "$COORD" "$CTRL"; do "$b" --help > "$TMP/$(basename "$b").help"; done
+    python3 - "$SRC" "$TMP" <<'PY' || fail "deploy/ passes an option a binary does not have"
+import glob, re, sys, yaml
+src, tmp = sys.argv[1], sys.argv[2]
+helps = {b: open("%s/%s.help" % (tmp, b)).read() for b in
+         ("powerflex-worker", "powerflex-coordinator", "powerflex-controller")}
+cmds = []  # (where, [words])
+compose = yaml.safe_load(open(src + "/deploy/docker/compose.yaml"))
+for name, svc in compose["services"].items():
+    c = svc.get("command")
+    cmds.append(("compose " + name, c if isinstance(c, list) else [c]))
+for f in glob.glob(src + "/deploy/k8s/*.yaml"):
+    for doc in yaml.safe_load_all(open(f)):
+        spec = (doc or {}).get("spec", {})
+        tmpl = spec.get("template", spec.get("jobTemplate", {}).get("spec", {}).get("template", {}))
+        for c in tmpl.get("spec", {}).get("containers", []):
+            cmds.append((f + " " + c["name"], (c.get("command") or []) + (c.get("args") or [])))
+for f in glob.glob(src + "/deploy/systemd/*.service"):
+    text = open(f).read().replace("\\\n", " ")  # continuation lines joined
+    cmds += [(f, l.split()) for l in text.splitlines() if l.startswith("ExecStart")]
+checked = 0
+for where, words in cmds:
+    words = " ".join(str(w) for w in words).split()
+    for b, text in helps.items():
+        if any(w.endswith(b) for w in words):
+            for opt in (w for w in words if w.startswith("--")):
+                assert re.search(r"[ ,]%s(?![\w-])" % re.escape(opt), text), "%s: %s has no %s" % (where, b, opt)
+                checked += 1
+assert checked > 20, checked
+print("deploy options checked:", checked)
+PY
     # Errors: exit 2 naming the key or the file.
     for b in "$WORKER" "$COORD" "$CTRL"; do
       printf 'no-such-option = 1\n' > "$TMP/bad.toml"

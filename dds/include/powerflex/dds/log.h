@@ -14,6 +14,10 @@ namespace powerflex::dds {
 std::shared_ptr<spdlog::logger> MakeLogger(const std::string& role, const std::string& id,
                                            const std::string& level = "info");
 
+/// Sends Fast DDS's own log (by default on stdout) to stderr, so stdout carries only a
+/// process's results (the table, the --json lines). Call once, before the first participant.
+void RouteFastDdsLogToStderr();
+
 /// Counts dropped messages per topic and logs the first kLoggedPerTopic of each topic (what,
 /// from which sender, why), so a hostile peer cannot flood the log.
 class DropCounter {
