@@ -6,9 +6,9 @@
 #   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood) and
 #                               the bounded fuzzing run (label "fuzz", ~4 min)
 #   ./tests/run.sh --sanitize   the sanitizer stage instead (CI runs both): an ASan + UBSan build
-#                               in build-asan/ and, under it, the core, io, idl and service unit
-#                               tests (less the slow end-to-end ones) and the process tests of
-#                               SANITIZE_TESTS below. Every sanitizer report of any process fails
+#                               in build-asan/ and, under it, the core, io, service, app, idl
+#                               and dds unit tests (less the slow end-to-end ones) and the
+#                               process tests of SANITIZE_TESTS below. Every sanitizer report of any process fails
 #                               the stage (ASan's go to files, UBSan's are looked for in the
 #                               process logs, so a report from a worker whose exit code a test
 #                               ignores still counts).
@@ -47,19 +47,21 @@ if [ "$SANITIZE" -eq 1 ]; then
   # tests/integration/lib.sh.
   export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
   rc=0
-  # 1. Unit tests of core, io and service (no DDS), with every ASan check; less the end-to-end
+  # 1. Unit tests of core, io, service and app (no DDS), with every ASan check; less the end-to-end
   #    runs that take minutes under ASan (they run in the default suite).
   ASAN_OPTIONS=$ASAN_BASE ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" \
-    --timeout 900 -L "^(core|io|service)$" -E "EndToEnd|fuzz_short" || rc=$?
-  # 2. With DDS: the idl tests, then real processes (a job with a controller, a killed worker, a
-  #    coordinator killed and restarted). new_delete_type_mismatch=0 here only: Fast DDS 2.9.1
-  #    itself deletes each DataReader's 64-byte statistics::StatisticsReaderImpl through its
+    --timeout 900 -L "^(core|io|service|app)$" -E "EndToEnd|fuzz_short" || rc=$?
+  # 2. With DDS: the idl and dds tests, then real processes (a job with a controller, a killed
+  #    worker, a coordinator killed and restarted). new_delete_type_mismatch=0 here only: Fast
+  #    DDS 2.9.1 itself deletes each DataReader's 64-byte statistics::StatisticsReaderImpl through its
   #    56-byte RTPSReader base (a sized delete inside libfastrtps when a participant deletes its
   #    readers), which would abort every DDS process at exit.
   SANITIZE_TESTS='^(service_integration_equal|faults_worker_kill|faults_coordinator_restart)$'
   export ASAN_OPTIONS="$ASAN_BASE:new_delete_type_mismatch=0"
-  ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 -L "^idl$" || rc=$?
-  ctest --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 -R "$SANITIZE_TESTS" || rc=$?
+  ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
+    -L "^(idl|dds)$" || rc=$?
+  ctest --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
+    -R "$SANITIZE_TESTS" || rc=$?
   if compgen -G "$REPORTS/*" > /dev/null; then
     echo "tests/run.sh --sanitize: sanitizer reports:" >&2
     for f in "$REPORTS"/*; do echo "== $f" >&2; head -n 60 "$f" >&2; done
