@@ -87,12 +87,15 @@ AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSet
     const Eigen::VectorXd& targets = scheduler.targets();
     const std::vector<TargetStatus>& status = scheduler.status();
     FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep);
-    transport.models->Publish(options.job_id, k, options.model_version, set.net(k), rep.fit);
     const TimePoint t2 = clock.Now();
     rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();
     if (reports != nullptr) reports->push_back(rep);
+    // The step's record before its model: the coordinator checkpoints on publish, and a record
+    // without its checkpoint is dropped on resume, while a checkpoint without its record would
+    // leave fits.csv without that step for good.
     if (callbacks.on_step) callbacks.on_step(rep, n);
+    transport.models->Publish(options.job_id, k, options.model_version, set.net(k), rep.fit);
   }
   return set;
 }

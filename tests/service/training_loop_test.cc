@@ -11,6 +11,7 @@
 
 #include <memory>
 #include <stdexcept>
+#include <vector>
 
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/model_set_io.h"
@@ -265,6 +266,26 @@ TEST(DistributedTrainingTest, StopReturnsThePartialSet) {
   EXPECT_TRUE(set.Has(n - 1));
   EXPECT_TRUE(set.Has(n - 2));
   EXPECT_FALSE(set.Has(n - 3));
+}
+
+// The coordinator writes a step's fits.csv row in on_step and its checkpoint on publish: the row
+// must come first, or a kill between the two leaves a checkpointed step without its row.
+TEST(DistributedTrainingTest, EachStepIsReportedBeforeItIsPublished) {
+  Harness h(Flexible());
+  h.transport.AddWorker("a", 1);
+  const int n = h.problem.model.steps();
+  std::vector<int> published_at_report;
+  DistributedCallbacks cb;
+  cb.on_step = [&](const AdpStepReport& r, int) {
+    EXPECT_FALSE(h.transport.published().Has(r.step)) << "step " << r.step;
+    published_at_report.push_back(h.transport.publish_count());
+  };
+  const AdpModelSet set = h.Run(Options(), cb);
+  ASSERT_TRUE(set.Complete());
+  std::vector<int> expected(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) expected[static_cast<std::size_t>(i)] = i;  // 0, 1, ... before
+  EXPECT_EQ(published_at_report, expected);
+  EXPECT_EQ(h.transport.publish_count(), n);
 }
 
 TEST(DistributedTrainingTest, RejectsInvalidOptionsAndMissingTransport) {

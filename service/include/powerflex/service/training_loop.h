@@ -42,7 +42,8 @@ struct DistributedCallbacks {
   /// After each dispatch round, before waiting: where the step is (progress display,
   /// "waiting for workers", JobProgressMsg).
   std::function<void(const StepProgress&)> on_poll;
-  /// After each step is fitted and published (checkpointing), as TrainAdp's progress.
+  /// After each step is fitted, before it is published (the coordinator checkpoints on
+  /// publish, so what this writes is on disk first), as TrainAdp's progress.
   AdpProgress on_step;
   /// Polled once per round; true: return the (incomplete) set at once.
   std::function<bool()> should_stop;
