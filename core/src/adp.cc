@@ -115,6 +115,8 @@ LmTrainerOptions TrainerOptions(const AdpOptions& adp) {
   LmTrainerOptions o;
   o.max_iterations = adp.max_iterations;
   o.param_change_tol = adp.param_change_tol;
+  o.objective_rel_tol = adp.objective_rel_tol;
+  o.objective_window = adp.objective_window;
   o.bayesian = true;
   return o;
 }
@@ -122,7 +124,8 @@ LmTrainerOptions TrainerOptions(const AdpOptions& adp) {
 Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
-            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary) {
+            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
+            const LmIterationObserver& observer) {
   const AdpOptions& adp = config.adp;
   const int inputs = AdpModelSet::Inputs(mode);
   std::vector<Eigen::Index> valid;
@@ -177,7 +180,7 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
   }
   net.set_normalization(norm);
   const FitSummary fit = TrainLm(X.leftCols(n_train), y.head(n_train), X.rightCols(n_hold),
-                                 y.tail(n_hold), TrainerOptions(adp), &net);
+                                 y.tail(n_hold), TrainerOptions(adp), &net, observer);
   if (summary != nullptr) *summary = fit;
   return net;
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 namespace powerflex {
 namespace internal {
@@ -124,6 +125,13 @@ bool LmTrainerOptions::IsValid(std::string* error) const {
   if (!(plain_ridge >= 0.0) || !std::isfinite(plain_ridge)) {
     return Fail(error, "plain_ridge", Num(plain_ridge), "must be finite and >= 0");
   }
+  if (!(objective_rel_tol >= 0.0 && objective_rel_tol < 1.0)) {
+    return Fail(error, "objective_rel_tol", Num(objective_rel_tol), "must be in [0, 1)");
+  }
+  if (objective_window < 1 || objective_window > 100000) {
+    return Fail(error, "objective_window", std::to_string(objective_window),
+                "must be in [1, 100000]");
+  }
   return true;
 }
 
@@ -137,6 +145,8 @@ const char* ToString(FitSummary::Termination termination) {
       return "mu_limit";
     case FitSummary::Termination::kGradient:
       return "gradient";
+    case FitSummary::Termination::kObjectiveStall:
+      return "objective_stall";
   }
   return "unknown";
 }
@@ -153,7 +163,8 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
                    const Eigen::Ref<const Eigen::VectorXd>& y_train,
                    const Eigen::Ref<const Eigen::MatrixXd>& X_holdout,
                    const Eigen::Ref<const Eigen::VectorXd>& y_holdout,
-                   const LmTrainerOptions& options, Mlp* net) {
+                   const LmTrainerOptions& options, Mlp* net,
+                   const LmIterationObserver& observer) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument("TrainLm: " + error);
   if (net == nullptr) throw std::invalid_argument("TrainLm: net is null");
@@ -201,6 +212,16 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   }
   double F = beta * e_d + alpha * e_w;
   double mu = options.mu_initial;
+  // Stall rule: E_D, E_W and gamma after each accepted step, a ring of window + 1 entries.
+  const bool stall_rule = options.objective_rel_tol > 0.0;
+  const std::size_t ring = static_cast<std::size_t>(options.objective_window) + 1;
+  std::vector<double> hist_e_d(stall_rule ? ring : 0), hist_e_w(hist_e_d.size()),
+      hist_gamma(hist_e_d.size());
+  if (stall_rule) {
+    hist_e_d[0] = e_d;
+    hist_e_w[0] = e_w;
+    hist_gamma[0] = gamma;
+  }
 
   FitSummary summary;
   for (;;) {
@@ -257,9 +278,42 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
       }
     }
     F = beta * e_d + alpha * e_w;
-    if (dp.norm() / std::sqrt(static_cast<double>(P)) <= options.param_change_tol) {
+    const double step_rms = dp.norm() / std::sqrt(static_cast<double>(P));
+    if (observer) {
+      LmIteration it;
+      it.iteration = summary.iterations;
+      it.e_d = e_d;
+      it.e_w = e_w;
+      it.alpha = alpha;
+      it.beta = beta;
+      it.gamma = gamma;
+      it.objective = F;
+      it.mu = mu;
+      it.step_rms = step_rms;
+      it.train_rmse = std::abs(norm.output_scale) * std::sqrt(e_d / static_cast<double>(n));
+      observer(it);
+    }
+    if (step_rms <= options.param_change_tol) {
       summary.termination = Termination::kParamChange;
       break;
+    }
+    if (stall_rule) {
+      const std::size_t now = static_cast<std::size_t>(summary.iterations) % ring;
+      hist_e_d[now] = e_d;
+      hist_e_w[now] = e_w;
+      hist_gamma[now] = gamma;
+      if (summary.iterations >= options.objective_window) {
+        // ring = window + 1, so the slot after `now` holds step i - window.
+        const std::size_t old = (now + 1) % ring;
+        const double F_old = beta * hist_e_d[old] + alpha * hist_e_w[old];
+        const double rel_decrease = (F_old - F) / std::max(F, std::numeric_limits<double>::min());
+        if (rel_decrease <= options.objective_rel_tol &&
+            std::abs(gamma - hist_gamma[old]) <=
+                options.objective_rel_tol * static_cast<double>(P)) {
+          summary.termination = Termination::kObjectiveStall;
+          break;
+        }
+      }
     }
   }
 

@@ -255,6 +255,8 @@ ProblemConfig Unusual() {
   c.adp.hidden_layers = {16, 4, 2};
   c.adp.max_iterations = 321;
   c.adp.param_change_tol = 3.3e-7;
+  c.adp.objective_rel_tol = 2.5e-4;
+  c.adp.objective_window = 7;
   c.adp.warm_start = false;
   c.adp.holdout_fraction = 0.25;
   c.adp.refine_w_e = true;

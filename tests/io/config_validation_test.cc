@@ -219,6 +219,14 @@ TEST(ConfigValidationTest, AdpFractions) {
   c.adp.param_change_tol = 1.0;
   EXPECT_EQ(Error(c), "adp.param_change_tol = 1: must be in (0, 1)");
   c.adp.param_change_tol = 1e-6;
+  c.adp.objective_rel_tol = -1e-3;
+  EXPECT_EQ(Error(c), "adp.objective_rel_tol = -0.001: must be in [0, 0.1]");
+  c.adp.objective_rel_tol = 0.2;
+  EXPECT_EQ(Error(c), "adp.objective_rel_tol = 0.2: must be in [0, 0.1]");
+  c.adp.objective_rel_tol = 1e-3;
+  c.adp.objective_window = 0;
+  EXPECT_EQ(Error(c), "adp.objective_window = 0: must be in [1, 100000]");
+  c.adp.objective_window = 10;
   c.adp.holdout_fraction = 0.6;
   EXPECT_EQ(Error(c), "adp.holdout_fraction = 0.6: must be in [0, 0.5]");
   c.adp.holdout_fraction = 0.0;

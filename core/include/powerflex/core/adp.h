@@ -104,11 +104,12 @@ void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSe
 /// valid samples (by index) is held out. Inputs are normalised by the state box, the output by
 /// the targets' mean and spread. Initialisation: phi_{k+1} when warm_start and warm is given
 /// (its output layer rescaled so it is the same function under the new normalisation), else
-/// Nguyen-Widrow seeded by (seed, k).
+/// Nguyen-Widrow seeded by (seed, k). `observer` (optional) sees every accepted LM step.
 Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
-            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary);
+            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
+            const LmIterationObserver& observer = {});
 
 /// What happened at one step of Algorithm 1.
 struct AdpStepReport {

@@ -29,6 +29,7 @@
 // principle round differently.)
 
 #include <Eigen/Core>
+#include <functional>
 #include <limits>
 #include <string>
 
@@ -62,6 +63,17 @@ struct LmTrainerOptions {
   bool bayesian = true;
   /// alpha of the plain mode (a tiny ridge that keeps H definite). [0, inf), finite.
   double plain_ridge = 1e-10;
+  /// Stall rule (trainbr's convergence sign: "SSE and SSW relatively constant over several
+  /// iterations", with the hyperparameters settled). After accepted step i >= objective_window,
+  /// with F_i = beta_i E_D(w_i) + alpha_i E_W(w_i) at the re-estimated alpha_i, beta_i:
+  ///   (F_i(w_{i - window}) - F_i(w_i)) / F_i(w_i) <= objective_rel_tol
+  /// and |gamma_i - gamma_{i - window}| <= objective_rel_tol * P
+  /// stops training (both sides under the same current alpha_i, beta_i, so a change of the
+  /// hyperparameters alone is never mistaken for progress). A pure function of the fit's data
+  /// and starting parameters. [0, 1); 0 disables the rule (the default: the historical results).
+  double objective_rel_tol = 0.0;
+  /// The window of the stall rule, in accepted steps. [1, 100000].
+  int objective_window = 10;
 
   /// True if every field is in range. Otherwise false, and *error (if not null) names the
   /// first bad field, its value and the violated constraint, e.g.
@@ -77,6 +89,7 @@ struct FitSummary {
     kMaxIterations,  ///< max_iterations accepted steps were taken
     kMuLimit,        ///< mu exceeded mu_max: no step lowers F any more
     kGradient,       ///< ||grad F|| < min_gradient
+    kObjectiveStall, ///< the stall rule (objective_rel_tol over objective_window steps)
   };
 
   int iterations = 0;  ///< accepted steps (parameter updates)
@@ -94,8 +107,23 @@ struct FitSummary {
   std::string BriefReport() const;
 };
 
-/// "param_change", "max_iterations", "mu_limit" or "gradient".
+/// "param_change", "max_iterations", "mu_limit", "gradient" or "objective_stall".
 const char* ToString(FitSummary::Termination termination);
+
+/// The state after one accepted step of TrainLm (for measurements and tests).
+struct LmIteration {
+  int iteration = 0;         ///< accepted steps so far (1 for the first)
+  double e_d = 0.0;          ///< E_D at the new parameters (normalised units)
+  double e_w = 0.0;          ///< E_W at the new parameters
+  double alpha = 0.0;        ///< re-estimated alpha (the plain ridge in plain mode)
+  double beta = 0.0;         ///< re-estimated beta (1 in plain mode)
+  double gamma = 0.0;        ///< effective parameters after re-estimation (P in plain mode)
+  double objective = 0.0;    ///< F = beta E_D + alpha E_W with the values above
+  double mu = 0.0;           ///< damping after the step
+  double step_rms = 0.0;     ///< ||dp||_2 / sqrt(P)
+  double train_rmse = 0.0;   ///< physical output units
+};
+using LmIterationObserver = std::function<void(const LmIteration&)>;
 
 /// Trains `net` in place from its current parameters (pass a trained network to warm-start),
 /// using its normalisation (set it first, e.g. with NormalizationFromBounds). X_train is
@@ -107,6 +135,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
                    const Eigen::Ref<const Eigen::VectorXd>& y_train,
                    const Eigen::Ref<const Eigen::MatrixXd>& X_holdout,
                    const Eigen::Ref<const Eigen::VectorXd>& y_holdout,
-                   const LmTrainerOptions& options, Mlp* net);
+                   const LmTrainerOptions& options, Mlp* net,
+                   const LmIterationObserver& observer = {});
 
 }  // namespace powerflex
