@@ -115,8 +115,8 @@ LmTrainerOptions TrainerOptions(const AdpOptions& adp) {
   LmTrainerOptions o;
   o.max_iterations = adp.max_iterations;
   o.param_change_tol = adp.param_change_tol;
-  o.objective_rel_tol = adp.objective_rel_tol;
-  o.objective_window = adp.objective_window;
+  o.stall_rmse_tol = adp.stall_rmse_tol_g;
+  o.stall_window = adp.stall_window;
   o.bayesian = true;
   return o;
 }

@@ -185,8 +185,8 @@ bool AdpOptions::IsValid(std::string* error) const {
   }
   return CheckIntRange(max_iterations, 1, 100000, "adp.max_iterations", error) &&
          CheckRange(param_change_tol, 0.0, true, 1.0, true, "adp.param_change_tol", error) &&
-         CheckRange(objective_rel_tol, 0.0, false, 0.1, false, "adp.objective_rel_tol", error) &&
-         CheckIntRange(objective_window, 1, 100000, "adp.objective_window", error) &&
+         CheckRange(stall_rmse_tol_g, 0.0, false, 1000.0, false, "adp.stall_rmse_tol_g", error) &&
+         CheckIntRange(stall_window, 1, 100000, "adp.stall_window", error) &&
          CheckRange(holdout_fraction, 0.0, false, 0.5, false, "adp.holdout_fraction", error) &&
          CheckRange(target_log_scale_g, 0.0, false, 1000.0, false, "adp.target_log_scale_g",
                     error);

@@ -125,11 +125,11 @@ bool LmTrainerOptions::IsValid(std::string* error) const {
   if (!(plain_ridge >= 0.0) || !std::isfinite(plain_ridge)) {
     return Fail(error, "plain_ridge", Num(plain_ridge), "must be finite and >= 0");
   }
-  if (!(objective_rel_tol >= 0.0 && objective_rel_tol < 1.0)) {
-    return Fail(error, "objective_rel_tol", Num(objective_rel_tol), "must be in [0, 1)");
+  if (!(stall_rmse_tol >= 0.0) || !std::isfinite(stall_rmse_tol)) {
+    return Fail(error, "stall_rmse_tol", Num(stall_rmse_tol), "must be finite and >= 0");
   }
-  if (objective_window < 1 || objective_window > 100000) {
-    return Fail(error, "objective_window", std::to_string(objective_window),
+  if (stall_window < 1 || stall_window > 100000) {
+    return Fail(error, "stall_window", std::to_string(stall_window),
                 "must be in [1, 100000]");
   }
   return true;
@@ -145,8 +145,8 @@ const char* ToString(FitSummary::Termination termination) {
       return "mu_limit";
     case FitSummary::Termination::kGradient:
       return "gradient";
-    case FitSummary::Termination::kObjectiveStall:
-      return "objective_stall";
+    case FitSummary::Termination::kRmseStall:
+      return "rmse_stall";
   }
   return "unknown";
 }
@@ -212,16 +212,15 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   }
   double F = beta * e_d + alpha * e_w;
   double mu = options.mu_initial;
-  // Stall rule: E_D, E_W and gamma after each accepted step, a ring of window + 1 entries.
-  const bool stall_rule = options.objective_rel_tol > 0.0;
-  const std::size_t ring = static_cast<std::size_t>(options.objective_window) + 1;
-  std::vector<double> hist_e_d(stall_rule ? ring : 0), hist_e_w(hist_e_d.size()),
-      hist_gamma(hist_e_d.size());
-  if (stall_rule) {
-    hist_e_d[0] = e_d;
-    hist_e_w[0] = e_w;
-    hist_gamma[0] = gamma;
-  }
+  // Training RMSE in physical units from E_D.
+  const auto rmse_of = [&](double sum_sq) {
+    return std::abs(norm.output_scale) * std::sqrt(sum_sq / static_cast<double>(n));
+  };
+  // Stall rule: the RMSE after each accepted step (step 0: the start), a ring of window + 1.
+  const bool stall_rule = options.stall_rmse_tol > 0.0;
+  const std::size_t ring = static_cast<std::size_t>(options.stall_window) + 1;
+  std::vector<double> hist_rmse(stall_rule ? ring : 0);
+  if (stall_rule) hist_rmse[0] = rmse_of(e_d);
 
   FitSummary summary;
   for (;;) {
@@ -290,7 +289,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
       it.objective = F;
       it.mu = mu;
       it.step_rms = step_rms;
-      it.train_rmse = std::abs(norm.output_scale) * std::sqrt(e_d / static_cast<double>(n));
+      it.train_rmse = rmse_of(e_d);
       observer(it);
     }
     if (step_rms <= options.param_change_tol) {
@@ -299,20 +298,12 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
     }
     if (stall_rule) {
       const std::size_t now = static_cast<std::size_t>(summary.iterations) % ring;
-      hist_e_d[now] = e_d;
-      hist_e_w[now] = e_w;
-      hist_gamma[now] = gamma;
-      if (summary.iterations >= options.objective_window) {
-        // ring = window + 1, so the slot after `now` holds step i - window.
-        const std::size_t old = (now + 1) % ring;
-        const double F_old = beta * hist_e_d[old] + alpha * hist_e_w[old];
-        const double rel_decrease = (F_old - F) / std::max(F, std::numeric_limits<double>::min());
-        if (rel_decrease <= options.objective_rel_tol &&
-            std::abs(gamma - hist_gamma[old]) <=
-                options.objective_rel_tol * static_cast<double>(P)) {
-          summary.termination = Termination::kObjectiveStall;
-          break;
-        }
+      hist_rmse[now] = rmse_of(e_d);
+      // ring = window + 1, so the slot after `now` holds step i - window.
+      if (summary.iterations >= options.stall_window &&
+          hist_rmse[(now + 1) % ring] - hist_rmse[now] <= options.stall_rmse_tol) {
+        summary.termination = Termination::kRmseStall;
+        break;
       }
     }
   }
@@ -325,7 +316,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   summary.effective_params = gamma;
   summary.alpha = alpha;
   summary.beta = beta;
-  summary.train_rmse = std::abs(norm.output_scale) * std::sqrt(e_d / static_cast<double>(n));
+  summary.train_rmse = rmse_of(e_d);
   if (X_holdout.cols() > 0) {
     Eigen::VectorXd y_pred(X_holdout.cols());
     net->Evaluate(X_holdout, y_pred, &ws);

@@ -76,8 +76,8 @@ void VisitFields(Config& c, Visitor& visit) {
   visit("adp", "hidden_layers", a.hidden_layers);
   visit("adp", "max_iterations", a.max_iterations);
   visit("adp", "param_change_tol", a.param_change_tol);
-  visit("adp", "objective_rel_tol", a.objective_rel_tol);
-  visit("adp", "objective_window", a.objective_window);
+  visit("adp", "stall_rmse_tol_g", a.stall_rmse_tol_g);
+  visit("adp", "stall_window", a.stall_window);
   visit("adp", "warm_start", a.warm_start);
   visit("adp", "holdout_fraction", a.holdout_fraction);
   visit("adp", "refine_w_e", a.refine_w_e);

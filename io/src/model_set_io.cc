@@ -40,7 +40,7 @@ constexpr int kVersion = 1;
 
 FitSummary::Termination TerminationFromString(const std::string& s, const std::string& where) {
   using T = FitSummary::Termination;
-  for (T t : {T::kParamChange, T::kMaxIterations, T::kMuLimit, T::kGradient, T::kObjectiveStall}) {
+  for (T t : {T::kParamChange, T::kMaxIterations, T::kMuLimit, T::kGradient, T::kRmseStall}) {
     if (s == ToString(t)) return t;
   }
   throw LoadError(where + ": unknown termination '" + s + "'");

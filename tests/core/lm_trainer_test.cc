@@ -106,11 +106,9 @@ TEST(LmTrainerOptionsTest, MessagesNameFieldValueAndConstraint) {
       {[](LmTrainerOptions* o) { o->mu_decrease = 0; }, "mu_decrease = 0", "(0, 1)"},
       {[](LmTrainerOptions* o) { o->mu_max = 1e-3; }, "mu_max = 0.001", ">= mu_initial"},
       {[](LmTrainerOptions* o) { o->plain_ridge = -1e-3; }, "plain_ridge = -0.001", ">= 0"},
-      {[](LmTrainerOptions* o) { o->objective_rel_tol = 1; }, "objective_rel_tol = 1", "[0, 1)"},
-      {[nan](LmTrainerOptions* o) { o->objective_rel_tol = nan; }, "objective_rel_tol = nan",
-       "[0, 1)"},
-      {[](LmTrainerOptions* o) { o->objective_window = 0; }, "objective_window = 0",
-       "[1, 100000]"},
+      {[](LmTrainerOptions* o) { o->stall_rmse_tol = -1; }, "stall_rmse_tol = -1", ">= 0"},
+      {[nan](LmTrainerOptions* o) { o->stall_rmse_tol = nan; }, "stall_rmse_tol = nan", "finite"},
+      {[](LmTrainerOptions* o) { o->stall_window = 0; }, "stall_window = 0", "[1, 100000]"},
   };
   for (const Case& c : cases) {
     LmTrainerOptions options;
@@ -161,7 +159,7 @@ TEST(TrainLmTest, ToStringAndBriefReport) {
   EXPECT_STREQ(ToString(Termination::kMaxIterations), "max_iterations");
   EXPECT_STREQ(ToString(Termination::kMuLimit), "mu_limit");
   EXPECT_STREQ(ToString(Termination::kGradient), "gradient");
-  EXPECT_STREQ(ToString(Termination::kObjectiveStall), "objective_stall");
+  EXPECT_STREQ(ToString(Termination::kRmseStall), "rmse_stall");
   FitSummary summary;
   summary.iterations = 17;
   summary.termination = Termination::kMuLimit;
@@ -490,12 +488,11 @@ TEST(TrainLmTest, ObserverSeesEveryAcceptedStep) {
   EXPECT_TRUE(CompareMatrices(net.params(), unobserved.params(), 0.0));
 }
 
-// The stall rule only decides when to stop: it stops at the first step i >= window where,
-// under step i's alpha and beta, the objective of the parameters `window` steps back is at
-// most (1 + tol) times that of the current ones and gamma moved by at most tol * P. Checked
-// against a trace of the same fit run without the rule (recomputed here from E_D, E_W and
-// gamma), and the stopped network equals that run truncated at the same step.
-TEST(TrainLmTest, ObjectiveStallStopsAtFirstStalledWindow) {
+// The stall rule only decides when to stop: it stops at the first step i >= window where the
+// training RMSE (physical units) is at most tol below that of step i - window. Checked against
+// the RMSEs of the same fit run without the rule (step 0, the start, computed here from the
+// network), and the stopped network equals that run truncated at the same step.
+TEST(TrainLmTest, RmseStallStopsAtFirstStalledWindow) {
   const Eigen::MatrixXd X = UniformSamples(3, 120, -1.0, 1.0, 100);
   const Eigen::VectorXd y = SmoothFunction(X) + GaussianNoise(120, 0.05, 101);
   const Mlp initial = MakeNet({6}, y, 102);
@@ -503,46 +500,28 @@ TEST(TrainLmTest, ObjectiveStallStopsAtFirstStalledWindow) {
   free_run.max_iterations = 300;
   free_run.param_change_tol = 0.0;
   free_run.min_gradient = 0.0;
-  std::vector<LmIteration> trace;
+  std::vector<double> rmse{Rmse(Predict(initial, X), y)};
   Mlp free_net = initial;
   TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, free_run, &free_net,
-          [&](const LmIteration& it) { trace.push_back(it); });
-
-  LmTrainerOptions stall = free_run;
-  stall.objective_rel_tol = 1e-4;
-  stall.objective_window = 5;
-  const double P = static_cast<double>(initial.num_params());
-  // The first stalled step from the free run's trace; step 0 is the initial state (not in the
-  // trace): its gamma is P, E_D and E_W at the initial parameters.
-  Mlp probe = initial;
-  Eigen::VectorXd y0(X.cols());
-  MlpWorkspace ws;
-  probe.EvaluateNormalized(X, y0, &ws);
-  const Eigen::VectorXd t =
-      ((y.array() - initial.normalization().output_offset) / initial.normalization().output_scale)
-          .matrix();
-  std::vector<double> e_d{(y0 - t).squaredNorm()}, e_w{initial.params().squaredNorm()}, gamma{P};
-  for (const LmIteration& it : trace) {
-    e_d.push_back(it.e_d);
-    e_w.push_back(it.e_w);
-    gamma.push_back(it.gamma);
-  }
+          [&](const LmIteration& it) { rmse.push_back(it.train_rmse); });
+  constexpr int kWindow = 5;
+  constexpr double kTol = 1e-4;
   int expected_stop = -1;
-  for (std::size_t i = 5; i <= trace.size(); ++i) {
-    const LmIteration& now = trace[i - 1];
-    const double f_old = now.beta * e_d[i - 5] + now.alpha * e_w[i - 5];
-    if ((f_old - now.objective) / now.objective <= 1e-4 &&
-        std::abs(now.gamma - gamma[i - 5]) <= 1e-4 * P) {
+  for (std::size_t i = kWindow; i < rmse.size(); ++i) {
+    if (rmse[i - kWindow] - rmse[i] <= kTol) {
       expected_stop = static_cast<int>(i);
       break;
     }
   }
-  ASSERT_GT(expected_stop, 5) << "the free run must stall somewhere after the first window";
+  ASSERT_GT(expected_stop, kWindow) << "the free run must stall after the first window";
   ASSERT_LT(expected_stop, free_run.max_iterations);
 
+  LmTrainerOptions stall = free_run;
+  stall.stall_rmse_tol = kTol;
+  stall.stall_window = kWindow;
   Mlp stalled = initial;
   const FitSummary summary = TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, stall, &stalled);
-  EXPECT_EQ(summary.termination, Termination::kObjectiveStall) << summary.BriefReport();
+  EXPECT_EQ(summary.termination, Termination::kRmseStall) << summary.BriefReport();
   EXPECT_EQ(summary.iterations, expected_stop);
   Mlp truncated = initial;
   LmTrainerOptions capped = free_run;

@@ -255,8 +255,8 @@ ProblemConfig Unusual() {
   c.adp.hidden_layers = {16, 4, 2};
   c.adp.max_iterations = 321;
   c.adp.param_change_tol = 3.3e-7;
-  c.adp.objective_rel_tol = 2.5e-4;
-  c.adp.objective_window = 7;
+  c.adp.stall_rmse_tol_g = 2.5e-4;
+  c.adp.stall_window = 7;
   c.adp.warm_start = false;
   c.adp.holdout_fraction = 0.25;
   c.adp.refine_w_e = true;
@@ -302,7 +302,9 @@ TEST(ConfigLoaderTest, JsonLayout) {
   EXPECT_EQ(j.at("dp").at("soc_step"), 0.0005);
   EXPECT_EQ(j.at("adp").at("hidden_layers"), nlohmann::json::array({8, 8}));
   EXPECT_EQ(j.at("adp").at("seed"), 1u);
-  EXPECT_EQ(j.at("adp").size(), 10u);
+  EXPECT_EQ(j.at("adp").size(), 12u);
+  EXPECT_EQ(j.at("adp").at("stall_rmse_tol_g"), 0.0);
+  EXPECT_EQ(j.at("adp").at("stall_window"), 10);
   EXPECT_TRUE(j.at("fuel_comp").at("kappa_g_per_unit_soc").is_null());
   EXPECT_EQ(j.size(), 10u);  // 2 top-level keys + 8 sections
   ProblemConfig k;

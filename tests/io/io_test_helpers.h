@@ -93,8 +93,8 @@ inline void ExpectSameConfig(const ProblemConfig& a, const ProblemConfig& b) {
   PF_EXPECT_FIELD(adp.hidden_layers);
   PF_EXPECT_FIELD(adp.max_iterations);
   PF_EXPECT_FIELD(adp.param_change_tol);
-  PF_EXPECT_FIELD(adp.objective_rel_tol);
-  PF_EXPECT_FIELD(adp.objective_window);
+  PF_EXPECT_FIELD(adp.stall_rmse_tol_g);
+  PF_EXPECT_FIELD(adp.stall_window);
   PF_EXPECT_FIELD(adp.warm_start);
   PF_EXPECT_FIELD(adp.holdout_fraction);
   PF_EXPECT_FIELD(adp.refine_w_e);

@@ -105,11 +105,11 @@ struct AdpOptions {
   std::vector<int> hidden_layers{8, 8};     ///< tanh hidden layer widths, each [1, 256], 1..4 layers
   int max_iterations = 200;                 ///< IterMax of Algorithm 1, [1, 100000]
   double param_change_tol = 1e-6;           ///< alpha of Algorithm 1 (RMS parameter change), (0, 1)
-  /// Stall rule of the fit (LmTrainerOptions::objective_rel_tol): stop when the regularised
-  /// objective fell by at most this fraction, and gamma moved by at most this fraction of P,
-  /// over objective_window accepted steps. [0, 0.1]; 0 disables it.
-  double objective_rel_tol = 0.0;
-  int objective_window = 10;                ///< window of the stall rule, steps, [1, 100000]
+  /// Stall rule of the fit (LmTrainerOptions::stall_rmse_tol): stop when the training RMSE
+  /// fell by at most this over stall_window LM steps. g (the fitted quantity's units: log
+  /// units if target_log_scale_g > 0), [0, 1000]; 0 disables it.
+  double stall_rmse_tol_g = 0.0;
+  int stall_window = 10;                    ///< window of the stall rule, LM steps, [1, 100000]
   bool warm_start = true;                   ///< start phi_k from phi_{k+1}
   double holdout_fraction = 0.1;            ///< share of samples kept for the held-out error, [0, 0.5]
   bool refine_w_e = false;                  ///< golden-section refinement of the best w_e

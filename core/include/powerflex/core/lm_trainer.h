@@ -63,17 +63,18 @@ struct LmTrainerOptions {
   bool bayesian = true;
   /// alpha of the plain mode (a tiny ridge that keeps H definite). [0, inf), finite.
   double plain_ridge = 1e-10;
-  /// Stall rule (trainbr's convergence sign: "SSE and SSW relatively constant over several
-  /// iterations", with the hyperparameters settled). After accepted step i >= objective_window,
-  /// with F_i = beta_i E_D(w_i) + alpha_i E_W(w_i) at the re-estimated alpha_i, beta_i:
-  ///   (F_i(w_{i - window}) - F_i(w_i)) / F_i(w_i) <= objective_rel_tol
-  /// and |gamma_i - gamma_{i - window}| <= objective_rel_tol * P
-  /// stops training (both sides under the same current alpha_i, beta_i, so a change of the
-  /// hyperparameters alone is never mistaken for progress). A pure function of the fit's data
-  /// and starting parameters. [0, 1); 0 disables the rule (the default: the historical results).
-  double objective_rel_tol = 0.0;
+  /// Stall rule: stop after accepted step i >= stall_window if the training RMSE, in physical
+  /// output units, fell by at most this over the last stall_window accepted steps:
+  ///   rmse(w_{i - stall_window}) - rmse(w_i) <= stall_rmse_tol.
+  /// An absolute tolerance on purpose: Bellman targets are noise-free, so Bayesian
+  /// regularisation keeps raising beta and E_D keeps falling by a few % per 10 steps for
+  /// hundreds of steps (measured, docs/performance.md); every relative criterion (of F, E_D or
+  /// gamma) then fires late or never, while the absolute gains are far below what changes a
+  /// decision. A pure function of the fit's data and starting parameters. [0, inf), finite; 0
+  /// disables the rule.
+  double stall_rmse_tol = 0.0;
   /// The window of the stall rule, in accepted steps. [1, 100000].
-  int objective_window = 10;
+  int stall_window = 10;
 
   /// True if every field is in range. Otherwise false, and *error (if not null) names the
   /// first bad field, its value and the violated constraint, e.g.
@@ -89,7 +90,7 @@ struct FitSummary {
     kMaxIterations,  ///< max_iterations accepted steps were taken
     kMuLimit,        ///< mu exceeded mu_max: no step lowers F any more
     kGradient,       ///< ||grad F|| < min_gradient
-    kObjectiveStall, ///< the stall rule (objective_rel_tol over objective_window steps)
+    kRmseStall,      ///< training RMSE fell by <= stall_rmse_tol over stall_window steps
   };
 
   int iterations = 0;  ///< accepted steps (parameter updates)
@@ -107,7 +108,7 @@ struct FitSummary {
   std::string BriefReport() const;
 };
 
-/// "param_change", "max_iterations", "mu_limit", "gradient" or "objective_stall".
+/// "param_change", "max_iterations", "mu_limit", "gradient" or "rmse_stall".
 const char* ToString(FitSummary::Termination termination);
 
 /// The state after one accepted step of TrainLm (for measurements and tests).

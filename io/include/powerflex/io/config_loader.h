@@ -10,7 +10,7 @@
 //   [reach]       cell_dx_m, cell_dv_mps
 //   [dp]          soc_step, dx_step_m, dv_step_mps
 //   [adp]         samples_per_step, hidden_layers (array of integers), max_iterations,
-//                 param_change_tol, objective_rel_tol, objective_window, warm_start,
+//                 param_change_tol, stall_rmse_tol_g, stall_window, warm_start,
 //                 holdout_fraction, refine_w_e, clamp_nonnegative, target_log_scale_g, seed
 //   [fuel_comp]   kappa_g_per_unit_soc (omit it to have kappa fitted)
 // Integers are accepted where a floating-point value is expected. adp.seed is an integer
