@@ -95,7 +95,8 @@ void internal::ComputeBellmanTargetsReference(const VehicleModel& model,
       [&](int thread, std::int64_t i) {
         const State x{states(0, i), states(1, i), states(2, i)};
         const Decision d =
-            Decide(model, reach, mode, k, x, phi_next, &scratch[static_cast<std::size_t>(thread)]);
+            DecideReference(model, reach, mode, k, x, phi_next,
+                            &scratch[static_cast<std::size_t>(thread)]);
         const std::size_t si = static_cast<std::size_t>(i);
         if (!d.found) {
           targets(i) = std::numeric_limits<double>::quiet_NaN();

@@ -5,7 +5,9 @@
 #include <limits>
 #include <sstream>
 
+#include "powerflex/core/adp.h"
 #include "powerflex/core/bellman_kernel.h"
+#include "powerflex/core/mlp_float.h"
 #include "powerflex/core/check.h"
 
 namespace powerflex {
@@ -57,38 +59,189 @@ void GenerateCandidates(const VehicleModel& model, const ReachableSets& reach, M
   }
 }
 
-Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
-                const State& x, const CostToGo* phi, CandidateSet* scratch) {
-  Decision d;
-  // The hoisted plant of the Bellman kernel: the same candidates as GenerateCandidates, bit
-  // for bit (bellman_kernel_test.cc), without an engine-map lookup per candidate.
-  {
-    thread_local std::vector<int> index;
-    thread_local std::vector<double> dx, dv, soc;
-    index.clear();
-    dx.clear();
-    dv.clear();
-    soc.clear();
-    scratch->inputs.clear();
-    scratch->fuel_g.clear();
-    const internal::PlantTables tables = internal::MakePlantTables(model, mode, k);
-    internal::AppendCandidates(model, reach, mode, k, tables, x, &index, &scratch->fuel_g, &dx,
-                               &dv, &soc);
-    const Eigen::Index m = static_cast<Eigen::Index>(index.size());
-    if (scratch->next.cols() < m) {
-      scratch->next.resize(3, m);
-      scratch->value.resize(m);
-    }
-    const std::size_t nw = tables.w_e.size();
-    for (Eigen::Index c = 0; c < m; ++c) {
-      const std::size_t u = static_cast<std::size_t>(index[static_cast<std::size_t>(c)]);
-      scratch->inputs.push_back(Input{tables.w_e[u % nw], tables.dT[u / nw]});
-      const std::size_t cc = static_cast<std::size_t>(c);
-      scratch->next.col(c) << dx[cc], dv[cc], soc[cc];
+namespace internal {
+namespace {
+
+// The single-precision copy of one double network and what its error bound needs, cached per
+// thread (a controller evaluates the same phi_{k+1} for ~1000 states of a step in training,
+// one per decision in Algorithm 2).
+struct FloatScreen {
+  const Mlp* source = nullptr;
+  Eigen::VectorXd params;  // the source's parameters when copied (the cache key with source)
+  FloatMlp net;
+  // Per layer: each output row's sum of |W_ij| and |b_i|.
+  std::vector<std::vector<double>> row_abs_w, abs_b;
+
+  void Update(const Mlp& mlp) {
+    if (source == &mlp && params.size() == mlp.params().size() && params == mlp.params()) return;
+    source = &mlp;
+    params = mlp.params();
+    net = FloatMlp(mlp);
+    row_abs_w.assign(static_cast<std::size_t>(mlp.num_layers()), {});
+    abs_b.assign(row_abs_w.size(), {});
+    for (int l = 0; l < mlp.num_layers(); ++l) {
+      const std::size_t ls = static_cast<std::size_t>(l);
+      const auto W = mlp.W(l);
+      for (Eigen::Index i = 0; i < W.rows(); ++i) {
+        row_abs_w[ls].push_back(W.row(i).cwiseAbs().sum());
+        abs_b[ls].push_back(std::abs(mlp.b(l)(i)));
+      }
     }
   }
+
+  // Bound on |y_norm(float) - y_norm(double)| for inputs with |x_norm| <= a0 (a standard
+  // forward error analysis, u = 2^-24): a layer with inputs known to D and bounded by A gives
+  //   |z_f - z| <= sum|W| D + (in + 3) u (|b| + sum|W| (A + D))
+  // (weight rounding, products and the sequential sums, FMA or not), FastTanh adds 5e-7
+  // (mlp_float.h, tested) and is 1-Lipschitz, hidden activations are bounded by 1.
+  double OutputErrorBound(double a0) const {
+    constexpr double u = 5.9604644775390625e-8;
+    constexpr double kTanhError = 5e-7;
+    double D = u * a0;  // inputs rounded to float
+    double A = a0;
+    const std::vector<int>& sizes = net.layer_sizes();
+    const std::size_t layers = row_abs_w.size();
+    for (std::size_t l = 0; l < layers; ++l) {
+      const double in = static_cast<double>(sizes[l]);
+      double next = 0.0;
+      for (std::size_t i = 0; i < row_abs_w[l].size(); ++i) {
+        const double e = row_abs_w[l][i] * D +
+                         (in + 3.0) * u * (abs_b[l][i] + row_abs_w[l][i] * (A + D));
+        next = std::max(next, e);
+      }
+      const bool hidden = l + 1 < layers;
+      D = hidden ? next + kTanhError : next;
+      A = 1.0;
+    }
+    return D;
+  }
+};
+
+// Fills scratch->value(c) with phi_{k+1} for the candidates that can be the argmin (see
+// Decide) and returns their indices in `shortlist`; false if the screen does not apply.
+bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch,
+                    std::vector<int>* shortlist) {
+  if (set.log_scale_g() > 0.0 || !set.Has(k1)) return false;
+  const Mlp& mlp = set.net(k1);
+  thread_local FloatScreen screen;
+  thread_local std::vector<float> in, out;
+  thread_local std::vector<double> screened_cost;
+  thread_local Eigen::Matrix3Xd sub;
+  thread_local Eigen::VectorXd sub_value;
+  screen.Update(mlp);
+  const MlpNormalization& norm = mlp.normalization();
+  const int rows = mlp.inputs();
+  const long lanes = FloatMlp::kLanes;
+  const long padded = (static_cast<long>(n) + lanes - 1) / lanes * lanes;
+  in.assign(static_cast<std::size_t>(rows * padded), 0.0f);
+  out.resize(static_cast<std::size_t>(padded));
+  double a0 = 0.0;
+  for (int r = 0; r < rows; ++r) {
+    const Eigen::Index state_row = rows == 1 ? 2 : r;  // fixed demand: [SoC] only
+    const double o = norm.input_offset(r);
+    const double sc = norm.input_scale(r);
+    float* row = in.data() + r * padded;
+    for (int c = 0; c < n; ++c) {
+      const double v = (scratch->next(state_row, c) - o) / sc;
+      a0 = std::max(a0, std::abs(v));
+      row[c] = static_cast<float>(v);
+    }
+  }
+  screen.net.EvaluateNormalized(in.data(), padded, padded, out.data());
+  const double scale = std::abs(norm.output_scale);
+  const bool clamp = set.clamp_nonnegative();
+  double best = std::numeric_limits<double>::infinity();
+  screened_cost.resize(static_cast<std::size_t>(n));
+  double max_abs = std::abs(norm.output_offset) + scale;
+  for (int c = 0; c < n; ++c) {
+    double v = norm.output_offset + norm.output_scale * static_cast<double>(out[static_cast<std::size_t>(c)]);
+    if (clamp) v = std::max(v, 0.0);
+    scratch->value(c) = v;
+    const double fuel = scratch->fuel_g[static_cast<std::size_t>(c)];
+    const double cost = fuel + v;
+    screened_cost[static_cast<std::size_t>(c)] = cost;
+    best = std::min(best, cost);
+    max_abs = std::max(max_abs, std::abs(fuel) + std::abs(v));
+  }
+  if (!std::isfinite(best)) return false;
+  // |value(float) - value(double)| <= E (the output map is affine, the clamp 1-Lipschitz),
+  // with a factor 2 of margin on the analysis and the double side's own rounding.
+  const double E = 2.0 * scale * screen.OutputErrorBound(a0) + 1e-12 * max_abs;
+  shortlist->clear();
+  for (int c = 0; c < n; ++c) {
+    if (screened_cost[static_cast<std::size_t>(c)] <= best + 2.0 * E) shortlist->push_back(c);
+  }
+  const Eigen::Index m = static_cast<Eigen::Index>(shortlist->size());
+  if (sub.cols() < m) {
+    sub.resize(3, m);
+    sub_value.resize(m);
+  }
+  for (Eigen::Index j = 0; j < m; ++j) sub.col(j) = scratch->next.col((*shortlist)[static_cast<std::size_t>(j)]);
+  set.Evaluate(k1, sub.leftCols(m), sub_value.head(m));
+  for (Eigen::Index j = 0; j < m; ++j) scratch->value((*shortlist)[static_cast<std::size_t>(j)]) = sub_value(j);
+  return true;
+}
+
+// The admissible candidates into `scratch` by the hoisted plant of the Bellman kernel: the
+// same candidates as GenerateCandidates, bit for bit (bellman_kernel_test.cc).
+void HoistedCandidates(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                       const State& x, CandidateSet* scratch) {
+  thread_local std::vector<int> index;
+  thread_local std::vector<double> dx, dv, soc;
+  index.clear();
+  dx.clear();
+  dv.clear();
+  soc.clear();
+  scratch->inputs.clear();
+  scratch->fuel_g.clear();
+  const PlantTables tables = MakePlantTables(model, mode, k);
+  AppendCandidates(model, reach, mode, k, tables, x, &index, &scratch->fuel_g, &dx, &dv, &soc);
+  const Eigen::Index m = static_cast<Eigen::Index>(index.size());
+  if (scratch->next.cols() < m) {
+    scratch->next.resize(3, m);
+    scratch->value.resize(m);
+  }
+  const std::size_t nw = tables.w_e.size();
+  for (Eigen::Index c = 0; c < m; ++c) {
+    const std::size_t u = static_cast<std::size_t>(index[static_cast<std::size_t>(c)]);
+    scratch->inputs.push_back(Input{tables.w_e[u % nw], tables.dT[u / nw]});
+    const std::size_t cc = static_cast<std::size_t>(c);
+    scratch->next.col(c) << dx[cc], dv[cc], soc[cc];
+  }
+}
+
+// The first minimum of fuel + value over `candidates` (all if null), in candidate order.
+Decision Pick(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+              const State& x, const CostToGo* phi, const CandidateSet& s,
+              const std::vector<int>* candidates) {
+  Decision d;
+  const int n = candidates != nullptr ? static_cast<int>(candidates->size()) : s.size();
+  double best = std::numeric_limits<double>::infinity();
+  int arg = -1;
+  for (int j = 0; j < n; ++j) {
+    const int c = candidates != nullptr ? (*candidates)[static_cast<std::size_t>(j)] : j;
+    const double cost = s.fuel_g[static_cast<std::size_t>(c)] + s.value(c);
+    if (cost < best) {
+      best = cost;
+      arg = c;
+    }
+  }
+  if (arg < 0) return d;  // every candidate had an infinite or NaN cost-to-go
+  d.found = true;
+  d.u = s.inputs[static_cast<std::size_t>(arg)];
+  d.cost = best;
+  d.fuel_g = s.fuel_g[static_cast<std::size_t>(arg)];
+  d.next = State{s.next(0, arg), s.next(1, arg), s.next(2, arg)};
+  if (model.config().adp.refine_w_e && d.u.w_e_rad_s > 0.0) {
+    RefineEngineSpeed(model, reach, mode, k, x, phi, &d);
+  }
+  return d;
+}
+
+// Every candidate's value, in double: psi at k + 1 == N, else phi.
+void AllValues(const VehicleModel& model, Mode mode, int k, const CostToGo* phi,
+               CandidateSet* scratch) {
   const int n = scratch->size();
-  if (n == 0) return d;
   if (k + 1 == model.steps()) {
     for (int c = 0; c < n; ++c) {
       const State s{scratch->next(0, c), scratch->next(1, c), scratch->next(2, c)};
@@ -98,25 +251,35 @@ Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode
     PF_CHECK(phi != nullptr);
     phi->Evaluate(k + 1, scratch->next.leftCols(n), scratch->value.head(n));
   }
-  double best = std::numeric_limits<double>::infinity();
-  int arg = -1;
-  for (int c = 0; c < n; ++c) {
-    const double cost = scratch->fuel_g[static_cast<std::size_t>(c)] + scratch->value(c);
-    if (cost < best) {
-      best = cost;
-      arg = c;
+}
+
+}  // namespace
+
+Decision DecideReference(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                         const State& x, const CostToGo* phi, CandidateSet* scratch) {
+  HoistedCandidates(model, reach, mode, k, x, scratch);
+  if (scratch->size() == 0) return Decision{};
+  AllValues(model, mode, k, phi, scratch);
+  return Pick(model, reach, mode, k, x, phi, *scratch, nullptr);
+}
+
+}  // namespace internal
+
+Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                const State& x, const CostToGo* phi, CandidateSet* scratch) {
+  internal::HoistedCandidates(model, reach, mode, k, x, scratch);
+  const int n = scratch->size();
+  if (n == 0) return Decision{};
+  if (k + 1 < model.steps()) {
+    PF_CHECK(phi != nullptr);
+    thread_local std::vector<int> shortlist;
+    const auto* set = dynamic_cast<const AdpModelSet*>(phi);
+    if (set != nullptr && internal::ScreenedValues(*set, k + 1, n, scratch, &shortlist)) {
+      return internal::Pick(model, reach, mode, k, x, phi, *scratch, &shortlist);
     }
   }
-  if (arg < 0) return d;  // every candidate had an infinite or NaN cost-to-go
-  d.found = true;
-  d.u = scratch->inputs[static_cast<std::size_t>(arg)];
-  d.cost = best;
-  d.fuel_g = scratch->fuel_g[static_cast<std::size_t>(arg)];
-  d.next = State{scratch->next(0, arg), scratch->next(1, arg), scratch->next(2, arg)};
-  if (model.config().adp.refine_w_e && d.u.w_e_rad_s > 0.0) {
-    RefineEngineSpeed(model, reach, mode, k, x, phi, &d);
-  }
-  return d;
+  internal::AllValues(model, mode, k, phi, scratch);
+  return internal::Pick(model, reach, mode, k, x, phi, *scratch, nullptr);
 }
 
 namespace {

@@ -158,6 +158,59 @@ TEST(BellmanKernelTest, DoubleKernelBitIdenticalToReference) {
   }
 }
 
+// Decide screens the candidates with the float network and evaluates only the shortlist in
+// double: the decisions (input, cost, next state, fuel) must be those of the reference, which
+// evaluates every candidate in double, bit for bit. Several network shapes, both modes, the
+// last steps (psi next) and states on the zero-cost plateau (many exact ties) included.
+TEST(DecideTest, ScreenedDecisionsIdenticalToReference) {
+  for (const auto& hidden : std::vector<std::vector<int>>{{8, 8}, {6}, {5, 7}}) {
+    for (Mode mode : {Mode::kFlexible, Mode::kFixed}) {
+      const Trained t(hidden, mode);
+      CandidateSet sa, sb;
+      int decisions = 0;
+      for (int k = 0; k < t.model.steps(); ++k) {
+        const Eigen::Matrix3Xd X = DrawSamples(t.reach, k, 150, 77);
+        const CostToGo* phi = k + 1 < t.model.steps() ? &t.set : nullptr;
+        for (Eigen::Index i = 0; i < X.cols(); ++i) {
+          const State x{X(0, i), X(1, i), X(2, i)};
+          const Decision a = Decide(t.model, t.reach, mode, k, x, phi, &sa);
+          const Decision b = internal::DecideReference(t.model, t.reach, mode, k, x, phi, &sb);
+          ASSERT_EQ(a.found, b.found) << "k " << k << " sample " << i;
+          if (!a.found) continue;
+          ++decisions;
+          ASSERT_EQ(a.u.w_e_rad_s, b.u.w_e_rad_s) << "k " << k << " sample " << i;
+          ASSERT_EQ(a.u.dT_Nm, b.u.dT_Nm) << "k " << k << " sample " << i;
+          ASSERT_EQ(a.cost, b.cost) << "k " << k << " sample " << i;
+          ASSERT_EQ(a.fuel_g, b.fuel_g);
+          ASSERT_EQ(a.next.dx_m, b.next.dx_m);
+          ASSERT_EQ(a.next.dv_mps, b.next.dv_mps);
+          ASSERT_EQ(a.next.soc, b.next.soc);
+        }
+      }
+      EXPECT_GT(decisions, 1000);
+    }
+  }
+}
+
+// The rollout of Algorithm 2 with the screened Decide is the reference rollout.
+TEST(DecideTest, RolloutIdenticalToReference) {
+  const Trained t({8, 8}, Mode::kFlexible);
+  const State x0 = InitialState(t.cfg, Mode::kFlexible);
+  const RolloutResult r = RunController(t.model, t.reach, Mode::kFlexible, x0, t.set);
+  ASSERT_TRUE(r.feasible) << r.reason;
+  CandidateSet scratch;
+  State x = x0;
+  for (int k = 0; k < t.model.steps(); ++k) {
+    const Decision d =
+        internal::DecideReference(t.model, t.reach, Mode::kFlexible, k, x, &t.set, &scratch);
+    ASSERT_TRUE(d.found);
+    EXPECT_EQ(r.trajectory[static_cast<std::size_t>(k)].u.w_e_rad_s, d.u.w_e_rad_s) << k;
+    EXPECT_EQ(r.trajectory[static_cast<std::size_t>(k)].u.dT_Nm, d.u.dT_Nm) << k;
+    x = t.model.Step(k, x, d.u).next;
+  }
+  EXPECT_EQ(r.terminal.soc, x.soc);
+}
+
 // The float kernel against the double reference. Tolerance: the network output differs by at
 // most 1e-4 normalised units (FloatMlpTest; inputs are rounded to float, 6e-8 relative, which
 // moves the output by |grad| * 6e-8, far less), i.e. 1e-4 * output_scale grams, plus the

@@ -49,8 +49,23 @@ struct Decision {
 
 /// min over the grid of dt*fuel + phi_{k+1}(X') (phi_N = psi), Eq. (36) / Algorithm 2 line 2.
 /// `phi` may be null only when k + 1 == N.
+///
+/// The same decision as internal::DecideReference (same input, cost, next state and fuel, bit
+/// for bit; tested), faster when phi is an AdpModelSet without log scale: every candidate is
+/// first screened with the single-precision network of the Bellman kernel (mlp_float.h), with
+/// a forward error bound E of that network against the double one computed from its weights;
+/// only candidates whose screened cost is within 2 E of the screened minimum (the only ones
+/// that can be, or tie, the double minimum) are evaluated with the double network, in
+/// candidate order. Afterwards scratch->value holds the double cost-to-go of those
+/// candidates and the screened value of the others.
 Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                 const State& x, const CostToGo* phi, CandidateSet* scratch);
+
+namespace internal {
+/// Decide with every candidate evaluated by phi (double): the reference.
+Decision DecideReference(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                         const State& x, const CostToGo* phi, CandidateSet* scratch);
+}  // namespace internal
 
 /// The optional local refinement (AdpOptions::refine_w_e, applied by Decide): golden-section
 /// search on w_e within one grid step of the grid argmin, dT_d fixed, X' kept in R(k+1); the
