@@ -12,3 +12,13 @@ add_executable(powerflex_fit_trace fit_trace.cc)
 target_link_libraries(powerflex_fit_trace PRIVATE powerflex::core powerflex::io)
 target_compile_definitions(powerflex_fit_trace PRIVATE POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 powerflex_set_warnings(powerflex_fit_trace)
+if(POWERFLEX_BUILD_TESTS)
+  # The report writer of bench/run.sh on made-up raw outputs (fast, default run), and the whole
+  # quick benchmark run for real (label long: opt-in, ./tests/run.sh --long; ~5-10 min).
+  add_test(NAME bench_report_smoke COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/report_test.py)
+  set_tests_properties(bench_report_smoke PROPERTIES LABELS bench TIMEOUT 60)
+  add_test(NAME bench_quick_run
+           COMMAND ${PROJECT_SOURCE_DIR}/bench/run.sh --quick --build ${PROJECT_BINARY_DIR}
+                   --out ${PROJECT_BINARY_DIR}/bench-results-quick.json)
+  set_tests_properties(bench_quick_run PROPERTIES LABELS "bench;long" TIMEOUT 1800 RUN_SERIAL ON)
+endif()

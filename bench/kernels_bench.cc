@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -174,16 +175,20 @@ void BM_GemmFloatAvx2(benchmark::State& st) {
 BENCHMARK(BM_GemmFloatAvx2)->Unit(benchmark::kMillisecond);
 
 // One LM fit of phi_kStep (default network 3-8-8-1, h = 1000), warm-started from
-// phi_{kStep+1} or Nguyen-Widrow.
-void RunFit(benchmark::State& st, bool warm) {
+// phi_{kStep+1} or Nguyen-Widrow; with the default stopping rules or with the stall rule
+// (adp.stall_rmse_tol_g = kStallTolG over 10 LM steps, docs/performance.md).
+constexpr double kStallTolG = 1e-3;
+void RunFit(benchmark::State& st, bool warm, bool stall = false) {
   const Fixture& f = F();
   Eigen::VectorXd t(f.X.cols());
   std::vector<Input> u;
   std::vector<TargetStatus> s;
   ComputeBellmanTargets(*f.model, *f.reach, Mode::kFlexible, kStep, f.X, &f.set, 2, t, &u, &s);
   FitSummary fit;
+  ProblemConfig cfg = f.cfg;
+  if (stall) cfg.adp.stall_rmse_tol_g = kStallTolG;
   for (auto _ : st) {
-    Mlp net = FitStep(f.cfg, Mode::kFlexible, kStep, f.X, t, s,
+    Mlp net = FitStep(cfg, Mode::kFlexible, kStep, f.X, t, s,
                       warm ? &f.set.net(kStep + 1) : nullptr, &fit);
     benchmark::DoNotOptimize(net.params().data());
   }
@@ -192,11 +197,16 @@ void RunFit(benchmark::State& st, bool warm) {
 }
 void BM_FitWarm(benchmark::State& st) { RunFit(st, true); }
 void BM_FitCold(benchmark::State& st) { RunFit(st, false); }
+void BM_FitWarmStall(benchmark::State& st) { RunFit(st, true, true); }
+void BM_FitColdStall(benchmark::State& st) { RunFit(st, false, true); }
 BENCHMARK(BM_FitWarm)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitCold)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FitWarmStall)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FitColdStall)->Unit(benchmark::kMillisecond);
 
 // J^T J of the fit's shape (n = 900, P = 113): one dot product per entry (the previous
-// trainer) against Eigen's symmetric rank update (the trainer now).
+// trainer, kept: its summation order does not depend on detected cache sizes) against
+// Eigen's symmetric rank update.
 void RunGram(benchmark::State& st, bool syrk) {
   const Eigen::MatrixXd J = Eigen::MatrixXd::Random(900, 113);
   Eigen::MatrixXd gram(113, 113);
@@ -234,27 +244,50 @@ void BM_ReachablePerStep(benchmark::State& st) {
 }
 BENCHMARK(BM_ReachablePerStep)->Unit(benchmark::kMillisecond);
 
-// One Algorithm-2 decision (Decide, the controller's call) with the trained phi_{kStep+1}, on
-// the 1000 sampled states of step kStep; p50 and p99 of the single decisions.
-void BM_ControllerDecide(benchmark::State& st) {
+double ThreadCpuUs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
+}
+
+// One Algorithm-2 decision with the trained phi_{kStep+1}, on the 1000 sampled states of step
+// kStep: p50 and p99 of the single decisions, wall (steady clock: includes preemption on a
+// shared machine) and this thread's CPU time (excludes it). Decide (the controller's call:
+// float screen + double shortlist) and internal::DecideReference (every candidate in double).
+template <bool kReference>
+void RunDecide(benchmark::State& st) {
   const Fixture& f = F();
   CandidateSet scratch;
-  std::vector<double> us;
+  std::vector<double> wall, cpu;
   Eigen::Index i = 0;
   for (auto _ : st) {
     const State x{f.X(0, i), f.X(1, i), f.X(2, i)};
+    const double c0 = ThreadCpuUs();
     const auto t0 = std::chrono::steady_clock::now();
-    const Decision d = Decide(*f.model, *f.reach, Mode::kFlexible, kStep, x, &f.set, &scratch);
+    const Decision d =
+        kReference ? internal::DecideReference(*f.model, *f.reach, Mode::kFlexible, kStep, x,
+                                               &f.set, &scratch)
+                   : Decide(*f.model, *f.reach, Mode::kFlexible, kStep, x, &f.set, &scratch);
     const auto t1 = std::chrono::steady_clock::now();
+    const double c1 = ThreadCpuUs();
     benchmark::DoNotOptimize(d.cost);
-    us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    wall.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    cpu.push_back(c1 - c0);
     i = (i + 1) % f.X.cols();
   }
-  std::sort(us.begin(), us.end());
-  st.counters["p50_us"] = us[us.size() / 2];
-  st.counters["p99_us"] = us[std::min(us.size() - 1, us.size() * 99 / 100)];
+  for (auto* v : {&wall, &cpu}) std::sort(v->begin(), v->end());
+  auto pct = [](const std::vector<double>& v, std::size_t num) {
+    return v[std::min(v.size() - 1, v.size() * num / 100)];
+  };
+  st.counters["p50_us"] = pct(wall, 50);
+  st.counters["p99_us"] = pct(wall, 99);
+  st.counters["p50_cpu_us"] = pct(cpu, 50);
+  st.counters["p99_cpu_us"] = pct(cpu, 99);
 }
+void BM_ControllerDecide(benchmark::State& st) { RunDecide<false>(st); }
+void BM_ControllerDecideReference(benchmark::State& st) { RunDecide<true>(st); }
 BENCHMARK(BM_ControllerDecide)->Unit(benchmark::kMicrosecond)->Iterations(5000);
+BENCHMARK(BM_ControllerDecideReference)->Unit(benchmark::kMicrosecond)->Iterations(2000);
 
 }  // namespace
 }  // namespace powerflex::bench

@@ -1,0 +1,157 @@
+#!/usr/bin/env python3
+"""bench/report.py on made-up raw outputs: every figure is checked against a value computed
+by hand from the inputs below, and missing inputs give a clear error or null."""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPORT = os.path.join(HERE, "report.py")
+
+REQUIRED = ["kernel_vs_scalar", "kernel_gemm_fraction", "float_vs_double_max_target_error_g",
+            "fit_ms_per_step", "reachable_ms_per_step", "job_inprocess_s", "job_two_workers_s",
+            "two_workers_speedup", "transport_share", "controller_decision_p50_us",
+            "controller_decision_p99_us", "adp_vs_dp_memory_ratio", "machine", "peak_rss_bytes"]
+
+
+def bench(name, **counters):
+    return dict(name=name, **counters)
+
+
+def write(path, text):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as f:
+        f.write(text)
+
+
+def make_raw(d, with_controller=True):
+    kernels = {"benchmarks": [
+        bench("BM_KernelFloat", cand_per_s=60e6, max_err_g=1.5e-4),
+        bench("BM_KernelDouble", cand_per_s=6e6),
+        bench("BM_KernelFloat2Threads", cand_per_s=110e6),
+        bench("BM_KernelScalar", cand_per_s=3e6),
+        bench("BM_KernelReference", cand_per_s=5e6),
+        bench("BM_NetMatmulOnly", flops=40e9),
+        bench("BM_NetFloat", flops=20e9, label="avx2+fma"),
+        bench("BM_GemmFloatAvx2", flops=50e9),
+        bench("BM_FitWarm", cpu_time=370.0, iterations=200),
+        bench("BM_FitCold", cpu_time=380.0, iterations=200),
+        bench("BM_FitWarmStall", cpu_time=30.0, iterations=16),
+        bench("BM_FitColdStall", cpu_time=60.0, iterations=31),
+        bench("BM_GramDots", cpu_time=1000.0),
+        bench("BM_GramSyrk", cpu_time=700.0),
+        bench("BM_ReachablePerStep/iterations:1", ms_per_step=12.5),
+        bench("BM_ControllerDecide/iterations:5000", p50_us=40.0, p99_us=90.0, p50_cpu_us=38.0,
+              p99_cpu_us=70.0),
+        bench("BM_ControllerDecideReference/iterations:2000", p50_us=180.0, p99_us=400.0,
+              p50_cpu_us=175.0, p99_cpu_us=300.0),
+    ]}
+    write(f"{d}/kernels.json", json.dumps(kernels))
+    write(f"{d}/quick", "1\n")
+    write(f"{d}/time_solve_default", "100.0 130.0\n")   # 30 s
+    write(f"{d}/time_solve_stall", "200.0 210.0\n")     # 10 s
+    write(f"{d}/time_w1", "0 36\n")                     # 36 s
+    write(f"{d}/time_w2", "50 74\n")                    # 24 s
+    for name, kb in [("rss_solve_default", 1000), ("rss_solve_stall", 900), ("rss_dp", 50000),
+                     ("rss_c1", 2000), ("rss_c2", 2100), ("rss_w1-1", 300), ("rss_w2-1", 310),
+                     ("rss_w2-2", 320), ("rss_controller", 400)]:
+        if name == "rss_controller" and not with_controller:
+            continue
+        write(f"{d}/{name}", f"{kb}\n")
+    fits = "step,iterations,targets_s,fit_s\n0,200,0.02,0.4\n1,100,0.04,0.2\n"
+    fits_stall = "step,iterations,targets_s,fit_s\n0,20,0.02,0.04\n1,10,0.04,0.02\n"
+    write(f"{d}/adp_default/fits.csv", fits)
+    write(f"{d}/adp_stall/fits.csv", fits_stall)
+    write(f"{d}/adp_default/summary.json",
+          json.dumps({"steps": 30, "fuel_comp_g": 26.5, "model_digest": "abc"}))
+    write(f"{d}/adp_stall/summary.json", json.dumps({"steps": 30, "fuel_comp_g": 26.4}))
+    write(f"{d}/adpmem/summary.json", json.dumps({"value_memory_bytes": 1000}))
+    write(f"{d}/dp/summary.json", json.dumps({"value_memory_bytes": 4000000}))
+    write(f"{d}/job1/summary.json", json.dumps(
+        {"targets_wait_s": 12.0, "workers_compute_s": 11.0, "train_wall_s": 35.0, "fit_s": 22.0,
+         "model_digest": "abc"}))
+    write(f"{d}/job2/summary.json", json.dumps(
+        {"targets_wait_s": 8.0, "workers_compute_s": 12.0, "train_wall_s": 20.0, "fit_s": 11.0,
+         "model_digest": "abc"}))
+    if with_controller:
+        write(f"{d}/ctrl/summary.json", json.dumps({"fuel_comp_g": 26.5}))
+
+
+def run(raw, out):
+    return subprocess.run([sys.executable, REPORT, raw, out], capture_output=True, text=True)
+
+
+class ReportTest(unittest.TestCase):
+    def test_figures_from_the_raw_outputs(self):
+        with tempfile.TemporaryDirectory() as d:
+            make_raw(d)
+            out = os.path.join(d, "r.json")
+            p = run(d, out)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            r = json.load(open(out))
+            for key in REQUIRED:
+                self.assertIn(key, r)
+            self.assertAlmostEqual(r["kernel_vs_scalar"], 20.0)          # 60e6 / 3e6
+            self.assertAlmostEqual(r["double_kernel_vs_scalar"], 2.0)    # 6e6 / 3e6
+            self.assertAlmostEqual(r["kernel_vs_previous"], 12.0)        # 60e6 / 5e6
+            self.assertAlmostEqual(r["kernel_gemm_fraction"], 0.8)       # 40e9 / 50e9
+            self.assertEqual(r["float_vs_double_max_target_error_g"], 1.5e-4)
+            f = r["fit_ms_per_step"]
+            self.assertEqual((f["warm_start"], f["cold_start"]), (370.0, 380.0))
+            self.assertEqual(f["warm_start_stall_rule"], 30.0)
+            self.assertAlmostEqual(f["job_mean"], 300.0)                 # (0.4 + 0.2) / 2 s
+            self.assertAlmostEqual(f["job_mean_stall_rule"], 30.0)
+            self.assertAlmostEqual(f["job_iterations_mean"], 150.0)
+            self.assertEqual(r["reachable_ms_per_step"], 12.5)
+            self.assertAlmostEqual(r["job_inprocess_s"], 30.0)
+            self.assertAlmostEqual(r["job_inprocess_stall_rule_s"], 10.0)
+            self.assertAlmostEqual(r["job_two_workers_s"], 24.0)
+            self.assertAlmostEqual(r["two_workers_speedup"], 1.5)        # 36 / 24
+            self.assertAlmostEqual(r["two_workers_targets_speedup"], 1.5)  # 12 / 8
+            self.assertAlmostEqual(r["transport_share"], 0.1)            # (8 - 12 / 2) / 20
+            self.assertAlmostEqual(r["coordinator_fit_share"], 0.55)     # 11 / 20
+            self.assertTrue(r["same_models_1_2_workers_inprocess"])
+            self.assertEqual(r["controller_decision_p50_us"], 40.0)
+            self.assertEqual(r["controller_decision_p99_us"], 90.0)
+            self.assertAlmostEqual(r["adp_vs_dp_memory_ratio"], 2.5e-4)  # 1000 / 4e6
+            self.assertEqual(r["peak_rss_bytes"]["solve_dp"], 50000 * 1024)
+            self.assertEqual(r["peak_rss_bytes"]["worker_2_of_2"], 320 * 1024)
+            self.assertEqual(r["peak_rss_bytes"]["controller"], 400 * 1024)
+            self.assertEqual(r["machine"]["cores"], os.cpu_count())
+            self.assertIn("kernel vs scalar", p.stdout)
+
+    def test_missing_optional_input_is_null(self):
+        with tempfile.TemporaryDirectory() as d:
+            make_raw(d, with_controller=False)
+            out = os.path.join(d, "r.json")
+            p = run(d, out)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            r = json.load(open(out))
+            self.assertIsNone(r["peak_rss_bytes"]["controller"])
+            self.assertIsNone(r["controller_service_fuel_comp_g"])
+
+    def test_missing_required_input_names_it(self):
+        with tempfile.TemporaryDirectory() as d:
+            make_raw(d)
+            os.remove(os.path.join(d, "job2", "summary.json"))
+            p = run(d, os.path.join(d, "r.json"))
+            self.assertEqual(p.returncode, 1)
+            self.assertIn("job2/summary.json", p.stderr)
+            self.assertFalse(os.path.exists(os.path.join(d, "r.json")))
+
+    def test_missing_benchmark_names_it(self):
+        with tempfile.TemporaryDirectory() as d:
+            make_raw(d)
+            k = json.load(open(f"{d}/kernels.json"))
+            k["benchmarks"] = [b for b in k["benchmarks"] if b["name"] != "BM_FitColdStall"]
+            write(f"{d}/kernels.json", json.dumps(k))
+            p = run(d, os.path.join(d, "r.json"))
+            self.assertEqual(p.returncode, 1)
+            self.assertIn("BM_FitColdStall", p.stderr)
+
+
+if __name__ == "__main__":
+    unittest.main()
