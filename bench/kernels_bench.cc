@@ -119,8 +119,8 @@ void RunKernel(benchmark::State& st, KernelPrecision p, int threads) {
     benchmark::DoNotOptimize(t.data());
   }
   SetCandidateRate(st, static_cast<double>(f.X.cols()));
-  // Max |float - double| target error, once.
-  if (p == KernelPrecision::kFloat) {
+  // Max |target - double target| (float: its error; screened: 0 expected), once.
+  if (p != KernelPrecision::kDouble) {
     Eigen::VectorXd d(f.X.cols());
     o.precision = KernelPrecision::kDouble;
     ComputeBellmanTargetsWith(o, *f.model, *f.reach, Mode::kFlexible, kStep, f.X, &f.set, 1, d,
@@ -134,6 +134,10 @@ void RunKernel(benchmark::State& st, KernelPrecision p, int threads) {
 }
 void BM_KernelFloat(benchmark::State& st) { RunKernel(st, KernelPrecision::kFloat, 1); }
 void BM_KernelDouble(benchmark::State& st) { RunKernel(st, KernelPrecision::kDouble, 1); }
+void BM_KernelScreened(benchmark::State& st) {
+  RunKernel(st, KernelPrecision::kDoubleScreened, 1);
+}
+BENCHMARK(BM_KernelScreened)->Unit(benchmark::kMillisecond);
 void BM_KernelFloat2Threads(benchmark::State& st) { RunKernel(st, KernelPrecision::kFloat, 2); }
 BENCHMARK(BM_KernelFloat)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KernelDouble)->Unit(benchmark::kMillisecond);

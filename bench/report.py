@@ -84,6 +84,9 @@ def build(raw):
             raise ReportError(f"{raw}/kernels.json: no '{key}' for {name}")
         return float(k[name][key])
 
+    def bench_opt(name, key):
+        return float(k[name][key]) if name in k and key in k[name] else None
+
     quick = open(os.path.join(raw, "quick")).read().strip() == "1"
     adp = load_json(os.path.join(raw, "adp_default", "summary.json"))
     adp_stall = load_json(os.path.join(raw, "adp_stall", "summary.json"))
@@ -107,6 +110,11 @@ def build(raw):
         "scalar_cand_per_s": bench("BM_KernelScalar", "cand_per_s"),
         "previous_kernel_cand_per_s": bench("BM_KernelReference", "cand_per_s"),
         "double_kernel_cand_per_s": bench("BM_KernelDouble", "cand_per_s"),
+        "screened_kernel_cand_per_s": bench_opt("BM_KernelScreened", "cand_per_s"),
+        "screened_kernel_vs_scalar":
+            None if "BM_KernelScreened" not in k
+            else bench("BM_KernelScreened", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
+        "screened_vs_double_max_target_error_g": bench_opt("BM_KernelScreened", "max_err_g"),
         "kernel_vs_scalar": bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
         "double_kernel_vs_scalar": bench("BM_KernelDouble", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
         "kernel_vs_previous": bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelReference", "cand_per_s"),
@@ -181,8 +189,13 @@ def table(r):
     f = r["fit_ms_per_step"]
     rss = r["peak_rss_bytes"]
     rows = [
-        ("kernel vs scalar (float / double kernel)",
-         f"{r['kernel_vs_scalar']:.1f}x / {r['double_kernel_vs_scalar']:.1f}x", ">= 10x"),
+        ("kernel vs scalar (float / screened default / double)",
+         f"{r['kernel_vs_scalar']:.1f}x / "
+         + ("n/a" if r["screened_kernel_vs_scalar"] is None else f"{r['screened_kernel_vs_scalar']:.1f}x")
+         + f" / {r['double_kernel_vs_scalar']:.1f}x", ">= 10x"),
+        ("screened kernel max |target - double|",
+         "n/a" if r["screened_vs_double_max_target_error_g"] is None
+         else f"{r['screened_vs_double_max_target_error_g']:.1e} g", "0"),
         ("kernel vs previous kernel", f"{r['kernel_vs_previous']:.1f}x", ""),
         ("kernel matmul / GEMM rate",
          f"{r['kernel_gemm_fraction']:.2f} ({r['kernel_matmul_flops'] / 1e9:.1f} / "

@@ -31,6 +31,7 @@ def make_raw(d, with_controller=True):
     kernels = {"benchmarks": [
         bench("BM_KernelFloat", cand_per_s=60e6, max_err_g=1.5e-4),
         bench("BM_KernelDouble", cand_per_s=6e6),
+        bench("BM_KernelScreened", cand_per_s=30e6, max_err_g=0.0),
         bench("BM_KernelFloat2Threads", cand_per_s=110e6),
         bench("BM_KernelScalar", cand_per_s=3e6),
         bench("BM_KernelReference", cand_per_s=5e6),
@@ -96,6 +97,8 @@ class ReportTest(unittest.TestCase):
                 self.assertIn(key, r)
             self.assertAlmostEqual(r["kernel_vs_scalar"], 20.0)          # 60e6 / 3e6
             self.assertAlmostEqual(r["double_kernel_vs_scalar"], 2.0)    # 6e6 / 3e6
+            self.assertAlmostEqual(r["screened_kernel_vs_scalar"], 10.0)  # 30e6 / 3e6
+            self.assertEqual(r["screened_vs_double_max_target_error_g"], 0.0)
             self.assertAlmostEqual(r["kernel_vs_previous"], 12.0)        # 60e6 / 5e6
             self.assertAlmostEqual(r["kernel_gemm_fraction"], 0.8)       # 40e9 / 50e9
             self.assertEqual(r["float_vs_double_max_target_error_g"], 1.5e-4)

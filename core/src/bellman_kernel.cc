@@ -110,7 +110,8 @@ namespace {
 
 struct ChunkBuffers {
   std::vector<int> index;
-  std::vector<double> fuel, dx, dv, soc, value;
+  std::vector<double> fuel, dx, dv, soc, value, raw;
+  std::vector<int> exact;
   std::vector<std::size_t> begin;
   std::vector<float> in, out;
   Eigen::Matrix3Xd next;
@@ -147,7 +148,10 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
     return;
   }
   const internal::PlantTables tables = internal::MakePlantTables(model, mode, k);
-  const bool use_float = !terminal && options.precision == KernelPrecision::kFloat;
+  const bool screened = !terminal && set != nullptr && set->log_scale_g() == 0.0 &&
+                        options.precision == KernelPrecision::kDoubleScreened;
+  const bool use_float =
+      !terminal && (options.precision == KernelPrecision::kFloat || screened);
   FloatMlp fnet;
   bool flexible_net = false;
   if (use_float) {
@@ -188,28 +192,81 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
           b.in.assign(static_cast<std::size_t>(in_rows * padded), 0.0f);
           b.out.resize(static_cast<std::size_t>(padded));
           float* in = b.in.data();
+          double a0 = 0.0;  // max |normalised input| (the screen's error bound)
           if (flexible_net) {
             const double o0 = norm.input_offset(0), s0n = norm.input_scale(0);
             const double o1 = norm.input_offset(1), s1n = norm.input_scale(1);
             const double o2 = norm.input_offset(2), s2n = norm.input_scale(2);
             for (std::size_t c = 0; c < m; ++c) {
-              in[c] = static_cast<float>((b.dx[c] - o0) / s0n);
-              in[padded + static_cast<long>(c)] = static_cast<float>((b.dv[c] - o1) / s1n);
-              in[2 * padded + static_cast<long>(c)] = static_cast<float>((b.soc[c] - o2) / s2n);
+              const double x0 = (b.dx[c] - o0) / s0n, x1 = (b.dv[c] - o1) / s1n,
+                           x2 = (b.soc[c] - o2) / s2n;
+              a0 = std::max({a0, std::abs(x0), std::abs(x1), std::abs(x2)});
+              in[c] = static_cast<float>(x0);
+              in[padded + static_cast<long>(c)] = static_cast<float>(x1);
+              in[2 * padded + static_cast<long>(c)] = static_cast<float>(x2);
             }
           } else {
             const double o = norm.input_offset(0), s = norm.input_scale(0);
-            for (std::size_t c = 0; c < m; ++c) in[c] = static_cast<float>((b.soc[c] - o) / s);
+            for (std::size_t c = 0; c < m; ++c) {
+              const double x0 = (b.soc[c] - o) / s;
+              a0 = std::max(a0, std::abs(x0));
+              in[c] = static_cast<float>(x0);
+            }
           }
           fnet.EvaluateNormalized(in, padded, padded, b.out.data());
           const double ls = set->log_scale_g();
           const bool clamp = set->clamp_nonnegative();
+          b.raw.resize(m);
           for (std::size_t c = 0; c < m; ++c) {
             // As AdpModelSet::Evaluate: output map, inverse log map, clamp at 0.
             double v = norm.output_offset + norm.output_scale * static_cast<double>(b.out[c]);
             if (ls > 0.0) v = ls * std::exp(std::min(v, 50.0)) - ls;
+            b.raw[c] = v;
             if (clamp) v = std::max(v, 0.0);
             b.value[c] = v;
+          }
+          if (screened) {
+            // Per sample: candidates whose screened cost is within 2 E of the screened minimum
+            // get their double value (a surely negative unclamped one is +0 exactly); the
+            // others cannot be, or tie, the double minimum and are set to +inf.
+            const double scale = std::abs(norm.output_scale);
+            const double bound = scale * fnet.OutputErrorBound(a0);
+            b.exact.clear();
+            for (Eigen::Index i = s0; i < s1; ++i) {
+              const std::size_t lo = b.begin[static_cast<std::size_t>(i - s0)];
+              const std::size_t hi = b.begin[static_cast<std::size_t>(i - s0) + 1];
+              double fmin = std::numeric_limits<double>::infinity();
+              double max_abs = std::abs(norm.output_offset) + scale;
+              for (std::size_t c = lo; c < hi; ++c) {
+                fmin = std::min(fmin, b.fuel[c] + b.value[c]);
+                max_abs = std::max(max_abs, std::abs(b.fuel[c]) + std::abs(b.value[c]));
+              }
+              const double E = 2.0 * bound + 1e-12 * max_abs;
+              for (std::size_t c = lo; c < hi; ++c) {
+                if (!std::isfinite(fmin) || b.fuel[c] + b.value[c] <= fmin + 2.0 * E) {
+                  if (std::isfinite(fmin) && clamp && b.raw[c] + E < 0.0) {
+                    b.value[c] = 0.0;
+                  } else {
+                    b.exact.push_back(static_cast<int>(c));
+                  }
+                } else {
+                  b.value[c] = std::numeric_limits<double>::infinity();
+                }
+              }
+            }
+            const Eigen::Index me = static_cast<Eigen::Index>(b.exact.size());
+            if (me > 0) {
+              if (b.next.cols() < me) b.next.resize(3, me);
+              for (Eigen::Index j = 0; j < me; ++j) {
+                const std::size_t c = static_cast<std::size_t>(b.exact[static_cast<std::size_t>(j)]);
+                b.next.col(j) << b.dx[c], b.dv[c], b.soc[c];
+              }
+              Eigen::VectorXd val(me);
+              set->Evaluate(k + 1, b.next.leftCols(me), val);
+              for (Eigen::Index j = 0; j < me; ++j) {
+                b.value[static_cast<std::size_t>(b.exact[static_cast<std::size_t>(j)])] = val(j);
+              }
+            }
           }
         } else {
           if (b.next.cols() < static_cast<Eigen::Index>(m)) {

@@ -62,58 +62,17 @@ void GenerateCandidates(const VehicleModel& model, const ReachableSets& reach, M
 namespace internal {
 namespace {
 
-// The single-precision copy of one double network and what its error bound needs, cached per
-// thread (a controller evaluates the same phi_{k+1} for ~1000 states of a step in training,
-// one per decision in Algorithm 2).
+// The single-precision copy of one double network, cached per thread (a controller evaluates
+// the same phi_{k+1} for every decision of a step).
 struct FloatScreen {
   const Mlp* source = nullptr;
   Eigen::VectorXd params;  // the source's parameters when copied (the cache key with source)
   FloatMlp net;
-  // Per layer: each output row's sum of |W_ij| and |b_i|.
-  std::vector<std::vector<double>> row_abs_w, abs_b;
-
   void Update(const Mlp& mlp) {
     if (source == &mlp && params.size() == mlp.params().size() && params == mlp.params()) return;
     source = &mlp;
     params = mlp.params();
     net = FloatMlp(mlp);
-    row_abs_w.assign(static_cast<std::size_t>(mlp.num_layers()), {});
-    abs_b.assign(row_abs_w.size(), {});
-    for (int l = 0; l < mlp.num_layers(); ++l) {
-      const std::size_t ls = static_cast<std::size_t>(l);
-      const auto W = mlp.W(l);
-      for (Eigen::Index i = 0; i < W.rows(); ++i) {
-        row_abs_w[ls].push_back(W.row(i).cwiseAbs().sum());
-        abs_b[ls].push_back(std::abs(mlp.b(l)(i)));
-      }
-    }
-  }
-
-  // Bound on |y_norm(float) - y_norm(double)| for inputs with |x_norm| <= a0 (a standard
-  // forward error analysis, u = 2^-24): a layer with inputs known to D and bounded by A gives
-  //   |z_f - z| <= sum|W| D + (in + 3) u (|b| + sum|W| (A + D))
-  // (weight rounding, products and the sequential sums, FMA or not), FastTanh adds 5e-7
-  // (mlp_float.h, tested) and is 1-Lipschitz, hidden activations are bounded by 1.
-  double OutputErrorBound(double a0) const {
-    constexpr double u = 5.9604644775390625e-8;
-    constexpr double kTanhError = 5e-7;
-    double D = u * a0;  // inputs rounded to float
-    double A = a0;
-    const std::vector<int>& sizes = net.layer_sizes();
-    const std::size_t layers = row_abs_w.size();
-    for (std::size_t l = 0; l < layers; ++l) {
-      const double in = static_cast<double>(sizes[l]);
-      double next = 0.0;
-      for (std::size_t i = 0; i < row_abs_w[l].size(); ++i) {
-        const double e = row_abs_w[l][i] * D +
-                         (in + 3.0) * u * (abs_b[l][i] + row_abs_w[l][i] * (A + D));
-        next = std::max(next, e);
-      }
-      const bool hidden = l + 1 < layers;
-      D = hidden ? next + kTanhError : next;
-      A = 1.0;
-    }
-    return D;
   }
 };
 
@@ -125,7 +84,7 @@ bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch
   const Mlp& mlp = set.net(k1);
   thread_local FloatScreen screen;
   thread_local std::vector<float> in, out;
-  thread_local std::vector<double> screened_cost;
+  thread_local std::vector<double> screened_cost, raw;
   thread_local Eigen::Matrix3Xd sub;
   thread_local Eigen::VectorXd sub_value;
   screen.Update(mlp);
@@ -152,9 +111,11 @@ bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch
   const bool clamp = set.clamp_nonnegative();
   double best = std::numeric_limits<double>::infinity();
   screened_cost.resize(static_cast<std::size_t>(n));
+  raw.resize(static_cast<std::size_t>(n));
   double max_abs = std::abs(norm.output_offset) + scale;
   for (int c = 0; c < n; ++c) {
     double v = norm.output_offset + norm.output_scale * static_cast<double>(out[static_cast<std::size_t>(c)]);
+    raw[static_cast<std::size_t>(c)] = v;
     if (clamp) v = std::max(v, 0.0);
     scratch->value(c) = v;
     const double fuel = scratch->fuel_g[static_cast<std::size_t>(c)];
@@ -166,19 +127,32 @@ bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch
   if (!std::isfinite(best)) return false;
   // |value(float) - value(double)| <= E (the output map is affine, the clamp 1-Lipschitz),
   // with a factor 2 of margin on the analysis and the double side's own rounding.
-  const double E = 2.0 * scale * screen.OutputErrorBound(a0) + 1e-12 * max_abs;
+  const double E = 2.0 * scale * screen.net.OutputErrorBound(a0) + 1e-12 * max_abs;
+  // The shortlist; a shortlisted candidate whose unclamped value is surely negative (raw + E
+  // < 0) has the double value max(v, 0) = +0 exactly, without evaluating it (the zero-cost
+  // plateau, where hundreds of candidates tie).
   shortlist->clear();
+  thread_local std::vector<int> exact;
+  exact.clear();
   for (int c = 0; c < n; ++c) {
-    if (screened_cost[static_cast<std::size_t>(c)] <= best + 2.0 * E) shortlist->push_back(c);
+    const std::size_t cc = static_cast<std::size_t>(c);
+    if (!(screened_cost[cc] <= best + 2.0 * E)) continue;
+    shortlist->push_back(c);
+    if (clamp && raw[cc] + E < 0.0) {
+      scratch->value(c) = 0.0;
+    } else {
+      exact.push_back(c);
+    }
   }
-  const Eigen::Index m = static_cast<Eigen::Index>(shortlist->size());
+  const Eigen::Index m = static_cast<Eigen::Index>(exact.size());
+  if (m == 0) return true;
   if (sub.cols() < m) {
     sub.resize(3, m);
     sub_value.resize(m);
   }
-  for (Eigen::Index j = 0; j < m; ++j) sub.col(j) = scratch->next.col((*shortlist)[static_cast<std::size_t>(j)]);
+  for (Eigen::Index j = 0; j < m; ++j) sub.col(j) = scratch->next.col(exact[static_cast<std::size_t>(j)]);
   set.Evaluate(k1, sub.leftCols(m), sub_value.head(m));
-  for (Eigen::Index j = 0; j < m; ++j) scratch->value((*shortlist)[static_cast<std::size_t>(j)]) = sub_value(j);
+  for (Eigen::Index j = 0; j < m; ++j) scratch->value(exact[static_cast<std::size_t>(j)]) = sub_value(j);
   return true;
 }
 

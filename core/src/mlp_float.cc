@@ -1,5 +1,7 @@
 #include "powerflex/core/mlp_float.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 
@@ -200,9 +202,31 @@ FloatMlp::FloatMlp(const Mlp& net) : sizes_(net.layer_sizes()), norm_(net.normal
     b_off_.push_back(static_cast<long>(b_.size()));
     for (Eigen::Index i = 0; i < W.rows(); ++i) {
       for (Eigen::Index j = 0; j < W.cols(); ++j) W_.push_back(static_cast<float>(W(i, j)));
+      row_abs_w_.push_back(W.row(i).cwiseAbs().sum());
+      abs_b_.push_back(std::abs(b(i)));
     }
     for (Eigen::Index i = 0; i < b.size(); ++i) b_.push_back(static_cast<float>(b(i)));
   }
+}
+
+double FloatMlp::OutputErrorBound(double max_abs_input) const {
+  constexpr double u = 5.9604644775390625e-8;
+  constexpr double kTanhError = 5e-7;
+  double D = u * max_abs_input;  // inputs rounded to float
+  double A = max_abs_input;
+  const std::size_t layers = sizes_.empty() ? 0 : sizes_.size() - 1;
+  std::size_t row = 0;
+  for (std::size_t l = 0; l < layers; ++l) {
+    const double in = static_cast<double>(sizes_[l]);
+    double next = 0.0;
+    for (int i = 0; i < sizes_[l + 1]; ++i, ++row) {
+      next = std::max(next, row_abs_w_[row] * D +
+                                (in + 3.0) * u * (abs_b_[row] + row_abs_w_[row] * (A + D)));
+    }
+    D = l + 1 < layers ? next + kTanhError : next;
+    A = 1.0;
+  }
+  return D;
 }
 
 void FloatMlp::EvaluateNormalized(const float* in, long stride, long n, float* out) const {

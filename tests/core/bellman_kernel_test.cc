@@ -133,7 +133,10 @@ TEST(BellmanKernelTest, CandidatesBitIdenticalToGenerateCandidates) {
 
 // kDouble evaluates phi_{k+1} with the double network on the same candidates: the same
 // targets and argmins as the reference (Decide per sample), bit for bit.
+// kDouble and the default kDoubleScreened (float screen, double shortlist): both bit-identical
+// to the reference.
 TEST(BellmanKernelTest, DoubleKernelBitIdenticalToReference) {
+  for (KernelPrecision precision : {KernelPrecision::kDouble, KernelPrecision::kDoubleScreened})
   for (Mode mode : {Mode::kFlexible, Mode::kFixed}) {
     const Trained t({8, 8}, mode);
     for (int k : {0, 4, t.model.steps() - 2, t.model.steps() - 1}) {
@@ -143,7 +146,7 @@ TEST(BellmanKernelTest, DoubleKernelBitIdenticalToReference) {
       std::vector<Input> ua, ub;
       std::vector<TargetStatus> sa, sb;
       BellmanKernelOptions exact;
-      exact.precision = KernelPrecision::kDouble;
+      exact.precision = precision;
       ComputeBellmanTargetsWith(exact, t.model, t.reach, mode, k, X, phi, 2, a, &ua, &sa);
       internal::ComputeBellmanTargetsReference(t.model, t.reach, mode, k, X, phi, 2, b, &ub, &sb);
       for (Eigen::Index i = 0; i < X.cols(); ++i) {
@@ -270,7 +273,8 @@ TEST(BellmanKernelTest, IndependentOfThreadsAndChunking) {
   Eigen::VectorXd ref(X.cols());
   std::vector<Input> uref;
   std::vector<TargetStatus> sref;
-  for (KernelPrecision p : {KernelPrecision::kFloat, KernelPrecision::kDouble}) {
+  for (KernelPrecision p : {KernelPrecision::kFloat, KernelPrecision::kDouble,
+                            KernelPrecision::kDoubleScreened}) {
   BellmanKernelOptions first;
   first.precision = p;
   ComputeBellmanTargetsWith(first, t.model, t.reach, Mode::kFlexible, k, X, &t.set, 1, ref, &uref,

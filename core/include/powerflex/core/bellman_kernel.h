@@ -30,7 +30,12 @@ namespace powerflex {
 /// Arithmetic of phi_{k+1} inside the kernel.
 enum class KernelPrecision {
   kFloat,   ///< single precision SIMD network with fast tanh (measured in bench/)
-  kDouble,  ///< the double reference network (AdpModelSet::Evaluate); the default
+  kDouble,  ///< the double reference network (AdpModelSet::Evaluate) on every candidate
+  /// The default: the values of kDouble bit for bit (targets and argmins identical, tested),
+  /// with every candidate first screened by the float network and only those that can be, or
+  /// tie, a sample's double minimum (screened cost within 2 E of the screened minimum, E the
+  /// error bound FloatMlp::OutputErrorBound, doubled) evaluated in double (as Decide).
+  kDoubleScreened,
 };
 
 /// Options of the Bellman-target kernel.
@@ -38,7 +43,7 @@ struct BellmanKernelOptions {
   /// Double by default: float changes the trained models (targets move by up to 1.3e-4 g,
   /// which 30 chained fits turn into a +2 % Fuel_comp change on UDDS 190-220 s), so it stays
   /// opt-in until issue 7 decides it with the experiment re-measured (docs/performance.md).
-  KernelPrecision precision = KernelPrecision::kDouble;
+  KernelPrecision precision = KernelPrecision::kDoubleScreened;
   /// Samples whose candidates are evaluated as one batch; [1, 64]. Affects speed only.
   int chunk_samples = 4;
 };

@@ -47,6 +47,14 @@ class FloatMlp {
   /// (benchmarks only).
   void MatmulOnly(const float* in, long stride, long n, float* out) const;
 
+  /// A bound on |EvaluateNormalized - the double network's normalised output| for inputs
+  /// with |normalised input| <= max_abs_input, from a forward error analysis (u = 2^-24):
+  /// a layer whose inputs are known to D and bounded by A gives
+  ///   |z_f - z| <= sum_j |W_ij| D + (in + 3) u (|b_i| + sum_j |W_ij| (A + D))
+  /// (weight rounding, products and the sequential sums, with or without FMA); FastTanh adds
+  /// 5e-7 (tested) and is 1-Lipschitz; hidden activations are bounded by 1.
+  double OutputErrorBound(double max_abs_input) const;
+
   /// "avx2+fma" or "sse2": the code path this process uses.
   static const char* Isa();
 
@@ -55,6 +63,7 @@ class FloatMlp {
   std::vector<float> W_;  // per layer, row-major out x in
   std::vector<float> b_;
   std::vector<long> w_off_, b_off_;
+  std::vector<double> row_abs_w_, abs_b_;  // per output row of each layer: sum |W_ij|, |b_i|
   MlpNormalization norm_;
 };
 
