@@ -258,7 +258,8 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
             if (me > 0) {
               if (b.next.cols() < me) b.next.resize(3, me);
               for (Eigen::Index j = 0; j < me; ++j) {
-                const std::size_t c = static_cast<std::size_t>(b.exact[static_cast<std::size_t>(j)]);
+                const std::size_t c =
+                    static_cast<std::size_t>(b.exact[static_cast<std::size_t>(j)]);
                 b.next.col(j) << b.dx[c], b.dv[c], b.soc[c];
               }
               Eigen::VectorXd val(me);

@@ -114,7 +114,8 @@ bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch
   raw.resize(static_cast<std::size_t>(n));
   double max_abs = std::abs(norm.output_offset) + scale;
   for (int c = 0; c < n; ++c) {
-    double v = norm.output_offset + norm.output_scale * static_cast<double>(out[static_cast<std::size_t>(c)]);
+    const float y = out[static_cast<std::size_t>(c)];
+    double v = norm.output_offset + norm.output_scale * static_cast<double>(y);
     raw[static_cast<std::size_t>(c)] = v;
     if (clamp) v = std::max(v, 0.0);
     scratch->value(c) = v;
@@ -150,9 +151,13 @@ bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch
     sub.resize(3, m);
     sub_value.resize(m);
   }
-  for (Eigen::Index j = 0; j < m; ++j) sub.col(j) = scratch->next.col(exact[static_cast<std::size_t>(j)]);
+  for (Eigen::Index j = 0; j < m; ++j) {
+    sub.col(j) = scratch->next.col(exact[static_cast<std::size_t>(j)]);
+  }
   set.Evaluate(k1, sub.leftCols(m), sub_value.head(m));
-  for (Eigen::Index j = 0; j < m; ++j) scratch->value(exact[static_cast<std::size_t>(j)]) = sub_value(j);
+  for (Eigen::Index j = 0; j < m; ++j) {
+    scratch->value(exact[static_cast<std::size_t>(j)]) = sub_value(j);
+  }
   return true;
 }
 
