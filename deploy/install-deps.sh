@@ -9,6 +9,7 @@ BUILD_PKGS=(
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  time   # /usr/bin/time: peak RSS of the processes bench/run.sh starts
   clang libclang-rt-dev libomp-dev   # the libFuzzer build of tests/fuzz/run.sh (ctest fuzz_short)
   python3
   openssl tcpdump  # deploy/security/make-pki.sh; tests/security/security_test.sh capture
