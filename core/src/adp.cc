@@ -95,7 +95,8 @@ void internal::ComputeBellmanTargetsReference(const VehicleModel& model,
       [&](int thread, std::int64_t i) {
         const State x{states(0, i), states(1, i), states(2, i)};
         const Decision d =
-            Decide(model, reach, mode, k, x, phi_next, &scratch[static_cast<std::size_t>(thread)]);
+            DecideReference(model, reach, mode, k, x, phi_next,
+                            &scratch[static_cast<std::size_t>(thread)]);
         const std::size_t si = static_cast<std::size_t>(i);
         if (!d.found) {
           targets(i) = std::numeric_limits<double>::quiet_NaN();
@@ -115,6 +116,8 @@ LmTrainerOptions TrainerOptions(const AdpOptions& adp) {
   LmTrainerOptions o;
   o.max_iterations = adp.max_iterations;
   o.param_change_tol = adp.param_change_tol;
+  o.stall_rmse_tol = adp.stall_rmse_tol_g;
+  o.stall_window = adp.stall_window;
   o.bayesian = true;
   return o;
 }
@@ -122,7 +125,8 @@ LmTrainerOptions TrainerOptions(const AdpOptions& adp) {
 Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
-            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary) {
+            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
+            const LmIterationObserver& observer) {
   const AdpOptions& adp = config.adp;
   const int inputs = AdpModelSet::Inputs(mode);
   std::vector<Eigen::Index> valid;
@@ -177,7 +181,7 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
   }
   net.set_normalization(norm);
   const FitSummary fit = TrainLm(X.leftCols(n_train), y.head(n_train), X.rightCols(n_hold),
-                                 y.tail(n_hold), TrainerOptions(adp), &net);
+                                 y.tail(n_hold), TrainerOptions(adp), &net, observer);
   if (summary != nullptr) *summary = fit;
   return net;
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 namespace powerflex {
 namespace internal {
@@ -124,6 +125,13 @@ bool LmTrainerOptions::IsValid(std::string* error) const {
   if (!(plain_ridge >= 0.0) || !std::isfinite(plain_ridge)) {
     return Fail(error, "plain_ridge", Num(plain_ridge), "must be finite and >= 0");
   }
+  if (!(stall_rmse_tol >= 0.0) || !std::isfinite(stall_rmse_tol)) {
+    return Fail(error, "stall_rmse_tol", Num(stall_rmse_tol), "must be finite and >= 0");
+  }
+  if (stall_window < 1 || stall_window > 100000) {
+    return Fail(error, "stall_window", std::to_string(stall_window),
+                "must be in [1, 100000]");
+  }
   return true;
 }
 
@@ -137,6 +145,8 @@ const char* ToString(FitSummary::Termination termination) {
       return "mu_limit";
     case FitSummary::Termination::kGradient:
       return "gradient";
+    case FitSummary::Termination::kRmseStall:
+      return "rmse_stall";
   }
   return "unknown";
 }
@@ -153,7 +163,8 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
                    const Eigen::Ref<const Eigen::VectorXd>& y_train,
                    const Eigen::Ref<const Eigen::MatrixXd>& X_holdout,
                    const Eigen::Ref<const Eigen::VectorXd>& y_holdout,
-                   const LmTrainerOptions& options, Mlp* net) {
+                   const LmTrainerOptions& options, Mlp* net,
+                   const LmIterationObserver& observer) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument("TrainLm: " + error);
   if (net == nullptr) throw std::invalid_argument("TrainLm: net is null");
@@ -201,6 +212,15 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   }
   double F = beta * e_d + alpha * e_w;
   double mu = options.mu_initial;
+  // Training RMSE in physical units from E_D.
+  const auto rmse_of = [&](double sum_sq) {
+    return std::abs(norm.output_scale) * std::sqrt(sum_sq / static_cast<double>(n));
+  };
+  // Stall rule: the RMSE after each accepted step (step 0: the start), a ring of window + 1.
+  const bool stall_rule = options.stall_rmse_tol > 0.0;
+  const std::size_t ring = static_cast<std::size_t>(options.stall_window) + 1;
+  std::vector<double> hist_rmse(stall_rule ? ring : 0);
+  if (stall_rule) hist_rmse[0] = rmse_of(e_d);
 
   FitSummary summary;
   for (;;) {
@@ -257,9 +277,34 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
       }
     }
     F = beta * e_d + alpha * e_w;
-    if (dp.norm() / std::sqrt(static_cast<double>(P)) <= options.param_change_tol) {
+    const double step_rms = dp.norm() / std::sqrt(static_cast<double>(P));
+    if (observer) {
+      LmIteration it;
+      it.iteration = summary.iterations;
+      it.e_d = e_d;
+      it.e_w = e_w;
+      it.alpha = alpha;
+      it.beta = beta;
+      it.gamma = gamma;
+      it.objective = F;
+      it.mu = mu;
+      it.step_rms = step_rms;
+      it.train_rmse = rmse_of(e_d);
+      observer(it);
+    }
+    if (step_rms <= options.param_change_tol) {
       summary.termination = Termination::kParamChange;
       break;
+    }
+    if (stall_rule) {
+      const std::size_t now = static_cast<std::size_t>(summary.iterations) % ring;
+      hist_rmse[now] = rmse_of(e_d);
+      // ring = window + 1, so the slot after `now` holds step i - window.
+      if (summary.iterations >= options.stall_window &&
+          hist_rmse[(now + 1) % ring] - hist_rmse[now] <= options.stall_rmse_tol) {
+        summary.termination = Termination::kRmseStall;
+        break;
+      }
     }
   }
 
@@ -271,7 +316,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   summary.effective_params = gamma;
   summary.alpha = alpha;
   summary.beta = beta;
-  summary.train_rmse = std::abs(norm.output_scale) * std::sqrt(e_d / static_cast<double>(n));
+  summary.train_rmse = rmse_of(e_d);
   if (X_holdout.cols() > 0) {
     Eigen::VectorXd y_pred(X_holdout.cols());
     net->Evaluate(X_holdout, y_pred, &ws);

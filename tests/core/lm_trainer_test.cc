@@ -106,6 +106,9 @@ TEST(LmTrainerOptionsTest, MessagesNameFieldValueAndConstraint) {
       {[](LmTrainerOptions* o) { o->mu_decrease = 0; }, "mu_decrease = 0", "(0, 1)"},
       {[](LmTrainerOptions* o) { o->mu_max = 1e-3; }, "mu_max = 0.001", ">= mu_initial"},
       {[](LmTrainerOptions* o) { o->plain_ridge = -1e-3; }, "plain_ridge = -0.001", ">= 0"},
+      {[](LmTrainerOptions* o) { o->stall_rmse_tol = -1; }, "stall_rmse_tol = -1", ">= 0"},
+      {[nan](LmTrainerOptions* o) { o->stall_rmse_tol = nan; }, "stall_rmse_tol = nan", "finite"},
+      {[](LmTrainerOptions* o) { o->stall_window = 0; }, "stall_window = 0", "[1, 100000]"},
   };
   for (const Case& c : cases) {
     LmTrainerOptions options;
@@ -156,6 +159,7 @@ TEST(TrainLmTest, ToStringAndBriefReport) {
   EXPECT_STREQ(ToString(Termination::kMaxIterations), "max_iterations");
   EXPECT_STREQ(ToString(Termination::kMuLimit), "mu_limit");
   EXPECT_STREQ(ToString(Termination::kGradient), "gradient");
+  EXPECT_STREQ(ToString(Termination::kRmseStall), "rmse_stall");
   FitSummary summary;
   summary.iterations = 17;
   summary.termination = Termination::kMuLimit;
@@ -456,6 +460,74 @@ TEST(TrainLmTest, GradientAndMuLimitTerminations) {
     EXPECT_TRUE(net.params().isZero(0.0));
     EXPECT_NEAR(summary.train_rmse, 1.0, 1e-15);
   }
+}
+
+// The observer sees every accepted step; its last record is the final state of the summary.
+TEST(TrainLmTest, ObserverSeesEveryAcceptedStep) {
+  const Eigen::MatrixXd X = UniformSamples(3, 80, -1.0, 1.0, 90);
+  const Eigen::VectorXd y = SmoothFunction(X);
+  LmTrainerOptions options;
+  options.max_iterations = 25;
+  options.param_change_tol = 0.0;
+  Mlp net = MakeNet({5}, y, 91);
+  Mlp unobserved = net;
+  std::vector<LmIteration> trace;
+  const FitSummary summary = TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, options, &net,
+                                     [&](const LmIteration& it) { trace.push_back(it); });
+  TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, options, &unobserved);
+  ASSERT_EQ(static_cast<int>(trace.size()), summary.iterations);
+  for (std::size_t i = 0; i < trace.size(); ++i) EXPECT_EQ(trace[i].iteration, int(i) + 1);
+  const LmIteration& last = trace.back();
+  EXPECT_EQ(last.train_rmse, summary.train_rmse);
+  EXPECT_EQ(last.gamma, summary.effective_params);
+  EXPECT_EQ(last.alpha, summary.alpha);
+  EXPECT_EQ(last.beta, summary.beta);
+  EXPECT_EQ(last.e_w, net.params().squaredNorm());
+  EXPECT_EQ(last.objective, last.beta * last.e_d + last.alpha * last.e_w);
+  // Observing changes nothing.
+  EXPECT_TRUE(CompareMatrices(net.params(), unobserved.params(), 0.0));
+}
+
+// The stall rule only decides when to stop: it stops at the first step i >= window where the
+// training RMSE (physical units) is at most tol below that of step i - window. Checked against
+// the RMSEs of the same fit run without the rule (step 0, the start, computed here from the
+// network), and the stopped network equals that run truncated at the same step.
+TEST(TrainLmTest, RmseStallStopsAtFirstStalledWindow) {
+  const Eigen::MatrixXd X = UniformSamples(3, 120, -1.0, 1.0, 100);
+  const Eigen::VectorXd y = SmoothFunction(X) + GaussianNoise(120, 0.05, 101);
+  const Mlp initial = MakeNet({6}, y, 102);
+  LmTrainerOptions free_run;
+  free_run.max_iterations = 300;
+  free_run.param_change_tol = 0.0;
+  free_run.min_gradient = 0.0;
+  std::vector<double> rmse{Rmse(Predict(initial, X), y)};
+  Mlp free_net = initial;
+  TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, free_run, &free_net,
+          [&](const LmIteration& it) { rmse.push_back(it.train_rmse); });
+  constexpr int kWindow = 5;
+  constexpr double kTol = 1e-4;
+  int expected_stop = -1;
+  for (std::size_t i = kWindow; i < rmse.size(); ++i) {
+    if (rmse[i - kWindow] - rmse[i] <= kTol) {
+      expected_stop = static_cast<int>(i);
+      break;
+    }
+  }
+  ASSERT_GT(expected_stop, kWindow) << "the free run must stall after the first window";
+  ASSERT_LT(expected_stop, free_run.max_iterations);
+
+  LmTrainerOptions stall = free_run;
+  stall.stall_rmse_tol = kTol;
+  stall.stall_window = kWindow;
+  Mlp stalled = initial;
+  const FitSummary summary = TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, stall, &stalled);
+  EXPECT_EQ(summary.termination, Termination::kRmseStall) << summary.BriefReport();
+  EXPECT_EQ(summary.iterations, expected_stop);
+  Mlp truncated = initial;
+  LmTrainerOptions capped = free_run;
+  capped.max_iterations = expected_stop;
+  TrainLm(X, y, kNoHoldoutX, kNoHoldoutY, capped, &truncated);
+  EXPECT_TRUE(CompareMatrices(stalled.params(), truncated.params(), 0.0));
 }
 
 }  // namespace

@@ -29,6 +29,7 @@
 // principle round differently.)
 
 #include <Eigen/Core>
+#include <functional>
 #include <limits>
 #include <string>
 
@@ -62,6 +63,18 @@ struct LmTrainerOptions {
   bool bayesian = true;
   /// alpha of the plain mode (a tiny ridge that keeps H definite). [0, inf), finite.
   double plain_ridge = 1e-10;
+  /// Stall rule: stop after accepted step i >= stall_window if the training RMSE, in physical
+  /// output units, fell by at most this over the last stall_window accepted steps:
+  ///   rmse(w_{i - stall_window}) - rmse(w_i) <= stall_rmse_tol.
+  /// An absolute tolerance on purpose: Bellman targets are noise-free, so Bayesian
+  /// regularisation keeps raising beta and E_D keeps falling by a few % per 10 steps for
+  /// hundreds of steps (measured, docs/performance.md); every relative criterion (of F, E_D or
+  /// gamma) then fires late or never, while the absolute gains are far below what changes a
+  /// decision. A pure function of the fit's data and starting parameters. [0, inf), finite; 0
+  /// disables the rule.
+  double stall_rmse_tol = 0.0;
+  /// The window of the stall rule, in accepted steps. [1, 100000].
+  int stall_window = 10;
 
   /// True if every field is in range. Otherwise false, and *error (if not null) names the
   /// first bad field, its value and the violated constraint, e.g.
@@ -77,6 +90,7 @@ struct FitSummary {
     kMaxIterations,  ///< max_iterations accepted steps were taken
     kMuLimit,        ///< mu exceeded mu_max: no step lowers F any more
     kGradient,       ///< ||grad F|| < min_gradient
+    kRmseStall,      ///< training RMSE fell by <= stall_rmse_tol over stall_window steps
   };
 
   int iterations = 0;  ///< accepted steps (parameter updates)
@@ -94,8 +108,23 @@ struct FitSummary {
   std::string BriefReport() const;
 };
 
-/// "param_change", "max_iterations", "mu_limit" or "gradient".
+/// "param_change", "max_iterations", "mu_limit", "gradient" or "rmse_stall".
 const char* ToString(FitSummary::Termination termination);
+
+/// The state after one accepted step of TrainLm (for measurements and tests).
+struct LmIteration {
+  int iteration = 0;         ///< accepted steps so far (1 for the first)
+  double e_d = 0.0;          ///< E_D at the new parameters (normalised units)
+  double e_w = 0.0;          ///< E_W at the new parameters
+  double alpha = 0.0;        ///< re-estimated alpha (the plain ridge in plain mode)
+  double beta = 0.0;         ///< re-estimated beta (1 in plain mode)
+  double gamma = 0.0;        ///< effective parameters after re-estimation (P in plain mode)
+  double objective = 0.0;    ///< F = beta E_D + alpha E_W with the values above
+  double mu = 0.0;           ///< damping after the step
+  double step_rms = 0.0;     ///< ||dp||_2 / sqrt(P)
+  double train_rmse = 0.0;   ///< physical output units
+};
+using LmIterationObserver = std::function<void(const LmIteration&)>;
 
 /// Trains `net` in place from its current parameters (pass a trained network to warm-start),
 /// using its normalisation (set it first, e.g. with NormalizationFromBounds). X_train is
@@ -107,6 +136,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
                    const Eigen::Ref<const Eigen::VectorXd>& y_train,
                    const Eigen::Ref<const Eigen::MatrixXd>& X_holdout,
                    const Eigen::Ref<const Eigen::VectorXd>& y_holdout,
-                   const LmTrainerOptions& options, Mlp* net);
+                   const LmTrainerOptions& options, Mlp* net,
+                   const LmIterationObserver& observer = {});
 
 }  // namespace powerflex
