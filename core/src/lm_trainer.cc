@@ -151,6 +151,17 @@ const char* ToString(FitSummary::Termination termination) {
   return "unknown";
 }
 
+bool TerminationFromString(const std::string& name, FitSummary::Termination* termination) {
+  using T = FitSummary::Termination;
+  for (T t : {T::kParamChange, T::kMaxIterations, T::kMuLimit, T::kGradient, T::kRmseStall}) {
+    if (name == ToString(t)) {
+      *termination = t;
+      return true;
+    }
+  }
+  return false;
+}
+
 std::string FitSummary::BriefReport() const {
   std::ostringstream os;
   os << "LM: " << ToString(termination) << " after " << iterations << " iterations, train RMSE "

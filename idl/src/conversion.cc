@@ -90,18 +90,6 @@ ValidationResult CheckId(const char* field, const std::string& id) {
 bool FitReal(double x) { return !std::isinf(x); }  // NaN = "not available"
 bool FitRmse(double x) { return std::isnan(x) || (std::isfinite(x) && x >= 0.0); }
 
-bool TerminationFromString(const std::string& s, FitSummary::Termination* t) {
-  for (const auto candidate :
-       {FitSummary::Termination::kParamChange, FitSummary::Termination::kMaxIterations,
-        FitSummary::Termination::kMuLimit, FitSummary::Termination::kGradient}) {
-    if (s == ToString(candidate)) {
-      *t = candidate;
-      return true;
-    }
-  }
-  return false;
-}
-
 // The checks of a ModelMsg that need no job: the structure FromModelMsg relies on.
 ValidationResult CheckModelStructure(const msg::ModelMsg& m, const Limits& limits) {
   Mode mode{};
@@ -961,7 +949,7 @@ ModelStep FromModelMsg(const msg::ModelMsg& m) {
   norm.output_scale = m.output_scale();
   out.net.set_normalization(norm);
   out.fit.iterations = m.fit_iterations();
-  internal::TerminationFromString(Str(m.fit_termination()), &out.fit.termination);
+  powerflex::TerminationFromString(Str(m.fit_termination()), &out.fit.termination);
   out.fit.train_rmse = m.fit_train_rmse();
   out.fit.holdout_rmse = m.fit_holdout_rmse();
   out.fit.effective_params = m.fit_effective_params();

@@ -39,10 +39,8 @@ std::string ReadText(const std::string& path) {
 constexpr int kVersion = 1;
 
 FitSummary::Termination TerminationFromString(const std::string& s, const std::string& where) {
-  using T = FitSummary::Termination;
-  for (T t : {T::kParamChange, T::kMaxIterations, T::kMuLimit, T::kGradient, T::kRmseStall}) {
-    if (s == ToString(t)) return t;
-  }
+  FitSummary::Termination t;
+  if (powerflex::TerminationFromString(s, &t)) return t;
   throw LoadError(where + ": unknown termination '" + s + "'");
 }
 

@@ -92,6 +92,24 @@ TEST(ModelConversion, RoundTripIsBitExact) {
   EXPECT_TRUE(BitEqual(y_orig, y_back));
 }
 
+// Every way a fit can end crosses DDS: a model whose fit stopped by the (opt-in) RMSE stall
+// rule, say, must not be refused by the workers and controllers.
+TEST(ModelConversion, EveryTerminationIsAccepted) {
+  using T = FitSummary::Termination;
+  const JobContext job{"job-1", 5, Mode::kFlexible, std::string(64, 'a')};
+  for (T t : {T::kParamChange, T::kMaxIterations, T::kMuLimit, T::kGradient, T::kRmseStall}) {
+    AdpModelSet set = MakeSet();
+    FitSummary fit = set.fit(3);
+    fit.termination = t;
+    set.Set(3, set.net(3), fit);
+    const msg::ModelMsg m = ToModelMsg("job-1", set, 3, 7, std::string(64, 'a'));
+    EXPECT_EQ(m.fit_termination(), ToString(t));
+    ASSERT_TRUE(ValidateModelMsg(m, job, 0).ok) << ToString(t) << ": "
+                                                 << ValidateModelMsg(m, job, 0).reason;
+    EXPECT_EQ(FromModelMsg(m).fit.termination, t);
+  }
+}
+
 TEST(ModelConversion, ApplyBuildsAnEquivalentSet) {
   const AdpModelSet set = MakeSet();
   const msg::ModelMsg m1 = ToModelMsg("job-1", set, 1, 1, "");

@@ -110,6 +110,9 @@ struct FitSummary {
 
 /// "param_change", "max_iterations", "mu_limit", "gradient" or "rmse_stall".
 const char* ToString(FitSummary::Termination termination);
+/// The inverse of ToString: true and *termination set when `name` is one of its names (the
+/// one list every reader of fit summaries uses: model files, DDS messages).
+bool TerminationFromString(const std::string& name, FitSummary::Termination* termination);
 
 /// The state after one accepted step of TrainLm (for measurements and tests).
 struct LmIteration {
