@@ -196,7 +196,7 @@ void RunFit(benchmark::State& st, bool warm, bool stall = false) {
                       warm ? &f.set.net(kStep + 1) : nullptr, &fit);
     benchmark::DoNotOptimize(net.params().data());
   }
-  st.counters["iterations"] = fit.iterations;
+  st.counters["lm_iterations"] = fit.iterations;  // "iterations" is Google Benchmark's own
   st.counters["train_rmse_g"] = fit.train_rmse;
 }
 void BM_FitWarm(benchmark::State& st) { RunFit(st, true); }

@@ -47,10 +47,14 @@ cmake --build "$BUILD" --target powerflex_bench powerflex powerflex-coordinator 
 
 TMP=$(mktemp -d /tmp/pf-bench-XXXXXX)
 PIDS=()
+CTRL=
 cleanup() {
   for p in "${PIDS[@]}"; do kill -INT "$p" 2>/dev/null || true; done
-  for p in "${PIDS[@]}"; do wait "$p" 2>/dev/null || true; done
+  # The controller runs under /usr/bin/time, which ignores SIGINT: stop time's child.
+  if [ -n "$CTRL" ]; then pkill -INT -P "$CTRL" 2>/dev/null || true; fi
+  for p in "${PIDS[@]}" $CTRL; do wait "$p" 2>/dev/null || true; done
   PIDS=()
+  CTRL=
 }
 trap 'cleanup; rm -rf "$TMP"' EXIT
 trap 'exit 130' INT TERM
@@ -97,7 +101,6 @@ for W in 1 2; do
       --domain "$DOMAIN" --prefix "$PREFIX" > "$TMP/w$W-$i.log" 2>&1 &
     PIDS+=("$!")
   done
-  CTRL=
   if [ "$W" = 2 ]; then
     # A controller drives the cycle with the job's models and exits (its peak RSS).
     $TIME -f "%M" -o "$TMP/rss_controller" "$BUILD/controller/powerflex-controller" \
@@ -122,6 +125,7 @@ for W in 1 2; do
     # The coordinator has exited; the controller already holds every model (TRANSIENT_LOCAL
     # samples reach it while the coordinator runs) or gives up after its timeout.
     wait "$CTRL" || echo "bench/run.sh: the controller exited with $? ($TMP/ctrl.log)" >&2
+    CTRL=
   fi
   cleanup
 done

@@ -237,10 +237,15 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
               const std::size_t hi = b.begin[static_cast<std::size_t>(i - s0) + 1];
               double fmin = std::numeric_limits<double>::infinity();
               double max_abs = std::abs(norm.output_offset) + scale;
+              bool finite = true;
               for (std::size_t c = lo; c < hi; ++c) {
-                fmin = std::min(fmin, b.fuel[c] + b.value[c]);
+                const double cost = b.fuel[c] + b.value[c];
+                finite = finite && std::isfinite(cost);
+                fmin = std::min(fmin, cost);
                 max_abs = std::max(max_abs, std::abs(b.fuel[c]) + std::abs(b.value[c]));
               }
+              // A float overflow or NaN: no bound holds, so no screen (all in double).
+              if (!finite) fmin = std::numeric_limits<double>::infinity();
               const double E = 2.0 * bound + 1e-12 * max_abs;
               for (std::size_t c = lo; c < hi; ++c) {
                 if (!std::isfinite(fmin) || b.fuel[c] + b.value[c] <= fmin + 2.0 * E) {

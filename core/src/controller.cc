@@ -122,6 +122,7 @@ bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch
     const double fuel = scratch->fuel_g[static_cast<std::size_t>(c)];
     const double cost = fuel + v;
     screened_cost[static_cast<std::size_t>(c)] = cost;
+    if (!std::isfinite(cost)) return false;  // float overflow or NaN: no bound holds; no screen
     best = std::min(best, cost);
     max_abs = std::max(max_abs, std::abs(fuel) + std::abs(v));
   }

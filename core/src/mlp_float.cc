@@ -7,6 +7,11 @@
 
 #include "powerflex/core/check.h"
 
+// FloatMlp::OutputErrorBound assumes IEEE round-to-nearest arithmetic evaluated as written.
+#ifdef __FAST_MATH__
+#error "mlp_float.cc must not be built with -ffast-math (the screen's error bound needs IEEE)"
+#endif
+
 namespace powerflex {
 namespace internal {
 namespace {

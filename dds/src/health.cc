@@ -84,12 +84,13 @@ HealthFile::HealthFile(std::string path, std::string role, std::string id,
     throw std::invalid_argument("--health-file " + path_ + ": cannot create its directory " +
                                 parent.string() + ": " + ec.message());
   }
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    last_beat_ = std::chrono::steady_clock::now();
-    WriteLocked();
-    if (!last_error_.empty()) throw std::invalid_argument("--health-file " + last_error_);
-  }
+  std::lock_guard<std::mutex> lock(mu_);
+  last_beat_ = std::chrono::steady_clock::now();
+  WriteLocked();
+  if (!last_error_.empty()) throw std::invalid_argument("--health-file " + last_error_);
+  report_errors_ = true;  // from here on a failed write is printed, not thrown
+  // Started under the lock: Loop() waits for it, so thread_ is assigned before anything reads
+  // the members the lock guards.
   thread_ = std::thread([this] { Loop(); });
 }
 
@@ -102,7 +103,7 @@ void HealthFile::WriteLocked() {
     error_reported_ = false;
   } catch (const std::exception& e) {
     last_error_ = e.what();
-    if (!error_reported_ && thread_.joinable()) {
+    if (!error_reported_ && report_errors_) {
       // Once per run of failures; the refresh goes on (the directory may come back).
       std::fprintf(stderr, "health file: %s\n", last_error_.c_str());
       error_reported_ = true;
@@ -144,7 +145,7 @@ void HealthFile::Stop() {
   if (path_.empty()) return;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    if (stopped_) return;
+    if (stop_) return;  // one caller joins and writes the final state; any other returns
     stop_ = true;
   }
   cv_.notify_all();

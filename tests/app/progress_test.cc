@@ -72,6 +72,19 @@ TEST(ProgressTest, JsonLinesHoldTheDocumentedFields) {
   EXPECT_EQ(summary.at("summary").at("fuel_g"), 1.5);
 }
 
+// A resumed job's first event already counts the checkpointed steps: the estimate must come
+// from this run's rate, so there is none before this run has done anything (the old estimate,
+// elapsed * left / done, said "~0 s left" at once).
+TEST(ProgressTest, ResumedPhaseHasNoEstimateBeforeItsOwnWork) {
+  Reporter r(OutputMode::kJson, "coordinator");
+  ::testing::internal::CaptureStdout();
+  r.Progress({"training", 40, 50, "resumed"});
+  const std::vector<nlohmann::json> lines = JsonLines(::testing::internal::GetCapturedStdout());
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].at("done"), 40);
+  EXPECT_TRUE(lines[0].at("eta_s").is_null()) << lines[0].dump();
+}
+
 TEST(ProgressTest, QuietPrintsNothingButErrors) {
   Reporter r(OutputMode::kQuiet, "controller");
   ::testing::internal::CaptureStdout();

@@ -104,7 +104,9 @@ std::string RunExperiment(const ExperimentOptions& opt, const ProgressSink& prog
         in.method = method;
         in.threads = opt.threads;
         const std::string name = std::string(ToString(mode)) + "-" + ToString(method);
-        if (progress) progress(ProgressEvent{"experiment", runs_done, runs_total, w.label + ": " + name});
+        if (progress) {
+          progress(ProgressEvent{"experiment", runs_done, runs_total, w.label + ": " + name});
+        }
         SolveOutput out = Solve(in, {});
         out.summary["kappa_source"] = kappa_source;
         WriteSolveOutputs(dir + "/" + name, out);

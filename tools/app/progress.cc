@@ -112,7 +112,10 @@ void Reporter::Progress(const ProgressEvent& e) {
   const auto now = Clock::now();
   const bool new_phase = phases_.find(e.phase) == phases_.end();
   PhaseState& st = phases_[e.phase];
-  if (new_phase) st.start = now;
+  if (new_phase) {
+    st.start = now;
+    st.start_done = e.done;
+  }
   const double interval = mode_ == OutputMode::kTerminal ? kTerminalInterval_s
                           : mode_ == OutputMode::kPlain  ? kPlainInterval_s
                                                          : kJsonInterval_s;
@@ -124,8 +127,11 @@ void Reporter::Progress(const ProgressEvent& e) {
   st.last_out = now;
   last_phase_ = e.phase;
   const double elapsed = Seconds(now - st.start);
-  const double eta = e.total > 0 && e.done > 0
-                         ? elapsed * (e.total - e.done) / e.done
+  // The rate of this run: work done before the phase's first event (steps resumed from
+  // checkpoints) took none of its time.
+  const int done_here = e.done - st.start_done;
+  const double eta = e.total > 0 && done_here > 0
+                         ? elapsed * (e.total - e.done) / done_here
                          : std::numeric_limits<double>::quiet_NaN();
   switch (mode_) {
     case OutputMode::kTerminal:

@@ -40,9 +40,9 @@ enum class KernelPrecision {
 
 /// Options of the Bellman-target kernel.
 struct BellmanKernelOptions {
-  /// Double by default: float changes the trained models (targets move by up to 1.3e-4 g,
-  /// which 30 chained fits turn into a +2 % Fuel_comp change on UDDS 190-220 s), so it stays
-  /// opt-in until issue 7 decides it with the experiment re-measured (docs/performance.md).
+  /// kDoubleScreened by default: the targets of kDouble bit for bit, faster. kFloat stays
+  /// opt-in: it changes the trained models (targets move by up to 1.3e-4 g, which 30 chained
+  /// fits turn into a +2 % Fuel_comp change on UDDS 190-220 s; docs/performance.md).
   KernelPrecision precision = KernelPrecision::kDoubleScreened;
   /// Samples whose candidates are evaluated as one batch; [1, 64]. Affects speed only.
   int chunk_samples = 4;

@@ -49,7 +49,8 @@ class HealthFile {
   void Set(const std::string& state, bool ready);
   /// The main loop is alive (cheap: one clock read under a mutex).
   void Beat();
-  /// Final write (state "stopped", ready false) and end of the refresh thread; idempotent.
+  /// Final write (state "stopped", ready false) and end of the refresh thread; idempotent
+  /// (only the first of several callers, even concurrent ones, joins and writes).
   void Stop();
 
   std::string state() const;
@@ -74,6 +75,7 @@ class HealthFile {
   std::chrono::steady_clock::time_point last_beat_;
   std::string last_error_;
   bool error_reported_ = false;
+  bool report_errors_ = false;  ///< after the constructor's first write: print, not throw
   std::thread thread_;
 };
 

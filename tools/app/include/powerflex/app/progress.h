@@ -108,6 +108,7 @@ class Reporter {
     std::chrono::steady_clock::time_point start;
     std::chrono::steady_clock::time_point last_out;
     bool any_out = false;
+    int start_done = 0;  ///< `done` at the phase's first event (a resumed job starts above 0)
   };
   OutputMode mode_;
   std::string role_;
