@@ -7,8 +7,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <utility>
+#include <vector>
 
 #include "powerflex/core/adp.h"
 #include "powerflex/core/mlp_float.h"
@@ -90,6 +94,59 @@ TEST(FloatMlpTest, MatchesDoubleNetwork) {
     net.EvaluateNormalized(X, ref, &ws);
     for (long c = 0; c < n; ++c) {
       EXPECT_NEAR(out[static_cast<std::size_t>(c)], ref(c), 1e-4) << "inputs " << inputs << " sample " << c;
+    }
+  }
+}
+
+// The screens of the default kernel and of Decide rely on OutputErrorBound being a true bound
+// on |float network - double network| for inputs within max_abs_input: checked directly on
+// random networks with large weights, wide inputs and the specialised and generic shapes (the
+// decision tests alone would miss a bound too small by less than their factor-4 margin). At
+// initial-weight sizes it must also be useful: far below the size of the outputs.
+TEST(FloatMlpTest, OutputErrorBoundHolds) {
+  const std::vector<std::pair<int, std::vector<int>>> shapes = {
+      {3, {8, 8}}, {1, {8, 8}}, {3, {6}}, {2, {5, 4, 3}}, {3, {16, 16}}};
+  int net_seed = 0;
+  for (const auto& [inputs, hidden] : shapes) {
+    for (double weight_scale : {1.0, 4.0}) {
+      for (double a : {0.5, 1.0, 3.0}) {
+        Mlp net(inputs, hidden);
+        net.InitializeNguyenWidrow(static_cast<std::uint64_t>(100 + net_seed++));
+        net.mutable_params() *= weight_scale;
+        const FloatMlp fnet(net);
+        const long n = 256;
+        Eigen::MatrixXd X(inputs, n);
+        CounterRng rng(11, static_cast<std::uint64_t>(net_seed), 3);
+        for (long c = 0; c < n; ++c) {
+          for (int i = 0; i < inputs; ++i) X(i, c) = rng.Uniform(-a, a);
+        }
+        double a0 = 0.0;
+        std::vector<float> in(static_cast<std::size_t>(inputs * n));
+        for (long c = 0; c < n; ++c) {
+          for (int i = 0; i < inputs; ++i) {
+            a0 = std::max(a0, std::abs(X(i, c)));
+            in[static_cast<std::size_t>(i * n + c)] = static_cast<float>(X(i, c));
+          }
+        }
+        std::vector<float> out(static_cast<std::size_t>(n));
+        fnet.EvaluateNormalized(in.data(), n, n, out.data());
+        Eigen::VectorXd ref(n);
+        MlpWorkspace ws;
+        net.EvaluateNormalized(X, ref, &ws);
+        const double bound = fnet.OutputErrorBound(a0);
+        double worst = 0.0, size = 0.0;
+        for (long c = 0; c < n; ++c) {
+          worst = std::max(worst, std::abs(double{out[static_cast<std::size_t>(c)]} - ref(c)));
+          size = std::max(size, std::abs(ref(c)));
+        }
+        EXPECT_LE(worst, bound) << "shape " << inputs << "-" << hidden.size() << " hidden, x"
+                                << weight_scale << ", |x| <= " << a;
+        // Useful at Nguyen-Widrow sizes (trained networks' weights are of that order; with 4x
+        // the weights the bound grows with the products of |W|, still sound, less sharp).
+        if (weight_scale == 1.0) {
+          EXPECT_LT(bound, 1e-3 * std::max(size, 1.0)) << "a vacuous bound screens nothing";
+        }
+      }
     }
   }
 }
