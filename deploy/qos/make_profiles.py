@@ -6,18 +6,19 @@ POWERFLEX_QOS_FILE): one participant profile named `powerflex_participant` (the 
 processes ask for) and the endpoint profiles of powerflex_profiles.xml, copied byte for byte,
 so the variants cannot drift from the source. Only the participant and its transports differ:
 
-  powerflex_one_machine.xml      shared memory (16 MiB) + UDPv4 on 127.0.0.1 only: the
-                                 source's `powerflex_participant` (the default of every process)
-  powerflex_lan.xml              shared memory + UDPv4 on every interface, simple discovery
-                                 (multicast): the source's `powerflex_participant_lan`
-  powerflex_discovery_client.xml UDPv4 on every interface, no shared memory, discovery through a
+  powerflex_one_machine.xml      UDPv4 on 127.0.0.1 only: the source's
+                                 `powerflex_participant` (the default of every process)
+  powerflex_lan.xml              UDPv4 on every interface, simple discovery (multicast): the
+                                 source's `powerflex_participant_lan`
+  powerflex_discovery_client.xml UDPv4 on every interface, discovery through a
                                  Fast DDS discovery server (CLIENT). The committed file points at
                                  127.0.0.1:11811, a placeholder that works on one machine; render
                                  a file for a real server with --discovery-server HOST:PORT.
 
-Shared memory is left out of the client variant on purpose: it is meant for containers and
-pods, which do not share /dev/shm, and on loopback UDP with 4 MiB buffers delivered 1 MB samples
-about as fast as shared memory (shared/FASTDDS_NOTES.md).
+No variant uses shared memory: in Fast DDS 2.9.1 its ports do not survive a process killed and
+restarted (powerflex_profiles.xml says more), containers and pods do not share /dev/shm, and
+loopback UDP with 4 MiB buffers delivered 1 MB samples about as fast (shared/FASTDDS_NOTES.md).
+The client variant also drops it explicitly, should the source's participants use it again.
 
 Usage:
   make_profiles.py                       rewrite the three committed variants next to the source

@@ -13,11 +13,6 @@
   <profiles>
     <transport_descriptors>
       <transport_descriptor>
-        <transport_id>powerflex_shm</transport_id>
-        <type>SHM</type>
-        <segment_size>16777216</segment_size>
-      </transport_descriptor>
-      <transport_descriptor>
         <transport_id>powerflex_udp_lan</transport_id>
         <type>UDPv4</type>
         <sendBufferSize>4194304</sendBufferSize>
@@ -39,7 +34,6 @@
           </discovery_config>
         </builtin>
         <userTransports>
-          <transport_id>powerflex_shm</transport_id>
           <transport_id>powerflex_udp_lan</transport_id>
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>

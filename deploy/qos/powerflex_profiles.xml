@@ -7,12 +7,20 @@
   kParticipantProfile*); tests/idl/qos_profiles_test.cc loads every one of them.
 
   Participant profiles
-    powerflex_participant       default profile. One machine: shared memory (16 MiB segments)
-                                + UDPv4 restricted to 127.0.0.1 (4 MiB socket buffers), no
-                                builtin transports. Announcement every 1 s, lease 3 s: a dead
-                                peer is unmatched after about 3 s (default lease is 20 s).
-    powerflex_participant_lan   the same timing, shared memory + UDPv4 on every interface
-                                (several hosts).
+    powerflex_participant       default profile. One machine: UDPv4 restricted to 127.0.0.1
+                                (4 MiB socket buffers), no builtin transports. Announcement
+                                every 1 s, lease 3 s: a dead peer is unmatched after about 3 s
+                                (default lease is 20 s).
+    powerflex_participant_lan   the same timing, UDPv4 on every interface (several hosts).
+
+  No shared memory by default: in Fast DDS 2.9.1 a process restarted after a SIGKILL can reuse
+  the dead one's shared-memory port, and the peers that keep running go on writing into the
+  segment it replaced, so the restarted coordinator (or controller) never hears from them
+  (seen here: faults_coordinator_restart waited 150 s for workers that were sending; upstream:
+  eProsima/Fast-DDS issue 5053, PR 4728). Surviving a crash is a requirement here; loopback
+  UDP with 4 MiB buffers delivered 1 MB samples about as fast (shared/FASTDDS_NOTES.md) and
+  this service's messages are far smaller. The powerflex_shm descriptor stays defined for
+  whoever wants it (add it to a participant's userTransports).
 
   Endpoint profiles (data_writer / data_reader, "<name>_writer" and "<name>_reader")
     powerflex_jobs_*      topic "job" (JobSpec, key job_id)
@@ -40,7 +48,7 @@
       max_samples = max_instances x max_samples_per_instance (entity creation fails if less).
     - historyMemoryPolicy PREALLOCATED_WITH_REALLOC: the bulk sequences are unbounded in the
       IDL, so the preallocated size is small and a payload grows on demand.
-    - data sharing OFF: one delivery path (SHM transport or UDP) for every topic; the two small
+    - data sharing OFF: one delivery path (the transport) for every topic; the two small
       status types are bounded and would otherwise switch to data sharing on their own.
     - writers block at most 5 s in write() when their history is full of unacknowledged
       samples (KEEP_ALL) before write() fails.
@@ -84,7 +92,6 @@
           </discovery_config>
         </builtin>
         <userTransports>
-          <transport_id>powerflex_shm</transport_id>
           <transport_id>powerflex_udp_loopback</transport_id>
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>
@@ -105,7 +112,6 @@
           </discovery_config>
         </builtin>
         <userTransports>
-          <transport_id>powerflex_shm</transport_id>
           <transport_id>powerflex_udp_lan</transport_id>
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>

@@ -102,17 +102,16 @@ TEST_F(QosVariant, ParticipantProfileIsTheClaimedVariant) {
   EXPECT_EQ(udp[0]->receiveBufferSize, 4u * 1024u * 1024u);
   EXPECT_EQ(udp[0]->sendBufferSize, 4u * 1024u * 1024u);
 
+  // No variant uses shared memory (powerflex_profiles.xml says why).
+  EXPECT_EQ(shm, 0);
   if (kind_ == "one_machine") {
-    EXPECT_EQ(shm, 1);
     ASSERT_EQ(udp[0]->interfaceWhiteList.size(), 1u);
     EXPECT_EQ(udp[0]->interfaceWhiteList[0], "127.0.0.1");
     EXPECT_EQ(disc.discoveryProtocol, DiscoveryProtocol_t::SIMPLE);
   } else if (kind_ == "lan") {
-    EXPECT_EQ(shm, 1);
     EXPECT_TRUE(udp[0]->interfaceWhiteList.empty());
     EXPECT_EQ(disc.discoveryProtocol, DiscoveryProtocol_t::SIMPLE);
   } else {
-    EXPECT_EQ(shm, 0) << "the client variant is for hosts that share no /dev/shm";
     EXPECT_TRUE(udp[0]->interfaceWhiteList.empty());
     EXPECT_EQ(disc.discoveryProtocol, DiscoveryProtocol_t::CLIENT);
     ASSERT_EQ(disc.m_DiscoveryServers.size(), 1u);

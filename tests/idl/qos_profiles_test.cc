@@ -58,7 +58,9 @@ TEST_F(QosProfiles, ParticipantsHaveFastLeaseAndTunedTransports) {
     EXPECT_EQ(disc.leaseDuration, eprosima::fastrtps::Duration_t(3, 0));
     EXPECT_EQ(disc.leaseDuration_announcementperiod, eprosima::fastrtps::Duration_t(1, 0));
     EXPECT_FALSE(qos.transport().use_builtin_transports);
-    ASSERT_EQ(qos.transport().user_transports.size(), 2u);
+    // UDP only (no shared memory: its ports do not survive a SIGKILL and restart in Fast DDS
+    // 2.9.1; powerflex_profiles.xml).
+    ASSERT_EQ(qos.transport().user_transports.size(), 1u);
     int shm = 0;
     int udp = 0;
     for (const auto& t : qos.transport().user_transports) {
@@ -76,7 +78,7 @@ TEST_F(QosProfiles, ParticipantsHaveFastLeaseAndTunedTransports) {
         }
       }
     }
-    EXPECT_EQ(shm, 1);
+    EXPECT_EQ(shm, 0);
     EXPECT_EQ(udp, 1);
   }
   dds::DomainParticipantQos missing;

@@ -217,10 +217,15 @@ for e in errors:
     print("PKI:", e)
 sys.exit(1 if errors else 0)
 PY
-    # --no-shm removes exactly the SHM transport ids from the participants.
-    python3 "$MAKE_PROFILES" --base "$PLAIN_QOS" --out "$TMP/noshm.xml" --no-shm ||
+    # --no-shm removes exactly the SHM transport ids from the participants: on a base whose
+    # participants use shared memory (the shipped one does not, powerflex_profiles.xml).
+    # (participants' <userTransports> entries are indented by 10 spaces, descriptors' by 8)
+    sed 's|^          <transport_id>powerflex_udp_|          <transport_id>powerflex_shm</transport_id>\n&|' \
+      "$PLAIN_QOS" > "$TMP/withshm.xml"
+    [ "$(grep -c "<transport_id>powerflex_shm</transport_id>" "$TMP/withshm.xml")" = 3 ] ||
+      fail "could not make a base with shared memory"
+    python3 "$MAKE_PROFILES" --base "$TMP/withshm.xml" --out "$TMP/noshm.xml" --no-shm ||
       fail "make_profiles.py --no-shm failed"
-    grep -q "<transport_id>powerflex_shm</transport_id>" "$PLAIN_QOS" || fail "base has no powerflex_shm"
     [ "$(grep -c "<transport_id>powerflex_shm</transport_id>" "$TMP/noshm.xml")" = 1 ] ||
       fail "--no-shm left powerflex_shm in a participant (only its descriptor may remain)"
     # Bad input: exit 2 and a message naming the option.
