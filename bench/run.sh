@@ -45,7 +45,7 @@ echo "== build (powerflex_bench powerflex powerflex-coordinator powerflex-worker
 cmake --build "$BUILD" --target powerflex_bench powerflex powerflex-coordinator powerflex-worker \
   powerflex-controller >/dev/null
 
-TMP=$(mktemp -d /tmp/pf-bench-XXXXXX)
+TMP=$(mktemp -d -t pf-bench-XXXXXX)
 PIDS=()
 CTRL=
 cleanup() {

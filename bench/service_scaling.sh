@@ -20,7 +20,7 @@ while [ $# -gt 0 ]; do
     *) BUILD=$1; shift ;;
   esac
 done
-TMP=$(mktemp -d /tmp/pf-bench-XXXXXX)
+TMP=$(mktemp -d -t pf-bench-XXXXXX)
 PIDS=()
 cleanup() { for p in "${PIDS[@]}"; do kill -INT "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
 trap cleanup EXIT

@@ -9,7 +9,7 @@ BUILD=$1
 SRC=$2
 WITH_IDL=OFF
 [ "${3:-}" = idl ] && WITH_IDL=ON
-TMP=$(mktemp -d /tmp/pf-install-XXXXXX)
+TMP=$(mktemp -d -t pf-install-XXXXXX)
 trap 'rc=$?; [ $rc -eq 0 ] && rm -rf "$TMP"; exit $rc' EXIT
 fail() { echo "FAIL: $*"; exit 1; }
 
