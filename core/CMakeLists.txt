@@ -19,3 +19,7 @@ if(POWERFLEX_KERNEL_AVX2)
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/mlp_float.cc PROPERTIES
     COMPILE_DEFINITIONS POWERFLEX_KERNEL_AVX2)
 endif()
+# The Gram matrix of the LM trainer has one fixed rounding order (gram.h): no contraction of
+# a * b + c into a fused multiply-add, whatever -march a build adds.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/gram.cc PROPERTIES
+  COMPILE_OPTIONS -ffp-contract=off)

@@ -172,6 +172,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   dopt.job_id = opt.job_id;
   dopt.model_version = opt.model_version;
   dopt.scheduler = opt.scheduler;
+  dopt.fit_threads = opt.threads;
   {
     // Task ids unique across coordinators and restarts: a random upper half.
     std::random_device rd;

@@ -126,7 +126,7 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
             const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
-            const LmIterationObserver& observer) {
+            const LmIterationObserver& observer, int threads) {
   const AdpOptions& adp = config.adp;
   const int inputs = AdpModelSet::Inputs(mode);
   std::vector<Eigen::Index> valid;
@@ -180,8 +180,10 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
     net.InitializeNguyenWidrow(Mix64(adp.seed ^ Mix64(static_cast<std::uint64_t>(k) + 0x1f17)));
   }
   net.set_normalization(norm);
+  LmTrainerOptions lm = TrainerOptions(adp);
+  lm.threads = std::max(1, threads);
   const FitSummary fit = TrainLm(X.leftCols(n_train), y.head(n_train), X.rightCols(n_hold),
-                                 y.tail(n_hold), TrainerOptions(adp), &net, observer);
+                                 y.tail(n_hold), lm, &net, observer);
   if (summary != nullptr) *summary = fit;
   return net;
 }
@@ -190,7 +192,7 @@ void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& states,
                      const Eigen::Ref<const Eigen::VectorXd>& targets,
                      const std::vector<TargetStatus>& status, AdpModelSet* set,
-                     AdpStepReport* rep) {
+                     AdpStepReport* rep, int threads) {
   rep->step = k;
   rep->samples = static_cast<int>(states.cols());
   rep->dropped = 0;
@@ -208,7 +210,7 @@ void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
   }
   rep->target_mean = sum / std::max(1, rep->samples - rep->dropped);
   const Mlp* warm = k + 1 < set->steps() ? &set->net(k + 1) : nullptr;
-  Mlp net = FitStep(config, mode, k, states, targets, status, warm, &rep->fit);
+  Mlp net = FitStep(config, mode, k, states, targets, status, warm, &rep->fit, {}, threads);
   set->Set(k, std::move(net), rep->fit);
 }
 
@@ -234,7 +236,7 @@ AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode
     ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads, targets,
                           &argmin, &status);
     const auto t1 = Clock::now();
-    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep);
+    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep, ThreadCount(threads));
     const auto t2 = Clock::now();
     rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();

@@ -7,8 +7,15 @@
 #include <stdexcept>
 #include <vector>
 
+#include "powerflex/core/gram.h"
+#include "powerflex/core/parallel_for.h"
+
 namespace powerflex {
 namespace internal {
+
+// Samples per chunk of the forward passes and the Jacobian (the unit of work of a thread).
+constexpr Eigen::Index kLmChunkSamples = 128;
+
 namespace {
 
 // Guards of the file comment in lm_trainer.h.
@@ -26,18 +33,6 @@ bool Fail(std::string* error, const std::string& field, const std::string& value
           const std::string& constraint) {
   if (error != nullptr) *error = "LmTrainerOptions." + field + " = " + value + ": " + constraint;
   return false;
-}
-
-// Lower triangle of J^T J (the strict upper triangle is left zero), one column dot product
-// per entry: serial, with a summation order fixed by the build alone (a blocked product's
-// order would depend on the cache sizes detected at run time), and for these shapes (P a
-// few hundred, n a few thousand) faster than Eigen's symmetric rank update.
-void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram) {
-  const Eigen::Index P = J.cols();
-  gram->setZero();
-  for (Eigen::Index j = 0; j < P; ++j) {
-    for (Eigen::Index i = j; i < P; ++i) (*gram)(i, j) = J.col(i).dot(J.col(j));
-  }
 }
 
 // gamma = P - 2 alpha tr(H^-1) with H = 2 beta J^T J + 2 alpha I (lower triangle of J^T J in
@@ -132,6 +127,9 @@ bool LmTrainerOptions::IsValid(std::string* error) const {
     return Fail(error, "stall_window", std::to_string(stall_window),
                 "must be in [1, 100000]");
   }
+  if (threads < 1 || threads > 1024) {
+    return Fail(error, "threads", std::to_string(threads), "must be in [1, 1024]");
+  }
   return true;
 }
 
@@ -193,7 +191,15 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   // Targets in normalised output space.
   const Eigen::VectorXd t = ((y_train.array() - norm.output_offset) / norm.output_scale).matrix();
 
-  MlpWorkspace ws(*net, n);
+  // Fixed chunks of samples, each with its own workspace, evaluated by any thread.
+  const Eigen::Index chunk = internal::kLmChunkSamples;
+  const Eigen::Index chunks = (n + chunk - 1) / chunk;
+  std::vector<MlpWorkspace> ws_chunk;
+  ws_chunk.reserve(static_cast<std::size_t>(chunks));
+  for (Eigen::Index c = 0; c < chunks; ++c) {
+    ws_chunk.emplace_back(*net, std::min(chunk, n - c * chunk));
+  }
+  MlpWorkspace ws(*net, std::max<Eigen::Index>(X_holdout.cols(), 1));
   Eigen::VectorXd y_norm(n);
   Eigen::MatrixXd J(n, P);
   Eigen::MatrixXd gram(P, P);  // lower triangle of J^T J
@@ -203,11 +209,26 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   Eigen::VectorXd grad(P), dp(P), w_trial(P);
   Eigen::VectorXd w = net->params();
 
+  const int threads = options.threads;
+  // y_norm (and J) at the network's current parameters, chunk by chunk.
+  auto forward = [&](bool jacobian) {
+    ParallelFor(0, chunks, threads, [&](std::int64_t c) {
+      const Eigen::Index s0 = static_cast<Eigen::Index>(c) * chunk;
+      const Eigen::Index len = std::min(chunk, n - s0);
+      MlpWorkspace* cw = &ws_chunk[static_cast<std::size_t>(c)];
+      if (jacobian) {
+        net->EvaluateJacobian(X_train.middleCols(s0, len), y_norm.segment(s0, len),
+                              J.middleRows(s0, len), cw);
+      } else {
+        net->EvaluateNormalized(X_train.middleCols(s0, len), y_norm.segment(s0, len), cw);
+      }
+    });
+  };
   // J, J^T J and J^T e at the network's current parameters; returns E_D.
   auto linearize = [&]() {
-    net->EvaluateJacobian(X_train, y_norm, J, &ws);
+    forward(true);
     const Eigen::VectorXd e = y_norm - t;
-    internal::LowerGram(J, &gram);
+    internal::LowerGram(J, &gram, threads);
     jte.noalias() = J.transpose() * e;
     return e.squaredNorm();
   };
@@ -257,7 +278,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
         dp = -dp;
         w_trial = w + dp;
         net->mutable_params() = w_trial;
-        net->EvaluateNormalized(X_train, y_norm, &ws);
+        forward(false);
         e_d_trial = (y_norm - t).squaredNorm();
         e_w_trial = w_trial.squaredNorm();
         const double F_trial = beta * e_d_trial + alpha * e_w_trial;

@@ -22,6 +22,10 @@ bool DistributedTrainingOptions::IsValid(std::string* error) const {
                 std::to_string(std::chrono::duration<double>(poll_interval).count()) +
                 " s: must be > 0");
   }
+  if (fit_threads < 1 || fit_threads > 1024) {
+    return fail("DistributedTrainingOptions.fit_threads = " + std::to_string(fit_threads) +
+                ": must be in [1, 1024]");
+  }
   return scheduler.IsValid(error);
 }
 
@@ -86,7 +90,7 @@ AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSet
     const Eigen::Matrix3Xd& X = scheduler.states();
     const Eigen::VectorXd& targets = scheduler.targets();
     const std::vector<TargetStatus>& status = scheduler.status();
-    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep);
+    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep, options.fit_threads);
     const TimePoint t2 = clock.Now();
     rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();

@@ -109,6 +109,7 @@ TEST(LmTrainerOptionsTest, MessagesNameFieldValueAndConstraint) {
       {[](LmTrainerOptions* o) { o->stall_rmse_tol = -1; }, "stall_rmse_tol = -1", ">= 0"},
       {[nan](LmTrainerOptions* o) { o->stall_rmse_tol = nan; }, "stall_rmse_tol = nan", "finite"},
       {[](LmTrainerOptions* o) { o->stall_window = 0; }, "stall_window = 0", "[1, 100000]"},
+      {[](LmTrainerOptions* o) { o->threads = 0; }, "threads = 0", "[1, 1024]"},
   };
   for (const Case& c : cases) {
     LmTrainerOptions options;
@@ -357,6 +358,63 @@ TEST(TrainLmTest, DeterministicAndIndependentOfEigenThreads) {
     EXPECT_EQ(summaries[r].effective_params, summaries[0].effective_params);
     EXPECT_EQ(summaries[r].alpha, summaries[0].alpha);
     EXPECT_EQ(summaries[r].beta, summaries[0].beta);
+  }
+}
+
+// The trainer's own threads (forward passes and Jacobian by fixed chunks of 128 samples, J^T J
+// by column blocks) change nothing: n = 901 has a short last chunk.
+TEST(TrainLmTest, DeterministicAndIndependentOfItsThreads) {
+  const Eigen::MatrixXd X = UniformSamples(3, 901, -1.0, 1.0, 33);
+  const Eigen::VectorXd y = SmoothFunction(X) + GaussianNoise(901, 0.05, 34);
+  std::vector<Mlp> nets;
+  std::vector<FitSummary> summaries;
+  for (int threads : {1, 2, 3}) {
+    LmTrainerOptions options;
+    options.max_iterations = 25;
+    options.threads = threads;
+    nets.push_back(MakeNet({8, 8}, y, 35));
+    summaries.push_back(TrainLm(X.leftCols(800), y.head(800), X.rightCols(101), y.tail(101),
+                                options, &nets.back()));
+  }
+  for (std::size_t r = 1; r < nets.size(); ++r) {
+    EXPECT_TRUE(CompareMatrices(nets[r].params(), nets[0].params(), 0.0)) << "run " << r;
+    EXPECT_EQ(summaries[r].iterations, summaries[0].iterations);
+    EXPECT_EQ(summaries[r].train_rmse, summaries[0].train_rmse);
+    EXPECT_EQ(summaries[r].holdout_rmse, summaries[0].holdout_rmse);
+    EXPECT_EQ(summaries[r].effective_params, summaries[0].effective_params);
+    EXPECT_EQ(summaries[r].alpha, summaries[0].alpha);
+    EXPECT_EQ(summaries[r].beta, summaries[0].beta);
+  }
+}
+
+// What the chunked trainer relies on: a sample's outputs and Jacobian row are the same bits
+// whether it is evaluated with all samples or in a chunk of any size and position.
+TEST(TrainLmTest, ChunkedEvaluationEqualsWholeBatch) {
+  for (const std::vector<int>& hidden :
+       {std::vector<int>{8, 8}, std::vector<int>{5}, std::vector<int>{16, 16}}) {
+    for (int inputs : {1, 3}) {
+      const Eigen::MatrixXd X = UniformSamples(inputs, 333, -1.5, 1.5, 36);
+      Mlp net(inputs, hidden);
+      net.InitializeNguyenWidrow(37);
+      MlpWorkspace ws;
+      Eigen::VectorXd y_all(333);
+      Eigen::MatrixXd J_all(333, net.num_params());
+      net.EvaluateJacobian(X, y_all, J_all, &ws);
+      for (Eigen::Index chunk : {1, 3, 128, 200}) {
+        Eigen::VectorXd y(333), y2(333);
+        Eigen::MatrixXd J(333, net.num_params());
+        for (Eigen::Index s0 = 0; s0 < 333; s0 += chunk) {
+          const Eigen::Index len = std::min<Eigen::Index>(chunk, 333 - s0);
+          MlpWorkspace w;
+          net.EvaluateJacobian(X.middleCols(s0, len), y.segment(s0, len), J.middleRows(s0, len),
+                               &w);
+          net.EvaluateNormalized(X.middleCols(s0, len), y2.segment(s0, len), &w);
+        }
+        EXPECT_TRUE(CompareMatrices(y, y_all, 0.0)) << "chunk " << chunk;
+        EXPECT_TRUE(CompareMatrices(y2, y_all, 0.0)) << "chunk " << chunk;
+        EXPECT_TRUE(CompareMatrices(J, J_all, 0.0)) << "chunk " << chunk;
+      }
+    }
   }
 }
 

@@ -105,11 +105,12 @@ void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSe
 /// the targets' mean and spread. Initialisation: phi_{k+1} when warm_start and warm is given
 /// (its output layer rescaled so it is the same function under the new normalisation), else
 /// Nguyen-Widrow seeded by (seed, k). `observer` (optional) sees every accepted LM step.
+/// `threads` (>= 1) share the fit's work; the network does not depend on it (lm_trainer.h).
 Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
             const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
-            const LmIterationObserver& observer = {});
+            const LmIterationObserver& observer = {}, int threads = 1);
 
 /// What happened at one step of Algorithm 1.
 struct AdpStepReport {
@@ -126,16 +127,16 @@ struct AdpStepReport {
 
 /// The end of one step of Algorithm 1, shared by TrainAdp and the distributed coordinator so
 /// both run the same arithmetic: the target statistics into `rep`, then FitStep warm-started
-/// from phi_{k+1} in `set`, stored as phi_k.
+/// from phi_{k+1} in `set`, stored as phi_k. `threads` as in FitStep.
 void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& states,
                      const Eigen::Ref<const Eigen::VectorXd>& targets,
                      const std::vector<TargetStatus>& status, AdpModelSet* set,
-                     AdpStepReport* rep);
+                     AdpStepReport* rep, int threads = 1);
 
 using AdpProgress = std::function<void(const AdpStepReport& report, int steps_total)>;
 
-/// Algorithm 1 in one process.
+/// Algorithm 1 in one process; `threads` for the targets and the fits.
 AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                      int threads, std::vector<AdpStepReport>* reports,
                      const AdpProgress& progress = {});

@@ -22,11 +22,15 @@
 //   - if H is numerically not positive definite (Cholesky fails), alpha, beta and gamma keep
 //     their previous values;
 //   - a trial step whose Cholesky fails, or whose F is not finite, counts as rejected.
-// Serial and deterministic: no OpenMP, no Eigen general matrix-matrix product (the only
-// product Eigen parallelises), J^T J by column dot products; the same inputs give
-// bit-identical results for the same build on the same machine. (Eigen's blocked Cholesky
-// picks its kernel blocking from the detected cache sizes; on another machine it could in
-// principle round differently.)
+// Deterministic: the same inputs give bit-identical results for the same build on the same
+// machine, whatever `threads`. Threads split work whose every result is computed by one thread
+// in a fixed order: the forward passes and the Jacobian by fixed chunks of samples (a sample's
+// values do not depend on the chunk), J^T J by column blocks (gram.h: one summation order per
+// entry, the one of the column dot products used before); J^T e, E_D, the Cholesky
+// factorisations and everything else are serial. No Eigen general matrix-matrix product in
+// the loop (the only product Eigen parallelises). (Eigen's blocked Cholesky picks its kernel
+// blocking from the detected cache sizes; on another machine it could in principle round
+// differently.)
 
 #include <Eigen/Core>
 #include <functional>
@@ -75,6 +79,9 @@ struct LmTrainerOptions {
   double stall_rmse_tol = 0.0;
   /// The window of the stall rule, in accepted steps. [1, 100000].
   int stall_window = 10;
+  /// Threads for the forward passes, the Jacobian and J^T J (see the file comment: the
+  /// result does not depend on it). [1, 1024].
+  int threads = 1;
 
   /// True if every field is in range. Otherwise false, and *error (if not null) names the
   /// first bad field, its value and the violated constraint, e.g.

@@ -25,6 +25,8 @@ struct DistributedTrainingOptions {
   SchedulerOptions scheduler;
   /// Longest wait for results before the loop looks at workers and deadlines again, > 0.
   Duration poll_interval = std::chrono::milliseconds(100);
+  /// Threads of the coordinator's own fits, >= 1 (the models do not depend on it).
+  int fit_threads = 1;
 
   /// False (and *error names the field, its value and the constraint) if not valid.
   bool IsValid(std::string* error) const;

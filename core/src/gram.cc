@@ -1,0 +1,189 @@
+#include "powerflex/core/gram.h"
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+
+#include "powerflex/core/check.h"
+#include "powerflex/core/parallel_for.h"
+
+// The summation order of gram.h needs every product and sum rounded on its own.
+#ifdef __FAST_MATH__
+#error "gram.cc must not be built with -ffast-math (the Gram matrix has a fixed rounding order)"
+#endif
+
+namespace powerflex {
+namespace internal {
+namespace {
+
+// GCC/Clang vector extension: 4 doubles, lane r = samples s with s mod 4 = r. On the baseline
+// target one vector op is two SSE2 ops; under target("avx2") one AVX op. No "fma" target and
+// -ffp-contract=off (core/CMakeLists.txt): a * b + c stays a rounded product, then a sum.
+typedef double V4 __attribute__((vector_size(32)));
+typedef double V4u __attribute__((vector_size(32), aligned(8)));  // for unaligned loads
+
+#define PF_AI inline __attribute__((always_inline))
+
+// Unaligned load (an out parameter: a returned AVX vector would change the baseline ABI).
+PF_AI void Load(V4* v, const double* p) { *v = *reinterpret_cast<const V4u*>(p); }
+
+// Entries (i0 + ti, j0 + tj), ti < TI, tj < TJ, of J^T J in the order of gram.h, n >= 4;
+// written to gram where i >= j.
+template <int TI, int TJ>
+PF_AI void Tile(const double* J, Eigen::Index n, Eigen::Index i0, Eigen::Index j0,
+                double* gram, Eigen::Index P) {
+  const double* a[TI];
+  const double* b[TJ];
+  _Pragma("GCC unroll 4")
+  for (int ti = 0; ti < TI; ++ti) a[ti] = J + (i0 + ti) * n;
+  _Pragma("GCC unroll 4")
+  for (int tj = 0; tj < TJ; ++tj) b[tj] = J + (j0 + tj) * n;
+  V4 acc[TI][TJ];
+  {
+    V4 av[TI];
+    _Pragma("GCC unroll 4")
+    for (int ti = 0; ti < TI; ++ti) Load(&av[ti], a[ti]);
+    _Pragma("GCC unroll 4")
+    for (int tj = 0; tj < TJ; ++tj) {
+      V4 bv;
+      Load(&bv, b[tj]);
+      _Pragma("GCC unroll 4")
+      for (int ti = 0; ti < TI; ++ti) acc[ti][tj] = av[ti] * bv;
+    }
+  }
+  const Eigen::Index m4 = n / 4 * 4;
+  for (Eigen::Index s = 4; s < m4; s += 4) {
+    V4 av[TI];
+    _Pragma("GCC unroll 4")
+    for (int ti = 0; ti < TI; ++ti) Load(&av[ti], a[ti] + s);
+    _Pragma("GCC unroll 4")
+    for (int tj = 0; tj < TJ; ++tj) {
+      V4 bv;
+      Load(&bv, b[tj] + s);
+      _Pragma("GCC unroll 4")
+      for (int ti = 0; ti < TI; ++ti) acc[ti][tj] += av[ti] * bv;
+    }
+  }
+  const Eigen::Index rest = n - m4;
+  _Pragma("GCC unroll 4")
+  for (int tj = 0; tj < TJ; ++tj) {
+    _Pragma("GCC unroll 4")
+    for (int ti = 0; ti < TI; ++ti) {
+      if (i0 + ti < j0 + tj) continue;
+      const V4 L = acc[ti][tj];
+      double c0 = L[0] + L[2];
+      double c1 = L[1] + L[3];
+      if (rest >= 2) {
+        c0 += a[ti][m4] * b[tj][m4];
+        c1 += a[ti][m4 + 1] * b[tj][m4 + 1];
+      }
+      double r = c0 + c1;
+      if (rest % 2 == 1) r += a[ti][n - 1] * b[tj][n - 1];
+      gram[(i0 + ti) + (j0 + tj) * P] = r;
+    }
+  }
+}
+
+// The 4-column block starting at j0 (TJ columns), rows i >= j0, in tiles of 3 rows.
+template <int TJ>
+PF_AI void Block(const double* J, Eigen::Index n, Eigen::Index P, Eigen::Index j0,
+                 double* gram) {
+  Eigen::Index i0 = j0;
+  for (; i0 + 3 <= P; i0 += 3) Tile<3, TJ>(J, n, i0, j0, gram, P);
+  if (P - i0 == 2) Tile<2, TJ>(J, n, i0, j0, gram, P);
+  if (P - i0 == 1) Tile<1, TJ>(J, n, i0, j0, gram, P);
+}
+
+PF_AI void BlockAny(const double* J, Eigen::Index n, Eigen::Index P, Eigen::Index j0,
+                    double* gram) {
+  switch (std::min<Eigen::Index>(4, P - j0)) {
+    case 4:
+      return Block<4>(J, n, P, j0, gram);
+    case 3:
+      return Block<3>(J, n, P, j0, gram);
+    case 2:
+      return Block<2>(J, n, P, j0, gram);
+    default:
+      return Block<1>(J, n, P, j0, gram);
+  }
+}
+
+void BlockBaseline(const double* J, Eigen::Index n, Eigen::Index P, Eigen::Index j0,
+                   double* gram) {
+  BlockAny(J, n, P, j0, gram);
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+__attribute__((target("avx2"))) void BlockAvx2(const double* J, Eigen::Index n, Eigen::Index P,
+                                               Eigen::Index j0, double* gram) {
+  BlockAny(J, n, P, j0, gram);
+}
+bool UseAvx2() {
+  static const bool use = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  return use;
+}
+#else
+bool UseAvx2() { return false; }
+#endif
+
+}  // namespace
+
+bool GramUsesAvx2() { return UseAvx2(); }
+
+double GramEntryReference(const double* a, const double* b, Eigen::Index n) {
+  PF_CHECK(n >= 1);
+  if (n < 4) {
+    double r = a[0] * b[0];
+    if (n >= 2) r = r + a[1] * b[1];
+    if (n == 3) r = r + a[2] * b[2];
+    return r;
+  }
+  double L[4];
+  for (int r = 0; r < 4; ++r) L[r] = a[r] * b[r];
+  const Eigen::Index m4 = n / 4 * 4;
+  for (Eigen::Index s = 4; s < m4; s += 4) {
+    for (int r = 0; r < 4; ++r) L[r] = L[r] + a[s + r] * b[s + r];
+  }
+  double c0 = L[0] + L[2];
+  double c1 = L[1] + L[3];
+  if (n - m4 >= 2) {
+    c0 = c0 + a[m4] * b[m4];
+    c1 = c1 + a[m4 + 1] * b[m4 + 1];
+  }
+  double result = c0 + c1;
+  if ((n - m4) % 2 == 1) result = result + a[n - 1] * b[n - 1];
+  return result;
+}
+
+void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram, int threads, bool allow_avx2) {
+  const Eigen::Index n = J.rows();
+  const Eigen::Index P = J.cols();
+  gram->setZero(P, P);
+  if (P == 0 || n == 0) return;
+  double* out = gram->data();
+  const double* data = J.data();
+  if (n < 4) {
+    for (Eigen::Index j = 0; j < P; ++j) {
+      for (Eigen::Index i = j; i < P; ++i) {
+        out[i + j * P] = GramEntryReference(data + i * n, data + j * n, n);
+      }
+    }
+    return;
+  }
+  const std::int64_t blocks = (P + 3) / 4;
+  const bool avx2 = allow_avx2 && UseAvx2();
+  ParallelFor(0, blocks, threads, [&](std::int64_t blk) {
+    const Eigen::Index j0 = static_cast<Eigen::Index>(blk) * 4;
+#if defined(__x86_64__) || defined(__i386__)
+    if (avx2) return BlockAvx2(data, n, P, j0, out);
+#endif
+    (void)avx2;
+    BlockBaseline(data, n, P, j0, out);
+  });
+}
+
+}  // namespace internal
+}  // namespace powerflex
