@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "powerflex/core/adp.h"
+#include "powerflex/core/gram.h"
 #include "powerflex/core/mlp_float.h"
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/engine_data_loader.h"
@@ -182,7 +183,7 @@ BENCHMARK(BM_GemmFloatAvx2)->Unit(benchmark::kMillisecond);
 // phi_{kStep+1} or Nguyen-Widrow; with the default stopping rules or with the stall rule
 // (adp.stall_rmse_tol_g = kStallTolG over 10 LM steps, docs/performance.md).
 constexpr double kStallTolG = 1e-3;
-void RunFit(benchmark::State& st, bool warm, bool stall = false) {
+void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1) {
   const Fixture& f = F();
   Eigen::VectorXd t(f.X.cols());
   std::vector<Input> u;
@@ -193,7 +194,7 @@ void RunFit(benchmark::State& st, bool warm, bool stall = false) {
   if (stall) cfg.adp.stall_rmse_tol_g = kStallTolG;
   for (auto _ : st) {
     Mlp net = FitStep(cfg, Mode::kFlexible, kStep, f.X, t, s,
-                      warm ? &f.set.net(kStep + 1) : nullptr, &fit);
+                      warm ? &f.set.net(kStep + 1) : nullptr, &fit, {}, threads);
     benchmark::DoNotOptimize(net.params().data());
   }
   st.counters["lm_iterations"] = fit.iterations;  // "iterations" is Google Benchmark's own
@@ -202,34 +203,55 @@ void RunFit(benchmark::State& st, bool warm, bool stall = false) {
 void BM_FitWarm(benchmark::State& st) { RunFit(st, true); }
 void BM_FitCold(benchmark::State& st) { RunFit(st, false); }
 void BM_FitWarmStall(benchmark::State& st) { RunFit(st, true, true); }
+void BM_FitWarm2Threads(benchmark::State& st) { RunFit(st, true, false, 2); }
 void BM_FitColdStall(benchmark::State& st) { RunFit(st, false, true); }
 BENCHMARK(BM_FitWarm)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitCold)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitWarmStall)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FitWarm2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_FitColdStall)->Unit(benchmark::kMillisecond);
 
-// J^T J of the fit's shape (n = 900, P = 113): one dot product per entry (the previous
-// trainer, kept: its summation order does not depend on detected cache sizes) against
-// Eigen's symmetric rank update.
-void RunGram(benchmark::State& st, bool syrk) {
+// J^T J of the fit's shape (n = 900, P = 113): one Eigen dot product per entry (the previous
+// trainer), Eigen's symmetric rank update (its blocking, hence its rounding, depends on the
+// detected cache sizes), and the trainer's kernel (core/include/powerflex/core/gram.h: the
+// same bits as the dot products, 3 x 4 entries per pass; 1 and 2 threads).
+enum class GramWay { kDots, kSyrk, kKernel, kKernel2Threads };
+void RunGram(benchmark::State& st, GramWay way) {
   const Eigen::MatrixXd J = Eigen::MatrixXd::Random(900, 113);
   Eigen::MatrixXd gram(113, 113);
   for (auto _ : st) {
-    gram.setZero();
-    if (syrk) {
-      gram.selfadjointView<Eigen::Lower>().rankUpdate(J.transpose());
-    } else {
-      for (Eigen::Index j = 0; j < 113; ++j) {
-        for (Eigen::Index i = j; i < 113; ++i) gram(i, j) = J.col(i).dot(J.col(j));
-      }
+    switch (way) {
+      case GramWay::kDots:
+        gram.setZero();
+        for (Eigen::Index j = 0; j < 113; ++j) {
+          for (Eigen::Index i = j; i < 113; ++i) gram(i, j) = J.col(i).dot(J.col(j));
+        }
+        break;
+      case GramWay::kSyrk:
+        gram.setZero();
+        gram.selfadjointView<Eigen::Lower>().rankUpdate(J.transpose());
+        break;
+      case GramWay::kKernel:
+        powerflex::internal::LowerGram(J, &gram, 1);
+        break;
+      case GramWay::kKernel2Threads:
+        powerflex::internal::LowerGram(J, &gram, 2);
+        break;
     }
     benchmark::DoNotOptimize(gram.data());
   }
+  // FLOPs of the lower triangle: P (P + 1) / 2 entries, 2 n each.
+  st.counters["gflop_per_s"] = benchmark::Counter(113.0 * 114.0 / 2.0 * 2.0 * 900.0,
+                                                  benchmark::Counter::kIsIterationInvariantRate);
 }
-void BM_GramDots(benchmark::State& st) { RunGram(st, false); }
-void BM_GramSyrk(benchmark::State& st) { RunGram(st, true); }
+void BM_GramDots(benchmark::State& st) { RunGram(st, GramWay::kDots); }
+void BM_GramSyrk(benchmark::State& st) { RunGram(st, GramWay::kSyrk); }
+void BM_GramKernel(benchmark::State& st) { RunGram(st, GramWay::kKernel); }
+void BM_GramKernel2Threads(benchmark::State& st) { RunGram(st, GramWay::kKernel2Threads); }
 BENCHMARK(BM_GramDots)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_GramSyrk)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_GramKernel)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_GramKernel2Threads)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 // Reachable sets, flexible demand, UDDS 190-210 s, one thread: time per step.
 void BM_ReachablePerStep(benchmark::State& st) {

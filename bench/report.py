@@ -129,6 +129,7 @@ def build(raw):
             "cold_start": bench("BM_FitCold", "cpu_time"),
             "warm_iterations": bench("BM_FitWarm", "lm_iterations"),
             "cold_iterations": bench("BM_FitCold", "lm_iterations"),
+            "warm_start_2_threads": bench_opt("BM_FitWarm2Threads", "real_time"),
             "warm_start_stall_rule": bench("BM_FitWarmStall", "cpu_time"),
             "cold_start_stall_rule": bench("BM_FitColdStall", "cpu_time"),
             "warm_iterations_stall_rule": bench("BM_FitWarmStall", "lm_iterations"),
@@ -141,6 +142,8 @@ def build(raw):
         "targets_ms_per_step_job": default_fits["targets_ms_per_step"],
         "gram_dots_us": bench("BM_GramDots", "cpu_time"),
         "gram_syrk_us": bench("BM_GramSyrk", "cpu_time"),
+        "gram_kernel_us": bench_opt("BM_GramKernel", "cpu_time"),
+        "gram_kernel_2threads_us": bench_opt("BM_GramKernel2Threads", "real_time"),
         "reachable_ms_per_step": bench("BM_ReachablePerStep", "ms_per_step"),
         "job_inprocess_s": wall(raw, "time_solve_default"),
         "job_inprocess_stall_rule_s": wall(raw, "time_solve_stall"),
@@ -181,6 +184,10 @@ def build(raw):
     return r
 
 
+def opt(x, fmt):
+    return "n/a" if x is None else fmt.format(x)
+
+
 def mib(b):
     return "n/a" if b is None else f"{b / 2**20:.0f}"
 
@@ -204,6 +211,10 @@ def table(r):
         ("fit ms/step warm / cold (iterations)",
          f"{f['warm_start']:.0f} / {f['cold_start']:.0f} ({f['warm_iterations']:.0f} / "
          f"{f['cold_iterations']:.0f})", ""),
+        ("fit ms/step warm, 2 threads (wall)", opt(f["warm_start_2_threads"], "{:.0f}"), ""),
+        ("J^T J us: dots / syrk / kernel / kernel 2 threads",
+         f"{r['gram_dots_us']:.0f} / {r['gram_syrk_us']:.0f} / {opt(r['gram_kernel_us'], '{:.0f}')}"
+         f" / {opt(r['gram_kernel_2threads_us'], '{:.0f}')}", ""),
         ("fit ms/step warm / cold, stall rule",
          f"{f['warm_start_stall_rule']:.0f} / {f['cold_start_stall_rule']:.0f} "
          f"({f['warm_iterations_stall_rule']:.0f} / {f['cold_iterations_stall_rule']:.0f})", ""),

@@ -110,7 +110,7 @@ for W in 1 2; do
   fi
   sleep 1
   s=$(now)
-  $TIME -f "%M" -o "$TMP/rss_c$W" "$BUILD/coordinator/powerflex-coordinator" --config "$CONFIG" \
+  $TIME -f "%M" -o "$TMP/rss_c$W" "$BUILD/coordinator/powerflex-coordinator" --config "$CONFIG" --threads "$(nproc)" \
     --cycle "$CYCLE" "${WINDOW[@]}" --mode flexible --job "bench-w$W" --job-dir "$TMP/job$W" \
     --domain "$DOMAIN" --prefix "$PREFIX" --exit-when-done --quiet 2> "$TMP/coord$W.log" || {
       echo "bench/run.sh: the coordinator failed ($TMP/coord$W.log):" >&2; tail -5 "$TMP/coord$W.log" >&2

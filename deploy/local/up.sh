@@ -83,7 +83,7 @@ for mode in fixed flexible; do
     start "worker-$i" "$WORKER" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX-$mode"
   done
   echo "== $mode demand: training job $job (logs in $OUT/logs)" >&2
-  start "coordinator-$mode" "$COORD" --config "$CONFIG" --cycle "$CYCLE" --from "$FROM" --to "$TO" \
+  start "coordinator-$mode" "$COORD" --threads "$(nproc)" --config "$CONFIG" --cycle "$CYCLE" --from "$FROM" --to "$TO" \
     --mode "$mode" --job "$job" --job-dir "$OUT/jobs/$mode" --domain "$DOMAIN" --prefix "$PREFIX-$mode"
   rc=0
   "$CTRL" --job "$job" --out "$OUT/$mode-adp" --domain "$DOMAIN" --prefix "$PREFIX-$mode" \
