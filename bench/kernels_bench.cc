@@ -120,6 +120,17 @@ void RunKernel(benchmark::State& st, KernelPrecision p, int threads) {
     benchmark::DoNotOptimize(t.data());
   }
   SetCandidateRate(st, static_cast<double>(f.X.cols()));
+  if (p == KernelPrecision::kDoubleScreened) {
+    // The share of the candidates each level of the screen evaluates (phi_screen.h), once.
+    ScreenStats stats;
+    o.screen_stats = &stats;
+    ComputeBellmanTargetsWith(o, *f.model, *f.reach, Mode::kFlexible, kStep, f.X, &f.set, 1, t,
+                              &u, &s);
+    o.screen_stats = nullptr;
+    const double all = static_cast<double>(std::max(1L, stats.candidates));
+    st.counters["double_screen_share"] = static_cast<double>(stats.double_screen) / all;
+    st.counters["exact_share"] = static_cast<double>(stats.exact) / all;
+  }
   // Max |target - double target| (float: its error; screened: 0 expected), once.
   if (p != KernelPrecision::kDouble) {
     Eigen::VectorXd d(f.X.cols());

@@ -8,6 +8,7 @@
 #include "powerflex/core/check.h"
 #include "powerflex/core/mlp_float.h"
 #include "powerflex/core/parallel_for.h"
+#include "powerflex/core/phi_screen.h"
 
 namespace powerflex {
 namespace internal {
@@ -110,9 +111,9 @@ namespace {
 
 struct ChunkBuffers {
   std::vector<int> index;
-  std::vector<double> fuel, dx, dv, soc, value, raw;
-  std::vector<int> exact;
+  std::vector<double> fuel, dx, dv, soc, value;
   std::vector<std::size_t> begin;
+  ScreenStats stats;
   std::vector<float> in, out;
   Eigen::Matrix3Xd next;
   void Clear() {
@@ -150,8 +151,7 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
   const internal::PlantTables tables = internal::MakePlantTables(model, mode, k);
   const bool screened = !terminal && set != nullptr && set->log_scale_g() == 0.0 &&
                         options.precision == KernelPrecision::kDoubleScreened;
-  const bool use_float =
-      !terminal && (options.precision == KernelPrecision::kFloat || screened);
+  const bool use_float = !terminal && options.precision == KernelPrecision::kFloat;
   FloatMlp fnet;
   bool flexible_net = false;
   if (use_float) {
@@ -184,6 +184,17 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
           for (std::size_t c = 0; c < m; ++c) {
             b.value[c] = TerminalPenalty(State{b.dx[c], b.dv[c], b.soc[c]}, bounds, mode);
           }
+        } else if (screened) {
+          internal::ScreenCandidates sc;
+          sc.dx = b.dx.data();
+          sc.dv = b.dv.data();
+          sc.soc = b.soc.data();
+          sc.fuel = b.fuel.data();
+          sc.group_begin = b.begin.data();
+          sc.groups = static_cast<std::size_t>(s1 - s0);
+          const bool ok =
+              internal::ScreenedPhiValues(*set, k + 1, sc, b.value.data(), &b.stats);
+          PF_CHECK(ok);
         } else if (use_float) {
           const long lanes = FloatMlp::kLanes;
           const long padded = (static_cast<long>(m) + lanes - 1) / lanes * lanes;
@@ -192,7 +203,6 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
           b.in.assign(static_cast<std::size_t>(in_rows * padded), 0.0f);
           b.out.resize(static_cast<std::size_t>(padded));
           float* in = b.in.data();
-          double a0 = 0.0;  // max |normalised input| (the screen's error bound)
           if (flexible_net) {
             const double o0 = norm.input_offset(0), s0n = norm.input_scale(0);
             const double o1 = norm.input_offset(1), s1n = norm.input_scale(1);
@@ -200,7 +210,6 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
             for (std::size_t c = 0; c < m; ++c) {
               const double x0 = (b.dx[c] - o0) / s0n, x1 = (b.dv[c] - o1) / s1n,
                            x2 = (b.soc[c] - o2) / s2n;
-              a0 = std::max({a0, std::abs(x0), std::abs(x1), std::abs(x2)});
               in[c] = static_cast<float>(x0);
               in[padded + static_cast<long>(c)] = static_cast<float>(x1);
               in[2 * padded + static_cast<long>(c)] = static_cast<float>(x2);
@@ -209,70 +218,18 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
             const double o = norm.input_offset(0), s = norm.input_scale(0);
             for (std::size_t c = 0; c < m; ++c) {
               const double x0 = (b.soc[c] - o) / s;
-              a0 = std::max(a0, std::abs(x0));
               in[c] = static_cast<float>(x0);
             }
           }
           fnet.EvaluateNormalized(in, padded, padded, b.out.data());
           const double ls = set->log_scale_g();
           const bool clamp = set->clamp_nonnegative();
-          b.raw.resize(m);
           for (std::size_t c = 0; c < m; ++c) {
             // As AdpModelSet::Evaluate: output map, inverse log map, clamp at 0.
             double v = norm.output_offset + norm.output_scale * static_cast<double>(b.out[c]);
             if (ls > 0.0) v = ls * std::exp(std::min(v, 50.0)) - ls;
-            b.raw[c] = v;
             if (clamp) v = std::max(v, 0.0);
             b.value[c] = v;
-          }
-          if (screened) {
-            // Per sample: candidates whose screened cost is within 2 E of the screened minimum
-            // get their double value (a surely negative unclamped one is +0 exactly); the
-            // others cannot be, or tie, the double minimum and are set to +inf.
-            const double scale = std::abs(norm.output_scale);
-            const double bound = scale * fnet.OutputErrorBound(a0);
-            b.exact.clear();
-            for (Eigen::Index i = s0; i < s1; ++i) {
-              const std::size_t lo = b.begin[static_cast<std::size_t>(i - s0)];
-              const std::size_t hi = b.begin[static_cast<std::size_t>(i - s0) + 1];
-              double fmin = std::numeric_limits<double>::infinity();
-              double max_abs = std::abs(norm.output_offset) + scale;
-              bool finite = true;
-              for (std::size_t c = lo; c < hi; ++c) {
-                const double cost = b.fuel[c] + b.value[c];
-                finite = finite && std::isfinite(cost);
-                fmin = std::min(fmin, cost);
-                max_abs = std::max(max_abs, std::abs(b.fuel[c]) + std::abs(b.value[c]));
-              }
-              // A float overflow or NaN: no bound holds, so no screen (all in double).
-              if (!finite) fmin = std::numeric_limits<double>::infinity();
-              const double E = 2.0 * bound + 1e-12 * max_abs;
-              for (std::size_t c = lo; c < hi; ++c) {
-                if (!std::isfinite(fmin) || b.fuel[c] + b.value[c] <= fmin + 2.0 * E) {
-                  if (std::isfinite(fmin) && clamp && b.raw[c] + E < 0.0) {
-                    b.value[c] = 0.0;
-                  } else {
-                    b.exact.push_back(static_cast<int>(c));
-                  }
-                } else {
-                  b.value[c] = std::numeric_limits<double>::infinity();
-                }
-              }
-            }
-            const Eigen::Index me = static_cast<Eigen::Index>(b.exact.size());
-            if (me > 0) {
-              if (b.next.cols() < me) b.next.resize(3, me);
-              for (Eigen::Index j = 0; j < me; ++j) {
-                const std::size_t c =
-                    static_cast<std::size_t>(b.exact[static_cast<std::size_t>(j)]);
-                b.next.col(j) << b.dx[c], b.dv[c], b.soc[c];
-              }
-              Eigen::VectorXd val(me);
-              set->Evaluate(k + 1, b.next.leftCols(me), val);
-              for (Eigen::Index j = 0; j < me; ++j) {
-                b.value[static_cast<std::size_t>(b.exact[static_cast<std::size_t>(j)])] = val(j);
-              }
-            }
           }
         } else {
           if (b.next.cols() < static_cast<Eigen::Index>(m)) {
@@ -314,6 +271,13 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
         }
       },
       1);
+  if (options.screen_stats != nullptr) {
+    for (const internal::ChunkBuffers& b : bufs) {
+      options.screen_stats->candidates += b.stats.candidates;
+      options.screen_stats->double_screen += b.stats.double_screen;
+      options.screen_stats->exact += b.stats.exact;
+    }
+  }
 }
 
 }  // namespace powerflex

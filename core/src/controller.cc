@@ -7,8 +7,8 @@
 
 #include "powerflex/core/adp.h"
 #include "powerflex/core/bellman_kernel.h"
-#include "powerflex/core/mlp_float.h"
 #include "powerflex/core/check.h"
+#include "powerflex/core/phi_screen.h"
 
 namespace powerflex {
 
@@ -62,104 +62,20 @@ void GenerateCandidates(const VehicleModel& model, const ReachableSets& reach, M
 namespace internal {
 namespace {
 
-// The single-precision copy of one double network, cached per thread (a controller evaluates
-// the same phi_{k+1} for every decision of a step).
-struct FloatScreen {
-  const Mlp* source = nullptr;
-  Eigen::VectorXd params;  // the source's parameters when copied (the cache key with source)
-  FloatMlp net;
-  void Update(const Mlp& mlp) {
-    if (source == &mlp && params.size() == mlp.params().size() && params == mlp.params()) return;
-    source = &mlp;
-    params = mlp.params();
-    net = FloatMlp(mlp);
-  }
-};
-
-// Fills scratch->value(c) with phi_{k+1} for the candidates that can be the argmin (see
-// Decide) and returns their indices in `shortlist`; false if the screen does not apply.
-bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch,
-                    std::vector<int>* shortlist) {
-  if (set.log_scale_g() > 0.0 || !set.Has(k1)) return false;
-  const Mlp& mlp = set.net(k1);
-  thread_local FloatScreen screen;
-  thread_local std::vector<float> in, out;
-  thread_local std::vector<double> screened_cost, raw;
-  thread_local Eigen::Matrix3Xd sub;
-  thread_local Eigen::VectorXd sub_value;
-  screen.Update(mlp);
-  const MlpNormalization& norm = mlp.normalization();
-  const int rows = mlp.inputs();
-  const long lanes = FloatMlp::kLanes;
-  const long padded = (static_cast<long>(n) + lanes - 1) / lanes * lanes;
-  in.assign(static_cast<std::size_t>(rows * padded), 0.0f);
-  out.resize(static_cast<std::size_t>(padded));
-  double a0 = 0.0;
-  for (int r = 0; r < rows; ++r) {
-    const Eigen::Index state_row = rows == 1 ? 2 : r;  // fixed demand: [SoC] only
-    const double o = norm.input_offset(r);
-    const double sc = norm.input_scale(r);
-    float* row = in.data() + r * padded;
-    for (int c = 0; c < n; ++c) {
-      const double v = (scratch->next(state_row, c) - o) / sc;
-      a0 = std::max(a0, std::abs(v));
-      row[c] = static_cast<float>(v);
-    }
-  }
-  screen.net.EvaluateNormalized(in.data(), padded, padded, out.data());
-  const double scale = std::abs(norm.output_scale);
-  const bool clamp = set.clamp_nonnegative();
-  double best = std::numeric_limits<double>::infinity();
-  screened_cost.resize(static_cast<std::size_t>(n));
-  raw.resize(static_cast<std::size_t>(n));
-  double max_abs = std::abs(norm.output_offset) + scale;
-  for (int c = 0; c < n; ++c) {
-    const float y = out[static_cast<std::size_t>(c)];
-    double v = norm.output_offset + norm.output_scale * static_cast<double>(y);
-    raw[static_cast<std::size_t>(c)] = v;
-    if (clamp) v = std::max(v, 0.0);
-    scratch->value(c) = v;
-    const double fuel = scratch->fuel_g[static_cast<std::size_t>(c)];
-    const double cost = fuel + v;
-    screened_cost[static_cast<std::size_t>(c)] = cost;
-    if (!std::isfinite(cost)) return false;  // float overflow or NaN: no bound holds; no screen
-    best = std::min(best, cost);
-    max_abs = std::max(max_abs, std::abs(fuel) + std::abs(v));
-  }
-  if (!std::isfinite(best)) return false;
-  // |value(float) - value(double)| <= E (the output map is affine, the clamp 1-Lipschitz),
-  // with a factor 2 of margin on the analysis and the double side's own rounding.
-  const double E = 2.0 * scale * screen.net.OutputErrorBound(a0) + 1e-12 * max_abs;
-  // The shortlist; a shortlisted candidate whose unclamped value is surely negative (raw + E
-  // < 0) has the double value max(v, 0) = +0 exactly, without evaluating it (the zero-cost
-  // plateau, where hundreds of candidates tie).
-  shortlist->clear();
-  thread_local std::vector<int> exact;
-  exact.clear();
-  for (int c = 0; c < n; ++c) {
-    const std::size_t cc = static_cast<std::size_t>(c);
-    if (!(screened_cost[cc] <= best + 2.0 * E)) continue;
-    shortlist->push_back(c);
-    if (clamp && raw[cc] + E < 0.0) {
-      scratch->value(c) = 0.0;
-    } else {
-      exact.push_back(c);
-    }
-  }
-  const Eigen::Index m = static_cast<Eigen::Index>(exact.size());
-  if (m == 0) return true;
-  if (sub.cols() < m) {
-    sub.resize(3, m);
-    sub_value.resize(m);
-  }
-  for (Eigen::Index j = 0; j < m; ++j) {
-    sub.col(j) = scratch->next.col(exact[static_cast<std::size_t>(j)]);
-  }
-  set.Evaluate(k1, sub.leftCols(m), sub_value.head(m));
-  for (Eigen::Index j = 0; j < m; ++j) {
-    scratch->value(exact[static_cast<std::size_t>(j)]) = sub_value(j);
-  }
-  return true;
+// Fills scratch->value(c) by the screen of phi_screen.h (one group: the state's candidates):
+// exact for every candidate that can be, or tie, the argmin, +inf for the others. False if the
+// screen does not apply.
+bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch) {
+  const std::size_t begin[2] = {0, static_cast<std::size_t>(n)};
+  ScreenCandidates c;
+  c.dx = scratch->next.data();
+  c.dv = scratch->next.data() + 1;
+  c.soc = scratch->next.data() + 2;
+  c.stride = 3;
+  c.fuel = scratch->fuel_g.data();
+  c.group_begin = begin;
+  c.groups = 1;
+  return ScreenedPhiValues(set, k1, c, scratch->value.data());
 }
 
 // The admissible candidates into `scratch` by the hoisted plant of the Bellman kernel: the
@@ -190,16 +106,14 @@ void HoistedCandidates(const VehicleModel& model, const ReachableSets& reach, Mo
   }
 }
 
-// The first minimum of fuel + value over `candidates` (all if null), in candidate order.
+// The first minimum of fuel + value over the candidates, in candidate order.
 Decision Pick(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
-              const State& x, const CostToGo* phi, const CandidateSet& s,
-              const std::vector<int>* candidates) {
+              const State& x, const CostToGo* phi, const CandidateSet& s) {
   Decision d;
-  const int n = candidates != nullptr ? static_cast<int>(candidates->size()) : s.size();
+  const int n = s.size();
   double best = std::numeric_limits<double>::infinity();
   int arg = -1;
-  for (int j = 0; j < n; ++j) {
-    const int c = candidates != nullptr ? (*candidates)[static_cast<std::size_t>(j)] : j;
+  for (int c = 0; c < n; ++c) {
     const double cost = s.fuel_g[static_cast<std::size_t>(c)] + s.value(c);
     if (cost < best) {
       best = cost;
@@ -240,7 +154,7 @@ Decision DecideReference(const VehicleModel& model, const ReachableSets& reach, 
   HoistedCandidates(model, reach, mode, k, x, scratch);
   if (scratch->size() == 0) return Decision{};
   AllValues(model, mode, k, phi, scratch);
-  return Pick(model, reach, mode, k, x, phi, *scratch, nullptr);
+  return Pick(model, reach, mode, k, x, phi, *scratch);
 }
 
 }  // namespace internal
@@ -252,14 +166,13 @@ Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode
   if (n == 0) return Decision{};
   if (k + 1 < model.steps()) {
     PF_CHECK(phi != nullptr);
-    thread_local std::vector<int> shortlist;
     const auto* set = dynamic_cast<const AdpModelSet*>(phi);
-    if (set != nullptr && internal::ScreenedValues(*set, k + 1, n, scratch, &shortlist)) {
-      return internal::Pick(model, reach, mode, k, x, phi, *scratch, &shortlist);
+    if (set != nullptr && internal::ScreenedValues(*set, k + 1, n, scratch)) {
+      return internal::Pick(model, reach, mode, k, x, phi, *scratch);
     }
   }
   internal::AllValues(model, mode, k, phi, scratch);
-  return internal::Pick(model, reach, mode, k, x, phi, *scratch, nullptr);
+  return internal::Pick(model, reach, mode, k, x, phi, *scratch);
 }
 
 namespace {

@@ -7,7 +7,7 @@
 
 #include "powerflex/core/check.h"
 
-// FloatMlp::OutputErrorBound assumes IEEE round-to-nearest arithmetic evaluated as written.
+// SimdMlp::OutputErrorBound assumes IEEE round-to-nearest arithmetic evaluated as written.
 #ifdef __FAST_MATH__
 #error "mlp_float.cc must not be built with -ffast-math (the screen's error bound needs IEEE)"
 #endif
@@ -16,11 +16,21 @@ namespace powerflex {
 namespace internal {
 namespace {
 
-// GCC/Clang vector extensions: 8 floats, one candidate per lane. On the baseline target a
-// vector op is two SSE ops; under target("avx2,fma") one AVX op, and a * b + c contracts to
-// one FMA.
-typedef float V __attribute__((vector_size(32)));
-typedef std::int32_t VI __attribute__((vector_size(32)));
+// GCC/Clang vector extensions, 32 bytes: 8 floats or 4 doubles, one candidate per lane. On
+// the baseline target a vector op is two SSE ops; under target("avx2,fma") one AVX op, and
+// a * b + c contracts to one FMA.
+template <typename T>
+struct Simd;
+template <>
+struct Simd<float> {
+  typedef float V __attribute__((vector_size(32)));
+  typedef std::int32_t VI __attribute__((vector_size(32)));
+};
+template <>
+struct Simd<double> {
+  typedef double V __attribute__((vector_size(32)));
+  typedef std::int64_t VI __attribute__((vector_size(32)));
+};
 
 #define PF_AI inline __attribute__((always_inline))
 
@@ -31,7 +41,9 @@ constexpr float kLn2Lo = 1.42860682030941723e-6f;
 constexpr float kRoundMagic = 12582912.0f;       // 1.5 * 2^23: t + magic rounds t to an integer
 
 // tanh in place on a vector (see mlp_float.h). Every step is a lane-wise IEEE operation.
-PF_AI void VTanh(V& x) {
+PF_AI void VTanh(Simd<float>::V& x) {
+  using V = Simd<float>::V;
+  using VI = Simd<float>::VI;
   const V hi = V{} + kClamp;
   const V lo = V{} - kClamp;
   x = x > hi ? hi : x;
@@ -55,12 +67,64 @@ PF_AI void VTanh(V& x) {
   x = (e - 1.0f) / (e + 1.0f);
 }
 
-PF_AI void Load(const float* p, V& v) { std::memcpy(&v, p, sizeof(V)); }
-PF_AI void Store(float* p, const V& v) { std::memcpy(p, &v, sizeof(V)); }
+constexpr double kClampD = 19.0;  // 1 - tanh(19) = 6.3e-17: below half an ulp of 1
+constexpr double kLog2eD = 1.4426950408889634;
+constexpr double kLn2HiD = 6.93147180369123816490e-01;  // fdlibm's split: n * hi exact
+constexpr double kLn2LoD = 1.90821492927058770002e-10;
+constexpr double kRoundMagicD = 6755399441055744.0;     // 1.5 * 2^52
+
+// The double FastTanh: the same scheme with a degree-13 Taylor polynomial of exp(r)
+// (truncation < (ln2/2)^14 / 14! = 4e-18 relative).
+PF_AI void VTanh(Simd<double>::V& x) {
+  using V = Simd<double>::V;
+  using VI = Simd<double>::VI;
+  const V hi = V{} + kClampD;
+  const V lo = V{} - kClampD;
+  x = x > hi ? hi : x;
+  x = x < lo ? lo : x;
+  const V y = x + x;
+  const V t = y * kLog2eD + kRoundMagicD;
+  const V n = t - kRoundMagicD;
+  V r = y - n * kLn2HiD;
+  r = r - n * kLn2LoD;
+  V p = r * (1.0 / 6227020800.0) + (1.0 / 479001600.0);  // 1/13!, 1/12!
+  p = p * r + (1.0 / 39916800.0);
+  p = p * r + (1.0 / 3628800.0);
+  p = p * r + (1.0 / 362880.0);
+  p = p * r + (1.0 / 40320.0);
+  p = p * r + (1.0 / 5040.0);
+  p = p * r + (1.0 / 720.0);
+  p = p * r + (1.0 / 120.0);
+  p = p * r + (1.0 / 24.0);
+  p = p * r + (1.0 / 6.0);
+  p = p * r + 0.5;
+  p = p * r + 1.0;
+  p = p * r + 1.0;
+  // 2^n from the integer in t's low mantissa bits: (n + 1023) << 52.
+  const V magic = V{} + kRoundMagicD;
+  const VI ni = __builtin_bit_cast(VI, t) - __builtin_bit_cast(VI, magic);
+  const VI bits = (ni + 1023) << 52;
+  const V e = p * __builtin_bit_cast(V, bits);
+  x = (e - 1.0) / (e + 1.0);
+}
+
+template <typename T>
+constexpr long kLanesOf = 32 / static_cast<long>(sizeof(T));
+
+template <typename T>
+PF_AI void Load(const T* p, typename Simd<T>::V& v) {
+  std::memcpy(&v, p, sizeof(v));
+}
+template <typename T>
+PF_AI void Store(T* p, const typename Simd<T>::V& v) {
+  std::memcpy(p, &v, sizeof(v));
+}
 
 // z = act(W a + b) for one block; W row-major OUT x IN. Summation order: b, then j = 0..IN-1.
-template <int IN, int OUT, bool kTanh>
-PF_AI void Layer(const float* W, const float* b, const V* a, V* z) {
+template <typename T, int IN, int OUT, bool kTanh>
+PF_AI void Layer(const T* W, const T* b, const typename Simd<T>::V* a,
+                 typename Simd<T>::V* z) {
+  using V = typename Simd<T>::V;
   V acc[OUT];
 #pragma GCC unroll 16
   for (int i = 0; i < OUT; ++i) acc[i] = V{} + b[i];
@@ -76,43 +140,46 @@ PF_AI void Layer(const float* W, const float* b, const V* a, V* z) {
   }
 }
 
+template <typename T>
 struct NetView {
   const int* sizes;
   int layers;
-  const float* W;
-  const float* b;
+  const T* W;
+  const T* b;
   const long* w_off;
   const long* b_off;
 };
 
 // The default shapes (I, H1, H2, 1) with everything in registers.
-template <int I, int H1, int H2, bool kTanh>
-PF_AI void FixedNet(const NetView& net, const float* in, long stride, long n, float* out) {
-  const float* W0 = net.W + net.w_off[0];
-  const float* W1 = net.W + net.w_off[1];
-  const float* W2 = net.W + net.w_off[2];
-  const float* b0 = net.b + net.b_off[0];
-  const float* b1 = net.b + net.b_off[1];
-  const float* b2 = net.b + net.b_off[2];
-  for (long c = 0; c < n; c += FloatMlp::kLanes) {
+template <typename T, int I, int H1, int H2, bool kTanh>
+PF_AI void FixedNet(const NetView<T>& net, const T* in, long stride, long n, T* out) {
+  using V = typename Simd<T>::V;
+  const T* W0 = net.W + net.w_off[0];
+  const T* W1 = net.W + net.w_off[1];
+  const T* W2 = net.W + net.w_off[2];
+  const T* b0 = net.b + net.b_off[0];
+  const T* b1 = net.b + net.b_off[1];
+  const T* b2 = net.b + net.b_off[2];
+  for (long c = 0; c < n; c += kLanesOf<T>) {
     V a0[I], a1[H1], a2[H2], y[1];
     for (int j = 0; j < I; ++j) Load(in + j * stride + c, a0[j]);
-    Layer<I, H1, kTanh>(W0, b0, a0, a1);
-    Layer<H1, H2, kTanh>(W1, b1, a1, a2);
-    Layer<H2, 1, false>(W2, b2, a2, y);
+    Layer<T, I, H1, kTanh>(W0, b0, a0, a1);
+    Layer<T, H1, H2, kTanh>(W1, b1, a1, a2);
+    Layer<T, H2, 1, false>(W2, b2, a2, y);
     Store(out + c, y[0]);
   }
 }
 
-// Any shape, the same arithmetic order as Layer; activations in a thread-local float buffer
-// (2 * width vectors of kLanes floats, read and written with unaligned moves).
-template <bool kTanh>
-PF_AI void GenericNet(const NetView& net, const float* in, long stride, long n, float* out,
-                      float* buf, int width) {
-  constexpr int L = FloatMlp::kLanes;
+// Any shape, the same arithmetic order as Layer; activations in a thread-local buffer
+// (2 * width vectors of lanes, read and written with unaligned moves).
+template <typename T, bool kTanh>
+PF_AI void GenericNet(const NetView<T>& net, const T* in, long stride, long n, T* out, T* buf,
+                      int width) {
+  using V = typename Simd<T>::V;
+  constexpr long L = kLanesOf<T>;
   for (long c = 0; c < n; c += L) {
-    float* cur = buf;
-    float* nxt = buf + width * L;
+    T* cur = buf;
+    T* nxt = buf + width * L;
     for (int j = 0; j < net.sizes[0]; ++j) {
       V a;
       Load(in + j * stride + c, a);
@@ -121,8 +188,8 @@ PF_AI void GenericNet(const NetView& net, const float* in, long stride, long n, 
     for (int l = 0; l < net.layers; ++l) {
       const int ni = net.sizes[l];
       const int no = net.sizes[l + 1];
-      const float* W = net.W + net.w_off[l];
-      const float* b = net.b + net.b_off[l];
+      const T* W = net.W + net.w_off[l];
+      const T* b = net.b + net.b_off[l];
       for (int i = 0; i < no; ++i) {
         V acc = V{} + b[i];
         for (int j = 0; j < ni; ++j) {
@@ -133,7 +200,7 @@ PF_AI void GenericNet(const NetView& net, const float* in, long stride, long n, 
         if (kTanh && l + 1 < net.layers) VTanh(acc);
         Store(nxt + i * L, acc);
       }
-      float* t = cur;
+      T* t = cur;
       cur = nxt;
       nxt = t;
     }
@@ -141,34 +208,36 @@ PF_AI void GenericNet(const NetView& net, const float* in, long stride, long n, 
   }
 }
 
-template <bool kTanh>
-PF_AI void Dispatch(const NetView& net, const float* in, long stride, long n, float* out,
-                    float* buf, int width) {
+template <typename T, bool kTanh>
+PF_AI void Dispatch(const NetView<T>& net, const T* in, long stride, long n, T* out, T* buf,
+                    int width) {
   const int* s = net.sizes;
   if (net.layers == 3 && s[1] == 8 && s[2] == 8) {
-    if (s[0] == 3) return FixedNet<3, 8, 8, kTanh>(net, in, stride, n, out);
-    if (s[0] == 1) return FixedNet<1, 8, 8, kTanh>(net, in, stride, n, out);
+    if (s[0] == 3) return FixedNet<T, 3, 8, 8, kTanh>(net, in, stride, n, out);
+    if (s[0] == 1) return FixedNet<T, 1, 8, 8, kTanh>(net, in, stride, n, out);
   }
-  GenericNet<kTanh>(net, in, stride, n, out, buf, width);
+  GenericNet<T, kTanh>(net, in, stride, n, out, buf, width);
 }
 
-void EvalBaseline(const NetView& net, const float* in, long stride, long n, float* out,
-                  float* buf, int width, bool tanh) {
+template <typename T>
+void EvalBaseline(const NetView<T>& net, const T* in, long stride, long n, T* out, T* buf,
+                  int width, bool tanh) {
   if (tanh) {
-    Dispatch<true>(net, in, stride, n, out, buf, width);
+    Dispatch<T, true>(net, in, stride, n, out, buf, width);
   } else {
-    Dispatch<false>(net, in, stride, n, out, buf, width);
+    Dispatch<T, false>(net, in, stride, n, out, buf, width);
   }
 }
 
 #if defined(POWERFLEX_KERNEL_AVX2) && (defined(__x86_64__) || defined(__i386__))
-__attribute__((target("avx2,fma"))) void EvalAvx2(const NetView& net, const float* in,
-                                                  long stride, long n, float* out,
-                                                  float* buf, int width, bool tanh) {
+template <typename T>
+__attribute__((target("avx2,fma"))) void EvalAvx2(const NetView<T>& net, const T* in,
+                                                  long stride, long n, T* out, T* buf,
+                                                  int width, bool tanh) {
   if (tanh) {
-    Dispatch<true>(net, in, stride, n, out, buf, width);
+    Dispatch<T, true>(net, in, stride, n, out, buf, width);
   } else {
-    Dispatch<false>(net, in, stride, n, out, buf, width);
+    Dispatch<T, false>(net, in, stride, n, out, buf, width);
   }
 }
 bool UseAvx2() {
@@ -182,42 +251,50 @@ bool UseAvx2() {
 bool UseAvx2() { return false; }
 #endif
 
-void Eval(const NetView& net, const float* in, long stride, long n, float* out, bool tanh) {
-  PF_CHECK(n % FloatMlp::kLanes == 0);
+template <typename T>
+void Eval(const NetView<T>& net, const T* in, long stride, long n, T* out, bool tanh) {
+  PF_CHECK(n % kLanesOf<T> == 0);
   int width = 0;
   for (int l = 0; l <= net.layers; ++l) width = width > net.sizes[l] ? width : net.sizes[l];
-  thread_local std::vector<float> storage;
-  const std::size_t need = static_cast<std::size_t>(2 * width) * FloatMlp::kLanes;
+  thread_local std::vector<T> storage;
+  const std::size_t need = static_cast<std::size_t>(2 * width * kLanesOf<T>);
   if (storage.size() < need) storage.resize(need);
-  float* buf = storage.data();
+  T* buf = storage.data();
 #if defined(POWERFLEX_KERNEL_AVX2) && (defined(__x86_64__) || defined(__i386__))
-  if (UseAvx2()) return EvalAvx2(net, in, stride, n, out, buf, width, tanh);
+  if (UseAvx2()) return EvalAvx2<T>(net, in, stride, n, out, buf, width, tanh);
 #endif
-  EvalBaseline(net, in, stride, n, out, buf, width, tanh);
+  EvalBaseline<T>(net, in, stride, n, out, buf, width, tanh);
 }
 
 }  // namespace
 }  // namespace internal
 
-FloatMlp::FloatMlp(const Mlp& net) : sizes_(net.layer_sizes()), norm_(net.normalization()) {
+template <typename T>
+SimdMlp<T>::SimdMlp(const Mlp& net) : sizes_(net.layer_sizes()), norm_(net.normalization()) {
   for (int l = 0; l < net.num_layers(); ++l) {
     const Eigen::Map<const Eigen::MatrixXd> W = net.W(l);
     const Eigen::Map<const Eigen::VectorXd> b = net.b(l);
     w_off_.push_back(static_cast<long>(W_.size()));
     b_off_.push_back(static_cast<long>(b_.size()));
     for (Eigen::Index i = 0; i < W.rows(); ++i) {
-      for (Eigen::Index j = 0; j < W.cols(); ++j) W_.push_back(static_cast<float>(W(i, j)));
+      for (Eigen::Index j = 0; j < W.cols(); ++j) W_.push_back(static_cast<T>(W(i, j)));
       row_abs_w_.push_back(W.row(i).cwiseAbs().sum());
       abs_b_.push_back(std::abs(b(i)));
     }
-    for (Eigen::Index i = 0; i < b.size(); ++i) b_.push_back(static_cast<float>(b(i)));
+    for (Eigen::Index i = 0; i < b.size(); ++i) b_.push_back(static_cast<T>(b(i)));
   }
 }
 
-double FloatMlp::OutputErrorBound(double max_abs_input) const {
-  constexpr double u = 5.9604644775390625e-8;
-  constexpr double kTanhError = 5e-7;
-  double D = u * max_abs_input;  // inputs rounded to float
+template <typename T>
+double SimdMlp<T>::OutputErrorBound(double max_abs_input) const {
+  // float: u = 2^-24, the double network's own rounding is left to the callers' margin.
+  // double: u = 2^-53, and both networks round (a different order, FMA or not), so each
+  // rounding term counts twice.
+  constexpr bool kSingle = sizeof(T) == sizeof(float);
+  constexpr double u = kSingle ? 5.9604644775390625e-8 : 1.1102230246251565e-16;
+  constexpr double rounding = kSingle ? 1.0 : 2.0;
+  constexpr double kTanhError = kSingle ? kFastTanhErrorFloat : kFastTanhErrorDouble;
+  double D = u * max_abs_input;  // inputs rounded to T
   double A = max_abs_input;
   const std::size_t layers = sizes_.empty() ? 0 : sizes_.size() - 1;
   std::size_t row = 0;
@@ -225,8 +302,8 @@ double FloatMlp::OutputErrorBound(double max_abs_input) const {
     const double in = static_cast<double>(sizes_[l]);
     double next = 0.0;
     for (int i = 0; i < sizes_[l + 1]; ++i, ++row) {
-      next = std::max(next, row_abs_w_[row] * D +
-                                (in + 3.0) * u * (abs_b_[row] + row_abs_w_[row] * (A + D)));
+      next = std::max(next, row_abs_w_[row] * D + rounding * (in + 3.0) * u *
+                                                      (abs_b_[row] + row_abs_w_[row] * (A + D)));
     }
     D = l + 1 < layers ? next + kTanhError : next;
     A = 1.0;
@@ -234,33 +311,48 @@ double FloatMlp::OutputErrorBound(double max_abs_input) const {
   return D;
 }
 
-void FloatMlp::EvaluateNormalized(const float* in, long stride, long n, float* out) const {
-  const internal::NetView v{sizes_.data(), static_cast<int>(sizes_.size()) - 1, W_.data(),
-                            b_.data(), w_off_.data(), b_off_.data()};
-  internal::Eval(v, in, stride, n, out, /*tanh=*/true);
+template <typename T>
+void SimdMlp<T>::EvaluateNormalized(const T* in, long stride, long n, T* out) const {
+  const internal::NetView<T> v{sizes_.data(), static_cast<int>(sizes_.size()) - 1, W_.data(),
+                               b_.data(), w_off_.data(), b_off_.data()};
+  internal::Eval<T>(v, in, stride, n, out, /*tanh=*/true);
 }
 
-void FloatMlp::MatmulOnly(const float* in, long stride, long n, float* out) const {
-  const internal::NetView v{sizes_.data(), static_cast<int>(sizes_.size()) - 1, W_.data(),
-                            b_.data(), w_off_.data(), b_off_.data()};
-  internal::Eval(v, in, stride, n, out, /*tanh=*/false);
+template <typename T>
+void SimdMlp<T>::MatmulOnly(const T* in, long stride, long n, T* out) const {
+  const internal::NetView<T> v{sizes_.data(), static_cast<int>(sizes_.size()) - 1, W_.data(),
+                               b_.data(), w_off_.data(), b_off_.data()};
+  internal::Eval<T>(v, in, stride, n, out, /*tanh=*/false);
 }
 
-double FloatMlp::MatmulFlopsPerCandidate() const {
+template <typename T>
+double SimdMlp<T>::MatmulFlopsPerCandidate() const {
   double f = 0.0;
   for (std::size_t l = 0; l + 1 < sizes_.size(); ++l) f += 2.0 * sizes_[l] * sizes_[l + 1];
   return f;
 }
 
-const char* FloatMlp::Isa() { return internal::UseAvx2() ? "avx2+fma" : "sse2"; }
+template <typename T>
+const char* SimdMlp<T>::Isa() {
+  return internal::UseAvx2() ? "avx2+fma" : "sse2";
+}
 
-float FastTanh(float x) {
-  float in[FloatMlp::kLanes] = {x};
-  internal::V v;
+template class SimdMlp<float>;
+template class SimdMlp<double>;
+
+namespace {
+template <typename T>
+T OneFastTanh(T x) {
+  T in[internal::kLanesOf<T>] = {x};
+  typename internal::Simd<T>::V v;
   internal::Load(in, v);
   internal::VTanh(v);
   internal::Store(in, v);
   return in[0];
 }
+}  // namespace
+
+float FastTanh(float x) { return OneFastTanh(x); }
+double FastTanh(double x) { return OneFastTanh(x); }
 
 }  // namespace powerflex

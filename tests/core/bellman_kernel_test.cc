@@ -66,6 +66,26 @@ TEST(FastTanhTest, CloseToStdTanhEverywhere) {
   EXPECT_EQ(FastTanh(-100.0f), -1.0f);
 }
 
+TEST(FastTanhTest, DoubleCloseToStdTanhEverywhere) {
+  // Bound of mlp_float.h (kFastTanhErrorDouble = 1e-15): truncation 4e-18 relative in exp, a
+  // few double roundings in the reduction, the polynomial and the quotient.
+  double worst = 0.0;
+  for (int i = -4000000; i <= 4000000; ++i) {
+    const double x = static_cast<double>(i) * 1e-5;  // [-40, 40]
+    worst = std::max(worst, std::abs(FastTanh(x) - std::tanh(x)));
+  }
+  for (int i = 1; i <= 200000; ++i) {  // near 0, where e - 1 cancels
+    const double x = static_cast<double>(i) * 1e-9;
+    worst = std::max(worst, std::abs(FastTanh(x) - std::tanh(x)));
+    worst = std::max(worst, std::abs(FastTanh(-x) - std::tanh(-x)));
+  }
+  RecordProperty("worst", testing::PrintToString(worst));
+  EXPECT_LT(worst, kFastTanhErrorDouble / 2) << "worst " << worst;
+  EXPECT_EQ(FastTanh(0.0), 0.0);
+  EXPECT_EQ(FastTanh(100.0), 1.0);
+  EXPECT_EQ(FastTanh(-100.0), -1.0);
+}
+
 // The float network against the double Mlp on random inputs, for the specialised shapes
 // (3-8-8-1, 1-8-8-1) and the generic path (3-6-1, 2-5-4-3-1). Float keeps 24 bits: with
 // weights of size ~2 (Nguyen-Widrow) and <= 8 terms per sum, each layer adds < 1e-5 absolute
@@ -103,7 +123,8 @@ TEST(FloatMlpTest, MatchesDoubleNetwork) {
 // random networks with large weights, wide inputs and the specialised and generic shapes (the
 // decision tests alone would miss a bound too small by less than their factor-4 margin). At
 // initial-weight sizes it must also be useful: far below the size of the outputs.
-TEST(FloatMlpTest, OutputErrorBoundHolds) {
+template <typename T>
+void CheckOutputErrorBound(double useful) {
   const std::vector<std::pair<int, std::vector<int>>> shapes = {
       {3, {8, 8}}, {1, {8, 8}}, {3, {6}}, {2, {5, 4, 3}}, {3, {16, 16}}};
   int net_seed = 0;
@@ -113,7 +134,7 @@ TEST(FloatMlpTest, OutputErrorBoundHolds) {
         Mlp net(inputs, hidden);
         net.InitializeNguyenWidrow(static_cast<std::uint64_t>(100 + net_seed++));
         net.mutable_params() *= weight_scale;
-        const FloatMlp fnet(net);
+        const SimdMlp<T> fnet(net);
         const long n = 256;
         Eigen::MatrixXd X(inputs, n);
         CounterRng rng(11, static_cast<std::uint64_t>(net_seed), 3);
@@ -121,14 +142,14 @@ TEST(FloatMlpTest, OutputErrorBoundHolds) {
           for (int i = 0; i < inputs; ++i) X(i, c) = rng.Uniform(-a, a);
         }
         double a0 = 0.0;
-        std::vector<float> in(static_cast<std::size_t>(inputs * n));
+        std::vector<T> in(static_cast<std::size_t>(inputs * n));
         for (long c = 0; c < n; ++c) {
           for (int i = 0; i < inputs; ++i) {
             a0 = std::max(a0, std::abs(X(i, c)));
-            in[static_cast<std::size_t>(i * n + c)] = static_cast<float>(X(i, c));
+            in[static_cast<std::size_t>(i * n + c)] = static_cast<T>(X(i, c));
           }
         }
-        std::vector<float> out(static_cast<std::size_t>(n));
+        std::vector<T> out(static_cast<std::size_t>(n));
         fnet.EvaluateNormalized(in.data(), n, n, out.data());
         Eigen::VectorXd ref(n);
         MlpWorkspace ws;
@@ -136,7 +157,7 @@ TEST(FloatMlpTest, OutputErrorBoundHolds) {
         const double bound = fnet.OutputErrorBound(a0);
         double worst = 0.0, size = 0.0;
         for (long c = 0; c < n; ++c) {
-          worst = std::max(worst, std::abs(double{out[static_cast<std::size_t>(c)]} - ref(c)));
+          worst = std::max(worst, std::abs(static_cast<double>(out[static_cast<std::size_t>(c)]) - ref(c)));
           size = std::max(size, std::abs(ref(c)));
         }
         EXPECT_LE(worst, bound) << "shape " << inputs << "-" << hidden.size() << " hidden, x"
@@ -144,12 +165,15 @@ TEST(FloatMlpTest, OutputErrorBoundHolds) {
         // Useful at Nguyen-Widrow sizes (trained networks' weights are of that order; with 4x
         // the weights the bound grows with the products of |W|, still sound, less sharp).
         if (weight_scale == 1.0) {
-          EXPECT_LT(bound, 1e-3 * std::max(size, 1.0)) << "a vacuous bound screens nothing";
+          EXPECT_LT(bound, useful * std::max(size, 1.0)) << "a vacuous bound screens nothing";
         }
       }
     }
   }
 }
+TEST(FloatMlpTest, OutputErrorBoundHolds) { CheckOutputErrorBound<float>(1e-3); }
+// The same for the double SIMD network (the second screen): sound, and about 1e8 times sharper.
+TEST(DoubleSimdMlpTest, OutputErrorBoundHolds) { CheckOutputErrorBound<double>(1e-11); }
 
 // The hoisted plant of AppendCandidates performs the same operations as Powertrain /
 // SocDeltaAndFuel, so candidates, fuel and next states are equal to the last bit.

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "powerflex/core/controller.h"
+#include "powerflex/core/phi_screen.h"
 
 namespace powerflex {
 
@@ -32,9 +33,9 @@ enum class KernelPrecision {
   kFloat,   ///< single precision SIMD network with fast tanh (measured in bench/)
   kDouble,  ///< the double reference network (AdpModelSet::Evaluate) on every candidate
   /// The default: the values of kDouble bit for bit (targets and argmins identical, tested),
-  /// with every candidate first screened by the float network and only those that can be, or
-  /// tie, a sample's double minimum (screened cost within 2 E of the screened minimum, E the
-  /// error bound FloatMlp::OutputErrorBound, doubled) evaluated in double (as Decide).
+  /// by the screen of phi_screen.h (as Decide): every candidate by the float network, those
+  /// that can be, or tie, a sample's minimum by a double SIMD network, and the few that still
+  /// can by the double Mlp.
   kDoubleScreened,
 };
 
@@ -46,6 +47,8 @@ struct BellmanKernelOptions {
   KernelPrecision precision = KernelPrecision::kDoubleScreened;
   /// Samples whose candidates are evaluated as one batch; [1, 64]. Affects speed only.
   int chunk_samples = 4;
+  /// If set, kDoubleScreened adds what each level of the screen evaluated (measurements).
+  ScreenStats* screen_stats = nullptr;
 };
 
 namespace internal {
