@@ -115,7 +115,13 @@ def build(raw):
             None if "BM_KernelScreened" not in k
             else bench("BM_KernelScreened", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
         "screened_vs_double_max_target_error_g": bench_opt("BM_KernelScreened", "max_err_g"),
-        "kernel_vs_scalar": bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
+        # The default kernel (screened; the float kernel if an old run has no screened figure).
+        "kernel_vs_scalar": bench_opt("BM_KernelScreened", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s")
+        if "BM_KernelScreened" in k
+        else bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
+        "float_kernel_vs_scalar": bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
+        "screen_double_share": bench_opt("BM_KernelScreened", "double_screen_share"),
+        "screen_exact_share": bench_opt("BM_KernelScreened", "exact_share"),
         "double_kernel_vs_scalar": bench("BM_KernelDouble", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
         "kernel_vs_previous": bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelReference", "cand_per_s"),
         "float_vs_double_speedup": bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelDouble", "cand_per_s"),
@@ -196,10 +202,11 @@ def table(r):
     f = r["fit_ms_per_step"]
     rss = r["peak_rss_bytes"]
     rows = [
-        ("kernel vs scalar (float / screened default / double)",
-         f"{r['kernel_vs_scalar']:.1f}x / "
-         + ("n/a" if r["screened_kernel_vs_scalar"] is None else f"{r['screened_kernel_vs_scalar']:.1f}x")
-         + f" / {r['double_kernel_vs_scalar']:.1f}x", ">= 10x"),
+        ("kernel vs scalar (screened default / float / double)",
+         f"{r['kernel_vs_scalar']:.1f}x / {r['float_kernel_vs_scalar']:.1f}x"
+         f" / {r['double_kernel_vs_scalar']:.1f}x", ">= 10x"),
+        ("screen: share in double SIMD / in the double Mlp",
+         f"{opt(r['screen_double_share'], '{:.4f}')} / {opt(r['screen_exact_share'], '{:.5f}')}", ""),
         ("screened kernel max |target - double|",
          "n/a" if r["screened_vs_double_max_target_error_g"] is None
          else f"{r['screened_vs_double_max_target_error_g']:.1e} g", "0"),

@@ -95,7 +95,8 @@ class ReportTest(unittest.TestCase):
             r = json.load(open(out))
             for key in REQUIRED:
                 self.assertIn(key, r)
-            self.assertAlmostEqual(r["kernel_vs_scalar"], 20.0)          # 60e6 / 3e6
+            self.assertAlmostEqual(r["kernel_vs_scalar"], 10.0)          # screened: 30e6 / 3e6
+            self.assertAlmostEqual(r["float_kernel_vs_scalar"], 20.0)    # 60e6 / 3e6
             self.assertAlmostEqual(r["double_kernel_vs_scalar"], 2.0)    # 6e6 / 3e6
             self.assertAlmostEqual(r["screened_kernel_vs_scalar"], 10.0)  # 30e6 / 3e6
             self.assertEqual(r["screened_vs_double_max_target_error_g"], 0.0)
