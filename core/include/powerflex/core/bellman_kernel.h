@@ -12,6 +12,8 @@
 // their fuel and their next states are bit-identical to GenerateCandidates (tested).
 //
 // phi_{k+1} of the candidates of a chunk of samples is then evaluated either
+//   - kDoubleScreened (the default): by the three-level screen of phi_screen.h, which gives
+//     the targets and argmins of kDouble bit for bit;
 //   - kFloat: in single precision, 8 candidates per SIMD vector (one candidate per lane, no
 //     horizontal operation), with a fast tanh (max abs error ~2e-7, see mlp_float.h); or
 //   - kDouble: with the double Mlp (AdpModelSet::Evaluate), i.e. exactly the reference.

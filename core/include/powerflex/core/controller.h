@@ -51,13 +51,12 @@ struct Decision {
 /// `phi` may be null only when k + 1 == N.
 ///
 /// The same decision as internal::DecideReference (same input, cost, next state and fuel, bit
-/// for bit; tested), faster when phi is an AdpModelSet without log scale: every candidate is
-/// first screened with the single-precision network of the Bellman kernel (mlp_float.h), with
-/// a forward error bound E of that network against the double one computed from its weights;
-/// only candidates whose screened cost is within 2 E of the screened minimum (the only ones
-/// that can be, or tie, the double minimum) are evaluated with the double network, in
-/// candidate order. Afterwards scratch->value holds the double cost-to-go of those
-/// candidates and the screened value of the others.
+/// for bit; tested), faster when phi is an AdpModelSet without log scale: the candidates go
+/// through the screen of the Bellman kernel (phi_screen.h: float SIMD network, double SIMD
+/// network, each with a forward error bound from the weights), and only those that can still
+/// be, or tie, the minimum are evaluated with the double network. Afterwards scratch->value
+/// holds the double cost-to-go of those candidates (+0 where the clamp makes it sure) and
+/// +inf for the others.
 Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                 const State& x, const CostToGo* phi, CandidateSet* scratch);
 
