@@ -13,6 +13,10 @@
 # --quick: UDDS 190-220 s (30 steps) for everything and short kernel runs (~5 min on 2 cores).
 # Everything it starts runs on an isolated DDS domain and topic prefix and is stopped on exit.
 set -euo pipefail
+# OpenMP threads wait passively between parallel regions: with libgomp's default (spin first)
+# the coordinator's idle fit thread was measured burning ~40 % of a core while the workers on
+# the same cores computed targets (docs/performance.md). The fits are as fast either way.
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
 BUILD=$ROOT/build

@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
       ->required();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--data-dir", data_dir, "Directory of the engine data (default: bundled)");
-  cli.add_option("--threads", o.threads, "Threads for R(k) and the fits")->check(CLI::Range(1, 256))->capture_default_str();
+  cli.add_option("--threads", o.threads, "Threads for R(k) and the fits (the models do not depend on it; with workers on the same cores set OMP_WAIT_POLICY=passive)")->check(CLI::Range(1, 256))->capture_default_str();
   cli.add_option("--task-size", task_size, "States per task")->check(CLI::Range(1, 100000))->capture_default_str();
   cli.add_option("--model-version", o.model_version, "Version of the published models")->check(CLI::PositiveNumber)->capture_default_str();
   double deadline_s = 30.0;

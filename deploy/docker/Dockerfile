@@ -32,6 +32,9 @@ RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PRE
 
 FROM debian:12 AS runtime
 ENV DEBIAN_FRONTEND=noninteractive
+# Idle OpenMP threads sleep instead of spinning (docs/performance.md: the coordinator's fit
+# thread otherwise competes with workers on the same cores).
+ENV OMP_WAIT_POLICY=passive
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       libfastrtps2.9 libfastcdr1 libgomp1 libspdlog1.10 libfmt9 libtomlplusplus3 \

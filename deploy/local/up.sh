@@ -12,6 +12,10 @@
 # DIR/pids/ROLE-N.pid while it runs; every process started here is stopped on exit, Ctrl-C or
 # failure. Job directories: DIR/jobs/<mode>; controller outputs: DIR/<mode>-adp.
 set -euo pipefail
+# OpenMP threads wait passively between parallel regions: with libgomp's default (spin first)
+# the coordinator's idle fit thread was measured burning ~40 % of a core while the workers on
+# the same cores computed targets (docs/performance.md). The fits are as fast either way.
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
 cd "$(dirname "$0")/../.."
 ROOT=$(pwd)
 CONFIG="$ROOT/configs/paper.toml"

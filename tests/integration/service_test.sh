@@ -18,7 +18,9 @@ source "$SRC/tests/integration/lib.sh"
 sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
 COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 --to 200 --mode flexible)
 
-"$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
+# In-process with 2 threads (targets and fits); the coordinators below fit with 1 (equal,
+# version) or 3 (late) threads: the models must not depend on it.
+"$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet --threads 2 > /dev/null
 
 start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
 start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
@@ -31,7 +33,7 @@ case "$CASE" in
     wait "$CTL_PID" || fail "controller exited with $?"
     ;;
   late)
-    start coordinator "$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}"
+    start coordinator "$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}" --threads 3
     wait_for_file "$TMP/job/summary.json" 240
     # Training is over: the controller joins now and must still receive every step.
     start controller "$CTRL" --job j "${NET[@]}" --out "$TMP/ctl" --timeout 120
