@@ -1,7 +1,7 @@
 # DDS Security (deploy/security): real processes with the secured per-role profiles, and a probe
 # that tries single writers/readers under a given identity.
 add_executable(powerflex-security-probe security_probe.cc)
-target_link_libraries(powerflex-security-probe PRIVATE powerflex::idl fastrtps fastcdr)
+target_link_libraries(powerflex-security-probe PRIVATE powerflex::idl powerflex::dds fastrtps fastcdr)
 powerflex_set_warnings(powerflex-security-probe)
 
 # Exit code 77 (a tool or root missing) is a skip, reported by ctest, never a silent pass.

@@ -41,6 +41,7 @@
 #include <string>
 #include <thread>
 
+#include "powerflex/dds/log.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
 
@@ -297,6 +298,10 @@ int main(int argc, char** argv) {
   // SIGINT / SIGTERM end the wait early; the probe still reports what it saw and cleans up.
   std::signal(SIGINT, HandleStopSignal);
   std::signal(SIGTERM, HandleStopSignal);
+  // Fast DDS's own log (e.g. the access-control error of a refused writer, from its own
+  // thread) goes to stderr: its default consumer wrote it to stdout, into the middle of the
+  // probe's report lines (security_permissions failed on that in a full test run).
+  powerflex::dds::RouteFastDdsLogToStderr();
   try {
     return Run(Parse(argc, argv));
   } catch (const std::exception& e) {
