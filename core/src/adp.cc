@@ -181,7 +181,7 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
   }
   net.set_normalization(norm);
   LmTrainerOptions lm = TrainerOptions(adp);
-  lm.threads = std::max(1, threads);
+  lm.threads = std::clamp(threads, 1, 1024);
   const FitSummary fit = TrainLm(X.leftCols(n_train), y.head(n_train), X.rightCols(n_hold),
                                  y.tail(n_hold), lm, &net, observer);
   if (summary != nullptr) *summary = fit;

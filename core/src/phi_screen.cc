@@ -16,16 +16,26 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // The SIMD copies of one double network, cached per thread (a step's calls all use the same
-// phi_{k+1}); the key is the network's address and its parameters.
+// phi_{k+1}); the key is the network's address, its parameters and its normalisation (a
+// model replaced in place, e.g. a new model version, is copied again).
 struct SimdCopies {
   const Mlp* source = nullptr;
   Eigen::VectorXd params;
+  MlpNormalization norm;
   FloatMlp f;
   DoubleSimdMlp d;
   void Update(const Mlp& mlp) {
-    if (source == &mlp && params.size() == mlp.params().size() && params == mlp.params()) return;
+    const MlpNormalization& n = mlp.normalization();
+    if (source == &mlp && params.size() == mlp.params().size() && params == mlp.params() &&
+        norm.input_offset.size() == n.input_offset.size() &&
+        norm.input_scale.size() == n.input_scale.size() && norm.input_offset == n.input_offset &&
+        norm.input_scale == n.input_scale && norm.output_offset == n.output_offset &&
+        norm.output_scale == n.output_scale) {
+      return;
+    }
     source = &mlp;
     params = mlp.params();
+    norm = n;
     f = FloatMlp(mlp);
     d = DoubleSimdMlp(mlp);
   }

@@ -133,6 +133,31 @@ TEST(PhiScreenTest, SameMinimumAndArgminAsEveryCandidateInDouble) {
   EXPECT_LT(stats.exact, stats.double_screen);
 }
 
+// The per-thread copies of a network are keyed by address, parameters and normalisation: a
+// model replaced in place with the same weights but another output offset (here from all
+// values clamped to 0 to all positive) must not be screened with the old copy.
+TEST(PhiScreenTest, ModelReplacedInPlaceIsCopiedAgain) {
+  AdpModelSet set(Mode::kFlexible, 3, /*clamp_nonnegative=*/true);
+  Mlp net(3, {8, 8});
+  net.InitializeNguyenWidrow(9);
+  MlpNormalization norm = net.normalization();
+  norm.input_offset = Eigen::VectorXd::Zero(3);
+  norm.input_scale = Eigen::VectorXd::Constant(3, 2.0);
+  norm.output_scale = 1.0;
+  CounterRng rng(5, 6, 7);
+  Groups g;
+  for (double offset : {-100.0, 100.0}) {
+    norm.output_offset = offset;
+    net.set_normalization(norm);
+    set.Set(1, net, FitSummary{});
+    if (g.dx.empty()) {
+      for (int i = 0; i < 10; ++i) AddGroup(set, 1, &rng, 30, &g);
+    }
+    SCOPED_TRACE(testing::Message() << "output offset " << offset);
+    CheckAgainstEveryCandidate(set, 1, g, nullptr);
+  }
+}
+
 TEST(PhiScreenTest, DoesNotApplyToLogScaledSetsOrMissingNetworks) {
   AdpModelSet logged(Mode::kFixed, 3, true, 10.0);
   Mlp net(1, {4});
