@@ -18,94 +18,72 @@ namespace {
 
 // GCC/Clang vector extensions, 32 bytes: 8 floats or 4 doubles, one candidate per lane. On
 // the baseline target a vector op is two SSE ops; under target("avx2,fma") one AVX op, and
-// a * b + c contracts to one FMA.
+// a * b + c contracts to one FMA. With each type its FastTanh constants (mlp_float.h).
 template <typename T>
 struct Simd;
 template <>
 struct Simd<float> {
   typedef float V __attribute__((vector_size(32)));
   typedef std::int32_t VI __attribute__((vector_size(32)));
+  static constexpr float kClamp = 9.0f;  // tanh(9) = 1 - 3e-8
+  static constexpr float kLog2e = 1.44269504088896341f;
+  static constexpr float kLn2Hi = 0.693145751953125f;  // ln 2 rounded to 16 bits: n * hi exact
+  static constexpr float kLn2Lo = 1.42860682030941723e-6f;
+  static constexpr float kRoundMagic = 12582912.0f;  // 1.5 * 2^23: t + magic rounds t
+  static constexpr int kDegree = 6;                  // of the Taylor polynomial of exp(r)
+  static constexpr int kExponentBias = 127;
+  static constexpr int kMantissaBits = 23;
 };
 template <>
 struct Simd<double> {
   typedef double V __attribute__((vector_size(32)));
   typedef std::int64_t VI __attribute__((vector_size(32)));
+  static constexpr double kClamp = 19.0;  // 1 - tanh(19) = 6.3e-17: below half an ulp of 1
+  static constexpr double kLog2e = 1.4426950408889634;
+  static constexpr double kLn2Hi = 6.93147180369123816490e-01;  // fdlibm's split: n * hi exact
+  static constexpr double kLn2Lo = 1.90821492927058770002e-10;
+  static constexpr double kRoundMagic = 6755399441055744.0;  // 1.5 * 2^52
+  static constexpr int kDegree = 13;
+  static constexpr int kExponentBias = 1023;
+  static constexpr int kMantissaBits = 52;
 };
 
 #define PF_AI inline __attribute__((always_inline))
 
-constexpr float kClamp = 9.0f;
-constexpr float kLog2e = 1.44269504088896341f;
-constexpr float kLn2Hi = 0.693145751953125f;     // ln 2 rounded to 16 bits: n * kLn2Hi exact
-constexpr float kLn2Lo = 1.42860682030941723e-6f;
-constexpr float kRoundMagic = 12582912.0f;       // 1.5 * 2^23: t + magic rounds t to an integer
-
-// tanh in place on a vector (see mlp_float.h). Every step is a lane-wise IEEE operation.
-PF_AI void VTanh(Simd<float>::V& x) {
-  using V = Simd<float>::V;
-  using VI = Simd<float>::VI;
-  const V hi = V{} + kClamp;
-  const V lo = V{} - kClamp;
-  x = x > hi ? hi : x;
-  x = x < lo ? lo : x;
-  const V y = x + x;
-  const V t = y * kLog2e + kRoundMagic;
-  const V n = t - kRoundMagic;
-  V r = y - n * kLn2Hi;
-  r = r - n * kLn2Lo;
-  V p = r * (1.0f / 720.0f) + (1.0f / 120.0f);
-  p = p * r + (1.0f / 24.0f);
-  p = p * r + (1.0f / 6.0f);
-  p = p * r + 0.5f;
-  p = p * r + 1.0f;
-  p = p * r + 1.0f;
-  // 2^n from the integer in t's low mantissa bits: (n + 127) << 23.
-  const V magic = V{} + kRoundMagic;
-  const VI ni = __builtin_bit_cast(VI, t) - __builtin_bit_cast(VI, magic);
-  const VI bits = (ni + 127) << 23;
-  const V e = p * __builtin_bit_cast(V, bits);
-  x = (e - 1.0f) / (e + 1.0f);
+// 1 / k!, rounded once (k! is exact in T for the degrees used).
+template <typename T>
+constexpr T InvFactorial(int k) {
+  T f = 1;
+  for (int i = 2; i <= k; ++i) f *= static_cast<T>(i);
+  return static_cast<T>(1) / f;
 }
 
-constexpr double kClampD = 19.0;  // 1 - tanh(19) = 6.3e-17: below half an ulp of 1
-constexpr double kLog2eD = 1.4426950408889634;
-constexpr double kLn2HiD = 6.93147180369123816490e-01;  // fdlibm's split: n * hi exact
-constexpr double kLn2LoD = 1.90821492927058770002e-10;
-constexpr double kRoundMagicD = 6755399441055744.0;     // 1.5 * 2^52
-
-// The double FastTanh: the same scheme with a degree-13 Taylor polynomial of exp(r)
-// (truncation < (ln2/2)^14 / 14! = 4e-18 relative).
-PF_AI void VTanh(Simd<double>::V& x) {
-  using V = Simd<double>::V;
-  using VI = Simd<double>::VI;
-  const V hi = V{} + kClampD;
-  const V lo = V{} - kClampD;
+// tanh in place on a vector (see mlp_float.h): x clamped, e = exp(2x) by the Cody-Waite
+// reduction 2x = n ln2 + r and Horner's rule on the Taylor polynomial of exp(r), then
+// (e - 1) / (e + 1). Every step is a lane-wise IEEE operation.
+template <typename T>
+PF_AI void VTanh(typename Simd<T>::V& x) {
+  using S = Simd<T>;
+  using V = typename S::V;
+  using VI = typename S::VI;
+  const V hi = V{} + S::kClamp;
+  const V lo = V{} - S::kClamp;
   x = x > hi ? hi : x;
   x = x < lo ? lo : x;
   const V y = x + x;
-  const V t = y * kLog2eD + kRoundMagicD;
-  const V n = t - kRoundMagicD;
-  V r = y - n * kLn2HiD;
-  r = r - n * kLn2LoD;
-  V p = r * (1.0 / 6227020800.0) + (1.0 / 479001600.0);  // 1/13!, 1/12!
-  p = p * r + (1.0 / 39916800.0);
-  p = p * r + (1.0 / 3628800.0);
-  p = p * r + (1.0 / 362880.0);
-  p = p * r + (1.0 / 40320.0);
-  p = p * r + (1.0 / 5040.0);
-  p = p * r + (1.0 / 720.0);
-  p = p * r + (1.0 / 120.0);
-  p = p * r + (1.0 / 24.0);
-  p = p * r + (1.0 / 6.0);
-  p = p * r + 0.5;
-  p = p * r + 1.0;
-  p = p * r + 1.0;
-  // 2^n from the integer in t's low mantissa bits: (n + 1023) << 52.
-  const V magic = V{} + kRoundMagicD;
+  const V t = y * S::kLog2e + S::kRoundMagic;
+  const V n = t - S::kRoundMagic;
+  V r = y - n * S::kLn2Hi;
+  r = r - n * S::kLn2Lo;
+  V p = r * InvFactorial<T>(S::kDegree) + InvFactorial<T>(S::kDegree - 1);
+#pragma GCC unroll 16
+  for (int k = S::kDegree - 2; k >= 0; --k) p = p * r + InvFactorial<T>(k);
+  // 2^n from the integer in t's low mantissa bits: (n + bias) << mantissa bits.
+  const V magic = V{} + S::kRoundMagic;
   const VI ni = __builtin_bit_cast(VI, t) - __builtin_bit_cast(VI, magic);
-  const VI bits = (ni + 1023) << 52;
+  const VI bits = (ni + S::kExponentBias) << S::kMantissaBits;
   const V e = p * __builtin_bit_cast(V, bits);
-  x = (e - 1.0) / (e + 1.0);
+  x = (e - T{1}) / (e + T{1});
 }
 
 template <typename T>
@@ -135,7 +113,7 @@ PF_AI void Layer(const T* W, const T* b, const typename Simd<T>::V* a,
   }
 #pragma GCC unroll 16
   for (int i = 0; i < OUT; ++i) {
-    if (kTanh) VTanh(acc[i]);
+    if (kTanh) VTanh<T>(acc[i]);
     z[i] = acc[i];
   }
 }
@@ -197,7 +175,7 @@ PF_AI void GenericNet(const NetView<T>& net, const T* in, long stride, long n, T
           Load(cur + j * L, a);
           acc = acc + W[i * ni + j] * a;
         }
-        if (kTanh && l + 1 < net.layers) VTanh(acc);
+        if (kTanh && l + 1 < net.layers) VTanh<T>(acc);
         Store(nxt + i * L, acc);
       }
       T* t = cur;
@@ -346,7 +324,7 @@ T OneFastTanh(T x) {
   T in[internal::kLanesOf<T>] = {x};
   typename internal::Simd<T>::V v;
   internal::Load(in, v);
-  internal::VTanh(v);
+  internal::VTanh<T>(v);
   internal::Store(in, v);
   return in[0];
 }

@@ -335,6 +335,20 @@ TEST(TrainLmTest, BayesianHyperparametersAreSelfConsistentAtConvergence) {
   EXPECT_LT(summary.effective_params, static_cast<double>(P));
 }
 
+// Every run equal to the first: parameters bit for bit and the whole summary.
+void ExpectSameFits(const std::vector<Mlp>& nets, const std::vector<FitSummary>& summaries) {
+  for (std::size_t r = 1; r < nets.size(); ++r) {
+    EXPECT_TRUE(CompareMatrices(nets[r].params(), nets[0].params(), 0.0)) << "run " << r;
+    EXPECT_EQ(summaries[r].iterations, summaries[0].iterations);
+    EXPECT_EQ(summaries[r].termination, summaries[0].termination);
+    EXPECT_EQ(summaries[r].train_rmse, summaries[0].train_rmse);
+    EXPECT_EQ(summaries[r].holdout_rmse, summaries[0].holdout_rmse);
+    EXPECT_EQ(summaries[r].effective_params, summaries[0].effective_params);
+    EXPECT_EQ(summaries[r].alpha, summaries[0].alpha);
+    EXPECT_EQ(summaries[r].beta, summaries[0].beta);
+  }
+}
+
 TEST(TrainLmTest, DeterministicAndIndependentOfEigenThreads) {
   const Eigen::MatrixXd X = UniformSamples(3, 200, -1.0, 1.0, 30);
   const Eigen::VectorXd y = SmoothFunction(X) + GaussianNoise(200, 0.05, 31);
@@ -349,16 +363,7 @@ TEST(TrainLmTest, DeterministicAndIndependentOfEigenThreads) {
     summaries.push_back(TrainLm(X, y, X, y, options, &nets.back()));
   }
   Eigen::setNbThreads(threads_before);
-  for (std::size_t r = 1; r < nets.size(); ++r) {
-    EXPECT_TRUE(CompareMatrices(nets[r].params(), nets[0].params(), 0.0)) << "run " << r;
-    EXPECT_EQ(summaries[r].iterations, summaries[0].iterations);
-    EXPECT_EQ(summaries[r].termination, summaries[0].termination);
-    EXPECT_EQ(summaries[r].train_rmse, summaries[0].train_rmse);
-    EXPECT_EQ(summaries[r].holdout_rmse, summaries[0].holdout_rmse);
-    EXPECT_EQ(summaries[r].effective_params, summaries[0].effective_params);
-    EXPECT_EQ(summaries[r].alpha, summaries[0].alpha);
-    EXPECT_EQ(summaries[r].beta, summaries[0].beta);
-  }
+  ExpectSameFits(nets, summaries);
 }
 
 // The trainer's own threads (forward passes and Jacobian by fixed chunks of 128 samples, J^T J
@@ -376,15 +381,7 @@ TEST(TrainLmTest, DeterministicAndIndependentOfItsThreads) {
     summaries.push_back(TrainLm(X.leftCols(800), y.head(800), X.rightCols(101), y.tail(101),
                                 options, &nets.back()));
   }
-  for (std::size_t r = 1; r < nets.size(); ++r) {
-    EXPECT_TRUE(CompareMatrices(nets[r].params(), nets[0].params(), 0.0)) << "run " << r;
-    EXPECT_EQ(summaries[r].iterations, summaries[0].iterations);
-    EXPECT_EQ(summaries[r].train_rmse, summaries[0].train_rmse);
-    EXPECT_EQ(summaries[r].holdout_rmse, summaries[0].holdout_rmse);
-    EXPECT_EQ(summaries[r].effective_params, summaries[0].effective_params);
-    EXPECT_EQ(summaries[r].alpha, summaries[0].alpha);
-    EXPECT_EQ(summaries[r].beta, summaries[0].beta);
-  }
+  ExpectSameFits(nets, summaries);
 }
 
 // What the chunked trainer relies on: a sample's outputs and Jacobian row are the same bits
