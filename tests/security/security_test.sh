@@ -63,7 +63,7 @@ for exe in "$PF" "$COORD" "$WORKER" "$CTRL" "$PROBE"; do
   [ -x "$exe" ] || { echo "FAIL: $exe is not built"; exit 1; }
 done
 
-TMP=$(mktemp -d "/tmp/pf-sec-$CASE-XXXXXX")
+TMP=$(mktemp -d -t "pf-sec-$CASE-XXXXXX")  # under $TMPDIR (default /tmp)
 PIDS=()
 cleanup() {
   local rc=$?
