@@ -11,6 +11,7 @@
 #include <random>
 #include <thread>
 
+#include "powerflex/app/progress.h"
 #include "powerflex/app/solve.h"
 #include "powerflex/coordinator/dds_transport.h"
 #include "powerflex/core/adp.h"
@@ -197,8 +198,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
     p.workers(workers);
     p.last_fit_rmse(last_rmse);
     const double elapsed = Since(t_train);
-    p.eta_s(steps_done > 0 ? elapsed * (n - steps_done) / steps_done
-                           : std::numeric_limits<double>::quiet_NaN());
+    p.eta_s(app::EtaSeconds(elapsed, steps_done, n - resumed_steps - steps_done));
     p.state(state);
     progress_writer->Write(p);
   };

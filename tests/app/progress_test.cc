@@ -85,6 +85,14 @@ TEST(ProgressTest, ResumedPhaseHasNoEstimateBeforeItsOwnWork) {
   EXPECT_TRUE(lines[0].at("eta_s").is_null()) << lines[0].dump();
 }
 
+// The estimate the reporter and the coordinator's progress messages share: this run's rate
+// times what is left (a resumed job of 10 steps, 4 from checkpoints, 2 done in 30 s: 4 left).
+TEST(ProgressTest, EtaIsThisRunsRateTimesWhatIsLeft) {
+  EXPECT_DOUBLE_EQ(EtaSeconds(30.0, 2, 10 - 4 - 2), 60.0);
+  EXPECT_DOUBLE_EQ(EtaSeconds(30.0, 2, 0), 0.0);
+  EXPECT_TRUE(std::isnan(EtaSeconds(5.0, 0, 6)));
+}
+
 TEST(ProgressTest, QuietPrintsNothingButErrors) {
   Reporter r(OutputMode::kQuiet, "controller");
   ::testing::internal::CaptureStdout();

@@ -41,6 +41,11 @@ OutputMode ChooseOutputMode(bool quiet, bool json) {
   return ChooseOutputMode(quiet, json, ::isatty(STDERR_FILENO) == 1);
 }
 
+double EtaSeconds(double elapsed_s, int done_here, int remaining) {
+  return done_here > 0 ? elapsed_s * remaining / done_here
+                       : std::numeric_limits<double>::quiet_NaN();
+}
+
 Console& Console::Get() {
   static Console console;
   return console;
@@ -129,10 +134,8 @@ void Reporter::Progress(const ProgressEvent& e) {
   const double elapsed = Seconds(now - st.start);
   // The rate of this run: work done before the phase's first event (steps resumed from
   // checkpoints) took none of its time.
-  const int done_here = e.done - st.start_done;
-  const double eta = e.total > 0 && done_here > 0
-                         ? elapsed * (e.total - e.done) / done_here
-                         : std::numeric_limits<double>::quiet_NaN();
+  const double eta = e.total > 0 ? EtaSeconds(elapsed, e.done - st.start_done, e.total - e.done)
+                                  : std::numeric_limits<double>::quiet_NaN();
   switch (mode_) {
     case OutputMode::kTerminal:
       Console::Get().Status(FormatHuman(e, elapsed, eta, true));

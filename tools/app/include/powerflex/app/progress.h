@@ -37,6 +37,11 @@ OutputMode ChooseOutputMode(bool quiet, bool json, bool stderr_is_tty);
 /// ChooseOutputMode with isatty(STDERR_FILENO).
 OutputMode ChooseOutputMode(bool quiet, bool json);
 
+/// Seconds left at this run's own rate: elapsed_s for done_here units of work (done in this
+/// run; units resumed from checkpoints took none of its time), `remaining` units to go. NaN
+/// before the first unit of this run.
+double EtaSeconds(double elapsed_s, int done_here, int remaining);
+
 /// One progress report: `done` of `total` units of `phase` ("reachable_sets", "dp", "adp",
 /// "kappa", "training", "driving", ...). total 0: a phase without a count.
 struct ProgressEvent {
