@@ -8,17 +8,16 @@
 #
 #   bench/run.sh [--quick] [--out FILE] [--build DIR]
 #
-# Full: whole UDDS (data/cycle_udds.csv, 1369 steps) for the jobs (more than an hour on 2
-# cores with the default fit rule), UDDS 190-250 s for the DP memory comparison.
+# Full: whole UDDS (data/cycle_udds.csv, 1369 steps) for the jobs (four jobs of about 7
+# minutes each on 2 cores with the default fit rule), UDDS 190-250 s for the DP memory
+# comparison.
 # --quick: UDDS 190-220 s (30 steps) for everything and short kernel runs (~5 min on 2 cores).
 # Everything it starts runs on an isolated DDS domain and topic prefix and is stopped on exit.
 set -euo pipefail
-# OpenMP threads wait passively between parallel regions: with libgomp's default (spin first)
-# the coordinator's idle fit thread was measured burning ~40 % of a core while the workers on
-# the same cores computed targets (docs/performance.md). The fits are as fast either way.
-export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
+CALLER=$(pwd)
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
+source "$ROOT/deploy/lib/procs.sh"  # pf_stop_pids; OMP_WAIT_POLICY
 BUILD=$ROOT/build
 OUT=bench-results.json
 QUICK=0
@@ -27,11 +26,11 @@ while [ $# -gt 0 ]; do
     --quick) QUICK=1; shift ;;
     --out) [ $# -ge 2 ] || { echo "bench/run.sh: --out needs a file" >&2; exit 2; }; OUT=$2; shift 2 ;;
     --build) [ $# -ge 2 ] || { echo "bench/run.sh: --build needs a directory" >&2; exit 2; }; BUILD=$2; shift 2 ;;
-    -h|--help) sed -n 2,14p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,15p "$0"; exit 0 ;;
     *) echo "bench/run.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
-case "$OUT" in /*) ;; *) OUT=$ROOT/$OUT ;; esac
+case "$OUT" in /*) ;; *) OUT=$CALLER/$OUT ;; esac
 CYCLE=$ROOT/data/cycle_udds.csv
 CONFIG=$ROOT/configs/paper.toml
 if [ "$QUICK" = 1 ]; then
@@ -53,9 +52,10 @@ TMP=$(mktemp -d -t pf-bench-XXXXXX)
 PIDS=()
 CTRL=
 cleanup() {
-  for p in "${PIDS[@]}"; do kill -INT "$p" 2>/dev/null || true; done
   # The controller runs under /usr/bin/time, which ignores SIGINT: stop time's child.
-  if [ -n "$CTRL" ]; then pkill -INT -P "$CTRL" 2>/dev/null || true; fi
+  local ctrl_child=
+  if [ -n "$CTRL" ]; then ctrl_child=$(pgrep -P "$CTRL" || true); fi
+  pf_stop_pids "${PIDS[@]}" $ctrl_child
   for p in "${PIDS[@]}" $CTRL; do wait "$p" 2>/dev/null || true; done
   PIDS=()
   CTRL=

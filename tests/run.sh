@@ -3,7 +3,8 @@
 # Installs missing Debian packages first (as root). Idempotent.
 #
 #   ./tests/run.sh              default suite (Release build in build/)
-#   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood) and
+#   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood, the
+#                               whole bench/run.sh --quick) and
 #                               the bounded fuzzing run (label "fuzz", ~4 min)
 #   ./tests/run.sh --sanitize   the sanitizer stage instead (CI runs both): an ASan + UBSan build
 #                               in build-asan/ and, under it, the core, io, service, app, idl
@@ -77,7 +78,7 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 
 CTEST_ARGS=(--test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600)
 if [ "$LONG" -eq 0 ]; then
-  # long: soak/scale and the flaky-by-Fast-DDS hostile flood; fuzz: the bounded libFuzzer run
+  # long: soak/scale, the flaky-by-Fast-DDS hostile flood and bench_quick_run; fuzz: the bounded libFuzzer run
   # (its corpus replay is in the default run, label io).
   CTEST_ARGS+=(-LE "long|fuzz")
 fi

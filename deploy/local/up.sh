@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The one-machine quick start: installs what is missing, builds, and runs the main job on a
-# bundled drive cycle with real processes over Fast DDS (shared memory + UDP loopback): one
+# bundled drive cycle with real processes over Fast DDS (UDP on loopback): one
 # coordinator, N workers (one thread each) and a controller, for fixed and for flexible demand,
 # then prints the results table (with the exact-DP optimum beside it).
 #
@@ -12,10 +12,6 @@
 # DIR/pids/ROLE-N.pid while it runs; every process started here is stopped on exit, Ctrl-C or
 # failure. Job directories: DIR/jobs/<mode>; controller outputs: DIR/<mode>-adp.
 set -euo pipefail
-# OpenMP threads wait passively between parallel regions: with libgomp's default (spin first)
-# the coordinator's idle fit thread was measured burning ~40 % of a core while the workers on
-# the same cores computed targets (docs/performance.md). The fits are as fast either way.
-export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
 cd "$(dirname "$0")/../.."
 ROOT=$(pwd)
 CONFIG="$ROOT/configs/paper.toml"

@@ -144,15 +144,15 @@ def _header(variant, what):
 
 def one_machine(src):
     transports, participants, endpoints = src
-    return _assemble(_header("one machine", "Shared memory (16 MiB segments) + UDPv4 on\n"
-                             "  127.0.0.1 only; the same as the processes' default."),
+    return _assemble(_header("one machine", "UDPv4 on 127.0.0.1 only (no shared memory,\n"
+                             "  see powerflex_profiles.xml); the same as the processes' default."),
                      transports, _as_default_participant(participants[PARTICIPANT]), endpoints)
 
 
 def lan(src):
     transports, participants, endpoints = src
-    return _assemble(_header("LAN", "Shared memory (used between processes on one host) +\n"
-                             "  UDPv4 on every interface; simple discovery (UDP multicast on the\n"
+    return _assemble(_header("LAN", "UDPv4 on every interface (no shared memory, see\n"
+                             "  powerflex_profiles.xml); simple discovery (UDP multicast on the\n"
                              "  LAN, ports 7400 + 250 x domain)."),
                      transports, _as_default_participant(participants[PARTICIPANT + "_lan"]),
                      endpoints)

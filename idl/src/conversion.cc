@@ -186,7 +186,7 @@ ValidationResult CheckModelStructure(const msg::ModelMsg& m, const Limits& limit
   FitSummary::Termination termination{};
   if (!TerminationFromString(Str(m.fit_termination()), &termination)) {
     return ValidationResult::Fail("ModelMsg.fit_termination: " + Quoted(Str(m.fit_termination())) +
-                                  ", expected param_change, max_iterations, mu_limit or gradient");
+                                  ", expected param_change, max_iterations, mu_limit, gradient or rmse_stall");
   }
   if (!FitRmse(m.fit_train_rmse())) {
     return ValidationResult::Fail(
