@@ -149,8 +149,8 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
     return;
   }
   const internal::PlantTables tables = internal::MakePlantTables(model, mode, k);
-  const bool screened = !terminal && set != nullptr && set->log_scale_g() == 0.0 &&
-                        options.precision == KernelPrecision::kDoubleScreened;
+  // The screen (phi_screen.h) where it applies; a log-scaled set falls through to kDouble.
+  const bool screened = !terminal && options.precision == KernelPrecision::kDoubleScreened;
   const bool use_float = !terminal && options.precision == KernelPrecision::kFloat;
   FloatMlp fnet;
   bool flexible_net = false;
@@ -164,6 +164,18 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
   const std::int64_t chunk = options.chunk_samples;
   const std::int64_t chunks = (n + chunk - 1) / chunk;
   std::vector<internal::ChunkBuffers> bufs(static_cast<std::size_t>(ThreadCount(threads)));
+  // The chunk's candidates through the screen, one group per sample; false if it does not
+  // apply to the set.
+  auto screen = [&](internal::ChunkBuffers& b, Eigen::Index samples) {
+    internal::ScreenCandidates sc;
+    sc.dx = b.dx.data();
+    sc.dv = b.dv.data();
+    sc.soc = b.soc.data();
+    sc.fuel = b.fuel.data();
+    sc.group_begin = b.begin.data();
+    sc.groups = static_cast<std::size_t>(samples);
+    return internal::ScreenedPhiValues(*set, k + 1, sc, b.value.data(), &b.stats);
+  };
   ParallelForWithThread(
       0, chunks, threads,
       [&](int thread, std::int64_t ci) {
@@ -184,17 +196,8 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
           for (std::size_t c = 0; c < m; ++c) {
             b.value[c] = TerminalPenalty(State{b.dx[c], b.dv[c], b.soc[c]}, bounds, mode);
           }
-        } else if (screened) {
-          internal::ScreenCandidates sc;
-          sc.dx = b.dx.data();
-          sc.dv = b.dv.data();
-          sc.soc = b.soc.data();
-          sc.fuel = b.fuel.data();
-          sc.group_begin = b.begin.data();
-          sc.groups = static_cast<std::size_t>(s1 - s0);
-          const bool ok =
-              internal::ScreenedPhiValues(*set, k + 1, sc, b.value.data(), &b.stats);
-          PF_CHECK(ok);
+        } else if (screened && screen(b, s1 - s0)) {
+          // b.value written by the screen
         } else if (use_float) {
           const long lanes = FloatMlp::kLanes;
           const long padded = (static_cast<long>(m) + lanes - 1) / lanes * lanes;
@@ -208,18 +211,13 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
             const double o1 = norm.input_offset(1), s1n = norm.input_scale(1);
             const double o2 = norm.input_offset(2), s2n = norm.input_scale(2);
             for (std::size_t c = 0; c < m; ++c) {
-              const double x0 = (b.dx[c] - o0) / s0n, x1 = (b.dv[c] - o1) / s1n,
-                           x2 = (b.soc[c] - o2) / s2n;
-              in[c] = static_cast<float>(x0);
-              in[padded + static_cast<long>(c)] = static_cast<float>(x1);
-              in[2 * padded + static_cast<long>(c)] = static_cast<float>(x2);
+              in[c] = static_cast<float>((b.dx[c] - o0) / s0n);
+              in[padded + static_cast<long>(c)] = static_cast<float>((b.dv[c] - o1) / s1n);
+              in[2 * padded + static_cast<long>(c)] = static_cast<float>((b.soc[c] - o2) / s2n);
             }
           } else {
             const double o = norm.input_offset(0), s = norm.input_scale(0);
-            for (std::size_t c = 0; c < m; ++c) {
-              const double x0 = (b.soc[c] - o) / s;
-              in[c] = static_cast<float>(x0);
-            }
+            for (std::size_t c = 0; c < m; ++c) in[c] = static_cast<float>((b.soc[c] - o) / s);
           }
           fnet.EvaluateNormalized(in, padded, padded, b.out.data());
           const double ls = set->log_scale_g();
@@ -272,11 +270,7 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
       },
       1);
   if (options.screen_stats != nullptr) {
-    for (const internal::ChunkBuffers& b : bufs) {
-      options.screen_stats->candidates += b.stats.candidates;
-      options.screen_stats->double_screen += b.stats.double_screen;
-      options.screen_stats->exact += b.stats.exact;
-    }
+    for (const internal::ChunkBuffers& b : bufs) options.screen_stats->Add(b.stats);
   }
 }
 

@@ -164,14 +164,10 @@ Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode
   internal::HoistedCandidates(model, reach, mode, k, x, scratch);
   const int n = scratch->size();
   if (n == 0) return Decision{};
-  if (k + 1 < model.steps()) {
-    PF_CHECK(phi != nullptr);
-    const auto* set = dynamic_cast<const AdpModelSet*>(phi);
-    if (set != nullptr && internal::ScreenedValues(*set, k + 1, n, scratch)) {
-      return internal::Pick(model, reach, mode, k, x, phi, *scratch);
-    }
+  const auto* set = k + 1 < model.steps() ? dynamic_cast<const AdpModelSet*>(phi) : nullptr;
+  if (set == nullptr || !internal::ScreenedValues(*set, k + 1, n, scratch)) {
+    internal::AllValues(model, mode, k, phi, scratch);  // psi next, or no screen: every candidate
   }
-  internal::AllValues(model, mode, k, phi, scratch);
   return internal::Pick(model, reach, mode, k, x, phi, *scratch);
 }
 

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <cstring>
 
 #include "powerflex/core/check.h"
 #include "powerflex/core/parallel_for.h"
@@ -130,8 +129,6 @@ bool UseAvx2() { return false; }
 #endif
 
 }  // namespace
-
-bool GramUsesAvx2() { return UseAvx2(); }
 
 double GramEntryReference(const double* a, const double* b, Eigen::Index n) {
   PF_CHECK(n >= 1);

@@ -87,7 +87,7 @@ PF_AI void VTanh(typename Simd<T>::V& x) {
 }
 
 template <typename T>
-constexpr long kLanesOf = 32 / static_cast<long>(sizeof(T));
+constexpr long kLanesOf = SimdMlp<T>::kLanes;
 
 template <typename T>
 PF_AI void Load(const T* p, typename Simd<T>::V& v) {

@@ -21,21 +21,20 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 struct SimdCopies {
   const Mlp* source = nullptr;
   Eigen::VectorXd params;
-  MlpNormalization norm;
-  FloatMlp f;
+  FloatMlp f;  // holds the normalisation it was copied with
   DoubleSimdMlp d;
   void Update(const Mlp& mlp) {
     const MlpNormalization& n = mlp.normalization();
+    const MlpNormalization& held = f.normalization();
     if (source == &mlp && params.size() == mlp.params().size() && params == mlp.params() &&
-        norm.input_offset.size() == n.input_offset.size() &&
-        norm.input_scale.size() == n.input_scale.size() && norm.input_offset == n.input_offset &&
-        norm.input_scale == n.input_scale && norm.output_offset == n.output_offset &&
-        norm.output_scale == n.output_scale) {
+        held.input_offset.size() == n.input_offset.size() &&
+        held.input_scale.size() == n.input_scale.size() && held.input_offset == n.input_offset &&
+        held.input_scale == n.input_scale && held.output_offset == n.output_offset &&
+        held.output_scale == n.output_scale) {
       return;
     }
     source = &mlp;
     params = mlp.params();
-    norm = n;
     f = FloatMlp(mlp);
     d = DoubleSimdMlp(mlp);
   }
@@ -54,19 +53,18 @@ struct Scratch {
 
 // One level of the screen over candidates idx[0 .. m) (all candidates if idx is null), grouped
 // by gb (group g: positions gb[g] .. gb[g+1]-1 of idx). Evaluates them with `net` (normalised
-// inputs computed exactly as Mlp::Forward does; max |input| into *a0 when `find_a0`), writes
+// inputs computed exactly as Mlp::Forward does; the error bound for their largest), writes
 // their screened values into value[], and appends the candidates to look at again to `keep`,
 // with their group boundaries in `keep_gb`. Dropped ones get +inf, sure zeros +0.
 template <typename T>
 void Level(const SimdMlp<T>& net, const ScreenCandidates& cand, bool clamp, const int* idx,
-           std::size_t m, const std::size_t* gb, std::size_t groups, bool find_a0, double* a0,
-           std::vector<T>& in, std::vector<T>& out, std::vector<double>& raw, double* value,
+           std::size_t m, const std::size_t* gb, std::size_t groups, std::vector<T>& in, std::vector<T>& out, std::vector<double>& raw, double* value,
            std::vector<int>* keep, std::vector<std::size_t>* keep_gb) {
   const MlpNormalization& norm = net.normalization();
   const int rows = net.inputs();
   const long lanes = SimdMlp<T>::kLanes;
   const long padded = (static_cast<long>(m) + lanes - 1) / lanes * lanes;
-  in.assign(static_cast<std::size_t>(rows * padded), T{0});
+  in.resize(static_cast<std::size_t>(rows * padded));
   out.resize(static_cast<std::size_t>(padded));
   const double* src[3] = {cand.dx, cand.dv, cand.soc};
   double amax = 0.0;
@@ -81,8 +79,8 @@ void Level(const SimdMlp<T>& net, const ScreenCandidates& cand, bool clamp, cons
       amax = std::max(amax, std::abs(v));
       row[j] = static_cast<T>(v);
     }
+    std::fill(row + m, row + padded, T{0});  // the last vector's unused lanes
   }
-  if (find_a0) *a0 = amax;
   net.EvaluateNormalized(in.data(), padded, padded, out.data());
   raw.resize(m);
   for (std::size_t j = 0; j < m; ++j) {
@@ -93,7 +91,7 @@ void Level(const SimdMlp<T>& net, const ScreenCandidates& cand, bool clamp, cons
     value[idx != nullptr ? idx[j] : static_cast<int>(j)] = v;
   }
   const double scale = std::abs(norm.output_scale);
-  const double bound = scale * net.OutputErrorBound(*a0);
+  const double bound = scale * net.OutputErrorBound(amax);
   const double* fuel = cand.fuel;
   keep->clear();
   keep_gb->assign(1, 0);
@@ -143,13 +141,12 @@ bool ScreenedPhiValues(const AdpModelSet& set, int k1, const ScreenCandidates& c
   Scratch& w = scratch;
   w.copies.Update(mlp);
   const bool clamp = set.clamp_nonnegative();
-  double a0 = 0.0;  // max |normalised input| over the call's candidates (both bounds use it)
-  Level(w.copies.f, cand, clamp, nullptr, m, cand.group_begin, cand.groups, true, &a0, w.in_f,
-        w.out_f, w.raw, value, &w.keep1, &w.gb1);
+  Level(w.copies.f, cand, clamp, nullptr, m, cand.group_begin, cand.groups, w.in_f, w.out_f,
+        w.raw, value, &w.keep1, &w.gb1);
   w.keep2.clear();
   if (!w.keep1.empty()) {
     Level(w.copies.d, cand, clamp, w.keep1.data(), w.keep1.size(), w.gb1.data(), cand.groups,
-          false, &a0, w.in_d, w.out_d, w.raw, value, &w.keep2, &w.gb2);
+          w.in_d, w.out_d, w.raw, value, &w.keep2, &w.gb2);
   }
   const Eigen::Index me = static_cast<Eigen::Index>(w.keep2.size());
   if (me > 0) {

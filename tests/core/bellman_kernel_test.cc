@@ -60,7 +60,7 @@ TEST(FastTanhTest, CloseToStdTanhEverywhere) {
     const float x = static_cast<float>(i) * 5e-5f;  // [-20, 20]
     worst = std::max(worst, std::abs(static_cast<double>(FastTanh(x)) - std::tanh(double{x})));
   }
-  EXPECT_LT(worst, 5e-7);
+  EXPECT_LT(worst, kFastTanhErrorFloat);
   EXPECT_EQ(FastTanh(0.0f), 0.0f);
   EXPECT_EQ(FastTanh(100.0f), 1.0f);
   EXPECT_EQ(FastTanh(-100.0f), -1.0f);
@@ -212,10 +212,9 @@ TEST(BellmanKernelTest, CandidatesBitIdenticalToGenerateCandidates) {
   }
 }
 
-// kDouble evaluates phi_{k+1} with the double network on the same candidates: the same
-// targets and argmins as the reference (Decide per sample), bit for bit.
-// kDouble and the default kDoubleScreened (float screen, double shortlist): both bit-identical
-// to the reference.
+// kDouble (the double network on every candidate) and the default kDoubleScreened (the
+// three-level screen of phi_screen.h): the same targets and argmins as the reference
+// (DecideReference per sample), bit for bit.
 TEST(BellmanKernelTest, DoubleKernelBitIdenticalToReference) {
   for (KernelPrecision precision : {KernelPrecision::kDouble, KernelPrecision::kDoubleScreened})
   for (Mode mode : {Mode::kFlexible, Mode::kFixed}) {
@@ -242,8 +241,8 @@ TEST(BellmanKernelTest, DoubleKernelBitIdenticalToReference) {
   }
 }
 
-// Decide screens the candidates with the float network and evaluates only the shortlist in
-// double: the decisions (input, cost, next state, fuel) must be those of the reference, which
+// Decide screens the candidates (phi_screen.h: float, then double SIMD network) and evaluates
+// only what can still be the argmin with the double Mlp: the decisions (input, cost, next state, fuel) must be those of the reference, which
 // evaluates every candidate in double, bit for bit. Several network shapes, both modes, the
 // last steps (psi next) and states on the zero-cost plateau (many exact ties) included.
 TEST(DecideTest, ScreenedDecisionsIdenticalToReference) {

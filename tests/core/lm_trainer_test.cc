@@ -539,6 +539,8 @@ TEST(TrainLmTest, ObserverSeesEveryAcceptedStep) {
   EXPECT_EQ(last.beta, summary.beta);
   EXPECT_EQ(last.e_w, net.params().squaredNorm());
   EXPECT_EQ(last.objective, last.beta * last.e_d + last.alpha * last.e_w);
+  // The reported RMSE is the network's, computed independently from its predictions.
+  EXPECT_NEAR(last.train_rmse, Rmse(Predict(net, X), y), 1e-12 * (1.0 + last.train_rmse));
   // Observing changes nothing.
   EXPECT_TRUE(CompareMatrices(net.params(), unobserved.params(), 0.0));
 }

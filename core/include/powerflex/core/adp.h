@@ -91,7 +91,8 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
                                std::vector<TargetStatus>* status);
 
 namespace internal {
-/// The reference: Decide (double, batched per sample) for every sample; any CostToGo.
+/// The reference: internal::DecideReference (every candidate in double, batched per sample)
+/// for every sample; any CostToGo.
 void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSets& reach,
                                     Mode mode, int k,
                                     const Eigen::Ref<const Eigen::Matrix3Xd>& states,

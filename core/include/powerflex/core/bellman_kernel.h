@@ -17,8 +17,10 @@
 //   - kFloat: in single precision, 8 candidates per SIMD vector (one candidate per lane, no
 //     horizontal operation), with a fast tanh (max abs error ~2e-7, see mlp_float.h); or
 //   - kDouble: with the double Mlp (AdpModelSet::Evaluate), i.e. exactly the reference.
-// Each candidate's value is a pure function of its own next state, never of its position
-// in a chunk, the chunk size or the thread, so targets do not depend on threads or batching.
+// With kFloat and kDouble each candidate's value is a pure function of its own next state;
+// with kDoubleScreened a candidate may get +inf or a sure +0 depending on its sample's other
+// candidates, but each sample's target and argmin are the exact ones. Either way targets and
+// argmins never depend on a sample's position in a chunk, the chunk size or the thread.
 // The minimum over a sample's candidates is taken in double, in candidate order (dT_d major,
 // then w_e), first minimum wins, as Decide.
 

@@ -30,7 +30,8 @@ struct CandidateSet {
   std::vector<Input> inputs;
   std::vector<double> fuel_g;
   Eigen::Matrix3Xd next;     ///< columns 0 .. size()-1 valid
-  Eigen::VectorXd value;     ///< cost-to-go of each candidate's next state
+  Eigen::VectorXd value;     ///< cost-to-go of each candidate's next state (after Decide:
+                             ///< +inf for candidates that cannot be the argmin, see Decide)
   int size() const { return static_cast<int>(inputs.size()); }
 };
 

@@ -32,8 +32,5 @@ void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram, int threads = 1,
 /// One entry in the order above, plainly (the reference of the tests).
 double GramEntryReference(const double* a, const double* b, Eigen::Index n);
 
-/// Whether LowerGram uses the AVX2 path on this machine.
-bool GramUsesAvx2();
-
 }  // namespace internal
 }  // namespace powerflex

@@ -7,8 +7,9 @@
 //
 // Three levels; level L keeps, per group, the candidates whose screened cost is within 2 E_L
 // of the group's smallest screened cost, E_L = 2 |output scale| D_L + 1e-12 max |fuel| +
-// |value| (D_L the network's OutputErrorBound for the group's inputs, a factor 2 of margin;
-// the relative term covers the rounding of the output map and of fuel + value):
+// |value| (D_L the network's OutputErrorBound for the largest input the level evaluates, with
+// a factor 2 of margin; the relative term covers the rounding of the output map and of
+// fuel + value):
 //   1. every candidate by the float SIMD network (8 lanes; E_1 ~ 1e-1 g on trained networks:
 //      the bound is a worst case over the signs of the weights);
 //   2. those kept by the double SIMD network (4 lanes, FastTanh in double; E_2 ~ 1e-10 g);
@@ -32,6 +33,11 @@ struct ScreenStats {
   long candidates = 0;     ///< level 1: float network
   long double_screen = 0;  ///< level 2: double SIMD network
   long exact = 0;          ///< level 3: double Mlp
+  void Add(const ScreenStats& o) {
+    candidates += o.candidates;
+    double_screen += o.double_screen;
+    exact += o.exact;
+  }
 };
 
 namespace internal {
