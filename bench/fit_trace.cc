@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
         out << k << ',' << it.iteration << ',' << it.e_d << ',' << it.e_w << ',' << it.alpha << ','
             << it.beta << ',' << it.gamma << ',' << it.objective << ',' << it.mu << ','
             << it.step_rms << ',' << it.train_rmse << '\n';
-      });
+      }, threads);
       const double ms =
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       out << k << ",-1," << fit.iterations << ",0,0,0," << fit.effective_params << ',' << ms << ','

@@ -63,8 +63,8 @@ def fit_stats(raw, job):
 def machine():
     cpu, flags = "unknown", ""
     try:
-        text = open("/proc/cpuinfo").read()
-        flags = text
+        flags = open("/proc/cpuinfo").read()
+        text = flags
         for line in text.splitlines():
             if line.startswith("model name"):
                 cpu = line.split(":", 1)[1].strip()
@@ -101,6 +101,10 @@ def build(raw):
     # (summed over both workers, so halved), as a share of its training wall time.
     transport = max(0.0, s2["targets_wait_s"] - s2["workers_compute_s"] / 2) / s2["train_wall_s"]
     default_fits, stall_fits = fit_stats(raw, "adp_default"), fit_stats(raw, "adp_stall")
+    scalar = bench("BM_KernelScalar", "cand_per_s")
+    float_vs_scalar = bench("BM_KernelFloat", "cand_per_s") / scalar
+    screened_vs_scalar = (None if "BM_KernelScreened" not in k
+                          else bench("BM_KernelScreened", "cand_per_s") / scalar)
     r = {
         "quick": quick,
         "window": "UDDS 190-220 s" if quick else "UDDS whole cycle",
@@ -111,15 +115,11 @@ def build(raw):
         "previous_kernel_cand_per_s": bench("BM_KernelReference", "cand_per_s"),
         "double_kernel_cand_per_s": bench("BM_KernelDouble", "cand_per_s"),
         "screened_kernel_cand_per_s": bench_opt("BM_KernelScreened", "cand_per_s"),
-        "screened_kernel_vs_scalar":
-            None if "BM_KernelScreened" not in k
-            else bench("BM_KernelScreened", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
+        "screened_kernel_vs_scalar": screened_vs_scalar,
         "screened_vs_double_max_target_error_g": bench_opt("BM_KernelScreened", "max_err_g"),
         # The default kernel (screened; the float kernel if an old run has no screened figure).
-        "kernel_vs_scalar": bench_opt("BM_KernelScreened", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s")
-        if "BM_KernelScreened" in k
-        else bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
-        "float_kernel_vs_scalar": bench("BM_KernelFloat", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),
+        "kernel_vs_scalar": float_vs_scalar if screened_vs_scalar is None else screened_vs_scalar,
+        "float_kernel_vs_scalar": float_vs_scalar,
         "screen_double_share": bench_opt("BM_KernelScreened", "double_screen_share"),
         "screen_exact_share": bench_opt("BM_KernelScreened", "exact_share"),
         "double_kernel_vs_scalar": bench("BM_KernelDouble", "cand_per_s") / bench("BM_KernelScalar", "cand_per_s"),

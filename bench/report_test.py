@@ -27,11 +27,12 @@ def write(path, text):
         f.write(text)
 
 
-def make_raw(d, with_controller=True):
+def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
     kernels = {"benchmarks": [
         bench("BM_KernelFloat", cand_per_s=60e6, max_err_g=1.5e-4),
         bench("BM_KernelDouble", cand_per_s=6e6),
-        bench("BM_KernelScreened", cand_per_s=30e6, max_err_g=0.0),
+        bench("BM_KernelScreened", cand_per_s=30e6, max_err_g=0.0, double_screen_share=0.09,
+              exact_share=0.0013),
         bench("BM_KernelFloat2Threads", cand_per_s=110e6),
         bench("BM_KernelScalar", cand_per_s=3e6),
         bench("BM_KernelReference", cand_per_s=5e6),
@@ -44,12 +45,17 @@ def make_raw(d, with_controller=True):
         bench("BM_FitColdStall", cpu_time=60.0, lm_iterations=31),
         bench("BM_GramDots", cpu_time=1000.0),
         bench("BM_GramSyrk", cpu_time=700.0),
+        bench("BM_GramKernel", cpu_time=270.0),
+        bench("BM_GramKernel2Threads/real_time", real_time=145.0),
+        bench("BM_FitWarm2Threads/real_time", real_time=190.0),
         bench("BM_ReachablePerStep/iterations:1", ms_per_step=12.5),
         bench("BM_ControllerDecide/iterations:5000", p50_us=40.0, p99_us=90.0, p50_cpu_us=38.0,
               p99_cpu_us=70.0),
         bench("BM_ControllerDecideReference/iterations:2000", p50_us=180.0, p99_us=400.0,
               p50_cpu_us=175.0, p99_cpu_us=300.0),
     ]}
+    if not with_screened:
+        kernels["benchmarks"] = [b for b in kernels["benchmarks"] if b["name"] != "BM_KernelScreened"]
     write(f"{d}/kernels.json", json.dumps(kernels))
     write(f"{d}/quick", "1\n")
     write(f"{d}/time_solve_default", "100.0 130.0\n")   # 30 s
@@ -76,7 +82,7 @@ def make_raw(d, with_controller=True):
          "model_digest": "abc"}))
     write(f"{d}/job2/summary.json", json.dumps(
         {"targets_wait_s": 8.0, "workers_compute_s": 12.0, "train_wall_s": 20.0, "fit_s": 11.0,
-         "model_digest": "abc"}))
+         "model_digest": job2_digest}))
     if with_controller:
         write(f"{d}/ctrl/summary.json", json.dumps({"fuel_comp_g": 26.5}))
 
@@ -124,8 +130,27 @@ class ReportTest(unittest.TestCase):
             self.assertEqual(r["peak_rss_bytes"]["solve_dp"], 50000 * 1024)
             self.assertEqual(r["peak_rss_bytes"]["worker_2_of_2"], 320 * 1024)
             self.assertEqual(r["peak_rss_bytes"]["controller"], 400 * 1024)
-            self.assertEqual(r["machine"]["cores"], os.cpu_count())
+            self.assertAlmostEqual(r["screen_double_share"], 0.09)
+            self.assertAlmostEqual(r["screen_exact_share"], 0.0013)
+            self.assertEqual(r["gram_kernel_us"], 270.0)
+            self.assertEqual(r["gram_kernel_2threads_us"], 145.0)
+            self.assertEqual(f["warm_start_2_threads"], 190.0)
+            self.assertAlmostEqual(r["targets_ms_per_step_job"], 30.0)   # (0.02 + 0.04) / 2 s
+            self.assertEqual(r["controller_decision_p99_cpu_us"], 70.0)
+            self.assertEqual(r["controller_decision_reference_p99_cpu_us"], 300.0)
+            self.assertEqual(r["controller_service_fuel_comp_g"], 26.5)
             self.assertIn("kernel vs scalar", p.stdout)
+
+    def test_different_models_and_an_old_run_without_the_screened_kernel(self):
+        with tempfile.TemporaryDirectory() as d:
+            make_raw(d, job2_digest="def", with_screened=False)
+            out = os.path.join(d, "r.json")
+            p = run(d, out)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            r = json.load(open(out))
+            self.assertFalse(r["same_models_1_2_workers_inprocess"])
+            self.assertAlmostEqual(r["kernel_vs_scalar"], 20.0)          # float: 60e6 / 3e6
+            self.assertIsNone(r["screened_kernel_vs_scalar"])
 
     def test_missing_optional_input_is_null(self):
         with tempfile.TemporaryDirectory() as d:

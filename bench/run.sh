@@ -71,7 +71,7 @@ echo "== kernels (Google Benchmark, min time ${MINTIME} s)" >&2
   --benchmark_out="$TMP/kernels.json" --benchmark_out_format=json >&2
 
 # The stall rule's config: paper.toml with adp.stall_rmse_tol_g = 1e-3 (docs/performance.md).
-sed 's/^stall_rmse_tol_g = 0.0 /stall_rmse_tol_g = 1e-3/' "$CONFIG" > "$TMP/stall.toml"
+sed "s/^stall_rmse_tol_g = .*/stall_rmse_tol_g = 1e-3  # the stall rule (kStallTolG in bench\/kernels_bench.cc)/" "$CONFIG" > "$TMP/stall.toml"
 grep -q '^stall_rmse_tol_g = 1e-3' "$TMP/stall.toml" || {
   echo "bench/run.sh: could not set adp.stall_rmse_tol_g in a copy of $CONFIG" >&2; exit 1; }
 
