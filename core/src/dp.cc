@@ -117,6 +117,9 @@ bool SocBracket(const DpGrid& g, double soc, int* is0, double* w) {
   return true;
 }
 
+// SoC of node n.
+inline double NodeSoc(const DpGrid& g, int n) { return g.soc_lo + n * g.soc_step; }
+
 // Stage 2: linear in SoC between two stage-1 values.
 double SocStage(const double* column, int nsoc, int is0, double w) {
   const double v0 = column[is0];
@@ -213,19 +216,33 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
             for (std::size_t w = 0; w < nw; ++w) {
               const std::size_t idx = (j * nt + t) * nw + w;
               if (!ok[idx]) continue;
-              for (int n = n_lo; n <= n_hi; ++n) {
-                const double s1 = g.soc_lo + n * g.soc_step + dsoc[idx];
-                if (!(s1 >= lo1 && s1 <= hi1)) continue;  // X' in R(k+1), Eq. (31)
-                double value;
-                if (terminal_next) {
-                  value = TerminalPenalty(State{dx1, dv1, s1}, model.bounds(), mode);
-                } else {
-                  int is0 = 0;
-                  double ws = 0.0;
-                  if (!SocBracket(g, s1, &is0, &ws)) continue;
-                  value = SocStage(column.data(), ns, is0, ws);
+              // X' in R(k+1), Eq. (31): the nodes n whose s1 = s_n + dSoC is in [lo1, hi1]
+              // (the same predicate as the rollout's, evaluated at the range ends only).
+              const double ds = dsoc[idx];
+              int a = n_lo;
+              int b = n_hi;
+              while (a <= b && !(NodeSoc(g, a) + ds >= lo1)) ++a;
+              while (a <= b && !(NodeSoc(g, b) + ds <= hi1)) --b;
+              if (a > b) continue;
+              const double cost_u = fuel[idx];
+              if (terminal_next) {
+                for (int n = a; n <= b; ++n) {
+                  const double cost =
+                      cost_u + TerminalPenalty(State{dx1, dv1, NodeSoc(g, n) + ds}, model.bounds(), mode);
+                  if (cost < best[static_cast<std::size_t>(n)]) best[static_cast<std::size_t>(n)] = cost;
                 }
-                const double cost = fuel[idx] + value;
+                continue;
+              }
+              // Every node of the column moves by the same dSoC: s1 lies at node n + m plus the
+              // fraction theta (one bracket for the whole column).
+              const double shift = ds / g.soc_step;
+              const int m = static_cast<int>(std::floor(shift));
+              const double theta = shift - m;
+              for (int n = a; n <= b; ++n) {
+                const int i0 = n + m;
+                if (i0 < 0 || i0 >= ns) continue;  // outside the SoC grid (rounding at its ends)
+                const double value = SocStage(column.data(), ns, i0, theta);
+                const double cost = cost_u + value;
                 if (cost < best[static_cast<std::size_t>(n)]) best[static_cast<std::size_t>(n)] = cost;
               }
             }
