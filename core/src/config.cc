@@ -162,6 +162,7 @@ bool ReachOptions::IsValid(std::string* error) const {
 bool DpOptions::IsValid(std::string* error) const {
   using internal::CheckRange;
   return CheckRange(soc_step, 0.0, true, 0.05, false, "dp.soc_step", error) &&
+         CheckRange(fixed_soc_step, 0.0, true, 0.05, false, "dp.fixed_soc_step", error) &&
          CheckRange(dx_step_m, 0.0, true, 2.0, false, "dp.dx_step_m", error) &&
          CheckRange(dv_step_mps, 0.0, true, 2.0, false, "dp.dv_step_mps", error);
 }

@@ -67,8 +67,8 @@ DpGrid MakeDpGrid(const ProblemConfig& config, Mode mode) {
     g.dv_mps = {0.0};
   }
   g.soc_lo = b.soc.lo;
-  g.soc_step = config.dp.soc_step;
-  g.nsoc = static_cast<int>(UniformGrid(b.soc.lo, b.soc.hi, config.dp.soc_step).size());
+  g.soc_step = mode == Mode::kFlexible ? config.dp.soc_step : config.dp.fixed_soc_step;
+  g.nsoc = static_cast<int>(UniformGrid(b.soc.lo, b.soc.hi, g.soc_step).size());
   return g;
 }
 

@@ -68,6 +68,7 @@ void VisitFields(Config& c, Visitor& visit) {
   visit("reach", "cell_dv_mps", c.reach.cell_dv_mps);
 
   visit("dp", "soc_step", c.dp.soc_step);
+  visit("dp", "fixed_soc_step", c.dp.fixed_soc_step);
   visit("dp", "dx_step_m", c.dp.dx_step_m);
   visit("dp", "dv_step_mps", c.dp.dv_step_mps);
 

@@ -45,7 +45,7 @@ TEST(DpTest, StandstillSingleIntegratorClosedForm) {
   // P_batt = -mu_g T_e w_e (the whole engine power through the generator).
   EXPECT_NEAR(on.pt.P_batt_W, -0.9 * on.pt.T_e_Nm * 200.0, 1e-9);
   ASSERT_GT(delta, 0.003);
-  cfg.dp.soc_step = delta;
+  cfg.dp.fixed_soc_step = delta;
   const VehicleModel model(cfg, PriusEngine(), cycle);
   const ReachableSets reach = ReachableSets::Compute(model, Mode::kFixed, 1);
   DpSolveReport report;
@@ -126,7 +126,7 @@ TEST(DpTest, LastStepEqualsExhaustiveMinimum) {
 TEST(DpTest, FixedDemandRolloutAgainstEnumeration) {
   ProblemConfig cfg;
   cfg.initial_state = {0.0, 0.0, 0.587};  // just below the zero-cost band: charging pays
-  cfg.dp.soc_step = 0.0001;
+  cfg.dp.fixed_soc_step = 0.0001;
   const VehicleModel model(cfg, PriusEngine(), UddsWindow(60, 63));
   ASSERT_EQ(model.steps(), 3);
   const ReachableSets reach = ReachableSets::Compute(model, Mode::kFixed, 1);
@@ -164,6 +164,7 @@ TEST(DpTest, FlexibleNoWorseThanFixedAndEndsInTerminalSet) {
   cfg.dp.dx_step_m = 0.5;
   cfg.dp.dv_step_mps = 0.5;
   cfg.dp.soc_step = 0.001;
+  cfg.dp.fixed_soc_step = 0.001;  // the same SoC nodes in both modes
   cfg.reach.cell_dx_m = 0.1;
   cfg.reach.cell_dv_mps = 0.1;
   const VehicleModel model(cfg, PriusEngine(), UddsWindow(40, 60));

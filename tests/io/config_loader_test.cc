@@ -206,6 +206,7 @@ TEST(ConfigLoaderTest, TestSmallToml) {
   expected.dp.dx_step_m = 0.5;
   expected.dp.dv_step_mps = 0.5;
   expected.dp.soc_step = 0.002;
+  expected.dp.fixed_soc_step = 0.002;
   ExpectSameConfig(LoadConfigToml(ConfigPath("test_small.toml")), expected);
 }
 
@@ -249,6 +250,7 @@ ProblemConfig Unusual() {
   c.reach.cell_dx_m = 0.07;
   c.reach.cell_dv_mps = 0.03;
   c.dp.soc_step = 1e-4;
+  c.dp.fixed_soc_step = 3e-5;
   c.dp.dx_step_m = 0.3;
   c.dp.dv_step_mps = 0.2;
   c.adp.samples_per_step = 777;

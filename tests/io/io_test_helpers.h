@@ -87,6 +87,7 @@ inline void ExpectSameConfig(const ProblemConfig& a, const ProblemConfig& b) {
   PF_EXPECT_FIELD(reach.cell_dx_m);
   PF_EXPECT_FIELD(reach.cell_dv_mps);
   PF_EXPECT_FIELD(dp.soc_step);
+  PF_EXPECT_FIELD(dp.fixed_soc_step);
   PF_EXPECT_FIELD(dp.dx_step_m);
   PF_EXPECT_FIELD(dp.dv_step_mps);
   PF_EXPECT_FIELD(adp.samples_per_step);

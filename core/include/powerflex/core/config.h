@@ -93,7 +93,12 @@ struct ReachOptions {
 
 /// Exact grid dynamic programming.
 struct DpOptions {
-  double soc_step = 0.0005;      ///< SoC grid step (both modes), (0, 0.05]
+  /// SoC grid step of the 3-D DP (flexible demand), (0, 0.05]. Converged on 60 s windows
+  /// (docs/results.md, grid study).
+  double soc_step = 0.0005;
+  /// SoC grid step of the 1-D DP (fixed demand), (0, 0.05]. Finer than the 3-D step: whole
+  /// cycles need it (UDDS: 185.9 g at 5e-4, 173.15 g from 1e-4 down; docs/results.md).
+  double fixed_soc_step = 0.0001;
   double dx_step_m = 0.25;       ///< 3-D DP only, (0, 2]
   double dv_step_mps = 0.25;     ///< 3-D DP only, (0, 2]
   bool IsValid(std::string* error) const;

@@ -8,7 +8,7 @@
 //   [input_grid]  w_e_step_rad_s, dT_step_Nm
 //   [engine]      torque_scale
 //   [reach]       cell_dx_m, cell_dv_mps
-//   [dp]          soc_step, dx_step_m, dv_step_mps
+//   [dp]          soc_step, fixed_soc_step, dx_step_m, dv_step_mps
 //   [adp]         samples_per_step, hidden_layers (array of integers), max_iterations,
 //                 param_change_tol, stall_rmse_tol_g, stall_window, warm_start,
 //                 holdout_fraction, refine_w_e, clamp_nonnegative, target_log_scale_g, seed
