@@ -91,6 +91,15 @@ if(POWERFLEX_DEBIAN_PYTHON3)
                    $<TARGET_FILE:powerflex> ${PROJECT_SOURCE_DIR})
   set_tests_properties(deploy_qos_generated_up_to_date deploy_files deploy_plot
                        PROPERTIES LABELS deploy TIMEOUT 300)
+  # The benchmark suite end to end: `powerflex experiment --suite configs/suite.toml --quick`
+  # (about 4 minutes on 2 shared cores), then --resume --gate. "EndToEnd" keeps it out of the
+  # sanitizer stage (tests/run.sh --sanitize), where it would take far longer.
+  add_test(NAME app_experiment_suite_quick_EndToEnd
+           COMMAND ${POWERFLEX_DEBIAN_PYTHON3}
+                   ${CMAKE_CURRENT_SOURCE_DIR}/app/experiment_suite_e2e_test.py
+                   $<TARGET_FILE:powerflex> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(app_experiment_suite_quick_EndToEnd PROPERTIES LABELS app TIMEOUT 900
+                       PROCESSORS 2 ENVIRONMENT "OMP_WAIT_POLICY=passive")
 endif()
 # cmake --install into a temporary prefix and a tiny consumer built against it.
 add_test(NAME deploy_install_consumer

@@ -1,5 +1,6 @@
 #include "powerflex/app/experiment.h"
 
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -11,19 +12,6 @@
 
 namespace powerflex::app {
 namespace {
-
-std::string Slug(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    if (std::isalnum(static_cast<unsigned char>(c))) {
-      out += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-    } else if (!out.empty() && out.back() != '-') {
-      out += '-';
-    }
-  }
-  while (!out.empty() && out.back() == '-') out.pop_back();
-  return out;
-}
 
 std::string Fixed(double v, int digits) {
   std::ostringstream os;
@@ -38,6 +26,19 @@ std::string Percent(double value, double reference) {
 }
 
 }  // namespace
+
+std::string WindowSlug(const std::string& label) {
+  std::string out;
+  for (char c : label) {
+    if (std::isalnum(static_cast<unsigned char>(c))) {
+      out += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    } else if (!out.empty() && out.back() != '-') {
+      out += '-';
+    }
+  }
+  while (!out.empty() && out.back() == '-') out.pop_back();
+  return out;
+}
 
 std::vector<ExperimentWindow> DefaultExperimentWindows() {
   return {
@@ -92,7 +93,7 @@ std::string RunExperiment(const ExperimentOptions& opt, const ProgressSink& prog
     entry["kappa_g_per_unit_soc"] = kappa;
     entry["kappa_source"] = kappa_source;
     if (!kappa_fit.is_null()) entry["kappa_fit"] = kappa_fit;
-    const std::string dir = opt.out_dir + "/" + Slug(w.label);
+    const std::string dir = opt.out_dir + "/" + WindowSlug(w.label);
     for (Method method : {Method::kAdp, Method::kDp}) {
       for (Mode mode : {Mode::kFlexible, Mode::kFixed}) {
         SolveInputs in;

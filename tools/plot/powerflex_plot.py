@@ -1,5 +1,6 @@
 #!/usr/bin/python3
 """powerflex plot RUN_DIR... [--out DIR]: the paper's figures from powerflex run directories.
+powerflex plot --suite SUITE_DIR [--out DIR]: the benchmark suite's figures (results.json).
 
 A run directory is what `powerflex solve --out DIR` writes (trajectory.csv, summary.json,
 reach.csv, fits.csv for ADP), a controller's --out directory (trajectory.csv, summary.json) or a
@@ -17,6 +18,14 @@ Several run directories are overlaid, one line each (e.g. fixed against flexible
 labelled "<mode>, <method>" from summary.json (the directory name when that is missing or not
 unique). A figure whose file no run directory has is skipped with a note on stderr.
 Default --out: RUN_DIR/plots for one run directory, ./powerflex-plots for several.
+
+Suite mode (`--suite SUITE_DIR`, or one directory holding results.json and no run files), from
+the results.json that `powerflex experiment --suite` writes; default --out SUITE_DIR/plots:
+
+  suite_fuel     Fuel_comp per window, method and demand mode (ADP: the mean over seeds with
+                 min-max whiskers), in g (log scale) and relative to the window's fixed DP (%)
+  suite_spread   the ADP seed spread (max - min) per window, % of the mean, fixed and flexible
+                 demand, with the quality gate's tolerance max(1 % of the mean, 0.05 g)
 
 Exit codes: 0 figures written, 2 bad usage or input (the message names the file and line), 1
 other failures (e.g. matplotlib missing: apt-get install python3-matplotlib).
@@ -119,7 +128,187 @@ def cycle_title(runs):
     return names.pop() if len(names) == 1 else None
 
 
+SUITE_SERIES = (("dp", "fixed"), ("dp", "flexible"), ("ecms", "fixed"), ("adp", "fixed"),
+                ("adp", "flexible"))
+SUITE_STYLE = {("dp", "fixed"): ("C0", "s"), ("dp", "flexible"): ("C1", "s"),
+               ("ecms", "fixed"): ("C4", "D"), ("adp", "fixed"): ("C2", "o"),
+               ("adp", "flexible"): ("C3", "o")}
+
+
+def number(x):
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) else None
+
+
+def load_suite(suite_dir):
+    """[(label, {(method, mode): aggregate})] and the suite object of SUITE_DIR/results.json."""
+    path = os.path.join(suite_dir, "results.json")
+    if not os.path.isfile(path):
+        raise InputError("%s: no results.json (not a `powerflex experiment --suite` directory)"
+                         % suite_dir)
+    try:
+        with open(path, encoding="utf-8") as f:
+            results = json.load(f)
+    except ValueError as e:
+        raise InputError("%s: not valid JSON: %s" % (path, e))
+    if not isinstance(results, dict) or not isinstance(results.get("windows"), list):
+        raise InputError("%s: expected an object with a \"windows\" array" % path)
+    windows = []
+    for i, w in enumerate(results["windows"]):
+        if not isinstance(w, dict) or not isinstance(w.get("aggregates"), list):
+            raise InputError("%s: windows[%d]: expected an object with an \"aggregates\" array"
+                             % (path, i))
+        aggs = {}
+        for a in w["aggregates"]:
+            if isinstance(a, dict):
+                aggs[(a.get("method"), a.get("mode"))] = a
+        windows.append(("%s (%s s)" % (w.get("label", "window %d" % i), w.get("steps", "?")),
+                        aggs))
+    if not windows:
+        raise InputError("%s: no window" % path)
+    return windows, results.get("suite", {}), bool(results.get("partial"))
+
+
+def suite_main(suite_dir, out, quiet):
+    try:
+        windows, suite, partial = load_suite(suite_dir)
+    except (InputError, OSError) as e:
+        print("powerflex plot: %s" % e, file=sys.stderr)
+        return 2
+    out = out or os.path.join(suite_dir, "plots")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        import matplotlib.ticker
+    except ImportError as e:
+        print("powerflex plot: matplotlib is missing (%s); on Debian: apt-get install "
+              "python3-matplotlib" % e, file=sys.stderr)
+        return 1
+    matplotlib.rcParams.update({
+        "figure.dpi": 100, "savefig.dpi": 150, "axes.grid": True, "grid.alpha": 0.3,
+        "font.size": 9, "legend.fontsize": 8, "svg.fonttype": "none",
+        "svg.hashsalt": "powerflex"})
+    os.makedirs(out, exist_ok=True)
+    written = []
+    title = "Benchmark suite" + (" (--quick)" if suite.get("quick") else "") + \
+        (" - partial" if partial else "")
+
+    def save(fig, name, bottom=0.0):
+        fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
+        for ext in ("png", "svg"):
+            path = os.path.join(out, "%s.%s" % (name, ext))
+            fig.savefig(path, metadata={"Date": None} if ext == "svg" else {})
+            written.append(path)
+        plt.close(fig)
+
+    n = len(windows)
+    labels = [label for label, _ in windows]
+    series = [s for s in SUITE_SERIES if any(s in aggs for _, aggs in windows)]
+    height = max(3.2, 1.6 + 0.42 * n)
+    fig, (ax1, ax2) = plt.subplots(1, 2, sharey=True, figsize=(11.0, height))
+    step = 0.8 / max(len(series), 1)
+    for j, key in enumerate(series):
+        color, marker = SUITE_STYLE[key]
+        ys, xs, lo, hi, rel, rlo, rhi, rys = [], [], [], [], [], [], [], []
+        for i, (_, aggs) in enumerate(windows):
+            a = aggs.get(key)
+            if a is None or number(a.get("mean_g")) is None:
+                continue
+            y = i - 0.4 + step * (j + 0.5)
+            mean = number(a["mean_g"])
+            mn = number(a.get("min_g")) if number(a.get("min_g")) is not None else mean
+            mx = number(a.get("max_g")) if number(a.get("max_g")) is not None else mean
+            ys.append(y)
+            xs.append(mean)
+            lo.append(mean - mn)
+            hi.append(mx - mean)
+            ref = aggs.get(("dp", "fixed"), {}).get("mean_g")
+            if number(ref) and number(ref) > 0:
+                ref = number(ref)
+                rys.append(y)
+                rel.append(100.0 * (mean - ref) / ref)
+                rlo.append(100.0 * (mean - mn) / ref)
+                rhi.append(100.0 * (mx - mean) / ref)
+        label = "%s, %s" % (key[0].upper(), key[1]) + (" (mean, min-max over seeds)"
+                                                       if key[0] == "adp" else "")
+        if xs:
+            ax1.errorbar(xs, ys, xerr=[lo, hi], fmt=marker, color=color, ms=4, capsize=2,
+                         lw=1.0, label=label)
+        if rel:
+            ax2.errorbar(rel, rys, xerr=[rlo, rhi], fmt=marker, color=color, ms=4, capsize=2,
+                         lw=1.0, label=label)
+    positive = [number(a.get("min_g")) for _, aggs in windows for a in aggs.values()
+                if number(a.get("min_g")) is not None]
+    if positive and min(positive) > 0:
+        ax1.set_xscale("log")
+        plain = matplotlib.ticker.FuncFormatter(lambda x, _: "%g" % x)
+        ax1.xaxis.set_major_formatter(plain)
+        ax1.xaxis.set_minor_formatter(plain)
+    ax1.set_yticks(range(n))
+    ax1.set_yticklabels(labels)
+    ax1.invert_yaxis()
+    ax1.set_xlabel("Fuel_comp (g)")
+    ax1.set_title(title + ": compensated fuel")
+    ax2.axvline(0.0, color="k", lw=0.8)
+    ax2.set_xlabel("Fuel_comp relative to fixed-demand DP (%)")
+    ax2.set_title("relative to the window's fixed DP")
+    handles, names = ax1.get_legend_handles_labels()
+    legend_in = 0.45  # inches below the axes for the legend
+    fig.legend(handles, names, loc="lower center", ncol=min(len(names), 5), frameon=False)
+    save(fig, "suite_fuel", bottom=legend_in / height)
+
+    fig, ax = plt.subplots(figsize=(8.0, height))
+    drawn = False
+    for j, mode in enumerate(("fixed", "flexible")):
+        color = SUITE_STYLE[("adp", mode)][0]
+        ys, spread, tol_y, tol = [], [], [], []
+        for i, (_, aggs) in enumerate(windows):
+            a = aggs.get(("adp", mode))
+            if a is None or number(a.get("spread_percent")) is None or a.get("runs", 0) < 2:
+                continue
+            y = i - 0.2 + 0.4 * j
+            ys.append(y)
+            spread.append(number(a["spread_percent"]))
+            mean = number(a.get("mean_g"))
+            if mean and mean > 0:
+                tol_y.append(y)
+                tol.append(max(1.0, 100.0 * 0.05 / mean))
+        if ys:
+            drawn = True
+            ax.barh(ys, spread, height=0.38, color=color, label="ADP, %s demand" % mode)
+            ax.plot(tol, tol_y, "k|", ms=9, mew=1.5,
+                    label="gate tolerance" if j == 0 else None)
+    if not drawn:
+        ax.text(0.5, 0.5, "fewer than 2 seeds: no spread", ha="center", va="center",
+                transform=ax.transAxes)
+    ax.set_yticks(range(n))
+    ax.set_yticklabels(labels)
+    ax.invert_yaxis()
+    ax.set_xlabel("seed spread, max - min over seeds (% of the mean Fuel_comp)")
+    seeds = suite.get("seeds")
+    ax.set_title(title + ": ADP seed spread" +
+                 (" (seeds %s)" % ", ".join(str(x) for x in seeds) if isinstance(seeds, list)
+                  else ""))
+    if drawn:
+        handles, names = ax.get_legend_handles_labels()
+        fig.legend(handles, names, loc="lower center", ncol=len(names), frameon=False)
+    save(fig, "suite_spread", bottom=0.45 / height if drawn else 0.0)
+    if not quiet:
+        for p in written:
+            print(p)
+    return 0
+
+
 def main(argv):
+    if "--suite" in argv:
+        sp = argparse.ArgumentParser(prog="powerflex plot --suite",
+                                     description="The benchmark suite's figures from "
+                                     "SUITE_DIR/results.json.")
+        sp.add_argument("--suite", required=True, metavar="SUITE_DIR")
+        sp.add_argument("--out", help="output directory (default: SUITE_DIR/plots)")
+        sp.add_argument("--quiet", action="store_true", help="no list of written files")
+        a = sp.parse_args(argv)
+        return suite_main(a.suite, a.out, a.quiet)
     ap = argparse.ArgumentParser(
         prog="powerflex plot",
         description="The paper's figures (PNG and SVG) from powerflex run directories; several "
@@ -129,6 +318,10 @@ def main(argv):
                     "directory, ./powerflex-plots for several)")
     ap.add_argument("--quiet", action="store_true", help="no list of written files")
     a = ap.parse_args(argv)
+    if (len(a.run_dirs) == 1 and os.path.isfile(os.path.join(a.run_dirs[0], "results.json"))
+            and not any(os.path.exists(os.path.join(a.run_dirs[0], f))
+                        for f in ("summary.json", "trajectory.csv", "reach.csv", "fits.csv"))):
+        return suite_main(a.run_dirs[0], a.out, a.quiet)
     try:
         runs = [Run(p) for p in a.run_dirs]
     except (InputError, OSError) as e:

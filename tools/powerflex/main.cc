@@ -7,9 +7,12 @@
 // 3 done but infeasible (no admissible control sequence reaches the terminal set),
 // 1 any other failure. --quiet: errors only; --json: one JSON object per line on stdout
 // (powerflex/app/progress.h); --options FILE: options from TOML ([solve], [experiment]).
+// `powerflex experiment --suite FILE [--quick] [--resume] [--gate]` runs the benchmark suite
+// (powerflex/app/suite.h) and, with --gate, exits 4 when a quality-gate criterion fails.
 
 #include <CLI/CLI.hpp>
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -24,9 +27,11 @@
 #include "powerflex/app/cli_common.h"
 #include "powerflex/app/experiment.h"
 #include "powerflex/app/solve.h"
+#include "powerflex/app/suite.h"
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/errors.h"
+#include "powerflex/io/suite_loader.h"
 
 namespace {
 
@@ -82,27 +87,116 @@ int RunSolveCommand(const SolveArgs& a, powerflex::app::Reporter* reporter) {
 
 struct ExperimentArgs {
   std::string config_path;
-  std::string out_dir = "out/experiment";
+  std::string out_dir;  // default: out/experiment, with --suite out/suite
   std::string data_dir;
   int threads = 0;
+  std::string suite_path;
+  bool quick = false;
+  bool resume = false;
+  bool gate = false;
+  std::optional<int> seeds;
   powerflex::app::OutputOptions output;
 };
 
+std::string FindPlotScript();
+
+// Draws the suite's figures with the plot script in a child process (its stdout goes to our
+// stderr, so --json stdout stays JSON only). Never a failure: a missing python3, script or
+// matplotlib is a note.
+void PlotSuite(const std::string& out_dir, powerflex::app::Reporter* reporter) {
+  const std::string script = FindPlotScript();
+  if (script.empty()) {
+    reporter->Note("note: no figures: powerflex_plot.py not found (set POWERFLEX_PLOT_SCRIPT)");
+    return;
+  }
+  const char* env_python = std::getenv("POWERFLEX_PYTHON");
+  const std::string python =
+      env_python != nullptr && *env_python != '\0' ? env_python : "/usr/bin/python3";
+  if (::access(python.c_str(), X_OK) != 0) {
+    reporter->Note("note: no figures: " + python + " not found (set POWERFLEX_PYTHON)");
+    return;
+  }
+  const std::string plots = out_dir + "/plots";
+  std::vector<std::string> argv_s{python, script, "--suite", out_dir, "--out", plots, "--quiet"};
+  std::vector<char*> argv_c;
+  for (std::string& arg : argv_s) argv_c.push_back(arg.data());
+  argv_c.push_back(nullptr);
+  std::fflush(nullptr);
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    reporter->Note(std::string("note: no figures: fork failed: ") + std::strerror(errno));
+    return;
+  }
+  if (pid == 0) {
+    ::dup2(STDERR_FILENO, STDOUT_FILENO);
+    ::execv(python.c_str(), argv_c.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 0) {
+    reporter->Note("figures: " + plots + "/suite_fuel.png, suite_spread.png (and .svg)");
+  } else {
+    reporter->Note("note: no figures (" + python + " " + script +
+                   " failed, see above; missing matplotlib: apt-get install python3-matplotlib)");
+  }
+}
+
+int RunSuiteCommand(const ExperimentArgs& a, powerflex::app::Reporter* reporter) {
+  using namespace powerflex;
+  app::SuiteOptions opt;
+  opt.spec = io::LoadSuiteToml(a.suite_path);
+  opt.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
+  opt.config_source = a.config_path.empty() ? "built-in defaults" : a.config_path;
+  opt.data_dir = a.data_dir.empty() ? app::DefaultDataDir() : a.data_dir;
+  opt.out_dir = a.out_dir.empty() ? "out/suite" : a.out_dir;
+  opt.threads = a.threads;
+  opt.quick = a.quick;
+  opt.resume = a.resume;
+  opt.seeds = a.seeds;
+  const app::SuiteResult result = app::RunSuite(
+      opt, SinkFor(reporter), [reporter](const std::string& line) { reporter->Note(line); });
+  const bool failed_gate = a.gate && !result.gate.AllPass();
+  const int rc = failed_gate ? app::kExitGateFailed : app::kExitOk;
+  // The plot script writes to stderr: end the status line first.
+  if (reporter->mode() == app::OutputMode::kTerminal) app::Console::Get().EndStatus();
+  PlotSuite(opt.out_dir, reporter);
+  reporter->Summary({{"out", opt.out_dir},
+                     {"results_md", opt.out_dir + "/results.md"},
+                     {"results_json", opt.out_dir + "/results.json"},
+                     {"runs", result.runs},
+                     {"resumed", result.resumed},
+                     {"gate_passed", result.gate.passed},
+                     {"gate_evaluated", result.gate.evaluated},
+                     {"gate_all_pass", result.gate.AllPass()}},
+                    rc);
+  if (reporter->human()) {
+    std::cout << result.markdown << std::flush;
+    reporter->Note("wrote " + opt.out_dir + "/results.md and results.json; quality gate: " +
+                   std::to_string(result.gate.passed) + " of " +
+                   std::to_string(result.gate.evaluated) + " criteria pass" +
+                   (failed_gate ? " (exit 4, --gate)" : ""));
+  }
+  return rc;
+}
+
 int RunExperimentCommand(const ExperimentArgs& a, powerflex::app::Reporter* reporter) {
   using namespace powerflex;
+  if (!a.suite_path.empty()) return RunSuiteCommand(a, reporter);
   app::ExperimentOptions opt;
   opt.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
   opt.data_dir = a.data_dir.empty() ? app::DefaultDataDir() : a.data_dir;
-  opt.out_dir = a.out_dir;
+  opt.out_dir = a.out_dir.empty() ? "out/experiment" : a.out_dir;
   opt.threads = a.threads;
   opt.windows = app::DefaultExperimentWindows();
   const std::string table = app::RunExperiment(opt, SinkFor(reporter));
-  reporter->Summary({{"out", a.out_dir}, {"results_md", a.out_dir + "/results.md"},
-                     {"results_json", a.out_dir + "/results.json"}},
+  reporter->Summary({{"out", opt.out_dir}, {"results_md", opt.out_dir + "/results.md"},
+                     {"results_json", opt.out_dir + "/results.json"}},
                     app::kExitOk);
   if (reporter->human()) {
     std::cout << table << std::flush;
-    reporter->Note("wrote " + a.out_dir + "/results.md and results.json");
+    reporter->Note("wrote " + opt.out_dir + "/results.md and results.json");
   }
   return app::kExitOk;
 }
@@ -163,7 +257,9 @@ int main(int argc, char** argv) {
   cli.require_subcommand(1);
   // Options of the subcommands also from a file: [solve] / [experiment] sections.
   app::AddOptionsFile(cli);
-  cli.footer(app::ExitCodesFooter(", 3 done but infeasible (solve)"));
+  cli.footer(app::ExitCodesFooter(
+      ", 3 done but infeasible (solve), 4 a quality-gate criterion failed (experiment --suite "
+      "--gate)"));
   SolveArgs a;
   CLI::App* solve = cli.add_subcommand("solve", "Run one method on one drive-cycle window");
   solve->add_option("--config", a.config_path, "Config file (TOML); default: built-in defaults")
@@ -186,14 +282,37 @@ int main(int argc, char** argv) {
                                      "reaches the terminal set)"));
   ExperimentArgs ex;
   CLI::App* experiment = cli.add_subcommand(
-      "experiment", "The paper's Table 1 on the bundled data (ADP and DP, fixed and flexible)");
+      "experiment",
+      "The paper's Table 1 on the bundled data (ADP and DP, fixed and flexible); with --suite "
+      "the benchmark suite and its quality gate");
   experiment->add_option("--config", ex.config_path, "Config file (TOML)")->check(CLI::ExistingFile);
-  experiment->add_option("--out", ex.out_dir, "Output directory")->capture_default_str();
+  experiment->add_option("--out", ex.out_dir,
+                         "Output directory (default: out/experiment, with --suite out/suite)");
   experiment->add_option("--data-dir", ex.data_dir, "Directory of the bundled data");
   experiment->add_option("--threads", ex.threads, "OpenMP threads (0: all cores)")
       ->check(CLI::NonNegativeNumber);
+  CLI::Option* suite_opt =
+      experiment
+          ->add_option("--suite", ex.suite_path,
+                       "Run the benchmark suite of this file (configs/suite.toml): every window "
+                       "with DP, ADP for every seed and ECMS, results.md with the quality gate")
+          ->check(CLI::ExistingFile);
+  experiment->add_flag("--quick", ex.quick, "Only the suite's quick windows, with quick_seeds")
+      ->needs(suite_opt);
+  experiment
+      ->add_flag("--resume", ex.resume,
+                 "Skip runs whose summary.json in --out has the same config, cycle, seed, mode "
+                 "and method (kappa.json likewise)")
+      ->needs(suite_opt);
+  experiment
+      ->add_flag("--gate", ex.gate, "Exit 4 when a quality-gate criterion fails (see results.md)")
+      ->needs(suite_opt);
+  experiment->add_option("--seeds", ex.seeds, "Use only the first N seeds of the suite's list")
+      ->check(CLI::PositiveNumber)
+      ->needs(suite_opt);
   app::AddOutputOptions(*experiment, &ex.output);
-  experiment->footer(app::ExitCodesFooter());
+  experiment->footer(app::ExitCodesFooter(
+      ", 4 the suite completed but a quality-gate criterion failed (--suite --gate)"));
   // Everything after `plot` goes to the script unparsed (its own --help lists the options).
   CLI::App* plot = cli.add_subcommand(
       "plot", "Figures (PNG, SVG) from run directories: plot RUN_DIR... [--out DIR]");

@@ -42,4 +42,8 @@ std::string RunExperiment(const ExperimentOptions& options, const ProgressSink& 
 /// The Markdown table for a set of result rows (see results.json).
 std::string FormatExperimentTable(const nlohmann::json& results);
 
+/// The directory name of a window: its label in lower case, every run of other characters
+/// than letters and digits one '-' ("UDDS 190-250 s" -> "udds-190-250-s").
+std::string WindowSlug(const std::string& label);
+
 }  // namespace powerflex::app
