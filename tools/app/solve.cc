@@ -48,7 +48,17 @@ class StepProgress {
 
 }  // namespace
 
-const char* ToString(Method method) { return method == Method::kDp ? "dp" : "adp"; }
+const char* ToString(Method method) {
+  switch (method) {
+    case Method::kDp:
+      return "dp";
+    case Method::kAdp:
+      return "adp";
+    case Method::kEcms:
+      return "ecms";
+  }
+  return "?";
+}
 
 long long PeakRssBytes() {
   struct rusage usage {};
@@ -74,6 +84,15 @@ EngineMapData LoadBundledEngine(const std::string& data_dir) {
 
 SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   const auto t0 = Clock::now();
+  if (in.method == Method::kEcms) {
+    if (in.mode != Mode::kFixed) {
+      throw std::invalid_argument(
+          "method ecms needs fixed demand (--mode fixed): this ECMS chooses the engine speed "
+          "only, with no torque-deviation input; flexible demand is solved by dp or adp");
+    }
+    std::string error;
+    if (!in.ecms.IsValid(&error)) throw std::invalid_argument(error);
+  }
   const VehicleModel model(in.config, in.engine, in.cycle);
   const int n = model.steps();
   if (progress) {
@@ -100,6 +119,36 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
     value_memory = dp_report.value_memory_bytes;
     method_info["dp_nodes_per_step"] = dp_report.nodes_per_step;
     method_info["dp_reachable_nodes_without_value"] = dp_report.reachable_nodes_without_value;
+  } else if (in.method == Method::kEcms) {
+    const int max_it = in.ecms.max_iterations;
+    const EcmsResult ecms = SolveEcms(
+        model, reach, InitialState(in.config, in.mode), in.ecms, [&](const EcmsIteration& it) {
+          if (!progress) return;
+          std::ostringstream os;
+          os << "lambda " << std::setprecision(6) << it.lambda_g_per_unit_soc
+             << " g/unit SoC: final SoC " << it.final_soc << ", fuel " << it.fuel_g
+             << " g, bracket [" << it.bracket_lo << ", " << it.bracket_hi << "]";
+          progress(ProgressEvent{"ecms", it.iteration, max_it, os.str()});
+        });
+    if (progress) {
+      progress(ProgressEvent{"ecms", ecms.iterations, max_it,
+                             ecms.target_met ? ecms.BriefReport()
+                                             : "target SoC not met: " + ecms.BriefReport()});
+    }
+    out.rollout = ecms.rollout;
+    value_memory = sizeof(double);  // lambda is the whole policy
+    nlohmann::json e;
+    e["lambda_g_per_unit_soc"] = ecms.lambda_g_per_unit_soc;
+    e["iterations"] = ecms.iterations;
+    e["rollouts"] = ecms.rollouts;
+    e["target_soc"] = ecms.target_soc;
+    e["soc_tolerance"] = in.ecms.soc_tolerance;
+    e["final_soc"] = ecms.final_soc;
+    e["target_met"] = ecms.target_met;
+    e["non_monotone"] = ecms.non_monotone;
+    e["lambda_bracket"] = {in.ecms.lambda_min_g_per_unit_soc, in.ecms.lambda_max_g_per_unit_soc};
+    if (!ecms.note.empty()) e["note"] = ecms.note;
+    method_info["ecms"] = e;
   } else {
     AdpModelSet set = TrainAdp(
         model, reach, in.mode, in.threads, &out.adp_reports,

@@ -70,7 +70,9 @@ int RunSolveCommand(const SolveArgs& a, powerflex::app::Reporter* reporter) {
   in.cycle = cycle;
   in.engine = app::LoadBundledEngine(a.data_dir.empty() ? app::DefaultDataDir() : a.data_dir);
   in.mode = a.mode == "fixed" ? Mode::kFixed : Mode::kFlexible;
-  in.method = a.method == "adp" ? app::Method::kAdp : app::Method::kDp;
+  in.method = a.method == "adp"    ? app::Method::kAdp
+              : a.method == "ecms" ? app::Method::kEcms
+                                   : app::Method::kDp;
   in.threads = a.threads;
   const app::SolveOutput out = app::Solve(in, SinkFor(reporter));
   app::WriteSolveOutputs(a.out_dir, out);
@@ -272,7 +274,10 @@ int main(int argc, char** argv) {
   solve->add_option("--vehicle", a.vehicle, "Vehicle column k of an NGSIM platoon file");
   solve->add_option("--resample-dt", a.resample_dt_s, "Resample the cycle to this step, s");
   solve->add_option("--mode", a.mode, "Demand mode")->check(CLI::IsMember({"fixed", "flexible"}));
-  solve->add_option("--method", a.method, "Method")->check(CLI::IsMember({"dp", "adp"}));
+  solve->add_option("--method", a.method,
+                    "Method: dp (exact grid DP), adp (the paper's ADP), ecms (charge-sustaining "
+                    "ECMS, lambda by bisection to end at the initial SoC; --mode fixed only)")
+      ->check(CLI::IsMember({"dp", "adp", "ecms"}));
   solve->add_option("--out", a.out_dir, "Output directory")->required();
   solve->add_option("--data-dir", a.data_dir, "Directory of the engine data (default: bundled)");
   solve->add_option("--threads", a.threads, "OpenMP threads (0: all cores)")

@@ -17,6 +17,7 @@
 #include "powerflex/core/config.h"
 #include "powerflex/core/controller.h"
 #include "powerflex/core/drive_cycle.h"
+#include "powerflex/core/ecms.h"
 #include "powerflex/core/reachable_set.h"
 #include "powerflex/core/engine_map.h"
 #include "powerflex/core/terminal_penalty.h"
@@ -24,7 +25,10 @@
 
 namespace powerflex::app {
 
-enum class Method { kDp, kAdp };
+/// kDp: exact grid DP; kAdp: the paper's ADP; kEcms: charge-sustaining ECMS (core/ecms.h),
+/// fixed demand only.
+enum class Method { kDp, kAdp, kEcms };
+/// "dp", "adp", "ecms".
 const char* ToString(Method method);
 
 /// Everything a solve needs, already loaded.
@@ -35,6 +39,7 @@ struct SolveInputs {
   Mode mode = Mode::kFlexible;
   Method method = Method::kDp;
   int threads = 0;           ///< ParallelFor convention: <= 0 all cores
+  EcmsOptions ecms;          ///< kEcms only: the lambda bisection
   /// kappa to use when the config has none (e.g. fitted once by the experiment); unset and
   /// absent from the config: fitted here with FitKappa.
   std::optional<double> kappa_g_per_unit_soc;
@@ -51,7 +56,8 @@ struct SolveOutput {
   nlohmann::json summary;   ///< the summary.json object
 };
 
-/// Runs the method and builds the summary (does not write files).
+/// Runs the method and builds the summary (does not write files). Throws
+/// std::invalid_argument for kEcms with flexible demand or invalid inputs.ecms, before any work.
 SolveOutput Solve(const SolveInputs& inputs, const ProgressSink& progress = {});
 
 /// The summary.json object of a finished run (kappa as Solve resolves it: config, given, or
