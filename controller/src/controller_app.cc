@@ -108,7 +108,8 @@ class Session {
           }
           versions_used.push_back(active_version);
           return active.get();
-        });
+        },
+        ClosedLoopOptionsFrom(job_->config));  // the same decision rule as `powerflex solve`
     if (stopped) return Stopped();
     rep_.Progress(app::ProgressEvent{"driving", steps_, steps_, "done"});
 

@@ -163,6 +163,7 @@ bool DpOptions::IsValid(std::string* error) const {
   using internal::CheckRange;
   return CheckRange(soc_step, 0.0, true, 0.05, false, "dp.soc_step", error) &&
          CheckRange(fixed_soc_step, 0.0, true, 0.05, false, "dp.fixed_soc_step", error) &&
+         internal::CheckIntRange(rollout_candidates, 0, 4096, "dp.rollout_candidates", error) &&
          CheckRange(dx_step_m, 0.0, true, 2.0, false, "dp.dx_step_m", error) &&
          CheckRange(dv_step_mps, 0.0, true, 2.0, false, "dp.dv_step_mps", error);
 }
@@ -190,7 +191,8 @@ bool AdpOptions::IsValid(std::string* error) const {
          CheckIntRange(stall_window, 1, 100000, "adp.stall_window", error) &&
          CheckRange(holdout_fraction, 0.0, false, 0.5, false, "adp.holdout_fraction", error) &&
          CheckRange(target_log_scale_g, 0.0, false, 1000.0, false, "adp.target_log_scale_g",
-                    error);
+                    error) &&
+         CheckIntRange(rollout_candidates, 0, 4096, "adp.rollout_candidates", error);
 }
 
 bool FuelCompOptions::IsValid(std::string* error) const {

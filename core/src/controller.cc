@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
 
 #include "powerflex/core/adp.h"
 #include "powerflex/core/bellman_kernel.h"
@@ -240,14 +241,97 @@ void RefineEngineSpeed(const VehicleModel& model, const ReachableSets& reach, Mo
   }
 }
 
+bool ClosedLoopOptions::IsValid(std::string* error) const {
+  if (rollout_candidates >= 0 && rollout_candidates <= 4096) return true;
+  if (error != nullptr) {
+    *error = "adp.rollout_candidates = " + std::to_string(rollout_candidates) +
+             ": must be in [0, 4096]";
+  }
+  return false;
+}
+
+ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config) {
+  ClosedLoopOptions o;
+  o.rollout_candidates = config.adp.rollout_candidates;
+  return o;
+}
+
+double GreedyCostToGo(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                      const State& x, const CostToGo& phi, CandidateSet* scratch) {
+  const int n = model.steps();
+  State s = x;
+  double fuel = 0.0;
+  for (int j = k; j < n; ++j) {
+    if (!reach.Contains(j, s)) return std::numeric_limits<double>::infinity();
+    const Decision d = Decide(model, reach, mode, j, s, &phi, scratch);
+    if (!d.found) return std::numeric_limits<double>::infinity();
+    const StepResult r = model.Step(j, s, d.u);  // the plant, as in RunController
+    PF_CHECK(r.feasible());
+    fuel += r.fuel_g;
+    s = r.next;
+  }
+  return fuel + TerminalPenalty(s, model.bounds(), mode);
+}
+
+namespace {
+
+// The rollout decision of ClosedLoopOptions at step k from x: the greedy argmin `greedy` and
+// the other best candidates by fuel + phi, each scored by its fuel plus the greedy cost-to-go
+// of its next state. Returns the input to apply.
+Input RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                    const State& x, const CostToGo& phi, const Decision& greedy, int candidates,
+                    CandidateSet* scratch) {
+  CandidateSet& all = *scratch;
+  internal::DecideReference(model, reach, mode, k, x, &phi, &all);  // every value in double
+  const int n = all.size();
+  std::vector<int> order;
+  order.reserve(static_cast<std::size_t>(n));
+  for (int c = 0; c < n; ++c) {
+    if (std::isfinite(all.fuel_g[static_cast<std::size_t>(c)] + all.value(c))) order.push_back(c);
+  }
+  auto q = [&](int c) { return all.fuel_g[static_cast<std::size_t>(c)] + all.value(c); };
+  const std::size_t keep = std::min(order.size(), static_cast<std::size_t>(candidates));
+  std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(keep), order.end(),
+                    [&](int a, int b) { return q(a) < q(b) || (q(a) == q(b) && a < b); });
+  order.resize(keep);
+  std::vector<Input> inputs;
+  std::vector<double> fuel;
+  std::vector<State> next;
+  for (int c : order) {
+    inputs.push_back(all.inputs[static_cast<std::size_t>(c)]);
+    fuel.push_back(all.fuel_g[static_cast<std::size_t>(c)]);
+    next.push_back(State{all.next(0, c), all.next(1, c), all.next(2, c)});
+  }
+  // The greedy choice is always scored (with refine_w_e it may be off the grid), first, so
+  // it wins ties.
+  Input best_u = greedy.u;
+  CandidateSet sim;
+  double best = greedy.fuel_g + GreedyCostToGo(model, reach, mode, k + 1, greedy.next, phi, &sim);
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    if (inputs[i].w_e_rad_s == greedy.u.w_e_rad_s && inputs[i].dT_Nm == greedy.u.dT_Nm) continue;
+    const double j = fuel[i] + GreedyCostToGo(model, reach, mode, k + 1, next[i], phi, &sim);
+    if (j < best) {
+      best = j;
+      best_u = inputs[i];
+    }
+  }
+  return best_u;
+}
+
+}  // namespace
+
 RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
-                            const State& x0, const CostToGo& phi) {
-  return RunController(model, reach, mode, x0, [&phi](int) { return &phi; });
+                            const State& x0, const CostToGo& phi,
+                            const ClosedLoopOptions& options) {
+  return RunController(model, reach, mode, x0, [&phi](int) { return &phi; }, options);
 }
 
 RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                             const State& x0,
-                            const std::function<const CostToGo*(int k)>& phi_for_step) {
+                            const std::function<const CostToGo*(int k)>& phi_for_step,
+                            const ClosedLoopOptions& options) {
+  std::string invalid;
+  if (!options.IsValid(&invalid)) throw std::invalid_argument(invalid);
   RolloutResult r;
   const int n = model.steps();
   State x = x0;
@@ -286,9 +370,13 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
       r.fuel_g = fuel;
       return r;
     }
-    const StepResult s = model.Step(k, x, d.u);  // the plant, not phi, decides what happens
+    Input u = d.u;
+    if (options.rollout_candidates > 0 && k + 1 < n) {
+      u = RolloutChoice(model, reach, mode, k, x, *phi, d, options.rollout_candidates, &scratch);
+    }
+    const StepResult s = model.Step(k, x, u);  // the plant, not phi, decides what happens
     PF_CHECK(s.feasible());
-    tp.u = d.u;
+    tp.u = u;
     tp.T_e_Nm = s.pt.T_e_Nm;
     tp.P_e_W = s.pt.P_e_W;
     tp.P_batt_W = s.pt.P_batt_W;

@@ -69,6 +69,7 @@ void VisitFields(Config& c, Visitor& visit) {
 
   visit("dp", "soc_step", c.dp.soc_step);
   visit("dp", "fixed_soc_step", c.dp.fixed_soc_step);
+  visit("dp", "rollout_candidates", c.dp.rollout_candidates);
   visit("dp", "dx_step_m", c.dp.dx_step_m);
   visit("dp", "dv_step_mps", c.dp.dv_step_mps);
 
@@ -85,6 +86,7 @@ void VisitFields(Config& c, Visitor& visit) {
   visit("adp", "clamp_nonnegative", a.clamp_nonnegative);
   visit("adp", "target_log_scale_g", a.target_log_scale_g);
   visit("adp", "seed", a.seed);
+  visit("adp", "rollout_candidates", a.rollout_candidates);
 
   visit("fuel_comp", "kappa_g_per_unit_soc", c.fuel_comp.kappa_g_per_unit_soc);
 }

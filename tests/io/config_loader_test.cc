@@ -304,7 +304,7 @@ TEST(ConfigLoaderTest, JsonLayout) {
   EXPECT_EQ(j.at("dp").at("soc_step"), 0.0005);
   EXPECT_EQ(j.at("adp").at("hidden_layers"), nlohmann::json::array({8, 8}));
   EXPECT_EQ(j.at("adp").at("seed"), 1u);
-  EXPECT_EQ(j.at("adp").size(), 12u);
+  EXPECT_EQ(j.at("adp").size(), 13u);
   EXPECT_EQ(j.at("adp").at("stall_rmse_tol_g"), 0.0);
   EXPECT_EQ(j.at("adp").at("stall_window"), 10);
   EXPECT_TRUE(j.at("fuel_comp").at("kappa_g_per_unit_soc").is_null());

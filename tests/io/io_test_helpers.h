@@ -88,6 +88,7 @@ inline void ExpectSameConfig(const ProblemConfig& a, const ProblemConfig& b) {
   PF_EXPECT_FIELD(reach.cell_dv_mps);
   PF_EXPECT_FIELD(dp.soc_step);
   PF_EXPECT_FIELD(dp.fixed_soc_step);
+  PF_EXPECT_FIELD(dp.rollout_candidates);
   PF_EXPECT_FIELD(dp.dx_step_m);
   PF_EXPECT_FIELD(dp.dv_step_mps);
   PF_EXPECT_FIELD(adp.samples_per_step);
@@ -102,6 +103,7 @@ inline void ExpectSameConfig(const ProblemConfig& a, const ProblemConfig& b) {
   PF_EXPECT_FIELD(adp.clamp_nonnegative);
   PF_EXPECT_FIELD(adp.target_log_scale_g);
   PF_EXPECT_FIELD(adp.seed);
+  PF_EXPECT_FIELD(adp.rollout_candidates);
   PF_EXPECT_FIELD(fuel_comp.kappa_g_per_unit_soc);
 #undef PF_EXPECT_FIELD
 #undef PF_EXPECT_INTERVAL

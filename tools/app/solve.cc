@@ -115,7 +115,10 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
     StepProgress dp_progress(progress, "dp", n);
     const DpValueFunction values = SolveDp(model, reach, in.mode, in.threads, &dp_report,
                                            [&](int k, int) { dp_progress.Update(k); });
-    out.rollout = RunController(model, reach, in.mode, InitialState(in.config, in.mode), values);
+    ClosedLoopOptions loop;
+    loop.rollout_candidates = in.config.dp.rollout_candidates;
+    out.rollout =
+        RunController(model, reach, in.mode, InitialState(in.config, in.mode), values, loop);
     value_memory = dp_report.value_memory_bytes;
     method_info["dp_nodes_per_step"] = dp_report.nodes_per_step;
     method_info["dp_reachable_nodes_without_value"] = dp_report.reachable_nodes_without_value;
@@ -161,7 +164,8 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
              << " g (held out " << r.fit.holdout_rmse << " g)";
           progress(ProgressEvent{"adp", total - r.step, total, os.str()});
         });
-    out.rollout = RunController(model, reach, in.mode, InitialState(in.config, in.mode), set);
+    out.rollout = RunController(model, reach, in.mode, InitialState(in.config, in.mode), set,
+                                ClosedLoopOptionsFrom(in.config));
     value_memory = set.MemoryBytes();
     double hold = 0.0;
     double train = 0.0;

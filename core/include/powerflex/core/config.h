@@ -99,6 +99,10 @@ struct DpOptions {
   /// SoC grid step of the 1-D DP (fixed demand), (0, 0.05]. Finer than the 3-D step: whole
   /// cycles need it (UDDS: 185.9 g at 5e-4, 173.15 g from 1e-4 down; docs/results.md).
   double fixed_soc_step = 0.0001;
+  /// The DP's closed loop by rollout over this many best candidates (ClosedLoopOptions in
+  /// controller.h) instead of the greedy decision on the interpolated tables; 0 = greedy.
+  /// [0, 4096].
+  int rollout_candidates = 0;
   double dx_step_m = 0.25;       ///< 3-D DP only, (0, 2]
   double dv_step_mps = 0.25;     ///< 3-D DP only, (0, 2]
   bool IsValid(std::string* error) const;
@@ -128,6 +132,9 @@ struct AdpOptions {
   /// decisions are made, is fitted finely. 0: fit V itself. g, [0, 1000].
   double target_log_scale_g = 0.0;
   std::uint64_t seed = 1;                   ///< seeds samples and initial weights
+  /// Algorithm 2 by rollout over this many best candidates (ClosedLoopOptions in
+  /// controller.h); 0 = the paper's greedy decision. [0, 4096].
+  int rollout_candidates = 0;
   bool IsValid(std::string* error) const;
 };
 

@@ -94,18 +94,43 @@ struct RolloutResult {
   double terminal_penalty_g = 0.0;
 };
 
-/// Algorithm 2 from x0: at each k pick the Decide() argmin and step the plant model; fuel and
-/// states come from the plant, never from phi. A state outside R(k) or without admissible
-/// input ends the run as infeasible with the reason.
+/// How Algorithm 2 decides.
+struct ClosedLoopOptions {
+  /// 0: the paper's greedy decision (the argmin of Decide). L > 0: rollout, i.e. one step of
+  /// policy improvement on the greedy policy (Bertsekas): at each step the L best candidates
+  /// by dt*fuel + phi_{k+1}(X') (the greedy argmin among them) are each continued by the
+  /// greedy policy to N on the plant model, and the one whose simulated cost
+  /// J = fuel + psi(X_N) is lowest is applied (first in candidate order on ties). Since the
+  /// greedy continuation of the greedy choice is the greedy run itself, J never exceeds the
+  /// greedy run's J (the cost improvement property; tested). [0, 4096].
+  int rollout_candidates = 0;
+  bool IsValid(std::string* error) const;
+};
+
+/// ClosedLoopOptions of a config (adp.rollout_candidates).
+ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config);
+
+/// Algorithm 2 from x0: at each k pick the Decide() argmin (or the rollout choice, see
+/// ClosedLoopOptions) and step the plant model; fuel and states come from the plant, never
+/// from phi. A state outside R(k) or without admissible input ends the run as infeasible
+/// with the reason.
 RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
-                            const State& x0, const CostToGo& phi);
+                            const State& x0, const CostToGo& phi,
+                            const ClosedLoopOptions& options = {});
 
 /// The same with the cost-to-go chosen before each decision: phi_for_step(k) returns the
 /// phi used for the decision at step k (a controller that swaps in newer models between
-/// decisions, never within one); returning null stops the run (reason "stopped").
+/// decisions, never within one; a rollout simulates the future with that same phi);
+/// returning null stops the run (reason "stopped").
 RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                             const State& x0,
-                            const std::function<const CostToGo*(int k)>& phi_for_step);
+                            const std::function<const CostToGo*(int k)>& phi_for_step,
+                            const ClosedLoopOptions& options = {});
+
+/// J = fuel + psi(X_N) of the greedy Algorithm 2 run from x at step k (k = N: psi(x)); +inf
+/// when it fails to reach the terminal set. The base policy of the rollout.
+double GreedyCostToGo(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                      const State& x, const CostToGo& phi, CandidateSet* scratch);
 
 /// The initial state for a mode (fixed demand zeroes dx, dv).
 State InitialState(const ProblemConfig& config, Mode mode);
