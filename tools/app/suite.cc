@@ -13,7 +13,6 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
-#include <type_traits>
 
 #include "powerflex/app/experiment.h"
 #include "powerflex/core/fuel_compensation.h"
@@ -98,22 +97,9 @@ std::string BinaryDigest() {
   return digest;
 }
 
-// Method::kEcms when solve.h has it (it arrives in a change of its own), else nothing; once it
-// is there for good this can be a plain Method::kEcms.
-template <typename M, typename = void>
-struct EcmsOf {
-  static std::optional<M> Get() { return std::nullopt; }
-};
-template <typename M>
-struct EcmsOf<M, std::void_t<decltype(M::kEcms)>> {
-  static std::optional<M> Get() { return M::kEcms; }
-};
-
 // The methods of this build, by their names in a suite file.
 std::optional<Method> MethodByName(const std::string& name) {
-  std::vector<Method> methods = {Method::kDp, Method::kAdp};
-  if (const std::optional<Method> ecms = EcmsOf<Method>::Get()) methods.push_back(*ecms);
-  for (Method m : methods) {
+  for (Method m : {Method::kDp, Method::kAdp, Method::kEcms}) {
     if (name == ToString(m)) return m;
   }
   return std::nullopt;
@@ -720,8 +706,7 @@ std::vector<PreparedWindow> PrepareSuiteWindows(const SuiteOptions& opt) {
   for (const std::string& m : opt.spec.methods) {
     if (!MethodByName(m)) {
       throw io::LoadError(opt.spec.source + ": methods: \"" + m +
-                          "\" is not available in this build of powerflex (no Method for it in "
-                          "powerflex/app/solve.h); remove it from methods");
+                          "\" is not available in this build of powerflex");
     }
   }
   std::vector<PreparedWindow> out;
