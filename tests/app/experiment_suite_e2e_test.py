@@ -1,5 +1,6 @@
 #!/usr/bin/python3
-"""End to end: `powerflex experiment --suite configs/suite.toml --quick`, then `--resume --gate`.
+"""End to end: `powerflex experiment --suite configs/suite.toml --quick --config configs/test_small.toml`,
+then `--resume --gate`.
 
 Checks what can be justified independently of the code under test:
   - every quick window of suite.toml (read here with tomllib) is in results.json, in order, with
@@ -32,6 +33,7 @@ import tomllib
 
 BIN, SRC = sys.argv[1], sys.argv[2]
 SUITE = os.path.join(SRC, "configs", "suite.toml")
+SMALL = os.path.join(SRC, "configs", "test_small.toml")
 failures = []
 
 
@@ -57,8 +59,12 @@ def slug(label):
 
 def run_suite(out, *extra):
     t0 = time.monotonic()
-    p = subprocess.run([BIN, "experiment", "--suite", SUITE, "--quick", "--out", out, "--json",
-                        *extra], capture_output=True, text=True, timeout=1800)
+    # The small problem of configs/test_small.toml: this checks the suite's machinery (runs,
+    # aggregates, gate, resume), not the quality of the defaults, and keeps the default test
+    # run short (the quick suite at the defaults takes several minutes on 2 cores).
+    p = subprocess.run([BIN, "experiment", "--suite", SUITE, "--quick", "--config", SMALL,
+                        "--out", out, "--json", *extra],
+                       capture_output=True, text=True, timeout=1800)
     dt = time.monotonic() - t0
     lines = [l for l in p.stdout.splitlines() if l.strip()]
     events = []

@@ -205,6 +205,72 @@ TEST(DpTest, ThreadCountDoesNotChangeValues) {
   }
 }
 
+// Grid convergence of the default 1-D DP (docs/results.md, grid study): refining the SoC grid
+// below the default moves the closed-loop cost J = fuel + psi by at most max(0.2 %, 0.02 g)
+// on a 60 s window and by at most 0.3 % on the whole UDDS (the default 5e-4 of before was
+// 7.4 % off there: 185.9 g against 173.2 g, so this fails if the default is coarsened).
+double FixedDpCost(const ProblemConfig& cfg, const DriveCycle& cycle) {
+  const VehicleModel model(cfg, PriusEngine(), cycle);
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFixed, 2);
+  const DpValueFunction v = SolveDp(model, reach, Mode::kFixed, 2, nullptr);
+  const RolloutResult run =
+      RunController(model, reach, Mode::kFixed, InitialState(cfg, Mode::kFixed), v);
+  EXPECT_TRUE(run.feasible) << run.reason;
+  return run.fuel_g + run.terminal_penalty_g;
+}
+
+TEST(DpGridEndToEndTest, FixedDefaultIsConverged) {
+  const ProblemConfig defaults;
+  ProblemConfig fine = defaults;
+  fine.dp.fixed_soc_step = defaults.dp.fixed_soc_step / 2;
+  ProblemConfig finer = defaults;
+  finer.dp.fixed_soc_step = defaults.dp.fixed_soc_step / 4;
+  const DriveCycle window = UddsWindow(190, 250);
+  const double j0 = FixedDpCost(defaults, window);
+  for (const ProblemConfig* c : {&fine, &finer}) {
+    const double j = FixedDpCost(*c, window);
+    EXPECT_LE(std::abs(j0 - j), std::max(0.002 * j, 0.02)) << "step " << c->dp.fixed_soc_step;
+  }
+  const DriveCycle udds = io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv"));
+  const double whole = FixedDpCost(defaults, udds);
+  const double whole_fine = FixedDpCost(finer, udds);
+  EXPECT_LE(std::abs(whole - whole_fine), 0.003 * whole_fine) << whole << " vs " << whole_fine;
+  EXPECT_GT(whole, 150.0);  // the engine runs: this is not a trivially zero cost
+}
+
+// The same for the 3-D DP on a short window where the engine runs: refining each axis of the
+// default grid in turn moves J by at most max(0.2 %, 0.02 g).
+// DISABLED: it does not hold yet (issue 12, docs/results.md). Measured on UDDS 230-245 s: J
+// 5.986 g at the default, 5.935 g with dv halved (-0.85 %), 6.022 g with the SoC step halved
+// (+0.6 %, a finer grid doing worse: the interpolation, not only the grid size); dx halved
+// passes. About 100 s uncontended. Run it with
+//   build/tests/core_dp_test --gtest_also_run_disabled_tests --gtest_filter='DpGrid*'
+// and enable it when the flexible DP converges.
+TEST(DpGridEndToEndTest, DISABLED_FlexibleDefaultIsConvergedOnAShortWindow) {
+  const ProblemConfig defaults;
+  const DriveCycle window = UddsWindow(230, 245);
+  auto cost = [&](const ProblemConfig& cfg) {
+    const VehicleModel model(cfg, PriusEngine(), window);
+    const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
+    const DpValueFunction v = SolveDp(model, reach, Mode::kFlexible, 2, nullptr);
+    const RolloutResult run =
+        RunController(model, reach, Mode::kFlexible, InitialState(cfg, Mode::kFlexible), v);
+    EXPECT_TRUE(run.feasible) << run.reason;
+    return run.fuel_g + run.terminal_penalty_g;
+  };
+  const double j0 = cost(defaults);
+  EXPECT_GT(j0, 1.0);  // the engine runs
+  for (int axis = 0; axis < 3; ++axis) {
+    ProblemConfig c = defaults;
+    if (axis == 0) c.dp.dx_step_m /= 2;
+    if (axis == 1) c.dp.dv_step_mps /= 2;
+    if (axis == 2) c.dp.soc_step /= 2;
+    const double j = cost(c);
+    EXPECT_LE(std::abs(j0 - j), std::max(0.002 * j, 0.02))
+        << "axis " << axis << ": default " << j0 << ", refined " << j;
+  }
+}
+
 // kappa: ending 1 % of SoC higher costs fuel; the fitted slope is positive and of the
 // physically expected size (1 unit SoC = V Q = 4.73 MJ; at about 230 g/kWh and 80 % charging
 // efficiency, roughly 380 g; DESIGN.md's "1 % of SoC is about 3 g").

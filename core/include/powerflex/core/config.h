@@ -104,7 +104,9 @@ struct DpOptions {
   /// [0, 4096].
   int rollout_candidates = 0;
   double dx_step_m = 0.25;       ///< 3-D DP only, (0, 2]
-  double dv_step_mps = 0.25;     ///< 3-D DP only, (0, 2]
+  /// 3-D DP only, (0, 2]. The axis the flexible optimum is most sensitive to (grid study in
+  /// docs/results.md: UDDS 190-250 s, J = 44.77 / 43.61 / 43.45 g at 0.25 / 0.125 / 0.0625).
+  double dv_step_mps = 0.0625;
   bool IsValid(std::string* error) const;
 };
 
