@@ -196,6 +196,13 @@ TEST(ConfigLoaderTest, PaperTomlEqualsDefaults) {
   ExpectSameConfig(LoadConfigToml(ConfigPath("paper.toml")), ProblemConfig{});
 }
 
+// The recommended config is the paper's problem with the rollout decision, nothing else.
+TEST(ConfigLoaderTest, PowerflexTomlIsPaperWithRollout) {
+  ProblemConfig expected;
+  expected.adp.rollout_candidates = 8;
+  ExpectSameConfig(LoadConfigToml(ConfigPath("powerflex.toml")), expected);
+}
+
 TEST(ConfigLoaderTest, TestSmallToml) {
   ProblemConfig expected;
   expected.adp.samples_per_step = 60;
