@@ -244,7 +244,7 @@ void RefineEngineSpeed(const VehicleModel& model, const ReachableSets& reach, Mo
 bool ClosedLoopOptions::IsValid(std::string* error) const {
   if (rollout_candidates >= 0 && rollout_candidates <= 4096) return true;
   if (error != nullptr) {
-    *error = "adp.rollout_candidates = " + std::to_string(rollout_candidates) +
+    *error = "rollout_candidates = " + std::to_string(rollout_candidates) +
              ": must be in [0, 4096]";
   }
   return false;

@@ -170,7 +170,7 @@ TEST(RolloutTest, InvalidCandidateCountIsRejected) {
     RunController(model, reach, Mode::kFixed, InitialState(cfg, Mode::kFixed), phi, o);
     FAIL() << "no exception";
   } catch (const std::invalid_argument& e) {
-    EXPECT_STREQ(e.what(), "adp.rollout_candidates = -1: must be in [0, 4096]");
+    EXPECT_STREQ(e.what(), "rollout_candidates = -1: must be in [0, 4096]");
   }
   cfg.adp.rollout_candidates = 5000;
   std::string error;
