@@ -30,6 +30,9 @@ done
 
 "$ROOT/deploy/install-deps.sh"
 JOBS=${JOBS:-$(nproc)}
+# Idle OpenMP threads sleep instead of spinning, as in up.sh and bench/run.sh: with ctest -j
+# and libgomp's default, one ADP run under load took 122 s instead of 16 s (issue 12 session).
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
 
 if [ "$SANITIZE" -eq 1 ]; then
   BUILD_DIR=${BUILD_DIR:-$ROOT/build-asan}
