@@ -239,9 +239,20 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
               const int m = static_cast<int>(std::floor(shift));
               const double theta = shift - m;
               for (int n = a; n <= b; ++n) {
-                const int i0 = n + m;
-                if (i0 < 0 || i0 >= ns) continue;  // outside the SoC grid (rounding at its ends)
-                const double value = SocStage(column.data(), ns, i0, theta);
+                int i0 = n + m;
+                double frac = theta;
+                // The grid's ends as SocBracket treats them: on the bottom node within
+                // rounding, on the top node within 1e-9 of a step, nothing beyond.
+                if (i0 == -1 && frac > 1.0 - 1e-9) {
+                  i0 = 0;
+                  frac = 0.0;
+                }
+                if (i0 == ns - 1) {
+                  if (frac > 1e-9) continue;
+                  frac = 0.0;
+                }
+                if (i0 < 0 || i0 >= ns) continue;  // outside the SoC grid
+                const double value = SocStage(column.data(), ns, i0, frac);
                 const double cost = cost_u + value;
                 if (cost < best[static_cast<std::size_t>(n)]) best[static_cast<std::size_t>(n)] = cost;
               }

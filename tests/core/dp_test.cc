@@ -205,6 +205,68 @@ TEST(DpTest, ThreadCountDoesNotChangeValues) {
   }
 }
 
+// The inner stages of the backward pass, node by node, against the Bellman backup computed
+// here with DpValueFunction::Value (the interpolation the controller reads) for every grid
+// input: V_k(node) = min over u with X' in R(k+1) of fuel + V_{k+1}(X'). SoC steps that do not
+// divide the SoC box, so the top node lies below the bound and a successor above it has no
+// value (braking charges for free, so some successors land there); 40 steps, so R(k) reaches
+// the top of the box. Fixed demand: every inner stage; flexible: the first one.
+TEST(DpTest, InnerStagesEqualBellmanBackupOfTheirOwnTables) {
+  for (Mode mode : {Mode::kFixed, Mode::kFlexible}) {
+    ProblemConfig cfg;
+    cfg.dp.fixed_soc_step = 0.0020855;  // 0.2 / step = 95.9: the top node 0.0019 below 0.7
+    cfg.dp.soc_step = 0.0035;      // 0.2 / 0.0035 = 57.1
+    cfg.dp.dx_step_m = 0.5;
+    cfg.dp.dv_step_mps = 0.5;
+    cfg.reach.cell_dx_m = 0.1;
+    cfg.reach.cell_dv_mps = 0.1;
+    const VehicleModel model(cfg, PriusEngine(), UddsWindow(200, 240));
+    const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+    const DpValueFunction v = SolveDp(model, reach, mode, 2, nullptr);
+    const DpGrid& g = v.grid();
+    const double top = g.soc_lo + (g.nsoc - 1) * g.soc_step;
+    ASSERT_GT(top, cfg.bounds.soc.hi - g.soc_step);
+    ASSERT_LT(top, cfg.bounds.soc.hi - 1e-6);
+    const std::vector<double> t_grid =
+        mode == Mode::kFlexible ? model.torque_deviation_grid() : std::vector<double>{0.0};
+    const int last = mode == Mode::kFixed ? model.steps() - 2 : 0;
+    int finite = 0;
+    int above_top = 0;
+    for (int k = 0; k <= last; ++k) {
+      for (std::size_t i = 0; i < g.dx_m.size(); ++i) {
+        for (std::size_t j = 0; j < g.dv_mps.size(); ++j) {
+          for (int s = 0; s < g.nsoc; ++s) {
+            const State x{g.dx_m[i], g.dv_mps[j], g.soc_lo + s * g.soc_step};
+            if (!reach.Contains(k, x)) continue;
+            double brute = kInf;
+            for (double dT : t_grid) {
+              for (double w : model.engine_speed_grid()) {
+                const StepResult r = model.Step(k, x, Input{w, dT});
+                if (!r.feasible() || !reach.Contains(k + 1, r.next)) continue;
+                if (r.next.soc > top + 1e-9 * g.soc_step) ++above_top;
+                brute = std::min(brute, r.fuel_g + v.Value(k + 1, r.next));
+              }
+            }
+            const double got = v.At(k, i, j, s);
+            if (std::isinf(brute)) {
+              ASSERT_TRUE(std::isinf(got)) << ToString(mode) << " k " << k << " node " << i
+                                           << "," << j << "," << s << ": " << got;
+            } else {
+              ASSERT_NEAR(got, brute, 1e-9 * std::max(1.0, brute))
+                  << ToString(mode) << " k " << k << " node " << i << "," << j << "," << s;
+              ++finite;
+            }
+          }
+        }
+      }
+    }
+    EXPECT_GT(finite, 100) << ToString(mode);
+    if (mode == Mode::kFixed) {
+      EXPECT_GT(above_top, 0) << "no successor above the top node";
+    }
+  }
+}
+
 // Grid convergence of the default 1-D DP (docs/results.md, grid study): refining the SoC grid
 // below the default moves the closed-loop cost J = fuel + psi by at most max(0.2 %, 0.02 g)
 // on a 60 s window and by at most 0.3 % on the whole UDDS (the default 5e-4 of before was

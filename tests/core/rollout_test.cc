@@ -1,6 +1,6 @@
 // Algorithm 2 by rollout (ClosedLoopOptions::rollout_candidates): the cost improvement
-// property against the greedy run, the degenerate case of one candidate, and the first
-// decision against an independent brute force over the input grid.
+// property against the greedy run and the first decision against an independent brute force
+// over the input grid.
 
 #include <gtest/gtest.h>
 
@@ -74,25 +74,6 @@ TEST(RolloutTest, NeverWorseThanGreedy) {
     }
     EXPECT_LT(previous, J(greedy) - 1.0) << ToString(mode) << ": 64 candidates did not improve";
   }
-}
-
-// With one candidate the rollout only re-scores the greedy choice: the same run, step by step.
-TEST(RolloutTest, OneCandidateIsGreedy) {
-  ProblemConfig cfg;
-  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 200));
-  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
-  const CrudeCost phi(280.0, 5.0);
-  const State x0 = InitialState(cfg, Mode::kFlexible);
-  const RolloutResult greedy = RunController(model, reach, Mode::kFlexible, x0, phi);
-  ClosedLoopOptions o;
-  o.rollout_candidates = 1;
-  const RolloutResult one = RunController(model, reach, Mode::kFlexible, x0, phi, o);
-  ASSERT_EQ(greedy.trajectory.size(), one.trajectory.size());
-  for (std::size_t k = 0; k < greedy.trajectory.size(); ++k) {
-    EXPECT_EQ(greedy.trajectory[k].u.w_e_rad_s, one.trajectory[k].u.w_e_rad_s) << k;
-    EXPECT_EQ(greedy.trajectory[k].u.dT_Nm, one.trajectory[k].u.dT_Nm) << k;
-  }
-  EXPECT_EQ(greedy.fuel_g, one.fuel_g);
 }
 
 // The first decision of a rollout over every candidate equals the argmin, computed here

@@ -100,9 +100,10 @@ struct ClosedLoopOptions {
   /// policy improvement on the greedy policy (Bertsekas): at each step the L best candidates
   /// by dt*fuel + phi_{k+1}(X') (the greedy argmin among them) are each continued by the
   /// greedy policy to N on the plant model, and the one whose simulated cost
-  /// J = fuel + psi(X_N) is lowest is applied (first in candidate order on ties). Since the
-  /// greedy continuation of the greedy choice is the greedy run itself, J never exceeds the
-  /// greedy run's J (the cost improvement property; tested). [0, 4096].
+  /// J = fuel + psi(X_N) is lowest is applied (on ties the greedy choice, then the better
+  /// ranked by fuel + phi). Since the greedy continuation of the greedy choice is the greedy
+  /// run itself, J never exceeds the greedy run's J (the cost improvement property; tested).
+  /// [0, 4096].
   int rollout_candidates = 0;
   bool IsValid(std::string* error) const;
 };
