@@ -19,10 +19,7 @@ namespace powerflex {
 namespace {
 
 using test::PriusEngine;
-
-DriveCycle UddsWindow(double from_s, double to_s) {
-  return io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(from_s, to_s);
-}
+using test::UddsWindow;
 
 ProblemConfig SmallConfig() {
   ProblemConfig cfg;

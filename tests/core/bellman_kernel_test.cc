@@ -24,10 +24,7 @@ namespace powerflex {
 namespace {
 
 using test::PriusEngine;
-
-DriveCycle UddsWindow(double from_s, double to_s) {
-  return io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(from_s, to_s);
-}
+using test::UddsWindow;
 
 ProblemConfig SmallConfig(std::vector<int> hidden) {
   ProblemConfig cfg;

@@ -18,12 +18,9 @@ namespace {
 
 using test::MakeCycle;
 using test::PriusEngine;
+using test::UddsWindow;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-DriveCycle UddsWindow(double from_s, double to_s) {
-  return io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(from_s, to_s);
-}
 
 // A toy with a known cost-to-go: standing still with no rolling resistance (T_d = 0) and one
 // engine speed. Each engine-on step charges exactly delta (P_batt = -mu_g T_e w_e) for fuel c;

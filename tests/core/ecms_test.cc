@@ -20,12 +20,9 @@ namespace powerflex {
 namespace {
 
 using test::PriusEngine;
+using test::UddsWindow;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-DriveCycle UddsWindow(double from_s, double to_s) {
-  return io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(from_s, to_s);
-}
 
 // A UDDS window with the default (paper) config, fixed demand.
 struct UddsCase {

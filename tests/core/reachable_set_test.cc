@@ -16,10 +16,7 @@ namespace powerflex {
 namespace {
 
 using test::PriusEngine;
-
-DriveCycle UddsWindow(double from_s, double to_s) {
-  return io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(from_s, to_s);
-}
+using test::UddsWindow;
 
 // From x in R(k), follow randomly chosen admissible candidates to the end with the plant
 // model; every step must be feasible and the end state inside the terminal set.

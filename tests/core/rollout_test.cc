@@ -16,12 +16,9 @@ namespace powerflex {
 namespace {
 
 using test::PriusEngine;
+using test::UddsWindow;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-DriveCycle UddsWindow(double from_s, double to_s) {
-  return io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(from_s, to_s);
-}
 
 // phi_k(X) = a * (s_ref - SoC) + b * (dx^2 + dv^2): a deliberately poor cost-to-go (it prices
 // SoC wrongly and knows nothing of the terminal set), so the greedy run is far from optimal.

@@ -1,5 +1,7 @@
 #include "test_util.h"
 
+#include "powerflex/io/cycle_loader.h"
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -67,6 +69,10 @@ DriveCycle MakeCycle(std::vector<double> speeds_mps, double dt_s, const std::str
   c.time_step_s = dt_s;
   c.speed_mps = std::move(speeds_mps);
   return c;
+}
+
+DriveCycle UddsWindow(double from_s, double to_s) {
+  return io::LoadDriveCycleCsv(DataPath("cycle_udds.csv")).Segment(from_s, to_s);
 }
 
 }  // namespace powerflex::test

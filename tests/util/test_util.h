@@ -35,4 +35,7 @@ const EngineMapData& PriusEngine();
 DriveCycle MakeCycle(std::vector<double> speeds_mps, double dt_s = 1.0,
                      const std::string& name = "test");
 
+/// The vendored UDDS cycle (data/cycle_udds.csv) cut to [from_s, to_s].
+DriveCycle UddsWindow(double from_s, double to_s);
+
 }  // namespace powerflex::test
