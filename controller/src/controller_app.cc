@@ -87,6 +87,24 @@ class Session {
     const VehicleModel& model = *model_;
     std::vector<std::uint64_t> versions_used;
     bool stopped = false;
+    app::SolveInputs in;
+    in.config = job_->config;
+    in.cycle = job_->cycle;
+    in.engine = job_->engine;
+    in.mode = mode;
+    in.method = app::Method::kAdp;
+    in.threads = 1;
+    // The same decision rule as `powerflex solve`: kappa first when the rollout scores by
+    // Fuel_comp. The fixed-demand safeguard needs the fixed-demand job's models, which this
+    // controller does not subscribe to: it drives without it and says so.
+    const app::ResolvedKappa kappa = app::ResolveKappa(in);
+    const ClosedLoopOptions loop = ClosedLoopOptionsFrom(job_->config, kappa.kappa_g_per_unit_soc);
+    const bool no_fortify = mode == Mode::kFlexible && job_->config.adp.fortify_with_fixed_demand;
+    if (no_fortify) {
+      log_->warn(
+          "adp.fortify_with_fixed_demand is set, but the DDS controller has only this job's "
+          "models: driving without the fixed-demand safeguard (`powerflex solve` applies it)");
+    }
     const RolloutResult ro = powerflex::RunController(
         model, *reach_, mode, InitialState(job_->config, mode),
         [&](int k) -> const CostToGo* {
@@ -109,25 +127,22 @@ class Session {
           versions_used.push_back(active_version);
           return active.get();
         },
-        ClosedLoopOptionsFrom(job_->config));  // the same decision rule as `powerflex solve`
+        loop);
     if (stopped) return Stopped();
     rep_.Progress(app::ProgressEvent{"driving", steps_, steps_, "done"});
 
-    app::SolveInputs in;
-    in.config = job_->config;
-    in.cycle = job_->cycle;
-    in.engine = job_->engine;
-    in.mode = mode;
-    in.method = app::Method::kAdp;
-    in.threads = 1;
     nlohmann::json info;
+    if (no_fortify) {
+      info["fortify"] = {{"base_given", false}, {"note", "not in the DDS controller"}};
+    }
     info["model_digest"] = io::ModelSetDigest(*active);
     info["model_version"] = active_version;
     info["model_versions_used"] = versions_used;
     info["job_id"] = opt_.job_id;
     app::SolveOutput out;
     out.rollout = ro;
-    out.summary = app::BuildSummary(in, model, *reach_, ro, active->MemoryBytes(), info);
+    out.summary =
+        app::BuildSummary(in, model, *reach_, ro, active->MemoryBytes(), info, {}, &kappa);
     out.summary["wall_s"] = Since(t0);
     out.summary["dropped_messages"] = drops_.total();
     out.summary["dropped_by_topic"] = drops_.by_topic();

@@ -242,80 +242,208 @@ void RefineEngineSpeed(const VehicleModel& model, const ReachableSets& reach, Mo
 }
 
 bool ClosedLoopOptions::IsValid(std::string* error) const {
-  if (rollout_candidates >= 0 && rollout_candidates <= 4096) return true;
-  if (error != nullptr) {
-    *error = "rollout_candidates = " + std::to_string(rollout_candidates) +
-             ": must be in [0, 4096]";
+  if (!(rollout_candidates >= 0 && rollout_candidates <= 4096)) {
+    if (error != nullptr) {
+      *error = "rollout_candidates = " + std::to_string(rollout_candidates) +
+               ": must be in [0, 4096]";
+    }
+    return false;
   }
-  return false;
+  if (!(std::isfinite(score_kappa_g_per_unit_soc) && score_kappa_g_per_unit_soc >= 0.0)) {
+    if (error != nullptr) {
+      std::ostringstream os;
+      os << "score_kappa_g_per_unit_soc = " << score_kappa_g_per_unit_soc
+         << ": must be finite and >= 0";
+      *error = os.str();
+    }
+    return false;
+  }
+  return true;
 }
 
-ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config) {
+ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config, std::optional<double> kappa) {
   ClosedLoopOptions o;
   o.rollout_candidates = config.adp.rollout_candidates;
+  if (config.adp.rollout_fuel_comp) {
+    const std::optional<double> k =
+        config.fuel_comp.kappa_g_per_unit_soc ? config.fuel_comp.kappa_g_per_unit_soc : kappa;
+    if (!k) {
+      throw std::invalid_argument(
+          "adp.rollout_fuel_comp = true needs kappa: set fuel_comp.kappa_g_per_unit_soc, or "
+          "let `powerflex solve` fit it before the run");
+    }
+    o.score_kappa_g_per_unit_soc = *k;
+  }
   return o;
 }
 
-double GreedyCostToGo(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
-                      const State& x, const CostToGo& phi, CandidateSet* scratch) {
+std::vector<Input> AppliedInputs(const RolloutResult& run, int steps) {
+  std::vector<Input> u;
+  if (steps < 0 || run.trajectory.size() != static_cast<std::size_t>(steps) + 1) return u;
+  u.reserve(static_cast<std::size_t>(steps));
+  for (int k = 0; k < steps; ++k) u.push_back(run.trajectory[static_cast<std::size_t>(k)].u);
+  return u;
+}
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// The end of a trajectory's score (ClosedLoopOptions::score_kappa_g_per_unit_soc).
+double TerminalScore(const State& x, const ProblemBounds& b, Mode mode, double kappa) {
+  const double psi = TerminalPenalty(x, b, mode);
+  return std::isfinite(psi) ? psi - kappa * x.soc : kInf;
+}
+
+// The rest of a trajectory from step k0: the input applied at each step k0 .. N-1, the fuel
+// it burns, and the terminal score.
+struct Tail {
+  int k0 = 0;
+  std::vector<Input> u;
+  std::vector<double> fuel;
+  double terminal = kInf;
+
+  void Reset(int k) {
+    k0 = k;
+    u.clear();
+    fuel.clear();
+    terminal = kInf;
+  }
+  // The score of the rest from step k >= k0 (fuel summed from k, as the run spends it).
+  double ScoreFrom(int k) const {
+    double f = 0.0;
+    for (std::size_t j = static_cast<std::size_t>(k - k0); j < fuel.size(); ++j) f += fuel[j];
+    return f + terminal;
+  }
+};
+
+// The greedy Algorithm 2 run from x at step k to N on the plant: its score (+inf when it fails
+// to reach the terminal set), with its inputs appended to `tail` when not null.
+double GreedyTail(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                  const State& x, const CostToGo& phi, double kappa, CandidateSet* scratch,
+                  Tail* tail) {
   const int n = model.steps();
   State s = x;
   double fuel = 0.0;
   for (int j = k; j < n; ++j) {
-    if (!reach.Contains(j, s)) return std::numeric_limits<double>::infinity();
+    if (!reach.Contains(j, s)) return kInf;
     const Decision d = Decide(model, reach, mode, j, s, &phi, scratch);
-    if (!d.found) return std::numeric_limits<double>::infinity();
+    if (!d.found) return kInf;
     const StepResult r = model.Step(j, s, d.u);  // the plant, as in RunController
     PF_CHECK(r.feasible());
     fuel += r.fuel_g;
+    if (tail != nullptr) {
+      tail->u.push_back(d.u);
+      tail->fuel.push_back(r.fuel_g);
+    }
     s = r.next;
   }
-  return fuel + TerminalPenalty(s, model.bounds(), mode);
+  const double end = TerminalScore(s, model.bounds(), mode, kappa);
+  if (tail != nullptr) tail->terminal = end;
+  return fuel + end;
+}
+
+}  // namespace
+
+double GreedyCostToGo(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                      const State& x, const CostToGo& phi, CandidateSet* scratch) {
+  return GreedyTail(model, reach, mode, k, x, phi, 0.0, scratch, nullptr);
 }
 
 namespace {
 
 // The rollout decision of ClosedLoopOptions at step k from x: the greedy argmin `greedy` and
-// the other best candidates by fuel + phi, each scored by its fuel plus the greedy cost-to-go
-// of its next state. Returns the input to apply.
-Input RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
-                    const State& x, const CostToGo& phi, const Decision& greedy, int candidates,
-                    CandidateSet* scratch) {
+// the other best candidates by fuel + phi, each scored by its fuel plus the score of the
+// greedy run from its next state. Fills `best` with the winner's trajectory from k; returns
+// its score.
+double RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                     const State& x, const CostToGo& phi, const Decision& greedy, int candidates,
+                     double kappa, CandidateSet* scratch, Tail* best) {
   CandidateSet& all = *scratch;
   internal::DecideReference(model, reach, mode, k, x, &phi, &all);  // every value in double
   const int n = all.size();
+  auto q = [&](int c) { return all.fuel_g[static_cast<std::size_t>(c)] + all.value(c); };
   std::vector<int> order;
   order.reserve(static_cast<std::size_t>(n));
   for (int c = 0; c < n; ++c) {
-    if (std::isfinite(all.fuel_g[static_cast<std::size_t>(c)] + all.value(c))) order.push_back(c);
+    if (std::isfinite(q(c))) order.push_back(c);
   }
-  auto q = [&](int c) { return all.fuel_g[static_cast<std::size_t>(c)] + all.value(c); };
   const std::size_t keep = std::min(order.size(), static_cast<std::size_t>(candidates));
   std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(keep), order.end(),
                     [&](int a, int b) { return q(a) < q(b) || (q(a) == q(b) && a < b); });
   order.resize(keep);
-  std::vector<Input> inputs;
-  std::vector<double> fuel;
-  std::vector<State> next;
+  // The candidates leave `all` before the simulations reuse the scratch buffers.
+  struct Candidate {
+    Input u;
+    double fuel;
+    State next;
+  };
+  std::vector<Candidate> chosen;
+  chosen.reserve(keep);
   for (int c : order) {
-    inputs.push_back(all.inputs[static_cast<std::size_t>(c)]);
-    fuel.push_back(all.fuel_g[static_cast<std::size_t>(c)]);
-    next.push_back(State{all.next(0, c), all.next(1, c), all.next(2, c)});
+    chosen.push_back(Candidate{all.inputs[static_cast<std::size_t>(c)],
+                               all.fuel_g[static_cast<std::size_t>(c)],
+                               State{all.next(0, c), all.next(1, c), all.next(2, c)}});
   }
   // The greedy choice is always scored (with refine_w_e it may be off the grid), first, so
   // it wins ties.
-  Input best_u = greedy.u;
-  CandidateSet sim;
-  double best = greedy.fuel_g + GreedyCostToGo(model, reach, mode, k + 1, greedy.next, phi, &sim);
-  for (std::size_t i = 0; i < inputs.size(); ++i) {
-    if (inputs[i].w_e_rad_s == greedy.u.w_e_rad_s && inputs[i].dT_Nm == greedy.u.dT_Nm) continue;
-    const double j = fuel[i] + GreedyCostToGo(model, reach, mode, k + 1, next[i], phi, &sim);
-    if (j < best) {
-      best = j;
-      best_u = inputs[i];
+  Tail trial;
+  auto score = [&](const Input& u, double fuel, const State& next) {
+    trial.Reset(k);
+    trial.u.push_back(u);
+    trial.fuel.push_back(fuel);
+    return fuel + GreedyTail(model, reach, mode, k + 1, next, phi, kappa, &all, &trial);
+  };
+  double best_score = score(greedy.u, greedy.fuel_g, greedy.next);
+  std::swap(*best, trial);
+  for (const Candidate& c : chosen) {
+    if (c.u.w_e_rad_s == greedy.u.w_e_rad_s && c.u.dT_Nm == greedy.u.dT_Nm) continue;
+    const double j = score(c.u, c.fuel, c.next);
+    if (j < best_score) {
+      best_score = j;
+      std::swap(*best, trial);
     }
   }
-  return best_u;
+  return best_score;
+}
+
+// The base trajectory of ClosedLoopOptions::base_inputs replayed on the plant from x0: false,
+// with the reason in `report`, when it leaves R(k) or misses the terminal set.
+bool ReplayBase(const VehicleModel& model, const ReachableSets& reach, Mode mode, const State& x0,
+                const std::vector<Input>& inputs, double kappa, Tail* tail,
+                FortifyReport* report) {
+  const int n = model.steps();
+  report->base_given = true;
+  std::ostringstream why;
+  if (inputs.size() != static_cast<std::size_t>(n)) {
+    why << "base_inputs has " << inputs.size() << " inputs for " << n << " steps";
+    report->base_reason = why.str();
+    return false;
+  }
+  tail->Reset(0);
+  State s = x0;
+  for (int k = 0; k < n; ++k) {
+    const Input& u = inputs[static_cast<std::size_t>(k)];
+    const StepResult r = model.Step(k, s, u);
+    if (!r.feasible() || !reach.Contains(k + 1, r.next)) {
+      why << "base input " << k << " (w_e " << u.w_e_rad_s << " rad/s, dT_d " << u.dT_Nm
+          << " N m) " << (r.feasible() ? "leaves R(k+1)" : "is infeasible on the plant")
+          << " from state [" << s.dx_m << ", " << s.dv_mps << ", " << s.soc << "]";
+      report->base_reason = why.str();
+      return false;
+    }
+    tail->u.push_back(u);
+    tail->fuel.push_back(r.fuel_g);
+    s = r.next;
+  }
+  tail->terminal = TerminalScore(s, model.bounds(), mode, kappa);
+  if (!std::isfinite(tail->terminal)) {
+    report->base_reason = "base trajectory ends outside the terminal set";
+    return false;
+  }
+  report->base_feasible = true;
+  report->base_score = tail->ScoreFrom(0);
+  return true;
 }
 
 }  // namespace
@@ -346,6 +474,18 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
     r.terminal = x;
     return r;
   }
+  // The fortified rollout's tentative best trajectory (ClosedLoopOptions::base_inputs): the
+  // base run at first; the rest of it from step k scores best.ScoreFrom(k).
+  const double kappa = options.score_kappa_g_per_unit_soc;
+  const bool fortified = options.rollout_candidates > 0 || !options.base_inputs.empty();
+  Tail best;
+  Tail own;
+  bool have_best = false;
+  const CostToGo* best_is_greedy_of = nullptr;  // best's rest is the greedy run under it
+  if (!options.base_inputs.empty()) {
+    have_best = ReplayBase(model, reach, mode, x0, options.base_inputs, kappa, &best, &r.fortify);
+  }
+  bool on_base = have_best;
   for (int k = 0; k < n; ++k) {
     TrajectoryPoint tp;
     tp.t_s = k * model.dt_s();
@@ -360,7 +500,7 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
       return r;
     }
     const Decision d = Decide(model, reach, mode, k, x, phi, &scratch);
-    if (!d.found) {
+    if (!d.found && !have_best) {
       std::ostringstream os;
       os << "no admissible input at step " << k << " from state [" << x.dx_m << ", " << x.dv_mps
          << ", " << x.soc << "]";
@@ -371,8 +511,37 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
       return r;
     }
     Input u = d.u;
-    if (options.rollout_candidates > 0 && k + 1 < n) {
-      u = RolloutChoice(model, reach, mode, k, x, *phi, d, options.rollout_candidates, &scratch);
+    if (fortified) {
+      // This step's own choice and its simulated trajectory: the rollout's, or the greedy
+      // run's (not simulated again while the tentative trajectory is that run under this phi).
+      bool have_own = false;
+      double own_score = kInf;
+      if (d.found && options.rollout_candidates > 0) {
+        own_score = RolloutChoice(model, reach, mode, k, x, *phi, d, options.rollout_candidates,
+                                  kappa, &scratch, &own);
+        have_own = true;
+      } else if (d.found && !(have_best && best_is_greedy_of == phi)) {
+        own.Reset(k);
+        own.u.push_back(d.u);
+        own.fuel.push_back(d.fuel_g);
+        own_score = d.fuel_g + GreedyTail(model, reach, mode, k + 1, d.next, *phi, kappa,
+                                          &scratch, &own);
+        have_own = true;
+      }
+      const double best_score = have_best ? best.ScoreFrom(k) : kInf;
+      if (have_own && (!have_best || own_score < best_score)) {
+        std::swap(best, own);
+        have_best = std::isfinite(own_score);
+        best_is_greedy_of = phi;
+        on_base = false;
+        u = best.u.front();
+      } else if (have_best) {
+        u = best.u[static_cast<std::size_t>(k - best.k0)];
+        if (have_own && own_score > best_score) {
+          ++r.fortify.steps_kept;
+          if (on_base) ++r.fortify.steps_on_base;
+        }
+      }
     }
     const StepResult s = model.Step(k, x, u);  // the plant, not phi, decides what happens
     PF_CHECK(s.feasible());

@@ -1,6 +1,7 @@
 // Algorithm 2 by rollout (ClosedLoopOptions::rollout_candidates): the cost improvement
 // property against the greedy run and the first decision against an independent brute force
-// over the input grid.
+// over the input grid; the fortified rollout (ClosedLoopOptions::base_inputs) against its base
+// trajectory, the fixed-demand run as a run of the flexible problem, and the Fuel_comp score.
 
 #include <gtest/gtest.h>
 
@@ -154,6 +155,166 @@ TEST(RolloutTest, InvalidCandidateCountIsRejected) {
   std::string error;
   EXPECT_FALSE(cfg.adp.IsValid(&error));
   EXPECT_NE(error.find("adp.rollout_candidates"), std::string::npos) << error;
+}
+
+// The score of a finished run as ClosedLoopOptions defines it, computed from its rows:
+// fuel + psi(X_N) - kappa * SoC_N.
+double Score(const RolloutResult& r, double kappa) {
+  return r.feasible ? r.fuel_g + r.terminal_penalty_g - kappa * r.terminal.soc : kInf;
+}
+
+// The fixed-demand run is a run of the flexible problem: its inputs (dT_d = 0) replayed on the
+// flexible plant from the same x0 give the same states, the same fuel and the same psi, step
+// by step, inside the flexible R(k).
+TEST(FortifiedRolloutTest, FixedDemandRunIsAFlexibleRun) {
+  ProblemConfig cfg;
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 215));
+  const ReachableSets fixed = ReachableSets::Compute(model, Mode::kFixed, 2);
+  const ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  const CrudeCost phi(250.0, 0.0);
+  const RolloutResult run =
+      RunController(model, fixed, Mode::kFixed, InitialState(cfg, Mode::kFixed), phi);
+  ASSERT_TRUE(run.feasible) << run.reason;
+  State x = InitialState(cfg, Mode::kFlexible);
+  ASSERT_EQ(x.dx_m, 0.0);
+  ASSERT_EQ(x.dv_mps, 0.0);
+  for (int k = 0; k < model.steps(); ++k) {
+    const StepResult s = model.Step(k, x, run.trajectory[static_cast<std::size_t>(k)].u);
+    ASSERT_TRUE(s.feasible()) << k;
+    EXPECT_EQ(s.next.dx_m, 0.0) << k;
+    EXPECT_EQ(s.next.dv_mps, 0.0) << k;
+    EXPECT_EQ(s.next.soc, run.trajectory[static_cast<std::size_t>(k) + 1].x.soc) << k;
+    EXPECT_TRUE(flexible.Contains(k + 1, s.next)) << k;
+    x = s.next;
+  }
+  EXPECT_EQ(TerminalPenalty(x, cfg.bounds, Mode::kFlexible), run.terminal_penalty_g);
+  // So the fortified flexible run takes it as its base, with the same score.
+  ClosedLoopOptions o;
+  o.base_inputs = AppliedInputs(run, model.steps());
+  const RolloutResult f = RunController(model, flexible, Mode::kFlexible,
+                                        InitialState(cfg, Mode::kFlexible), phi, o);
+  EXPECT_TRUE(f.fortify.base_given);
+  ASSERT_TRUE(f.fortify.base_feasible) << f.fortify.base_reason;
+  EXPECT_NEAR(f.fortify.base_score, J(run), 1e-9);
+}
+
+// The fortified run never scores worse than its base trajectory nor than the greedy run (both
+// modes of the decision: greedy, L = 0, and rollout, L = 8), with J and with a Fuel_comp score.
+// The base is a better controller's run (a phi that prices SoC) and the greedy policy a poor
+// one (least fuel now), so the safeguard must act: it keeps the base on some steps and ends
+// strictly below the greedy run.
+TEST(FortifiedRolloutTest, NeverWorseThanItsBaseNorThanGreedy) {
+  ProblemConfig cfg;
+  cfg.initial_state = {0.0, 0.0, 0.58};
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 202));
+  const ReachableSets fixed = ReachableSets::Compute(model, Mode::kFixed, 2);
+  const ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  const State x0 = InitialState(cfg, Mode::kFlexible);
+  const CrudeCost poor(0.0, 0.0);
+  const CrudeCost good(400.0, 0.0);
+  for (double kappa : {0.0, 180.0}) {
+    ClosedLoopOptions base_loop;
+    base_loop.score_kappa_g_per_unit_soc = kappa;
+    const RolloutResult base = RunController(model, fixed, Mode::kFixed, x0, good, base_loop);
+    ASSERT_TRUE(base.feasible) << base.reason;
+    const RolloutResult greedy = RunController(model, flexible, Mode::kFlexible, x0, poor);
+    ASSERT_TRUE(greedy.feasible) << greedy.reason;
+    ASSERT_LT(Score(base, kappa), Score(greedy, kappa) - 1.0) << "the base must be the better";
+    for (int candidates : {0, 8}) {
+      ClosedLoopOptions o;
+      o.rollout_candidates = candidates;
+      o.score_kappa_g_per_unit_soc = kappa;
+      o.base_inputs = AppliedInputs(base, model.steps());
+      const RolloutResult f = RunController(model, flexible, Mode::kFlexible, x0, poor, o);
+      const std::string what =
+          "kappa " + std::to_string(kappa) + ", L = " + std::to_string(candidates);
+      ASSERT_TRUE(f.feasible) << what << ": " << f.reason;
+      ASSERT_TRUE(f.fortify.base_feasible) << f.fortify.base_reason;
+      EXPECT_NEAR(f.fortify.base_score, Score(base, kappa), 1e-9) << what;
+      EXPECT_LE(Score(f, kappa), Score(base, kappa) + 1e-9) << what;
+      EXPECT_LT(Score(f, kappa), Score(greedy, kappa) - 1.0) << what;
+      EXPECT_GT(f.fortify.steps_on_base, 0) << what;
+      EXPECT_LE(f.fortify.steps_on_base, f.fortify.steps_kept) << what;
+      // The rows are the plant's: each input applied burns the fuel the run reports.
+      double fuel = 0.0;
+      for (std::size_t k = 0; k + 1 < f.trajectory.size(); ++k) {
+        fuel += model.Step(static_cast<int>(k), f.trajectory[k].x, f.trajectory[k].u).fuel_g;
+      }
+      EXPECT_NEAR(fuel, f.fuel_g, 1e-9) << what;
+    }
+  }
+}
+
+// With the greedy policy the better one, the base never takes over: the fortified greedy run is
+// the greedy run, input for input.
+TEST(FortifiedRolloutTest, AWorseBaseChangesNothing) {
+  ProblemConfig cfg;
+  cfg.initial_state = {0.0, 0.0, 0.58};
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 202));
+  const ReachableSets fixed = ReachableSets::Compute(model, Mode::kFixed, 2);
+  const ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  const State x0 = InitialState(cfg, Mode::kFlexible);
+  const CrudeCost good(400.0, 100.0);  // prices SoC and steers the deviations to zero
+  const RolloutResult base = RunController(model, fixed, Mode::kFixed, x0, CrudeCost(0.0, 0.0));
+  ASSERT_TRUE(base.feasible) << base.reason;
+  const RolloutResult greedy = RunController(model, flexible, Mode::kFlexible, x0, good);
+  ASSERT_LT(J(greedy), J(base) - 1.0);
+  ClosedLoopOptions o;
+  o.base_inputs = AppliedInputs(base, model.steps());
+  const RolloutResult f = RunController(model, flexible, Mode::kFlexible, x0, good, o);
+  ASSERT_EQ(f.trajectory.size(), greedy.trajectory.size());
+  for (std::size_t k = 0; k + 1 < f.trajectory.size(); ++k) {
+    EXPECT_EQ(f.trajectory[k].u.w_e_rad_s, greedy.trajectory[k].u.w_e_rad_s) << k;
+    EXPECT_EQ(f.trajectory[k].u.dT_Nm, greedy.trajectory[k].u.dT_Nm) << k;
+  }
+  EXPECT_EQ(f.fuel_g, greedy.fuel_g);
+  EXPECT_EQ(f.fortify.steps_kept, 0);
+  EXPECT_EQ(f.fortify.steps_on_base, 0);
+}
+
+// A base that is not a run of this problem is reported, with what is wrong and where, and
+// ignored: the run is the greedy run.
+TEST(FortifiedRolloutTest, AnInfeasibleBaseIsReportedAndIgnored) {
+  ProblemConfig cfg;
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 200));
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  const State x0 = InitialState(cfg, Mode::kFlexible);
+  const CrudeCost phi(250.0, 0.0);
+  const RolloutResult greedy = RunController(model, reach, Mode::kFlexible, x0, phi);
+  ASSERT_TRUE(greedy.feasible) << greedy.reason;
+  ClosedLoopOptions short_base;
+  short_base.base_inputs = std::vector<Input>(3, Input{0.0, 0.0});
+  const RolloutResult a = RunController(model, reach, Mode::kFlexible, x0, phi, short_base);
+  EXPECT_TRUE(a.fortify.base_given);
+  EXPECT_FALSE(a.fortify.base_feasible);
+  EXPECT_EQ(a.fortify.base_reason, "base_inputs has 3 inputs for 10 steps");
+  EXPECT_EQ(a.fuel_g, greedy.fuel_g);
+  // The largest torque deviation at every step drives dv out of R(k) within a few steps.
+  const double dT = model.torque_deviation_grid().back();
+  ClosedLoopOptions wild;
+  wild.base_inputs = std::vector<Input>(static_cast<std::size_t>(model.steps()), Input{0.0, dT});
+  const RolloutResult b = RunController(model, reach, Mode::kFlexible, x0, phi, wild);
+  EXPECT_FALSE(b.fortify.base_feasible);
+  EXPECT_NE(b.fortify.base_reason.find("base input "), std::string::npos) << b.fortify.base_reason;
+  EXPECT_EQ(b.fuel_g, greedy.fuel_g);
+  EXPECT_EQ(b.terminal.soc, greedy.terminal.soc);
+}
+
+// adp.rollout_fuel_comp takes kappa from the config, else from the caller, else refuses.
+TEST(FortifiedRolloutTest, FuelCompScoreNeedsKappa) {
+  ProblemConfig cfg;
+  EXPECT_EQ(ClosedLoopOptionsFrom(cfg, 99.0).score_kappa_g_per_unit_soc, 0.0);  // not asked
+  cfg.adp.rollout_fuel_comp = true;
+  EXPECT_EQ(ClosedLoopOptionsFrom(cfg, 99.0).score_kappa_g_per_unit_soc, 99.0);
+  cfg.fuel_comp.kappa_g_per_unit_soc = 123.0;
+  EXPECT_EQ(ClosedLoopOptionsFrom(cfg, 99.0).score_kappa_g_per_unit_soc, 123.0);
+  cfg.fuel_comp.kappa_g_per_unit_soc.reset();
+  EXPECT_THROW(ClosedLoopOptionsFrom(cfg), std::invalid_argument);
+  ClosedLoopOptions o;
+  o.score_kappa_g_per_unit_soc = -1.0;
+  std::string error;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_EQ(error, "score_kappa_g_per_unit_soc = -1: must be finite and >= 0");
 }
 
 }  // namespace

@@ -46,6 +46,34 @@ class StepProgress {
   int total_;
 };
 
+// The fortified rollout's base (AdpOptions::fortify_with_fixed_demand): the fixed-demand
+// models of the same config and seed (the bits a fixed-demand solve trains), their closed
+// loop with the same decision rule, and its inputs into `base`. Returns what the summary
+// records of it.
+nlohmann::json FixedDemandBase(const SolveInputs& in, const VehicleModel& model,
+                               const ProgressSink& progress, const ClosedLoopOptions& loop,
+                               std::vector<Input>* base) {
+  const int n = model.steps();
+  StepProgress reach_progress(progress, "fixed_base_reachable_sets", n);
+  const ReachableSets reach = ReachableSets::Compute(
+      model, Mode::kFixed, in.threads, [&](int k, int) { reach_progress.Update(k); });
+  StepProgress adp_progress(progress, "fixed_base_adp", n);
+  const AdpModelSet set =
+      TrainAdp(model, reach, Mode::kFixed, in.threads, nullptr,
+               [&](const AdpStepReport& r, int) { adp_progress.Update(r.step); });
+  const RolloutResult run =
+      RunController(model, reach, Mode::kFixed, InitialState(in.config, Mode::kFixed), set, loop);
+  *base = run.feasible ? AppliedInputs(run, n) : std::vector<Input>{};
+  nlohmann::json j;
+  j["base"] = "fixed-demand ADP, same config and seed";
+  j["base_model_digest"] = io::ModelSetDigest(set);
+  j["base_run_feasible"] = run.feasible;
+  if (!run.feasible) j["base_run_reason"] = run.reason;
+  j["base_fuel_g"] = run.fuel_g;
+  j["base_terminal_soc"] = run.terminal.soc;
+  return j;
+}
+
 }  // namespace
 
 const char* ToString(Method method) {
@@ -110,6 +138,7 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   for (int k = 0; k <= n; ++k) out.reach_reports.push_back(reach.Report(k));
   std::size_t value_memory = 0;
   nlohmann::json method_info;
+  std::optional<ResolvedKappa> kappa;  // resolved before the run when the run needs it
   if (in.method == Method::kDp) {
     DpSolveReport dp_report;
     StepProgress dp_progress(progress, "dp", n);
@@ -164,8 +193,40 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
              << " g (held out " << r.fit.holdout_rmse << " g)";
           progress(ProgressEvent{"adp", total - r.step, total, os.str()});
         });
-    out.rollout = RunController(model, reach, in.mode, InitialState(in.config, in.mode), set,
-                                ClosedLoopOptionsFrom(in.config));
+    ClosedLoopOptions loop;
+    if (in.config.adp.rollout_fuel_comp) {
+      kappa = ResolveKappa(in, progress);  // before the run: the rollout's score needs it
+      if (kappa->source == "unavailable (fit failed)") {
+        throw std::runtime_error(
+            "adp.rollout_fuel_comp = true: kappa could not be fitted on this window (set "
+            "fuel_comp.kappa_g_per_unit_soc)");
+      }
+      loop = ClosedLoopOptionsFrom(in.config, kappa->kappa_g_per_unit_soc);
+    } else {
+      loop = ClosedLoopOptionsFrom(in.config);
+    }
+    if (in.mode == Mode::kFlexible && in.config.adp.fortify_with_fixed_demand) {
+      method_info["fortify"] = FixedDemandBase(in, model, progress, loop, &loop.base_inputs);
+    }
+    out.rollout =
+        RunController(model, reach, in.mode, InitialState(in.config, in.mode), set, loop);
+    if (out.rollout.fortify.base_given) {
+      const FortifyReport& f = out.rollout.fortify;
+      nlohmann::json& j = method_info["fortify"];
+      j["base_feasible"] = f.base_feasible;
+      if (!f.base_feasible) j["base_reason"] = f.base_reason;
+      j["steps_kept"] = f.steps_kept;
+      j["steps_on_base"] = f.steps_on_base;
+      if (progress) {
+        progress(ProgressEvent{
+            "fortify", 0, 0,
+            f.base_feasible
+                ? "fixed-demand run kept on " + std::to_string(f.steps_on_base) + " of " +
+                      std::to_string(n) + " steps (tentative trajectory kept on " +
+                      std::to_string(f.steps_kept) + ")"
+                : "fixed-demand base not used: " + f.base_reason});
+      }
+    }
     value_memory = set.MemoryBytes();
     double hold = 0.0;
     double train = 0.0;
@@ -187,33 +248,34 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
     out.model_set = std::make_shared<AdpModelSet>(std::move(set));
   }
 
-  out.summary = BuildSummary(in, model, reach, out.rollout, value_memory, method_info, progress);
+  out.summary = BuildSummary(in, model, reach, out.rollout, value_memory, method_info, progress,
+                             kappa ? &*kappa : nullptr);
   out.summary["wall_s"] = SecondsSince(t0);
   return out;
+}
+
+ResolvedKappa ResolveKappa(const SolveInputs& in, const ProgressSink& progress) {
+  if (in.config.fuel_comp.kappa_g_per_unit_soc) {
+    return ResolvedKappa{*in.config.fuel_comp.kappa_g_per_unit_soc, "config"};
+  }
+  if (in.kappa_g_per_unit_soc) return ResolvedKappa{*in.kappa_g_per_unit_soc, "given"};
+  if (progress) progress(ProgressEvent{"kappa", 0, 0, "fitting kappa with fixed-demand DP"});
+  const KappaFit fit =
+      FitKappa(in.config, in.engine, in.cycle, DefaultKappaTargets(in.config), 0.002, in.threads);
+  if (!fit.ok) return ResolvedKappa{0.0, "unavailable (fit failed)"};
+  return ResolvedKappa{fit.kappa_g_per_unit_soc, "fitted"};
 }
 
 nlohmann::json BuildSummary(const SolveInputs& in, const VehicleModel& model,
                             const ReachableSets& reach, const RolloutResult& ro,
                             std::size_t value_memory, const nlohmann::json& method_info,
-                            const ProgressSink& progress) {
+                            const ProgressSink& progress, const ResolvedKappa* resolved) {
   const int n = model.steps();
   const ReachReport r0 = reach.Report(0);
   // Eq. (37).
-  double kappa = 0.0;
-  std::string kappa_source;
-  if (in.config.fuel_comp.kappa_g_per_unit_soc) {
-    kappa = *in.config.fuel_comp.kappa_g_per_unit_soc;
-    kappa_source = "config";
-  } else if (in.kappa_g_per_unit_soc) {
-    kappa = *in.kappa_g_per_unit_soc;
-    kappa_source = "given";
-  } else {
-    if (progress) progress(ProgressEvent{"kappa", 0, 0, "fitting kappa with fixed-demand DP"});
-    const KappaFit fit = FitKappa(in.config, in.engine, in.cycle,
-                                  DefaultKappaTargets(in.config), 0.002, in.threads);
-    kappa = fit.ok ? fit.kappa_g_per_unit_soc : 0.0;
-    kappa_source = fit.ok ? "fitted" : "unavailable (fit failed)";
-  }
+  const ResolvedKappa k = resolved != nullptr ? *resolved : ResolveKappa(in, progress);
+  const double kappa = k.kappa_g_per_unit_soc;
+  const std::string& kappa_source = k.source;
 
   const State x0 = InitialState(in.config, in.mode);
   nlohmann::json s;

@@ -137,6 +137,16 @@ struct AdpOptions {
   /// Algorithm 2 by rollout over this many best candidates (ClosedLoopOptions in
   /// controller.h); 0 = the paper's greedy decision. [0, 4096].
   int rollout_candidates = 0;
+  /// The rollout (and the safeguard below) compares simulated trajectories by
+  /// Fuel_comp + psi (Eq. (37); ClosedLoopOptions::score_kappa_g_per_unit_soc) instead of
+  /// J = fuel + psi: charge left in the zero-cost band is then worth kappa, as in the results.
+  /// Needs fuel_comp.kappa_g_per_unit_soc, or a solve that fits kappa first.
+  bool rollout_fuel_comp = false;
+  /// Flexible demand only: `powerflex solve` also trains the fixed-demand models (same seed
+  /// and config) and runs their controller first; its run (dT_d = 0, a feasible run of the
+  /// flexible problem) is the base trajectory of the fortified rollout
+  /// (ClosedLoopOptions::base_inputs), so that the flexible run never scores worse than it.
+  bool fortify_with_fixed_demand = false;
   bool IsValid(std::string* error) const;
 };
 

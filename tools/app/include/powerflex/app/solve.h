@@ -60,12 +60,22 @@ struct SolveOutput {
 /// std::invalid_argument for kEcms with flexible demand or invalid inputs.ecms, before any work.
 SolveOutput Solve(const SolveInputs& inputs, const ProgressSink& progress = {});
 
-/// The summary.json object of a finished run (kappa as Solve resolves it: config, given, or
-/// fitted here). wall_s is left to the caller.
+/// kappa of Eq. (37) for a run and where it came from: "config", "given"
+/// (SolveInputs::kappa_g_per_unit_soc), "fitted" (FitKappa with fixed-demand DP, here) or
+/// "unavailable (fit failed)" (then 0).
+struct ResolvedKappa {
+  double kappa_g_per_unit_soc = 0.0;
+  std::string source;
+};
+ResolvedKappa ResolveKappa(const SolveInputs& inputs, const ProgressSink& progress = {});
+
+/// The summary.json object of a finished run (kappa: `kappa` when given, else as
+/// ResolveKappa resolves it). wall_s is left to the caller.
 nlohmann::json BuildSummary(const SolveInputs& inputs, const VehicleModel& model,
                             const ReachableSets& reach, const RolloutResult& rollout,
                             std::size_t value_memory_bytes, const nlohmann::json& method_info,
-                            const ProgressSink& progress = {});
+                            const ProgressSink& progress = {},
+                            const ResolvedKappa* kappa = nullptr);
 
 /// Writes trajectory.csv and summary.json into dir (created if needed). Throws
 /// std::runtime_error naming the path on failure.
