@@ -99,6 +99,30 @@ TEST(SuiteLoaderTest, ShippedSuite) {
   EXPECT_EQ(ngsim.size(), 10u) << "all ten NGSIM platoon vehicles";
 }
 
+// configs/suite_congested.toml is the NGSIM part of configs/suite.toml, window for window.
+TEST(SuiteLoaderTest, CongestedSuiteIsTheNgsimPartOfTheSuite) {
+  const std::string dir = std::string(POWERFLEX_SOURCE_DIR) + "/configs/";
+  const SuiteSpec full = LoadSuiteToml(dir + "suite.toml");
+  const SuiteSpec congested = LoadSuiteToml(dir + "suite_congested.toml");
+  std::vector<const SuiteWindowSpec*> ngsim;
+  for (const SuiteWindowSpec& w : full.windows) {
+    if (w.vehicle) ngsim.push_back(&w);
+  }
+  ASSERT_EQ(congested.windows.size(), ngsim.size());
+  for (std::size_t i = 0; i < ngsim.size(); ++i) {
+    const SuiteWindowSpec& a = congested.windows[i];
+    const SuiteWindowSpec& b = *ngsim[i];
+    EXPECT_EQ(a.label, b.label);
+    EXPECT_EQ(a.file, b.file) << a.label;
+    EXPECT_EQ(a.vehicle, b.vehicle) << a.label;
+    EXPECT_EQ(a.resample_dt_s, b.resample_dt_s) << a.label;
+    EXPECT_EQ(a.from_s, b.from_s) << a.label;
+    EXPECT_EQ(a.to_s, b.to_s) << a.label;
+  }
+  EXPECT_EQ(congested.seeds, full.seeds);
+  EXPECT_EQ(congested.methods, full.methods);
+}
+
 TEST(SuiteLoaderTest, UnknownTopLevelKey) {
   const std::string msg = ParseError(kHead + "sedes = [1]\n" + kWindow);
   EXPECT_THAT(msg, StartsWith("suite.toml:4:"));
