@@ -198,18 +198,30 @@ TEST(FortifiedRolloutTest, FixedDemandRunIsAFlexibleRun) {
   EXPECT_NEAR(f.fortify.base_score, J(run), 1e-9);
 }
 
+// UDDS 190-202 s from SoC 0.58, below the zero-cost band, with both modes' reachable sets.
+struct BelowBand {
+  ProblemConfig cfg = [] {
+    ProblemConfig c;
+    c.initial_state = {0.0, 0.0, 0.58};
+    return c;
+  }();
+  VehicleModel model{cfg, PriusEngine(), UddsWindow(190, 202)};
+  ReachableSets fixed = ReachableSets::Compute(model, Mode::kFixed, 2);
+  ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  State x0 = InitialState(cfg, Mode::kFlexible);
+};
+
 // The fortified run never scores worse than its base trajectory nor than the greedy run (both
 // modes of the decision: greedy, L = 0, and rollout, L = 8), with J and with a Fuel_comp score.
 // The base is a better controller's run (a phi that prices SoC) and the greedy policy a poor
 // one (least fuel now), so the safeguard must act: it keeps the base on some steps and ends
 // strictly below the greedy run.
 TEST(FortifiedRolloutTest, NeverWorseThanItsBaseNorThanGreedy) {
-  ProblemConfig cfg;
-  cfg.initial_state = {0.0, 0.0, 0.58};
-  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 202));
-  const ReachableSets fixed = ReachableSets::Compute(model, Mode::kFixed, 2);
-  const ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
-  const State x0 = InitialState(cfg, Mode::kFlexible);
+  const BelowBand w;
+  const VehicleModel& model = w.model;
+  const ReachableSets& fixed = w.fixed;
+  const ReachableSets& flexible = w.flexible;
+  const State x0 = w.x0;
   const CrudeCost poor(0.0, 0.0);
   const CrudeCost good(400.0, 0.0);
   for (double kappa : {0.0, 180.0}) {
@@ -248,12 +260,11 @@ TEST(FortifiedRolloutTest, NeverWorseThanItsBaseNorThanGreedy) {
 // With the greedy policy the better one, the base never takes over: the fortified greedy run is
 // the greedy run, input for input.
 TEST(FortifiedRolloutTest, AWorseBaseChangesNothing) {
-  ProblemConfig cfg;
-  cfg.initial_state = {0.0, 0.0, 0.58};
-  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 202));
-  const ReachableSets fixed = ReachableSets::Compute(model, Mode::kFixed, 2);
-  const ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
-  const State x0 = InitialState(cfg, Mode::kFlexible);
+  const BelowBand w;
+  const VehicleModel& model = w.model;
+  const ReachableSets& fixed = w.fixed;
+  const ReachableSets& flexible = w.flexible;
+  const State x0 = w.x0;
   const CrudeCost good(400.0, 100.0);  // prices SoC and steers the deviations to zero
   const RolloutResult base = RunController(model, fixed, Mode::kFixed, x0, CrudeCost(0.0, 0.0));
   ASSERT_TRUE(base.feasible) << base.reason;
