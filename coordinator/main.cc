@@ -80,6 +80,23 @@ int main(int argc, char** argv) {
     }
     o.engine = app::LoadBundledEngine(data_dir.empty() ? app::DefaultDataDir() : data_dir);
     o.mode = mode == "fixed" ? Mode::kFixed : Mode::kFlexible;
+    if (o.config.fuel_comp.in_objective && !o.config.fuel_comp.kappa_g_per_unit_soc) {
+      // kappa is part of this objective: fitted here, once, and sent with the job, so that
+      // workers and controllers solve the same problem (as `powerflex solve` does).
+      app::SolveInputs in;
+      in.config = o.config;
+      in.cycle = o.cycle;
+      in.engine = o.engine;
+      const app::ResolvedKappa k = app::ResolveKappa(in, [&](const app::ProgressEvent& e) {
+        reporter.Progress(e);
+      });
+      if (k.source != "fitted") {
+        throw std::invalid_argument(
+            "fuel_comp.in_objective = true: kappa could not be fitted on this window; set "
+            "fuel_comp.kappa_g_per_unit_soc");
+      }
+      o.config.fuel_comp.kappa_g_per_unit_soc = k.kappa_g_per_unit_soc;
+    }
     o.scheduler.task_size = task_size;
     o.scheduler.task_deadline = std::chrono::duration_cast<powerflex::service::Duration>(
         std::chrono::duration<double>(deadline_s));

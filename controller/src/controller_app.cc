@@ -94,11 +94,10 @@ class Session {
     in.mode = mode;
     in.method = app::Method::kAdp;
     in.threads = 1;
-    // The same decision rule as `powerflex solve`: kappa first when the rollout scores by
-    // Fuel_comp. The fixed-demand safeguard needs the fixed-demand job's models, which this
-    // controller does not subscribe to: it drives without it and says so.
-    const app::ResolvedKappa kappa = app::ResolveKappa(in);
-    const ClosedLoopOptions loop = ClosedLoopOptionsFrom(job_->config, kappa.kappa_g_per_unit_soc);
+    // The same decision rule as `powerflex solve`, but for the fixed-demand safeguard: it
+    // needs the fixed-demand job's models, which this controller does not subscribe to. It
+    // drives without it and says so.
+    const ClosedLoopOptions loop = ClosedLoopOptionsFrom(job_->config);
     const bool no_fortify = mode == Mode::kFlexible && job_->config.adp.fortify_with_fixed_demand;
     if (no_fortify) {
       log_->warn(
@@ -141,8 +140,7 @@ class Session {
     info["job_id"] = opt_.job_id;
     app::SolveOutput out;
     out.rollout = ro;
-    out.summary =
-        app::BuildSummary(in, model, *reach_, ro, active->MemoryBytes(), info, {}, &kappa);
+    out.summary = app::BuildSummary(in, model, *reach_, ro, active->MemoryBytes(), info);
     out.summary["wall_s"] = Since(t0);
     out.summary["dropped_messages"] = drops_.total();
     out.summary["dropped_by_topic"] = drops_.by_topic();

@@ -242,38 +242,17 @@ void RefineEngineSpeed(const VehicleModel& model, const ReachableSets& reach, Mo
 }
 
 bool ClosedLoopOptions::IsValid(std::string* error) const {
-  if (!(rollout_candidates >= 0 && rollout_candidates <= 4096)) {
-    if (error != nullptr) {
-      *error = "rollout_candidates = " + std::to_string(rollout_candidates) +
-               ": must be in [0, 4096]";
-    }
-    return false;
+  if (rollout_candidates >= 0 && rollout_candidates <= 4096) return true;
+  if (error != nullptr) {
+    *error = "rollout_candidates = " + std::to_string(rollout_candidates) +
+             ": must be in [0, 4096]";
   }
-  if (!(std::isfinite(score_kappa_g_per_unit_soc) && score_kappa_g_per_unit_soc >= 0.0)) {
-    if (error != nullptr) {
-      std::ostringstream os;
-      os << "score_kappa_g_per_unit_soc = " << score_kappa_g_per_unit_soc
-         << ": must be finite and >= 0";
-      *error = os.str();
-    }
-    return false;
-  }
-  return true;
+  return false;
 }
 
-ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config, std::optional<double> kappa) {
+ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config) {
   ClosedLoopOptions o;
   o.rollout_candidates = config.adp.rollout_candidates;
-  if (config.adp.rollout_fuel_comp) {
-    const std::optional<double> k =
-        config.fuel_comp.kappa_g_per_unit_soc ? config.fuel_comp.kappa_g_per_unit_soc : kappa;
-    if (!k) {
-      throw std::invalid_argument(
-          "adp.rollout_fuel_comp = true needs kappa: set fuel_comp.kappa_g_per_unit_soc, or "
-          "let `powerflex solve` fit it before the run");
-    }
-    o.score_kappa_g_per_unit_soc = *k;
-  }
   return o;
 }
 
@@ -289,14 +268,8 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// The end of a trajectory's score (ClosedLoopOptions::score_kappa_g_per_unit_soc).
-double TerminalScore(const State& x, const ProblemBounds& b, Mode mode, double kappa) {
-  const double psi = TerminalPenalty(x, b, mode);
-  return std::isfinite(psi) ? psi - kappa * x.soc : kInf;
-}
-
 // The rest of a trajectory from step k0: the input applied at each step k0 .. N-1, the fuel
-// it burns, and the terminal score.
+// it burns, and psi(X_N).
 struct Tail {
   int k0 = 0;
   std::vector<Input> u;
@@ -309,19 +282,18 @@ struct Tail {
     fuel.clear();
     terminal = kInf;
   }
-  // The score of the rest from step k >= k0 (fuel summed from k, as the run spends it).
-  double ScoreFrom(int k) const {
+  // J of the rest from step k >= k0 (fuel summed from k, as the run spends it).
+  double CostFrom(int k) const {
     double f = 0.0;
     for (std::size_t j = static_cast<std::size_t>(k - k0); j < fuel.size(); ++j) f += fuel[j];
     return f + terminal;
   }
 };
 
-// The greedy Algorithm 2 run from x at step k to N on the plant: its score (+inf when it fails
-// to reach the terminal set), with its inputs appended to `tail` when not null.
+// The greedy Algorithm 2 run from x at step k to N on the plant: its J (+inf when it fails to
+// reach the terminal set), with its inputs appended to `tail` when not null.
 double GreedyTail(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
-                  const State& x, const CostToGo& phi, double kappa, CandidateSet* scratch,
-                  Tail* tail) {
+                  const State& x, const CostToGo& phi, CandidateSet* scratch, Tail* tail) {
   const int n = model.steps();
   State s = x;
   double fuel = 0.0;
@@ -338,7 +310,7 @@ double GreedyTail(const VehicleModel& model, const ReachableSets& reach, Mode mo
     }
     s = r.next;
   }
-  const double end = TerminalScore(s, model.bounds(), mode, kappa);
+  const double end = TerminalPenalty(s, model.bounds(), mode);
   if (tail != nullptr) tail->terminal = end;
   return fuel + end;
 }
@@ -347,18 +319,17 @@ double GreedyTail(const VehicleModel& model, const ReachableSets& reach, Mode mo
 
 double GreedyCostToGo(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                       const State& x, const CostToGo& phi, CandidateSet* scratch) {
-  return GreedyTail(model, reach, mode, k, x, phi, 0.0, scratch, nullptr);
+  return GreedyTail(model, reach, mode, k, x, phi, scratch, nullptr);
 }
 
 namespace {
 
 // The rollout decision of ClosedLoopOptions at step k from x: the greedy argmin `greedy` and
-// the other best candidates by fuel + phi, each scored by its fuel plus the score of the
-// greedy run from its next state. Fills `best` with the winner's trajectory from k; returns
-// its score.
+// the other best candidates by fuel + phi, each scored by its fuel plus the J of the greedy
+// run from its next state. Fills `best` with the winner's trajectory from k; returns its J.
 double RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                      const State& x, const CostToGo& phi, const Decision& greedy, int candidates,
-                     double kappa, CandidateSet* scratch, Tail* best) {
+                     CandidateSet* scratch, Tail* best) {
   CandidateSet& all = *scratch;
   internal::DecideReference(model, reach, mode, k, x, &phi, &all);  // every value in double
   const int n = all.size();
@@ -392,7 +363,7 @@ double RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode
     trial.Reset(k);
     trial.u.push_back(u);
     trial.fuel.push_back(fuel);
-    return fuel + GreedyTail(model, reach, mode, k + 1, next, phi, kappa, &all, &trial);
+    return fuel + GreedyTail(model, reach, mode, k + 1, next, phi, &all, &trial);
   };
   double best_score = score(greedy.u, greedy.fuel_g, greedy.next);
   std::swap(*best, trial);
@@ -410,8 +381,7 @@ double RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode
 // The base trajectory of ClosedLoopOptions::base_inputs replayed on the plant from x0: false,
 // with the reason in `report`, when it leaves R(k) or misses the terminal set.
 bool ReplayBase(const VehicleModel& model, const ReachableSets& reach, Mode mode, const State& x0,
-                const std::vector<Input>& inputs, double kappa, Tail* tail,
-                FortifyReport* report) {
+                const std::vector<Input>& inputs, Tail* tail, FortifyReport* report) {
   const int n = model.steps();
   report->base_given = true;
   std::ostringstream why;
@@ -436,13 +406,13 @@ bool ReplayBase(const VehicleModel& model, const ReachableSets& reach, Mode mode
     tail->fuel.push_back(r.fuel_g);
     s = r.next;
   }
-  tail->terminal = TerminalScore(s, model.bounds(), mode, kappa);
+  tail->terminal = TerminalPenalty(s, model.bounds(), mode);
   if (!std::isfinite(tail->terminal)) {
     report->base_reason = "base trajectory ends outside the terminal set";
     return false;
   }
   report->base_feasible = true;
-  report->base_score = tail->ScoreFrom(0);
+  report->base_cost_g = tail->CostFrom(0);
   return true;
 }
 
@@ -475,15 +445,14 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
     return r;
   }
   // The fortified rollout's tentative best trajectory (ClosedLoopOptions::base_inputs): the
-  // base run at first; the rest of it from step k scores best.ScoreFrom(k).
-  const double kappa = options.score_kappa_g_per_unit_soc;
+  // base run at first; the rest of it from step k costs best.CostFrom(k).
   const bool fortified = options.rollout_candidates > 0 || !options.base_inputs.empty();
   Tail best;
   Tail own;
   bool have_best = false;
   const CostToGo* best_is_greedy_of = nullptr;  // best's rest is the greedy run under it
   if (!options.base_inputs.empty()) {
-    have_best = ReplayBase(model, reach, mode, x0, options.base_inputs, kappa, &best, &r.fortify);
+    have_best = ReplayBase(model, reach, mode, x0, options.base_inputs, &best, &r.fortify);
   }
   bool on_base = have_best;
   for (int k = 0; k < n; ++k) {
@@ -518,17 +487,17 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
       double own_score = kInf;
       if (d.found && options.rollout_candidates > 0) {
         own_score = RolloutChoice(model, reach, mode, k, x, *phi, d, options.rollout_candidates,
-                                  kappa, &scratch, &own);
+                                  &scratch, &own);
         have_own = true;
       } else if (d.found && !(have_best && best_is_greedy_of == phi)) {
         own.Reset(k);
         own.u.push_back(d.u);
         own.fuel.push_back(d.fuel_g);
-        own_score = d.fuel_g + GreedyTail(model, reach, mode, k + 1, d.next, *phi, kappa,
-                                          &scratch, &own);
+        own_score =
+            d.fuel_g + GreedyTail(model, reach, mode, k + 1, d.next, *phi, &scratch, &own);
         have_own = true;
       }
-      const double best_score = have_best ? best.ScoreFrom(k) : kInf;
+      const double best_score = have_best ? best.CostFrom(k) : kInf;
       if (have_own && (!have_best || own_score < best_score)) {
         std::swap(best, own);
         have_best = std::isfinite(own_score);

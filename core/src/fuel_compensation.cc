@@ -55,6 +55,7 @@ KappaFit FitKappa(const ProblemConfig& config, const EngineMapData& engine,
   std::vector<double> ys;
   for (double target : soc_targets) {
     ProblemConfig c = config;
+    c.fuel_comp.in_objective = false;  // kappa is fitted on the paper's objective
     c.bounds.terminal_soc = Interval{target - half_width, target + half_width};
     c.bounds.zero_cost_soc = c.bounds.terminal_soc;
     std::string error;

@@ -20,10 +20,17 @@ double PenaltyComponent(double x, const Interval& terminal, const Interval& zero
 double TerminalPenalty(const State& x, const ProblemBounds& b, Mode mode) {
   const double gamma = b.penalty_ceiling_g;
   const double c3 = PenaltyComponent(x.soc, b.terminal_soc, b.zero_cost_soc, gamma);
-  if (mode == Mode::kFixed) return c3;
-  const double c1 = PenaltyComponent(x.dx_m, b.terminal_dx_m, b.zero_cost_dx_m, gamma);
-  const double c2 = PenaltyComponent(x.dv_mps, b.terminal_dv_mps, b.zero_cost_dv_mps, gamma);
-  return std::max({c1, c2, c3});
+  double psi = c3;
+  if (mode == Mode::kFlexible) {
+    const double c1 = PenaltyComponent(x.dx_m, b.terminal_dx_m, b.zero_cost_dx_m, gamma);
+    const double c2 = PenaltyComponent(x.dv_mps, b.terminal_dv_mps, b.zero_cost_dv_mps, gamma);
+    psi = std::max({c1, c2, c3});
+  }
+  // The final charge at kappa (fuel_comp.in_objective): >= 0 inside the terminal set.
+  if (b.final_soc_value_g_per_unit_soc != 0.0 && psi < std::numeric_limits<double>::infinity()) {
+    psi += b.final_soc_value_g_per_unit_soc * (b.terminal_soc.hi - x.soc);
+  }
+  return psi;
 }
 
 }  // namespace powerflex

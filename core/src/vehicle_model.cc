@@ -59,6 +59,14 @@ VehicleModel::VehicleModel(const ProblemConfig& config, const EngineMapData& eng
                                 std::to_string(config.time_step_s) +
                                 " s (resample the cycle explicitly)");
   }
+  if (config_.fuel_comp.in_objective) {
+    if (!config_.fuel_comp.kappa_g_per_unit_soc) {
+      throw std::invalid_argument(
+          "fuel_comp.in_objective = true needs kappa: set fuel_comp.kappa_g_per_unit_soc "
+          "(`powerflex solve`, the suite and the coordinator fit it first when it is unset)");
+    }
+    config_.bounds.final_soc_value_g_per_unit_soc = *config_.fuel_comp.kappa_g_per_unit_soc;
+  }
   engine_ = std::make_shared<const EngineMap>(engine_data, config.engine);
   plan_ = MakePlan(cycle, config.vehicle);
   const ProblemBounds& b = config.bounds;

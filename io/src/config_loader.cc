@@ -87,10 +87,10 @@ void VisitFields(Config& c, Visitor& visit) {
   visit("adp", "target_log_scale_g", a.target_log_scale_g);
   visit("adp", "seed", a.seed);
   visit("adp", "rollout_candidates", a.rollout_candidates);
-  visit("adp", "rollout_fuel_comp", a.rollout_fuel_comp);
   visit("adp", "fortify_with_fixed_demand", a.fortify_with_fixed_demand);
 
   visit("fuel_comp", "kappa_g_per_unit_soc", c.fuel_comp.kappa_g_per_unit_soc);
+  visit("fuel_comp", "in_objective", c.fuel_comp.in_objective);
 }
 
 std::string FullKey(const std::string& section, const std::string& key) {

@@ -1,6 +1,7 @@
-// `powerflex solve` with the safeguards of configs/powerflex.toml (adp.rollout_fuel_comp,
+// `powerflex solve` with the settings of configs/powerflex.toml (fuel_comp.in_objective,
 // adp.fortify_with_fixed_demand): the flexible-demand solve's base is the fixed-demand solve of
-// the same config and seed, bit for bit, and the flexible run never scores worse than it.
+// the same config and seed, bit for bit, and the flexible run is never worse than it in J; kappa
+// is fitted first when the config has none.
 
 #include <gtest/gtest.h>
 
@@ -24,16 +25,17 @@ app::SolveOutput SolveAdp(const ProblemConfig& config, Mode mode) {
   return app::Solve(in);
 }
 
-// Fuel_comp + psi, the score the runs are compared by.
-double Score(const nlohmann::json& s) {
-  return s.at("fuel_comp_g").get<double>() + s.at("terminal_penalty_g").get<double>();
+// J = fuel + psi; with in_objective psi holds kappa (0.67 - SoC_N), so J = Fuel_comp + the
+// paper's psi + a constant.
+double J(const nlohmann::json& s) {
+  return s.at("fuel_g").get<double>() + s.at("terminal_penalty_g").get<double>();
 }
 
 TEST(SolveFortifyTest, FlexibleNeverScoresWorseThanTheFixedSolve) {
   ProblemConfig cfg =
       io::LoadConfigToml(std::string(POWERFLEX_SOURCE_DIR) + "/configs/test_small.toml");
   cfg.adp.rollout_candidates = 4;
-  cfg.adp.rollout_fuel_comp = true;
+  cfg.fuel_comp.in_objective = true;
   cfg.adp.fortify_with_fixed_demand = true;
   cfg.fuel_comp.kappa_g_per_unit_soc = 250.0;  // no fit: the test is about the controller
   for (std::uint64_t seed : {1u, 2u}) {
@@ -50,8 +52,32 @@ TEST(SolveFortifyTest, FlexibleNeverScoresWorseThanTheFixedSolve) {
     EXPECT_EQ(f.at("base_terminal_soc").get<double>(),
               fixed.summary.at("terminal_soc").get<double>());
     EXPECT_TRUE(f.at("base_feasible").get<bool>()) << f.dump();
-    EXPECT_LE(Score(flexible.summary), Score(fixed.summary) + 1e-9) << "seed " << seed;
+    EXPECT_LE(J(flexible.summary), J(fixed.summary) + 1e-9) << "seed " << seed;
+    // psi holds the final SoC's value: kappa (0.67 - SoC_N) when in the zero-cost band.
+    const double soc = fixed.summary.at("terminal_soc").get<double>();
+    if (soc >= 0.59 && soc <= 0.63) {
+      EXPECT_NEAR(fixed.summary.at("terminal_penalty_g").get<double>(), 250.0 * (0.67 - soc),
+                  1e-9);
+    }
   }
+}
+
+// Without a kappa in the config, the solve fits it first and solves with it: the same run as
+// with that kappa written into the config.
+TEST(SolveFortifyTest, InObjectiveFitsKappaFirst) {
+  ProblemConfig cfg =
+      io::LoadConfigToml(std::string(POWERFLEX_SOURCE_DIR) + "/configs/test_small.toml");
+  cfg.fuel_comp.in_objective = true;
+  const app::SolveOutput fitted = SolveAdp(cfg, Mode::kFixed);
+  EXPECT_EQ(fitted.summary.at("kappa_source"), "fitted");
+  const double kappa = fitted.summary.at("kappa_g_per_unit_soc").get<double>();
+  EXPECT_GT(kappa, 100.0);
+  cfg.fuel_comp.kappa_g_per_unit_soc = kappa;
+  const app::SolveOutput given = SolveAdp(cfg, Mode::kFixed);
+  EXPECT_EQ(given.summary.at("kappa_source"), "config");
+  EXPECT_EQ(given.summary.at("model_digest"), fitted.summary.at("model_digest"));
+  EXPECT_EQ(given.summary.at("config_digest"), fitted.summary.at("config_digest"));
+  EXPECT_EQ(given.summary.at("fuel_g").get<double>(), fitted.summary.at("fuel_g").get<double>());
 }
 
 }  // namespace

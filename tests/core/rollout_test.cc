@@ -1,7 +1,7 @@
 // Algorithm 2 by rollout (ClosedLoopOptions::rollout_candidates): the cost improvement
 // property against the greedy run and the first decision against an independent brute force
 // over the input grid; the fortified rollout (ClosedLoopOptions::base_inputs) against its base
-// trajectory, the fixed-demand run as a run of the flexible problem, and the Fuel_comp score.
+// trajectory, and the fixed-demand run as a run of the flexible problem.
 
 #include <gtest/gtest.h>
 
@@ -157,12 +157,6 @@ TEST(RolloutTest, InvalidCandidateCountIsRejected) {
   EXPECT_NE(error.find("adp.rollout_candidates"), std::string::npos) << error;
 }
 
-// The score of a finished run as ClosedLoopOptions defines it, computed from its rows:
-// fuel + psi(X_N) - kappa * SoC_N.
-double Score(const RolloutResult& r, double kappa) {
-  return r.feasible ? r.fuel_g + r.terminal_penalty_g - kappa * r.terminal.soc : kInf;
-}
-
 // The fixed-demand run is a run of the flexible problem: its inputs (dT_d = 0) replayed on the
 // flexible plant from the same x0 give the same states, the same fuel and the same psi, step
 // by step, inside the flexible R(k).
@@ -195,56 +189,58 @@ TEST(FortifiedRolloutTest, FixedDemandRunIsAFlexibleRun) {
                                         InitialState(cfg, Mode::kFlexible), phi, o);
   EXPECT_TRUE(f.fortify.base_given);
   ASSERT_TRUE(f.fortify.base_feasible) << f.fortify.base_reason;
-  EXPECT_NEAR(f.fortify.base_score, J(run), 1e-9);
+  EXPECT_NEAR(f.fortify.base_cost_g, J(run), 1e-9);
 }
 
-// UDDS 190-202 s from SoC 0.58, below the zero-cost band, with both modes' reachable sets.
+// UDDS 190-202 s from SoC 0.58, below the zero-cost band, with both modes' reachable sets;
+// kappa > 0: fuel_comp.in_objective with that kappa.
 struct BelowBand {
-  ProblemConfig cfg = [] {
+  explicit BelowBand(double kappa = 0.0) : cfg(Config(kappa)) {}
+  static ProblemConfig Config(double kappa) {
     ProblemConfig c;
     c.initial_state = {0.0, 0.0, 0.58};
+    if (kappa > 0.0) {
+      c.fuel_comp.kappa_g_per_unit_soc = kappa;
+      c.fuel_comp.in_objective = true;
+    }
     return c;
-  }();
+  }
+  ProblemConfig cfg;
   VehicleModel model{cfg, PriusEngine(), UddsWindow(190, 202)};
   ReachableSets fixed = ReachableSets::Compute(model, Mode::kFixed, 2);
   ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
   State x0 = InitialState(cfg, Mode::kFlexible);
 };
 
-// The fortified run never scores worse than its base trajectory nor than the greedy run (both
-// modes of the decision: greedy, L = 0, and rollout, L = 8), with J and with a Fuel_comp score.
-// The base is a better controller's run (a phi that prices SoC) and the greedy policy a poor
-// one (least fuel now), so the safeguard must act: it keeps the base on some steps and ends
-// strictly below the greedy run.
+// The fortified run is never worse than its base trajectory nor than the greedy run in J (both
+// decisions: greedy, L = 0, and rollout, L = 8), with the paper's psi and with the final SoC
+// valued at kappa (fuel_comp.in_objective). The base is a better controller's run (a phi that
+// prices SoC) and the greedy policy a poor one (least fuel now), so the safeguard must act: it
+// keeps the base on some steps and ends strictly below the greedy run.
 TEST(FortifiedRolloutTest, NeverWorseThanItsBaseNorThanGreedy) {
-  const BelowBand w;
-  const VehicleModel& model = w.model;
-  const ReachableSets& fixed = w.fixed;
-  const ReachableSets& flexible = w.flexible;
-  const State x0 = w.x0;
-  const CrudeCost poor(0.0, 0.0);
-  const CrudeCost good(400.0, 0.0);
   for (double kappa : {0.0, 180.0}) {
-    ClosedLoopOptions base_loop;
-    base_loop.score_kappa_g_per_unit_soc = kappa;
-    const RolloutResult base = RunController(model, fixed, Mode::kFixed, x0, good, base_loop);
+    const BelowBand w(kappa);
+    const VehicleModel& model = w.model;
+    const State x0 = w.x0;
+    const CrudeCost poor(0.0, 0.0);
+    const CrudeCost good(400.0, 0.0);
+    const RolloutResult base = RunController(model, w.fixed, Mode::kFixed, x0, good);
     ASSERT_TRUE(base.feasible) << base.reason;
-    const RolloutResult greedy = RunController(model, flexible, Mode::kFlexible, x0, poor);
+    const RolloutResult greedy = RunController(model, w.flexible, Mode::kFlexible, x0, poor);
     ASSERT_TRUE(greedy.feasible) << greedy.reason;
-    ASSERT_LT(Score(base, kappa), Score(greedy, kappa) - 1.0) << "the base must be the better";
+    ASSERT_LT(J(base), J(greedy) - 1.0) << "the base must be the better";
     for (int candidates : {0, 8}) {
       ClosedLoopOptions o;
       o.rollout_candidates = candidates;
-      o.score_kappa_g_per_unit_soc = kappa;
       o.base_inputs = AppliedInputs(base, model.steps());
-      const RolloutResult f = RunController(model, flexible, Mode::kFlexible, x0, poor, o);
+      const RolloutResult f = RunController(model, w.flexible, Mode::kFlexible, x0, poor, o);
       const std::string what =
           "kappa " + std::to_string(kappa) + ", L = " + std::to_string(candidates);
       ASSERT_TRUE(f.feasible) << what << ": " << f.reason;
       ASSERT_TRUE(f.fortify.base_feasible) << f.fortify.base_reason;
-      EXPECT_NEAR(f.fortify.base_score, Score(base, kappa), 1e-9) << what;
-      EXPECT_LE(Score(f, kappa), Score(base, kappa) + 1e-9) << what;
-      EXPECT_LT(Score(f, kappa), Score(greedy, kappa) - 1.0) << what;
+      EXPECT_NEAR(f.fortify.base_cost_g, J(base), 1e-9) << what;
+      EXPECT_LE(J(f), J(base) + 1e-9) << what;
+      EXPECT_LT(J(f), J(greedy) - 1.0) << what;
       EXPECT_GT(f.fortify.steps_on_base, 0) << what;
       EXPECT_LE(f.fortify.steps_on_base, f.fortify.steps_kept) << what;
       // The rows are the plant's: each input applied burns the fuel the run reports.
@@ -309,23 +305,6 @@ TEST(FortifiedRolloutTest, AnInfeasibleBaseIsReportedAndIgnored) {
   EXPECT_NE(b.fortify.base_reason.find("base input "), std::string::npos) << b.fortify.base_reason;
   EXPECT_EQ(b.fuel_g, greedy.fuel_g);
   EXPECT_EQ(b.terminal.soc, greedy.terminal.soc);
-}
-
-// adp.rollout_fuel_comp takes kappa from the config, else from the caller, else refuses.
-TEST(FortifiedRolloutTest, FuelCompScoreNeedsKappa) {
-  ProblemConfig cfg;
-  EXPECT_EQ(ClosedLoopOptionsFrom(cfg, 99.0).score_kappa_g_per_unit_soc, 0.0);  // not asked
-  cfg.adp.rollout_fuel_comp = true;
-  EXPECT_EQ(ClosedLoopOptionsFrom(cfg, 99.0).score_kappa_g_per_unit_soc, 99.0);
-  cfg.fuel_comp.kappa_g_per_unit_soc = 123.0;
-  EXPECT_EQ(ClosedLoopOptionsFrom(cfg, 99.0).score_kappa_g_per_unit_soc, 123.0);
-  cfg.fuel_comp.kappa_g_per_unit_soc.reset();
-  EXPECT_THROW(ClosedLoopOptionsFrom(cfg), std::invalid_argument);
-  ClosedLoopOptions o;
-  o.score_kappa_g_per_unit_soc = -1.0;
-  std::string error;
-  EXPECT_FALSE(o.IsValid(&error));
-  EXPECT_EQ(error, "score_kappa_g_per_unit_soc = -1: must be finite and >= 0");
 }
 
 }  // namespace

@@ -1,10 +1,15 @@
-// psi of Eqs. (34)-(35) on every branch, with the paper's Table A.I values.
+// psi of Eqs. (34)-(35) on every branch, with the paper's Table A.I values; the final-SoC
+// value of fuel_comp.in_objective by hand, as VehicleModel sets it, and kappa's fit without it.
 
 #include "powerflex/core/terminal_penalty.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
+
+#include "powerflex/core/fuel_compensation.h"
+#include "test_util.h"
 
 namespace powerflex {
 namespace {
@@ -39,6 +44,58 @@ TEST(TerminalPenaltyTest, MaxOfComponents) {
   // Fixed demand counts only SoC.
   EXPECT_EQ(TerminalPenalty(State{2.1, 0.0, 0.6}, b, Mode::kFixed), 0.0);
   EXPECT_NEAR(TerminalPenalty(State{0, 0, 0.56}, b, Mode::kFixed), 50.0, 1e-9);
+}
+
+// psi + kappa (terminal_soc.hi - SoC), by hand with kappa = 200 and terminal_soc.hi = 0.67.
+TEST(TerminalPenaltyTest, FinalSocValue) {
+  ProblemBounds b;
+  b.final_soc_value_g_per_unit_soc = 200.0;
+  // In the zero-cost band: 200 * (0.67 - 0.60) = 14.
+  EXPECT_NEAR(TerminalPenalty(State{0, 0, 0.60}, b, Mode::kFixed), 14.0, 1e-9);
+  // Below it: 100 (0.59 - 0.56) / 0.06 = 50, plus 200 * 0.11 = 22.
+  EXPECT_NEAR(TerminalPenalty(State{0, 0, 0.56}, b, Mode::kFixed), 72.0, 1e-9);
+  // Flexible: max(50 (dx = 1.25), 0, 0) + 200 * (0.67 - 0.62) = 60.
+  EXPECT_NEAR(TerminalPenalty(State{1.25, 0.0, 0.62}, b, Mode::kFlexible), 60.0, 1e-9);
+  // At the top of the terminal set the value is 0: psi >= 0 throughout, as V* >= 0 needs.
+  EXPECT_NEAR(TerminalPenalty(State{0, 0, 0.67}, b, Mode::kFixed), 100.0, 1e-9);
+  EXPECT_TRUE(std::isinf(TerminalPenalty(State{0, 0, 0.52}, b, Mode::kFixed)));
+  EXPECT_TRUE(std::isinf(TerminalPenalty(State{2.1, 0, 0.60}, b, Mode::kFlexible)));
+}
+
+TEST(TerminalPenaltyTest, InObjectiveTakesKappaFromTheConfig) {
+  ProblemConfig c;
+  const DriveCycle cycle = test::UddsWindow(190, 200);
+  EXPECT_EQ(VehicleModel(c, test::PriusEngine(), cycle).bounds().final_soc_value_g_per_unit_soc,
+            0.0);
+  c.fuel_comp.kappa_g_per_unit_soc = 250.0;  // kappa alone changes nothing
+  EXPECT_EQ(VehicleModel(c, test::PriusEngine(), cycle).bounds().final_soc_value_g_per_unit_soc,
+            0.0);
+  c.fuel_comp.in_objective = true;
+  EXPECT_EQ(VehicleModel(c, test::PriusEngine(), cycle).bounds().final_soc_value_g_per_unit_soc,
+            250.0);
+  c.fuel_comp.kappa_g_per_unit_soc.reset();
+  try {
+    const VehicleModel m(c, test::PriusEngine(), cycle);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("fuel_comp.in_objective = true needs kappa"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+// kappa is fitted on the paper's objective: in_objective (and the kappa it would use) does not
+// change the fit.
+TEST(TerminalPenaltyTest, KappaFitIgnoresInObjective) {
+  ProblemConfig c;
+  const DriveCycle cycle = test::UddsWindow(190, 210);
+  const KappaFit plain = FitKappa(c, test::PriusEngine(), cycle, DefaultKappaTargets(c), 0.002, 2);
+  c.fuel_comp.kappa_g_per_unit_soc = 1000.0;
+  c.fuel_comp.in_objective = true;
+  const KappaFit with = FitKappa(c, test::PriusEngine(), cycle, DefaultKappaTargets(c), 0.002, 2);
+  ASSERT_TRUE(plain.ok);
+  EXPECT_EQ(with.kappa_g_per_unit_soc, plain.kappa_g_per_unit_soc);
+  EXPECT_EQ(with.fuel_g, plain.fuel_g);
 }
 
 }  // namespace

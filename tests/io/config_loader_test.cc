@@ -200,7 +200,7 @@ TEST(ConfigLoaderTest, PaperTomlEqualsDefaults) {
 TEST(ConfigLoaderTest, PowerflexTomlIsPaperWithTheSafeguards) {
   ProblemConfig expected;
   expected.adp.rollout_candidates = 8;
-  expected.adp.rollout_fuel_comp = true;
+  expected.fuel_comp.in_objective = true;
   expected.adp.fortify_with_fixed_demand = true;
   ExpectSameConfig(LoadConfigToml(ConfigPath("powerflex.toml")), expected);
 }
@@ -271,10 +271,10 @@ ProblemConfig Unusual() {
   c.adp.warm_start = false;
   c.adp.holdout_fraction = 0.25;
   c.adp.refine_w_e = true;
-  c.adp.rollout_fuel_comp = true;
   c.adp.fortify_with_fixed_demand = true;
   c.adp.seed = 0xFEDCBA9876543210ULL;  // above 2^63 - 1: written as a string
   c.fuel_comp.kappa_g_per_unit_soc = 312.34567890123;
+  c.fuel_comp.in_objective = true;
   return c;
 }
 
@@ -315,10 +315,12 @@ TEST(ConfigLoaderTest, JsonLayout) {
   EXPECT_EQ(j.at("dp").at("soc_step"), 0.0005);
   EXPECT_EQ(j.at("adp").at("hidden_layers"), nlohmann::json::array({8, 8}));
   EXPECT_EQ(j.at("adp").at("seed"), 1u);
-  EXPECT_EQ(j.at("adp").size(), 15u);
+  EXPECT_EQ(j.at("adp").size(), 14u);
   EXPECT_EQ(j.at("adp").at("stall_rmse_tol_g"), 0.0);
   EXPECT_EQ(j.at("adp").at("stall_window"), 10);
   EXPECT_TRUE(j.at("fuel_comp").at("kappa_g_per_unit_soc").is_null());
+  EXPECT_EQ(j.at("fuel_comp").at("in_objective"), false);
+  EXPECT_EQ(j.at("fuel_comp").size(), 2u);
   EXPECT_EQ(j.size(), 10u);  // 2 top-level keys + 8 sections
   ProblemConfig k;
   k.fuel_comp.kappa_g_per_unit_soc = 250.0;

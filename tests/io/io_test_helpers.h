@@ -104,9 +104,9 @@ inline void ExpectSameConfig(const ProblemConfig& a, const ProblemConfig& b) {
   PF_EXPECT_FIELD(adp.target_log_scale_g);
   PF_EXPECT_FIELD(adp.seed);
   PF_EXPECT_FIELD(adp.rollout_candidates);
-  PF_EXPECT_FIELD(adp.rollout_fuel_comp);
   PF_EXPECT_FIELD(adp.fortify_with_fixed_demand);
   PF_EXPECT_FIELD(fuel_comp.kappa_g_per_unit_soc);
+  PF_EXPECT_FIELD(fuel_comp.in_objective);
 #undef PF_EXPECT_FIELD
 #undef PF_EXPECT_INTERVAL
 }

@@ -110,8 +110,23 @@ EngineMapData LoadBundledEngine(const std::string& data_dir) {
                                data_dir + "/fc_prius_jpn_max_torque.csv");
 }
 
-SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
+SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
   const auto t0 = Clock::now();
+  // fuel_comp.in_objective puts kappa into psi: resolve it before anything is solved, and
+  // solve the problem with it written into the config (so its digest names it).
+  std::optional<ResolvedKappa> kappa;
+  std::optional<SolveInputs> with_kappa;
+  if (given.config.fuel_comp.in_objective && !given.config.fuel_comp.kappa_g_per_unit_soc) {
+    kappa = ResolveKappa(given, progress);
+    if (kappa->source != "given" && kappa->source != "fitted") {
+      throw std::runtime_error(
+          "fuel_comp.in_objective = true: kappa could not be fitted on this window; set "
+          "fuel_comp.kappa_g_per_unit_soc");
+    }
+    with_kappa = given;
+    with_kappa->config.fuel_comp.kappa_g_per_unit_soc = kappa->kappa_g_per_unit_soc;
+  }
+  const SolveInputs& in = with_kappa ? *with_kappa : given;
   if (in.method == Method::kEcms) {
     if (in.mode != Mode::kFixed) {
       throw std::invalid_argument(
@@ -138,7 +153,6 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
   for (int k = 0; k <= n; ++k) out.reach_reports.push_back(reach.Report(k));
   std::size_t value_memory = 0;
   nlohmann::json method_info;
-  std::optional<ResolvedKappa> kappa;  // resolved before the run when the run needs it
   if (in.method == Method::kDp) {
     DpSolveReport dp_report;
     StepProgress dp_progress(progress, "dp", n);
@@ -193,18 +207,7 @@ SolveOutput Solve(const SolveInputs& in, const ProgressSink& progress) {
              << " g (held out " << r.fit.holdout_rmse << " g)";
           progress(ProgressEvent{"adp", total - r.step, total, os.str()});
         });
-    ClosedLoopOptions loop;
-    if (in.config.adp.rollout_fuel_comp) {
-      kappa = ResolveKappa(in, progress);  // before the run: the rollout's score needs it
-      if (kappa->source == "unavailable (fit failed)") {
-        throw std::runtime_error(
-            "adp.rollout_fuel_comp = true: kappa could not be fitted on this window (set "
-            "fuel_comp.kappa_g_per_unit_soc)");
-      }
-      loop = ClosedLoopOptionsFrom(in.config, kappa->kappa_g_per_unit_soc);
-    } else {
-      loop = ClosedLoopOptionsFrom(in.config);
-    }
+    ClosedLoopOptions loop = ClosedLoopOptionsFrom(in.config);
     if (in.mode == Mode::kFlexible && in.config.adp.fortify_with_fixed_demand) {
       method_info["fortify"] = FixedDemandBase(in, model, progress, loop, &loop.base_inputs);
     }

@@ -60,6 +60,11 @@ struct ProblemBounds {
   Interval zero_cost_dv_mps{-0.5, 0.5};
   Interval zero_cost_soc{0.59, 0.63};
   double penalty_ceiling_g = 100.0;      ///< gamma of Eq. (35), (0, inf)
+  /// The value of charge left at the end, g per unit SoC, >= 0: psi (Eq. (34)) gains
+  /// final_soc_value * (terminal_soc.hi - SoC_N), so that J = fuel + psi is Fuel_comp
+  /// (Eq. (37)) plus the paper's psi plus a constant. Not a config key: VehicleModel sets it
+  /// to kappa when fuel_comp.in_objective is set, else 0 (the paper's psi).
+  double final_soc_value_g_per_unit_soc = 0.0;
 
   /// Project choice: the actual speed v + dv may not become negative (a car does not
   /// reverse at a red light to save fuel). It narrows the dv box to [-v(k), ...] at step k.
@@ -137,11 +142,6 @@ struct AdpOptions {
   /// Algorithm 2 by rollout over this many best candidates (ClosedLoopOptions in
   /// controller.h); 0 = the paper's greedy decision. [0, 4096].
   int rollout_candidates = 0;
-  /// The rollout (and the safeguard below) compares simulated trajectories by
-  /// Fuel_comp + psi (Eq. (37); ClosedLoopOptions::score_kappa_g_per_unit_soc) instead of
-  /// J = fuel + psi: charge left in the zero-cost band is then worth kappa, as in the results.
-  /// Needs fuel_comp.kappa_g_per_unit_soc, or a solve that fits kappa first.
-  bool rollout_fuel_comp = false;
   /// Flexible demand only: `powerflex solve` also trains the fixed-demand models (same seed
   /// and config) and runs their controller first; its run (dT_d = 0, a feasible run of the
   /// flexible problem) is the base trajectory of the fortified rollout
@@ -154,6 +154,11 @@ struct AdpOptions {
 struct FuelCompOptions {
   /// kappa in g per unit SoC (0.01 SoC = 1 %). Unset: fitted (see FitKappa).
   std::optional<double> kappa_g_per_unit_soc;
+  /// The objective is Fuel_comp, not fuel: psi values the final SoC at kappa
+  /// (ProblemBounds::final_soc_value_g_per_unit_soc), in DP, ADP and the controller alike.
+  /// Needs kappa: the config's, or fitted first by `powerflex solve`, the suite and the
+  /// coordinator. false: the paper's objective, fuel + psi with a zero-cost SoC band.
+  bool in_objective = false;
   bool IsValid(std::string* error) const;
 };
 

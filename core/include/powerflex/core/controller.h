@@ -5,7 +5,6 @@
 
 #include <Eigen/Dense>
 #include <functional>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -91,7 +90,7 @@ struct FortifyReport {
   bool base_given = false;      ///< ClosedLoopOptions::base_inputs was not empty
   bool base_feasible = false;   ///< its replay from x0 reached the terminal set inside R(k)
   std::string base_reason;      ///< why not, when given and infeasible
-  double base_score = 0.0;      ///< its trajectory score (ClosedLoopOptions), when feasible
+  double base_cost_g = 0.0;      ///< its J = fuel + psi(X_N), when feasible
   /// Steps whose applied input was the tentative best trajectory's where the step's own
   /// choice (greedy or rollout) scored worse; 0 when the safeguard never acted.
   int steps_kept = 0;
@@ -113,37 +112,30 @@ struct ClosedLoopOptions {
   /// 0: the paper's greedy decision (the argmin of Decide). L > 0: rollout, i.e. one step of
   /// policy improvement on the greedy policy (Bertsekas): at each step the L best candidates
   /// by dt*fuel + phi_{k+1}(X') (the greedy argmin among them) are each continued by the
-  /// greedy policy to N on the plant model, and the one whose simulated trajectory score
-  /// (below) is lowest is applied (on ties the greedy choice, then the better ranked by
-  /// fuel + phi). Since the greedy continuation of the greedy choice is the greedy run
-  /// itself, the score never exceeds the greedy run's (the cost improvement property; tested).
+  /// greedy policy to N on the plant model, and the one whose simulated cost
+  /// J = fuel + psi(X_N) is lowest is applied (on ties the greedy choice, then the better
+  /// ranked by fuel + phi). Since the greedy continuation of the greedy choice is the greedy
+  /// run itself, J never exceeds the greedy run's J (the cost improvement property; tested).
+  /// With fuel_comp.in_objective, psi values the final SoC at kappa and J is Fuel_comp + psi
+  /// (up to a constant): the measure the results are judged by.
   /// [0, 4096].
   int rollout_candidates = 0;
-  /// The score of a simulated trajectory from step k: its fuel + psi(X_N) - kappa * SoC_N,
-  /// i.e. J = fuel + psi when kappa = 0 (the default), and Fuel_comp + psi (Eq. (37), up to
-  /// the constant kappa * SoC_k) with the window's kappa: the measure the results are judged
-  /// by, in which charge left in the battery is worth kappa g per unit SoC. >= 0, finite.
-  double score_kappa_g_per_unit_soc = 0.0;
   /// Fortified rollout (Bertsekas, "Rollout, Policy Iteration, and Distributed Reinforcement
   /// Learning", 2020, sec. 2.3.3) with a second base policy: empty, or the inputs u_0 ..
   /// u_{N-1} of a complete run from x0 of another controller (e.g. the fixed-demand one, whose
   /// run is a feasible run of the flexible problem with dT_d = 0). The controller keeps a
   /// tentative best trajectory, at first this one replayed on the plant; at each step it
   /// applies its own choice (greedy, or rollout) only when that choice's simulated trajectory
-  /// scores strictly lower than the tentative trajectory's rest, which it then becomes, and
-  /// otherwise the tentative trajectory's input. The score is then never above the base run's,
-  /// nor above the greedy run's (tested). An infeasible base (it leaves R(k) or misses the
+  /// has a strictly lower J than the tentative trajectory's rest, which it then becomes, and
+  /// otherwise the tentative trajectory's input. J is then never above the base run's, nor
+  /// above the greedy run's (tested). An infeasible base (it leaves R(k) or misses the
   /// terminal set) is reported in RolloutResult::fortify and ignored.
   std::vector<Input> base_inputs;
   bool IsValid(std::string* error) const;
 };
 
-/// ClosedLoopOptions of a config: adp.rollout_candidates, and, when adp.rollout_fuel_comp is
-/// set, the score's kappa: fuel_comp.kappa_g_per_unit_soc, else `kappa` (e.g. fitted by the
-/// caller); base_inputs empty. Throws std::invalid_argument when adp.rollout_fuel_comp is set
-/// and neither gives a kappa.
-ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config,
-                                        std::optional<double> kappa = std::nullopt);
+/// ClosedLoopOptions of a config (adp.rollout_candidates; base_inputs empty).
+ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config);
 
 /// Algorithm 2 from x0: at each k pick the Decide() argmin (or the rollout choice, see
 /// ClosedLoopOptions) and step the plant model; fuel and states come from the plant, never

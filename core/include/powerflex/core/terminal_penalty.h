@@ -16,7 +16,9 @@ double PenaltyComponent(double x, const Interval& terminal, const Interval& zero
                         double gamma);
 
 /// psi(X) = max(c1, c2, c3), Eq. (34). In fixed mode dx = dv = 0 by construction and only the
-/// SoC component counts. +infinity outside the terminal set.
+/// SoC component counts. +infinity outside the terminal set. With
+/// bounds.final_soc_value_g_per_unit_soc = kappa > 0 (fuel_comp.in_objective) it adds
+/// kappa * (terminal_soc.hi - SoC): the final charge valued as Fuel_comp values it, Eq. (37).
 double TerminalPenalty(const State& x, const ProblemBounds& bounds, Mode mode);
 
 }  // namespace powerflex
