@@ -74,7 +74,10 @@ TEST(DigestTest, ConfigDigestIsTheCanonicalJsonHash) {
   const ProblemConfig c;
   const std::string dump = ConfigToJson(c).dump();
   // Canonical: sorted keys ("adp" first, "hidden_layers" first inside it), no whitespace.
-  EXPECT_EQ(dump.rfind("{\"adp\":{\"clamp_nonnegative\":true,\"hidden_layers\":[8,8],\"holdout_fraction\":0.1,", 0), 0u)
+  EXPECT_EQ(dump.rfind("{\"adp\":{\"clamp_nonnegative\":true,\"fortify_with_fixed_demand\":false,"
+                       "\"hidden_layers\":[8,8],\"holdout_fraction\":0.1,",
+                       0),
+            0u)
       << dump;
   EXPECT_EQ(dump.find(' '), std::string::npos);
   EXPECT_EQ(ConfigDigest(c), Sha256Hex(dump));
@@ -101,6 +104,8 @@ TEST(DigestTest, ConfigDigestChangesWithAnyValue) {
       [](ProblemConfig* c) { c->adp.seed = 2; },
       [](ProblemConfig* c) { c->adp.refine_w_e = true; },
       [](ProblemConfig* c) { c->fuel_comp.kappa_g_per_unit_soc = 0.0; },
+      [](ProblemConfig* c) { c->fuel_comp.in_objective = true; },
+      [](ProblemConfig* c) { c->adp.fortify_with_fixed_demand = true; },
   };
   std::vector<std::string> seen{base};
   for (std::size_t i = 0; i < changes.size(); ++i) {
