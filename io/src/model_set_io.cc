@@ -147,11 +147,15 @@ void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
 namespace {
 
 // What both hashes below cover of the set's options: mode, horizon and target transform.
+void HashSetOptions(Mode mode, int steps, bool clamp_nonnegative, double log_scale_g, Sha256* h) {
+  h->Update(std::string_view(ToString(mode)));
+  h->Update(static_cast<std::int64_t>(steps));
+  h->Update(static_cast<std::int64_t>(clamp_nonnegative ? 1 : 0));
+  h->Update(log_scale_g);
+}
+
 void HashSetOptions(const AdpModelSet& set, Sha256* h) {
-  h->Update(std::string_view(ToString(set.mode())));
-  h->Update(static_cast<std::int64_t>(set.steps()));
-  h->Update(static_cast<std::int64_t>(set.clamp_nonnegative() ? 1 : 0));
-  h->Update(set.log_scale_g());
+  HashSetOptions(set.mode(), set.steps(), set.clamp_nonnegative(), set.log_scale_g(), h);
 }
 
 // One network: layer sizes, parameters (preceded by their count when count_params, as the model
@@ -169,6 +173,23 @@ void HashNet(const Mlp& net, bool count_params, Sha256* h) {
   }
   h->Update(n.output_offset);
   h->Update(n.output_scale);
+}
+
+// StepChecksum of step k of a set with these options, from its network and fit alone (a step
+// file is checked without allocating the horizon it names).
+std::string StepChecksumOf(Mode mode, int steps, bool clamp_nonnegative, double log_scale_g,
+                           int k, const Mlp& net, const FitSummary& f) {
+  Sha256 h;
+  h.Update(std::string_view("powerflex-model-step"));
+  HashSetOptions(mode, steps, clamp_nonnegative, log_scale_g, &h);
+  h.Update(static_cast<std::int64_t>(k));
+  HashNet(net, /*count_params=*/false, &h);
+  h.Update(static_cast<std::int64_t>(f.iterations));
+  h.Update(std::string_view(ToString(f.termination)));
+  h.Update(f.train_rmse);
+  h.Update(f.holdout_rmse);
+  h.Update(f.effective_params);
+  return h.HexDigest();
 }
 
 }  // namespace
@@ -472,9 +493,8 @@ ModelStepFile ParseModelStepJson(std::string_view text, const std::string& path,
     // changed digit or field can, and is refused.
     const nlohmann::json& stored = f.Need("checksum");
     if (!stored.is_string()) throw LoadError(path + ": field 'checksum' must be a string");
-    AdpModelSet scratch(out.mode, out.steps, out.clamp_nonnegative, out.log_scale_g);
-    scratch.Set(out.step, out.net, out.fit);
-    const std::string actual = StepChecksum(scratch, out.step);
+    const std::string actual = StepChecksumOf(out.mode, out.steps, out.clamp_nonnegative,
+                                              out.log_scale_g, out.step, out.net, out.fit);
     if (stored.get<std::string>() != actual) {
       throw LoadError(path + ": checksum mismatch (stored " + stored.get<std::string>() +
                       ", contents give " + actual + "): corrupted checkpoint");
@@ -488,20 +508,11 @@ ModelStepFile LoadModelStepJson(const std::string& path, const std::string& expe
   return ParseModelStepJson(ReadText(path), path, expected_config_digest, expected_cycle_digest);
 }
 
+
 std::string StepChecksum(const AdpModelSet& set, int k) {
   if (!set.Has(k)) throw std::invalid_argument("StepChecksum: step " + std::to_string(k) + " is not trained");
-  Sha256 h;
-  h.Update(std::string_view("powerflex-model-step"));
-  HashSetOptions(set, &h);
-  h.Update(static_cast<std::int64_t>(k));
-  HashNet(set.net(k), /*count_params=*/false, &h);
-  const FitSummary& f = set.fit(k);
-  h.Update(static_cast<std::int64_t>(f.iterations));
-  h.Update(std::string_view(ToString(f.termination)));
-  h.Update(f.train_rmse);
-  h.Update(f.holdout_rmse);
-  h.Update(f.effective_params);
-  return h.HexDigest();
+  return StepChecksumOf(set.mode(), set.steps(), set.clamp_nonnegative(), set.log_scale_g(), k,
+                        set.net(k), set.fit(k));
 }
 
 void LoadModelStepJson(const std::string& path, const std::string& expected_config_digest,

@@ -7,6 +7,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -177,6 +182,57 @@ TEST_F(ModelSetIoTest, ParameterCountCheckedBeforeAllocation) {
 TEST_F(ModelSetIoTest, CorruptedParamsFailTheDigest) {
   EXPECT_EQ(ErrorForSetEdit([](nlohmann::json& j) { j["models"][0]["params"][0] = 1.0; }),
             "FILE: model_digest does not match the stored models (corrupted file)");
+}
+
+// A step file of a 10^7-step horizon (tests/fuzz/regressions/model_step_json/ok-steps-1e7.json)
+// loads within 256 MB of address space beyond what the process holds: nothing is allocated per
+// declared step (the checksum check once built a 10^7-step scratch set, 1.2 GB; found by
+// fuzz_model_step_json's malloc limit). Run in a child with RLIMIT_AS; not under ASan, whose
+// shadow memory needs more address space than any such limit.
+TEST(ModelStepMemoryTest, HugeHorizonStepFileLoadsInLittleMemory) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "ASan reserves terabytes of address space";
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+  GTEST_SKIP() << "ASan reserves terabytes of address space";
+#endif
+#endif
+  const std::string path = std::string(POWERFLEX_SOURCE_DIR) +
+                           "/tests/fuzz/regressions/model_step_json/ok-steps-1e7.json";
+  const std::string text = [&] {
+    std::ifstream f(path);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  }();
+  ASSERT_FALSE(text.empty()) << path;
+  long vm_kb = 0;
+  {
+    std::ifstream status("/proc/self/status");
+    std::string line;
+    while (std::getline(status, line)) {
+      if (line.rfind("VmSize:", 0) == 0) vm_kb = std::stol(line.substr(7));
+    }
+  }
+  ASSERT_GT(vm_kb, 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    struct rlimit lim {};
+    lim.rlim_cur = lim.rlim_max = static_cast<rlim_t>(vm_kb + 256 * 1024) * 1024;
+    if (setrlimit(RLIMIT_AS, &lim) != 0) _exit(3);
+    try {
+      const ModelStepFile f = ParseModelStepJson(
+          text, path, "b9c89fc2f6a6e858cf339790c83f566fa37886414f483bafdfbc328c8dbb64ad",
+          "bbfde5ea7e61c072679888db8130a3400b5aa860e22fca1c8b18f0b582a13b7c");
+      _exit(f.steps == 10000000 ? 0 : 2);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "child: %s\n", e.what());
+      _exit(1);
+    }
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status)) << "the child died by signal " << WTERMSIG(status);
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "1: refused or out of memory, 2: wrong steps, 3: setrlimit";
 }
 
 TEST(FromMemoryTest, CycleTextGivesTheSameCycleAsTheFile) {
