@@ -87,13 +87,6 @@ class Session {
     const VehicleModel& model = *model_;
     std::vector<std::uint64_t> versions_used;
     bool stopped = false;
-    app::SolveInputs in;
-    in.config = job_->config;
-    in.cycle = job_->cycle;
-    in.engine = job_->engine;
-    in.mode = mode;
-    in.method = app::Method::kAdp;
-    in.threads = 1;
     // The same decision rule as `powerflex solve`, but for the fixed-demand safeguard: it
     // needs the fixed-demand job's models, which this controller does not subscribe to. It
     // drives without it and says so.
@@ -130,6 +123,13 @@ class Session {
     if (stopped) return Stopped();
     rep_.Progress(app::ProgressEvent{"driving", steps_, steps_, "done"});
 
+    app::SolveInputs in;
+    in.config = job_->config;
+    in.cycle = job_->cycle;
+    in.engine = job_->engine;
+    in.mode = mode;
+    in.method = app::Method::kAdp;
+    in.threads = 1;
     nlohmann::json info;
     if (no_fortify) {
       info["fortify"] = {{"base_given", false}, {"note", "not in the DDS controller"}};
