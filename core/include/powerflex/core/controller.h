@@ -121,8 +121,8 @@ struct ClosedLoopOptions {
   /// [0, 4096].
   int rollout_candidates = 0;
   /// Fortified rollout (Bertsekas, "Rollout, Policy Iteration, and Distributed Reinforcement
-  /// Learning", 2020, sec. 2.3.3) with a second base policy: empty, or the inputs u_0 ..
-  /// u_{N-1} of a complete run from x0 of another controller (e.g. the fixed-demand one, whose
+  /// Learning", 2020) with a second base policy: empty, or the inputs u_0 .. u_{N-1} of a
+  /// complete run from x0 of another controller (e.g. the fixed-demand one, whose
   /// run is a feasible run of the flexible problem with dT_d = 0). The controller keeps a
   /// tentative best trajectory, at first this one replayed on the plant; at each step it
   /// applies its own choice (greedy, or rollout) only when that choice's simulated trajectory
