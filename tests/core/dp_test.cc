@@ -268,14 +268,18 @@ TEST(DpTest, InnerStagesEqualBellmanBackupOfTheirOwnTables) {
 // below the default moves the closed-loop cost J = fuel + psi by at most max(0.2 %, 0.02 g)
 // on a 60 s window and by at most 0.3 % on the whole UDDS (the default 5e-4 of before was
 // 7.4 % off there: 185.9 g against 173.2 g, so this fails if the default is coarsened).
-double FixedDpCost(const ProblemConfig& cfg, const DriveCycle& cycle) {
+// J = fuel + psi of the DP's own closed loop on `cycle`.
+double DpCost(const ProblemConfig& cfg, const DriveCycle& cycle, Mode mode) {
   const VehicleModel model(cfg, PriusEngine(), cycle);
-  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFixed, 2);
-  const DpValueFunction v = SolveDp(model, reach, Mode::kFixed, 2, nullptr);
-  const RolloutResult run =
-      RunController(model, reach, Mode::kFixed, InitialState(cfg, Mode::kFixed), v);
+  const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+  const DpValueFunction v = SolveDp(model, reach, mode, 2, nullptr);
+  const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), v);
   EXPECT_TRUE(run.feasible) << run.reason;
   return run.fuel_g + run.terminal_penalty_g;
+}
+
+double FixedDpCost(const ProblemConfig& cfg, const DriveCycle& cycle) {
+  return DpCost(cfg, cycle, Mode::kFixed);
 }
 
 TEST(DpGridEndToEndTest, FixedDefaultIsConverged) {
@@ -308,15 +312,7 @@ TEST(DpGridEndToEndTest, FixedDefaultIsConverged) {
 TEST(DpGridEndToEndTest, DISABLED_FlexibleDefaultIsConvergedOnAShortWindow) {
   const ProblemConfig defaults;
   const DriveCycle window = UddsWindow(230, 245);
-  auto cost = [&](const ProblemConfig& cfg) {
-    const VehicleModel model(cfg, PriusEngine(), window);
-    const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
-    const DpValueFunction v = SolveDp(model, reach, Mode::kFlexible, 2, nullptr);
-    const RolloutResult run =
-        RunController(model, reach, Mode::kFlexible, InitialState(cfg, Mode::kFlexible), v);
-    EXPECT_TRUE(run.feasible) << run.reason;
-    return run.fuel_g + run.terminal_penalty_g;
-  };
+  auto cost = [&](const ProblemConfig& cfg) { return DpCost(cfg, window, Mode::kFlexible); };
   const double j0 = cost(defaults);
   EXPECT_GT(j0, 1.0);  // the engine runs
   for (int axis = 0; axis < 3; ++axis) {
