@@ -133,6 +133,11 @@ int RunCoordinator(const CoordinatorOptions& opt) {
       !v) {
     throw std::invalid_argument("job " + opt.job_id + " refused: " + v.reason);
   }
+  if (opt.config.adp.focus_passes > 0) {
+    throw std::invalid_argument("job " + opt.job_id + " refused: adp.focus_passes = " +
+                                std::to_string(opt.config.adp.focus_passes) +
+                                " is trained by `powerflex solve` only (set it to 0)");
+  }
   log->info("job {}: {} demand, {} steps of {} s on {}, h = {} samples per step", opt.job_id,
             ToString(opt.mode), n, model.dt_s(), opt.cycle.name, opt.config.adp.samples_per_step);
   health("reachable_sets", false);

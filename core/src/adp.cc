@@ -57,12 +57,38 @@ std::size_t AdpModelSet::MemoryBytes() const {
   return bytes;
 }
 
-Eigen::Matrix3Xd DrawSamples(const ReachableSets& reach, int k, int h, std::uint64_t seed) {
+SampleFocus FocusOn(const RolloutResult& run, int steps, const AdpOptions& adp) {
+  PF_CHECK(static_cast<int>(run.trajectory.size()) >= steps);
+  SampleFocus focus;
+  focus.fraction = adp.focus_fraction;
+  focus.windows.reserve(static_cast<std::size_t>(steps));
+  for (int k = 0; k < steps; ++k) {
+    const State& x = run.trajectory[static_cast<std::size_t>(k)].x;
+    focus.windows.push_back(StateBox{
+        {x.dx_m - adp.focus_half_width_dx_m, x.dx_m + adp.focus_half_width_dx_m},
+        {x.dv_mps - adp.focus_half_width_dv_mps, x.dv_mps + adp.focus_half_width_dv_mps},
+        {x.soc - adp.focus_half_width_soc, x.soc + adp.focus_half_width_soc}});
+  }
+  return focus;
+}
+
+Eigen::Matrix3Xd DrawSamples(const ReachableSets& reach, int k, int h, std::uint64_t seed,
+                             const SampleFocus* focus) {
   const ReachSampler sampler(reach, k);
   if (sampler.empty()) return Eigen::Matrix3Xd(3, 0);
+  int uniform = h;
+  std::optional<ReachSampler> window;
+  if (focus != nullptr && focus->fraction > 0.0) {
+    PF_CHECK(k >= 0 && k < static_cast<int>(focus->windows.size()));
+    window.emplace(reach, k, focus->windows[static_cast<std::size_t>(k)]);
+    uniform = h - static_cast<int>(std::lround(focus->fraction * h));
+  }
+  const std::uint64_t focus_seed = Mix64(seed ^ 0xf0c05edULL);
   Eigen::Matrix3Xd X(3, h);
   for (int l = 0; l < h; ++l) {
-    const State x = sampler.Draw(seed, static_cast<std::uint64_t>(l));
+    const bool focused = l >= uniform;
+    const ReachSampler& from = focused && !window->empty() ? *window : sampler;
+    const State x = from.Draw(focused ? focus_seed : seed, static_cast<std::uint64_t>(l));
     X.col(l) << x.dx_m, x.dv_mps, x.soc;
   }
   return X;
@@ -122,6 +148,72 @@ LmTrainerOptions TrainerOptions(const AdpOptions& adp) {
   return o;
 }
 
+namespace internal {
+
+// Member m of an ensemble stored as one network (AdpOptions::ensemble_size = K): block m of
+// each layer (rows of the first, diagonal blocks of the inner ones, columns of the output
+// layer times K) and the shared output bias; the normalisation is the stored one.
+Mlp EnsembleMember(const Mlp& stored, const std::vector<int>& hidden, int K, int m) {
+  Mlp member(stored.inputs(), hidden);
+  const int last = member.num_layers() - 1;
+  for (int l = 0; l <= last; ++l) {
+    const Eigen::Index out = member.layer_sizes()[static_cast<std::size_t>(l) + 1];
+    const Eigen::Index in = member.layer_sizes()[static_cast<std::size_t>(l)];
+    const Eigen::Index row = l == last ? 0 : m * out;
+    const Eigen::Index col = l == 0 ? 0 : m * in;
+    member.mutable_W(l) = stored.W(l).block(row, col, out, in);
+    member.mutable_b(l) = stored.b(l).segment(row, out);
+    if (l == last) member.mutable_W(l) *= static_cast<double>(K);
+  }
+  member.set_normalization(stored.normalization());
+  return member;
+}
+
+// The mean of K networks of one shape and one normalisation, as one network of K times the
+// widths with block-diagonal weights: exactly the members' mean output.
+Mlp MergeEnsemble(const std::vector<Mlp>& members) {
+  const Mlp& first = members.front();
+  const int K = static_cast<int>(members.size());
+  std::vector<int> hidden = first.hidden();
+  for (int& w : hidden) w *= K;
+  Mlp stored(first.inputs(), hidden);
+  stored.mutable_params().setZero();
+  const int last = stored.num_layers() - 1;
+  for (int m = 0; m < K; ++m) {
+    const Mlp& member = members[static_cast<std::size_t>(m)];
+    for (int l = 0; l <= last; ++l) {
+      const Eigen::Index out = first.layer_sizes()[static_cast<std::size_t>(l) + 1];
+      const Eigen::Index in = first.layer_sizes()[static_cast<std::size_t>(l)];
+      const Eigen::Index row = l == last ? 0 : m * out;
+      const Eigen::Index col = l == 0 ? 0 : m * in;
+      if (l == last) {
+        stored.mutable_W(l).block(row, col, out, in) = member.W(l) / static_cast<double>(K);
+        stored.mutable_b(l) += member.b(l) / static_cast<double>(K);
+      } else {
+        stored.mutable_W(l).block(row, col, out, in) = member.W(l);
+        stored.mutable_b(l).segment(row, out) = member.b(l);
+      }
+    }
+  }
+  stored.set_normalization(first.normalization());
+  return stored;
+}
+
+}  // namespace internal
+
+namespace {
+
+double Rmse(const Mlp& net, const Eigen::Ref<const Eigen::MatrixXd>& X,
+            const Eigen::Ref<const Eigen::VectorXd>& y) {
+  if (y.size() == 0) return std::numeric_limits<double>::quiet_NaN();
+  Eigen::VectorXd out(y.size());
+  MlpWorkspace ws;
+  net.Evaluate(X, out, &ws);
+  return std::sqrt((out - y).squaredNorm() / static_cast<double>(y.size()));
+}
+
+}  // namespace
+
 Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
@@ -165,27 +257,54 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
   }
   const MlpNormalization norm = NormalizationFromBounds(lo, hi, y.head(n_train));
 
-  Mlp net(inputs, adp.hidden_layers);
-  if (adp.warm_start && warm != nullptr && warm->layer_sizes() == net.layer_sizes()) {
-    // phi_{k+1} as the starting point, rewritten for this step's output normalisation:
-    // y = off_old + sc_old (W h + b) = off_new + sc_new (W' h + b').
-    net.SetParams(warm->params());
-    const double sc_old = warm->normalization().output_scale;
-    const double off_old = warm->normalization().output_offset;
-    const int last = net.num_layers() - 1;
-    net.mutable_W(last) *= sc_old / norm.output_scale;
-    net.mutable_b(last) = (net.b(last).array() * sc_old + off_old - norm.output_offset) /
-                          norm.output_scale;
-  } else {
-    net.InitializeNguyenWidrow(Mix64(adp.seed ^ Mix64(static_cast<std::uint64_t>(k) + 0x1f17)));
-  }
-  net.set_normalization(norm);
+  const int K = adp.ensemble_size;
+  const Mlp stored_shape(inputs, EnsembleHiddenLayers(adp));
+  const bool warm_ok =
+      adp.warm_start && warm != nullptr && warm->layer_sizes() == stored_shape.layer_sizes();
   LmTrainerOptions lm = TrainerOptions(adp);
   lm.threads = std::clamp(threads, 1, 1024);
-  const FitSummary fit = TrainLm(X.leftCols(n_train), y.head(n_train), X.rightCols(n_hold),
-                                 y.tail(n_hold), lm, &net, observer);
-  if (summary != nullptr) *summary = fit;
-  return net;
+  std::vector<Mlp> members;
+  members.reserve(static_cast<std::size_t>(K));
+  FitSummary total;
+  for (int m = 0; m < K; ++m) {
+    Mlp net(inputs, adp.hidden_layers);
+    if (warm_ok) {
+      // Member m of phi_{k+1} as the starting point, rewritten for this step's output
+      // normalisation: y = off_old + sc_old (W h + b) = off_new + sc_new (W' h + b').
+      const Mlp from = K == 1 ? *warm : internal::EnsembleMember(*warm, adp.hidden_layers, K, m);
+      net.SetParams(from.params());
+      const double sc_old = from.normalization().output_scale;
+      const double off_old = from.normalization().output_offset;
+      const int last = net.num_layers() - 1;
+      net.mutable_W(last) *= sc_old / norm.output_scale;
+      net.mutable_b(last) = (net.b(last).array() * sc_old + off_old - norm.output_offset) /
+                            norm.output_scale;
+    } else {
+      const std::uint64_t init = Mix64(adp.seed ^ Mix64(static_cast<std::uint64_t>(k) + 0x1f17));
+      net.InitializeNguyenWidrow(m == 0 ? init : Mix64(init ^ static_cast<std::uint64_t>(m)));
+    }
+    net.set_normalization(norm);
+    const FitSummary fit = TrainLm(X.leftCols(n_train), y.head(n_train), X.rightCols(n_hold),
+                                   y.tail(n_hold), lm, &net, observer);
+    if (m == 0) {
+      total = fit;
+    } else {
+      total.iterations += fit.iterations;
+      total.effective_params += fit.effective_params;
+    }
+    members.push_back(std::move(net));
+  }
+  if (K == 1) {
+    if (summary != nullptr) *summary = total;
+    return std::move(members.front());
+  }
+  // The ensemble: iterations and effective parameters summed over the members, termination,
+  // alpha and beta of member 0, the errors of the mean.
+  Mlp stored = internal::MergeEnsemble(members);
+  total.train_rmse = Rmse(stored, X.leftCols(n_train), y.head(n_train));
+  total.holdout_rmse = Rmse(stored, X.rightCols(n_hold), y.tail(n_hold));
+  if (summary != nullptr) *summary = total;
+  return stored;
 }
 
 void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
@@ -214,19 +333,19 @@ void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
   set->Set(k, std::move(net), rep->fit);
 }
 
-AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
-                     int threads, std::vector<AdpStepReport>* reports,
-                     const AdpProgress& progress) {
+AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                         int threads, const SampleFocus* focus, int pass,
+                         std::vector<AdpStepReport>* reports, const AdpProgress& progress) {
   using Clock = std::chrono::steady_clock;
   const ProblemConfig& cfg = model.config();
   const int n = model.steps();
   AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);
-  if (reports != nullptr) reports->clear();
   for (int k = n - 1; k >= 0; --k) {
     AdpStepReport rep;
     rep.step = k;
     const auto t0 = Clock::now();
-    const Eigen::Matrix3Xd X = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
+    const Eigen::Matrix3Xd X =
+        DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed, focus);
     if (X.cols() == 0) {
       throw std::runtime_error("R(" + std::to_string(k) + ") is empty: nothing to train on");
     }
@@ -240,8 +359,25 @@ AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode
     const auto t2 = Clock::now();
     rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();
+    rep.pass = pass;
     if (reports != nullptr) reports->push_back(rep);
     if (progress) progress(rep, n);
+  }
+  return set;
+}
+
+AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                     int threads, std::vector<AdpStepReport>* reports,
+                     const AdpProgress& progress) {
+  const ProblemConfig& cfg = model.config();
+  if (reports != nullptr) reports->clear();
+  AdpModelSet set = TrainAdpPass(model, reach, mode, threads, nullptr, 0, reports, progress);
+  for (int pass = 1; pass <= cfg.adp.focus_passes; ++pass) {
+    const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), set,
+                                            ClosedLoopOptionsFrom(cfg));
+    if (!run.feasible) break;
+    const SampleFocus focus = FocusOn(run, model.steps(), cfg.adp);
+    set = TrainAdpPass(model, reach, mode, threads, &focus, pass, reports, progress);
   }
   return set;
 }

@@ -168,8 +168,23 @@ bool DpOptions::IsValid(std::string* error) const {
          CheckRange(dv_step_mps, 0.0, true, 2.0, false, "dp.dv_step_mps", error);
 }
 
+namespace {
+// The stored network of an ensemble has K times each width: it must fit the width limit.
+bool CheckEnsembleWidth(const AdpOptions& adp, const std::string& layers, std::string* error) {
+  for (const int width : adp.hidden_layers) {
+    if (static_cast<long long>(width) * adp.ensemble_size > 256) {
+      return internal::Fail(error, "adp.ensemble_size", std::to_string(adp.ensemble_size),
+                            "times each width of adp.hidden_layers = " + layers +
+                                " must be at most 256");
+    }
+  }
+  return true;
+}
+}  // namespace
+
 bool AdpOptions::IsValid(std::string* error) const {
   using internal::CheckIntRange;
+  using internal::CheckPositive;
   using internal::CheckRange;
   if (!CheckIntRange(samples_per_step, 10, 1000000, "adp.samples_per_step", error)) return false;
   std::string layers = "[";
@@ -192,7 +207,20 @@ bool AdpOptions::IsValid(std::string* error) const {
          CheckRange(holdout_fraction, 0.0, false, 0.5, false, "adp.holdout_fraction", error) &&
          CheckRange(target_log_scale_g, 0.0, false, 1000.0, false, "adp.target_log_scale_g",
                     error) &&
-         CheckIntRange(rollout_candidates, 0, 4096, "adp.rollout_candidates", error);
+         CheckIntRange(rollout_candidates, 0, 4096, "adp.rollout_candidates", error) &&
+         CheckIntRange(focus_passes, 0, 8, "adp.focus_passes", error) &&
+         CheckRange(focus_fraction, 0.0, false, 1.0, false, "adp.focus_fraction", error) &&
+         CheckPositive(focus_half_width_dx_m, "adp.focus_half_width_dx_m", error) &&
+         CheckPositive(focus_half_width_dv_mps, "adp.focus_half_width_dv_mps", error) &&
+         CheckPositive(focus_half_width_soc, "adp.focus_half_width_soc", error) &&
+         CheckIntRange(ensemble_size, 1, 16, "adp.ensemble_size", error) &&
+         CheckEnsembleWidth(*this, layers, error);
+}
+
+std::vector<int> EnsembleHiddenLayers(const AdpOptions& adp) {
+  std::vector<int> widths = adp.hidden_layers;
+  for (int& w : widths) w *= adp.ensemble_size;
+  return widths;
 }
 
 bool FuelCompOptions::IsValid(std::string* error) const {

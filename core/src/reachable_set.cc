@@ -424,15 +424,49 @@ ReachReport ReachableSets::Report(int k) const {
   return r;
 }
 
-ReachSampler::ReachSampler(const ReachableSets& sets, int k) : sets_(&sets), k_(k) {
+ReachSampler::ReachSampler(const ReachableSets& sets, int k)
+    : ReachSampler(sets, k,
+                   StateBox{{-std::numeric_limits<double>::infinity(),
+                             std::numeric_limits<double>::infinity()},
+                            {-std::numeric_limits<double>::infinity(),
+                             std::numeric_limits<double>::infinity()},
+                            {-std::numeric_limits<double>::infinity(),
+                             std::numeric_limits<double>::infinity()}}) {}
+
+ReachSampler::ReachSampler(const ReachableSets& sets, int k, const StateBox& window)
+    : sets_(&sets), k_(k) {
   const ReachLayer& layer = sets.layer(k);
-  for (int c = 0; c < sets.grid().cells(); ++c) {
+  const ReachGrid& g = sets.grid();
+  const bool flexible = sets.mode() == Mode::kFlexible;
+  for (int c = 0; c < g.cells(); ++c) {
     if (layer.CellEmpty(c)) continue;
-    const double w = static_cast<double>(layer.soc_hi[static_cast<std::size_t>(c)]) -
-                     static_cast<double>(layer.soc_lo[static_cast<std::size_t>(c)]);
-    if (w <= 0.0) continue;
-    total_ += w;
-    cells_.push_back(c);
+    Piece p{c, true, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    double area = 1.0;  // of the cell, in cells: the uniform sampler weighs by SoC width only
+    if (flexible) {
+      // The cell [x0, x0 + cell_dx) x [v0, v0 + cell_dv) clipped to the window.
+      const double x0 = g.dx_lo_m + (c % g.nx) * g.cell_dx_m;
+      const double v0 = g.dv_lo_mps + (c / g.nx) * g.cell_dv_mps;
+      const double x1 = x0 + g.cell_dx_m;
+      const double v1 = v0 + g.cell_dv_mps;
+      p.whole_cell = window.dx_m.lo <= x0 && window.dx_m.hi >= x1 && window.dv_mps.lo <= v0 &&
+                     window.dv_mps.hi >= v1;
+      p.dx_lo = std::max(x0, window.dx_m.lo);
+      p.dx_hi = std::min(x1, window.dx_m.hi);
+      p.dv_lo = std::max(v0, window.dv_mps.lo);
+      p.dv_hi = std::min(v1, window.dv_mps.hi);
+      if (!(p.dx_hi > p.dx_lo) || !(p.dv_hi > p.dv_lo)) continue;
+      if (!p.whole_cell) {
+        area = ((p.dx_hi - p.dx_lo) / g.cell_dx_m) * ((p.dv_hi - p.dv_lo) / g.cell_dv_mps);
+      }
+    }
+    p.soc_lo = std::max(static_cast<double>(layer.soc_lo[static_cast<std::size_t>(c)]),
+                        window.soc.lo);
+    p.soc_hi = std::min(static_cast<double>(layer.soc_hi[static_cast<std::size_t>(c)]),
+                        window.soc.hi);
+    const double w = p.soc_hi - p.soc_lo;
+    if (!(w > 0.0)) continue;
+    total_ += p.whole_cell ? w : area * w;
+    pieces_.push_back(p);
     cumulative_.push_back(total_);
   }
 }
@@ -443,26 +477,29 @@ State ReachSampler::Draw(std::uint64_t seed, std::uint64_t index) const {
   const double u = rng.Uniform() * total_;
   std::size_t pos = static_cast<std::size_t>(
       std::upper_bound(cumulative_.begin(), cumulative_.end(), u) - cumulative_.begin());
-  pos = std::min(pos, cells_.size() - 1);
-  const int cell = cells_[pos];
-  const ReachLayer& layer = sets_->layer(k_);
-  const ReachGrid& g = sets_->grid();
+  pos = std::min(pos, pieces_.size() - 1);
+  const Piece& p = pieces_[pos];
   State x;
   if (sets_->mode() == Mode::kFlexible) {
-    const int ix = cell % g.nx;
-    const int iv = cell / g.nx;
-    // Uniform in the half-open cell so the point's cell is this one by the floor rule.
-    x.dx_m = g.dx_lo_m + (ix + rng.Uniform()) * g.cell_dx_m;
-    x.dv_mps = g.dv_lo_mps + (iv + rng.Uniform()) * g.cell_dv_mps;
-    if (g.CellX(x.dx_m) != ix) x.dx_m = g.dx_lo_m + ix * g.cell_dx_m;
-    if (g.CellV(x.dv_mps) != iv) x.dv_mps = g.dv_lo_mps + iv * g.cell_dv_mps;
+    const ReachGrid& g = sets_->grid();
+    const int ix = p.cell % g.nx;
+    const int iv = p.cell / g.nx;
+    // Uniform in the half-open piece, so the point's cell is this one by the floor rule.
+    if (p.whole_cell) {
+      x.dx_m = g.dx_lo_m + (ix + rng.Uniform()) * g.cell_dx_m;
+      x.dv_mps = g.dv_lo_mps + (iv + rng.Uniform()) * g.cell_dv_mps;
+    } else {
+      x.dx_m = p.dx_lo + rng.Uniform() * (p.dx_hi - p.dx_lo);
+      x.dv_mps = p.dv_lo + rng.Uniform() * (p.dv_hi - p.dv_lo);
+    }
+    const bool clipped = !p.whole_cell;
+    if (g.CellX(x.dx_m) != ix || (clipped && x.dx_m >= p.dx_hi)) x.dx_m = p.dx_lo;
+    if (g.CellV(x.dv_mps) != iv || (clipped && x.dv_mps >= p.dv_hi)) x.dv_mps = p.dv_lo;
   } else {
     x.dx_m = 0.0;
     x.dv_mps = 0.0;
   }
-  const double lo = layer.soc_lo[static_cast<std::size_t>(cell)];
-  const double hi = layer.soc_hi[static_cast<std::size_t>(cell)];
-  x.soc = std::min(hi, lo + rng.Uniform() * (hi - lo));
+  x.soc = std::min(p.soc_hi, p.soc_lo + rng.Uniform() * (p.soc_hi - p.soc_lo));
   return x;
 }
 

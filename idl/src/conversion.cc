@@ -392,7 +392,8 @@ ValidationResult CheckJobWithinLimits(const ProblemConfig& config, int steps, in
     return exceeds("tasks per step (adp.samples_per_step / task size, rounded up)", tasks,
                    "max_tasks_per_step", limits.max_tasks_per_step);
   }
-  const auto& hidden = config.adp.hidden_layers;
+  // The stored network: an ensemble is one network of K times the widths (config.h).
+  const std::vector<int> hidden = EnsembleHiddenLayers(config.adp);
   if (static_cast<std::int64_t>(hidden.size()) > limits.max_hidden_layers) {
     return exceeds("adp.hidden_layers (count)", static_cast<std::int64_t>(hidden.size()),
                    "max_hidden_layers", limits.max_hidden_layers);
@@ -401,7 +402,8 @@ ValidationResult CheckJobWithinLimits(const ProblemConfig& config, int steps, in
   std::int64_t in = 3;  // the flexible-demand network, the larger of the two
   for (std::size_t l = 0; l < hidden.size(); ++l) {
     if (hidden[l] > limits.max_layer_width) {
-      return exceeds("adp.hidden_layers[" + std::to_string(l) + "]", hidden[l], "max_layer_width",
+      return exceeds("adp.hidden_layers[" + std::to_string(l) + "] * adp.ensemble_size", hidden[l],
+                     "max_layer_width",
                      limits.max_layer_width);
     }
     params += static_cast<std::int64_t>(hidden[l]) * (in + 1);
@@ -409,7 +411,8 @@ ValidationResult CheckJobWithinLimits(const ProblemConfig& config, int steps, in
   }
   params += in + 1;
   if (params > limits.max_params) {
-    return exceeds("network parameters (from adp.hidden_layers)", params, "max_params",
+    return exceeds("network parameters (from adp.hidden_layers and adp.ensemble_size)", params,
+                   "max_params",
                    limits.max_params);
   }
   if (steps > limits.max_steps) return exceeds("steps of the cycle", steps, "max_steps", limits.max_steps);

@@ -88,6 +88,12 @@ void VisitFields(Config& c, Visitor& visit) {
   visit("adp", "seed", a.seed);
   visit("adp", "rollout_candidates", a.rollout_candidates);
   visit("adp", "fortify_with_fixed_demand", a.fortify_with_fixed_demand);
+  visit("adp", "focus_passes", a.focus_passes);
+  visit("adp", "focus_fraction", a.focus_fraction);
+  visit("adp", "focus_half_width_dx_m", a.focus_half_width_dx_m);
+  visit("adp", "focus_half_width_dv_mps", a.focus_half_width_dv_mps);
+  visit("adp", "focus_half_width_soc", a.focus_half_width_soc);
+  visit("adp", "ensemble_size", a.ensemble_size);
 
   visit("fuel_comp", "kappa_g_per_unit_soc", c.fuel_comp.kappa_g_per_unit_soc);
   visit("fuel_comp", "in_objective", c.fuel_comp.in_objective);

@@ -42,6 +42,12 @@ AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSet
     throw std::invalid_argument("RunDistributedTraining: the transport has a null interface");
   }
   const ProblemConfig& cfg = model.config();
+  if (cfg.adp.focus_passes > 0) {
+    throw std::invalid_argument(
+        "adp.focus_passes = " + std::to_string(cfg.adp.focus_passes) +
+        ": sampling along the controller's run is trained by `powerflex solve` only; the "
+        "distributed training runs the uniform pass (set adp.focus_passes = 0)");
+  }
   const int n = model.steps();
   AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);
   if (reports != nullptr) reports->clear();

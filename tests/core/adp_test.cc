@@ -10,6 +10,7 @@
 
 #include "powerflex/core/dp.h"
 #include "powerflex/core/fuel_compensation.h"
+#include "powerflex/core/rng.h"
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/errors.h"
 #include "powerflex/io/model_set_io.h"
@@ -174,6 +175,179 @@ TEST(AdpTest, SameModelsWithOneAndTwoThreads) {
       ASSERT_EQ(one.net(k).params(), two.net(k).params()) << "k " << k;
     }
   }
+}
+
+// A focus keeps the first draws (the uniform ones, bit for bit) and puts the last
+// round(fraction * h) inside R(k) and the step's window; a window that misses R(k) falls back
+// to R(k).
+TEST(AdpTest, FocusedDrawsKeepTheUniformOnesAndFillTheWindow) {
+  const ProblemConfig cfg = SmallConfig();
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 198));
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  const int k = 2;
+  SampleFocus focus;
+  focus.fraction = 0.3;
+  focus.windows.assign(static_cast<std::size_t>(model.steps()),
+                       StateBox{{-0.4, 0.3}, {-0.2, 0.25}, {0.595, 0.605}});
+  const Eigen::Matrix3Xd plain = DrawSamples(reach, k, 200, 9);
+  const Eigen::Matrix3Xd focused = DrawSamples(reach, k, 200, 9, &focus);
+  ASSERT_EQ(focused.cols(), 200);
+  const StateBox& w = focus.windows[static_cast<std::size_t>(k)];
+  for (Eigen::Index i = 0; i < 200; ++i) {
+    const State x{focused(0, i), focused(1, i), focused(2, i)};
+    EXPECT_TRUE(reach.Contains(k, x)) << i;
+    const bool in_window =
+        w.dx_m.Contains(x.dx_m) && w.dv_mps.Contains(x.dv_mps) && w.soc.Contains(x.soc);
+    if (i < 140) {
+      EXPECT_EQ(focused.col(i), plain.col(i)) << i;
+    } else {
+      EXPECT_TRUE(in_window) << i;
+    }
+  }
+  // The uniform draws rarely fall in a window of this size: the focus does something.
+  int plain_inside = 0;
+  for (Eigen::Index i = 140; i < 200; ++i) {
+    plain_inside += w.dx_m.Contains(plain(0, i)) && w.dv_mps.Contains(plain(1, i)) &&
+                    w.soc.Contains(plain(2, i));
+  }
+  EXPECT_LT(plain_inside, 10);
+
+  SampleFocus away = focus;
+  away.windows.assign(static_cast<std::size_t>(model.steps()),
+                      StateBox{{10.0, 11.0}, {0.0, 1.0}, {0.5, 0.7}});
+  const Eigen::Matrix3Xd fallback = DrawSamples(reach, k, 200, 9, &away);
+  for (Eigen::Index i = 0; i < 200; ++i) {
+    EXPECT_TRUE(reach.Contains(k, State{fallback(0, i), fallback(1, i), fallback(2, i)}));
+  }
+  EXPECT_EQ(fallback.leftCols(140), plain.leftCols(140));
+}
+
+// Sampling along the controller's trajectory (adp.focus_passes): the second pass is trained
+// on draws around the first pass's run, the models are the same bits with one or two threads,
+// and they are not the uniform pass's models.
+TEST(AdpTest, FocusPassesAreDeterministicAndTrainOnTheRun) {
+  ProblemConfig cfg = SmallConfig();
+  cfg.adp.focus_passes = 1;
+  cfg.adp.focus_fraction = 0.5;
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 198));
+  ProblemConfig uniform_cfg = cfg;
+  uniform_cfg.adp.focus_passes = 0;
+  const VehicleModel uniform_model(uniform_cfg, PriusEngine(), UddsWindow(190, 198));
+  for (Mode mode : {Mode::kFixed, Mode::kFlexible}) {
+    const ReachableSets reach = ReachableSets::Compute(model, mode, 1);
+    std::vector<AdpStepReport> reports;
+    const AdpModelSet one = TrainAdp(model, reach, mode, 1, &reports);
+    const AdpModelSet two = TrainAdp(model, reach, mode, 2, nullptr);
+    const AdpModelSet uniform = TrainAdp(uniform_model, reach, mode, 2, nullptr);
+    EXPECT_EQ(io::ModelSetDigest(one), io::ModelSetDigest(two)) << ToString(mode);
+    EXPECT_NE(io::ModelSetDigest(one), io::ModelSetDigest(uniform)) << ToString(mode);
+    const int n = model.steps();
+    ASSERT_EQ(static_cast<int>(reports.size()), 2 * n);
+    for (int i = 0; i < 2 * n; ++i) {
+      EXPECT_EQ(reports[static_cast<std::size_t>(i)].pass, i < n ? 0 : 1);
+      EXPECT_EQ(reports[static_cast<std::size_t>(i)].step, n - 1 - i % n);
+    }
+    // The second pass is the first pass's run, focused: rebuild it by hand.
+    const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), uniform,
+                                            ClosedLoopOptionsFrom(cfg));
+    ASSERT_TRUE(run.feasible) << run.reason;
+    const SampleFocus focus = FocusOn(run, n, cfg.adp);
+    ASSERT_EQ(static_cast<int>(focus.windows.size()), n);
+    EXPECT_DOUBLE_EQ(focus.windows[0].soc.lo, cfg.initial_state[2] - cfg.adp.focus_half_width_soc);
+    const AdpModelSet by_hand = TrainAdpPass(model, reach, mode, 2, &focus, 1, nullptr);
+    EXPECT_EQ(io::ModelSetDigest(by_hand), io::ModelSetDigest(one)) << ToString(mode);
+  }
+}
+
+// An ensemble stored as one block-diagonal network evaluates to the members' mean, and each
+// member comes back out of it.
+TEST(EnsembleTest, StoredNetworkIsTheMeanAndGivesBackItsMembers) {
+  const std::vector<int> hidden{5, 4};
+  MlpNormalization norm;
+  norm.input_offset = Eigen::Vector3d(0.0, 0.0, 0.6);
+  norm.input_scale = Eigen::Vector3d(3.5, 2.5, 0.1);
+  norm.output_offset = 12.0;
+  norm.output_scale = 7.5;
+  std::vector<Mlp> members;
+  for (std::uint64_t m = 0; m < 3; ++m) {
+    Mlp net(3, hidden);
+    net.InitializeNguyenWidrow(100 + m);
+    net.mutable_b(2)(0) = 0.3 * static_cast<double>(m) - 0.2;  // distinct output biases
+    net.set_normalization(norm);
+    members.push_back(net);
+  }
+  const Mlp stored = internal::MergeEnsemble(members);
+  EXPECT_EQ(stored.layer_sizes(), (std::vector<int>{3, 15, 12, 1}));
+  Eigen::Matrix3Xd X(3, 50);
+  CounterRng rng(4, 5, 6);
+  for (Eigen::Index i = 0; i < X.cols(); ++i) {
+    X.col(i) << 7.0 * rng.Uniform() - 3.5, 5.0 * rng.Uniform() - 2.5, 0.5 + 0.2 * rng.Uniform();
+  }
+  MlpWorkspace ws;
+  Eigen::VectorXd mean = Eigen::VectorXd::Zero(X.cols());
+  Eigen::VectorXd y(X.cols());
+  for (const Mlp& m : members) {
+    m.Evaluate(X, y, &ws);
+    mean += y / 3.0;
+  }
+  MlpWorkspace ws_stored;
+  stored.Evaluate(X, y, &ws_stored);
+  for (Eigen::Index i = 0; i < X.cols(); ++i) EXPECT_NEAR(y(i), mean(i), 1e-12) << i;
+  for (int m = 0; m < 3; ++m) {
+    const Mlp back = internal::EnsembleMember(stored, hidden, 3, m);
+    const Mlp& orig = members[static_cast<std::size_t>(m)];
+    EXPECT_EQ(back.layer_sizes(), orig.layer_sizes());
+    for (int l = 0; l < 2; ++l) {
+      EXPECT_EQ(back.W(l), orig.W(l)) << "member " << m << " layer " << l;
+      EXPECT_EQ(back.b(l), orig.b(l)) << "member " << m << " layer " << l;
+    }
+    EXPECT_LT((back.W(2) - orig.W(2)).cwiseAbs().maxCoeff(), 1e-15);
+    // The output bias is the members' mean: (-0.2 + 0.1 + 0.4) / 3.
+    EXPECT_NEAR(back.b(2)(0), 0.1, 1e-15);
+    EXPECT_EQ(back.normalization().output_scale, 7.5);
+  }
+}
+
+// adp.ensemble_size = K: member 0 is the fit of the single network (same initialisation,
+// same targets), the others are fitted from their own initialisations, and the stored network
+// is their mean; the models are the same bits with one or two threads.
+TEST(EnsembleTest, MembersAreIndependentFitsOfTheSameTargets) {
+  ProblemConfig cfg = SmallConfig();
+  cfg.adp.warm_start = false;
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 198));
+  const Mode mode = Mode::kFlexible;
+  const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+  const int k = model.steps() - 1;
+  const Eigen::Matrix3Xd X = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
+  Eigen::VectorXd targets(X.cols());
+  std::vector<Input> argmin;
+  std::vector<TargetStatus> status;
+  ComputeBellmanTargets(model, reach, mode, k, X, nullptr, 2, targets, &argmin, &status);
+  FitSummary single_fit;
+  const Mlp single = FitStep(cfg, mode, k, X, targets, status, nullptr, &single_fit);
+  ProblemConfig ens = cfg;
+  ens.adp.ensemble_size = 3;
+  FitSummary ens_fit;
+  const Mlp stored = FitStep(ens, mode, k, X, targets, status, nullptr, &ens_fit, {}, 1);
+  const Mlp stored2 = FitStep(ens, mode, k, X, targets, status, nullptr, nullptr, {}, 2);
+  EXPECT_EQ(stored.params(), stored2.params());
+  EXPECT_EQ(stored.hidden(), (std::vector<int>{18}));
+  const Mlp m0 = internal::EnsembleMember(stored, cfg.adp.hidden_layers, 3, 0);
+  const Mlp m1 = internal::EnsembleMember(stored, cfg.adp.hidden_layers, 3, 1);
+  EXPECT_EQ(m0.W(0), single.W(0));
+  EXPECT_EQ(m0.b(0), single.b(0));
+  EXPECT_NE(m1.W(0), single.W(0));
+  EXPECT_GE(ens_fit.iterations, single_fit.iterations);
+  EXPECT_TRUE(std::isfinite(ens_fit.train_rmse));
+  // A ring of members in a TrainAdp run: every step's stored network has the ensemble's shape.
+  const VehicleModel ens_model(ens, PriusEngine(), UddsWindow(190, 198));
+  ProblemConfig warm = ens;
+  warm.adp.warm_start = true;
+  const VehicleModel warm_model(warm, PriusEngine(), UddsWindow(190, 198));
+  const AdpModelSet one = TrainAdp(warm_model, reach, mode, 1, nullptr);
+  const AdpModelSet two = TrainAdp(warm_model, reach, mode, 2, nullptr);
+  EXPECT_EQ(io::ModelSetDigest(one), io::ModelSetDigest(two));
+  for (int j = 0; j < one.steps(); ++j) EXPECT_EQ(one.net(j).hidden(), (std::vector<int>{18}));
 }
 
 TEST(AdpTest, ModelSetRoundTripsThroughJson) {

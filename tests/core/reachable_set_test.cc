@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 
 #include "powerflex/core/controller.h"
@@ -178,6 +179,81 @@ TEST(ReachSamplerTest, DeterministicAndInside) {
   const State q = a.Draw(12, 0);
   EXPECT_NE(p.soc, q.soc);
   EXPECT_LT(std::abs(mean_dx), 1.0);  // R(k) is roughly symmetric in dx
+}
+
+// The windowed sampler draws uniformly in R(k) and the window: against an independent
+// computation of that distribution, the uniform sampler's draws filtered to the window
+// (rejection sampling), over eight bins of a window whose edges cut through cells.
+TEST(ReachSamplerTest, WindowIsUniformInTheIntersection) {
+  const VehicleModel model(ProblemConfig{}, PriusEngine(), UddsWindow(30, 40));
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  const int k = 3;
+  const StateBox window{{-0.33, 0.71}, {-0.27, 0.44}, {0.58, 0.615}};
+  const ReachSampler all(reach, k);
+  const ReachSampler windowed(reach, k, window);
+  ASSERT_FALSE(windowed.empty());
+  const auto bin = [&](const State& x) {
+    return (x.dx_m < 0.19 ? 0 : 1) + (x.dv_mps < 0.085 ? 0 : 2) + (x.soc < 0.5975 ? 0 : 4);
+  };
+  const auto inside = [&](const State& x) {
+    return window.dx_m.Contains(x.dx_m) && window.dv_mps.Contains(x.dv_mps) &&
+           window.soc.Contains(x.soc);
+  };
+  std::array<double, 8> ref{};
+  int kept = 0;
+  for (std::uint64_t i = 0; kept < 40000; ++i) {
+    const State x = all.Draw(5, i);
+    if (!inside(x)) continue;
+    ref[static_cast<std::size_t>(bin(x))] += 1.0;
+    ++kept;
+  }
+  std::array<double, 8> got{};
+  const int n = 40000;
+  for (std::uint64_t i = 0; i < static_cast<std::uint64_t>(n); ++i) {
+    const State x = windowed.Draw(6, i);
+    ASSERT_TRUE(inside(x)) << x.dx_m << " " << x.dv_mps << " " << x.soc;
+    ASSERT_TRUE(reach.Contains(k, x));
+    got[static_cast<std::size_t>(bin(x))] += 1.0;
+  }
+  for (std::size_t b = 0; b < 8; ++b) {
+    const double p = ref[b] / kept;
+    const double q = got[b] / n;
+    // Two independent estimates of one probability: 5 standard errors of their difference.
+    const double tol = 5.0 * std::sqrt(p * (1.0 - p) * 2.0 / n) + 1e-3;
+    EXPECT_NEAR(q, p, tol) << "bin " << b;
+    EXPECT_GT(p, 0.01) << "bin " << b << " is nearly empty: the check says little";
+  }
+}
+
+TEST(ReachSamplerTest, WindowOutsideTheSetIsEmpty) {
+  const VehicleModel model(ProblemConfig{}, PriusEngine(), UddsWindow(30, 40));
+  const ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  // The state box is dx in [-3.5, 3.5]: a window beyond it meets no cell.
+  EXPECT_TRUE(ReachSampler(flexible, 3, StateBox{{4.0, 5.0}, {-1, 1}, {0.5, 0.7}}).empty());
+  // SoC above the box's 0.70.
+  EXPECT_TRUE(ReachSampler(flexible, 3, StateBox{{-1, 1}, {-1, 1}, {0.71, 0.8}}).empty());
+  // Fixed demand: R(k) is one SoC interval; the window clips it, dx and dv are ignored.
+  const ReachableSets fixed = ReachableSets::Compute(model, Mode::kFixed, 2);
+  double lo = 0.0;
+  double hi = 0.0;
+  ASSERT_TRUE(fixed.SocInterval(3, 0.0, 0.0, &lo, &hi));
+  ASSERT_LT(lo, 0.59);
+  ASSERT_GT(hi, 0.61);
+  const ReachSampler clipped(fixed, 3, StateBox{{9, 10}, {9, 10}, {0.59, 0.61}});
+  ASSERT_FALSE(clipped.empty());
+  double min_soc = 1.0;
+  double max_soc = 0.0;
+  for (std::uint64_t i = 0; i < 2000; ++i) {
+    const State x = clipped.Draw(3, i);
+    EXPECT_EQ(x.dx_m, 0.0);
+    EXPECT_EQ(x.dv_mps, 0.0);
+    min_soc = std::min(min_soc, x.soc);
+    max_soc = std::max(max_soc, x.soc);
+  }
+  EXPECT_GE(min_soc, 0.59);
+  EXPECT_LE(max_soc, 0.61);
+  EXPECT_LT(min_soc, 0.5901);  // 2000 uniform draws on a width of 0.02 come within 1e-4
+  EXPECT_GT(max_soc, 0.6099);
 }
 
 TEST(ReachTest, ThreadCountDoesNotChangeTheSets) {

@@ -561,5 +561,24 @@ TEST(ValidateJobProgress, Paths) {
   EXPECT_REJECTED(ValidateJobProgressMsg(m, "job-1"), "JobProgressMsg.steps_total");
 }
 
+// An ensemble is stored as one network of K times the widths: the job's limits count that
+// network, [8, 8] x 2 = [16, 16]: 16 * 4 + 16 * 17 + 17 = 353 parameters.
+TEST(JobLimitsTest, EnsembleCountsTheStoredNetwork) {
+  ProblemConfig config;
+  Limits limits;
+  limits.max_params = 113;  // [8, 8] with 3 inputs: 8 * 4 + 8 * 9 + 9
+  EXPECT_TRUE(CheckJobWithinLimits(config, 60, 100, limits)) << CheckJobWithinLimits(config, 60, 100, limits).reason;
+  config.adp.ensemble_size = 2;
+  const ValidationResult r = CheckJobWithinLimits(config, 60, 100, limits);
+  EXPECT_FALSE(r);
+  EXPECT_EQ(r.reason,
+            "network parameters (from adp.hidden_layers and adp.ensemble_size) = 353 exceeds "
+            "Limits.max_params = 113");
+  limits.max_params = 353;
+  limits.max_layer_width = 15;
+  EXPECT_THAT(CheckJobWithinLimits(config, 60, 100, limits).reason,
+              HasSubstr("adp.hidden_layers[0] * adp.ensemble_size = 16 exceeds Limits.max_layer_width = 15"));
+}
+
 }  // namespace
 }  // namespace powerflex::idl

@@ -42,7 +42,7 @@ if [ "$CASE" = limits ]; then
   refused samples "adp.samples_per_step = 200 exceeds Limits.max_samples_per_step = 199" --max-samples-per-step 199
   refused tasks "tasks per step (adp.samples_per_step / task size, rounded up) = 5 exceeds Limits.max_tasks_per_step = 4" \
     --task-size 40 --max-tasks-per-step 4
-  refused params "network parameters (from adp.hidden_layers) = 113 exceeds Limits.max_params = 112" --max-params 112
+  refused params "network parameters (from adp.hidden_layers and adp.ensemble_size) = 113 exceeds Limits.max_params = 112" --max-params 112
   refused steps "steps of the cycle = 60 exceeds Limits.max_steps = 59" --max-steps 59
   echo "PASS: limits"
   exit 0

@@ -272,6 +272,12 @@ ProblemConfig Unusual() {
   c.adp.holdout_fraction = 0.25;
   c.adp.refine_w_e = true;
   c.adp.fortify_with_fixed_demand = true;
+  c.adp.focus_passes = 3;
+  c.adp.focus_fraction = 0.625;
+  c.adp.focus_half_width_dx_m = 0.75;
+  c.adp.focus_half_width_dv_mps = 0.375;
+  c.adp.focus_half_width_soc = 0.0125;
+  c.adp.ensemble_size = 4;
   c.adp.seed = 0xFEDCBA9876543210ULL;  // above 2^63 - 1: written as a string
   c.fuel_comp.kappa_g_per_unit_soc = 312.34567890123;
   c.fuel_comp.in_objective = true;
@@ -315,7 +321,8 @@ TEST(ConfigLoaderTest, JsonLayout) {
   EXPECT_EQ(j.at("dp").at("soc_step"), 0.0005);
   EXPECT_EQ(j.at("adp").at("hidden_layers"), nlohmann::json::array({8, 8}));
   EXPECT_EQ(j.at("adp").at("seed"), 1u);
-  EXPECT_EQ(j.at("adp").size(), 14u);
+  EXPECT_EQ(j.at("adp").size(), 20u);
+  EXPECT_EQ(j.at("adp").at("focus_passes"), 0);
   EXPECT_EQ(j.at("adp").at("stall_rmse_tol_g"), 0.0);
   EXPECT_EQ(j.at("adp").at("stall_window"), 10);
   EXPECT_TRUE(j.at("fuel_comp").at("kappa_g_per_unit_soc").is_null());

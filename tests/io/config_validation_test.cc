@@ -5,6 +5,7 @@
 
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "powerflex/core/config.h"
 
@@ -231,6 +232,44 @@ TEST(ConfigValidationTest, AdpFractions) {
   EXPECT_EQ(Error(c), "adp.holdout_fraction = 0.6: must be in [0, 0.5]");
   c.adp.holdout_fraction = 0.0;
   EXPECT_EQ(Error(c), "<valid>");
+}
+
+TEST(ConfigValidationTest, AdpFocus) {
+  ProblemConfig c;
+  c.adp.focus_passes = 9;
+  EXPECT_EQ(Error(c), "adp.focus_passes = 9: must be in [0, 8]");
+  c.adp.focus_passes = -1;
+  EXPECT_EQ(Error(c), "adp.focus_passes = -1: must be in [0, 8]");
+  c.adp.focus_passes = 2;
+  c.adp.focus_fraction = 1.5;
+  EXPECT_EQ(Error(c), "adp.focus_fraction = 1.5: must be in [0, 1]");
+  c.adp.focus_fraction = 1.0;
+  c.adp.focus_half_width_soc = 0.0;
+  EXPECT_EQ(Error(c), "adp.focus_half_width_soc = 0: must be > 0");
+  c.adp.focus_half_width_soc = 0.01;
+  c.adp.focus_half_width_dv_mps = -0.5;
+  EXPECT_EQ(Error(c), "adp.focus_half_width_dv_mps = -0.5: must be > 0");
+  c.adp.focus_half_width_dv_mps = 0.5;
+  c.adp.focus_half_width_dx_m = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(Error(c).find("adp.focus_half_width_dx_m"), std::string::npos) << Error(c);
+  c.adp.focus_half_width_dx_m = 1.0;
+  EXPECT_EQ(Error(c), "<valid>");
+}
+
+TEST(ConfigValidationTest, AdpEnsemble) {
+  ProblemConfig c;
+  c.adp.ensemble_size = 0;
+  EXPECT_EQ(Error(c), "adp.ensemble_size = 0: must be in [1, 16]");
+  c.adp.ensemble_size = 17;
+  EXPECT_EQ(Error(c), "adp.ensemble_size = 17: must be in [1, 16]");
+  c.adp.ensemble_size = 16;
+  c.adp.hidden_layers = {8, 17};
+  EXPECT_EQ(Error(c),
+            "adp.ensemble_size = 16: times each width of adp.hidden_layers = [8, 17] must be at "
+            "most 256");
+  c.adp.hidden_layers = {8, 16};
+  EXPECT_EQ(Error(c), "<valid>");
+  EXPECT_EQ(EnsembleHiddenLayers(c.adp), (std::vector<int>{128, 256}));
 }
 
 TEST(ConfigValidationTest, Kappa) {

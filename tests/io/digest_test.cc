@@ -74,8 +74,11 @@ TEST(DigestTest, ConfigDigestIsTheCanonicalJsonHash) {
   const ProblemConfig c;
   const std::string dump = ConfigToJson(c).dump();
   // Canonical: sorted keys ("adp" first, "hidden_layers" first inside it), no whitespace.
-  EXPECT_EQ(dump.rfind("{\"adp\":{\"clamp_nonnegative\":true,\"fortify_with_fixed_demand\":false,"
-                       "\"hidden_layers\":[8,8],\"holdout_fraction\":0.1,",
+  EXPECT_EQ(dump.rfind("{\"adp\":{\"clamp_nonnegative\":true,\"ensemble_size\":1,\"focus_fraction\":0.5,"
+                       "\"focus_half_width_dv_mps\":0.5,\"focus_half_width_dx_m\":1.0,"
+                       "\"focus_half_width_soc\":0.02,\"focus_passes\":0,"
+                       "\"fortify_with_fixed_demand\":false,\"hidden_layers\":[8,8],"
+                       "\"holdout_fraction\":0.1,",
                        0),
             0u)
       << dump;
@@ -106,6 +109,10 @@ TEST(DigestTest, ConfigDigestChangesWithAnyValue) {
       [](ProblemConfig* c) { c->fuel_comp.kappa_g_per_unit_soc = 0.0; },
       [](ProblemConfig* c) { c->fuel_comp.in_objective = true; },
       [](ProblemConfig* c) { c->adp.fortify_with_fixed_demand = true; },
+      [](ProblemConfig* c) { c->adp.focus_passes = 1; },
+      [](ProblemConfig* c) { c->adp.focus_fraction = 0.25; },
+      [](ProblemConfig* c) { c->adp.focus_half_width_soc = 0.01; },
+      [](ProblemConfig* c) { c->adp.ensemble_size = 2; },
   };
   std::vector<std::string> seen{base};
   for (std::size_t i = 0; i < changes.size(); ++i) {

@@ -105,6 +105,12 @@ inline void ExpectSameConfig(const ProblemConfig& a, const ProblemConfig& b) {
   PF_EXPECT_FIELD(adp.seed);
   PF_EXPECT_FIELD(adp.rollout_candidates);
   PF_EXPECT_FIELD(adp.fortify_with_fixed_demand);
+  PF_EXPECT_FIELD(adp.focus_passes);
+  PF_EXPECT_FIELD(adp.focus_fraction);
+  PF_EXPECT_FIELD(adp.focus_half_width_dx_m);
+  PF_EXPECT_FIELD(adp.focus_half_width_dv_mps);
+  PF_EXPECT_FIELD(adp.focus_half_width_soc);
+  PF_EXPECT_FIELD(adp.ensemble_size);
   PF_EXPECT_FIELD(fuel_comp.kappa_g_per_unit_soc);
   PF_EXPECT_FIELD(fuel_comp.in_objective);
 #undef PF_EXPECT_FIELD

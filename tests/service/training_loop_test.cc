@@ -33,9 +33,9 @@ ProblemConfig SmallConfig() {
 
 // One problem per mode, with its in-process reference, shared by the tests.
 struct Problem {
-  explicit Problem(Mode m)
+  explicit Problem(Mode m, const ProblemConfig& config = SmallConfig())
       : mode(m),
-        model(SmallConfig(), test::PriusEngine(),
+        model(config, test::PriusEngine(),
               io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(190, 196)),
         reach(ReachableSets::Compute(model, mode, 2)),
         reference(TrainAdp(model, reach, mode, 2, &reference_reports)),
@@ -286,6 +286,37 @@ TEST(DistributedTrainingTest, EachStepIsReportedBeforeItIsPublished) {
   for (int i = 0; i < n; ++i) expected[static_cast<std::size_t>(i)] = i;  // 0, 1, ... before
   EXPECT_EQ(published_at_report, expected);
   EXPECT_EQ(h.transport.publish_count(), n);
+}
+
+// An ensemble (adp.ensemble_size) is fitted by the coordinator's FitAndStoreStep exactly as
+// in process: the same stored networks, bit for bit.
+TEST(DistributedTrainingTest, EnsembleBitIdenticalToTrainAdp) {
+  ProblemConfig cfg = SmallConfig();
+  cfg.adp.ensemble_size = 3;
+  const Problem p(Mode::kFlexible, cfg);
+  Harness h(p);
+  h.transport.AddWorker("a", 1);
+  h.transport.AddWorker("b", 2);
+  const AdpModelSet set = h.Run(Options());
+  ExpectSameAsReference(h, set);
+  EXPECT_EQ(set.net(0).hidden(), (std::vector<int>{18}));
+}
+
+// Sampling along the controller's run (adp.focus_passes) is not a distributed feature yet: it
+// is refused, not silently trained as the uniform pass.
+TEST(DistributedTrainingTest, RefusesFocusPasses) {
+  ProblemConfig cfg = SmallConfig();
+  cfg.adp.focus_passes = 1;
+  const VehicleModel model(cfg, test::PriusEngine(),
+                           io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(190, 196));
+  Harness h(Flexible());
+  ServiceTransport t{&h.transport, &h.transport, &h.transport, &h.transport};
+  try {
+    RunDistributedTraining(model, h.problem.reach, Mode::kFlexible, Options(), t, h.clock);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_THAT(e.what(), ::testing::HasSubstr("adp.focus_passes = 1"));
+  }
 }
 
 TEST(DistributedTrainingTest, RejectsInvalidOptionsAndMissingTransport) {

@@ -59,8 +59,22 @@ class AdpModelSet final : public CostToGo {
   std::vector<FitSummary> fits_;
 };
 
-/// The h training states of step k (3 x h), sample l seeded by (seed, k, l).
-Eigen::Matrix3Xd DrawSamples(const ReachableSets& reach, int k, int h, std::uint64_t seed);
+/// Where to concentrate samples (AdpOptions::focus_passes): a window per step k = 0 .. N-1.
+struct SampleFocus {
+  std::vector<StateBox> windows;
+  double fraction = 0.0;  ///< share of the h samples drawn in R(k) and windows[k]
+};
+
+/// The window of each step around a run's states X_0 .. X_{N-1}, with the half-widths of
+/// `adp` (focus_half_width_*) and its focus_fraction. The run must reach step N - 1.
+SampleFocus FocusOn(const RolloutResult& run, int steps, const AdpOptions& adp);
+
+/// The h training states of step k (3 x h), sample l seeded by (seed, k, l). With a focus,
+/// the last round(fraction * h) samples are drawn uniformly in R(k) and the step's window
+/// (from their own stream, seeded by (seed, k, l) too), or in R(k) when the two do not meet;
+/// the first ones are the unfocused draws, bit for bit.
+Eigen::Matrix3Xd DrawSamples(const ReachableSets& reach, int k, int h, std::uint64_t seed,
+                             const SampleFocus* focus = nullptr);
 
 /// Status of one Bellman target.
 enum class TargetStatus : std::uint8_t {
@@ -91,6 +105,14 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
                                std::vector<TargetStatus>* status);
 
 namespace internal {
+/// An ensemble of K networks of one shape and one normalisation (AdpOptions::ensemble_size)
+/// as one network of K times the widths with block-diagonal weights, whose output is exactly
+/// the members' mean (up to rounding).
+Mlp MergeEnsemble(const std::vector<Mlp>& members);
+/// Member m of a network made by MergeEnsemble from K members of widths `hidden`: its blocks,
+/// the output layer's weights times K, and the shared (mean) output bias.
+Mlp EnsembleMember(const Mlp& stored, const std::vector<int>& hidden, int K, int m);
+
 /// The reference: internal::DecideReference (every candidate in double, batched per sample)
 /// for every sample; any CostToGo.
 void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSets& reach,
@@ -124,6 +146,7 @@ struct AdpStepReport {
   double target_max = 0.0;
   double targets_s = 0.0;   ///< wall time of the targets
   double fit_s = 0.0;       ///< wall time of the fit
+  int pass = 0;             ///< training pass: 0 uniform, then focused (AdpOptions::focus_passes)
 };
 
 /// The end of one step of Algorithm 1, shared by TrainAdp and the distributed coordinator so
@@ -137,10 +160,20 @@ void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
 
 using AdpProgress = std::function<void(const AdpStepReport& report, int steps_total)>;
 
-/// Algorithm 1 in one process; `threads` for the targets and the fits.
+/// Algorithm 1 in one process; `threads` for the targets and the fits. With
+/// adp.focus_passes > 0, after the uniform pass the controller (ClosedLoopOptionsFrom the
+/// config) is run from x0 and Algorithm 1 is run again on samples focused on its trajectory
+/// (FocusOn), focus_passes times; the models are the last pass's. A pass whose run misses the
+/// terminal set ends the passes (its models are kept). `reports` gets every pass's steps.
 AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                      int threads, std::vector<AdpStepReport>* reports,
                      const AdpProgress& progress = {});
+
+/// One pass of Algorithm 1 (k = N-1 .. 0) on samples drawn with `focus` (may be null:
+/// uniform, the paper); reports and progress as TrainAdp, tagged with `pass`.
+AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                         int threads, const SampleFocus* focus, int pass,
+                         std::vector<AdpStepReport>* reports, const AdpProgress& progress = {});
 
 /// The LM options Algorithm 1 uses for a config.
 LmTrainerOptions TrainerOptions(const AdpOptions& adp);

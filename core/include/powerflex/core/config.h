@@ -147,8 +147,29 @@ struct AdpOptions {
   /// flexible problem) is the base trajectory of the fortified rollout
   /// (ClosedLoopOptions::base_inputs), so that the flexible run never scores worse than it.
   bool fortify_with_fixed_demand = false;
+  /// Sampling along the controller's own trajectory (a project option; the paper draws
+  /// uniformly in R(k), which is focus_passes = 0). After the uniform training pass, run the
+  /// controller (ClosedLoopOptionsFrom this config) from x0 with the models, and train all
+  /// steps again with focus_fraction of each step's h samples drawn uniformly in R(k)
+  /// intersected with a window of these half-widths around the run's state X_k (the rest
+  /// uniformly in R(k) as before); repeat focus_passes times. [0, 8].
+  int focus_passes = 0;
+  double focus_fraction = 0.5;            ///< [0, 1]
+  double focus_half_width_dx_m = 1.0;     ///< (0, inf)
+  double focus_half_width_dv_mps = 0.5;   ///< (0, inf)
+  double focus_half_width_soc = 0.02;     ///< (0, inf)
+  /// Ensembles (a project option; the paper fits one network, ensemble_size = 1): phi_k is the
+  /// mean of K networks of hidden_layers, each fitted by Algorithm 1 to the same targets from
+  /// its own initialisation (seeded by (seed, k, member)) or, warm-started, from its own
+  /// member of phi_{k+1}. The mean is stored as one network of widths K * hidden_layers with
+  /// block-diagonal weights (EnsembleHiddenLayers), so models, files and messages keep their
+  /// form. [1, 16]; K * every width <= 256.
+  int ensemble_size = 1;
   bool IsValid(std::string* error) const;
 };
+
+/// The hidden widths of the stored network: ensemble_size * each of hidden_layers.
+std::vector<int> EnsembleHiddenLayers(const AdpOptions& adp);
 
 /// Fuel compensation, Eq. (37).
 struct FuelCompOptions {

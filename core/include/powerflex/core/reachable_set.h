@@ -103,19 +103,35 @@ class ReachableSets {
   std::vector<ReachLayer> layers_;  // k = 0 .. N
 };
 
-/// Draws states uniformly (by volume) in R(k): sample `index` of `step` with `seed` is the
-/// same whatever order or thread draws it.
+/// A box of states: a sampling window (AdpOptions::focus_passes). In fixed mode only `soc`
+/// is used.
+struct StateBox {
+  Interval dx_m;
+  Interval dv_mps;
+  Interval soc;
+};
+
+/// Draws states uniformly (by volume) in R(k), or in R(k) intersected with a window: sample
+/// `index` of `step` with `seed` is the same whatever order or thread draws it.
 class ReachSampler {
  public:
   ReachSampler(const ReachableSets& sets, int k);
+  /// Uniform in R(k) and `window`; empty() when they do not meet (in a set of volume > 0).
+  ReachSampler(const ReachableSets& sets, int k, const StateBox& window);
   bool empty() const { return total_ <= 0.0; }
   State Draw(std::uint64_t seed, std::uint64_t index) const;
 
  private:
+  struct Piece {  // one cell of R(k) clipped to the window: a box of states
+    int cell;
+    bool whole_cell;  // (dx, dv) not clipped: drawn exactly as the unwindowed sampler does
+    double dx_lo, dx_hi, dv_lo, dv_hi, soc_lo, soc_hi;
+  };
+
   const ReachableSets* sets_;
   int k_;
-  std::vector<int> cells_;         // non-empty cells
-  std::vector<double> cumulative_; // cumulative volume
+  std::vector<Piece> pieces_;
+  std::vector<double> cumulative_;  // cumulative volume
   double total_ = 0.0;
 };
 
