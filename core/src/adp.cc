@@ -153,16 +153,27 @@ namespace internal {
 // Member m of an ensemble stored as one network (AdpOptions::ensemble_size = K): block m of
 // each layer (rows of the first, diagonal blocks of the inner ones, columns of the output
 // layer times K) and the shared output bias; the normalisation is the stored one.
+namespace {
+// Where member m's layer l sits in the stored network: its out x in weights start at (row,
+// col); the first layer reads every input, the output layer writes the one output.
+struct MemberBlock {
+  Eigen::Index out, in, row, col;
+};
+MemberBlock BlockOf(const Mlp& member_shape, int l, int m) {
+  const int last = member_shape.num_layers() - 1;
+  const Eigen::Index out = member_shape.layer_sizes()[static_cast<std::size_t>(l) + 1];
+  const Eigen::Index in = member_shape.layer_sizes()[static_cast<std::size_t>(l)];
+  return {out, in, l == last ? 0 : m * out, l == 0 ? 0 : m * in};
+}
+}  // namespace
+
 Mlp EnsembleMember(const Mlp& stored, const std::vector<int>& hidden, int K, int m) {
   Mlp member(stored.inputs(), hidden);
   const int last = member.num_layers() - 1;
   for (int l = 0; l <= last; ++l) {
-    const Eigen::Index out = member.layer_sizes()[static_cast<std::size_t>(l) + 1];
-    const Eigen::Index in = member.layer_sizes()[static_cast<std::size_t>(l)];
-    const Eigen::Index row = l == last ? 0 : m * out;
-    const Eigen::Index col = l == 0 ? 0 : m * in;
-    member.mutable_W(l) = stored.W(l).block(row, col, out, in);
-    member.mutable_b(l) = stored.b(l).segment(row, out);
+    const MemberBlock blk = BlockOf(member, l, m);
+    member.mutable_W(l) = stored.W(l).block(blk.row, blk.col, blk.out, blk.in);
+    member.mutable_b(l) = stored.b(l).segment(blk.row, blk.out);
     if (l == last) member.mutable_W(l) *= static_cast<double>(K);
   }
   member.set_normalization(stored.normalization());
@@ -182,16 +193,15 @@ Mlp MergeEnsemble(const std::vector<Mlp>& members) {
   for (int m = 0; m < K; ++m) {
     const Mlp& member = members[static_cast<std::size_t>(m)];
     for (int l = 0; l <= last; ++l) {
-      const Eigen::Index out = first.layer_sizes()[static_cast<std::size_t>(l) + 1];
-      const Eigen::Index in = first.layer_sizes()[static_cast<std::size_t>(l)];
-      const Eigen::Index row = l == last ? 0 : m * out;
-      const Eigen::Index col = l == 0 ? 0 : m * in;
+      const MemberBlock blk = BlockOf(first, l, m);
+      Eigen::Map<Eigen::MatrixXd> stored_W = stored.mutable_W(l);
+      auto W = stored_W.block(blk.row, blk.col, blk.out, blk.in);
       if (l == last) {
-        stored.mutable_W(l).block(row, col, out, in) = member.W(l) / static_cast<double>(K);
+        W = member.W(l) / static_cast<double>(K);
         stored.mutable_b(l) += member.b(l) / static_cast<double>(K);
       } else {
-        stored.mutable_W(l).block(row, col, out, in) = member.W(l);
-        stored.mutable_b(l).segment(row, out) = member.b(l);
+        W = member.W(l);
+        stored.mutable_b(l).segment(blk.row, blk.out) = member.b(l);
       }
     }
   }
