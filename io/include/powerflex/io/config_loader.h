@@ -8,11 +8,14 @@
 //   [input_grid]  w_e_step_rad_s, dT_step_Nm
 //   [engine]      torque_scale
 //   [reach]       cell_dx_m, cell_dv_mps
-//   [dp]          soc_step, fixed_soc_step, dx_step_m, dv_step_mps
+//   [dp]          soc_step, fixed_soc_step, rollout_candidates, dx_step_m, dv_step_mps
 //   [adp]         samples_per_step, hidden_layers (array of integers), max_iterations,
 //                 param_change_tol, stall_rmse_tol_g, stall_window, warm_start,
-//                 holdout_fraction, refine_w_e, clamp_nonnegative, target_log_scale_g, seed
-//   [fuel_comp]   kappa_g_per_unit_soc (omit it to have kappa fitted)
+//                 holdout_fraction, refine_w_e, clamp_nonnegative, target_log_scale_g, seed,
+//                 rollout_candidates, fortify_with_fixed_demand, focus_passes,
+//                 focus_fraction, focus_half_width_dx_m, focus_half_width_dv_mps,
+//                 focus_half_width_soc, ensemble_size
+//   [fuel_comp]   kappa_g_per_unit_soc (omit it to have kappa fitted), in_objective
 // Integers are accepted where a floating-point value is expected. adp.seed is an integer
 // >= 0, or a string of decimal digits for seeds above 2^63 - 1 (TOML integers are signed
 // 64-bit).
