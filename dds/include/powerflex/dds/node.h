@@ -124,7 +124,20 @@ class Node {
   template <class T, class P>
   std::unique_ptr<Writer<T>> MakeWriter(const idl::TopicSpec& spec) {
     fdds::Topic* topic = TopicFor<P>(spec);
-    fdds::DataWriter* w = publisher_->create_datawriter_with_profile(topic, spec.writer_profile);
+    fdds::DataWriterQos qos;
+    if (publisher_->get_datawriter_qos_from_profile(spec.writer_profile, qos) !=
+        ReturnCode_t::RETCODE_OK) {
+      throw std::runtime_error(std::string("no data writer profile ") + spec.writer_profile +
+                               " for topic " + spec.name);
+    }
+    // Writer-side content filtering off, so that readers filter their own samples (a worker
+    // receives every task and keeps those addressed to it). Fast DDS 2.9 evaluates a filtered
+    // reader's filter inside DataWriter::write, racing with that reader's removal ("DataWriter
+    // race condition" in the Fast DDS content filter docs; eProsima/Fast-DDS#4878): the
+    // coordinator crashed (SEGV in ReaderFilterCollection::update_filter_info) writing a task
+    // while a killed worker's reader was being unmatched. The setting has no XML form.
+    qos.writer_resource_limits().reader_filters_allocation.maximum = 0;
+    fdds::DataWriter* w = publisher_->create_datawriter(topic, qos);
     if (w == nullptr) {
       throw std::runtime_error(std::string("cannot create data writer for topic ") + spec.name +
                                " with profile " + spec.writer_profile);
