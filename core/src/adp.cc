@@ -268,9 +268,8 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
   const MlpNormalization norm = NormalizationFromBounds(lo, hi, y.head(n_train));
 
   const int K = adp.ensemble_size;
-  const Mlp stored_shape(inputs, EnsembleHiddenLayers(adp));
-  const bool warm_ok =
-      adp.warm_start && warm != nullptr && warm->layer_sizes() == stored_shape.layer_sizes();
+  const bool warm_ok = adp.warm_start && warm != nullptr && warm->inputs() == inputs &&
+                       warm->hidden() == EnsembleHiddenLayers(adp);
   LmTrainerOptions lm = TrainerOptions(adp);
   lm.threads = std::clamp(threads, 1, 1024);
   std::vector<Mlp> members;
