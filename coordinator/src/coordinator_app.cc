@@ -133,10 +133,8 @@ int RunCoordinator(const CoordinatorOptions& opt) {
       !v) {
     throw std::invalid_argument("job " + opt.job_id + " refused: " + v.reason);
   }
-  if (opt.config.adp.focus_passes > 0) {
-    throw std::invalid_argument("job " + opt.job_id + " refused: adp.focus_passes = " +
-                                std::to_string(opt.config.adp.focus_passes) +
-                                " is trained by `powerflex solve` only (set it to 0)");
+  if (const std::string why = service::InProcessOnlyOption(opt.config); !why.empty()) {
+    throw std::invalid_argument("job " + opt.job_id + " refused: " + why);
   }
   log->info("job {}: {} demand, {} steps of {} s on {}, h = {} samples per step", opt.job_id,
             ToString(opt.mode), n, model.dt_s(), opt.cycle.name, opt.config.adp.samples_per_step);

@@ -14,14 +14,48 @@
 namespace powerflex {
 
 AdpModelSet::AdpModelSet(Mode mode, int steps, bool clamp_nonnegative, double log_scale_g)
-    : mode_(mode), clamp_nonnegative_(clamp_nonnegative), log_scale_g_(log_scale_g), nets_(static_cast<std::size_t>(steps)), fits_(static_cast<std::size_t>(steps)) {}
+    : mode_(mode),
+      clamp_nonnegative_(clamp_nonnegative),
+      log_scale_g_(log_scale_g),
+      nets_(static_cast<std::size_t>(steps)),
+      fits_(static_cast<std::size_t>(steps)),
+      tail_start_(steps) {}
 
 bool AdpModelSet::Complete() const {
-  return std::all_of(nets_.begin(), nets_.end(), [](const auto& n) { return n.has_value(); });
+  if (tail_start_ < steps() && tail_ == nullptr) return false;
+  return std::all_of(nets_.begin(), nets_.begin() + tail_start_,
+                     [](const auto& n) { return n.has_value(); });
+}
+
+void AdpModelSet::DeclareExactTail(int first) {
+  PF_CHECK(first >= 0 && first <= steps());
+  PF_CHECK(tail_ == nullptr || tail_->first_step() == first);
+  for (int k = first; k < steps(); ++k) PF_CHECK(!Has(k));
+  tail_start_ = first;
+}
+
+void AdpModelSet::SetExactTail(std::shared_ptr<const DpValueFunction> tail) {
+  PF_CHECK(tail != nullptr && tail->mode() == mode_ && tail->steps() == steps());
+  PF_CHECK(tail_start_ == steps() || tail_start_ == tail->first_step());
+  DeclareExactTail(tail->first_step());
+  tail_ = std::move(tail);
+}
+
+int ExactTailStart(const AdpOptions& adp, int steps) {
+  return steps - std::min(adp.exact_tail_steps, steps);
+}
+
+std::shared_ptr<const DpValueFunction> SolveExactTail(const VehicleModel& model,
+                                                      const ReachableSets& reach, Mode mode,
+                                                      int threads) {
+  const int first = ExactTailStart(model.config().adp, model.steps());
+  if (first == model.steps()) return nullptr;
+  return std::make_shared<const DpValueFunction>(
+      SolveDp(model, reach, mode, threads, nullptr, {}, first));
 }
 
 void AdpModelSet::Set(int k, Mlp net, const FitSummary& fit) {
-  PF_CHECK(k >= 0 && k < steps());
+  PF_CHECK(k >= 0 && k < tail_start_);
   PF_CHECK(net.inputs() == Inputs(mode_));
   nets_[static_cast<std::size_t>(k)] = std::move(net);
   fits_[static_cast<std::size_t>(k)] = fit;
@@ -29,6 +63,11 @@ void AdpModelSet::Set(int k, Mlp net, const FitSummary& fit) {
 
 void AdpModelSet::Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
                            Eigen::Ref<Eigen::VectorXd> out) const {
+  if (k >= tail_start_) {
+    PF_CHECK(tail_ != nullptr);
+    tail_->Evaluate(k, X, out);  // the DP's own values: no clamp, no log map
+    return;
+  }
   PF_CHECK(Has(k));
   const Mlp& net = *nets_[static_cast<std::size_t>(k)];
   thread_local MlpWorkspace ws;
@@ -54,6 +93,7 @@ std::size_t AdpModelSet::MemoryBytes() const {
     bytes += static_cast<std::size_t>(n->num_params()) * sizeof(double);
     bytes += (2 * static_cast<std::size_t>(n->inputs()) + 2) * sizeof(double);  // normalisation
   }
+  if (tail_ != nullptr) bytes += tail_->MemoryBytes();
   return bytes;
 }
 
@@ -337,19 +377,21 @@ void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
     rep->target_max = std::max(rep->target_max, targets(i));
   }
   rep->target_mean = sum / std::max(1, rep->samples - rep->dropped);
-  const Mlp* warm = k + 1 < set->steps() ? &set->net(k + 1) : nullptr;
+  const Mlp* warm = set->Has(k + 1) ? &set->net(k + 1) : nullptr;
   Mlp net = FitStep(config, mode, k, states, targets, status, warm, &rep->fit, {}, threads);
   set->Set(k, std::move(net), rep->fit);
 }
 
 AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                          int threads, const SampleFocus* focus, int pass,
-                         std::vector<AdpStepReport>* reports, const AdpProgress& progress) {
+                         std::vector<AdpStepReport>* reports, const AdpProgress& progress,
+                         const std::shared_ptr<const DpValueFunction>& tail) {
   using Clock = std::chrono::steady_clock;
   const ProblemConfig& cfg = model.config();
   const int n = model.steps();
   AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);
-  for (int k = n - 1; k >= 0; --k) {
+  if (tail != nullptr) set.SetExactTail(tail);
+  for (int k = set.tail_start() - 1; k >= 0; --k) {
     AdpStepReport rep;
     rep.step = k;
     const auto t0 = Clock::now();
@@ -370,7 +412,7 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();
     rep.pass = pass;
     if (reports != nullptr) reports->push_back(rep);
-    if (progress) progress(rep, n);
+    if (progress) progress(rep, set.tail_start());
   }
   return set;
 }
@@ -380,13 +422,15 @@ AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode
                      const AdpProgress& progress) {
   const ProblemConfig& cfg = model.config();
   if (reports != nullptr) reports->clear();
-  AdpModelSet set = TrainAdpPass(model, reach, mode, threads, nullptr, 0, reports, progress);
+  const std::shared_ptr<const DpValueFunction> tail = SolveExactTail(model, reach, mode, threads);
+  AdpModelSet set =
+      TrainAdpPass(model, reach, mode, threads, nullptr, 0, reports, progress, tail);
   for (int pass = 1; pass <= cfg.adp.focus_passes; ++pass) {
     const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), set,
                                             ClosedLoopOptionsFrom(cfg));
     if (!run.feasible) break;
     const SampleFocus focus = FocusOn(run, model.steps(), cfg.adp);
-    set = TrainAdpPass(model, reach, mode, threads, &focus, pass, reports, progress);
+    set = TrainAdpPass(model, reach, mode, threads, &focus, pass, reports, progress, tail);
   }
   return set;
 }

@@ -143,7 +143,9 @@ void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const Vehicl
   status->assign(static_cast<std::size_t>(n), TargetStatus::kOk);
   const bool terminal = k + 1 == model.steps();
   const AdpModelSet* set = terminal ? nullptr : dynamic_cast<const AdpModelSet*>(phi_next);
-  if (model.config().adp.refine_w_e || (!terminal && set == nullptr)) {
+  // Not a set of networks, or phi_{k+1} is its exact tail (AdpOptions::exact_tail_steps):
+  // every candidate through phi_next.
+  if (model.config().adp.refine_w_e || (!terminal && (set == nullptr || !set->Has(k + 1)))) {
     internal::ComputeBellmanTargetsReference(model, reach, mode, k, states, phi_next, threads,
                                              targets, argmin, status);
     return;

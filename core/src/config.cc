@@ -214,6 +214,7 @@ bool AdpOptions::IsValid(std::string* error) const {
          CheckPositive(focus_half_width_dv_mps, "adp.focus_half_width_dv_mps", error) &&
          CheckPositive(focus_half_width_soc, "adp.focus_half_width_soc", error) &&
          CheckIntRange(ensemble_size, 1, 16, "adp.ensemble_size", error) &&
+         CheckIntRange(exact_tail_steps, 0, 100000, "adp.exact_tail_steps", error) &&
          CheckEnsembleWidth(*this, layers, error);
 }
 

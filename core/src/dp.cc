@@ -72,16 +72,17 @@ DpGrid MakeDpGrid(const ProblemConfig& config, Mode mode) {
   return g;
 }
 
-DpValueFunction::DpValueFunction(Mode mode, DpGrid grid, int steps)
-    : mode_(mode), grid_(std::move(grid)), steps_(steps) {
-  values_.assign(grid_.nodes() * static_cast<std::size_t>(steps_),
+DpValueFunction::DpValueFunction(Mode mode, DpGrid grid, int steps, int first_step)
+    : mode_(mode), grid_(std::move(grid)), steps_(steps), first_step_(first_step) {
+  PF_CHECK(first_step >= 0 && first_step <= steps);
+  values_.assign(grid_.nodes() * static_cast<std::size_t>(steps_ - first_step_),
                  std::numeric_limits<double>::infinity());
 }
 
 double& DpValueFunction::At(int k, std::size_t ix, std::size_t iv, int is) {
   const std::size_t nx = grid_.dx_m.size();
   const std::size_t nv = grid_.dv_mps.size();
-  return values_[((static_cast<std::size_t>(k) * nv + iv) * nx + ix) *
+  return values_[((static_cast<std::size_t>(k - first_step_) * nv + iv) * nx + ix) *
                      static_cast<std::size_t>(grid_.nsoc) +
                  static_cast<std::size_t>(is)];
 }
@@ -132,7 +133,7 @@ double SocStage(const double* column, int nsoc, int is0, double w) {
 
 double DpValueFunction::Value(int k, const State& x) const {
   using namespace internal;
-  PF_CHECK(k >= 0 && k < steps_);
+  PF_CHECK(k >= first_step_ && k < steps_);
   const Bracket bx = BracketOf(grid_.dx_m, mode_ == Mode::kFlexible ? x.dx_m : 0.0);
   const Bracket bv = BracketOf(grid_.dv_mps, mode_ == Mode::kFlexible ? x.dv_mps : 0.0);
   int is0 = 0;
@@ -152,11 +153,13 @@ void DpValueFunction::Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& 
 }
 
 DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
-                        int threads, DpSolveReport* report, const DpProgress& progress) {
+                        int threads, DpSolveReport* report, const DpProgress& progress,
+                        int first_step) {
   using namespace internal;
   PF_CHECK(reach.mode() == mode && reach.steps() == model.steps());
   const int n_steps = model.steps();
-  DpValueFunction f(mode, MakeDpGrid(model.config(), mode), n_steps);
+  PF_CHECK(first_step >= 0 && first_step <= n_steps);
+  DpValueFunction f(mode, MakeDpGrid(model.config(), mode), n_steps, first_step);
   const DpGrid& g = f.grid();
   const std::vector<double>& w_grid = model.engine_speed_grid();
   static const std::vector<double> kZero{0.0};
@@ -168,7 +171,7 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
   const int ns = g.nsoc;
   std::vector<std::size_t> without_value(static_cast<std::size_t>(ThreadCount(threads)), 0);
 
-  for (int k = n_steps - 1; k >= 0; --k) {
+  for (int k = n_steps - 1; k >= first_step; --k) {
     // dSoC and fuel per (dv node, dT, w_e): they do not depend on dx or SoC.
     std::vector<double> dsoc(nv * nt * nw, 0.0);
     std::vector<double> fuel(nv * nt * nw, 0.0);

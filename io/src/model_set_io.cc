@@ -93,6 +93,7 @@ nlohmann::json Header(const char* format, const AdpModelSet& set, const std::str
   j["steps"] = set.steps();
   j["clamp_nonnegative"] = set.clamp_nonnegative();
   j["log_scale_g"] = set.log_scale_g();
+  if (set.tail_start() < set.steps()) j["exact_tail_steps"] = set.steps() - set.tail_start();
   j["config_digest"] = config_digest;
   j["cycle_digest"] = cycle_digest;
   return j;
@@ -205,6 +206,12 @@ std::string ModelSetDigest(const AdpModelSet& set) {
     }
     HashNet(set.net(k), /*count_params=*/true, &h);
   }
+  if (set.tail_start() < set.steps()) {
+    // The tail's values are a function of the config (its digest covers them); only where
+    // it starts is the set's own.
+    h.Update(std::string_view("exact_tail"));
+    h.Update(static_cast<std::int64_t>(set.tail_start()));
+  }
   return h.HexDigest();
 }
 
@@ -214,7 +221,7 @@ void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
   nlohmann::json j = Header(kFormat, set, config_digest, cycle_digest);
   j["model_digest"] = ModelSetDigest(set);
   nlohmann::json models = nlohmann::json::array();
-  for (int k = 0; k < set.steps(); ++k) models.push_back(ModelToJson(set, k));
+  for (int k = 0; k < set.tail_start(); ++k) models.push_back(ModelToJson(set, k));
   j["models"] = std::move(models);
   WriteAtomically(path, j);
 }
@@ -299,6 +306,7 @@ struct SetHeader {
   int steps = 0;
   bool clamp_nonnegative = true;
   double log_scale_g = 0.0;
+  int exact_tail_steps = 0;  ///< model sets only
 };
 
 nlohmann::json ParseJson(std::string_view text, const std::string& path) {
@@ -346,6 +354,9 @@ SetHeader ReadHeader(const Fields& f, const char* format, const char* what,
       throw LoadError(path + ": field 'log_scale_g' must be a finite number >= 0");
     }
     h.log_scale_g = v.get<double>();
+  }
+  if (f.Has("exact_tail_steps")) {
+    h.exact_tail_steps = static_cast<int>(f.Integer("exact_tail_steps", 0, h.steps));
   }
   return h;
 }
@@ -450,11 +461,14 @@ AdpModelSet ParseModelSetJson(std::string_view text, const std::string& path,
     const SetHeader h =
         ReadHeader(f, kFormat, "model set", expected_config_digest, expected_cycle_digest);
     const nlohmann::json& models = f.Need("models");
-    if (!models.is_array() || models.size() != static_cast<std::size_t>(h.steps)) {
-      throw LoadError(path + ": field 'models' must hold " + std::to_string(h.steps) + " entries");
+    const int networks = h.steps - h.exact_tail_steps;
+    if (!models.is_array() || models.size() != static_cast<std::size_t>(networks)) {
+      throw LoadError(path + ": field 'models' must hold " + std::to_string(networks) +
+                      " entries");
     }
     AdpModelSet set(h.mode, h.steps, h.clamp_nonnegative, h.log_scale_g);
-    for (int k = 0; k < h.steps; ++k) {
+    set.DeclareExactTail(networks);
+    for (int k = 0; k < networks; ++k) {
       StepModel m = ReadModel(models[static_cast<std::size_t>(k)],
                               path + ": models[" + std::to_string(k) + "]", h, k);
       set.Set(k, std::move(m.net), m.fit);

@@ -29,6 +29,20 @@ bool DistributedTrainingOptions::IsValid(std::string* error) const {
   return scheduler.IsValid(error);
 }
 
+std::string InProcessOnlyOption(const ProblemConfig& config) {
+  if (config.adp.focus_passes > 0) {
+    return "adp.focus_passes = " + std::to_string(config.adp.focus_passes) +
+           ": sampling along the controller's run is trained by `powerflex solve` only (set "
+           "adp.focus_passes = 0)";
+  }
+  if (config.adp.exact_tail_steps > 0) {
+    return "adp.exact_tail_steps = " + std::to_string(config.adp.exact_tail_steps) +
+           ": the exact tail is trained by `powerflex solve` only; workers and controllers "
+           "do not solve it yet (set adp.exact_tail_steps = 0)";
+  }
+  return {};
+}
+
 AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSets& reach,
                                    Mode mode, const DistributedTrainingOptions& options,
                                    const ServiceTransport& transport, const Clock& clock,
@@ -42,11 +56,8 @@ AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSet
     throw std::invalid_argument("RunDistributedTraining: the transport has a null interface");
   }
   const ProblemConfig& cfg = model.config();
-  if (cfg.adp.focus_passes > 0) {
-    throw std::invalid_argument(
-        "adp.focus_passes = " + std::to_string(cfg.adp.focus_passes) +
-        ": sampling along the controller's run is trained by `powerflex solve` only; the "
-        "distributed training runs the uniform pass (set adp.focus_passes = 0)");
+  if (const std::string why = InProcessOnlyOption(cfg); !why.empty()) {
+    throw std::invalid_argument(why);
   }
   const int n = model.steps();
   AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <limits>
 
 #include "powerflex/core/dp.h"
@@ -257,6 +259,122 @@ TEST(AdpTest, FocusPassesAreDeterministicAndTrainOnTheRun) {
     const AdpModelSet by_hand = TrainAdpPass(model, reach, mode, 2, &focus, 1, nullptr);
     EXPECT_EQ(io::ModelSetDigest(by_hand), io::ModelSetDigest(one)) << ToString(mode);
   }
+}
+
+// SmallConfig with a coarse DP grid (the exact tail is a DP).
+ProblemConfig SmallTailConfig(int tail_steps) {
+  ProblemConfig cfg = SmallConfig();
+  cfg.dp.dx_step_m = 0.5;
+  cfg.dp.dv_step_mps = 0.25;
+  cfg.dp.soc_step = 0.002;
+  cfg.adp.exact_tail_steps = tail_steps;
+  return cfg;
+}
+
+// adp.exact_tail_steps = M: phi_k for the last M steps is the DP's own V_k (the same bits as
+// the whole DP pass), and the first network, phi_{N-M-1}, is the fit of the targets computed
+// through V_{N-M}, rebuilt here from the reference kernel and FitStep. The models are the same
+// bits with one or two threads.
+TEST(ExactTailTest, TailIsTheDpAndTheFirstNetworkIsFittedThroughIt) {
+  const ProblemConfig cfg = SmallTailConfig(3);
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 198));
+  const int n = model.steps();
+  for (Mode mode : {Mode::kFixed, Mode::kFlexible}) {
+    const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+    std::vector<AdpStepReport> reports;
+    const AdpModelSet set = TrainAdp(model, reach, mode, 2, &reports);
+    ASSERT_EQ(set.tail_start(), n - 3);
+    EXPECT_TRUE(set.Complete());
+    ASSERT_EQ(static_cast<int>(reports.size()), n - 3);
+    EXPECT_EQ(reports.front().step, n - 4);
+    for (int k = n - 3; k < n; ++k) EXPECT_FALSE(set.Has(k)) << k;
+    for (int k = 0; k < n - 3; ++k) EXPECT_TRUE(set.Has(k)) << k;
+
+    const DpValueFunction whole = SolveDp(model, reach, mode, 2, nullptr);
+    const Eigen::Matrix3Xd X = DrawSamples(reach, n - 3, 200, 77);
+    Eigen::VectorXd got(X.cols());
+    for (int k = n - 3; k < n; ++k) {
+      set.Evaluate(k, X, got);
+      for (Eigen::Index i = 0; i < X.cols(); ++i) {
+        const double want = whole.Value(k, State{X(0, i), X(1, i), X(2, i)});
+        if (std::isinf(want)) {
+          EXPECT_TRUE(std::isinf(got(i))) << k << " " << i;
+        } else {
+          EXPECT_EQ(got(i), want) << k << " " << i;  // bit for bit
+        }
+      }
+    }
+
+    const int k = n - 4;
+    const Eigen::Matrix3Xd S = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
+    Eigen::VectorXd targets(S.cols());
+    std::vector<Input> argmin;
+    std::vector<TargetStatus> status;
+    internal::ComputeBellmanTargetsReference(model, reach, mode, k, S, &whole, 1, targets, &argmin,
+                                             &status);
+    FitSummary fit;
+    const Mlp by_hand = FitStep(cfg, mode, k, S, targets, status, nullptr, &fit);
+    EXPECT_EQ(set.net(k).params(), by_hand.params()) << ToString(mode);
+    EXPECT_EQ(set.fit(k).iterations, fit.iterations);
+
+    const AdpModelSet one = TrainAdp(model, reach, mode, 1, nullptr);
+    EXPECT_EQ(io::ModelSetDigest(one), io::ModelSetDigest(set)) << ToString(mode);
+  }
+}
+
+// A tail as long as the horizon (or longer: it is clamped) leaves no network, and Algorithm 2
+// on the set is the DP's own closed loop, input for input.
+TEST(ExactTailTest, WholeHorizonTailIsTheDp) {
+  const ProblemConfig cfg = SmallTailConfig(1000);
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 198));
+  const Mode mode = Mode::kFlexible;
+  const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+  std::vector<AdpStepReport> reports;
+  const AdpModelSet set = TrainAdp(model, reach, mode, 2, &reports);
+  EXPECT_EQ(set.tail_start(), 0);
+  EXPECT_TRUE(reports.empty());
+  EXPECT_TRUE(set.Complete());
+  const DpValueFunction dp = SolveDp(model, reach, mode, 2, nullptr);
+  const State x0 = InitialState(cfg, mode);
+  const RolloutResult a = RunController(model, reach, mode, x0, set);
+  const RolloutResult b = RunController(model, reach, mode, x0, dp);
+  ASSERT_TRUE(a.feasible) << a.reason;
+  ASSERT_EQ(a.trajectory.size(), b.trajectory.size());
+  for (std::size_t i = 0; i < a.trajectory.size(); ++i) {
+    EXPECT_EQ(a.trajectory[i].u.w_e_rad_s, b.trajectory[i].u.w_e_rad_s) << i;
+    EXPECT_EQ(a.trajectory[i].u.dT_Nm, b.trajectory[i].u.dT_Nm) << i;
+  }
+  EXPECT_EQ(a.fuel_g, b.fuel_g);
+  EXPECT_EQ(set.MemoryBytes(), dp.MemoryBytes());
+}
+
+// The model file of a set with a tail holds its networks and says where the tail starts; read
+// back, the tail is declared (the set incomplete) until its values are attached.
+TEST(ExactTailTest, ModelFileHoldsTheNetworksAndDeclaresTheTail) {
+  const ProblemConfig cfg = SmallTailConfig(2);
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 196));
+  const Mode mode = Mode::kFlexible;
+  const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+  const AdpModelSet set = TrainAdp(model, reach, mode, 2, nullptr);
+  const std::string path = test::MakeTempDir("pf-tail") + "/model_set.json";
+  io::SaveModelSetJson(path, set, "c", "y");
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("\"exact_tail_steps\":2"), std::string::npos);
+  AdpModelSet back = io::LoadModelSetJson(path, "c", "y");
+  EXPECT_EQ(back.tail_start(), model.steps() - 2);
+  EXPECT_FALSE(back.Complete());
+  back.SetExactTail(SolveExactTail(model, reach, mode, 1));
+  EXPECT_TRUE(back.Complete());
+  EXPECT_EQ(io::ModelSetDigest(back), io::ModelSetDigest(set));
+  for (int k = 0; k < back.tail_start(); ++k) EXPECT_EQ(back.net(k).params(), set.net(k).params());
+
+  // Without the tail the set's digest is another one (the tail is part of what was trained).
+  ProblemConfig plain_cfg = cfg;
+  plain_cfg.adp.exact_tail_steps = 0;
+  const VehicleModel plain_model(plain_cfg, PriusEngine(), UddsWindow(190, 196));
+  EXPECT_NE(io::ModelSetDigest(TrainAdp(plain_model, reach, mode, 2, nullptr)),
+            io::ModelSetDigest(set));
 }
 
 // An ensemble stored as one block-diagonal network evaluates to the members' mean, and each

@@ -278,6 +278,7 @@ ProblemConfig Unusual() {
   c.adp.focus_half_width_dv_mps = 0.375;
   c.adp.focus_half_width_soc = 0.0125;
   c.adp.ensemble_size = 4;
+  c.adp.exact_tail_steps = 7;
   c.adp.seed = 0xFEDCBA9876543210ULL;  // above 2^63 - 1: written as a string
   c.fuel_comp.kappa_g_per_unit_soc = 312.34567890123;
   c.fuel_comp.in_objective = true;
@@ -321,7 +322,7 @@ TEST(ConfigLoaderTest, JsonLayout) {
   EXPECT_EQ(j.at("dp").at("soc_step"), 0.0005);
   EXPECT_EQ(j.at("adp").at("hidden_layers"), nlohmann::json::array({8, 8}));
   EXPECT_EQ(j.at("adp").at("seed"), 1u);
-  EXPECT_EQ(j.at("adp").size(), 20u);
+  EXPECT_EQ(j.at("adp").size(), 21u);
   EXPECT_EQ(j.at("adp").at("focus_passes"), 0);
   EXPECT_EQ(j.at("adp").at("stall_rmse_tol_g"), 0.0);
   EXPECT_EQ(j.at("adp").at("stall_window"), 10);

@@ -256,6 +256,16 @@ TEST(ConfigValidationTest, AdpFocus) {
   EXPECT_EQ(Error(c), "<valid>");
 }
 
+TEST(ConfigValidationTest, AdpExactTail) {
+  ProblemConfig c;
+  c.adp.exact_tail_steps = -1;
+  EXPECT_EQ(Error(c), "adp.exact_tail_steps = -1: must be in [0, 100000]");
+  c.adp.exact_tail_steps = 100001;
+  EXPECT_EQ(Error(c), "adp.exact_tail_steps = 100001: must be in [0, 100000]");
+  c.adp.exact_tail_steps = 100000;  // longer than any horizon: every step exact
+  EXPECT_EQ(Error(c), "<valid>");
+}
+
 TEST(ConfigValidationTest, AdpEnsemble) {
   ProblemConfig c;
   c.adp.ensemble_size = 0;

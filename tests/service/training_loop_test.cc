@@ -302,20 +302,28 @@ TEST(DistributedTrainingTest, EnsembleBitIdenticalToTrainAdp) {
   EXPECT_EQ(set.net(0).hidden(), (std::vector<int>{18}));
 }
 
-// Sampling along the controller's run (adp.focus_passes) is not a distributed feature yet: it
-// is refused, not silently trained as the uniform pass.
-TEST(DistributedTrainingTest, RefusesFocusPasses) {
-  ProblemConfig cfg = SmallConfig();
-  cfg.adp.focus_passes = 1;
-  const VehicleModel model(cfg, test::PriusEngine(),
-                           io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(190, 196));
-  Harness h(Flexible());
-  ServiceTransport t{&h.transport, &h.transport, &h.transport, &h.transport};
-  try {
-    RunDistributedTraining(model, h.problem.reach, Mode::kFlexible, Options(), t, h.clock);
-    FAIL() << "no exception";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_THAT(e.what(), ::testing::HasSubstr("adp.focus_passes = 1"));
+// Sampling along the controller's run (adp.focus_passes) and the exact tail
+// (adp.exact_tail_steps) are not distributed features yet: they are refused, naming the key,
+// not silently trained as the plain method.
+TEST(DistributedTrainingTest, RefusesInProcessOnlyOptions) {
+  ProblemConfig focus = SmallConfig();
+  focus.adp.focus_passes = 1;
+  ProblemConfig tail = SmallConfig();
+  tail.adp.exact_tail_steps = 2;
+  EXPECT_EQ(InProcessOnlyOption(SmallConfig()), "");
+  for (const auto& [cfg, key] : {std::pair{focus, "adp.focus_passes = 1"},
+                                 std::pair{tail, "adp.exact_tail_steps = 2"}}) {
+    EXPECT_THAT(InProcessOnlyOption(cfg), ::testing::HasSubstr(key));
+    const VehicleModel model(cfg, test::PriusEngine(),
+                             io::LoadDriveCycleCsv(test::DataPath("cycle_udds.csv")).Segment(190, 196));
+    Harness h(Flexible());
+    ServiceTransport t{&h.transport, &h.transport, &h.transport, &h.transport};
+    try {
+      RunDistributedTraining(model, h.problem.reach, Mode::kFlexible, Options(), t, h.clock);
+      FAIL() << "no exception for " << key;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_THAT(e.what(), ::testing::HasSubstr(key));
+    }
   }
 }
 

@@ -235,8 +235,12 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
     double train = 0.0;
     int dropped = 0;
     int hold_n = 0;
+    // Means over the models in use: the last pass's steps (focus_passes), the networks only
+    // (an exact tail is not fitted).
+    const int fitted = set.tail_start();
     for (const AdpStepReport& r : out.adp_reports) {
-      train += r.fit.train_rmse / n;
+      if (r.pass != out.adp_reports.back().pass) continue;
+      train += r.fit.train_rmse / fitted;
       if (std::isfinite(r.fit.holdout_rmse)) {
         hold += r.fit.holdout_rmse;
         ++hold_n;

@@ -12,18 +12,22 @@
 #include <Eigen/Dense>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <vector>
 
 #include "powerflex/core/bellman_kernel.h"
 #include "powerflex/core/controller.h"
+#include "powerflex/core/dp.h"
 #include "powerflex/core/lm_trainer.h"
 #include "powerflex/core/mlp.h"
 
 namespace powerflex {
 
 /// phi_0 .. phi_{N-1} for one mode (phi_N = psi exactly, never a network). In fixed mode the
-/// networks take [SoC] only; in flexible mode [dx, dv, SoC].
+/// networks take [SoC] only; in flexible mode [dx, dv, SoC]. With an exact tail
+/// (AdpOptions::exact_tail_steps = M), phi_k for k >= tail_start() = N - M is the DP value
+/// V_k and only phi_0 .. phi_{N-M-1} are networks.
 class AdpModelSet final : public CostToGo {
  public:
   AdpModelSet() = default;
@@ -35,17 +39,29 @@ class AdpModelSet final : public CostToGo {
 
   Mode mode() const { return mode_; }
   int steps() const { return static_cast<int>(nets_.size()); }
+  /// Network phi_k is present (never for a step of the exact tail).
   bool Has(int k) const { return k >= 0 && k < steps() && nets_[static_cast<std::size_t>(k)].has_value(); }
+  /// Every network before tail_start() is present and the tail, if any, is attached.
   bool Complete() const;
+  /// First step of the exact tail: steps() when there is none.
+  int tail_start() const { return tail_start_; }
+  /// Declares that phi_k for k >= first is the exact tail (a model file's header says so;
+  /// the values are attached with SetExactTail). first in [0, steps()]; no network there.
+  void DeclareExactTail(int first);
+  /// Attaches the exact tail V_first .. V_{N-1} (first = tail->first_step(), the declared
+  /// one if declared); tail of this set's mode and horizon.
+  void SetExactTail(std::shared_ptr<const DpValueFunction> tail);
+  const DpValueFunction* exact_tail() const { return tail_.get(); }
   const Mlp& net(int k) const { return *nets_[static_cast<std::size_t>(k)]; }
   const FitSummary& fit(int k) const { return fits_[static_cast<std::size_t>(k)]; }
   void Set(int k, Mlp net, const FitSummary& fit);
 
-  /// phi_k of each column; thread-safe (one workspace per thread).
+  /// phi_k of each column; thread-safe (one workspace per thread). Tail steps: V_k.
   void Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
                 Eigen::Ref<Eigen::VectorXd> out) const override;
 
-  /// Bytes of the parameters and normalisations (the paper's memory comparison).
+  /// Bytes of the parameters and normalisations (the paper's memory comparison), plus the
+  /// exact tail's tables.
   std::size_t MemoryBytes() const;
 
   /// Network inputs of a mode: 1 ([SoC]) or 3.
@@ -57,7 +73,19 @@ class AdpModelSet final : public CostToGo {
   double log_scale_g_ = 0.0;
   std::vector<std::optional<Mlp>> nets_;
   std::vector<FitSummary> fits_;
+  int tail_start_ = 0;
+  std::shared_ptr<const DpValueFunction> tail_;
 };
+
+/// The first step of the exact tail of a config for a horizon of `steps`:
+/// steps - min(adp.exact_tail_steps, steps).
+int ExactTailStart(const AdpOptions& adp, int steps);
+
+/// The exact tail V_{N-M} .. V_{N-1} of a config (SolveDp from ExactTailStart on); null when
+/// adp.exact_tail_steps = 0. Bit-identical whatever `threads`.
+std::shared_ptr<const DpValueFunction> SolveExactTail(const VehicleModel& model,
+                                                      const ReachableSets& reach, Mode mode,
+                                                      int threads);
 
 /// Where to concentrate samples (AdpOptions::focus_passes): a window per step k = 0 .. N-1.
 struct SampleFocus {
@@ -165,15 +193,19 @@ using AdpProgress = std::function<void(const AdpStepReport& report, int steps_to
 /// config) is run from x0 and Algorithm 1 is run again on samples focused on its trajectory
 /// (FocusOn), focus_passes times; the models are the last pass's. A pass whose run misses the
 /// terminal set ends the passes (its models are kept). `reports` gets every pass's steps.
+/// With adp.exact_tail_steps > 0 the tail is solved first (SolveExactTail) and every pass
+/// trains the steps before it; progress then counts tail_start() steps.
 AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                      int threads, std::vector<AdpStepReport>* reports,
                      const AdpProgress& progress = {});
 
-/// One pass of Algorithm 1 (k = N-1 .. 0) on samples drawn with `focus` (may be null:
-/// uniform, the paper); reports and progress as TrainAdp, tagged with `pass`.
+/// One pass of Algorithm 1 (k = N-1 .. 0, or tail->first_step() - 1 .. 0 with an exact tail,
+/// which the set then holds) on samples drawn with `focus` (may be null: uniform, the
+/// paper); reports and progress as TrainAdp, tagged with `pass`.
 AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                          int threads, const SampleFocus* focus, int pass,
-                         std::vector<AdpStepReport>* reports, const AdpProgress& progress = {});
+                         std::vector<AdpStepReport>* reports, const AdpProgress& progress = {},
+                         const std::shared_ptr<const DpValueFunction>& tail = nullptr);
 
 /// The LM options Algorithm 1 uses for a config.
 LmTrainerOptions TrainerOptions(const AdpOptions& adp);

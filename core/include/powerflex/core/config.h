@@ -165,6 +165,14 @@ struct AdpOptions {
   /// block-diagonal weights (EnsembleHiddenLayers), so models, files and messages keep their
   /// form. [1, 16]; K * every width <= 256.
   int ensemble_size = 1;
+  /// Exact tail (a project option; the paper trains a network for every step, which is
+  /// exact_tail_steps = 0): phi_k for the last min(exact_tail_steps, N) steps is the exact
+  /// DP value V_k (SolveDp on the dp grid, from step N - M on), and Algorithm 1 trains
+  /// networks for the steps before it only, with the targets of step N - M - 1 taken through
+  /// V_{N-M}. Near the terminal set R(k) has its steepest walls, where the networks fit worst
+  /// (docs/results.md, "Where the error is"); R(k) there is small, so its DP is cheap.
+  /// [0, 100000].
+  int exact_tail_steps = 0;
   bool IsValid(std::string* error) const;
 };
 

@@ -27,14 +27,18 @@ struct DpGrid {
   std::size_t nodes() const { return dx_m.size() * dv_mps.size() * static_cast<std::size_t>(nsoc); }
 };
 
-/// The value tables V_0 .. V_{N-1} as a CostToGo (V_N = psi is the caller's, see controller.h).
+/// The value tables V_first .. V_{N-1} as a CostToGo (V_N = psi is the caller's, see
+/// controller.h); first_step = 0 for the whole horizon, N - M for an exact tail of M steps
+/// (AdpOptions::exact_tail_steps).
 class DpValueFunction final : public CostToGo {
  public:
-  DpValueFunction(Mode mode, DpGrid grid, int steps);
+  DpValueFunction(Mode mode, DpGrid grid, int steps, int first_step = 0);
   void Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
                 Eigen::Ref<Eigen::VectorXd> out) const override;
-  /// V_k(x) by the interpolation described above (k in 0 .. N-1).
+  /// V_k(x) by the interpolation described above (k in first_step .. N-1).
   double Value(int k, const State& x) const;
+  int steps() const { return steps_; }
+  int first_step() const { return first_step_; }
 
   const DpGrid& grid() const { return grid_; }
   Mode mode() const { return mode_; }
@@ -48,7 +52,8 @@ class DpValueFunction final : public CostToGo {
   Mode mode_;
   DpGrid grid_;
   int steps_;
-  std::vector<double> values_;  // [k][iv][ix][is]
+  int first_step_;
+  std::vector<double> values_;  // [k - first_step][iv][ix][is]
 };
 
 struct DpSolveReport {
@@ -61,9 +66,12 @@ struct DpSolveReport {
 
 using DpProgress = std::function<void(int step, int steps_total)>;
 
-/// Backward pass. `reach` must be of the same mode and horizon as the model.
+/// Backward pass over k = N-1 .. first_step (0: the whole horizon; N - M: the tail of M steps
+/// only, whose tables are the same bits as the whole pass's). `reach` must be of the same
+/// mode and horizon as the model; first_step in [0, N].
 DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
-                        int threads, DpSolveReport* report, const DpProgress& progress = {});
+                        int threads, DpSolveReport* report, const DpProgress& progress = {},
+                        int first_step = 0);
 
 /// The grid SolveDp uses for a config and mode.
 DpGrid MakeDpGrid(const ProblemConfig& config, Mode mode);

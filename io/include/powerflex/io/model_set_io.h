@@ -5,6 +5,7 @@
 //   {
 //     "format": "powerflex-model-set", "version": 1,
 //     "mode": "fixed" | "flexible", "steps": N, "clamp_nonnegative": true | false,
+//     "exact_tail_steps": M,        // only when M > 0 (AdpOptions::exact_tail_steps)
 //     "config_digest": "<sha256 hex of the config>", "cycle_digest": "<sha256 hex>",
 //     "model_digest": "<ModelSetDigest>",
 //     "models": [ { "step": k, "layer_sizes": [in, h1, ..., 1],
@@ -13,9 +14,11 @@
 //                   "output_offset": o, "output_scale": s,
 //                   "fit": { "iterations": i, "termination": "...", "train_rmse": r,
 //                            "holdout_rmse": r | null, "effective_params": g } },
-//                 ... ]                                           // k = 0 .. N-1
+//                 ... ]                                           // k = 0 .. N-M-1
 //   }
-// phi_N is the terminal penalty psi and is not stored. A step file, "steps/phi_<k>.json", has
+// phi_N is the terminal penalty psi and is not stored, nor is an exact tail (phi_k = V_k for
+// k >= N - M): it is a function of the config and cycle (SolveExactTail), attached by the
+// reader. A step file, "steps/phi_<k>.json", has
 // the same header fields with "format": "powerflex-model-step", no "model_digest", and one
 // entry of "models" under "model".
 
@@ -29,11 +32,11 @@ namespace powerflex::io {
 
 /// SHA-256 over, for k = 0 .. N-1 in order: k, the layer sizes, the parameters, the input
 /// offsets and scales, the output offset and scale (int64 little-endian and IEEE-754 double
-/// bytes), preceded by the mode and N. Two runs that trained the same models give the same
-/// string.
+/// bytes), preceded by the mode and N; a step of the exact tail as k and -1, then the tail's
+/// first step. Two runs that trained the same models give the same string.
 std::string ModelSetDigest(const AdpModelSet& set);
 
-/// Writes the model set (all steps must be present). Throws std::runtime_error naming the path.
+/// Writes the model set (AdpModelSet::Complete). Throws std::runtime_error naming the path.
 void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
                       const std::string& config_digest, const std::string& cycle_digest);
 
@@ -57,7 +60,8 @@ void LoadModelStepJson(const std::string& path, const std::string& expected_conf
 
 /// Loads a model set and checks it was trained for this config and cycle: a mismatch is a
 /// LoadError that says which digest differs and both values. Malformed files are LoadErrors
-/// naming the path and the field.
+/// naming the path and the field. A set with an exact tail comes back with the tail declared
+/// (AdpModelSet::tail_start) but not attached: attach SolveExactTail's (core/adp.h).
 /// Throws only LoadError.
 AdpModelSet LoadModelSetJson(const std::string& path, const std::string& expected_config_digest,
                              const std::string& expected_cycle_digest);

@@ -51,10 +51,16 @@ struct DistributedCallbacks {
   std::function<bool()> should_stop;
 };
 
+/// Empty if the distributed training trains `config` as TrainAdp would; otherwise why not,
+/// naming the key (the options that only `powerflex solve` trains: adp.focus_passes,
+/// adp.exact_tail_steps). The coordinator refuses such a job, and so does
+/// RunDistributedTraining.
+std::string InProcessOnlyOption(const ProblemConfig& config);
+
 /// Algorithm 1 over the transport. `resume` (may be null): a set of this job whose steps
 /// N-1 .. k+1 are done (e.g. loaded from checkpoints); those are taken as they are,
 /// republished, and training starts at k. Throws std::invalid_argument for invalid options,
-/// a missing transport or a resume set of another shape; std::runtime_error if some R(k) is
+/// a missing transport, a resume set of another shape or an InProcessOnlyOption; std::runtime_error if some R(k) is
 /// empty (as TrainAdp) or a step fails (a task collected max_task_errors error results).
 /// `reports` (may be null) receives one report per trained step, as TrainAdp's.
 AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSets& reach,
