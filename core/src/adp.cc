@@ -360,7 +360,7 @@ void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& states,
                      const Eigen::Ref<const Eigen::VectorXd>& targets,
                      const std::vector<TargetStatus>& status, AdpModelSet* set,
-                     AdpStepReport* rep, int threads) {
+                     AdpStepReport* rep, int threads, const Mlp* warm_without_net) {
   rep->step = k;
   rep->samples = static_cast<int>(states.cols());
   rep->dropped = 0;
@@ -377,7 +377,7 @@ void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
     rep->target_max = std::max(rep->target_max, targets(i));
   }
   rep->target_mean = sum / std::max(1, rep->samples - rep->dropped);
-  const Mlp* warm = set->Has(k + 1) ? &set->net(k + 1) : nullptr;
+  const Mlp* warm = set->Has(k + 1) ? &set->net(k + 1) : warm_without_net;
   Mlp net = FitStep(config, mode, k, states, targets, status, warm, &rep->fit, {}, threads);
   set->Set(k, std::move(net), rep->fit);
 }
@@ -391,7 +391,14 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
   const int n = model.steps();
   AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);
   if (tail != nullptr) set.SetExactTail(tail);
-  for (int k = set.tail_start() - 1; k >= 0; --k) {
+  const int first_tail = set.tail_start();
+  // With an exact tail and warm starts, the steps of the tail are fitted too, each to the
+  // targets through V_{k+1}, warm-started from the one after it, so that phi_{N-M-1} starts
+  // from a network that has followed the value function back from psi, as it would without
+  // the tail; these networks are only warm starts, never stored or used for a decision.
+  std::optional<Mlp> chain;
+  const int first_k = cfg.adp.warm_start ? n - 1 : first_tail - 1;
+  for (int k = first_k; k >= 0; --k) {
     AdpStepReport rep;
     rep.step = k;
     const auto t0 = Clock::now();
@@ -405,14 +412,21 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
     std::vector<TargetStatus> status;
     ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads, targets,
                           &argmin, &status);
+    if (k >= first_tail) {
+      FitSummary fit;
+      chain = FitStep(cfg, mode, k, X, targets, status, chain ? &*chain : nullptr, &fit, {},
+                      ThreadCount(threads));
+      continue;
+    }
     const auto t1 = Clock::now();
-    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep, ThreadCount(threads));
+    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep, ThreadCount(threads),
+                    k + 1 == first_tail && chain ? &*chain : nullptr);
     const auto t2 = Clock::now();
     rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();
     rep.pass = pass;
     if (reports != nullptr) reports->push_back(rep);
-    if (progress) progress(rep, set.tail_start());
+    if (progress) progress(rep, first_tail);
   }
   return set;
 }

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <optional>
 
 #include "powerflex/core/dp.h"
 #include "powerflex/core/fuel_compensation.h"
@@ -272,9 +273,10 @@ ProblemConfig SmallTailConfig(int tail_steps) {
 }
 
 // adp.exact_tail_steps = M: phi_k for the last M steps is the DP's own V_k (the same bits as
-// the whole DP pass), and the first network, phi_{N-M-1}, is the fit of the targets computed
-// through V_{N-M}, rebuilt here from the reference kernel and FitStep. The models are the same
-// bits with one or two threads.
+// the whole DP pass). The first network, phi_{N-M-1}, is the fit of the targets computed
+// through V_{N-M}, warm-started from the chain of networks fitted on the tail's steps (each to
+// its targets through V_{k+1}, from the one after it), rebuilt here by hand. The models are
+// the same bits with one or two threads.
 TEST(ExactTailTest, TailIsTheDpAndTheFirstNetworkIsFittedThroughIt) {
   const ProblemConfig cfg = SmallTailConfig(3);
   const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 198));
@@ -305,15 +307,20 @@ TEST(ExactTailTest, TailIsTheDpAndTheFirstNetworkIsFittedThroughIt) {
       }
     }
 
-    const int k = n - 4;
-    const Eigen::Matrix3Xd S = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
-    Eigen::VectorXd targets(S.cols());
-    std::vector<Input> argmin;
-    std::vector<TargetStatus> status;
-    internal::ComputeBellmanTargetsReference(model, reach, mode, k, S, &whole, 1, targets, &argmin,
-                                             &status);
+    std::optional<Mlp> chain;
+    Mlp by_hand(AdpModelSet::Inputs(mode), cfg.adp.hidden_layers);
     FitSummary fit;
-    const Mlp by_hand = FitStep(cfg, mode, k, S, targets, status, nullptr, &fit);
+    for (int j = n - 1; j >= n - 4; --j) {
+      const Eigen::Matrix3Xd S = DrawSamples(reach, j, cfg.adp.samples_per_step, cfg.adp.seed);
+      Eigen::VectorXd targets(S.cols());
+      std::vector<Input> argmin;
+      std::vector<TargetStatus> status;
+      ComputeBellmanTargets(model, reach, mode, j, S, j + 1 < n ? &whole : nullptr, 1, targets,
+                            &argmin, &status);
+      by_hand = FitStep(cfg, mode, j, S, targets, status, chain ? &*chain : nullptr, &fit);
+      chain = by_hand;
+    }
+    const int k = n - 4;
     EXPECT_EQ(set.net(k).params(), by_hand.params()) << ToString(mode);
     EXPECT_EQ(set.fit(k).iterations, fit.iterations);
 

@@ -179,12 +179,13 @@ struct AdpStepReport {
 
 /// The end of one step of Algorithm 1, shared by TrainAdp and the distributed coordinator so
 /// both run the same arithmetic: the target statistics into `rep`, then FitStep warm-started
-/// from phi_{k+1} in `set`, stored as phi_k. `threads` as in FitStep.
+/// from phi_{k+1} in `set` (or from `warm_without_net` when the set has no network k+1: the
+/// first step before an exact tail), stored as phi_k. `threads` as in FitStep.
 void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
                      const Eigen::Ref<const Eigen::Matrix3Xd>& states,
                      const Eigen::Ref<const Eigen::VectorXd>& targets,
                      const std::vector<TargetStatus>& status, AdpModelSet* set,
-                     AdpStepReport* rep, int threads = 1);
+                     AdpStepReport* rep, int threads = 1, const Mlp* warm_without_net = nullptr);
 
 using AdpProgress = std::function<void(const AdpStepReport& report, int steps_total)>;
 
