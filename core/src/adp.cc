@@ -47,11 +47,11 @@ int ExactTailStart(const AdpOptions& adp, int steps) {
 
 std::shared_ptr<const DpValueFunction> SolveExactTail(const VehicleModel& model,
                                                       const ReachableSets& reach, Mode mode,
-                                                      int threads) {
+                                                      int threads, const DpProgress& progress) {
   const int first = ExactTailStart(model.config().adp, model.steps());
   if (first == model.steps()) return nullptr;
   return std::make_shared<const DpValueFunction>(
-      SolveDp(model, reach, mode, threads, nullptr, {}, first));
+      SolveDp(model, reach, mode, threads, nullptr, progress, first));
 }
 
 void AdpModelSet::Set(int k, Mlp net, const FitSummary& fit) {
@@ -398,6 +398,7 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
   // the tail; these networks are only warm starts, never stored or used for a decision.
   std::optional<Mlp> chain;
   const int first_k = cfg.adp.warm_start ? n - 1 : first_tail - 1;
+  const int fits = first_k + 1;
   for (int k = first_k; k >= 0; --k) {
     AdpStepReport rep;
     rep.step = k;
@@ -413,9 +414,12 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
     ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads, targets,
                           &argmin, &status);
     if (k >= first_tail) {
-      FitSummary fit;
-      chain = FitStep(cfg, mode, k, X, targets, status, chain ? &*chain : nullptr, &fit, {},
+      chain = FitStep(cfg, mode, k, X, targets, status, chain ? &*chain : nullptr, &rep.fit, {},
                       ThreadCount(threads));
+      rep.samples = static_cast<int>(X.cols());
+      rep.pass = pass;
+      rep.warm_start_only = true;
+      if (progress) progress(rep, fits);
       continue;
     }
     const auto t1 = Clock::now();
@@ -426,17 +430,18 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();
     rep.pass = pass;
     if (reports != nullptr) reports->push_back(rep);
-    if (progress) progress(rep, first_tail);
+    if (progress) progress(rep, fits);
   }
   return set;
 }
 
 AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                      int threads, std::vector<AdpStepReport>* reports,
-                     const AdpProgress& progress) {
+                     const AdpProgress& progress, const DpProgress& tail_progress) {
   const ProblemConfig& cfg = model.config();
   if (reports != nullptr) reports->clear();
-  const std::shared_ptr<const DpValueFunction> tail = SolveExactTail(model, reach, mode, threads);
+  const std::shared_ptr<const DpValueFunction> tail =
+      SolveExactTail(model, reach, mode, threads, tail_progress);
   AdpModelSet set =
       TrainAdpPass(model, reach, mode, threads, nullptr, 0, reports, progress, tail);
   for (int pass = 1; pass <= cfg.adp.focus_passes; ++pass) {

@@ -196,6 +196,7 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
     if (!ecms.note.empty()) e["note"] = ecms.note;
     method_info["ecms"] = e;
   } else {
+    const int tail_steps = n - ExactTailStart(in.config.adp, n);
     AdpModelSet set = TrainAdp(
         model, reach, in.mode, in.threads, &out.adp_reports,
         [&](const AdpStepReport& r, int total) {
@@ -204,8 +205,15 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
           os << "step " << r.step << ", " << r.samples << " samples (" << r.dropped
              << " dropped), fit " << ToString(r.fit.termination) << " after "
              << r.fit.iterations << " it, rmse " << std::setprecision(3) << r.fit.train_rmse
-             << " g (held out " << r.fit.holdout_rmse << " g)";
+             << " g (held out " << r.fit.holdout_rmse << " g)"
+             << (r.warm_start_only ? "; exact tail: warm start only" : "");
           progress(ProgressEvent{"adp", total - r.step, total, os.str()});
+        },
+        [&](int k, int) {
+          if (progress) {
+            progress(ProgressEvent{"exact_tail", n - k, tail_steps,
+                                   "step " + std::to_string(k) + " (exact DP)"});
+          }
         });
     ClosedLoopOptions loop = ClosedLoopOptionsFrom(in.config);
     if (in.mode == Mode::kFlexible && in.config.adp.fortify_with_fixed_demand) {

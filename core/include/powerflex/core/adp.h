@@ -85,7 +85,8 @@ int ExactTailStart(const AdpOptions& adp, int steps);
 /// adp.exact_tail_steps = 0. Bit-identical whatever `threads`.
 std::shared_ptr<const DpValueFunction> SolveExactTail(const VehicleModel& model,
                                                       const ReachableSets& reach, Mode mode,
-                                                      int threads);
+                                                      int threads,
+                                                      const DpProgress& progress = {});
 
 /// Where to concentrate samples (AdpOptions::focus_passes): a window per step k = 0 .. N-1.
 struct SampleFocus {
@@ -175,6 +176,9 @@ struct AdpStepReport {
   double targets_s = 0.0;   ///< wall time of the targets
   double fit_s = 0.0;       ///< wall time of the fit
   int pass = 0;             ///< training pass: 0 uniform, then focused (AdpOptions::focus_passes)
+  /// A step of the exact tail, fitted only as the warm start of the steps before it (never
+  /// stored; given to the progress callback, not to `reports`).
+  bool warm_start_only = false;
 };
 
 /// The end of one step of Algorithm 1, shared by TrainAdp and the distributed coordinator so
@@ -194,11 +198,13 @@ using AdpProgress = std::function<void(const AdpStepReport& report, int steps_to
 /// config) is run from x0 and Algorithm 1 is run again on samples focused on its trajectory
 /// (FocusOn), focus_passes times; the models are the last pass's. A pass whose run misses the
 /// terminal set ends the passes (its models are kept). `reports` gets every pass's steps.
-/// With adp.exact_tail_steps > 0 the tail is solved first (SolveExactTail) and every pass
-/// trains the steps before it; progress then counts tail_start() steps.
+/// With adp.exact_tail_steps > 0 the tail is solved first (SolveExactTail, `tail_progress`
+/// per step) and every pass trains the steps before it; with warm starts the tail's steps
+/// are fitted too, as warm starts only (AdpStepReport::warm_start_only; progress counts N
+/// fits, else tail_start()).
 AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                      int threads, std::vector<AdpStepReport>* reports,
-                     const AdpProgress& progress = {});
+                     const AdpProgress& progress = {}, const DpProgress& tail_progress = {});
 
 /// One pass of Algorithm 1 (k = N-1 .. 0, or tail->first_step() - 1 .. 0 with an exact tail,
 /// which the set then holds) on samples drawn with `focus` (may be null: uniform, the
