@@ -395,9 +395,10 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
   // With an exact tail and warm starts, the steps of the tail are fitted too, each to the
   // targets through V_{k+1}, warm-started from the one after it, so that phi_{N-M-1} starts
   // from a network that has followed the value function back from psi, as it would without
-  // the tail; these networks are only warm starts, never stored or used for a decision.
+  // the tail; these networks are only warm starts, never stored or used for a decision (and
+  // not fitted when the tail is the whole horizon).
   std::optional<Mlp> chain;
-  const int first_k = cfg.adp.warm_start ? n - 1 : first_tail - 1;
+  const int first_k = cfg.adp.warm_start && first_tail > 0 ? n - 1 : first_tail - 1;
   const int fits = first_k + 1;
   for (int k = first_k; k >= 0; --k) {
     AdpStepReport rep;
