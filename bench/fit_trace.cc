@@ -30,6 +30,12 @@ int main(int argc, char** argv) {
   }
   try {
     const ProblemConfig cfg = io::LoadConfigToml(argv[1]);
+    if (cfg.adp.exact_tail_steps > 0) {
+      // This traces the fits of Algorithm 1 with a network at every step.
+      std::cerr << argv[1] << ": adp.exact_tail_steps = " << cfg.adp.exact_tail_steps
+                << ": fit_trace traces the plain method; set it to 0\n";
+      return 2;
+    }
     const DriveCycle cycle =
         io::LoadDriveCycleCsv(argv[2]).Segment(std::stod(argv[3]), std::stod(argv[4]));
     const std::string mode_s = argv[5];

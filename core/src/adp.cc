@@ -390,6 +390,11 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
   const ProblemConfig& cfg = model.config();
   const int n = model.steps();
   AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);
+  if ((tail == nullptr ? n : tail->first_step()) != ExactTailStart(cfg.adp, n)) {
+    throw std::invalid_argument("TrainAdpPass: the exact tail given does not match "
+                                "adp.exact_tail_steps = " +
+                                std::to_string(cfg.adp.exact_tail_steps) + " (SolveExactTail)");
+  }
   if (tail != nullptr) set.SetExactTail(tail);
   const int first_tail = set.tail_start();
   // With an exact tail and warm starts, the steps of the tail are fitted too, each to the
@@ -415,6 +420,13 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
     ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads, targets,
                           &argmin, &status);
     if (k >= first_tail) {
+      // A step without any valid target (V_{k+1} infinite everywhere it leads) passes no warm
+      // start on: the next one starts cold.
+      if (std::none_of(status.begin(), status.end(),
+                       [](TargetStatus s) { return s == TargetStatus::kOk; })) {
+        chain.reset();
+        continue;
+      }
       chain = FitStep(cfg, mode, k, X, targets, status, chain ? &*chain : nullptr, &rep.fit, {},
                       ThreadCount(threads));
       rep.samples = static_cast<int>(X.cols());

@@ -240,9 +240,13 @@ Result FuzzModelSetJson(std::string_view data) {
     // The loader accepted it, so it is valid JSON with these fields; compare with the raw file.
     const nlohmann::json j = nlohmann::json::parse(data.begin(), data.end());
     Require(set.steps() >= 1 && set.steps() == j.at("steps").get<int>(), "wrong number of steps");
-    Require(set.Complete(), "incomplete model set");
+    // An exact tail is declared by the file (its values are the reader's to attach): every
+    // network before it must be there.
+    const int tail = j.contains("exact_tail_steps") ? j.at("exact_tail_steps").get<int>() : 0;
+    Require(set.tail_start() == set.steps() - tail, "wrong exact tail");
+    Require(set.Complete() == (tail == 0), "incomplete model set");
     Require(ToString(set.mode()) == j.at("mode").get<std::string>(), "wrong mode");
-    for (int k = 0; k < set.steps(); ++k) {
+    for (int k = 0; k < set.tail_start(); ++k) {
       const std::string where = "models[" + std::to_string(k) + "]";
       CheckNet(set.net(k), set.mode(), where);
       CheckParamsAgainstJson(set.net(k), j.at("models").at(static_cast<std::size_t>(k)), where);
@@ -251,8 +255,10 @@ Result FuzzModelSetJson(std::string_view data) {
       Require(j.at("model_digest").get<std::string>() == io::ModelSetDigest(set),
               "model_digest accepted but different");
     }
-    EvaluateOnce(set, 0);
-    EvaluateOnce(set, set.steps() - 1);
+    if (set.tail_start() > 0) {
+      EvaluateOnce(set, 0);
+      EvaluateOnce(set, set.tail_start() - 1);
+    }
   });
 }
 

@@ -3,6 +3,7 @@
 
 #include "powerflex/core/adp.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -293,10 +294,11 @@ TEST(ExactTailTest, TailIsTheDpAndTheFirstNetworkIsFittedThroughIt) {
     for (int k = 0; k < n - 3; ++k) EXPECT_TRUE(set.Has(k)) << k;
 
     const DpValueFunction whole = SolveDp(model, reach, mode, 2, nullptr);
-    const Eigen::Matrix3Xd X = DrawSamples(reach, n - 3, 200, 77);
-    Eigen::VectorXd got(X.cols());
     for (int k = n - 3; k < n; ++k) {
+      const Eigen::Matrix3Xd X = DrawSamples(reach, k, 200, 77);  // inside R(k): finite values
+      Eigen::VectorXd got(X.cols());
       set.Evaluate(k, X, got);
+      EXPECT_TRUE(got.allFinite()) << k;
       for (Eigen::Index i = 0; i < X.cols(); ++i) {
         const double want = whole.Value(k, State{X(0, i), X(1, i), X(2, i)});
         if (std::isinf(want)) {
@@ -326,7 +328,48 @@ TEST(ExactTailTest, TailIsTheDpAndTheFirstNetworkIsFittedThroughIt) {
 
     const AdpModelSet one = TrainAdp(model, reach, mode, 1, nullptr);
     EXPECT_EQ(io::ModelSetDigest(one), io::ModelSetDigest(set)) << ToString(mode);
+    const Eigen::Matrix3Xd X = DrawSamples(reach, n - 2, 50, 5);
+    Eigen::VectorXd a(X.cols()), b(X.cols());
+    one.Evaluate(n - 2, X, a);
+    set.Evaluate(n - 2, X, b);
+    EXPECT_EQ(a, b);
+
+    // Without warm starts there is no chain: phi_{N-M-1} is the cold fit of the same targets.
+    ProblemConfig cold_cfg = cfg;
+    cold_cfg.adp.warm_start = false;
+    const VehicleModel cold_model(cold_cfg, PriusEngine(), UddsWindow(190, 198));
+    std::vector<AdpStepReport> cold_reports;
+    int progress_calls = 0;
+    const AdpModelSet cold =
+        TrainAdp(cold_model, reach, mode, 2, &cold_reports,
+                 [&](const AdpStepReport& r, int total) {
+                   EXPECT_FALSE(r.warm_start_only);
+                   EXPECT_EQ(total, n - 3);
+                   ++progress_calls;
+                 });
+    EXPECT_EQ(progress_calls, n - 3);
+    const Eigen::Matrix3Xd S = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
+    Eigen::VectorXd targets(S.cols());
+    std::vector<Input> argmin;
+    std::vector<TargetStatus> status;
+    ComputeBellmanTargets(cold_model, reach, mode, k, S, &whole, 1, targets, &argmin, &status);
+    FitSummary cold_fit;
+    EXPECT_EQ(cold.net(k).params(),
+              FitStep(cold_cfg, mode, k, S, targets, status, nullptr, &cold_fit).params());
   }
+}
+
+// TrainAdpPass takes the config's tail and no other.
+TEST(ExactTailTest, PassRefusesATailOtherThanTheConfigs) {
+  const ProblemConfig cfg = SmallTailConfig(2);
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 196));
+  const ReachableSets reach = ReachableSets::Compute(model, Mode::kFixed, 1);
+  EXPECT_THROW(TrainAdpPass(model, reach, Mode::kFixed, 1, nullptr, 0, nullptr),
+               std::invalid_argument);
+  const std::shared_ptr<const DpValueFunction> three = std::make_shared<const DpValueFunction>(
+      SolveDp(model, reach, Mode::kFixed, 1, nullptr, {}, model.steps() - 3));
+  EXPECT_THROW(TrainAdpPass(model, reach, Mode::kFixed, 1, nullptr, 0, nullptr, {}, three),
+               std::invalid_argument);
 }
 
 // A tail as long as the horizon (or longer: it is clamped) leaves no network, and Algorithm 2
@@ -376,12 +419,24 @@ TEST(ExactTailTest, ModelFileHoldsTheNetworksAndDeclaresTheTail) {
   EXPECT_EQ(io::ModelSetDigest(back), io::ModelSetDigest(set));
   for (int k = 0; k < back.tail_start(); ++k) EXPECT_EQ(back.net(k).params(), set.net(k).params());
 
-  // Without the tail the set's digest is another one (the tail is part of what was trained).
-  ProblemConfig plain_cfg = cfg;
-  plain_cfg.adp.exact_tail_steps = 0;
-  const VehicleModel plain_model(plain_cfg, PriusEngine(), UddsWindow(190, 196));
-  EXPECT_NE(io::ModelSetDigest(TrainAdp(plain_model, reach, mode, 2, nullptr)),
-            io::ModelSetDigest(set));
+  // The digest covers where the tail starts: the same networks with the later steps missing
+  // instead of exact is another set.
+  AdpModelSet missing(mode, model.steps(), set.clamp_nonnegative(), set.log_scale_g());
+  for (int k = 0; k < set.tail_start(); ++k) missing.Set(k, set.net(k), set.fit(k));
+  EXPECT_NE(io::ModelSetDigest(missing), io::ModelSetDigest(set));
+
+  // A file whose models do not fill the steps before its tail is refused, naming the count.
+  std::string shorter = text;
+  const std::string key = "\"exact_tail_steps\":2";
+  shorter.replace(shorter.find(key), key.size(), "\"exact_tail_steps\":1");
+  try {
+    io::ParseModelSetJson(shorter, "f.json", "c", "y");
+    FAIL() << "accepted";
+  } catch (const io::LoadError& e) {
+    EXPECT_THAT(std::string(e.what()),
+                ::testing::HasSubstr("field 'models' must hold " +
+                                     std::to_string(model.steps() - 1) + " entries"));
+  }
 }
 
 // An ensemble stored as one block-diagonal network evaluates to the members' mean, and each

@@ -196,10 +196,12 @@ TEST(ConfigLoaderTest, PaperTomlEqualsDefaults) {
   ExpectSameConfig(LoadConfigToml(ConfigPath("paper.toml")), ProblemConfig{});
 }
 
-// The recommended config is the paper's problem with the rollout decision, nothing else.
+// The recommended config is the paper's problem with the rollout decision, the objective, the
+// safeguard and the exact tail, nothing else.
 TEST(ConfigLoaderTest, PowerflexTomlIsPaperWithTheSafeguards) {
   ProblemConfig expected;
   expected.adp.rollout_candidates = 8;
+  expected.adp.exact_tail_steps = 24;
   expected.fuel_comp.in_objective = true;
   expected.adp.fortify_with_fixed_demand = true;
   ExpectSameConfig(LoadConfigToml(ConfigPath("powerflex.toml")), expected);

@@ -258,7 +258,7 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
     method_info["model_digest"] = io::ModelSetDigest(set);
     method_info["adp_samples_per_step"] = in.config.adp.samples_per_step;
     method_info["adp_dropped_samples"] = dropped;
-    method_info["adp_mean_train_rmse_g"] = train;
+    method_info["adp_mean_train_rmse_g"] = fitted > 0 ? train : -1.0;
     method_info["adp_mean_holdout_rmse_g"] = hold_n > 0 ? hold / hold_n : -1.0;
     out.model_set = std::make_shared<AdpModelSet>(std::move(set));
   }

@@ -208,7 +208,8 @@ AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode
 
 /// One pass of Algorithm 1 (k = N-1 .. 0, or tail->first_step() - 1 .. 0 with an exact tail,
 /// which the set then holds) on samples drawn with `focus` (may be null: uniform, the
-/// paper); reports and progress as TrainAdp, tagged with `pass`.
+/// paper); reports and progress as TrainAdp, tagged with `pass`. `tail` must be the config's
+/// (SolveExactTail; null when adp.exact_tail_steps = 0): std::invalid_argument otherwise.
 AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                          int threads, const SampleFocus* focus, int pass,
                          std::vector<AdpStepReport>* reports, const AdpProgress& progress = {},
