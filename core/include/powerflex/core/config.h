@@ -170,7 +170,8 @@ struct AdpOptions {
   /// DP value V_k (SolveDp on the dp grid, from step N - M on), and Algorithm 1 trains
   /// networks for the steps before it only, with the targets of step N - M - 1 taken through
   /// V_{N-M}. Near the terminal set R(k) has its steepest walls, where the networks fit worst
-  /// (docs/results.md, "The exact tail"); R(k) there is small, so its DP is cheap.
+  /// (docs/results.md, "The exact tail"); R(k) there is small, so its DP is quick (its
+  /// tables take the whole grid: about 7.5 MB per step at the default flexible grid).
   /// [0, 100000].
   int exact_tail_steps = 0;
   bool IsValid(std::string* error) const;

@@ -60,8 +60,9 @@ std::string InProcessOnlyOption(const ProblemConfig& config);
 /// Algorithm 1 over the transport. `resume` (may be null): a set of this job whose steps
 /// N-1 .. k+1 are done (e.g. loaded from checkpoints); those are taken as they are,
 /// republished, and training starts at k. Throws std::invalid_argument for invalid options,
-/// a missing transport, a resume set of another shape or an InProcessOnlyOption; std::runtime_error if some R(k) is
-/// empty (as TrainAdp) or a step fails (a task collected max_task_errors error results).
+/// a missing transport, a resume set of another shape or an InProcessOnlyOption;
+/// std::runtime_error if some R(k) is empty (as TrainAdp) or a step fails (a task collected
+/// max_task_errors error results).
 /// `reports` (may be null) receives one report per trained step, as TrainAdp's.
 AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSets& reach,
                                    Mode mode, const DistributedTrainingOptions& options,
