@@ -420,16 +420,17 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
     ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads, targets,
                           &argmin, &status);
     if (k >= first_tail) {
+      rep.samples = static_cast<int>(X.cols());
+      rep.dropped = static_cast<int>(std::count_if(
+          status.begin(), status.end(), [](TargetStatus s) { return s != TargetStatus::kOk; }));
       // A step without any valid target (V_{k+1} infinite everywhere it leads) passes no warm
       // start on: the next one starts cold.
-      if (std::none_of(status.begin(), status.end(),
-                       [](TargetStatus s) { return s == TargetStatus::kOk; })) {
+      if (rep.dropped == rep.samples) {
         chain.reset();
         continue;
       }
       chain = FitStep(cfg, mode, k, X, targets, status, chain ? &*chain : nullptr, &rep.fit, {},
                       ThreadCount(threads));
-      rep.samples = static_cast<int>(X.cols());
       rep.pass = pass;
       rep.warm_start_only = true;
       if (progress) progress(rep, fits);

@@ -31,19 +31,21 @@ double SecondsSince(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Reports a backward pass (steps counted down from N-1 to 0) as steps done of N.
+// Reports a backward pass (steps counted down from end-1) as steps done of `total`; end = N,
+// or total for a pass down to 0.
 class StepProgress {
  public:
-  StepProgress(const ProgressSink& sink, std::string phase, int total)
-      : sink_(sink), phase_(std::move(phase)), total_(total) {}
+  StepProgress(const ProgressSink& sink, std::string phase, int total, int end = -1)
+      : sink_(sink), phase_(std::move(phase)), total_(total), end_(end < 0 ? total : end) {}
   void Update(int step) {
-    if (sink_) sink_(ProgressEvent{phase_, total_ - step, total_, "step " + std::to_string(step)});
+    if (sink_) sink_(ProgressEvent{phase_, end_ - step, total_, "step " + std::to_string(step)});
   }
 
  private:
   const ProgressSink& sink_;
   std::string phase_;
   int total_;
+  int end_;
 };
 
 // The fortified rollout's base (AdpOptions::fortify_with_fixed_demand): the fixed-demand
@@ -196,7 +198,7 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
     if (!ecms.note.empty()) e["note"] = ecms.note;
     method_info["ecms"] = e;
   } else {
-    const int tail_steps = n - ExactTailStart(in.config.adp, n);
+    StepProgress tail_progress(progress, "exact_tail", n - ExactTailStart(in.config.adp, n), n);
     AdpModelSet set = TrainAdp(
         model, reach, in.mode, in.threads, &out.adp_reports,
         [&](const AdpStepReport& r, int total) {
@@ -209,12 +211,7 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
              << (r.warm_start_only ? "; exact tail: warm start only" : "");
           progress(ProgressEvent{"adp", total - r.step, total, os.str()});
         },
-        [&](int k, int) {
-          if (progress) {
-            progress(ProgressEvent{"exact_tail", n - k, tail_steps,
-                                   "step " + std::to_string(k) + " (exact DP)"});
-          }
-        });
+        [&](int k, int) { tail_progress.Update(k); });
     ClosedLoopOptions loop = ClosedLoopOptionsFrom(in.config);
     if (in.mode == Mode::kFlexible && in.config.adp.fortify_with_fixed_demand) {
       method_info["fortify"] = FixedDemandBase(in, model, progress, loop, &loop.base_inputs);
