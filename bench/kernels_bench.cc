@@ -194,7 +194,10 @@ BENCHMARK(BM_GemmFloatAvx2)->Unit(benchmark::kMillisecond);
 // phi_{kStep+1} or Nguyen-Widrow; with the default stopping rules or with the stall rule
 // (adp.stall_rmse_tol_g = kStallTolG over 10 LM steps, docs/performance.md).
 constexpr double kStallTolG = 1e-3;
-void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1) {
+// fused: the trainer's fit kernel (LmTrainerOptions::fused_kernel) instead of its reference
+// evaluation (Mlp, glibc tanh; the default until the suite is rerun with the kernel).
+void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1,
+            bool fused = false) {
   const Fixture& f = F();
   Eigen::VectorXd t(f.X.cols());
   std::vector<Input> u;
@@ -205,7 +208,7 @@ void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1
   if (stall) cfg.adp.stall_rmse_tol_g = kStallTolG;
   for (auto _ : st) {
     Mlp net = FitStep(cfg, Mode::kFlexible, kStep, f.X, t, s,
-                      warm ? &f.set.net(kStep + 1) : nullptr, &fit, {}, threads);
+                      warm ? &f.set.net(kStep + 1) : nullptr, &fit, {}, threads, fused);
     benchmark::DoNotOptimize(net.params().data());
   }
   st.counters["lm_iterations"] = fit.iterations;  // "iterations" is Google Benchmark's own
@@ -216,11 +219,15 @@ void BM_FitCold(benchmark::State& st) { RunFit(st, false); }
 void BM_FitWarmStall(benchmark::State& st) { RunFit(st, true, true); }
 void BM_FitWarm2Threads(benchmark::State& st) { RunFit(st, true, false, 2); }
 void BM_FitColdStall(benchmark::State& st) { RunFit(st, false, true); }
+void BM_FitWarmKernel(benchmark::State& st) { RunFit(st, true, false, 1, true); }
+void BM_FitWarmKernel2Threads(benchmark::State& st) { RunFit(st, true, false, 2, true); }
 BENCHMARK(BM_FitWarm)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitCold)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitWarmStall)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitWarm2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_FitColdStall)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FitWarmKernel)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FitWarmKernel2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // J^T J of the fit's shape (n = 900, P = 113): one Eigen dot product per entry (the previous
 // trainer), Eigen's symmetric rank update (its blocking, hence its rounding, depends on the

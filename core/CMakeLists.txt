@@ -21,5 +21,6 @@ if(POWERFLEX_KERNEL_AVX2)
 endif()
 # The Gram matrix of the LM trainer has one fixed rounding order (gram.h): no contraction of
 # a * b + c into a fused multiply-add, whatever -march a build adds.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/gram.cc PROPERTIES
-  COMPILE_OPTIONS -ffp-contract=off)
+# The same for the fit's forward pass and Jacobian (fit_kernel.h).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/gram.cc
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/fit_kernel.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -3,10 +3,12 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
 
+#include "powerflex/core/fit_kernel.h"
 #include "powerflex/core/gram.h"
 #include "powerflex/core/parallel_for.h"
 
@@ -191,13 +193,20 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   // Targets in normalised output space.
   const Eigen::VectorXd t = ((y_train.array() - norm.output_offset) / norm.output_scale).matrix();
 
-  // Fixed chunks of samples, each with its own workspace, evaluated by any thread.
+  // Fixed chunks of samples, evaluated by any thread: by the fit kernel, or (the reference
+  // path) by the Mlp with a workspace per chunk.
   const Eigen::Index chunk = internal::kLmChunkSamples;
   const Eigen::Index chunks = (n + chunk - 1) / chunk;
+  const bool fused = options.fused_kernel;
+  std::optional<internal::FitKernel> kernel;
   std::vector<MlpWorkspace> ws_chunk;
-  ws_chunk.reserve(static_cast<std::size_t>(chunks));
-  for (Eigen::Index c = 0; c < chunks; ++c) {
-    ws_chunk.emplace_back(*net, std::min(chunk, n - c * chunk));
+  if (fused) {
+    kernel.emplace(*net, X_train, chunk);
+  } else {
+    ws_chunk.reserve(static_cast<std::size_t>(chunks));
+    for (Eigen::Index c = 0; c < chunks; ++c) {
+      ws_chunk.emplace_back(*net, std::min(chunk, n - c * chunk));
+    }
   }
   MlpWorkspace ws(*net, std::max<Eigen::Index>(X_holdout.cols(), 1));
   Eigen::VectorXd y_norm(n);
@@ -210,11 +219,20 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   Eigen::VectorXd w = net->params();
 
   const int threads = options.threads;
-  // y_norm (and J) at the network's current parameters, chunk by chunk.
-  auto forward = [&](bool jacobian) {
-    ParallelFor(0, chunks, threads, [&](std::int64_t c) {
-      const Eigen::Index s0 = static_cast<Eigen::Index>(c) * chunk;
+  // y_norm at the network's current parameters, chunk by chunk; with `jacobian` also J (the
+  // fused kernel then only runs its backward pass: `forwarded` says y_norm and the chunks'
+  // activations are already those of the current parameters).
+  auto evaluate = [&](bool jacobian, bool forwarded) {
+    const double* params = net->params().data();
+    ParallelFor(0, chunks, threads, [&](std::int64_t ci) {
+      const Eigen::Index c = static_cast<Eigen::Index>(ci);
+      const Eigen::Index s0 = c * chunk;
       const Eigen::Index len = std::min(chunk, n - s0);
+      if (fused) {
+        if (!forwarded) kernel->Forward(params, c, y_norm.data() + s0);
+        if (jacobian) kernel->Jacobian(params, c, J.data(), n);
+        return;
+      }
       MlpWorkspace* cw = &ws_chunk[static_cast<std::size_t>(c)];
       if (jacobian) {
         net->EvaluateJacobian(X_train.middleCols(s0, len), y_norm.segment(s0, len),
@@ -225,15 +243,15 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
     });
   };
   // J, J^T J and J^T e at the network's current parameters; returns E_D.
-  auto linearize = [&]() {
-    forward(true);
+  auto linearize = [&](bool forwarded) {
+    evaluate(true, forwarded && fused);
     const Eigen::VectorXd e = y_norm - t;
     internal::LowerGram(J, &gram, threads);
     jte.noalias() = J.transpose() * e;
     return e.squaredNorm();
   };
 
-  double e_d = linearize();
+  double e_d = linearize(/*forwarded=*/false);
   double e_w = w.squaredNorm();
   double alpha = options.plain_ridge;
   double beta = 1.0;
@@ -278,7 +296,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
         dp = -dp;
         w_trial = w + dp;
         net->mutable_params() = w_trial;
-        forward(false);
+        evaluate(/*jacobian=*/false, /*forwarded=*/false);
         e_d_trial = (y_norm - t).squaredNorm();
         e_w_trial = w_trial.squaredNorm();
         const double F_trial = beta * e_d_trial + alpha * e_w_trial;
@@ -300,7 +318,9 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
     ++summary.iterations;
     w = w_trial;
     e_w = e_w_trial;
-    e_d = linearize();  // the same forward pass as the trial: equal to e_d_trial
+    // At the trial's parameters: the fused kernel reuses the trial's forward pass, the
+    // reference path repeats it (E_D equal to e_d_trial either way).
+    e_d = linearize(/*forwarded=*/true);
     if (options.bayesian) {
       double new_gamma = gamma;
       if (internal::EffectiveParams(gram, alpha, beta, &llt, &A, &new_gamma)) {

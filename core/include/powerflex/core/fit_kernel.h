@@ -1,0 +1,70 @@
+#pragma once
+// The forward pass and the Jacobian of an Mlp as the Levenberg-Marquardt trainer needs them
+// (lm_trainer.h): the fit's own evaluation of the network, built for speed.
+//
+// - The inputs are normalised once per fit (they do not change while it runs).
+// - Samples are processed 4 at a time, one per lane of a 4-double vector (AVX2 when the CPU
+//   has it, chosen at run time; otherwise the same operations on SSE2 pairs). No operation
+//   mixes lanes, so a sample's values do not depend on its chunk, its lane or the padding.
+// - tanh is FastTanh in double (mlp_float.h: within 1e-15 of std::tanh, tested), vectorised.
+// - Forward keeps each chunk's activations, so the Jacobian at the same parameters is only
+//   the backward pass: after an accepted LM step the trial's forward pass is not repeated.
+// - Fixed rounding order: z_i = b_i + W_i0 a_0 + W_i1 a_1 + ... in order; the backward sums
+//   W^T delta over the next layer's units in order; no fused multiply-add (this file is
+//   built with -ffp-contract=off and the AVX2 path without the "fma" target). The SSE2 and
+//   AVX2 paths therefore give the same bits (tested), and so do any chunking and any thread
+//   count: models do not depend on the machine's vector unit, the workers or the threads.
+//
+// The network the fit shapes is the Mlp itself: its evaluation (std::tanh) differs from this
+// one by rounding only (~1e-15 relative per activation).
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "powerflex/core/mlp.h"
+
+namespace powerflex {
+namespace internal {
+
+class FitKernel {
+ public:
+  /// X: inputs x n samples in physical units, normalised here with net's input map. The
+  /// samples are split into chunks of `chunk` samples (the last may be shorter), the unit of
+  /// work of a thread. allow_avx2 = false forces the baseline path (tests).
+  FitKernel(const Mlp& net, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::Index chunk,
+            bool allow_avx2 = true);
+
+  Eigen::Index samples() const { return n_; }
+  Eigen::Index chunks() const { return chunks_; }
+  /// First sample and length of chunk c.
+  Eigen::Index ChunkBegin(Eigen::Index c) const { return c * chunk_; }
+  Eigen::Index ChunkLength(Eigen::Index c) const;
+
+  /// Normalised outputs of chunk c's samples at `params` (the Mlp's layout), written to
+  /// y_norm[0 .. ChunkLength(c)); keeps the chunk's activations for Jacobian. Chunks are
+  /// independent: different chunks may run on different threads at once.
+  void Forward(const double* params, Eigen::Index c, double* y_norm);
+
+  /// Rows ChunkBegin(c) .. of J = d y_norm / d params (column-major, leading dimension ld,
+  /// column p = parameter p of the Mlp's layout) at the parameters of chunk c's last Forward.
+  void Jacobian(const double* params, Eigen::Index c, double* J, Eigen::Index ld);
+
+  /// "avx2" or "sse2": the path this kernel takes.
+  const char* Isa() const;
+
+ private:
+  std::vector<int> sizes_;         // {inputs, hidden..., 1}
+  std::vector<Eigen::Index> off_;  // parameter offset of each layer's W
+  std::vector<int> act_off_;       // offset (in units) of each hidden layer's activations
+  int hidden_units_ = 0;           // sum of the hidden widths
+  Eigen::Index n_ = 0;
+  Eigen::Index chunk_ = 0;
+  Eigen::Index chunks_ = 0;
+  bool avx2_ = false;
+  std::vector<double> x_;  // normalised inputs, per block of 4 samples: input j at [j * 4 + lane]
+  std::vector<std::vector<double>> act_;    // per chunk: per block, hidden unit u at [u * 4 + lane]
+  std::vector<std::vector<double>> delta_;  // per chunk: one block's sensitivities (scratch)
+};
+
+}  // namespace internal
+}  // namespace powerflex
