@@ -194,10 +194,10 @@ BENCHMARK(BM_GemmFloatAvx2)->Unit(benchmark::kMillisecond);
 // phi_{kStep+1} or Nguyen-Widrow; with the default stopping rules or with the stall rule
 // (adp.stall_rmse_tol_g = kStallTolG over 10 LM steps, docs/performance.md).
 constexpr double kStallTolG = 1e-3;
-// fused: the trainer's fit kernel (LmTrainerOptions::fused_kernel) instead of its reference
+// kernel: the trainer's fit kernel (LmTrainerOptions::fit_kernel) instead of its reference
 // evaluation (Mlp, glibc tanh; the default until the suite is rerun with the kernel).
 void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1,
-            bool fused = false) {
+            bool kernel = false) {
   const Fixture& f = F();
   Eigen::VectorXd t(f.X.cols());
   std::vector<Input> u;
@@ -208,7 +208,7 @@ void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1
   if (stall) cfg.adp.stall_rmse_tol_g = kStallTolG;
   for (auto _ : st) {
     Mlp net = FitStep(cfg, Mode::kFlexible, kStep, f.X, t, s,
-                      warm ? &f.set.net(kStep + 1) : nullptr, &fit, {}, threads, fused);
+                      warm ? &f.set.net(kStep + 1) : nullptr, &fit, {}, threads, kernel);
     benchmark::DoNotOptimize(net.params().data());
   }
   st.counters["lm_iterations"] = fit.iterations;  // "iterations" is Google Benchmark's own

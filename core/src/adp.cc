@@ -268,7 +268,7 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
             const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
-            const LmIterationObserver& observer, int threads, bool fused_kernel) {
+            const LmIterationObserver& observer, int threads, bool fit_kernel) {
   const AdpOptions& adp = config.adp;
   const int inputs = AdpModelSet::Inputs(mode);
   std::vector<Eigen::Index> valid;
@@ -312,7 +312,7 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
                        warm->hidden() == EnsembleHiddenLayers(adp);
   LmTrainerOptions lm = TrainerOptions(adp);
   lm.threads = std::clamp(threads, 1, 1024);
-  lm.fused_kernel = fused_kernel;
+  lm.fit_kernel = fit_kernel;
   std::vector<Mlp> members;
   members.reserve(static_cast<std::size_t>(K));
   FitSummary total;

@@ -190,7 +190,48 @@ bool CpuHasAvx2() {
 bool CpuHasAvx2() { return false; }
 #endif
 
+// Column j of L^-1 into x[j .. P) (the entries above j are zero), then its squared norm.
+PF_AI double InverseColumnSquaredNorm(const double* L, Eigen::Index P, Eigen::Index j,
+                                      double* x) {
+  x[j] = 1.0;
+  for (Eigen::Index i = j + 1; i < P; ++i) x[i] = 0.0;
+  for (Eigen::Index m = j; m < P; ++m) {
+    const double* col = L + m * P;
+    const double xm = x[m] / col[m];
+    x[m] = xm;
+    for (Eigen::Index i = m + 1; i < P; ++i) x[i] = x[i] - col[i] * xm;  // element-wise
+  }
+  double sum = 0.0;
+  for (Eigen::Index i = j; i < P; ++i) sum += x[i] * x[i];  // in order (not vectorised)
+  return sum;
+}
+
+double TraceBaseline(const double* L, Eigen::Index P, double* x) {
+  double trace = 0.0;
+  for (Eigen::Index j = 0; j < P; ++j) trace += InverseColumnSquaredNorm(L, P, j, x);
+  return trace;
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+__attribute__((target("avx2"))) double TraceAvx2(const double* L, Eigen::Index P, double* x) {
+  double trace = 0.0;
+  for (Eigen::Index j = 0; j < P; ++j) trace += InverseColumnSquaredNorm(L, P, j, x);
+  return trace;
+}
+#endif
+
 }  // namespace
+
+double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, bool allow_avx2) {
+  PF_CHECK(L.rows() == L.cols());
+  const Eigen::Index P = L.rows();
+  std::vector<double> x(static_cast<std::size_t>(P));
+#if defined(__x86_64__) || defined(__i386__)
+  if (allow_avx2 && CpuHasAvx2()) return TraceAvx2(L.data(), P, x.data());
+#endif
+  (void)allow_avx2;
+  return TraceBaseline(L.data(), P, x.data());
+}
 
 FitKernel::FitKernel(const Mlp& net, const Eigen::Ref<const Eigen::MatrixXd>& X,
                      Eigen::Index chunk, bool allow_avx2)

@@ -39,19 +39,25 @@ bool Fail(std::string* error, const std::string& field, const std::string& value
 
 // gamma = P - 2 alpha tr(H^-1) with H = 2 beta J^T J + 2 alpha I (lower triangle of J^T J in
 // `gram`). Returns false if H is numerically not positive definite. `llt` and `scratch`
-// (P x P) are reused buffers.
+// (P x P) are reused buffers. fit_kernel: tr(H^-1) by TraceOfInverseFromCholesky, else by a
+// triangular solve of the identity (LmTrainerOptions::fit_kernel).
 bool EffectiveParams(const Eigen::MatrixXd& gram, double alpha, double beta,
                      Eigen::LLT<Eigen::MatrixXd, Eigen::Lower>* llt, Eigen::MatrixXd* scratch,
-                     double* gamma) {
+                     bool fit_kernel, double* gamma) {
   const Eigen::Index P = gram.rows();
   *scratch = 2.0 * beta * gram;
   scratch->diagonal().array() += 2.0 * alpha;
   llt->compute(*scratch);
   if (llt->info() != Eigen::Success) return false;
   // tr(H^-1) = tr(L^-T L^-1) = ||L^-1||_F^2.
-  scratch->setIdentity();
-  llt->matrixL().solveInPlace(*scratch);
-  const double trace = scratch->squaredNorm();
+  double trace = 0.0;
+  if (fit_kernel) {
+    trace = TraceOfInverseFromCholesky(llt->matrixLLT());
+  } else {
+    scratch->setIdentity();
+    llt->matrixL().solveInPlace(*scratch);
+    trace = scratch->squaredNorm();
+  }
   if (!std::isfinite(trace)) return false;
   *gamma = std::clamp(static_cast<double>(P) - 2.0 * alpha * trace, 0.0, static_cast<double>(P));
   return true;
@@ -197,10 +203,10 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   // path) by the Mlp with a workspace per chunk.
   const Eigen::Index chunk = internal::kLmChunkSamples;
   const Eigen::Index chunks = (n + chunk - 1) / chunk;
-  const bool fused = options.fused_kernel;
+  const bool use_kernel = options.fit_kernel;
   std::optional<internal::FitKernel> kernel;
   std::vector<MlpWorkspace> ws_chunk;
-  if (fused) {
+  if (use_kernel) {
     kernel.emplace(*net, X_train, chunk);
   } else {
     ws_chunk.reserve(static_cast<std::size_t>(chunks));
@@ -220,7 +226,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
 
   const int threads = options.threads;
   // y_norm at the network's current parameters, chunk by chunk; with `jacobian` also J (the
-  // fused kernel then only runs its backward pass: `forwarded` says y_norm and the chunks'
+  // fit kernel then only runs its backward pass: `forwarded` says y_norm and the chunks'
   // activations are already those of the current parameters).
   auto evaluate = [&](bool jacobian, bool forwarded) {
     const double* params = net->params().data();
@@ -228,7 +234,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
       const Eigen::Index c = static_cast<Eigen::Index>(ci);
       const Eigen::Index s0 = c * chunk;
       const Eigen::Index len = std::min(chunk, n - s0);
-      if (fused) {
+      if (use_kernel) {
         if (!forwarded) kernel->Forward(params, c, y_norm.data() + s0);
         if (jacobian) kernel->Jacobian(params, c, J.data(), n);
         return;
@@ -244,7 +250,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   };
   // J, J^T J and J^T e at the network's current parameters; returns E_D.
   auto linearize = [&](bool forwarded) {
-    evaluate(true, forwarded && fused);
+    evaluate(true, forwarded && use_kernel);
     const Eigen::VectorXd e = y_norm - t;
     internal::LowerGram(J, &gram, threads);
     jte.noalias() = J.transpose() * e;
@@ -318,12 +324,12 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
     ++summary.iterations;
     w = w_trial;
     e_w = e_w_trial;
-    // At the trial's parameters: the fused kernel reuses the trial's forward pass, the
+    // At the trial's parameters: the fit kernel reuses the trial's forward pass, the
     // reference path repeats it (E_D equal to e_d_trial either way).
     e_d = linearize(/*forwarded=*/true);
     if (options.bayesian) {
       double new_gamma = gamma;
-      if (internal::EffectiveParams(gram, alpha, beta, &llt, &A, &new_gamma)) {
+      if (internal::EffectiveParams(gram, alpha, beta, &llt, &A, use_kernel, &new_gamma)) {
         gamma = new_gamma;
         internal::AlphaBetaFromGamma(gamma, e_d, e_w, n, P, &alpha, &beta);
       }
@@ -362,7 +368,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
 
   if (!options.bayesian) {
     double plain_gamma = std::numeric_limits<double>::quiet_NaN();
-    internal::EffectiveParams(gram, alpha, beta, &llt, &A, &plain_gamma);
+    internal::EffectiveParams(gram, alpha, beta, &llt, &A, use_kernel, &plain_gamma);
     gamma = plain_gamma;
   }
   summary.effective_params = gamma;

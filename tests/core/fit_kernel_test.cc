@@ -166,7 +166,7 @@ TEST(FitKernelTest, TrainerOnTheKernelFitsAsTheReferenceAndIgnoresThreads) {
   for (int run = 0; run < 4; ++run) {
     LmTrainerOptions o;
     o.max_iterations = 30;
-    o.fused_kernel = run > 0;
+    o.fit_kernel = run > 0;
     o.threads = threads[run];
     nets.push_back(init);
     fits.push_back(TrainLm(X.leftCols(800), y.head(800), X.rightCols(101), y.tail(101), o,
@@ -183,6 +183,37 @@ TEST(FitKernelTest, TrainerOnTheKernelFitsAsTheReferenceAndIgnoresThreads) {
     EXPECT_EQ(fits[run].alpha, fits[1].alpha);
     EXPECT_EQ(fits[run].beta, fits[1].beta);
   }
+}
+
+}  // namespace
+}  // namespace powerflex
+
+namespace powerflex {
+namespace {
+
+// tr(H^-1) from H's Cholesky factor: by hand, against Eigen's inverse, and the same bits on
+// either vector unit.
+TEST(TraceOfInverseTest, ByHandAgainstTheInverseAndOnEitherVectorUnit) {
+  Eigen::MatrixXd L(2, 2);
+  L << 2.0, 99.0,  // the strict upper triangle is not read
+      1.0, 4.0;
+  // L^-1 = [1/2 0; -1/8 1/4]: 1/4 + 1/64 + 1/16.
+  EXPECT_EQ(internal::TraceOfInverseFromCholesky(L), 0.328125);
+  EXPECT_EQ(internal::TraceOfInverseFromCholesky(Eigen::MatrixXd::Identity(5, 5) * 2.0), 1.25);
+  for (Eigen::Index P : {1, 3, 113}) {
+    const Eigen::MatrixXd B = Uniform(P + 7, P, -1.0, 1.0, 80 + P);
+    Eigen::MatrixXd H = B.transpose() * B;
+    H.diagonal().array() += 0.01;
+    const Eigen::LLT<Eigen::MatrixXd, Eigen::Lower> llt(H);
+    ASSERT_EQ(llt.info(), Eigen::Success);
+    const double t = internal::TraceOfInverseFromCholesky(llt.matrixLLT());
+    const double ref = H.inverse().trace();
+    EXPECT_NEAR(t, ref, 1e-10 * ref) << "P " << P;
+    EXPECT_EQ(internal::TraceOfInverseFromCholesky(llt.matrixLLT(), false), t) << "P " << P;
+  }
+  Eigen::MatrixXd singular = Eigen::MatrixXd::Identity(3, 3);
+  singular(1, 1) = 0.0;
+  EXPECT_FALSE(std::isfinite(internal::TraceOfInverseFromCholesky(singular)));
 }
 
 }  // namespace

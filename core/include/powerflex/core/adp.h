@@ -158,12 +158,12 @@ void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSe
 /// (its output layer rescaled so it is the same function under the new normalisation), else
 /// Nguyen-Widrow seeded by (seed, k). `observer` (optional) sees every accepted LM step.
 /// `threads` (>= 1) share the fit's work; the network does not depend on it (lm_trainer.h).
-/// fused_kernel: LmTrainerOptions::fused_kernel (the benchmarks compare the two side by side).
+/// fit_kernel: LmTrainerOptions::fit_kernel (the benchmarks compare the two side by side).
 Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
             const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
-            const LmIterationObserver& observer = {}, int threads = 1, bool fused_kernel = false);
+            const LmIterationObserver& observer = {}, int threads = 1, bool fit_kernel = false);
 
 /// What happened at one step of Algorithm 1.
 struct AdpStepReport {

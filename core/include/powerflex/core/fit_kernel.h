@@ -66,5 +66,12 @@ class FitKernel {
   std::vector<std::vector<double>> delta_;  // per chunk: one block's sensitivities (scratch)
 };
 
+/// tr(H^-1) from the lower Cholesky factor L of H (H = L L^T; only L's lower triangle is
+/// read): ||L^-1||_F^2, with L^-1 by forward substitution column by column, skipping the
+/// zeros above the diagonal (P^3 / 6 multiply-adds, against P^3 / 2 for a triangular solve of
+/// the identity). Element-wise loops in a fixed order, no fused multiply-add: the same bits on
+/// SSE2 and AVX2 (tested). Not finite if L has a zero or non-finite diagonal entry.
+double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, bool allow_avx2 = true);
+
 }  // namespace internal
 }  // namespace powerflex

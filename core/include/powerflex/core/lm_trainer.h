@@ -80,13 +80,14 @@ struct LmTrainerOptions {
   /// The window of the stall rule, in accepted steps. [1, 100000].
   int stall_window = 10;
   /// true: the forward passes and the Jacobian by the fit kernel (fit_kernel.h: vectorised,
-  /// FastTanh, the accepted trial's forward pass reused for the Jacobian). false: the
+  /// FastTanh, the accepted trial's forward pass reused for the Jacobian), and tr(H^-1) of the
+  /// Bayesian re-estimation from the Cholesky factor by TraceOfInverseFromCholesky. false: the
   /// reference evaluation by Mlp (glibc tanh, one sample column at a time, the forward pass
-  /// repeated after each accepted step), kept for the benchmarks' side-by-side ratio and the
-  /// tests. The two differ by rounding only, but a fit of 200 steps carries that into every
+  /// repeated after each accepted step) and tr(H^-1) by a triangular solve of the identity,
+  /// kept for the benchmarks' side-by-side ratio and the tests. The two differ by rounding only, but a fit of 200 steps carries that into every
   /// model's bits: the default stays false until the suite of docs/results.md has been rerun
   /// with the kernel (issue 13), and every documented result is the reference path's.
-  bool fused_kernel = false;
+  bool fit_kernel = false;
   /// Threads for the forward passes, the Jacobian and J^T J (see the file comment: the
   /// result does not depend on it). [1, 1024].
   int threads = 1;
