@@ -12,11 +12,24 @@ add_executable(powerflex_fit_trace fit_trace.cc)
 target_link_libraries(powerflex_fit_trace PRIVATE powerflex::core powerflex::io)
 target_compile_definitions(powerflex_fit_trace PRIVATE POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 powerflex_set_warnings(powerflex_fit_trace)
+# One step's fit as a problem file and powerflex's times on it, for the SciPy peer (fit_peer.py).
+add_executable(powerflex_fit_problem fit_problem.cc)
+target_link_libraries(powerflex_fit_problem PRIVATE powerflex::core powerflex::io
+                      nlohmann_json::nlohmann_json)
+target_compile_definitions(powerflex_fit_problem PRIVATE POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+powerflex_set_warnings(powerflex_fit_problem)
 if(POWERFLEX_BUILD_TESTS)
   # The report writer of bench/run.sh on made-up raw outputs (fast, default run), and the whole
   # quick benchmark run for real (label long: opt-in, ./tests/run.sh --long; ~5-10 min).
   add_test(NAME bench_report_smoke COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/report_test.py)
   set_tests_properties(bench_report_smoke PROPERTIES LABELS bench TIMEOUT 60)
+  # The fit's SciPy peer on a made-up problem (Debian's interpreter, for python3-scipy).
+  find_program(POWERFLEX_BENCH_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  if(POWERFLEX_BENCH_PYTHON3)
+    add_test(NAME bench_fit_peer_smoke
+             COMMAND ${POWERFLEX_BENCH_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fit_peer_test.py)
+    set_tests_properties(bench_fit_peer_smoke PROPERTIES LABELS bench TIMEOUT 120)
+  endif()
   add_test(NAME bench_quick_run
            COMMAND ${PROJECT_SOURCE_DIR}/bench/run.sh --quick --build ${PROJECT_BINARY_DIR}
                    --out ${PROJECT_BINARY_DIR}/bench-results-quick.json)

@@ -101,6 +101,13 @@ def build(raw):
     # (summed over both workers, so halved), as a share of its training wall time.
     transport = max(0.0, s2["targets_wait_s"] - s2["workers_compute_s"] / 2) / s2["train_wall_s"]
     default_fits, stall_fits = fit_stats(raw, "adp_default"), fit_stats(raw, "adp_stall")
+    # The fit's peer (bench/fit_peer.py, one thread; optional: null when it did not run).
+    peer_path = os.path.join(raw, "fit_peer.json")
+    peer = load_json(peer_path) if os.path.exists(peer_path) else None
+    fit_ref = bench_opt("BM_FitWarm", "cpu_time")
+    fit_ker = bench_opt("BM_FitWarmKernel", "cpu_time")
+    fit_ref2 = bench_opt("BM_FitWarm2Threads", "real_time")
+    fit_ker2 = bench_opt("BM_FitWarmKernel2Threads", "real_time")
     scalar = bench("BM_KernelScalar", "cand_per_s")
     float_vs_scalar = bench("BM_KernelFloat", "cand_per_s") / scalar
     screened_vs_scalar = (None if "BM_KernelScreened" not in k
@@ -145,6 +152,17 @@ def build(raw):
             "job_iterations_mean": default_fits["iterations_mean"],
             "job_iterations_mean_stall_rule": stall_fits["iterations_mean"],
         },
+        # The default fit (the reference evaluation), warm, 2 threads, wall (issue 13's key).
+        "fit_ms_per_step_2threads": fit_ref2,
+        # The fit kernel (LmTrainerOptions::fit_kernel) beside it, same fixture, same run.
+        "fit_kernel_ms_per_step": {"warm_start": fit_ker, "warm_start_2_threads": fit_ker2},
+        "fit_kernel_speedup": None if fit_ker is None else fit_ref / fit_ker,
+        "fit_kernel_speedup_2threads": None if fit_ker2 is None or fit_ref2 is None
+                                       else fit_ref2 / fit_ker2,
+        # SciPy's least_squares(method="lm") to the same training RMSE, over powerflex's fit
+        # kernel, one thread each (bench/fit_peer.py).
+        "fit_vs_scipy": None if peer is None else peer["fit_vs_scipy"],
+        "fit_peer": peer,
         "targets_ms_per_step_job": default_fits["targets_ms_per_step"],
         "gram_dots_us": bench("BM_GramDots", "cpu_time"),
         "gram_syrk_us": bench("BM_GramSyrk", "cpu_time"),
@@ -218,7 +236,13 @@ def table(r):
         ("fit ms/step warm / cold (iterations)",
          f"{f['warm_start']:.0f} / {f['cold_start']:.0f} ({f['warm_iterations']:.0f} / "
          f"{f['cold_iterations']:.0f})", ""),
-        ("fit ms/step warm, 2 threads (wall)", opt(f["warm_start_2_threads"], "{:.0f}"), ""),
+        ("fit ms/step warm, 2 threads (wall)", opt(f["warm_start_2_threads"], "{:.0f}"), "<= 30"),
+        ("fit kernel ms/step warm, 1 / 2 threads (speedup)",
+         f"{opt(r['fit_kernel_ms_per_step']['warm_start'], '{:.0f}')} / "
+         f"{opt(r['fit_kernel_ms_per_step']['warm_start_2_threads'], '{:.0f}')} "
+         f"({opt(r['fit_kernel_speedup'], '{:.2f}x')} / "
+         f"{opt(r['fit_kernel_speedup_2threads'], '{:.2f}x')})", ""),
+        ("fit vs SciPy LM, same RMSE, 1 thread", opt(r["fit_vs_scipy"], "{:.1f}x"), ">= 10x"),
         ("J^T J us: dots / syrk / kernel / kernel 2 threads",
          f"{r['gram_dots_us']:.0f} / {r['gram_syrk_us']:.0f} / {opt(r['gram_kernel_us'], '{:.0f}')}"
          f" / {opt(r['gram_kernel_2threads_us'], '{:.0f}')}", ""),

@@ -48,6 +48,8 @@ def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
         bench("BM_GramKernel", cpu_time=270.0),
         bench("BM_GramKernel2Threads/real_time", real_time=145.0),
         bench("BM_FitWarm2Threads/real_time", real_time=190.0),
+        bench("BM_FitWarmKernel", cpu_time=185.0, lm_iterations=200),
+        bench("BM_FitWarmKernel2Threads/real_time", real_time=95.0),
         bench("BM_ReachablePerStep/iterations:1", ms_per_step=12.5),
         bench("BM_ControllerDecide/iterations:5000", p50_us=40.0, p99_us=90.0, p50_cpu_us=38.0,
               p99_cpu_us=70.0),
@@ -85,6 +87,8 @@ def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
          "model_digest": job2_digest}))
     if with_controller:
         write(f"{d}/ctrl/summary.json", json.dumps({"fuel_comp_g": 26.5}))
+        write(f"{d}/fit_peer.json", json.dumps({"fit_vs_scipy": 7.5, "seconds": 1.5,
+                                                "powerflex_seconds": 0.2}))
 
 
 def run(raw, out):
@@ -139,7 +143,13 @@ class ReportTest(unittest.TestCase):
             self.assertEqual(r["controller_decision_p99_cpu_us"], 70.0)
             self.assertEqual(r["controller_decision_reference_p99_cpu_us"], 300.0)
             self.assertEqual(r["controller_service_fuel_comp_g"], 26.5)
+            self.assertEqual(r["fit_ms_per_step_2threads"], 190.0)
+            self.assertAlmostEqual(r["fit_kernel_speedup"], 2.0)          # 370 / 185
+            self.assertAlmostEqual(r["fit_kernel_speedup_2threads"], 2.0)  # 190 / 95
+            self.assertEqual(r["fit_kernel_ms_per_step"]["warm_start"], 185.0)
+            self.assertEqual(r["fit_vs_scipy"], 7.5)
             self.assertIn("kernel vs scalar", p.stdout)
+            self.assertIn("fit vs SciPy", p.stdout)
 
     def test_different_models_and_an_old_run_without_the_screened_kernel(self):
         with tempfile.TemporaryDirectory() as d:
@@ -161,6 +171,7 @@ class ReportTest(unittest.TestCase):
             r = json.load(open(out))
             self.assertIsNone(r["peak_rss_bytes"]["controller"])
             self.assertIsNone(r["controller_service_fuel_comp_g"])
+            self.assertIsNone(r["fit_vs_scipy"])  # the peer did not run either
 
     def test_missing_required_input_names_it(self):
         with tempfile.TemporaryDirectory() as d:

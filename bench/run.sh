@@ -45,8 +45,8 @@ if [ ! -f "$BUILD/build.ninja" ] && [ ! -f "$BUILD/Makefile" ]; then
   cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 fi
 echo "== build (powerflex_bench powerflex powerflex-coordinator powerflex-worker powerflex-controller)" >&2
-cmake --build "$BUILD" --target powerflex_bench powerflex powerflex-coordinator powerflex-worker \
-  powerflex-controller >/dev/null
+cmake --build "$BUILD" --target powerflex_bench powerflex_fit_problem powerflex powerflex-coordinator \
+  powerflex-worker powerflex-controller >/dev/null
 
 TMP=$(mktemp -d -t pf-bench-XXXXXX)
 PIDS=()
@@ -69,6 +69,16 @@ echo "$QUICK" > "$TMP/quick"
 echo "== kernels (Google Benchmark, min time ${MINTIME} s)" >&2
 "$BUILD/bench/powerflex_bench" --benchmark_min_time="$MINTIME" \
   --benchmark_out="$TMP/kernels.json" --benchmark_out_format=json >&2
+
+# The fit's peer: step 15 of UDDS 190-220 s (paper.toml) as a problem file with powerflex's
+# times on it, then SciPy's least_squares(method="lm") to the same training RMSE, one thread.
+echo "== fit peer: SciPy least_squares (MINPACK LM) on one step's fit" >&2
+"$BUILD/bench/powerflex_fit_problem" "$CONFIG" "$CYCLE" 190 220 15 "$TMP/fit_problem.json" 2> "$TMP/fit_problem.log" || {
+  echo "bench/run.sh: powerflex_fit_problem failed ($TMP/fit_problem.log):" >&2; tail -5 "$TMP/fit_problem.log" >&2; exit 1; }
+# Debian's interpreter, for Debian's python3-scipy (deploy/install-deps.sh).
+/usr/bin/python3 -c "import scipy" 2>/dev/null || {
+  echo "bench/run.sh: /usr/bin/python3 has no scipy (deploy/install-deps.sh installs python3-scipy)" >&2; exit 1; }
+/usr/bin/python3 "$ROOT/bench/fit_peer.py" "$TMP/fit_problem.json" "$TMP/fit_peer.json" --threads 1 >&2
 
 # The stall rule's config: paper.toml with adp.stall_rmse_tol_g = 1e-3 (docs/performance.md).
 sed "s/^stall_rmse_tol_g = .*/stall_rmse_tol_g = 1e-3  # the stall rule (kStallTolG in bench\/kernels_bench.cc)/" "$CONFIG" > "$TMP/stall.toml"

@@ -264,11 +264,10 @@ double Rmse(const Mlp& net, const Eigen::Ref<const Eigen::MatrixXd>& X,
 
 }  // namespace
 
-Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
-            const Eigen::Ref<const Eigen::Matrix3Xd>& states,
-            const Eigen::Ref<const Eigen::VectorXd>& targets,
-            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
-            const LmIterationObserver& observer, int threads, bool fit_kernel) {
+FitProblem PrepareFit(const ProblemConfig& config, Mode mode, int k,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                      const Eigen::Ref<const Eigen::VectorXd>& targets,
+                      const std::vector<TargetStatus>& status, const Mlp* warm) {
   const AdpOptions& adp = config.adp;
   const int inputs = AdpModelSet::Inputs(mode);
   std::vector<Eigen::Index> valid;
@@ -307,15 +306,15 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
   }
   const MlpNormalization norm = NormalizationFromBounds(lo, hi, y.head(n_train));
 
+  FitProblem problem;
+  problem.X_train = X.leftCols(n_train);
+  problem.y_train = y.head(n_train);
+  problem.X_holdout = X.rightCols(n_hold);
+  problem.y_holdout = y.tail(n_hold);
   const int K = adp.ensemble_size;
   const bool warm_ok = adp.warm_start && warm != nullptr && warm->inputs() == inputs &&
                        warm->hidden() == EnsembleHiddenLayers(adp);
-  LmTrainerOptions lm = TrainerOptions(adp);
-  lm.threads = std::clamp(threads, 1, 1024);
-  lm.fit_kernel = fit_kernel;
-  std::vector<Mlp> members;
-  members.reserve(static_cast<std::size_t>(K));
-  FitSummary total;
+  problem.start.reserve(static_cast<std::size_t>(K));
   for (int m = 0; m < K; ++m) {
     Mlp net(inputs, adp.hidden_layers);
     if (warm_ok) {
@@ -334,25 +333,41 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
       net.InitializeNguyenWidrow(m == 0 ? init : Mix64(init ^ static_cast<std::uint64_t>(m)));
     }
     net.set_normalization(norm);
-    const FitSummary fit = TrainLm(X.leftCols(n_train), y.head(n_train), X.rightCols(n_hold),
-                                   y.tail(n_hold), lm, &net, observer);
+    problem.start.push_back(std::move(net));
+  }
+  return problem;
+}
+
+Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
+            const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+            const Eigen::Ref<const Eigen::VectorXd>& targets,
+            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
+            const LmIterationObserver& observer, int threads, bool fit_kernel) {
+  FitProblem problem = PrepareFit(config, mode, k, states, targets, status, warm);
+  LmTrainerOptions lm = TrainerOptions(config.adp);
+  lm.threads = std::clamp(threads, 1, 1024);
+  lm.fit_kernel = fit_kernel;
+  const std::size_t K = problem.start.size();
+  FitSummary total;
+  for (std::size_t m = 0; m < K; ++m) {
+    const FitSummary fit = TrainLm(problem.X_train, problem.y_train, problem.X_holdout,
+                                   problem.y_holdout, lm, &problem.start[m], observer);
     if (m == 0) {
       total = fit;
     } else {
       total.iterations += fit.iterations;
       total.effective_params += fit.effective_params;
     }
-    members.push_back(std::move(net));
   }
   if (K == 1) {
     if (summary != nullptr) *summary = total;
-    return std::move(members.front());
+    return std::move(problem.start.front());
   }
   // The ensemble: iterations and effective parameters summed over the members, termination,
   // alpha and beta of member 0, the errors of the mean.
-  Mlp stored = internal::MergeEnsemble(members);
-  total.train_rmse = Rmse(stored, X.leftCols(n_train), y.head(n_train));
-  total.holdout_rmse = Rmse(stored, X.rightCols(n_hold), y.tail(n_hold));
+  Mlp stored = internal::MergeEnsemble(problem.start);
+  total.train_rmse = Rmse(stored, problem.X_train, problem.y_train);
+  total.holdout_rmse = Rmse(stored, problem.X_holdout, problem.y_holdout);
   if (summary != nullptr) *summary = total;
   return stored;
 }

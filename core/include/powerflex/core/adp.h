@@ -165,6 +165,22 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
             const LmIterationObserver& observer = {}, int threads = 1, bool fit_kernel = false);
 
+/// One step's fit before training (FitStep's first half, exposed for the benchmarks' peers):
+/// the samples with a valid target split into training and holdout sets (inputs x n,
+/// physical units; the fitted quantity y, V or its log transform), and the starting network of
+/// each ensemble member with its normalisation set (warm start or Nguyen-Widrow, as FitStep).
+struct FitProblem {
+  Eigen::MatrixXd X_train;
+  Eigen::VectorXd y_train;
+  Eigen::MatrixXd X_holdout;
+  Eigen::VectorXd y_holdout;
+  std::vector<Mlp> start;  ///< adp.ensemble_size networks
+};
+FitProblem PrepareFit(const ProblemConfig& config, Mode mode, int k,
+                      const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                      const Eigen::Ref<const Eigen::VectorXd>& targets,
+                      const std::vector<TargetStatus>& status, const Mlp* warm);
+
 /// What happened at one step of Algorithm 1.
 struct AdpStepReport {
   int step = 0;
