@@ -272,13 +272,14 @@ BENCHMARK(BM_GramKernel)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_GramKernel2Threads)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 // Reachable sets, flexible demand, UDDS 190-210 s, one thread: time per step.
-void BM_ReachablePerStep(benchmark::State& st) {
+// reuse = false: every cell's merge recomputed (the same sets; the side-by-side base).
+void RunReachable(benchmark::State& st, bool reuse) {
   const Fixture& f = F();
   const DriveCycle cycle =
       io::LoadDriveCycleCsv(std::string(POWERFLEX_DATA_DIR) + "/cycle_udds.csv").Segment(190, 210);
   const VehicleModel model(f.cfg, Prius(), cycle);
   for (auto _ : st) {
-    ReachableSets r = ReachableSets::Compute(model, Mode::kFlexible, 1);
+    ReachableSets r = ReachableSets::Compute(model, Mode::kFlexible, 1, {}, reuse);
     benchmark::DoNotOptimize(&r);
   }
   st.counters["steps"] = model.steps();
@@ -286,7 +287,10 @@ void BM_ReachablePerStep(benchmark::State& st) {
       static_cast<double>(model.steps()) * 1e-3,
       benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
+void BM_ReachablePerStep(benchmark::State& st) { RunReachable(st, true); }
+void BM_ReachablePerStepReference(benchmark::State& st) { RunReachable(st, false); }
 BENCHMARK(BM_ReachablePerStep)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ReachablePerStepReference)->Unit(benchmark::kMillisecond);
 
 double ThreadCpuUs() {
   timespec ts{};

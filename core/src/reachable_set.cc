@@ -74,7 +74,45 @@ struct FastPower {
   }
 };
 
+// The intersection [*lo, *hi] of the intervals of R(k+1)'s cells in rows ja..jb and columns
+// ia..ib; *all = false if one of them is empty.
+void ScanNextCells(const ReachLayer& next, int nx, int ia, int ib, int ja, int jb, double* lo,
+                   double* hi, bool* all) {
+  *lo = -std::numeric_limits<double>::infinity();
+  *hi = std::numeric_limits<double>::infinity();
+  *all = true;
+  for (int jj = ja; jj <= jb; ++jj) {
+    for (int ii = ia; ii <= ib; ++ii) {
+      const std::size_t c = static_cast<std::size_t>(jj * nx + ii);
+      if (!(next.soc_lo[c] <= next.soc_hi[c])) {
+        *all = false;
+        return;
+      }
+      *lo = std::max(*lo, static_cast<double>(next.soc_lo[c]));
+      *hi = std::min(*hi, static_cast<double>(next.soc_hi[c]));
+    }
+  }
+}
+
 }  // namespace
+
+// A thread's scratch for the flexible layers (ReachableSets::Compute): the spans of the cell
+// at hand and, per (row, t), the last merge over w with the next-cell intervals it was for.
+struct MergeCache {
+  struct Entry {
+    bool valid = false;
+    double lo_next = 0.0;
+    double hi_next = 0.0;
+    std::vector<Span> runs;
+  };
+  std::vector<Entry> entries;
+  std::vector<Span> spans;
+  void Reset(std::size_t n) {
+    if (entries.size() < n) entries.resize(n);
+    for (Entry& e : entries) e.valid = false;
+  }
+};
+
 }  // namespace internal
 
 int ReachGrid::CellX(double dx_m) const {
@@ -90,7 +128,7 @@ int ReachGrid::CellV(double dv_mps) const {
 }
 
 ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int threads,
-                                     const Progress& progress) {
+                                     const Progress& progress, bool reuse_merges) {
   using internal::Span;
   const ProblemConfig& cfg = model.config();
   const ProblemBounds& b = cfg.bounds;
@@ -165,6 +203,7 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
   const std::size_t nt = t_grid.size();
   const std::size_t nw = w_grid.size();
 
+  std::vector<internal::MergeCache> caches(static_cast<std::size_t>(ThreadCount(threads)));
   for (int k = n_steps - 1; k >= 0; --k) {
     const ReachLayer& next = out.layers_[static_cast<std::size_t>(k) + 1];
     ReachLayer& cur = out.layers_[static_cast<std::size_t>(k)];
@@ -213,6 +252,9 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
     std::vector<unsigned char> ok(static_cast<std::size_t>(nv) * row_size, 0);
     // Per row and t: the w indices sorted by dmin descending (interval lo ascending).
     std::vector<int> order(static_cast<std::size_t>(nv) * row_size);
+    std::vector<double> sorted_dmin(static_cast<std::size_t>(nv) * row_size);
+    std::vector<double> sorted_dmax(static_cast<std::size_t>(nv) * row_size);
+    std::vector<int> feasible(static_cast<std::size_t>(nv) * nt, 0);
     std::vector<int> next_cell_v_lo(static_cast<std::size_t>(nv) * nt, -1);
     std::vector<int> next_cell_v_hi(static_cast<std::size_t>(nv) * nt, -1);
     const double rs = p.sun_radius_m;
@@ -259,12 +301,30 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
         std::sort(ord, ord + nw, [&](int x, int y) {
           return dmin[base + static_cast<std::size_t>(x)] > dmin[base + static_cast<std::size_t>(y)];
         });
+        // The feasible inputs' brackets in that order, contiguous (what the merge reads).
+        int m = 0;
+        for (std::size_t q = 0; q < nw; ++q) {
+          const std::size_t w = static_cast<std::size_t>(ord[q]);
+          if (!ok[base + w]) continue;
+          sorted_dmin[base + static_cast<std::size_t>(m)] = dmin[base + w];
+          sorted_dmax[base + static_cast<std::size_t>(m)] = dmax[base + w];
+          ++m;
+        }
+        feasible[static_cast<std::size_t>(j) * nt + t] = m;
       }
     }
 
-    ParallelFor(
+    // Per thread and (row j, t): the last (lo_next, hi_next) merged and its runs. Cells of a
+    // row are taken in order within a chunk, and most see the same next-cell intervals as
+    // their left neighbour (80-90 % measured), so their merge over w is the same list of runs:
+    // reusing it gives the same spans in the same order, whatever thread or chunk.
+    for (internal::MergeCache& mc : caches) mc.Reset(static_cast<std::size_t>(nv) * nt);
+    ParallelForWithThread(
         0, ncell, threads,
-        [&](std::int64_t cell) {
+        [&](int thread, std::int64_t cell) {
+          internal::MergeCache& cache = caches[static_cast<std::size_t>(thread)];
+          std::vector<Span>& spans = cache.spans;
+          spans.clear();
           const int j = static_cast<int>(cell / nx);
           const int i = static_cast<int>(cell % nx);
           const double v0 = g.dv_lo_mps + j * g.cell_dv_mps;
@@ -275,47 +335,53 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
           const int ia = g.CellX(x0 + dt * v0);
           const int ib = g.CellX(x1 + dt * v1);
           if (ia < 0 || ib < 0) return;
-          std::vector<Span> spans;
-          spans.reserve(nt * 2);
+          // The next-cell intervals depend on (ja, jb) only within a cell: neighbouring t
+          // often share them.
+          int prev_ja = -1;
+          int prev_jb = -1;
+          double lo_next = 0.0;
+          double hi_next = 0.0;
+          bool all = false;
           for (std::size_t t = 0; t < nt; ++t) {
             const int ja = next_cell_v_lo[static_cast<std::size_t>(j) * nt + t];
             const int jb = next_cell_v_hi[static_cast<std::size_t>(j) * nt + t];
             if (ja < 0) continue;
-            double lo_next = -std::numeric_limits<double>::infinity();
-            double hi_next = std::numeric_limits<double>::infinity();
-            bool all = true;
-            for (int jj = ja; jj <= jb && all; ++jj) {
-              for (int ii = ia; ii <= ib; ++ii) {
-                const int c = jj * nx + ii;
-                if (next.CellEmpty(c)) {
-                  all = false;
-                  break;
-                }
-                lo_next = std::max(lo_next, static_cast<double>(next.soc_lo[static_cast<std::size_t>(c)]));
-                hi_next = std::min(hi_next, static_cast<double>(next.soc_hi[static_cast<std::size_t>(c)]));
-              }
+            if (ja != prev_ja || jb != prev_jb) {
+              prev_ja = ja;
+              prev_jb = jb;
+              internal::ScanNextCells(next, nx, ia, ib, ja, jb, &lo_next, &hi_next, &all);
             }
             if (!all || !(lo_next <= hi_next)) continue;
+            internal::MergeCache::Entry& memo = cache.entries[static_cast<std::size_t>(j) * nt + t];
+            if (reuse_merges && memo.valid && memo.lo_next == lo_next && memo.hi_next == hi_next) {
+              spans.insert(spans.end(), memo.runs.begin(), memo.runs.end());
+              continue;
+            }
             // Merge over w in lo order.
+            memo.runs.clear();
             const std::size_t base = static_cast<std::size_t>(j) * row_size + t * nw;
-            const int* ord = &order[base];
+            const double* smin = &sorted_dmin[base];
+            const double* smax = &sorted_dmax[base];
+            const int m = feasible[static_cast<std::size_t>(j) * nt + t];
             Span run{1.0, 0.0};
-            for (std::size_t q = 0; q < nw; ++q) {
-              const std::size_t w = static_cast<std::size_t>(ord[q]);
-              if (!ok[base + w]) continue;
-              Span s{std::max(lo_next - dmin[base + w], soc_lo_box) + internal::kShrink,
-                     std::min(hi_next - dmax[base + w], soc_hi_box) - internal::kShrink};
+            for (int q = 0; q < m; ++q) {
+              Span s{std::max(lo_next - smin[q], soc_lo_box) + internal::kShrink,
+                     std::min(hi_next - smax[q], soc_hi_box) - internal::kShrink};
               if (!(s.lo <= s.hi)) continue;
               if (!(run.lo <= run.hi)) {
                 run = s;
               } else if (s.lo <= run.hi) {
                 run.hi = std::max(run.hi, s.hi);
               } else {
-                spans.push_back(run);
+                memo.runs.push_back(run);
                 run = s;
               }
             }
-            if (run.lo <= run.hi) spans.push_back(run);
+            if (run.lo <= run.hi) memo.runs.push_back(run);
+            memo.valid = true;
+            memo.lo_next = lo_next;
+            memo.hi_next = hi_next;
+            spans.insert(spans.end(), memo.runs.begin(), memo.runs.end());
           }
           const Span best = internal::WidestComponent(&spans);
           if (best.lo <= best.hi) {

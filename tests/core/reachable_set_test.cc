@@ -266,5 +266,25 @@ TEST(ReachTest, ThreadCountDoesNotChangeTheSets) {
   }
 }
 
+// Reusing a cell's left neighbour's merge when their next-cell intervals are equal changes no
+// bit: against recomputing every merge, on a high-power and a stop-and-go window, with 1 and
+// 3 threads (chunks start mid-row, so a thread's first cell of a row has no neighbour cached).
+TEST(ReachTest, ReusedMergesGiveTheSameSets) {
+  for (const auto& [from, to] : {std::pair{190.0, 205.0}, std::pair{40.0, 52.0}}) {
+    const VehicleModel model(ProblemConfig{}, PriusEngine(), UddsWindow(from, to));
+    const ReachableSets ref = ReachableSets::Compute(model, Mode::kFlexible, 1, {}, false);
+    int nonempty = 0;
+    for (int threads : {1, 3}) {
+      const ReachableSets fast = ReachableSets::Compute(model, Mode::kFlexible, threads);
+      for (int k = 0; k <= model.steps(); ++k) {
+        EXPECT_EQ(fast.layer(k).soc_lo, ref.layer(k).soc_lo) << "UDDS " << from << " k " << k;
+        EXPECT_EQ(fast.layer(k).soc_hi, ref.layer(k).soc_hi) << "UDDS " << from << " k " << k;
+      }
+    }
+    for (int k = 0; k <= model.steps(); ++k) nonempty += ref.Report(k).cells;
+    EXPECT_GT(nonempty, 1000 * model.steps());  // the sets are not trivially empty
+  }
+}
+
 }  // namespace
 }  // namespace powerflex

@@ -71,9 +71,12 @@ class ReachableSets {
   using Progress = std::function<void(int step, int steps_total)>;
 
   /// Computes R(N) .. R(0). Throws std::invalid_argument if the grid does not fit the box.
-  /// `threads` as ParallelFor; `progress` (may be empty) after each step.
+  /// `threads` as ParallelFor; `progress` (may be empty) after each step. reuse_merges =
+  /// false recomputes every cell's merge over the engine speeds instead of reusing its left
+  /// neighbour's when their next-cell intervals are equal: the same sets, bit for bit
+  /// (tested); kept for the tests and the benchmarks' side-by-side ratio.
   static ReachableSets Compute(const VehicleModel& model, Mode mode, int threads = 1,
-                               const Progress& progress = {});
+                               const Progress& progress = {}, bool reuse_merges = true);
 
   Mode mode() const { return mode_; }
   int steps() const { return static_cast<int>(layers_.size()) - 1; }
