@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "powerflex/core/check.h"
+#include "cpu_features.h"
 #include "simd_tanh.h"
 
 // The fixed rounding order of fit_kernel.h needs every product and sum rounded on its own.
@@ -179,15 +180,6 @@ __attribute__((target("avx2"))) void JacobianChunkAvx2(const ChunkArgs& c, doubl
                                                        double* d_next) {
   JacobianChunkAny(c, J, ld, d, d_next);
 }
-bool CpuHasAvx2() {
-  static const bool has = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0;
-  }();
-  return has;
-}
-#else
-bool CpuHasAvx2() { return false; }
 #endif
 
 // Column j of L^-1 into x[j .. P) (the entries above j are zero), then its squared norm.

@@ -4,6 +4,7 @@
 #include <cstdint>
 
 #include "powerflex/core/check.h"
+#include "cpu_features.h"
 #include "powerflex/core/parallel_for.h"
 
 // The summation order of gram.h needs every product and sum rounded on its own.
@@ -117,15 +118,6 @@ __attribute__((target("avx2"))) void BlockAvx2(const double* J, Eigen::Index n, 
                                                Eigen::Index j0, double* gram) {
   BlockAny(J, n, P, j0, gram);
 }
-bool UseAvx2() {
-  static const bool use = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0;
-  }();
-  return use;
-}
-#else
-bool UseAvx2() { return false; }
 #endif
 
 }  // namespace
@@ -171,7 +163,7 @@ void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram, int threads, boo
     return;
   }
   const std::int64_t blocks = (P + 3) / 4;
-  const bool avx2 = allow_avx2 && UseAvx2();
+  const bool avx2 = allow_avx2 && CpuHasAvx2();
   ParallelFor(0, blocks, threads, [&](std::int64_t blk) {
     const Eigen::Index j0 = static_cast<Eigen::Index>(blk) * 4;
 #if defined(__x86_64__) || defined(__i386__)

@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "powerflex/core/check.h"
+#include "cpu_features.h"
 #include "simd_tanh.h"
 
 // SimdMlp::OutputErrorBound assumes IEEE round-to-nearest arithmetic evaluated as written.
@@ -149,15 +150,9 @@ __attribute__((target("avx2,fma"))) void EvalAvx2(const NetView<T>& net, const T
     Dispatch<T, false>(net, in, stride, n, out, buf, width);
   }
 }
-bool UseAvx2() {
-  static const bool use = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  }();
-  return use;
-}
+bool UseAvx2() { return CpuHasAvx2Fma(); }
 #else
-bool UseAvx2() { return false; }
+bool UseAvx2() { return false; }  // the AVX2 path is not built (POWERFLEX_KERNEL_AVX2=OFF)
 #endif
 
 template <typename T>

@@ -20,12 +20,7 @@ using test::CompareMatrices;
 
 Eigen::MatrixXd Uniform(Eigen::Index rows, Eigen::Index cols, double lo, double hi,
                         std::uint64_t seed) {
-  Eigen::MatrixXd m(rows, cols);
-  for (Eigen::Index j = 0; j < cols; ++j) {
-    CounterRng rng(seed, 21, static_cast<std::uint64_t>(j));
-    for (Eigen::Index i = 0; i < rows; ++i) m(i, j) = rng.Uniform(lo, hi);
-  }
-  return m;
+  return test::UniformColumns(rows, cols, lo, hi, seed, 21);
 }
 
 // A network with random weights of size ~2 (so tanh runs through its whole range, saturated

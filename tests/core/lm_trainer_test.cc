@@ -28,12 +28,7 @@ constexpr double kPi = 3.14159265358979323846;
 // Uniform [lo, hi) samples, column j from its own counter.
 Eigen::MatrixXd UniformSamples(Eigen::Index rows, Eigen::Index cols, double lo, double hi,
                                std::uint64_t seed) {
-  Eigen::MatrixXd m(rows, cols);
-  for (Eigen::Index j = 0; j < cols; ++j) {
-    CounterRng rng(seed, 11, static_cast<std::uint64_t>(j));
-    for (Eigen::Index i = 0; i < rows; ++i) m(i, j) = rng.Uniform(lo, hi);
-  }
-  return m;
+  return test::UniformColumns(rows, cols, lo, hi, seed, 11);
 }
 
 // N(0, sigma^2) noise by Box-Muller, sample s from its own counter.

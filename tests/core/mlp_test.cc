@@ -125,12 +125,7 @@ using ::testing::HasSubstr;
 // Uniform [lo, hi) matrix, entry (i, j) from its own counter, so it does not depend on order.
 Eigen::MatrixXd RandomMatrix(Eigen::Index rows, Eigen::Index cols, double lo, double hi,
                              std::uint64_t seed) {
-  Eigen::MatrixXd m(rows, cols);
-  for (Eigen::Index j = 0; j < cols; ++j) {
-    CounterRng rng(seed, 7, static_cast<std::uint64_t>(j));
-    for (Eigen::Index i = 0; i < rows; ++i) m(i, j) = rng.Uniform(lo, hi);
-  }
-  return m;
+  return test::UniformColumns(rows, cols, lo, hi, seed, 7);
 }
 
 // A network with parameters uniform in [-1, 1) and a non-trivial normalisation.

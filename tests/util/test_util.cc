@@ -1,5 +1,6 @@
 #include "test_util.h"
 
+#include "powerflex/core/rng.h"
 #include "powerflex/io/cycle_loader.h"
 
 #include <cmath>
@@ -73,6 +74,16 @@ DriveCycle MakeCycle(std::vector<double> speeds_mps, double dt_s, const std::str
 
 DriveCycle UddsWindow(double from_s, double to_s) {
   return io::LoadDriveCycleCsv(DataPath("cycle_udds.csv")).Segment(from_s, to_s);
+}
+
+Eigen::MatrixXd UniformColumns(Eigen::Index rows, Eigen::Index cols, double lo, double hi,
+                               std::uint64_t seed, std::uint64_t stream) {
+  Eigen::MatrixXd m(rows, cols);
+  for (Eigen::Index j = 0; j < cols; ++j) {
+    CounterRng rng(seed, stream, static_cast<std::uint64_t>(j));
+    for (Eigen::Index i = 0; i < rows; ++i) m(i, j) = rng.Uniform(lo, hi);
+  }
+  return m;
 }
 
 }  // namespace powerflex::test

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cstdint>
 #include <string>
 
 namespace powerflex::test {
@@ -37,5 +38,10 @@ DriveCycle MakeCycle(std::vector<double> speeds_mps, double dt_s = 1.0,
 
 /// The vendored UDDS cycle (data/cycle_udds.csv) cut to [from_s, to_s].
 DriveCycle UddsWindow(double from_s, double to_s);
+
+/// A rows x cols matrix uniform in [lo, hi): column j from CounterRng(seed, stream, j), so it
+/// does not depend on the order it is drawn in.
+Eigen::MatrixXd UniformColumns(Eigen::Index rows, Eigen::Index cols, double lo, double hi,
+                               std::uint64_t seed, std::uint64_t stream);
 
 }  // namespace powerflex::test
