@@ -169,6 +169,7 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
 /// the samples with a valid target split into training and holdout sets (inputs x n,
 /// physical units; the fitted quantity y, V or its log transform), and the starting network of
 /// each ensemble member with its normalisation set (warm start or Nguyen-Widrow, as FitStep).
+/// Throws std::runtime_error, as FitStep, when no training sample of step k has a valid target.
 struct FitProblem {
   Eigen::MatrixXd X_train;
   Eigen::VectorXd y_train;
