@@ -259,10 +259,12 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
     std::vector<int> next_cell_v_hi(static_cast<std::size_t>(nv) * nt, -1);
     const double rs = p.sun_radius_m;
     const double rr = p.ring_radius_m;
-    for (int j = 0; j < nv; ++j) {
+    // Rows are independent (each writes its own slices), so they run on the threads too.
+    ParallelFor(0, nv, threads, [&](std::int64_t row) {
+      const int j = static_cast<int>(row);
       const double v0 = g.dv_lo_mps + j * g.cell_dv_mps;
       const double v1 = v0 + g.cell_dv_mps;
-      if (v0 < min_dv - 1e-12) continue;  // part of the row would reverse
+      if (v0 < min_dv - 1e-12) return;  // part of the row would reverse
       for (std::size_t t = 0; t < nt; ++t) {
         // Image dv' range; dv' is increasing in dv (checked).
         double x_unused, a, c;
@@ -312,7 +314,7 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
         }
         feasible[static_cast<std::size_t>(j) * nt + t] = m;
       }
-    }
+    });
 
     // Per thread and (row j, t): the last (lo_next, hi_next) merged and its runs. Cells of a
     // row are taken in order within a chunk, and most see the same next-cell intervals as
