@@ -23,6 +23,7 @@
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/engine_data_loader.h"
+#include "step_data.h"
 
 int main(int argc, char** argv) {
   using namespace powerflex;
@@ -56,12 +57,10 @@ int main(int argc, char** argv) {
     const ReachableSets reach = ReachableSets::Compute(model, mode, threads);
     AdpModelSet set(mode, n, cfg.adp.clamp_nonnegative, cfg.adp.target_log_scale_g);
     for (int k = n - 1; k >= step; --k) {
-      const Eigen::Matrix3Xd X = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
-      Eigen::VectorXd targets(X.cols());
-      std::vector<Input> argmin;
-      std::vector<TargetStatus> status;
-      ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads,
-                            targets, &argmin, &status);
+      const bench::StepData step_data = bench::DrawAndTarget(cfg, model, reach, mode, k, set, threads);
+      const Eigen::Matrix3Xd& X = step_data.X;
+      const Eigen::VectorXd& targets = step_data.targets;
+      const std::vector<TargetStatus>& status = step_data.status;
       const Mlp* warm = k + 1 < n ? &set.net(k + 1) : nullptr;
       if (k > step) {
         FitSummary fit;

@@ -20,6 +20,7 @@
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/engine_data_loader.h"
+#include "step_data.h"
 
 int main(int argc, char** argv) {
   using namespace powerflex;
@@ -57,12 +58,10 @@ int main(int argc, char** argv) {
     out << "step,iteration,e_d,e_w,alpha,beta,gamma,objective,mu,step_rms,train_rmse_g\n";
     out << std::setprecision(10);
     for (int k = n - 1; k >= 0; --k) {
-      const Eigen::Matrix3Xd X = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
-      Eigen::VectorXd targets(X.cols());
-      std::vector<Input> argmin;
-      std::vector<TargetStatus> status;
-      ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < n ? &set : nullptr, threads,
-                            targets, &argmin, &status);
+      const bench::StepData step_data = bench::DrawAndTarget(cfg, model, reach, mode, k, set, threads);
+      const Eigen::Matrix3Xd& X = step_data.X;
+      const Eigen::VectorXd& targets = step_data.targets;
+      const std::vector<TargetStatus>& status = step_data.status;
       FitSummary fit;
       const Mlp* warm = k + 1 < n ? &set.net(k + 1) : nullptr;
       const auto t0 = std::chrono::steady_clock::now();

@@ -227,7 +227,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   const int threads = options.threads;
   // y_norm at the network's current parameters, chunk by chunk; with `jacobian` also J (the
   // fit kernel then only runs its backward pass: `forwarded` says y_norm and the chunks'
-  // activations are already those of the current parameters).
+  // activations are already those of the current parameters; the reference path ignores it).
   auto evaluate = [&](bool jacobian, bool forwarded) {
     const double* params = net->params().data();
     ParallelFor(0, chunks, threads, [&](std::int64_t ci) {
@@ -250,7 +250,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
   };
   // J, J^T J and J^T e at the network's current parameters; returns E_D.
   auto linearize = [&](bool forwarded) {
-    evaluate(true, forwarded && use_kernel);
+    evaluate(/*jacobian=*/true, forwarded);
     const Eigen::VectorXd e = y_norm - t;
     internal::LowerGram(J, &gram, threads);
     jte.noalias() = J.transpose() * e;
