@@ -195,7 +195,7 @@ BENCHMARK(BM_GemmFloatAvx2)->Unit(benchmark::kMillisecond);
 // (adp.stall_rmse_tol_g = kStallTolG over 10 LM steps, docs/performance.md).
 constexpr double kStallTolG = 1e-3;
 // kernel: the trainer's fit kernel (LmTrainerOptions::fit_kernel) instead of its reference
-// evaluation (Mlp, glibc tanh; the default until the suite is rerun with the kernel).
+// evaluation (Mlp, glibc tanh), set through adp.fit_kernel (true in a job).
 void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1,
             bool kernel = false) {
   const Fixture& f = F();
@@ -206,9 +206,10 @@ void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1
   FitSummary fit;
   ProblemConfig cfg = f.cfg;
   if (stall) cfg.adp.stall_rmse_tol_g = kStallTolG;
+  cfg.adp.fit_kernel = kernel;
   for (auto _ : st) {
     Mlp net = FitStep(cfg, Mode::kFlexible, kStep, f.X, t, s,
-                      warm ? &f.set.net(kStep + 1) : nullptr, &fit, {}, threads, kernel);
+                      warm ? &f.set.net(kStep + 1) : nullptr, &fit, {}, threads);
     benchmark::DoNotOptimize(net.params().data());
   }
   st.counters["lm_iterations"] = fit.iterations;  // "iterations" is Google Benchmark's own

@@ -184,6 +184,7 @@ LmTrainerOptions TrainerOptions(const AdpOptions& adp) {
   o.param_change_tol = adp.param_change_tol;
   o.stall_rmse_tol = adp.stall_rmse_tol_g;
   o.stall_window = adp.stall_window;
+  o.fit_kernel = adp.fit_kernel;
   o.bayesian = true;
   return o;
 }
@@ -342,11 +343,10 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
             const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
-            const LmIterationObserver& observer, int threads, bool fit_kernel) {
+            const LmIterationObserver& observer, int threads) {
   FitProblem problem = PrepareFit(config, mode, k, states, targets, status, warm);
   LmTrainerOptions lm = TrainerOptions(config.adp);
   lm.threads = std::clamp(threads, 1, 1024);
-  lm.fit_kernel = fit_kernel;
   const std::size_t K = problem.start.size();
   FitSummary total;
   for (std::size_t m = 0; m < K; ++m) {
@@ -468,10 +468,16 @@ AdpModelSet TrainAdpPass(const VehicleModel& model, const ReachableSets& reach, 
 AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                      int threads, std::vector<AdpStepReport>* reports,
                      const AdpProgress& progress, const DpProgress& tail_progress) {
+  return TrainAdpWithTail(model, reach, mode, threads,
+                          SolveExactTail(model, reach, mode, threads, tail_progress), reports,
+                          progress);
+}
+
+AdpModelSet TrainAdpWithTail(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                             int threads, const std::shared_ptr<const DpValueFunction>& tail,
+                             std::vector<AdpStepReport>* reports, const AdpProgress& progress) {
   const ProblemConfig& cfg = model.config();
   if (reports != nullptr) reports->clear();
-  const std::shared_ptr<const DpValueFunction> tail =
-      SolveExactTail(model, reach, mode, threads, tail_progress);
   AdpModelSet set =
       TrainAdpPass(model, reach, mode, threads, nullptr, 0, reports, progress, tail);
   for (int pass = 1; pass <= cfg.adp.focus_passes; ++pass) {

@@ -95,6 +95,7 @@ void VisitFields(Config& c, Visitor& visit) {
   visit("adp", "focus_half_width_soc", a.focus_half_width_soc);
   visit("adp", "ensemble_size", a.ensemble_size);
   visit("adp", "exact_tail_steps", a.exact_tail_steps);
+  visit("adp", "fit_kernel", a.fit_kernel);
 
   visit("fuel_comp", "kappa_g_per_unit_soc", c.fuel_comp.kappa_g_per_unit_soc);
   visit("fuel_comp", "in_objective", c.fuel_comp.in_objective);

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <string>
 
 #include "powerflex/app/solve.h"
@@ -78,6 +79,55 @@ TEST(SolveFortifyTest, InObjectiveFitsKappaFirst) {
   EXPECT_EQ(given.summary.at("model_digest"), fitted.summary.at("model_digest"));
   EXPECT_EQ(given.summary.at("config_digest"), fitted.summary.at("config_digest"));
   EXPECT_EQ(given.summary.at("fuel_g").get<double>(), fitted.summary.at("fuel_g").get<double>());
+}
+
+// Runs of two seeds sharing an ExactTailCache give the same bits as runs that solve their own
+// tails: the flexible run and its fixed-demand base each take the tail of their mode, solved
+// once by the first seed; a run of another problem (another kappa) does not take it.
+TEST(SolveFortifyTest, SharedExactTailsGiveTheSameRuns) {
+  ProblemConfig cfg =
+      io::LoadConfigToml(std::string(POWERFLEX_SOURCE_DIR) + "/configs/test_small.toml");
+  cfg.adp.rollout_candidates = 2;
+  cfg.adp.exact_tail_steps = 6;
+  cfg.fuel_comp.in_objective = true;
+  cfg.adp.fortify_with_fixed_demand = true;
+  cfg.fuel_comp.kappa_g_per_unit_soc = 250.0;
+  const auto tails = std::make_shared<app::ExactTailCache>();
+  for (std::uint64_t seed : {1u, 2u}) {
+    cfg.adp.seed = seed;
+    app::SolveInputs in;
+    in.config = cfg;
+    in.cycle = test::UddsWindow(190, 206);
+    in.engine = test::PriusEngine();
+    in.mode = Mode::kFlexible;
+    in.method = app::Method::kAdp;
+    in.threads = 2;
+    const app::SolveOutput own = app::Solve(in);
+    in.exact_tails = tails;
+    const app::SolveOutput shared = app::Solve(in);
+    EXPECT_FALSE(own.summary.contains("exact_tail_shared"));
+    EXPECT_EQ(shared.summary.at("exact_tail_shared").get<bool>(), seed != 1u) << seed;
+    EXPECT_EQ(shared.summary.at("fortify").at("base_exact_tail_shared").get<bool>(), seed != 1u);
+    EXPECT_EQ(tails->size(), 2u) << "one tail per mode";
+    EXPECT_EQ(shared.summary.at("model_digest"), own.summary.at("model_digest")) << seed;
+    EXPECT_EQ(shared.summary.at("fortify").at("base_model_digest"),
+              own.summary.at("fortify").at("base_model_digest"));
+    EXPECT_EQ(shared.summary.at("fuel_g").get<double>(), own.summary.at("fuel_g").get<double>());
+    EXPECT_EQ(shared.summary.at("terminal_soc").get<double>(),
+              own.summary.at("terminal_soc").get<double>());
+  }
+  cfg.fuel_comp.kappa_g_per_unit_soc = 260.0;  // another problem: its own tails
+  app::SolveInputs other;
+  other.config = cfg;
+  other.cycle = test::UddsWindow(190, 206);
+  other.engine = test::PriusEngine();
+  other.mode = Mode::kFlexible;
+  other.method = app::Method::kAdp;
+  other.threads = 2;
+  other.exact_tails = tails;
+  const app::SolveOutput o = app::Solve(other);
+  EXPECT_FALSE(o.summary.at("exact_tail_shared").get<bool>());
+  EXPECT_EQ(tails->size(), 4u);
 }
 
 }  // namespace

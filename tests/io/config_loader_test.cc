@@ -197,11 +197,12 @@ TEST(ConfigLoaderTest, PaperTomlEqualsDefaults) {
 }
 
 // The recommended config is the paper's problem with the rollout decision, the objective, the
-// safeguard and the exact tail, nothing else.
+// safeguard, the exact tail and the early stop, nothing else.
 TEST(ConfigLoaderTest, PowerflexTomlIsPaperWithTheSafeguards) {
   ProblemConfig expected;
   expected.adp.rollout_candidates = 8;
-  expected.adp.exact_tail_steps = 24;
+  expected.adp.exact_tail_steps = 30;
+  expected.adp.stall_rmse_tol_g = 0.01;
   expected.fuel_comp.in_objective = true;
   expected.adp.fortify_with_fixed_demand = true;
   ExpectSameConfig(LoadConfigToml(ConfigPath("powerflex.toml")), expected);
@@ -281,6 +282,7 @@ ProblemConfig Unusual() {
   c.adp.focus_half_width_soc = 0.0125;
   c.adp.ensemble_size = 4;
   c.adp.exact_tail_steps = 7;
+  c.adp.fit_kernel = false;
   c.adp.seed = 0xFEDCBA9876543210ULL;  // above 2^63 - 1: written as a string
   c.fuel_comp.kappa_g_per_unit_soc = 312.34567890123;
   c.fuel_comp.in_objective = true;
@@ -324,7 +326,8 @@ TEST(ConfigLoaderTest, JsonLayout) {
   EXPECT_EQ(j.at("dp").at("soc_step"), 0.0005);
   EXPECT_EQ(j.at("adp").at("hidden_layers"), nlohmann::json::array({8, 8}));
   EXPECT_EQ(j.at("adp").at("seed"), 1u);
-  EXPECT_EQ(j.at("adp").size(), 21u);
+  EXPECT_EQ(j.at("adp").size(), 22u);
+  EXPECT_EQ(j.at("adp").at("fit_kernel"), true);
   EXPECT_EQ(j.at("adp").at("focus_passes"), 0);
   EXPECT_EQ(j.at("adp").at("stall_rmse_tol_g"), 0.0);
   EXPECT_EQ(j.at("adp").at("stall_window"), 10);

@@ -112,6 +112,7 @@ inline void ExpectSameConfig(const ProblemConfig& a, const ProblemConfig& b) {
   PF_EXPECT_FIELD(adp.focus_half_width_soc);
   PF_EXPECT_FIELD(adp.ensemble_size);
   PF_EXPECT_FIELD(adp.exact_tail_steps);
+  PF_EXPECT_FIELD(adp.fit_kernel);
   PF_EXPECT_FIELD(fuel_comp.kappa_g_per_unit_soc);
   PF_EXPECT_FIELD(fuel_comp.in_objective);
 #undef PF_EXPECT_FIELD

@@ -25,6 +25,22 @@
 namespace powerflex::app {
 namespace {
 
+// The exact tail of a run in `mode`: from in.exact_tails when given (*shared: it was solved by
+// an earlier run), else solved here.
+std::shared_ptr<const DpValueFunction> ExactTailOf(const SolveInputs& in,
+                                                   const VehicleModel& model,
+                                                   const ReachableSets& reach, Mode mode,
+                                                   const DpProgress& progress, bool* shared) {
+  *shared = false;
+  auto solve = [&] { return SolveExactTail(model, reach, mode, in.threads, progress); };
+  if (!in.exact_tails || in.config.adp.exact_tail_steps == 0) return solve();
+  ProblemConfig unseeded = in.config;
+  unseeded.adp.seed = 0;
+  const std::string key = std::string(ToString(mode)) + "/" + io::ConfigDigest(unseeded) + "/" +
+                          io::CycleDigest(in.cycle);
+  return in.exact_tails->GetOrSolve(key, solve, shared);
+}
+
 using Clock = std::chrono::steady_clock;
 
 double SecondsSince(Clock::time_point t0) {
@@ -60,15 +76,18 @@ nlohmann::json FixedDemandBase(const SolveInputs& in, const VehicleModel& model,
   const ReachableSets reach = ReachableSets::Compute(
       model, Mode::kFixed, in.threads, [&](int k, int) { reach_progress.Update(k); });
   StepProgress adp_progress(progress, "fixed_base_adp", n);
-  const AdpModelSet set =
-      TrainAdp(model, reach, Mode::kFixed, in.threads, nullptr,
-               [&](const AdpStepReport& r, int) { adp_progress.Update(r.step); });
+  bool tail_shared = false;
+  const AdpModelSet set = TrainAdpWithTail(
+      model, reach, Mode::kFixed, in.threads,
+      ExactTailOf(in, model, reach, Mode::kFixed, {}, &tail_shared), nullptr,
+      [&](const AdpStepReport& r, int) { adp_progress.Update(r.step); });
   const RolloutResult run =
       RunController(model, reach, Mode::kFixed, InitialState(in.config, Mode::kFixed), set, loop);
   *base = run.feasible ? AppliedInputs(run, n) : std::vector<Input>{};
   nlohmann::json j;
   j["base"] = "fixed-demand ADP, same config and seed";
   j["base_model_digest"] = io::ModelSetDigest(set);
+  if (in.exact_tails) j["base_exact_tail_shared"] = tail_shared;
   j["base_run_feasible"] = run.feasible;
   if (!run.feasible) j["base_run_reason"] = run.reason;
   j["base_fuel_g"] = run.fuel_g;
@@ -77,6 +96,19 @@ nlohmann::json FixedDemandBase(const SolveInputs& in, const VehicleModel& model,
 }
 
 }  // namespace
+
+ExactTailCache::Tail ExactTailCache::GetOrSolve(const std::string& key,
+                                                const std::function<Tail()>& solve,
+                                                bool* reused) {
+  if (const auto it = tails_.find(key); it != tails_.end()) {
+    *reused = true;
+    return it->second;
+  }
+  *reused = false;
+  Tail tail = solve();
+  tails_.emplace(key, tail);
+  return tail;
+}
 
 const char* ToString(Method method) {
   switch (method) {
@@ -199,8 +231,12 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
     method_info["ecms"] = e;
   } else {
     StepProgress tail_progress(progress, "exact_tail", n - ExactTailStart(in.config.adp, n), n);
-    AdpModelSet set = TrainAdp(
-        model, reach, in.mode, in.threads, &out.adp_reports,
+    bool tail_shared = false;
+    const std::shared_ptr<const DpValueFunction> tail = ExactTailOf(
+        in, model, reach, in.mode, [&](int k, int) { tail_progress.Update(k); }, &tail_shared);
+    if (in.exact_tails) method_info["exact_tail_shared"] = tail_shared;
+    AdpModelSet set = TrainAdpWithTail(
+        model, reach, in.mode, in.threads, tail, &out.adp_reports,
         [&](const AdpStepReport& r, int total) {
           if (!progress) return;
           std::ostringstream os;
@@ -210,8 +246,7 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
              << " g (held out " << r.fit.holdout_rmse << " g)"
              << (r.warm_start_only ? "; exact tail: warm start only" : "");
           progress(ProgressEvent{"adp", total - r.step, total, os.str()});
-        },
-        [&](int k, int) { tail_progress.Update(k); });
+        });
     ClosedLoopOptions loop = ClosedLoopOptionsFrom(in.config);
     if (in.mode == Mode::kFlexible && in.config.adp.fortify_with_fixed_demand) {
       method_info["fortify"] = FixedDemandBase(in, model, progress, loop, &loop.base_inputs);

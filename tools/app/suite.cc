@@ -876,6 +876,8 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
     entry["kappa_reused"] = kappas[wi].reused;
     if (!kappas[wi].fit.is_null()) entry["kappa_fit"] = kappas[wi].fit;
     entry["runs"] = nlohmann::json::array();
+    // The window's ADP runs share their exact tails (the seeds' tails are the same).
+    const auto tails = std::make_shared<ExactTailCache>();
     for (PlannedRun& r : plan) {
       if (r.window != wi) continue;
       ++run_index;
@@ -900,7 +902,9 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
                      (e.total > 0 ? " " + std::to_string(e.done) + "/" + std::to_string(e.total)
                                   : std::string()));
         };
-        SolveOutput solved = Solve(r.inputs, progress ? inner : ProgressSink{});
+        SolveInputs inputs = r.inputs;
+        if (r.method == Method::kAdp) inputs.exact_tails = tails;
+        SolveOutput solved = Solve(inputs, progress ? inner : ProgressSink{});
         solved.summary["kappa_source"] = kappas[wi].source;
         solved.summary["suite"] = {{"window", w.spec.label},
                                    {"run", r.name},

@@ -158,12 +158,11 @@ void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSe
 /// (its output layer rescaled so it is the same function under the new normalisation), else
 /// Nguyen-Widrow seeded by (seed, k). `observer` (optional) sees every accepted LM step.
 /// `threads` (>= 1) share the fit's work; the network does not depend on it (lm_trainer.h).
-/// fit_kernel: LmTrainerOptions::fit_kernel (the benchmarks compare the two side by side).
 Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
             const Eigen::Ref<const Eigen::Matrix3Xd>& states,
             const Eigen::Ref<const Eigen::VectorXd>& targets,
             const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
-            const LmIterationObserver& observer = {}, int threads = 1, bool fit_kernel = false);
+            const LmIterationObserver& observer = {}, int threads = 1);
 
 /// One step's fit before training (FitStep's first half, exposed for the benchmarks' peers):
 /// the samples with a valid target split into training and holdout sets (inputs x n,
@@ -223,6 +222,15 @@ using AdpProgress = std::function<void(const AdpStepReport& report, int steps_to
 AdpModelSet TrainAdp(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                      int threads, std::vector<AdpStepReport>* reports,
                      const AdpProgress& progress = {}, const DpProgress& tail_progress = {});
+
+/// TrainAdp with its exact tail given: `tail` must be SolveExactTail of this model, reach and
+/// mode (null when adp.exact_tail_steps = 0; std::invalid_argument otherwise, as
+/// TrainAdpPass). The tail does not depend on adp.seed, so runs of several seeds of one
+/// problem can solve it once; the models are the same bits as TrainAdp's.
+AdpModelSet TrainAdpWithTail(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                             int threads, const std::shared_ptr<const DpValueFunction>& tail,
+                             std::vector<AdpStepReport>* reports,
+                             const AdpProgress& progress = {});
 
 /// One pass of Algorithm 1 (k = N-1 .. 0, or tail->first_step() - 1 .. 0 with an exact tail,
 /// which the set then holds) on samples drawn with `focus` (may be null: uniform, the

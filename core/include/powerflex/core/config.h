@@ -174,6 +174,12 @@ struct AdpOptions {
   /// tables take the whole grid: about 7.5 MB per step at the default flexible grid).
   /// [0, 100000].
   int exact_tail_steps = 0;
+  /// The fit's arithmetic (LmTrainerOptions::fit_kernel): true, the fit kernel (vectorised
+  /// forward passes and Jacobian with FastTanh, fit_kernel.h); false, the reference evaluation
+  /// by Mlp with glibc tanh. They differ by rounding only, and both give the same bits with
+  /// any thread count and on SSE2 and AVX2 alike; the kernel is about 1.7x faster
+  /// (docs/performance.md). The suite of docs/results.md is measured with the kernel.
+  bool fit_kernel = true;
   bool IsValid(std::string* error) const;
 };
 

@@ -84,9 +84,9 @@ struct LmTrainerOptions {
   /// Bayesian re-estimation from the Cholesky factor by TraceOfInverseFromCholesky. false: the
   /// reference evaluation by Mlp (glibc tanh, one sample column at a time, the forward pass
   /// repeated after each accepted step) and tr(H^-1) by a triangular solve of the identity,
-  /// kept for the benchmarks' side-by-side ratio and the tests. The two differ by rounding only, but a fit of 200 steps carries that into every
-  /// model's bits: the default stays false until the suite of docs/results.md has been rerun
-  /// with the kernel (issue 13), and every documented result is the reference path's.
+  /// kept for the benchmarks' side-by-side ratio and the tests. The two differ by rounding
+  /// only, but a fit carries that into every model's bits. Jobs take it from
+  /// AdpOptions::fit_kernel (true by default); this struct's default is the reference.
   bool fit_kernel = false;
   /// Threads for the forward passes, the Jacobian and J^T J (see the file comment: the
   /// result does not depend on it). [1, 1024].

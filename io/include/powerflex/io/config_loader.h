@@ -14,7 +14,7 @@
 //                 holdout_fraction, refine_w_e, clamp_nonnegative, target_log_scale_g, seed,
 //                 rollout_candidates, fortify_with_fixed_demand, focus_passes,
 //                 focus_fraction, focus_half_width_dx_m, focus_half_width_dv_mps,
-//                 focus_half_width_soc, ensemble_size, exact_tail_steps
+//                 focus_half_width_soc, ensemble_size, exact_tail_steps, fit_kernel
 //   [fuel_comp]   kappa_g_per_unit_soc (omit it to have kappa fitted), in_objective
 // Integers are accepted where a floating-point value is expected. adp.seed is an integer
 // >= 0, or a string of decimal digits for seeds above 2^63 - 1 (TOML integers are signed

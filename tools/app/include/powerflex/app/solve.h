@@ -3,6 +3,7 @@
 // Shared by the CLI, the experiment runner and (later) the service's controller.
 
 #include <functional>
+#include <map>
 #include <optional>
 #include <ostream>
 #include <string>
@@ -31,6 +32,23 @@ enum class Method { kDp, kAdp, kEcms };
 /// "dp", "adp", "ecms".
 const char* ToString(Method method);
 
+/// Exact tails (SolveExactTail, AdpOptions::exact_tail_steps) shared by the ADP runs of one
+/// window: a tail depends on the config, the cycle and the mode but not on adp.seed, so the
+/// suite's seeds of a window solve it once (the models are the same bits). Keyed by the mode
+/// and the digests of the cycle and of the config with adp.seed cleared, so a run of another
+/// problem solves its own. Holds the tails until destroyed (the flexible tail of M steps
+/// takes M x about 7.5 MB at the default grid). Not thread-safe.
+class ExactTailCache {
+ public:
+  using Tail = std::shared_ptr<const DpValueFunction>;
+  /// The tail under `key`, else solve() kept under it. *reused: whether it was kept before.
+  Tail GetOrSolve(const std::string& key, const std::function<Tail()>& solve, bool* reused);
+  std::size_t size() const { return tails_.size(); }
+
+ private:
+  std::map<std::string, Tail> tails_;
+};
+
 /// Everything a solve needs, already loaded.
 struct SolveInputs {
   ProblemConfig config;
@@ -43,6 +61,8 @@ struct SolveInputs {
   /// kappa to use when the config has none (e.g. fitted once by the experiment); unset and
   /// absent from the config: fitted here with FitKappa.
   std::optional<double> kappa_g_per_unit_soc;
+  /// kAdp only: exact tails shared with other runs (ExactTailCache); null: solved here.
+  std::shared_ptr<ExactTailCache> exact_tails;
 };
 
 /// Progress reports go here, unthrottled (app::Reporter throttles); empty = quiet.
