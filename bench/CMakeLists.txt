@@ -18,6 +18,13 @@ target_link_libraries(powerflex_fit_problem PRIVATE powerflex::core powerflex::i
                       nlohmann_json::nlohmann_json)
 target_compile_definitions(powerflex_fit_problem PRIVATE POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 powerflex_set_warnings(powerflex_fit_problem)
+# One step's Bellman targets as a problem file and powerflex's kernel times on it, for the
+# PyTorch peer (target_peer.py).
+add_executable(powerflex_target_problem target_problem.cc)
+target_link_libraries(powerflex_target_problem PRIVATE powerflex::core powerflex::io
+                      nlohmann_json::nlohmann_json)
+target_compile_definitions(powerflex_target_problem PRIVATE POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+powerflex_set_warnings(powerflex_target_problem)
 if(POWERFLEX_BUILD_TESTS)
   # The report writer of bench/run.sh on made-up raw outputs (fast, default run), and the whole
   # quick benchmark run for real (label long: opt-in, ./tests/run.sh --long; ~5-10 min).
@@ -29,6 +36,12 @@ if(POWERFLEX_BUILD_TESTS)
     add_test(NAME bench_fit_peer_smoke
              COMMAND ${POWERFLEX_BENCH_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fit_peer_test.py)
     set_tests_properties(bench_fit_peer_smoke PROPERTIES LABELS bench TIMEOUT 120)
+    # The Bellman kernel's PyTorch peer on a made-up problem; skipped (77) without
+    # python3-torch (deploy/install-deps.sh --peers, which .ci/run runs).
+    add_test(NAME bench_target_peer_smoke
+             COMMAND ${POWERFLEX_BENCH_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/target_peer_test.py)
+    set_tests_properties(bench_target_peer_smoke PROPERTIES LABELS bench TIMEOUT 120
+                         SKIP_RETURN_CODE 77)
   endif()
   add_test(NAME bench_quick_run
            COMMAND ${PROJECT_SOURCE_DIR}/bench/run.sh --quick --build ${PROJECT_BINARY_DIR}

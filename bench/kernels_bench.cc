@@ -192,11 +192,13 @@ BENCHMARK(BM_GemmFloatAvx2)->Unit(benchmark::kMillisecond);
 
 // One LM fit of phi_kStep (default network 3-8-8-1, h = 1000), warm-started from
 // phi_{kStep+1} or Nguyen-Widrow; with the default stopping rules or with the stall rule
-// (adp.stall_rmse_tol_g = kStallTolG over 10 LM steps, docs/performance.md).
+// (adp.stall_rmse_tol_g = kStallTolG over 10 LM steps, docs/performance.md); "Recommended":
+// configs/powerflex.toml's fit, the kernel and the stall rule at kRecommendedStallTolG.
 constexpr double kStallTolG = 1e-3;
+constexpr double kRecommendedStallTolG = 1e-2;
 // kernel: the trainer's fit kernel (LmTrainerOptions::fit_kernel) instead of its reference
 // evaluation (Mlp, glibc tanh), set through adp.fit_kernel (true in a job).
-void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1,
+void RunFit(benchmark::State& st, bool warm, double stall_tol_g = 0.0, int threads = 1,
             bool kernel = false) {
   const Fixture& f = F();
   Eigen::VectorXd t(f.X.cols());
@@ -205,7 +207,7 @@ void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1
   ComputeBellmanTargets(*f.model, *f.reach, Mode::kFlexible, kStep, f.X, &f.set, 2, t, &u, &s);
   FitSummary fit;
   ProblemConfig cfg = f.cfg;
-  if (stall) cfg.adp.stall_rmse_tol_g = kStallTolG;
+  cfg.adp.stall_rmse_tol_g = stall_tol_g;
   cfg.adp.fit_kernel = kernel;
   for (auto _ : st) {
     Mlp net = FitStep(cfg, Mode::kFlexible, kStep, f.X, t, s,
@@ -217,11 +219,17 @@ void RunFit(benchmark::State& st, bool warm, bool stall = false, int threads = 1
 }
 void BM_FitWarm(benchmark::State& st) { RunFit(st, true); }
 void BM_FitCold(benchmark::State& st) { RunFit(st, false); }
-void BM_FitWarmStall(benchmark::State& st) { RunFit(st, true, true); }
-void BM_FitWarm2Threads(benchmark::State& st) { RunFit(st, true, false, 2); }
-void BM_FitColdStall(benchmark::State& st) { RunFit(st, false, true); }
-void BM_FitWarmKernel(benchmark::State& st) { RunFit(st, true, false, 1, true); }
-void BM_FitWarmKernel2Threads(benchmark::State& st) { RunFit(st, true, false, 2, true); }
+void BM_FitWarmStall(benchmark::State& st) { RunFit(st, true, kStallTolG); }
+void BM_FitWarm2Threads(benchmark::State& st) { RunFit(st, true, 0.0, 2); }
+void BM_FitColdStall(benchmark::State& st) { RunFit(st, false, kStallTolG); }
+void BM_FitWarmKernel(benchmark::State& st) { RunFit(st, true, 0.0, 1, true); }
+void BM_FitWarmKernel2Threads(benchmark::State& st) { RunFit(st, true, 0.0, 2, true); }
+void BM_FitWarmRecommended(benchmark::State& st) {
+  RunFit(st, true, kRecommendedStallTolG, 1, true);
+}
+void BM_FitWarmRecommended2Threads(benchmark::State& st) {
+  RunFit(st, true, kRecommendedStallTolG, 2, true);
+}
 BENCHMARK(BM_FitWarm)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitCold)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitWarmStall)->Unit(benchmark::kMillisecond);
@@ -229,6 +237,8 @@ BENCHMARK(BM_FitWarm2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_FitColdStall)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitWarmKernel)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FitWarmKernel2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_FitWarmRecommended)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FitWarmRecommended2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // J^T J of the fit's shape (n = 900, P = 113): one Eigen dot product per entry (the previous
 // trainer), Eigen's symmetric rank update (its blocking, hence its rounding, depends on the

@@ -104,10 +104,15 @@ def build(raw):
     # The fit's peer (bench/fit_peer.py, one thread; optional: null when it did not run).
     peer_path = os.path.join(raw, "fit_peer.json")
     peer = load_json(peer_path) if os.path.exists(peer_path) else None
+    # The kernel's PyTorch peer (bench/target_peer.py; optional, as the fit's).
+    torch_path = os.path.join(raw, "torch_peer.json")
+    torch_peer = load_json(torch_path) if os.path.exists(torch_path) else None
     fit_ref = bench_opt("BM_FitWarm", "cpu_time")
     fit_ker = bench_opt("BM_FitWarmKernel", "cpu_time")
     fit_ref2 = bench_opt("BM_FitWarm2Threads", "real_time")
     fit_ker2 = bench_opt("BM_FitWarmKernel2Threads", "real_time")
+    fit_rec = bench_opt("BM_FitWarmRecommended", "cpu_time")
+    fit_rec2 = bench_opt("BM_FitWarmRecommended2Threads", "real_time")
     scalar = bench("BM_KernelScalar", "cand_per_s")
     float_vs_scalar = bench("BM_KernelFloat", "cand_per_s") / scalar
     screened_vs_scalar = (None if "BM_KernelScreened" not in k
@@ -152,8 +157,19 @@ def build(raw):
             "job_iterations_mean": default_fits["iterations_mean"],
             "job_iterations_mean_stall_rule": stall_fits["iterations_mean"],
         },
-        # The default fit (the reference evaluation), warm, 2 threads, wall (issue 13's key).
-        "fit_ms_per_step_2threads": fit_ref2,
+        # The recommended fit (configs/powerflex.toml: the fit kernel and the stall rule at
+        # 0.01 g), warm, 2 threads, wall (issue 13's key); an older run without that benchmark
+        # gives the kernel's with the paper's rule, or the reference's.
+        "fit_ms_per_step_2threads": fit_rec2 if fit_rec2 is not None
+                                    else (fit_ref2 if fit_ker2 is None else fit_ker2),
+        "fit_reference_ms_per_step_2threads": fit_ref2,
+        "fit_recommended_ms_per_step": {"warm_start": fit_rec, "warm_start_2_threads": fit_rec2,
+                                        "iterations": bench_opt("BM_FitWarmRecommended",
+                                                                "lm_iterations")},
+        # The recommended fit over the reference evaluation with the paper's rule (200 LM
+        # steps), 2 threads, side by side: the speed-up issue 13 asks for.
+        "fit_recommended_speedup_2threads": None if fit_rec2 is None or fit_ref2 is None
+                                            else fit_ref2 / fit_rec2,
         # The fit kernel (LmTrainerOptions::fit_kernel) beside it, same fixture, same run.
         "fit_kernel_ms_per_step": {"warm_start": fit_ker, "warm_start_2_threads": fit_ker2},
         "fit_kernel_speedup": None if fit_ker is None else fit_ref / fit_ker,
@@ -163,6 +179,13 @@ def build(raw):
         # kernel, one thread each (bench/fit_peer.py).
         "fit_vs_scipy": None if peer is None else peer["fit_vs_scipy"],
         "fit_peer": peer,
+        # powerflex's default (double, screened) target kernel over the best PyTorch float64
+        # variant, and the float kernel over float32, each at the thread count (1 or 2) where
+        # the ratio is smallest (bench/target_peer.py; the peer is given the plant step).
+        "kernel_vs_torch": None if torch_peer is None else torch_peer["kernel_vs_torch"],
+        "kernel_vs_torch_float32": None if torch_peer is None
+                                   else torch_peer["kernel_vs_torch_float32"],
+        "torch_peer": torch_peer,
         "targets_ms_per_step_job": default_fits["targets_ms_per_step"],
         "gram_dots_us": bench("BM_GramDots", "cpu_time"),
         "gram_syrk_us": bench("BM_GramSyrk", "cpu_time"),
@@ -236,13 +259,18 @@ def table(r):
         ("fit ms/step warm / cold (iterations)",
          f"{f['warm_start']:.0f} / {f['cold_start']:.0f} ({f['warm_iterations']:.0f} / "
          f"{f['cold_iterations']:.0f})", ""),
-        ("fit ms/step warm, 2 threads (wall)", opt(f["warm_start_2_threads"], "{:.0f}"), "<= 30"),
+        ("fit ms/step warm, 2 threads (wall; powerflex.toml's: kernel, stall 0.01 g)",
+         f"{opt(r['fit_ms_per_step_2threads'], '{:.0f}')} "
+         f"({opt(r['fit_recommended_speedup_2threads'], '{:.1f}x')} the reference)", "<= 30"),
         ("fit kernel ms/step warm, 1 / 2 threads (speedup)",
          f"{opt(r['fit_kernel_ms_per_step']['warm_start'], '{:.0f}')} / "
          f"{opt(r['fit_kernel_ms_per_step']['warm_start_2_threads'], '{:.0f}')} "
          f"({opt(r['fit_kernel_speedup'], '{:.2f}x')} / "
          f"{opt(r['fit_kernel_speedup_2threads'], '{:.2f}x')})", ""),
         ("fit vs SciPy LM, same RMSE, 1 thread", opt(r["fit_vs_scipy"], "{:.1f}x"), ">= 10x"),
+        ("targets vs PyTorch, double / float (plant step given to the peer)",
+         f"{opt(r['kernel_vs_torch'], '{:.1f}x')} / {opt(r['kernel_vs_torch_float32'], '{:.1f}x')}",
+         ">= 10x"),
         ("J^T J us: dots / syrk / kernel / kernel 2 threads",
          f"{r['gram_dots_us']:.0f} / {r['gram_syrk_us']:.0f} / {opt(r['gram_kernel_us'], '{:.0f}')}"
          f" / {opt(r['gram_kernel_2threads_us'], '{:.0f}')}", ""),

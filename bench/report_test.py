@@ -28,6 +28,7 @@ def write(path, text):
 
 
 def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
+    """with_screened=False: an old run (no screened kernel, no recommended fit)."""
     kernels = {"benchmarks": [
         bench("BM_KernelFloat", cand_per_s=60e6, max_err_g=1.5e-4),
         bench("BM_KernelDouble", cand_per_s=6e6),
@@ -50,6 +51,8 @@ def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
         bench("BM_FitWarm2Threads/real_time", real_time=190.0),
         bench("BM_FitWarmKernel", cpu_time=185.0, lm_iterations=200),
         bench("BM_FitWarmKernel2Threads/real_time", real_time=95.0),
+        bench("BM_FitWarmRecommended", cpu_time=30.0, lm_iterations=20),
+        bench("BM_FitWarmRecommended2Threads/real_time", real_time=19.0),
         bench("BM_ReachablePerStep/iterations:1", ms_per_step=12.5),
         bench("BM_ControllerDecide/iterations:5000", p50_us=40.0, p99_us=90.0, p50_cpu_us=38.0,
               p99_cpu_us=70.0),
@@ -57,7 +60,9 @@ def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
               p50_cpu_us=175.0, p99_cpu_us=300.0),
     ]}
     if not with_screened:
-        kernels["benchmarks"] = [b for b in kernels["benchmarks"] if b["name"] != "BM_KernelScreened"]
+        kernels["benchmarks"] = [b for b in kernels["benchmarks"]
+                                 if b["name"] != "BM_KernelScreened"
+                                 and not b["name"].startswith("BM_FitWarmRecommended")]
     write(f"{d}/kernels.json", json.dumps(kernels))
     write(f"{d}/quick", "1\n")
     write(f"{d}/time_solve_default", "100.0 130.0\n")   # 30 s
@@ -89,6 +94,8 @@ def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
         write(f"{d}/ctrl/summary.json", json.dumps({"fuel_comp_g": 26.5}))
         write(f"{d}/fit_peer.json", json.dumps({"fit_vs_scipy": 7.5, "seconds": 1.5,
                                                 "powerflex_seconds": 0.2}))
+        write(f"{d}/torch_peer.json", json.dumps({"kernel_vs_torch": 6.5,
+                                                 "kernel_vs_torch_float32": 3.9}))
 
 
 def run(raw, out):
@@ -143,7 +150,13 @@ class ReportTest(unittest.TestCase):
             self.assertEqual(r["controller_decision_p99_cpu_us"], 70.0)
             self.assertEqual(r["controller_decision_reference_p99_cpu_us"], 300.0)
             self.assertEqual(r["controller_service_fuel_comp_g"], 26.5)
-            self.assertEqual(r["fit_ms_per_step_2threads"], 190.0)
+            self.assertEqual(r["fit_ms_per_step_2threads"], 19.0)  # powerflex.toml's fit
+            self.assertAlmostEqual(r["fit_recommended_speedup_2threads"], 10.0)  # 190 / 19
+            self.assertEqual(r["fit_recommended_ms_per_step"]["iterations"], 20)
+            self.assertEqual(r["fit_reference_ms_per_step_2threads"], 190.0)
+            self.assertEqual(r["kernel_vs_torch"], 6.5)
+            self.assertEqual(r["kernel_vs_torch_float32"], 3.9)
+            self.assertIn("targets vs PyTorch", p.stdout)
             self.assertAlmostEqual(r["fit_kernel_speedup"], 2.0)          # 370 / 185
             self.assertAlmostEqual(r["fit_kernel_speedup_2threads"], 2.0)  # 190 / 95
             self.assertEqual(r["fit_kernel_ms_per_step"]["warm_start"], 185.0)
@@ -160,6 +173,9 @@ class ReportTest(unittest.TestCase):
             r = json.load(open(out))
             self.assertFalse(r["same_models_1_2_workers_inprocess"])
             self.assertAlmostEqual(r["kernel_vs_scalar"], 20.0)          # float: 60e6 / 3e6
+            # An old run had no recommended fit: the kernel's with the paper's rule.
+            self.assertEqual(r["fit_ms_per_step_2threads"], 95.0)
+            self.assertIsNone(r["fit_recommended_speedup_2threads"])
             self.assertIsNone(r["screened_kernel_vs_scalar"])
 
     def test_missing_optional_input_is_null(self):
@@ -172,6 +188,7 @@ class ReportTest(unittest.TestCase):
             self.assertIsNone(r["peak_rss_bytes"]["controller"])
             self.assertIsNone(r["controller_service_fuel_comp_g"])
             self.assertIsNone(r["fit_vs_scipy"])  # the peer did not run either
+            self.assertIsNone(r["kernel_vs_torch"])
 
     def test_missing_required_input_names_it(self):
         with tempfile.TemporaryDirectory() as d:

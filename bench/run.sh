@@ -45,7 +45,7 @@ if [ ! -f "$BUILD/build.ninja" ] && [ ! -f "$BUILD/Makefile" ]; then
   cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 fi
 echo "== build (powerflex_bench powerflex powerflex-coordinator powerflex-worker powerflex-controller)" >&2
-cmake --build "$BUILD" --target powerflex_bench powerflex_fit_problem powerflex powerflex-coordinator \
+cmake --build "$BUILD" --target powerflex_bench powerflex_fit_problem powerflex_target_problem powerflex powerflex-coordinator \
   powerflex-worker powerflex-controller >/dev/null
 
 TMP=$(mktemp -d -t pf-bench-XXXXXX)
@@ -79,6 +79,20 @@ echo "== fit peer: SciPy least_squares (MINPACK LM) on one step's fit" >&2
 /usr/bin/python3 -c "import scipy" 2>/dev/null || {
   echo "bench/run.sh: /usr/bin/python3 has no scipy (deploy/install-deps.sh installs python3-scipy)" >&2; exit 1; }
 /usr/bin/python3 "$ROOT/bench/fit_peer.py" "$TMP/fit_problem.json" "$TMP/fit_peer.json" --threads 1 >&2
+
+# The Bellman kernel's peer: the kernel benchmarks' step as a problem file with powerflex's
+# kernel times on it, then the same targets in PyTorch (float64 and float32, batched and
+# chunked, 1 and 2 threads). Optional: python3-torch comes with deploy/install-deps.sh --peers.
+echo "== kernel peer: the Bellman targets in PyTorch" >&2
+if /usr/bin/python3 -c "import torch" 2>/dev/null; then
+  mkdir -p "$TMP/target_problem"
+  "$BUILD/bench/powerflex_target_problem" "$TMP/target_problem" 2> "$TMP/target_problem.log" || {
+    echo "bench/run.sh: powerflex_target_problem failed ($TMP/target_problem.log):" >&2; tail -5 "$TMP/target_problem.log" >&2; exit 1; }
+  /usr/bin/python3 "$ROOT/bench/target_peer.py" "$TMP/target_problem" "$TMP/torch_peer.json" >&2
+  rm -f "$TMP"/target_problem/*.f64 "$TMP"/target_problem/*.u8
+else
+  echo "bench/run.sh: /usr/bin/python3 has no PyTorch (deploy/install-deps.sh --peers): kernel_vs_torch stays null" >&2
+fi
 
 # The stall rule's config: paper.toml with adp.stall_rmse_tol_g = 1e-3 (docs/performance.md).
 sed "s/^stall_rmse_tol_g = .*/stall_rmse_tol_g = 1e-3  # the stall rule (kStallTolG in bench\/kernels_bench.cc)/" "$CONFIG" > "$TMP/stall.toml"

@@ -1,7 +1,17 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages powerflex needs, only those missing. Idempotent.
-# Usage: deploy/install-deps.sh [--runtime-only]
+# Usage: deploy/install-deps.sh [--peers]
+#   --peers: also the benchmarks' PyTorch peer (python3-torch, about 160 MB installed;
+#            bench/target_peer.py), which .ci/run installs for its smoke test.
 set -euo pipefail
+PEERS=0
+for arg in "$@"; do
+  case "$arg" in
+    --peers) PEERS=1 ;;
+    -h|--help) sed -n '2,5p' "$0"; exit 0 ;;
+    *) echo "deploy/install-deps.sh: unknown option $arg (see --help)" >&2; exit 2 ;;
+  esac
+done
 
 BUILD_PKGS=(
   build-essential cmake ninja-build pkg-config
@@ -17,6 +27,9 @@ BUILD_PKGS=(
   docker-compose python3-yaml python3-matplotlib
   python3-scipy  # bench/fit_peer.py: the fit's peer (SciPy least_squares, MINPACK LM)
 )
+if [ "$PEERS" -eq 1 ]; then
+  BUILD_PKGS+=(python3-torch)  # bench/target_peer.py: the Bellman kernel's PyTorch peer
+fi
 
 missing=()
 for p in "${BUILD_PKGS[@]}"; do

@@ -197,12 +197,13 @@ TEST(ConfigLoaderTest, PaperTomlEqualsDefaults) {
 }
 
 // The recommended config is the paper's problem with the rollout decision, the objective, the
-// safeguard, the exact tail and the early stop, nothing else.
+// safeguard, the exact tail, the early stop and the DP's rollout, nothing else.
 TEST(ConfigLoaderTest, PowerflexTomlIsPaperWithTheSafeguards) {
   ProblemConfig expected;
   expected.adp.rollout_candidates = 8;
   expected.adp.exact_tail_steps = 30;
   expected.adp.stall_rmse_tol_g = 0.01;
+  expected.dp.rollout_candidates = 8;
   expected.fuel_comp.in_objective = true;
   expected.adp.fortify_with_fixed_demand = true;
   ExpectSameConfig(LoadConfigToml(ConfigPath("powerflex.toml")), expected);

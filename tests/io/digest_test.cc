@@ -74,7 +74,8 @@ TEST(DigestTest, ConfigDigestIsTheCanonicalJsonHash) {
   const ProblemConfig c;
   const std::string dump = ConfigToJson(c).dump();
   // Canonical: sorted keys ("adp" first, "hidden_layers" first inside it), no whitespace.
-  EXPECT_EQ(dump.rfind("{\"adp\":{\"clamp_nonnegative\":true,\"ensemble_size\":1,\"exact_tail_steps\":0,\"focus_fraction\":0.5,"
+  EXPECT_EQ(dump.rfind("{\"adp\":{\"clamp_nonnegative\":true,\"ensemble_size\":1,\"exact_tail_steps\":0,\"fit_kernel\":true,"
+                       "\"focus_fraction\":0.5,"
                        "\"focus_half_width_dv_mps\":0.5,\"focus_half_width_dx_m\":1.0,"
                        "\"focus_half_width_soc\":0.02,\"focus_passes\":0,"
                        "\"fortify_with_fixed_demand\":false,\"hidden_layers\":[8,8],"
@@ -114,6 +115,7 @@ TEST(DigestTest, ConfigDigestChangesWithAnyValue) {
       [](ProblemConfig* c) { c->adp.focus_half_width_soc = 0.01; },
       [](ProblemConfig* c) { c->adp.ensemble_size = 2; },
       [](ProblemConfig* c) { c->adp.exact_tail_steps = 12; },
+      [](ProblemConfig* c) { c->adp.fit_kernel = false; },
   };
   std::vector<std::string> seen{base};
   for (std::size_t i = 0; i < changes.size(); ++i) {
