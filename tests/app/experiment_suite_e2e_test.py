@@ -57,12 +57,12 @@ def slug(label):
     return out.rstrip("-")
 
 
-def run_suite(out, *extra):
+def run_suite(out, *extra, config=SMALL):
     t0 = time.monotonic()
     # The small problem of configs/test_small.toml: this checks the suite's machinery (runs,
     # aggregates, gate, resume), not the quality of the defaults, and keeps the default test
     # run short (the quick suite at the defaults takes several minutes on 2 cores).
-    p = subprocess.run([BIN, "experiment", "--suite", SUITE, "--quick", "--config", SMALL,
+    p = subprocess.run([BIN, "experiment", "--suite", SUITE, "--quick", "--config", config,
                         "--out", out, "--json", *extra],
                        capture_output=True, text=True, timeout=1800)
     dt = time.monotonic() - t0
@@ -266,7 +266,7 @@ def main():
         tampered = os.path.join(out, first["slug"], "fixed-dp", "summary.json")
         with open(tampered) as f:
             s = json.load(f)
-        s["config_digest"] = "0" * 64
+        s["method_config_digest"] = "0" * 64
         with open(tampered, "w") as f:
             json.dump(s, f)
         p2, events2, dt2 = run_suite(out, "--resume", "--gate")
@@ -285,6 +285,25 @@ def main():
                 check(r2["summary"]["fuel_comp_g"] == r1["summary"]["fuel_comp_g"],
                       "%s / %s: same fuel after resume" % (w1["label"], r1["name"]))
         check(res2["resumed"] == res["runs"] - 1, "resumed count %d" % res2["resumed"])
+
+        # --resume with an ADP setting changed: the DP and ECMS runs (which read none of
+        # [adp]) are kept, every ADP run is redone.
+        with open(SMALL) as f:
+            small = f.read()
+        changed = small.replace("stall_window = 10", "stall_window = 7")
+        check(changed != small, "test_small.toml has stall_window = 10")
+        adp_changed = os.path.join(tmp, "adp_changed.toml")
+        with open(adp_changed, "w") as f:
+            f.write(changed)
+        p3, _, _ = run_suite(out, "--resume", config=adp_changed)
+        check(p3.returncode == 0, "--resume with an ADP change: exit %d: %s" % (
+            p3.returncode, p3.stderr[-500:]))
+        with open(os.path.join(out, "results.json")) as f:
+            res3 = json.load(f)
+        for w in res3["windows"]:
+            for r in w["runs"]:
+                check(r["resumed"] is (r["method"] != "adp"), "%s / %s after the ADP change: "
+                      "resumed = %s" % (w["label"], r["name"], r["resumed"]))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     if failures:

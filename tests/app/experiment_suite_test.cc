@@ -10,7 +10,9 @@
 #include <string>
 #include <vector>
 
+#include "powerflex/app/solve.h"
 #include "powerflex/app/suite.h"
+#include "powerflex/io/digest.h"
 #include "powerflex/io/errors.h"
 #include "test_util.h"
 
@@ -417,6 +419,30 @@ TEST(SuitePrepareTest, ProblemsNameTheFileWindowAndKey) {
   SuiteOptions quick = TinySuite("[[windows]]\nlabel = \"X\"\nfile = \"cycle_udds.csv\"\n");
   quick.quick = true;
   EXPECT_EQ(PrepareError(quick), "tiny.toml: no window has quick = true (needed by --quick)");
+}
+
+// What --resume compares: ADP runs the whole config; DP and ECMS runs the config without
+// [adp] (they read none of it), but every other section, kappa included.
+TEST(MethodConfigDigestTest, DpAndEcmsIgnoreOnlyTheAdpSection) {
+  ProblemConfig base;
+  base.fuel_comp.kappa_g_per_unit_soc = 250.0;
+  ProblemConfig adp_changed = base;
+  adp_changed.adp.stall_rmse_tol_g = 0.01;
+  adp_changed.adp.exact_tail_steps = 30;
+  adp_changed.adp.seed = 7;
+  ProblemConfig dp_changed = base;
+  dp_changed.dp.rollout_candidates = 8;
+  ProblemConfig kappa_changed = base;
+  kappa_changed.fuel_comp.kappa_g_per_unit_soc = 251.0;
+  EXPECT_EQ(MethodConfigDigest(base, Method::kAdp), io::ConfigDigest(base));
+  EXPECT_NE(MethodConfigDigest(adp_changed, Method::kAdp), MethodConfigDigest(base, Method::kAdp));
+  for (Method m : {Method::kDp, Method::kEcms}) {
+    EXPECT_EQ(MethodConfigDigest(adp_changed, m), MethodConfigDigest(base, m)) << ToString(m);
+    EXPECT_NE(MethodConfigDigest(dp_changed, m), MethodConfigDigest(base, m)) << ToString(m);
+    EXPECT_NE(MethodConfigDigest(kappa_changed, m), MethodConfigDigest(base, m)) << ToString(m);
+    EXPECT_NE(MethodConfigDigest(adp_changed, m), io::ConfigDigest(adp_changed))
+        << "not the whole config";
+  }
 }
 
 }  // namespace

@@ -97,6 +97,13 @@ nlohmann::json FixedDemandBase(const SolveInputs& in, const VehicleModel& model,
 
 }  // namespace
 
+std::string MethodConfigDigest(const ProblemConfig& config, Method method) {
+  if (method == Method::kAdp) return io::ConfigDigest(config);
+  ProblemConfig c = config;
+  c.adp = AdpOptions{};
+  return io::ConfigDigest(c);
+}
+
 ExactTailCache::Tail ExactTailCache::GetOrSolve(const std::string& key,
                                                 const std::function<Tail()>& solve,
                                                 bool* reused) {
@@ -349,6 +356,7 @@ nlohmann::json BuildSummary(const SolveInputs& in, const VehicleModel& model,
   s["reach_r0_soc"] = {r0.soc_min, r0.soc_max};
   s["engine_torque_scale"] = model.engine().scale();
   s["config_digest"] = io::ConfigDigest(in.config);
+  s["method_config_digest"] = MethodConfigDigest(in.config, in.method);
   s["cycle_digest"] = io::CycleDigest(in.cycle);
   s["peak_rss_bytes"] = PeakRssBytes();
   return s;

@@ -129,6 +129,7 @@ struct PlannedRun {
   std::optional<std::uint64_t> seed;
   SolveInputs inputs;
   std::string config_digest;
+  std::string method_config_digest;
   std::string cycle_digest;
   double cost = 0.0;
   nlohmann::json resumed;  ///< the earlier summary when --resume may skip it
@@ -184,11 +185,16 @@ WindowKappa KappaFor(const SuiteOptions& opt, const EngineMapData& engine, const
   return k;
 }
 
-// The earlier summary of a run when it was produced with the same inputs, else null.
+// The earlier summary of a run when it was produced with the same inputs (the config as far
+// as the method reads it: MethodConfigDigest), else null. A summary without
+// method_config_digest (older binaries) must match the whole config.
 nlohmann::json ResumableSummary(const PlannedRun& r) {
   const nlohmann::json s = ReadJsonObject(r.dir + "/summary.json");
   if (!s.is_object()) return nullptr;
-  if (s.value("config_digest", "") != r.config_digest ||
+  const bool same_config = s.contains("method_config_digest")
+                               ? s.value("method_config_digest", "") == r.method_config_digest
+                               : s.value("config_digest", "") == r.config_digest;
+  if (!same_config ||
       s.value("cycle_digest", "") != r.cycle_digest || s.value("mode", "") != ToString(r.mode) ||
       s.value("method", "") != ToString(r.method) || !s.contains("fuel_comp_g")) {
     return nullptr;
@@ -817,6 +823,7 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
         r.inputs.method = method;
         r.inputs.threads = opt.threads;
         r.config_digest = io::ConfigDigest(r.inputs.config);
+        r.method_config_digest = MethodConfigDigest(r.inputs.config, method);
         r.cycle_digest = io::CycleDigest(w.cycle);
         r.cost = std::max(1, w.cycle.Steps()) * CostPerStep(method, mode);
         if (opt.resume) r.resumed = ResumableSummary(r);

@@ -306,8 +306,9 @@ int main(int argc, char** argv) {
       ->needs(suite_opt);
   experiment
       ->add_flag("--resume", ex.resume,
-                 "Skip runs whose summary.json in --out has the same config, cycle, seed, mode "
-                 "and method (kappa.json likewise)")
+                 "Skip runs whose summary.json in --out has the same config (as far as the "
+                 "method reads it: DP and ECMS ignore [adp]), cycle, seed, mode and method "
+                 "(kappa.json: the same whole config)")
       ->needs(suite_opt);
   experiment
       ->add_flag("--gate", ex.gate, "Exit 4 when a quality-gate criterion fails (see results.md)")

@@ -32,6 +32,12 @@ enum class Method { kDp, kAdp, kEcms };
 /// "dp", "adp", "ecms".
 const char* ToString(Method method);
 
+/// The digest of what a method's result depends on (summary.json's "method_config_digest"):
+/// io::ConfigDigest of the config, with the [adp] section at its defaults for kDp and kEcms,
+/// which read none of it. So `--resume` keeps a suite's DP and ECMS runs across a change of
+/// ADP settings.
+std::string MethodConfigDigest(const ProblemConfig& config, Method method);
+
 /// Exact tails (SolveExactTail, AdpOptions::exact_tail_steps) shared by the ADP runs of one
 /// window: a tail depends on the config, the cycle and the mode but not on adp.seed, so the
 /// suite's seeds of a window solve it once (the models are the same bits). Keyed by the mode
