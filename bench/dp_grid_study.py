@@ -141,7 +141,13 @@ def main():
         j0 = row["grids"]["default"]["fuel_comp_g"]
         tol = max(TOL_REL * abs(j0), TOL_ABS)
         dev = max(abs(g["fuel_comp_g"] - j0) for g in row["grids"].values())
-        row.update({"max_abs_change_g": dev, "tolerance_g": tol, "pass": dev <= tol})
+        # Every figure is the cost of a run of the plant (a feasible trajectory), so the best
+        # of them bounds the optimum from above; default - best is how far the default's
+        # trajectory is from the best one found.
+        best = min(g["fuel_comp_g"] for g in row["grids"].values())
+        row.update({"max_abs_change_g": dev, "tolerance_g": tol, "pass": dev <= tol,
+                    "best_g": best, "default_above_best_g": j0 - best,
+                    "default_within_best": j0 - best <= tol})
         rows.append(row)
         write(a, rows, grids, dx, dv, soc)
     print(f"dp grid study: {sum(r['pass'] for r in rows)} of {len(rows)} windows within "
@@ -158,20 +164,24 @@ def write(a, rows, grids, dx, dv, soc):
     lines = [f"Flexible DP, `{a.config}` (grid dx {dx} m, dv {dv} m/s, SoC {soc}); each axis "
              f"halved in turn. Fuel_comp in g; tolerance max({TOL_REL * 100:.1f} %, "
              f"{TOL_ABS} g) of the default.", "",
-             "| window | " + " | ".join(names) + " | max change | tolerance | within | "
-             "time default / refined (s) | peak RSS default / max (MB) |",
-             "|---" * (len(names) + 6) + "|"]
+             "| window | " + " | ".join(names) + " | max change | default - best | tolerance | "
+             "within | time default / refined (s) | peak RSS default / max (MB) |",
+             "|---" * (len(names) + 7) + "|"]
     for r in rows:
         g = r["grids"]
         lines.append(
             f"| {r['window']} | " + " | ".join(f"{g[n]['fuel_comp_g']:.4f}" for n in names) +
-            f" | {r['max_abs_change_g']:.4f} | {r['tolerance_g']:.4f} | "
+            f" | {r['max_abs_change_g']:.4f} | {r['default_above_best_g']:.4f} | "
+            f"{r['tolerance_g']:.4f} | "
             f"{'yes' if r['pass'] else 'NO'} | {g['default']['wall_s']:.0f} / "
             f"{max(g[n]['wall_s'] for n in names[1:]):.0f} | "
             f"{g['default']['peak_rss_bytes'] / 1e6:.0f} / "
             f"{max(g[n]['peak_rss_bytes'] for n in names) / 1e6:.0f} |")
     lines.append("")
-    lines.append(f"{sum(r['pass'] for r in rows)} of {len(rows)} windows within tolerance.")
+    lines.append(f"{sum(r['pass'] for r in rows)} of {len(rows)} windows within tolerance of "
+                 f"every refinement; on {sum(r['default_within_best'] for r in rows)} the "
+                 "default is within tolerance of the best run found (every figure is a run of "
+                 "the plant, so the best bounds the optimum from above).")
     with open(os.path.join(a.out, "study.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
 

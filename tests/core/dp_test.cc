@@ -10,6 +10,7 @@
 
 #include "powerflex/core/controller.h"
 #include "powerflex/core/fuel_compensation.h"
+#include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
 #include "test_util.h"
 
@@ -322,6 +323,51 @@ TEST(DpGridEndToEndTest, DISABLED_FlexibleDefaultIsConvergedOnAShortWindow) {
     if (axis == 2) c.dp.soc_step /= 2;
     const double j = cost(c);
     EXPECT_LE(std::abs(j0 - j), std::max(0.002 * j, 0.02))
+        << "axis " << axis << ": default " << j0 << ", refined " << j;
+  }
+}
+
+// The yardstick of the suite: the flexible DP at configs/powerflex.toml's settings (Fuel_comp as
+// the objective with the window's fitted kappa, the closed loop by rollout over 8 candidates)
+// on the suite's first window, NGSIM I-80 lane 1 leader (23 s, resampled to 1 s). Halving each
+// grid axis in turn moves Fuel_comp by at most max(0.2 %, 0.02 g). Measured by
+// bench/dp_grid_study.py (docs/results.md): 6.8444 g at the default, 6.8423 / 6.8422 /
+// 6.8444 g with dx / dv / SoC halved. The same study on every suite window is in
+// docs/results.md; there are windows where a refined grid's closed loop moves by more (with
+// the default the better run), so this guards the default against regressions, it does not
+// prove convergence everywhere. About a minute on 2 cores.
+TEST(DpGridEndToEndTest, FlexibleRecommendedIsConvergedOnTheFirstSuiteWindow) {
+  ProblemConfig cfg = io::LoadConfigToml(std::string(POWERFLEX_SOURCE_DIR) + "/configs/powerflex.toml");
+  io::CycleLoadOptions load;
+  load.vehicle = 0;
+  load.resample_dt_s = 1.0;
+  const DriveCycle window =
+      io::LoadDriveCycleCsv(test::DataPath("ngsim_i80_platoon_lane1.csv"), load);
+  const KappaFit kappa = FitKappa(cfg, PriusEngine(), window, DefaultKappaTargets(cfg), 0.002, 2);
+  ASSERT_TRUE(kappa.ok);
+  cfg.fuel_comp.kappa_g_per_unit_soc = kappa.kappa_g_per_unit_soc;
+  ASSERT_EQ(cfg.dp.rollout_candidates, 8);
+  auto fuel_comp = [&](const ProblemConfig& c) {
+    const VehicleModel model(c, PriusEngine(), window);
+    const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
+    const DpValueFunction v = SolveDp(model, reach, Mode::kFlexible, 2, nullptr);
+    ClosedLoopOptions loop;
+    loop.rollout_candidates = c.dp.rollout_candidates;
+    const RolloutResult run =
+        RunController(model, reach, Mode::kFlexible, InitialState(c, Mode::kFlexible), v, loop);
+    EXPECT_TRUE(run.feasible) << run.reason;
+    return CompensatedFuel_g(run.fuel_g, kappa.kappa_g_per_unit_soc, run.terminal.soc,
+                             c.initial_state[2]);
+  };
+  const double j0 = fuel_comp(cfg);
+  EXPECT_GT(j0, 1.0);  // the engine runs
+  for (int axis = 0; axis < 3; ++axis) {
+    ProblemConfig c = cfg;
+    if (axis == 0) c.dp.dx_step_m /= 2;
+    if (axis == 1) c.dp.dv_step_mps /= 2;
+    if (axis == 2) c.dp.soc_step /= 2;
+    const double j = fuel_comp(c);
+    EXPECT_LE(std::abs(j0 - j), std::max(0.002 * j0, 0.02))
         << "axis " << axis << ": default " << j0 << ", refined " << j;
   }
 }
