@@ -15,7 +15,7 @@
 namespace powerflex {
 namespace {
 
-app::SolveOutput SolveAdp(const ProblemConfig& config, Mode mode) {
+app::SolveInputs AdpInputs(const ProblemConfig& config, Mode mode) {
   app::SolveInputs in;
   in.config = config;
   in.cycle = test::UddsWindow(190, 206);
@@ -23,7 +23,11 @@ app::SolveOutput SolveAdp(const ProblemConfig& config, Mode mode) {
   in.mode = mode;
   in.method = app::Method::kAdp;
   in.threads = 2;
-  return app::Solve(in);
+  return in;
+}
+
+app::SolveOutput SolveAdp(const ProblemConfig& config, Mode mode) {
+  return app::Solve(AdpInputs(config, mode));
 }
 
 // J = fuel + psi; with in_objective psi holds kappa (0.67 - SoC_N), so J = Fuel_comp + the
@@ -95,13 +99,7 @@ TEST(SolveFortifyTest, SharedExactTailsGiveTheSameRuns) {
   const auto tails = std::make_shared<app::ExactTailCache>();
   for (std::uint64_t seed : {1u, 2u}) {
     cfg.adp.seed = seed;
-    app::SolveInputs in;
-    in.config = cfg;
-    in.cycle = test::UddsWindow(190, 206);
-    in.engine = test::PriusEngine();
-    in.mode = Mode::kFlexible;
-    in.method = app::Method::kAdp;
-    in.threads = 2;
+    app::SolveInputs in = AdpInputs(cfg, Mode::kFlexible);
     const app::SolveOutput own = app::Solve(in);
     in.exact_tails = tails;
     const app::SolveOutput shared = app::Solve(in);
@@ -117,13 +115,7 @@ TEST(SolveFortifyTest, SharedExactTailsGiveTheSameRuns) {
               own.summary.at("terminal_soc").get<double>());
   }
   cfg.fuel_comp.kappa_g_per_unit_soc = 260.0;  // another problem: its own tails
-  app::SolveInputs other;
-  other.config = cfg;
-  other.cycle = test::UddsWindow(190, 206);
-  other.engine = test::PriusEngine();
-  other.mode = Mode::kFlexible;
-  other.method = app::Method::kAdp;
-  other.threads = 2;
+  app::SolveInputs other = AdpInputs(cfg, Mode::kFlexible);
   other.exact_tails = tails;
   const app::SolveOutput o = app::Solve(other);
   EXPECT_FALSE(o.summary.at("exact_tail_shared").get<bool>());
