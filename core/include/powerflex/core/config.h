@@ -100,7 +100,7 @@ struct ReachOptions {
 struct DpOptions {
   /// SoC grid step of the 3-D DP (flexible demand), (0, 0.05]. With the greedy closed loop,
   /// halving it moved the 60 s flexible optimum by up to 0.6 %; with rollout_candidates = 8
-  /// it leaves the run unchanged on 14 of 15 suite windows (docs/results.md, grid study).
+  /// it leaves the run unchanged on 16 of 18 suite windows (docs/results.md, grid study).
   double soc_step = 0.0005;
   /// SoC grid step of the 1-D DP (fixed demand), (0, 0.05]. Finer than the 3-D step: whole
   /// cycles need it (UDDS: 185.9 g at 5e-4, 173.15 g from 1e-4 down; docs/results.md).
