@@ -41,10 +41,8 @@ int main(int argc, char** argv) {
     const DriveCycle cycle =
         io::LoadDriveCycleCsv(argv[2]).Segment(std::stod(argv[3]), std::stod(argv[4]));
     const Mode mode = Mode::kFlexible;
-    const std::string d = POWERFLEX_DATA_DIR;
     const VehicleModel model(cfg,
-                             io::LoadEngineMapData(d + "/fc_prius_jpn_fuel_map.csv",
-                                                   d + "/fc_prius_jpn_max_torque.csv"),
+                             bench::PriusEngine(),
                              cycle);
     const int n = model.steps();
     const int step = std::stoi(argv[5]);

@@ -46,10 +46,8 @@ int main(int argc, char** argv) {
     }
     const Mode mode = mode_s == "fixed" ? Mode::kFixed : Mode::kFlexible;
     const int threads = argc > 7 ? std::stoi(argv[7]) : 2;
-    const std::string d = POWERFLEX_DATA_DIR;
     const VehicleModel model(cfg,
-                             io::LoadEngineMapData(d + "/fc_prius_jpn_fuel_map.csv",
-                                                   d + "/fc_prius_jpn_max_torque.csv"),
+                             bench::PriusEngine(),
                              cycle);
     const ReachableSets reach = ReachableSets::Compute(model, mode, threads);
     const int n = model.steps();

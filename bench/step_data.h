@@ -6,9 +6,18 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include <string>
+
 #include "powerflex/core/adp.h"
+#include "powerflex/io/engine_data_loader.h"
 
 namespace powerflex::bench {
+
+// The bundled Prius engine map (POWERFLEX_DATA_DIR: the bench tools' data directory).
+inline EngineMapData PriusEngine() {
+  const std::string d = POWERFLEX_DATA_DIR;
+  return io::LoadEngineMapData(d + "/fc_prius_jpn_fuel_map.csv", d + "/fc_prius_jpn_max_torque.csv");
+}
 
 struct StepData {
   Eigen::Matrix3Xd X;

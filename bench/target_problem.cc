@@ -30,6 +30,7 @@
 #include "powerflex/core/bellman_kernel.h"
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/engine_data_loader.h"
+#include "step_data.h"
 
 namespace {
 
@@ -55,8 +56,7 @@ int main(int argc, char** argv) {
     const std::string d = POWERFLEX_DATA_DIR;
     const DriveCycle cycle = io::LoadDriveCycleCsv(d + "/cycle_udds.csv").Segment(190, 198);
     const VehicleModel model(cfg,
-                             io::LoadEngineMapData(d + "/fc_prius_jpn_fuel_map.csv",
-                                                   d + "/fc_prius_jpn_max_torque.csv"),
+                             bench::PriusEngine(),
                              cycle);
     const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
     const AdpModelSet set = TrainAdp(model, reach, Mode::kFlexible, 2, nullptr);
