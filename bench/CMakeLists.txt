@@ -25,6 +25,11 @@ target_link_libraries(powerflex_target_problem PRIVATE powerflex::core powerflex
                       nlohmann_json::nlohmann_json)
 target_compile_definitions(powerflex_target_problem PRIVATE POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 powerflex_set_warnings(powerflex_target_problem)
+# The flexible DP's closed loop against its own tables, step by step (the grid study's tool).
+add_executable(powerflex_dp_trace dp_trace.cc)
+target_link_libraries(powerflex_dp_trace PRIVATE powerflex::core powerflex::io)
+target_compile_definitions(powerflex_dp_trace PRIVATE POWERFLEX_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+powerflex_set_warnings(powerflex_dp_trace)
 if(POWERFLEX_BUILD_TESTS)
   # The report writer of bench/run.sh on made-up raw outputs (fast, default run), and the whole
   # quick benchmark run for real (label long: opt-in, ./tests/run.sh --long; ~5-10 min).

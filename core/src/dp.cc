@@ -53,6 +53,21 @@ inline double FiniteMean2(double v0, double w0, double v1, double w1) {
   return W > 0.0 ? s / W : kInf;
 }
 
+// The weighted mean of the values with positive weight, +inf if one of them is not finite:
+// the exact reading of the backward pass (no weight renormalised, see dp.h).
+inline double ExactMean2(double v0, double w0, double v1, double w1) {
+  double s = 0.0;
+  if (w0 > 0.0) {
+    if (!std::isfinite(v0)) return kInf;
+    s += w0 * v0;
+  }
+  if (w1 > 0.0) {
+    if (!std::isfinite(v1)) return kInf;
+    s += w1 * v1;
+  }
+  return s;
+}
+
 }  // namespace
 }  // namespace internal
 
@@ -94,13 +109,25 @@ double DpValueFunction::At(int k, std::size_t ix, std::size_t iv, int is) const 
 namespace internal {
 namespace {
 
-// Stage 1: bilinear in (dx, dv) at SoC node `is` over the finite corners.
+// Stage 1 of Value() and of the second sweep: bilinear in (dx, dv) at SoC node `is` over the
+// finite corners.
 double Bilinear(const DpValueFunction& f, int k, const Bracket& bx, const Bracket& bv, int is) {
   const double a = FiniteMean2(f.At(k, bx.i0, bv.i0, is), 1.0 - bx.w, f.At(k, bx.i1, bv.i0, is),
                                bx.w);
   const double c = FiniteMean2(f.At(k, bx.i0, bv.i1, is), 1.0 - bx.w, f.At(k, bx.i1, bv.i1, is),
                                bx.w);
   return FiniteMean2(a, 1.0 - bv.w, c, bv.w);
+}
+
+// Stage 1 of the backward pass's exact reading: the same weights, +inf when a corner of
+// positive weight is.
+double BilinearExact(const DpValueFunction& f, int k, const Bracket& bx, const Bracket& bv,
+                     int is) {
+  const double a = ExactMean2(f.At(k, bx.i0, bv.i0, is), 1.0 - bx.w, f.At(k, bx.i1, bv.i0, is),
+                              bx.w);
+  const double c = ExactMean2(f.At(k, bx.i0, bv.i1, is), 1.0 - bx.w, f.At(k, bx.i1, bv.i1, is),
+                              bx.w);
+  return ExactMean2(a, 1.0 - bv.w, c, bv.w);
 }
 
 // SoC position: node index and weight of the upper node; false outside the grid.
@@ -120,13 +147,6 @@ bool SocBracket(const DpGrid& g, double soc, int* is0, double* w) {
 
 // SoC of node n.
 inline double NodeSoc(const DpGrid& g, int n) { return g.soc_lo + n * g.soc_step; }
-
-// Stage 2: linear in SoC between two stage-1 values.
-double SocStage(const double* column, int nsoc, int is0, double w) {
-  const double v0 = column[is0];
-  const double v1 = is0 + 1 < nsoc ? column[is0 + 1] : kInf;
-  return FiniteMean2(v0, 1.0 - w, v1, w);
-}
 
 }  // namespace
 }  // namespace internal
@@ -200,66 +220,98 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
           const int n_lo = std::max(0, static_cast<int>(std::ceil((lo - g.soc_lo) / g.soc_step - 1e-9)));
           const int n_hi = std::min(ns - 1, static_cast<int>(std::floor((hi - g.soc_lo) / g.soc_step + 1e-9)));
           if (n_lo > n_hi) return;
+          // Two sweeps over the inputs (dp.h): the first reads V_{k+1} exactly (a reading with
+          // a corner of positive weight at +inf is +inf) for every node; the second, only when
+          // some node of the column is left without a value, reads it over the finite
+          // corners for those nodes alone.
           std::vector<double> best(static_cast<std::size_t>(ns), kInf);
           std::vector<double> column(static_cast<std::size_t>(ns), kInf);
-          for (std::size_t t = 0; t < nt; ++t) {
-            double dx1 = 0.0;
-            double dv1 = 0.0;
-            if (mode == Mode::kFlexible) model.StepFlexible(k, dx, dv, t_grid[t], &dx1, &dv1);
-            double lo1 = 0.0;
-            double hi1 = 0.0;
-            if (!reach.SocInterval(k + 1, dx1, dv1, &lo1, &hi1)) continue;
-            Bracket bx, bv;
-            if (!terminal_next) {
-              bx = BracketOf(g.dx_m, dx1);
-              bv = BracketOf(g.dv_mps, dv1);
-              if (!bx.valid || !bv.valid) continue;
-              for (int s = 0; s < ns; ++s) column[static_cast<std::size_t>(s)] = Bilinear(f, k + 1, bx, bv, s);
-            }
-            for (std::size_t w = 0; w < nw; ++w) {
-              const std::size_t idx = (j * nt + t) * nw + w;
-              if (!ok[idx]) continue;
-              // X' in R(k+1), Eq. (31): the nodes n whose s1 = s_n + dSoC is in [lo1, hi1]
-              // (the same predicate as the rollout's, evaluated at the range ends only).
-              const double ds = dsoc[idx];
-              int a = n_lo;
-              int b = n_hi;
-              while (a <= b && !(NodeSoc(g, a) + ds >= lo1)) ++a;
-              while (a <= b && !(NodeSoc(g, b) + ds <= hi1)) --b;
-              if (a > b) continue;
-              const double cost_u = fuel[idx];
-              if (terminal_next) {
-                for (int n = a; n <= b; ++n) {
-                  const double cost =
-                      cost_u + TerminalPenalty(State{dx1, dv1, NodeSoc(g, n) + ds}, model.bounds(), mode);
-                  if (cost < best[static_cast<std::size_t>(n)]) best[static_cast<std::size_t>(n)] = cost;
+          std::vector<int> pending;  // the second sweep's nodes
+          auto sweep = [&](bool exact) {
+            for (std::size_t t = 0; t < nt; ++t) {
+              double dx1 = 0.0;
+              double dv1 = 0.0;
+              if (mode == Mode::kFlexible) model.StepFlexible(k, dx, dv, t_grid[t], &dx1, &dv1);
+              double lo1 = 0.0;
+              double hi1 = 0.0;
+              if (!reach.SocInterval(k + 1, dx1, dv1, &lo1, &hi1)) continue;
+              Bracket bx, bv;
+              if (!terminal_next) {
+                bx = BracketOf(g.dx_m, dx1);
+                bv = BracketOf(g.dv_mps, dv1);
+                if (!bx.valid || !bv.valid) continue;
+                if (exact) {
+                  for (int s = 0; s < ns; ++s) {
+                    column[static_cast<std::size_t>(s)] = BilinearExact(f, k + 1, bx, bv, s);
+                  }
                 }
-                continue;
               }
-              // Every node of the column moves by the same dSoC: s1 lies at node n + m plus the
-              // fraction theta (one bracket for the whole column).
-              const double shift = ds / g.soc_step;
-              const int m = static_cast<int>(std::floor(shift));
-              const double theta = shift - m;
-              for (int n = a; n <= b; ++n) {
-                int i0 = n + m;
-                double frac = theta;
-                // The grid's ends as SocBracket treats them: on the bottom node within
-                // rounding, on the top node within 1e-9 of a step, nothing beyond.
-                if (i0 == -1 && frac > 1.0 - 1e-9) {
-                  i0 = 0;
-                  frac = 0.0;
+              for (std::size_t w = 0; w < nw; ++w) {
+                const std::size_t idx = (j * nt + t) * nw + w;
+                if (!ok[idx]) continue;
+                // X' in R(k+1), Eq. (31): the nodes n whose s1 = s_n + dSoC is in [lo1, hi1]
+                // (the same predicate as the rollout's, evaluated at the range ends only).
+                const double ds = dsoc[idx];
+                int a = n_lo;
+                int b = n_hi;
+                while (a <= b && !(NodeSoc(g, a) + ds >= lo1)) ++a;
+                while (a <= b && !(NodeSoc(g, b) + ds <= hi1)) --b;
+                if (a > b) continue;
+                const double cost_u = fuel[idx];
+                if (terminal_next) {
+                  for (int n = a; n <= b; ++n) {
+                    const State x1{dx1, dv1, NodeSoc(g, n) + ds};
+                    const double cost = cost_u + TerminalPenalty(x1, model.bounds(), mode);
+                    double& b_n = best[static_cast<std::size_t>(n)];
+                    if (cost < b_n) b_n = cost;
+                  }
+                  continue;
                 }
-                if (i0 == ns - 1) {
-                  if (frac > 1e-9) continue;
-                  frac = 0.0;
+                // Every node of the column moves by the same dSoC: s1 lies at node n + m plus
+                // the fraction theta (one bracket for the whole column).
+                const double shift = ds / g.soc_step;
+                const int m = static_cast<int>(std::floor(shift));
+                const double theta = shift - m;
+                const int count = exact ? b - a + 1 : static_cast<int>(pending.size());
+                for (int q = 0; q < count; ++q) {
+                  const int n = exact ? a + q : pending[static_cast<std::size_t>(q)];
+                  if (n < a || n > b) continue;
+                  int i0 = n + m;
+                  double frac = theta;
+                  // The grid's ends as SocBracket treats them: on the bottom node within
+                  // rounding, on the top node within 1e-9 of a step, nothing beyond.
+                  if (i0 == -1 && frac > 1.0 - 1e-9) {
+                    i0 = 0;
+                    frac = 0.0;
+                  }
+                  if (i0 == ns - 1) {
+                    if (frac > 1e-9) continue;
+                    frac = 0.0;
+                  }
+                  if (i0 < 0 || i0 >= ns) continue;  // outside the SoC grid
+                  double value;
+                  if (exact) {
+                    const std::size_t c0 = static_cast<std::size_t>(i0);
+                    value = ExactMean2(column[c0], 1.0 - frac, i0 + 1 < ns ? column[c0 + 1] : kInf,
+                                       frac);
+                  } else {
+                    const double v0 = Bilinear(f, k + 1, bx, bv, i0);
+                    const double v1 = i0 + 1 < ns ? Bilinear(f, k + 1, bx, bv, i0 + 1) : kInf;
+                    value = FiniteMean2(v0, 1.0 - frac, v1, frac);
+                  }
+                  const double cost = cost_u + value;
+                  double& b_n = best[static_cast<std::size_t>(n)];
+                  if (cost < b_n) b_n = cost;
                 }
-                if (i0 < 0 || i0 >= ns) continue;  // outside the SoC grid
-                const double value = SocStage(column.data(), ns, i0, frac);
-                const double cost = cost_u + value;
-                if (cost < best[static_cast<std::size_t>(n)]) best[static_cast<std::size_t>(n)] = cost;
               }
             }
+          };
+          sweep(true);
+          if (!terminal_next) {
+            for (int n = n_lo; n <= n_hi; ++n) {
+              if (!std::isfinite(best[static_cast<std::size_t>(n)])) pending.push_back(n);
+            }
+            if (!pending.empty()) sweep(false);
           }
           for (int n = n_lo; n <= n_hi; ++n) {
             f.At(k, i, j, n) = best[static_cast<std::size_t>(n)];

@@ -24,6 +24,7 @@ namespace powerflex {
 namespace {
 
 using test::PriusEngine;
+using test::ExactReading;
 using test::UddsWindow;
 
 ProblemConfig SmallConfig() {
@@ -90,7 +91,10 @@ TEST(BellmanTest, TargetsEqualBruteForce) {
 
 // With phi replaced by the exact DP value function, the Bellman kernel at the DP nodes gives
 // the DP's own backward-pass values (two implementations of Eq. (36): the DP's vectorised
-// loops and the ADP's candidate search), and Algorithm 2 gives the DP trajectory.
+// loops and the ADP's candidate search), and Algorithm 2 gives the DP trajectory. The kernel
+// reads phi as the closed loop does (over the finite corners) and the backward pass prefers
+// exact readings (dp.h), so they agree where the kernel's argmin reads V_{k+1} exactly and
+// the kernel is at most the DP value elsewhere.
 TEST(BellmanTest, WithDpValuesReproducesDp) {
   ProblemConfig cfg = SmallConfig();
   cfg.dp.dx_step_m = 0.5;
@@ -102,6 +106,8 @@ TEST(BellmanTest, WithDpValuesReproducesDp) {
   DpSolveReport report;
   const DpValueFunction dp = SolveDp(model, reach, mode, 2, &report);
   const DpGrid& g = dp.grid();
+  int agree = 0;  // nodes where the kernel's argmin reads V_{k+1} exactly
+  int below = 0;
   for (int k : {0, 3, model.steps() - 1}) {
     std::vector<State> nodes;
     std::vector<double> expected;
@@ -126,9 +132,21 @@ TEST(BellmanTest, WithDpValuesReproducesDp) {
     ComputeBellmanTargets(model, reach, mode, k, X, k + 1 < model.steps() ? &dp : nullptr, 2,
                           targets, &argmin, &status);
     for (std::size_t n = 0; n < nodes.size(); ++n) {
-      EXPECT_NEAR(targets(static_cast<Eigen::Index>(n)), expected[n], 1e-9) << "k " << k;
+      const double got = targets(static_cast<Eigen::Index>(n));
+      const bool exact =
+          k + 1 == model.steps() ||
+          ExactReading(dp, k + 1, model.Step(k, nodes[n], argmin[n]).next);
+      if (exact) {
+        EXPECT_NEAR(got, expected[n], 1e-9) << "k " << k;
+        ++agree;
+      } else {
+        EXPECT_LE(got, expected[n] + 1e-9) << "k " << k;
+        ++below;
+      }
     }
   }
+  EXPECT_GT(agree, 100);
+  EXPECT_GT(below, 0);
   // Algorithm 2 with the DP values: the plant trajectory's cost is the DP optimum's value at
   // x0 within the interpolation error (both the trajectory and V_0 use the same tables).
   const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), dp);

@@ -19,6 +19,7 @@ namespace {
 
 using test::MakeCycle;
 using test::PriusEngine;
+using test::ExactReading;
 using test::UddsWindow;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -205,7 +206,9 @@ TEST(DpTest, ThreadCountDoesNotChangeValues) {
 
 // The inner stages of the backward pass, node by node, against the Bellman backup computed
 // here with DpValueFunction::Value (the interpolation the controller reads) for every grid
-// input: V_k(node) = min over u with X' in R(k+1) of fuel + V_{k+1}(X'). SoC steps that do not
+// input, by the rule of dp.h: V_k(node) = min over u with X' in R(k+1) whose reading of
+// V_{k+1} is exact of fuel + V_{k+1}(X'), or over all u with X' in R(k+1) when none is. The
+// exact minimum differs from the plain one on some nodes, so the rule is what is tested. SoC steps that do not
 // divide the SoC box, so the top node lies below the bound and a successor above it has no
 // value (braking charges for free, so some successors land there); 40 steps, so R(k) reaches
 // the top of the box. Fixed demand: every inner stage; flexible: the first one.
@@ -230,21 +233,29 @@ TEST(DpTest, InnerStagesEqualBellmanBackupOfTheirOwnTables) {
     const int last = mode == Mode::kFixed ? model.steps() - 2 : 0;
     int finite = 0;
     int above_top = 0;
+    int exact_differs = 0;
+    int fallback = 0;
     for (int k = 0; k <= last; ++k) {
       for (std::size_t i = 0; i < g.dx_m.size(); ++i) {
         for (std::size_t j = 0; j < g.dv_mps.size(); ++j) {
           for (int s = 0; s < g.nsoc; ++s) {
             const State x{g.dx_m[i], g.dv_mps[j], g.soc_lo + s * g.soc_step};
             if (!reach.Contains(k, x)) continue;
-            double brute = kInf;
+            double brute_exact = kInf;
+            double brute_any = kInf;
             for (double dT : t_grid) {
               for (double w : model.engine_speed_grid()) {
                 const StepResult r = model.Step(k, x, Input{w, dT});
                 if (!r.feasible() || !reach.Contains(k + 1, r.next)) continue;
                 if (r.next.soc > top + 1e-9 * g.soc_step) ++above_top;
-                brute = std::min(brute, r.fuel_g + v.Value(k + 1, r.next));
+                const double c = r.fuel_g + v.Value(k + 1, r.next);
+                brute_any = std::min(brute_any, c);
+                if (ExactReading(v, k + 1, r.next)) brute_exact = std::min(brute_exact, c);
               }
             }
+            if (std::isfinite(brute_exact) && brute_exact > brute_any + 1e-9) ++exact_differs;
+            if (!std::isfinite(brute_exact) && std::isfinite(brute_any)) ++fallback;
+            const double brute = std::isfinite(brute_exact) ? brute_exact : brute_any;
             const double got = v.At(k, i, j, s);
             if (std::isinf(brute)) {
               ASSERT_TRUE(std::isinf(got)) << ToString(mode) << " k " << k << " node " << i
@@ -259,6 +270,10 @@ TEST(DpTest, InnerStagesEqualBellmanBackupOfTheirOwnTables) {
       }
     }
     EXPECT_GT(finite, 100) << ToString(mode);
+    // Both branches of the rule are taken (measured: fixed 17 and 5 nodes of 3646, flexible
+    // 574 and 798 of 4332).
+    EXPECT_GT(exact_differs, 0) << ToString(mode);
+    EXPECT_GT(fallback, 0) << ToString(mode);
     if (mode == Mode::kFixed) {
       EXPECT_GT(above_top, 0) << "no successor above the top node";
     }

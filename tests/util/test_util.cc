@@ -86,4 +86,40 @@ Eigen::MatrixXd UniformColumns(Eigen::Index rows, Eigen::Index cols, double lo, 
   return m;
 }
 
+bool ExactReading(const DpValueFunction& v, int k, const State& x) {
+  const DpGrid& g = v.grid();
+  // The node indices of positive weight around y: one on a node, two between nodes.
+  auto corners = [](const std::vector<double>& nodes, double y, std::vector<std::size_t>* out) {
+    out->clear();
+    for (std::size_t i = 0; i < nodes.size(); ++i) {
+      if (nodes[i] == y) {
+        out->push_back(i);
+        return;
+      }
+      if (i + 1 < nodes.size() && nodes[i] < y && y < nodes[i + 1]) {
+        out->push_back(i);
+        out->push_back(i + 1);
+        return;
+      }
+    }
+  };
+  std::vector<std::size_t> ix;
+  std::vector<std::size_t> iv;
+  std::vector<std::size_t> is;
+  corners(g.dx_m, g.dx_m.size() == 1 ? g.dx_m[0] : x.dx_m, &ix);
+  corners(g.dv_mps, g.dv_mps.size() == 1 ? g.dv_mps[0] : x.dv_mps, &iv);
+  std::vector<double> soc_nodes;
+  for (int s = 0; s < g.nsoc; ++s) soc_nodes.push_back(g.soc_lo + s * g.soc_step);
+  corners(soc_nodes, x.soc, &is);
+  if (ix.empty() || iv.empty() || is.empty()) return false;
+  for (std::size_t a : ix) {
+    for (std::size_t b : iv) {
+      for (std::size_t c : is) {
+        if (!std::isfinite(v.At(k, a, b, static_cast<int>(c)))) return false;
+      }
+    }
+  }
+  return true;
+}
+
 }  // namespace powerflex::test

@@ -24,6 +24,7 @@ std::string MakeTempDir(const std::string& prefix);
 }  // namespace powerflex::test
 
 #include "powerflex/core/config.h"
+#include "powerflex/core/dp.h"
 #include "powerflex/core/drive_cycle.h"
 #include "powerflex/core/engine_map.h"
 
@@ -43,5 +44,15 @@ DriveCycle UddsWindow(double from_s, double to_s);
 /// does not depend on the order it is drawn in.
 Eigen::MatrixXd UniformColumns(Eigen::Index rows, Eigen::Index cols, double lo, double hi,
                                std::uint64_t seed, std::uint64_t stream);
+
+/// Whether reading V_k at x is exact (core/dp.h): every grid corner of positive
+/// interpolation weight around x finite. A bracket search of its own, not dp.cc's; false
+/// outside the grid.
+bool ExactReading(const DpValueFunction& v, int k, const State& x);
+
+/// Whether reading V_k at x is exact (core/dp.h): every grid corner of positive
+/// interpolation weight around x finite. A bracket search of its own, not dp.cc's; false
+/// outside the grid.
+bool ExactReading(const DpValueFunction& v, int k, const State& x);
 
 }  // namespace powerflex::test

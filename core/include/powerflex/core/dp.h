@@ -5,9 +5,23 @@
 //
 // V_N = psi exactly (never tabulated). For k < N, V_k is tabulated at the grid nodes in R(k)
 // (+inf elsewhere) and read between nodes by interpolation: bilinear in (dx, dv) at the two
-// neighbouring SoC nodes, then linear in SoC, each stage over the finite corners only (weights
-// renormalised), +inf when no corner is finite. The same function serves the backward pass
-// and the rollout, so both see identical values.
+// neighbouring SoC nodes, then linear in SoC, with the same weights in both readings below.
+//
+// - The closed loop (Value) reads over the finite corners only (weights renormalised), +inf
+//   when no corner is finite, so a state near the edge of the tabulated set has a decision.
+// - The backward pass (SolveDp) prefers exact readings: a node's value is the best over the
+//   inputs whose next state has every corner of positive weight finite (then the reading is
+//   a plain convex combination of node values, no weight renormalised); only a node with no
+//   such input takes the best over the renormalised readings (the edge of the tabulated set,
+//   where there is no other value to give).
+//
+// Why: renormalising in the backward pass values a next state near the edge of R(k+1) at its
+// interior corners alone, which is optimistic where the value rises towards the edge (the
+// state box's dx ends above all), and the error grew as the grid was refined: on HWFET
+// 240-300 s the table at the start promised 30.41 / 30.27 / 29.46 g at dx steps 0.25 / 0.125 /
+// 0.0625 m while the closed loops realised 30.44 / 30.53 / 31.16 g, riding the dx box edge.
+// With exact readings preferred the closed loops agree to 0.001 g over those three steps
+// (docs/results.md, the grid study).
 
 #include <cstddef>
 #include <functional>
@@ -59,8 +73,8 @@ class DpValueFunction final : public CostToGo {
 struct DpSolveReport {
   std::size_t value_memory_bytes = 0;
   std::size_t nodes_per_step = 0;
-  /// Nodes inside R(k) where no candidate had a finite interpolated value (interpolation
-  /// artefacts at the edge of the reachable set); their value is +inf.
+  /// Nodes inside R(k) where no candidate had a finite interpolated value, exact or not
+  /// (interpolation artefacts at the edge of the reachable set); their value is +inf.
   std::size_t reachable_nodes_without_value = 0;
 };
 
