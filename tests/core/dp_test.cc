@@ -315,6 +315,14 @@ TEST(DpGridEndToEndTest, FixedDefaultIsConverged) {
   const double whole_fine = FixedDpCost(finer, udds);
   EXPECT_LE(std::abs(whole - whole_fine), 0.003 * whole_fine) << whole << " vs " << whole_fine;
   EXPECT_GT(whole, 150.0);  // the engine runs: this is not a trivially zero cost
+  // The backward pass's exact readings (dp.h) converge even the step of 5e-4 that, read with
+  // renormalised weights, rode the SoC floor of the box for most of the cycle: 185.94 g
+  // (+7.4 %) then, 173.29 g (+0.08 %) now.
+  ProblemConfig coarse = defaults;
+  coarse.dp.fixed_soc_step = 5 * defaults.dp.fixed_soc_step;
+  const double whole_coarse = FixedDpCost(coarse, udds);
+  EXPECT_LE(std::abs(whole_coarse - whole_fine), 0.003 * whole_fine)
+      << whole_coarse << " vs " << whole_fine;
 }
 
 // The same for the 3-D DP on a short window where the engine runs: refining each axis of the
