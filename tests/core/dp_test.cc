@@ -327,10 +327,12 @@ TEST(DpGridEndToEndTest, FixedDefaultIsConverged) {
 
 // The same for the 3-D DP on a short window where the engine runs: refining each axis of the
 // default grid in turn moves J by at most max(0.2 %, 0.02 g).
-// DISABLED: it does not hold yet (issue 12, docs/results.md). Measured on UDDS 230-245 s: J
-// 5.986 g at the default, 5.935 g with dv halved (-0.85 %), 6.022 g with the SoC step halved
-// (+0.6 %, a finer grid doing worse: the interpolation, not only the grid size); dx halved
-// passes. About 100 s uncontended. Run it with
+// DISABLED: it does not hold yet (issue 12, docs/results.md). Measured on UDDS 230-245 s with
+// renormalised readings: J 5.986 g at the default, 5.935 g with dv halved (-0.85 %), 6.022 g
+// with the SoC step halved (+0.6 %); dx halved passed. With the exact readings (session 11):
+// 6.006 g at the default, 5.986 g with dx halved (-0.34 %), 5.935 g with dv halved (-1.2 %),
+// the SoC step passes: this greedy loop on the paper's objective is not converged along dv.
+// About 120 s uncontended. Run it with
 //   build/tests/core_dp_test --gtest_also_run_disabled_tests --gtest_filter='DpGrid*'
 // and enable it when the flexible DP converges.
 TEST(DpGridEndToEndTest, DISABLED_FlexibleDefaultIsConvergedOnAShortWindow) {
