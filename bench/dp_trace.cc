@@ -1,7 +1,8 @@
 // The flexible DP's closed loop traced against its own tables (docs/results.md, the grid
 // study): per step the state, the input, the table's V_k(x_k), the cost the loop then really
 // paid to the end, and the one-step Bellman residual fuel_k + V_{k+1}(x_{k+1}) - V_k(x_k)
-// along the path, with how many of the 8 interpolation corners around x_k are +inf. A table
+// along the path, with how many interpolation corners of positive weight around x_k are +inf
+// (DpValueFunction::InfiniteCorners). A table
 // that promises less than its loop pays (a positive gap that opens at steps with infinite
 // corners) is optimistic at the edge of its tabulated set.
 //
@@ -10,8 +11,6 @@
 // CONFIG must set fuel_comp.kappa_g_per_unit_soc when fuel_comp.in_objective is on (e.g. a
 // config written by bench/dp_grid_study.py). The loop decides as `powerflex solve --method dp`
 // does (dp.rollout_candidates of the config).
-#include <algorithm>
-#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -30,40 +29,6 @@ namespace {
 
 using namespace powerflex;
 
-// The lower bracket index of y on nodes, false outside them.
-bool Lower(const std::vector<double>& nodes, double y, std::size_t* i0) {
-  if (nodes.size() == 1) {
-    *i0 = 0;
-    return true;
-  }
-  if (!(y >= nodes.front() && y <= nodes.back())) return false;
-  std::size_t i = static_cast<std::size_t>(std::upper_bound(nodes.begin(), nodes.end(), y) -
-                                           nodes.begin());
-  *i0 = std::min(std::max<std::size_t>(i, 1), nodes.size() - 1) - 1;
-  return true;
-}
-
-// Infinite corners of the 8 around x in V_k; -1 outside the grid.
-int InfiniteCorners(const DpValueFunction& f, int k, const State& x) {
-  const DpGrid& g = f.grid();
-  std::size_t ix = 0;
-  std::size_t iv = 0;
-  if (!Lower(g.dx_m, x.dx_m, &ix) || !Lower(g.dv_mps, x.dv_mps, &iv)) return -1;
-  const int is = static_cast<int>(std::floor((x.soc - g.soc_lo) / g.soc_step));
-  if (is < 0 || is + 1 >= g.nsoc) return -1;
-  const std::size_t jx = g.dx_m.size() == 1 ? 0 : 1;
-  const std::size_t jv = g.dv_mps.size() == 1 ? 0 : 1;
-  int c = 0;
-  for (std::size_t a = 0; a <= jx; ++a) {
-    for (std::size_t b = 0; b <= jv; ++b) {
-      for (int s = 0; s < 2; ++s) {
-        if (!std::isfinite(f.At(k, ix + a, iv + b, is + s))) ++c;
-      }
-    }
-  }
-  return c;
-}
-
 int Run(int argc, char** argv) {
   if (argc < 5) {
     std::fprintf(stderr,
@@ -73,6 +38,10 @@ int Run(int argc, char** argv) {
   }
   io::CycleLoadOptions copt;
   int threads = 2;
+  if ((argc - 5) % 2 != 0) {
+    std::fprintf(stderr, "powerflex_dp_trace: option %s has no value\n", argv[argc - 1]);
+    return 2;
+  }
   for (int a = 5; a + 1 < argc; a += 2) {
     if (!std::strcmp(argv[a], "--vehicle")) {
       copt.vehicle = std::stoi(argv[a + 1]);
@@ -115,7 +84,7 @@ int Run(int argc, char** argv) {
     const double to_go = total - p.fuel_cum_g;
     std::printf("%3d %7.3f %7.3f %.4f %5.0f %6.0f %8.4f %8.4f %+8.4f %+9.4f %3d\n", k, p.x.dx_m,
                 p.x.dv_mps, p.x.soc, p.u.w_e_rad_s, p.u.dT_Nm, v, to_go, to_go - v,
-                (q.fuel_cum_g - p.fuel_cum_g) + next - v, InfiniteCorners(f, k, p.x));
+                (q.fuel_cum_g - p.fuel_cum_g) + next - v, f.InfiniteCorners(k, p.x));
   }
   const State& e = r.trajectory.back().x;
   std::printf("end %7.3f %7.3f %.4f\n", e.dx_m, e.dv_mps, e.soc);

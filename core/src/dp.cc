@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "powerflex/core/check.h"
 #include "powerflex/core/parallel_for.h"
@@ -163,6 +164,26 @@ double DpValueFunction::Value(int k, const State& x) const {
   col[0] = Bilinear(*this, k, bx, bv, is0);
   col[1] = is0 + 1 < grid_.nsoc ? Bilinear(*this, k, bx, bv, is0 + 1) : kInf;
   return FiniteMean2(col[0], 1.0 - w, col[1], w);
+}
+
+int DpValueFunction::InfiniteCorners(int k, const State& x) const {
+  using namespace internal;
+  PF_CHECK(k >= first_step_ && k < steps_);
+  const Bracket bx = BracketOf(grid_.dx_m, mode_ == Mode::kFlexible ? x.dx_m : 0.0);
+  const Bracket bv = BracketOf(grid_.dv_mps, mode_ == Mode::kFlexible ? x.dv_mps : 0.0);
+  int is0 = 0;
+  double w = 0.0;
+  if (!bx.valid || !bv.valid || !SocBracket(grid_, x.soc, &is0, &w)) return -1;
+  int count = 0;
+  for (const auto& [ix, wx] : {std::pair{bx.i0, 1.0 - bx.w}, std::pair{bx.i1, bx.w}}) {
+    for (const auto& [iv, wv] : {std::pair{bv.i0, 1.0 - bv.w}, std::pair{bv.i1, bv.w}}) {
+      for (const auto& [is, ws] : {std::pair{is0, 1.0 - w}, std::pair{is0 + 1, w}}) {
+        if (!(wx > 0.0 && wv > 0.0 && ws > 0.0)) continue;
+        if (is >= grid_.nsoc || !std::isfinite(At(k, ix, iv, is))) ++count;
+      }
+    }
+  }
+  return count;
 }
 
 void DpValueFunction::Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,

@@ -250,7 +250,10 @@ TEST(DpTest, InnerStagesEqualBellmanBackupOfTheirOwnTables) {
                 if (r.next.soc > top + 1e-9 * g.soc_step) ++above_top;
                 const double c = r.fuel_g + v.Value(k + 1, r.next);
                 brute_any = std::min(brute_any, c);
-                if (ExactReading(v, k + 1, r.next)) brute_exact = std::min(brute_exact, c);
+                const bool exact = ExactReading(v, k + 1, r.next);
+                if (exact) brute_exact = std::min(brute_exact, c);
+                // The table's own count of infinite corners agrees with this test's check.
+                EXPECT_EQ(v.InfiniteCorners(k + 1, r.next) == 0, exact);
               }
             }
             if (std::isfinite(brute_exact) && brute_exact > brute_any + 1e-9) ++exact_differs;

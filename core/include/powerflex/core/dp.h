@@ -51,6 +51,9 @@ class DpValueFunction final : public CostToGo {
                 Eigen::Ref<Eigen::VectorXd> out) const override;
   /// V_k(x) by the interpolation described above (k in first_step .. N-1).
   double Value(int k, const State& x) const;
+  /// How many table corners of positive interpolation weight around x are +inf in V_k (0:
+  /// the reading is exact); -1 outside the grid. The grid study's diagnostic (dp_trace).
+  int InfiniteCorners(int k, const State& x) const;
   int steps() const { return steps_; }
   int first_step() const { return first_step_; }
 
