@@ -197,9 +197,10 @@ TEST(ConfigLoaderTest, PaperTomlEqualsDefaults) {
 }
 
 // The recommended config is the paper's problem with the rollout decision, the objective, the
-// safeguard, the exact tail, the early stop and the DP's rollout, nothing else.
+// safeguard, the exact tail, the early stop, the ensemble and the DP's rollout, nothing else.
 TEST(ConfigLoaderTest, PowerflexTomlIsPaperWithTheSafeguards) {
   ProblemConfig expected;
+  expected.adp.ensemble_size = 5;
   expected.adp.rollout_candidates = 8;
   expected.adp.exact_tail_steps = 30;
   expected.adp.stall_rmse_tol_g = 0.01;
