@@ -102,7 +102,15 @@ TEST(SolveFortifyTest, SharedExactTailsGiveTheSameRuns) {
     app::SolveInputs in = AdpInputs(cfg, Mode::kFlexible);
     const app::SolveOutput own = app::Solve(in);
     in.exact_tails = tails;
-    const app::SolveOutput shared = app::Solve(in);
+    int shared_events = 0;  // the progress says a shared tail was taken, once
+    const app::SolveOutput shared = app::Solve(in, [&](const app::ProgressEvent& e) {
+      if (e.phase == "exact_tail" && e.message == "shared with an earlier run") {
+        ++shared_events;
+        EXPECT_EQ(e.done, e.total);
+        EXPECT_EQ(e.total, cfg.adp.exact_tail_steps);
+      }
+    });
+    EXPECT_EQ(shared_events, seed != 1u ? 1 : 0) << seed;
     EXPECT_FALSE(own.summary.contains("exact_tail_shared"));
     EXPECT_EQ(shared.summary.at("exact_tail_shared").get<bool>(), seed != 1u) << seed;
     EXPECT_EQ(shared.summary.at("fortify").at("base_exact_tail_shared").get<bool>(), seed != 1u);

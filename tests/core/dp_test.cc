@@ -301,6 +301,14 @@ double FixedDpCost(const ProblemConfig& cfg, const DriveCycle& cycle) {
   return DpCost(cfg, cycle, Mode::kFixed);
 }
 
+// `cfg` with the 3-D DP's grid step of one axis halved: 0 dx, 1 dv, 2 SoC.
+ProblemConfig WithDpAxisHalved(ProblemConfig cfg, int axis) {
+  if (axis == 0) cfg.dp.dx_step_m /= 2;
+  if (axis == 1) cfg.dp.dv_step_mps /= 2;
+  if (axis == 2) cfg.dp.soc_step /= 2;
+  return cfg;
+}
+
 TEST(DpGridEndToEndTest, FixedDefaultIsConverged) {
   const ProblemConfig defaults;
   ProblemConfig fine = defaults;
@@ -345,11 +353,7 @@ TEST(DpGridEndToEndTest, DISABLED_FlexibleDefaultIsConvergedOnAShortWindow) {
   const double j0 = cost(defaults);
   EXPECT_GT(j0, 1.0);  // the engine runs
   for (int axis = 0; axis < 3; ++axis) {
-    ProblemConfig c = defaults;
-    if (axis == 0) c.dp.dx_step_m /= 2;
-    if (axis == 1) c.dp.dv_step_mps /= 2;
-    if (axis == 2) c.dp.soc_step /= 2;
-    const double j = cost(c);
+    const double j = cost(WithDpAxisHalved(defaults, axis));
     EXPECT_LE(std::abs(j0 - j), std::max(0.002 * j, 0.02))
         << "axis " << axis << ": default " << j0 << ", refined " << j;
   }
@@ -390,11 +394,7 @@ TEST(DpGridEndToEndTest, FlexibleRecommendedIsConvergedOnTheFirstSuiteWindow) {
   const double j0 = fuel_comp(cfg);
   EXPECT_GT(j0, 1.0);  // the engine runs
   for (int axis = 0; axis < 3; ++axis) {
-    ProblemConfig c = cfg;
-    if (axis == 0) c.dp.dx_step_m /= 2;
-    if (axis == 1) c.dp.dv_step_mps /= 2;
-    if (axis == 2) c.dp.soc_step /= 2;
-    const double j = fuel_comp(c);
+    const double j = fuel_comp(WithDpAxisHalved(cfg, axis));
     EXPECT_LE(std::abs(j0 - j), std::max(0.002 * j0, 0.02))
         << "axis " << axis << ": default " << j0 << ", refined " << j;
   }

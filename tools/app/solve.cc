@@ -237,10 +237,15 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
     if (!ecms.note.empty()) e["note"] = ecms.note;
     method_info["ecms"] = e;
   } else {
-    StepProgress tail_progress(progress, "exact_tail", n - ExactTailStart(in.config.adp, n), n);
+    const int tail_steps = n - ExactTailStart(in.config.adp, n);
+    StepProgress tail_progress(progress, "exact_tail", tail_steps, n);
     bool tail_shared = false;
     const std::shared_ptr<const DpValueFunction> tail = ExactTailOf(
         in, model, reach, in.mode, [&](int k, int) { tail_progress.Update(k); }, &tail_shared);
+    if (tail_shared && progress && tail_steps > 0) {
+      // Solved by an earlier run of the same window: say so instead of skipping the phase.
+      progress(ProgressEvent{"exact_tail", tail_steps, tail_steps, "shared with an earlier run"});
+    }
     if (in.exact_tails) method_info["exact_tail_shared"] = tail_shared;
     AdpModelSet set = TrainAdpWithTail(
         model, reach, in.mode, in.threads, tail, &out.adp_reports,

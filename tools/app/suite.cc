@@ -909,9 +909,8 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
                      (e.total > 0 ? " " + std::to_string(e.done) + "/" + std::to_string(e.total)
                                   : std::string()));
         };
-        SolveInputs inputs = r.inputs;
-        if (r.method == Method::kAdp) inputs.exact_tails = tails;
-        SolveOutput solved = Solve(inputs, progress ? inner : ProgressSink{});
+        if (r.method == Method::kAdp) r.inputs.exact_tails = tails;
+        SolveOutput solved = Solve(r.inputs, progress ? inner : ProgressSink{});
         solved.summary["kappa_source"] = kappas[wi].source;
         solved.summary["suite"] = {{"window", w.spec.label},
                                    {"run", r.name},
