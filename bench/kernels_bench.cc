@@ -180,6 +180,31 @@ void BM_NetMatmulOnly(benchmark::State& st) { RunNet(st, true); }
 BENCHMARK(BM_NetFloat)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NetMatmulOnly)->Unit(benchmark::kMicrosecond);
 
+// An ensemble of five 8-8 networks as configs/powerflex.toml stores it (MergeEnsemble: one
+// 40-40 network, block-diagonal), evaluated with each row's zero columns skipped (the
+// default) and with every column (the same bits): the ratio is what the skip buys.
+void RunEnsembleNet(benchmark::State& st, bool skip_zero_columns) {
+  std::vector<Mlp> members;
+  for (int m = 0; m < 5; ++m) {
+    members.emplace_back(3, std::vector<int>{8, 8});
+    members.back().InitializeNguyenWidrow(static_cast<std::uint64_t>(7 + m));
+  }
+  const FloatMlp net(internal::MergeEnsemble(members), skip_zero_columns);
+  const long n = 16384;
+  std::vector<float> in(static_cast<std::size_t>(3 * n)), out(static_cast<std::size_t>(n));
+  for (std::size_t i = 0; i < in.size(); ++i) in[i] = std::sin(0.37f * static_cast<float>(i));
+  for (auto _ : st) {
+    net.EvaluateNormalized(in.data(), n, n, out.data());
+    benchmark::DoNotOptimize(out.data());
+  }
+  st.counters["cand_per_s"] =
+      benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
+}
+void BM_NetEnsemble5(benchmark::State& st) { RunEnsembleNet(st, true); }
+void BM_NetEnsemble5Dense(benchmark::State& st) { RunEnsembleNet(st, false); }
+BENCHMARK(BM_NetEnsemble5)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_NetEnsemble5Dense)->Unit(benchmark::kMicrosecond);
+
 // The machine's dense matmul rate: Eigen float GEMM, AVX2+FMA, n = 256, one thread.
 void BM_GemmFloatAvx2(benchmark::State& st) {
   const int n = 256;

@@ -141,6 +141,10 @@ def build(raw):
         "gemm_flops": bench("BM_GemmFloatAvx2", "flops"),
         "kernel_gemm_fraction": bench("BM_NetMatmulOnly", "flops") / bench("BM_GemmFloatAvx2", "flops"),
         "network_with_tanh_flops": bench("BM_NetFloat", "flops"),
+        # A 5-network ensemble (configs/powerflex.toml), zero blocks skipped vs every column.
+        "ensemble5_zero_skip_speedup": (
+            None if "BM_NetEnsemble5" not in k or "BM_NetEnsemble5Dense" not in k
+            else bench("BM_NetEnsemble5", "cand_per_s") / bench("BM_NetEnsemble5Dense", "cand_per_s")),
         "float_vs_double_max_target_error_g": bench("BM_KernelFloat", "max_err_g"),
         "fit_ms_per_step": {
             "warm_start": bench("BM_FitWarm", "cpu_time"),

@@ -58,6 +58,8 @@ struct NetView {
   const T* b;
   const long* w_off;
   const long* b_off;
+  const int* j_lo;  // per row (indexed as b): the columns that can be non-zero, [j_lo, j_hi)
+  const int* j_hi;
 };
 
 // The default shapes (I, H1, H2, 1) with everything in registers.
@@ -100,9 +102,13 @@ PF_AI void GenericNet(const NetView<T>& net, const T* in, long stride, long n, T
       const int no = net.sizes[l + 1];
       const T* W = net.W + net.w_off[l];
       const T* b = net.b + net.b_off[l];
+      const int* lo = net.j_lo + net.b_off[l];
+      const int* hi = net.j_hi + net.b_off[l];
       for (int i = 0; i < no; ++i) {
         V acc = V{} + b[i];
-        for (int j = 0; j < ni; ++j) {
+        // The row's exactly-zero weights outside [lo, hi) add nothing (see j_lo_ in
+        // mlp_float.h): the same bits as the sum over every j.
+        for (int j = lo[i]; j < hi[i]; ++j) {
           V a;
           Load(cur + j * L, a);
           acc = acc + W[i * ni + j] * a;
@@ -174,14 +180,27 @@ void Eval(const NetView<T>& net, const T* in, long stride, long n, T* out, bool 
 }  // namespace internal
 
 template <typename T>
-SimdMlp<T>::SimdMlp(const Mlp& net) : sizes_(net.layer_sizes()), norm_(net.normalization()) {
+SimdMlp<T>::SimdMlp(const Mlp& net, bool skip_zero_columns)
+    : sizes_(net.layer_sizes()), norm_(net.normalization()) {
   for (int l = 0; l < net.num_layers(); ++l) {
     const Eigen::Map<const Eigen::MatrixXd> W = net.W(l);
     const Eigen::Map<const Eigen::VectorXd> b = net.b(l);
     w_off_.push_back(static_cast<long>(W_.size()));
     b_off_.push_back(static_cast<long>(b_.size()));
     for (Eigen::Index i = 0; i < W.rows(); ++i) {
+      const std::size_t row_start = W_.size();
       for (Eigen::Index j = 0; j < W.cols(); ++j) W_.push_back(static_cast<T>(W(i, j)));
+      int lo = 0;
+      int hi = static_cast<int>(W.cols());
+      while (skip_zero_columns && lo < hi && W_[row_start + static_cast<std::size_t>(lo)] == T(0)) {
+        ++lo;
+      }
+      while (skip_zero_columns && hi > lo &&
+             W_[row_start + static_cast<std::size_t>(hi - 1)] == T(0)) {
+        --hi;
+      }
+      j_lo_.push_back(lo);
+      j_hi_.push_back(hi);
       row_abs_w_.push_back(W.row(i).cwiseAbs().sum());
       abs_b_.push_back(std::abs(b(i)));
     }
@@ -218,21 +237,23 @@ double SimdMlp<T>::OutputErrorBound(double max_abs_input) const {
 template <typename T>
 void SimdMlp<T>::EvaluateNormalized(const T* in, long stride, long n, T* out) const {
   const internal::NetView<T> v{sizes_.data(), static_cast<int>(sizes_.size()) - 1, W_.data(),
-                               b_.data(), w_off_.data(), b_off_.data()};
+                               b_.data(),     w_off_.data(), b_off_.data(),
+                               j_lo_.data(),  j_hi_.data()};
   internal::Eval<T>(v, in, stride, n, out, /*tanh=*/true);
 }
 
 template <typename T>
 void SimdMlp<T>::MatmulOnly(const T* in, long stride, long n, T* out) const {
   const internal::NetView<T> v{sizes_.data(), static_cast<int>(sizes_.size()) - 1, W_.data(),
-                               b_.data(), w_off_.data(), b_off_.data()};
+                               b_.data(),     w_off_.data(), b_off_.data(),
+                               j_lo_.data(),  j_hi_.data()};
   internal::Eval<T>(v, in, stride, n, out, /*tanh=*/false);
 }
 
 template <typename T>
 double SimdMlp<T>::MatmulFlopsPerCandidate() const {
   double f = 0.0;
-  for (std::size_t l = 0; l + 1 < sizes_.size(); ++l) f += 2.0 * sizes_[l] * sizes_[l + 1];
+  for (std::size_t r = 0; r < j_lo_.size(); ++r) f += 2.0 * (j_hi_[r] - j_lo_[r]);
   return f;
 }
 

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <utility>
 #include <vector>
@@ -171,6 +172,56 @@ void CheckOutputErrorBound(double useful) {
 TEST(FloatMlpTest, OutputErrorBoundHolds) { CheckOutputErrorBound<float>(1e-3); }
 // The same for the double SIMD network (the second screen): sound, and about 1e8 times sharper.
 TEST(DoubleSimdMlpTest, OutputErrorBoundHolds) { CheckOutputErrorBound<double>(1e-11); }
+
+// An ensemble's stored network (MergeEnsemble: block-diagonal hidden layers) evaluated with
+// the zero columns of each row skipped gives the same bits as the sum over every column, in
+// float and double, and the skip does cut the work (the blocks are found).
+template <typename T>
+void CheckZeroColumnsSkippedBitIdentically() {
+  std::vector<Mlp> members;
+  for (int m = 0; m < 5; ++m) {
+    Mlp net(3, {8, 8});
+    net.InitializeNguyenWidrow(static_cast<std::uint64_t>(40 + m));
+    members.push_back(net);
+  }
+  const Mlp stored = internal::MergeEnsemble(members);
+  ASSERT_EQ(stored.hidden(), (std::vector<int>{40, 40}));
+  const SimdMlp<T> skipping(stored);
+  const SimdMlp<T> dense(stored, /*skip_zero_columns=*/false);
+  // Layers 3 -> 40, 40 -> 40 in five 8 x 8 blocks, 40 -> 1: 120 + 320 + 40 multiply-adds.
+  EXPECT_EQ(dense.MatmulFlopsPerCandidate(), 2.0 * (3 * 40 + 40 * 40 + 40));
+  EXPECT_EQ(skipping.MatmulFlopsPerCandidate(), 2.0 * (3 * 40 + 5 * 8 * 8 + 40));
+  const long n = 512;
+  std::vector<T> in(static_cast<std::size_t>(3 * n));
+  CounterRng rng(5, 6, 7);
+  for (T& v : in) v = static_cast<T>(rng.Uniform(-1.2, 1.2));
+  std::vector<T> a(static_cast<std::size_t>(n)), b(static_cast<std::size_t>(n));
+  skipping.EvaluateNormalized(in.data(), n, n, a.data());
+  dense.EvaluateNormalized(in.data(), n, n, b.data());
+  for (long c = 0; c < n; ++c) {
+    ASSERT_EQ(std::memcmp(&a[static_cast<std::size_t>(c)], &b[static_cast<std::size_t>(c)],
+                          sizeof(T)), 0)
+        << "candidate " << c << ": " << a[static_cast<std::size_t>(c)] << " vs "
+        << b[static_cast<std::size_t>(c)];
+  }
+  // The members' own mean, in double: the stored network is their mean.
+  MlpWorkspace ws;
+  Eigen::MatrixXd X(3, 1);
+  Eigen::VectorXd y(1);
+  double mean = 0.0;
+  for (int i = 0; i < 3; ++i) X(i, 0) = static_cast<double>(in[static_cast<std::size_t>(i * n)]);
+  for (const Mlp& m : members) {
+    m.EvaluateNormalized(X, y, &ws);
+    mean += y(0) / 5.0;
+  }
+  EXPECT_NEAR(static_cast<double>(a[0]), mean, sizeof(T) == 4 ? 1e-4 : 1e-12);
+}
+TEST(FloatMlpTest, EnsembleZeroColumnsSkippedBitIdentically) {
+  CheckZeroColumnsSkippedBitIdentically<float>();
+}
+TEST(DoubleSimdMlpTest, EnsembleZeroColumnsSkippedBitIdentically) {
+  CheckZeroColumnsSkippedBitIdentically<double>();
+}
 
 // The hoisted plant of AppendCandidates performs the same operations as Powertrain /
 // SocDeltaAndFuel, so candidates, fuel and next states are equal to the last bit.

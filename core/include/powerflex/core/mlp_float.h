@@ -39,8 +39,11 @@ class SimdMlp {
   static constexpr int kLanes = static_cast<int>(32 / sizeof(T));
 
   SimdMlp() = default;
-  /// Copies the parameters (rounded to T) and the normalisation (kept in double).
-  explicit SimdMlp(const Mlp& net);
+  /// Copies the parameters (rounded to T) and the normalisation (kept in double). With
+  /// skip_zero_columns (the default), each row's sum skips the exactly-zero weights before
+  /// its first and after its last non-zero one (the same bits; false: every column, kept for
+  /// the tests that show it).
+  explicit SimdMlp(const Mlp& net, bool skip_zero_columns = true);
 
   int inputs() const { return sizes_.empty() ? 0 : sizes_.front(); }
   const std::vector<int>& layer_sizes() const { return sizes_; }
@@ -50,8 +53,9 @@ class SimdMlp {
   /// normalised inputs, input i of candidate c at in[i * stride + c]. `out` has n values.
   void EvaluateNormalized(const T* in, long stride, long n, T* out) const;
 
-  /// Flops of one candidate's layer products (2 * sum of out * in): the "matrix-multiply
-  /// part" the benchmarks compare with the machine's GEMM rate.
+  /// Flops of one candidate's layer products (2 * the multiply-adds the rows' sums do: out *
+  /// in for a dense layer, less the skipped zero columns): the "matrix-multiply part" the
+  /// benchmarks compare with the machine's GEMM rate.
   double MatmulFlopsPerCandidate() const;
 
   /// As EvaluateNormalized but with tanh replaced by the identity: the layer products alone
@@ -76,6 +80,11 @@ class SimdMlp {
   std::vector<T> W_;  // per layer, row-major out x in
   std::vector<T> b_;
   std::vector<long> w_off_, b_off_;
+  // Per output row of each layer (indexed as b_): the columns [j_lo, j_hi) outside which the
+  // row's weights are exactly zero, so the sums skip them (an ensemble's block-diagonal
+  // layers: EnsembleHiddenLayers). Adding a zero product never changes a sum that starts at
+  // +0 + b_i (it is never -0), so the bits are those of the full sum.
+  std::vector<int> j_lo_, j_hi_;
   std::vector<double> row_abs_w_, abs_b_;  // per output row of each layer: sum |W_ij|, |b_i|
   MlpNormalization norm_;
 };
