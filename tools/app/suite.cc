@@ -911,6 +911,9 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
         };
         if (r.method == Method::kAdp) r.inputs.exact_tails = tails;
         SolveOutput solved = Solve(r.inputs, progress ? inner : ProgressSink{});
+        // The plan must not keep the window's tails (hundreds of MB per 60 s window) alive
+        // once the window is done.
+        r.inputs.exact_tails.reset();
         solved.summary["kappa_source"] = kappas[wi].source;
         solved.summary["suite"] = {{"window", w.spec.label},
                                    {"run", r.name},
