@@ -259,6 +259,9 @@ def table(r):
         ("kernel matmul / GEMM rate",
          f"{r['kernel_gemm_fraction']:.2f} ({r['kernel_matmul_flops'] / 1e9:.1f} / "
          f"{r['gemm_flops'] / 1e9:.1f} GFLOP/s)", ">= 0.5"),
+        ("5-network ensemble, zero blocks skipped vs every column",
+         "n/a" if r["ensemble5_zero_skip_speedup"] is None
+         else f"{r['ensemble5_zero_skip_speedup']:.2f}x (same bits)", ""),
         ("float vs double max target error", f"{r['float_vs_double_max_target_error_g']:.2e} g", ""),
         ("fit ms/step warm / cold (iterations)",
          f"{f['warm_start']:.0f} / {f['cold_start']:.0f} ({f['warm_iterations']:.0f} / "
