@@ -122,6 +122,30 @@ class PlotTest(unittest.TestCase):
             png_size(os.path.join(out, name + ".png"))
             svg_text(os.path.join(out, name + ".svg"))
 
+    def test_suite_whose_mean_rounds_below_its_min_plots(self):
+        # Five equal seeds: their mean can round one ulp below min_g (measured: NGSIM lane 1
+        # leader, 6.8442877174524295 against 6.84428771745243), which made matplotlib refuse
+        # the negative whisker and the whole plot fail.
+        suite = os.path.join(self.dir, "suite")
+        os.makedirs(suite)
+        lo, mean = 6.84428771745243, 6.8442877174524295
+        self.assertLess(mean, lo)
+        agg = lambda method, mode, m, a, b: {
+            "method": method, "mode": mode, "runs": 5, "mean_g": m, "min_g": a, "max_g": b,
+            "spread_g": b - a, "spread_percent": 100.0 * (b - a) / m}
+        with open(os.path.join(suite, "results.json"), "w") as f:
+            json.dump({"suite": {"quick": False}, "partial": False, "windows": [{
+                "label": "NGSIM I-80 lane 1, leader", "steps": 23, "aggregates": [
+                    agg("adp", "flexible", mean, lo, lo), agg("adp", "fixed", 8.28, 8.28, 8.28),
+                    agg("dp", "flexible", 6.844, 6.844, 6.844),
+                    agg("dp", "fixed", 8.283, 8.283, 8.283)]}]}, f)
+        p = plot("--suite", suite)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        for name in ("suite_fuel", "suite_spread"):
+            w, h = png_size(os.path.join(suite, "plots", name + ".png"))
+            self.assertGreater(w, 300, name)
+            self.assertGreater(h, 200, name)
+
     def test_bad_input_names_file_and_line(self):
         run = os.path.join(self.dir, "bad")
         write_run(run, "fixed", "dp", reach=False, fits=False)

@@ -218,17 +218,18 @@ def suite_main(suite_dir, out, quiet):
             mean = number(a["mean_g"])
             mn = number(a.get("min_g")) if number(a.get("min_g")) is not None else mean
             mx = number(a.get("max_g")) if number(a.get("max_g")) is not None else mean
+            # The mean of equal seeds can round a hair outside [min, max]: whiskers >= 0.
             ys.append(y)
             xs.append(mean)
-            lo.append(mean - mn)
-            hi.append(mx - mean)
+            lo.append(max(0.0, mean - mn))
+            hi.append(max(0.0, mx - mean))
             ref = aggs.get(("dp", "fixed"), {}).get("mean_g")
             if number(ref) and number(ref) > 0:
                 ref = number(ref)
                 rys.append(y)
                 rel.append(100.0 * (mean - ref) / ref)
-                rlo.append(100.0 * (mean - mn) / ref)
-                rhi.append(100.0 * (mx - mean) / ref)
+                rlo.append(100.0 * max(0.0, mean - mn) / ref)
+                rhi.append(100.0 * max(0.0, mx - mean) / ref)
         label = "%s, %s" % (key[0].upper(), key[1]) + (" (mean, min-max over seeds)"
                                                        if key[0] == "adp" else "")
         if xs:
