@@ -145,6 +145,8 @@ class PlotTest(unittest.TestCase):
             w, h = png_size(os.path.join(suite, "plots", name + ".png"))
             self.assertGreater(w, 300, name)
             self.assertGreater(h, 200, name)
+        # The spread is drawn against the gate's tolerance, which the legend names.
+        self.assertIn("gate tolerance", svg_text(os.path.join(suite, "plots", "suite_spread.svg")))
 
     def test_bad_input_names_file_and_line(self):
         run = os.path.join(self.dir, "bad")

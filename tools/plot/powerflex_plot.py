@@ -258,34 +258,36 @@ def suite_main(suite_dir, out, quiet):
     fig.legend(handles, names, loc="lower center", ncol=min(len(names), 5), frameon=False)
     save(fig, "suite_fuel", bottom=legend_in / height)
 
+    # The spread against the gate's own tolerance, max(1 % of the mean, 0.05 g): 1 is the limit
+    # on every window alike (in % of the mean, windows whose Fuel_comp is near 0 or negative
+    # dwarf or hide the rest).
     fig, ax = plt.subplots(figsize=(8.0, height))
     drawn = False
     for j, mode in enumerate(("fixed", "flexible")):
         color = SUITE_STYLE[("adp", mode)][0]
-        ys, spread, tol_y, tol = [], [], [], []
+        ys, ratio = [], []
         for i, (_, aggs) in enumerate(windows):
             a = aggs.get(("adp", mode))
-            if a is None or number(a.get("spread_percent")) is None or a.get("runs", 0) < 2:
+            if a is None or a.get("runs", 0) < 2:
                 continue
-            y = i - 0.2 + 0.4 * j
-            ys.append(y)
-            spread.append(number(a["spread_percent"]))
-            mean = number(a.get("mean_g"))
-            if mean and mean > 0:
-                tol_y.append(y)
-                tol.append(max(1.0, 100.0 * 0.05 / mean))
+            spread, mean = number(a.get("spread_g")), number(a.get("mean_g"))
+            if spread is None or mean is None:
+                continue
+            ys.append(i - 0.2 + 0.4 * j)
+            ratio.append(spread / max(0.01 * mean, 0.05))
         if ys:
             drawn = True
-            ax.barh(ys, spread, height=0.38, color=color, label="ADP, %s demand" % mode)
-            ax.plot(tol, tol_y, "k|", ms=9, mew=1.5,
-                    label="gate tolerance" if j == 0 else None)
-    if not drawn:
+            ax.barh(ys, ratio, height=0.38, color=color, label="ADP, %s demand" % mode)
+    if drawn:
+        ax.axvline(1.0, color="k", lw=1.2, ls="--", label="gate tolerance")
+        ax.set_xlim(0.0, max(1.1, ax.get_xlim()[1]))
+    else:
         ax.text(0.5, 0.5, "fewer than 2 seeds: no spread", ha="center", va="center",
                 transform=ax.transAxes)
     ax.set_yticks(range(n))
     ax.set_yticklabels(labels)
     ax.invert_yaxis()
-    ax.set_xlabel("seed spread, max - min over seeds (% of the mean Fuel_comp)")
+    ax.set_xlabel("seed spread (max - min) / gate tolerance (max of 1 % of mean, 0.05 g)")
     seeds = suite.get("seeds")
     ax.set_title(title + ": ADP seed spread" +
                  (" (seeds %s)" % ", ".join(str(x) for x in seeds) if isinstance(seeds, list)
