@@ -224,7 +224,9 @@ def suite_main(suite_dir, out, quiet):
             lo.append(max(0.0, mean - mn))
             hi.append(max(0.0, mx - mean))
             ref = aggs.get(("dp", "fixed"), {}).get("mean_g")
-            if number(ref) and number(ref) > 0:
+            # Relative figures only where the suite's table has them (n/a below 0.5 g: near
+            # 0 g a relative error is a division by almost nothing, -740 % on NGSIM lane 3).
+            if number(ref) is not None and number(ref) >= 0.5:
                 ref = number(ref)
                 rys.append(y)
                 rel.append(100.0 * (mean - ref) / ref)
