@@ -155,9 +155,8 @@ BENCHMARK(BM_KernelFloat)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KernelDouble)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KernelFloat2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// The network part alone on 16384 candidates: full (with tanh) and the layer products only.
-void RunNet(benchmark::State& st, bool matmul_only) {
-  const FloatMlp net(F().set.net(kStep + 1));
+// A network alone on 16384 candidates: full (with tanh) or the layer products only.
+void RunNetOn(benchmark::State& st, const FloatMlp& net, bool matmul_only) {
   const long n = 16384;
   std::vector<float> in(static_cast<std::size_t>(3 * n)), out(static_cast<std::size_t>(n));
   for (std::size_t i = 0; i < in.size(); ++i) in[i] = std::sin(0.37f * static_cast<float>(i));
@@ -175,6 +174,10 @@ void RunNet(benchmark::State& st, bool matmul_only) {
                                             benchmark::Counter::kIsIterationInvariantRate);
   st.SetLabel(FloatMlp::Isa());
 }
+// The fixture's phi_{k+1}.
+void RunNet(benchmark::State& st, bool matmul_only) {
+  RunNetOn(st, FloatMlp(F().set.net(kStep + 1)), matmul_only);
+}
 void BM_NetFloat(benchmark::State& st) { RunNet(st, false); }
 void BM_NetMatmulOnly(benchmark::State& st) { RunNet(st, true); }
 BENCHMARK(BM_NetFloat)->Unit(benchmark::kMicrosecond);
@@ -189,16 +192,7 @@ void RunEnsembleNet(benchmark::State& st, bool skip_zero_columns) {
     members.emplace_back(3, std::vector<int>{8, 8});
     members.back().InitializeNguyenWidrow(static_cast<std::uint64_t>(7 + m));
   }
-  const FloatMlp net(internal::MergeEnsemble(members), skip_zero_columns);
-  const long n = 16384;
-  std::vector<float> in(static_cast<std::size_t>(3 * n)), out(static_cast<std::size_t>(n));
-  for (std::size_t i = 0; i < in.size(); ++i) in[i] = std::sin(0.37f * static_cast<float>(i));
-  for (auto _ : st) {
-    net.EvaluateNormalized(in.data(), n, n, out.data());
-    benchmark::DoNotOptimize(out.data());
-  }
-  st.counters["cand_per_s"] =
-      benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
+  RunNetOn(st, FloatMlp(internal::MergeEnsemble(members), skip_zero_columns), false);
 }
 void BM_NetEnsemble5(benchmark::State& st) { RunEnsembleNet(st, true); }
 void BM_NetEnsemble5Dense(benchmark::State& st) { RunEnsembleNet(st, false); }

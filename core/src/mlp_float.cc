@@ -190,14 +190,12 @@ SimdMlp<T>::SimdMlp(const Mlp& net, bool skip_zero_columns)
     for (Eigen::Index i = 0; i < W.rows(); ++i) {
       const std::size_t row_start = W_.size();
       for (Eigen::Index j = 0; j < W.cols(); ++j) W_.push_back(static_cast<T>(W(i, j)));
+      const T* row = W_.data() + row_start;
       int lo = 0;
       int hi = static_cast<int>(W.cols());
-      while (skip_zero_columns && lo < hi && W_[row_start + static_cast<std::size_t>(lo)] == T(0)) {
-        ++lo;
-      }
-      while (skip_zero_columns && hi > lo &&
-             W_[row_start + static_cast<std::size_t>(hi - 1)] == T(0)) {
-        --hi;
+      if (skip_zero_columns) {
+        while (lo < hi && row[lo] == T(0)) ++lo;
+        while (hi > lo && row[hi - 1] == T(0)) --hi;
       }
       j_lo_.push_back(lo);
       j_hi_.push_back(hi);

@@ -58,6 +58,17 @@ TEST(SuiteAggregateTest, MeanMinMaxSpread) {
   EXPECT_LE(st.mean_g, st.max_g);
 }
 
+// Measured in the suite (NGSIM lane 1 leader, five equal seeds): the plain mean rounds one ulp
+// below the values; the aggregate keeps min <= mean <= max and so equals them.
+TEST(SuiteAggregateTest, MeanOfEqualRunsIsTheirValue) {
+  const ProblemBounds b;
+  const double v = 6.84428771745243;
+  ASSERT_LT((v + v + v + v + v) / 5.0, v);  // the rounding this guards against
+  const FuelStats st = AggregateFuel({Summary(v), Summary(v), Summary(v), Summary(v), Summary(v)}, b);
+  EXPECT_EQ(st.mean_g, v);
+  EXPECT_EQ(st.spread_g, 0.0);
+}
+
 TEST(SuiteAggregateTest, RunsOutsideTheTerminalSetAreCountedButNotAveraged) {
   const ProblemBounds b;
   // 0 g from an infeasible run and 1 g from one that ended at SoC 0.50 must not enter the mean.

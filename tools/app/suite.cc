@@ -284,9 +284,11 @@ FuelStats AggregateFuel(const std::vector<nlohmann::json>& summaries, const Prob
   if (values.empty()) return st;
   double sum = 0.0;
   for (double v : values) sum += v;
-  st.mean_g = sum / static_cast<double>(values.size());
   st.min_g = *std::min_element(values.begin(), values.end());
   st.max_g = *std::max_element(values.begin(), values.end());
+  // The rounded mean of equal values can fall one ulp outside them (five seeds of
+  // 6.84428771745243 g average to 6.8442877174524295 g): keep it in [min, max].
+  st.mean_g = std::clamp(sum / static_cast<double>(values.size()), st.min_g, st.max_g);
   st.spread_g = st.max_g - st.min_g;
   st.spread_percent = st.mean_g != 0.0 ? 100.0 * st.spread_g / st.mean_g : kNaN;
   return st;
@@ -909,11 +911,11 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
                      (e.total > 0 ? " " + std::to_string(e.done) + "/" + std::to_string(e.total)
                                   : std::string()));
         };
-        if (r.method == Method::kAdp) r.inputs.exact_tails = tails;
-        SolveOutput solved = Solve(r.inputs, progress ? inner : ProgressSink{});
-        // The plan must not keep the window's tails (hundreds of MB per 60 s window) alive
-        // once the window is done.
-        r.inputs.exact_tails.reset();
+        // A copy, so the plan does not keep the window's tails (hundreds of MB per 60 s
+        // window) alive after the window.
+        SolveInputs inputs = r.inputs;
+        if (r.method == Method::kAdp) inputs.exact_tails = tails;
+        SolveOutput solved = Solve(inputs, progress ? inner : ProgressSink{});
         solved.summary["kappa_source"] = kappas[wi].source;
         solved.summary["suite"] = {{"window", w.spec.label},
                                    {"run", r.name},

@@ -276,7 +276,7 @@ def suite_main(suite_dir, out, quiet):
             if spread is None or mean is None:
                 continue
             ys.append(i - 0.2 + 0.4 * j)
-            ratio.append(spread / max(0.01 * mean, 0.05))
+            ratio.append(spread / max(0.01 * abs(mean), 0.05))  # as the gate (EvaluateGate)
         if ys:
             drawn = True
             ax.barh(ys, ratio, height=0.38, color=color, label="ADP, %s demand" % mode)
