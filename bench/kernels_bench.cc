@@ -262,8 +262,9 @@ BENCHMARK(BM_FitWarmRecommended2Threads)->Unit(benchmark::kMillisecond)->UseReal
 // J^T J of the fit's shape (n = 900, P = 113): one Eigen dot product per entry (the previous
 // trainer), Eigen's symmetric rank update (its blocking, hence its rounding, depends on the
 // detected cache sizes), and the trainer's kernel (core/include/powerflex/core/gram.h: the
-// same bits as the dot products, 3 x 4 entries per pass; 1 and 2 threads).
-enum class GramWay { kDots, kSyrk, kKernel, kKernel2Threads };
+// same bits as the dot products, 3 x 4 entries per pass; 1 and 2 threads), the kernel
+// held to its AVX2 path (the same bits as its AVX-512 path, where the CPU has one).
+enum class GramWay { kDots, kSyrk, kKernel, kKernel2Threads, kKernelAvx2 };
 void RunGram(benchmark::State& st, GramWay way) {
   const Eigen::MatrixXd J = Eigen::MatrixXd::Random(900, 113);
   Eigen::MatrixXd gram(113, 113);
@@ -285,6 +286,9 @@ void RunGram(benchmark::State& st, GramWay way) {
       case GramWay::kKernel2Threads:
         powerflex::internal::LowerGram(J, &gram, 2);
         break;
+      case GramWay::kKernelAvx2:
+        powerflex::internal::LowerGram(J, &gram, 1, powerflex::internal::VectorIsa::kAvx2);
+        break;
     }
     benchmark::DoNotOptimize(gram.data());
   }
@@ -294,11 +298,20 @@ void RunGram(benchmark::State& st, GramWay way) {
 }
 void BM_GramDots(benchmark::State& st) { RunGram(st, GramWay::kDots); }
 void BM_GramSyrk(benchmark::State& st) { RunGram(st, GramWay::kSyrk); }
-void BM_GramKernel(benchmark::State& st) { RunGram(st, GramWay::kKernel); }
+void BM_GramKernel(benchmark::State& st) {
+  RunGram(st, GramWay::kKernel);
+  st.SetLabel(powerflex::internal::ToString(powerflex::internal::BestVectorIsa()));
+}
 void BM_GramKernel2Threads(benchmark::State& st) { RunGram(st, GramWay::kKernel2Threads); }
+void BM_GramKernelAvx2(benchmark::State& st) {
+  RunGram(st, GramWay::kKernelAvx2);
+  st.SetLabel(powerflex::internal::ToString(
+      powerflex::internal::BestVectorIsa(powerflex::internal::VectorIsa::kAvx2)));
+}
 BENCHMARK(BM_GramDots)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_GramSyrk)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_GramKernel)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_GramKernelAvx2)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_GramKernel2Threads)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 // Reachable sets, flexible demand, UDDS 190-210 s, one thread: time per step.

@@ -1,6 +1,6 @@
 #pragma once
 // What the CPU offers, asked once per process (private to core/src): the kernels with a
-// run-time chosen AVX2 path (gram.cc, fit_kernel.cc, mlp_float.cc) read it here.
+// run-time chosen vector path (gram.cc, fit_kernel.cc, mlp_float.cc) read it here.
 
 namespace powerflex {
 namespace internal {
@@ -20,9 +20,17 @@ inline bool CpuHasAvx2Fma() {
   }();
   return has;
 }
+inline bool CpuHasAvx512f() {
+  static const bool has = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0 && __builtin_cpu_supports("avx512f") != 0;
+  }();
+  return has;
+}
 #else
 inline bool CpuHasAvx2() { return false; }
 inline bool CpuHasAvx2Fma() { return false; }
+inline bool CpuHasAvx512f() { return false; }
 #endif
 
 }  // namespace internal

@@ -5,6 +5,7 @@
 
 #include "powerflex/core/check.h"
 #include "cpu_features.h"
+#include "powerflex/core/parallel_for.h"
 #include "simd_tanh.h"
 
 // The fixed rounding order of fit_kernel.h needs every product and sum rounded on its own.
@@ -198,31 +199,51 @@ PF_AI double InverseColumnSquaredNorm(const double* L, Eigen::Index P, Eigen::In
   return sum;
 }
 
-double TraceBaseline(const double* L, Eigen::Index P, double* x) {
-  double trace = 0.0;
-  for (Eigen::Index j = 0; j < P; ++j) trace += InverseColumnSquaredNorm(L, P, j, x);
-  return trace;
+// Column j's squared norm, on the path `isa` (the loops are element-wise, so every path gives
+// the same bits).
+double TraceColumnBaseline(const double* L, Eigen::Index P, Eigen::Index j, double* x) {
+  return InverseColumnSquaredNorm(L, P, j, x);
 }
 
 #if defined(__x86_64__) || defined(__i386__)
-__attribute__((target("avx2"))) double TraceAvx2(const double* L, Eigen::Index P, double* x) {
-  double trace = 0.0;
-  for (Eigen::Index j = 0; j < P; ++j) trace += InverseColumnSquaredNorm(L, P, j, x);
-  return trace;
+__attribute__((target("avx2"))) double TraceColumnAvx2(const double* L, Eigen::Index P,
+                                                       Eigen::Index j, double* x) {
+  return InverseColumnSquaredNorm(L, P, j, x);
+}
+__attribute__((target("avx2,avx512f"))) double TraceColumnAvx512(const double* L, Eigen::Index P,
+                                                                 Eigen::Index j, double* x) {
+  return InverseColumnSquaredNorm(L, P, j, x);
 }
 #endif
 
 }  // namespace
 
-double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, bool allow_avx2) {
+double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, int threads, VectorIsa max_isa) {
   PF_CHECK(L.rows() == L.cols());
   const Eigen::Index P = L.rows();
-  std::vector<double> x(static_cast<std::size_t>(P));
+  const VectorIsa isa = BestVectorIsa(max_isa);
+  const int workers = ThreadCount(threads);
+  std::vector<double> x(static_cast<std::size_t>(P) * static_cast<std::size_t>(workers));
+  std::vector<double> column(static_cast<std::size_t>(P));
+  // Column j costs (P - j)^2 / 2: the longest first, taken dynamically.
+  ParallelForWithThread(0, P, threads, [&](int t, std::int64_t k) {
+    const Eigen::Index j = static_cast<Eigen::Index>(k);
+    double* xt = x.data() + static_cast<std::size_t>(t) * static_cast<std::size_t>(P);
 #if defined(__x86_64__) || defined(__i386__)
-  if (allow_avx2 && CpuHasAvx2()) return TraceAvx2(L.data(), P, x.data());
+    if (isa == VectorIsa::kAvx512) {
+      column[static_cast<std::size_t>(j)] = TraceColumnAvx512(L.data(), P, j, xt);
+      return;
+    }
+    if (isa == VectorIsa::kAvx2) {
+      column[static_cast<std::size_t>(j)] = TraceColumnAvx2(L.data(), P, j, xt);
+      return;
+    }
 #endif
-  (void)allow_avx2;
-  return TraceBaseline(L.data(), P, x.data());
+    column[static_cast<std::size_t>(j)] = TraceColumnBaseline(L.data(), P, j, xt);
+  });
+  double trace = 0.0;
+  for (const double c : column) trace += c;  // in column order, whatever the threads
+  return trace;
 }
 
 FitKernel::FitKernel(const Mlp& net, const Eigen::Ref<const Eigen::MatrixXd>& X,

@@ -6,6 +6,7 @@
 #include "powerflex/core/check.h"
 #include "cpu_features.h"
 #include "powerflex/core/parallel_for.h"
+#include "powerflex/core/vector_isa.h"
 
 // The summation order of gram.h needs every product and sum rounded on its own.
 #ifdef __FAST_MATH__
@@ -118,6 +119,122 @@ __attribute__((target("avx2"))) void BlockAvx2(const double* J, Eigen::Index n, 
                                                Eigen::Index j0, double* gram) {
   BlockAny(J, n, P, j0, gram);
 }
+
+// The AVX-512 path: the same lane sums, two entries per 8-double vector. Lanes 0-3 hold the
+// four lane sums of entry (i, j), lanes 4-7 those of entry (i, j + 1): column i's 4 samples
+// are duplicated into both halves, columns j and j + 1 fill one half each. Every lane still
+// adds its own products in sample order, so each entry gets exactly the bits of Tile.
+typedef double V8 __attribute__((vector_size(64)));
+
+// (Out parameters, as Load: a returned 512-bit vector would change the baseline ABI.)
+PF_AI void Dup(V8* out, const double* p) {
+  V4 v;
+  Load(&v, p);
+  *out = __builtin_shufflevector(v, v, 0, 1, 2, 3, 0, 1, 2, 3);
+}
+
+PF_AI void Pair(V8* out, const double* p, const double* q) {
+  V4 v, w;
+  Load(&v, p);
+  Load(&w, q);
+  *out = __builtin_shufflevector(v, w, 0, 1, 2, 3, 4, 5, 6, 7);
+}
+
+// Entries (i0 + ti, j0 + tj), ti < TI, tj < TJ, as Tile; an odd TJ pairs its last column with
+// itself (the copy is not written).
+template <int TI, int TJ>
+PF_AI void TilePairs(const double* J, Eigen::Index n, Eigen::Index i0, Eigen::Index j0,
+                     double* gram, Eigen::Index P) {
+  constexpr int TP = (TJ + 1) / 2;
+  const double* a[TI];
+  const double* b[2 * TP];
+  _Pragma("GCC unroll 8")
+  for (int ti = 0; ti < TI; ++ti) a[ti] = J + (i0 + ti) * n;
+  _Pragma("GCC unroll 4")
+  for (int t = 0; t < 2 * TP; ++t) b[t] = J + (j0 + std::min(t, TJ - 1)) * n;
+  V8 acc[TI][TP];
+  {
+    V8 av[TI];
+    _Pragma("GCC unroll 8")
+    for (int ti = 0; ti < TI; ++ti) Dup(&av[ti], a[ti]);
+    _Pragma("GCC unroll 2")
+    for (int tp = 0; tp < TP; ++tp) {
+      V8 bv;
+      Pair(&bv, b[2 * tp], b[2 * tp + 1]);
+      _Pragma("GCC unroll 8")
+      for (int ti = 0; ti < TI; ++ti) acc[ti][tp] = av[ti] * bv;
+    }
+  }
+  const Eigen::Index m4 = n / 4 * 4;
+  for (Eigen::Index s = 4; s < m4; s += 4) {
+    V8 av[TI];
+    _Pragma("GCC unroll 8")
+    for (int ti = 0; ti < TI; ++ti) Dup(&av[ti], a[ti] + s);
+    _Pragma("GCC unroll 2")
+    for (int tp = 0; tp < TP; ++tp) {
+      V8 bv;
+      Pair(&bv, b[2 * tp] + s, b[2 * tp + 1] + s);
+      _Pragma("GCC unroll 8")
+      for (int ti = 0; ti < TI; ++ti) acc[ti][tp] += av[ti] * bv;
+    }
+  }
+  const Eigen::Index rest = n - m4;
+  _Pragma("GCC unroll 4")
+  for (int tj = 0; tj < TJ; ++tj) {
+    _Pragma("GCC unroll 8")
+    for (int ti = 0; ti < TI; ++ti) {
+      if (i0 + ti < j0 + tj) continue;
+      const V8 L = acc[ti][tj / 2];
+      const int h = 4 * (tj % 2);
+      double c0 = L[h + 0] + L[h + 2];
+      double c1 = L[h + 1] + L[h + 3];
+      if (rest >= 2) {
+        c0 += a[ti][m4] * b[tj][m4];
+        c1 += a[ti][m4 + 1] * b[tj][m4 + 1];
+      }
+      double r = c0 + c1;
+      if (rest % 2 == 1) r += a[ti][n - 1] * b[tj][n - 1];
+      gram[(i0 + ti) + (j0 + tj) * P] = r;
+    }
+  }
+}
+
+// Block with the pair tiles, 6 rows at a time (12 accumulators of the 32 registers).
+template <int TJ>
+PF_AI void BlockPairs(const double* J, Eigen::Index n, Eigen::Index P, Eigen::Index j0,
+                      double* gram) {
+  Eigen::Index i0 = j0;
+  for (; i0 + 6 <= P; i0 += 6) TilePairs<6, TJ>(J, n, i0, j0, gram, P);
+  switch (P - i0) {
+    case 5:
+      return TilePairs<5, TJ>(J, n, i0, j0, gram, P);
+    case 4:
+      return TilePairs<4, TJ>(J, n, i0, j0, gram, P);
+    case 3:
+      return TilePairs<3, TJ>(J, n, i0, j0, gram, P);
+    case 2:
+      return TilePairs<2, TJ>(J, n, i0, j0, gram, P);
+    case 1:
+      return TilePairs<1, TJ>(J, n, i0, j0, gram, P);
+    default:
+      return;
+  }
+}
+
+__attribute__((target("avx2,avx512f"))) void BlockAvx512(const double* J, Eigen::Index n,
+                                                        Eigen::Index P, Eigen::Index j0,
+                                                        double* gram) {
+  switch (std::min<Eigen::Index>(4, P - j0)) {
+    case 4:
+      return BlockPairs<4>(J, n, P, j0, gram);
+    case 3:
+      return BlockPairs<3>(J, n, P, j0, gram);
+    case 2:
+      return BlockPairs<2>(J, n, P, j0, gram);
+    default:
+      return BlockPairs<1>(J, n, P, j0, gram);
+  }
+}
 #endif
 
 }  // namespace
@@ -147,7 +264,7 @@ double GramEntryReference(const double* a, const double* b, Eigen::Index n) {
   return result;
 }
 
-void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram, int threads, bool allow_avx2) {
+void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram, int threads, VectorIsa max_isa) {
   const Eigen::Index n = J.rows();
   const Eigen::Index P = J.cols();
   gram->setZero(P, P);
@@ -163,13 +280,14 @@ void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram, int threads, boo
     return;
   }
   const std::int64_t blocks = (P + 3) / 4;
-  const bool avx2 = allow_avx2 && CpuHasAvx2();
+  const VectorIsa isa = BestVectorIsa(max_isa);
   ParallelFor(0, blocks, threads, [&](std::int64_t blk) {
     const Eigen::Index j0 = static_cast<Eigen::Index>(blk) * 4;
 #if defined(__x86_64__) || defined(__i386__)
-    if (avx2) return BlockAvx2(data, n, P, j0, out);
+    if (isa == VectorIsa::kAvx512) return BlockAvx512(data, n, P, j0, out);
+    if (isa == VectorIsa::kAvx2) return BlockAvx2(data, n, P, j0, out);
 #endif
-    (void)avx2;
+    (void)isa;
     BlockBaseline(data, n, P, j0, out);
   });
 }

@@ -43,7 +43,7 @@ bool Fail(std::string* error, const std::string& field, const std::string& value
 // triangular solve of the identity (LmTrainerOptions::fit_kernel).
 bool EffectiveParams(const Eigen::MatrixXd& gram, double alpha, double beta,
                      Eigen::LLT<Eigen::MatrixXd, Eigen::Lower>* llt, Eigen::MatrixXd* scratch,
-                     bool fit_kernel, double* gamma) {
+                     bool fit_kernel, int threads, double* gamma) {
   const Eigen::Index P = gram.rows();
   *scratch = 2.0 * beta * gram;
   scratch->diagonal().array() += 2.0 * alpha;
@@ -52,7 +52,7 @@ bool EffectiveParams(const Eigen::MatrixXd& gram, double alpha, double beta,
   // tr(H^-1) = tr(L^-T L^-1) = ||L^-1||_F^2.
   double trace = 0.0;
   if (fit_kernel) {
-    trace = TraceOfInverseFromCholesky(llt->matrixLLT());
+    trace = TraceOfInverseFromCholesky(llt->matrixLLT(), threads);
   } else {
     scratch->setIdentity();
     llt->matrixL().solveInPlace(*scratch);
@@ -329,7 +329,8 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
     e_d = linearize(/*forwarded=*/true);
     if (options.bayesian) {
       double new_gamma = gamma;
-      if (internal::EffectiveParams(gram, alpha, beta, &llt, &A, use_kernel, &new_gamma)) {
+      if (internal::EffectiveParams(gram, alpha, beta, &llt, &A, use_kernel, threads,
+                                    &new_gamma)) {
         gamma = new_gamma;
         internal::AlphaBetaFromGamma(gamma, e_d, e_w, n, P, &alpha, &beta);
       }
@@ -368,7 +369,7 @@ FitSummary TrainLm(const Eigen::Ref<const Eigen::MatrixXd>& X_train,
 
   if (!options.bayesian) {
     double plain_gamma = std::numeric_limits<double>::quiet_NaN();
-    internal::EffectiveParams(gram, alpha, beta, &llt, &A, use_kernel, &plain_gamma);
+    internal::EffectiveParams(gram, alpha, beta, &llt, &A, use_kernel, threads, &plain_gamma);
     gamma = plain_gamma;
   }
   summary.effective_params = gamma;

@@ -187,8 +187,8 @@ namespace powerflex {
 namespace {
 
 // tr(H^-1) from H's Cholesky factor: by hand, against Eigen's inverse, and the same bits on
-// either vector unit.
-TEST(TraceOfInverseTest, ByHandAgainstTheInverseAndOnEitherVectorUnit) {
+// every vector path, with any number of threads.
+TEST(TraceOfInverseTest, ByHandAgainstTheInverseOnEveryVectorPathAndAnyThreads) {
   Eigen::MatrixXd L(2, 2);
   L << 2.0, 99.0,  // the strict upper triangle is not read
       1.0, 4.0;
@@ -204,7 +204,14 @@ TEST(TraceOfInverseTest, ByHandAgainstTheInverseAndOnEitherVectorUnit) {
     const double t = internal::TraceOfInverseFromCholesky(llt.matrixLLT());
     const double ref = H.inverse().trace();
     EXPECT_NEAR(t, ref, 1e-10 * ref) << "P " << P;
-    EXPECT_EQ(internal::TraceOfInverseFromCholesky(llt.matrixLLT(), false), t) << "P " << P;
+    using internal::VectorIsa;
+    EXPECT_EQ(internal::TraceOfInverseFromCholesky(llt.matrixLLT(), 1, VectorIsa::kBaseline), t)
+        << "P " << P;
+    EXPECT_EQ(internal::TraceOfInverseFromCholesky(llt.matrixLLT(), 1, VectorIsa::kAvx2), t)
+        << "P " << P;
+    EXPECT_EQ(internal::TraceOfInverseFromCholesky(llt.matrixLLT(), 2), t) << "P " << P;
+    EXPECT_EQ(internal::TraceOfInverseFromCholesky(llt.matrixLLT(), 3, VectorIsa::kAvx2), t)
+        << "P " << P;
   }
   Eigen::MatrixXd singular = Eigen::MatrixXd::Identity(3, 3);
   singular(1, 1) = 0.0;

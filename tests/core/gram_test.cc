@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <iostream>
 #include <limits>
 #include <random>
 
@@ -51,17 +52,20 @@ TEST(GramTest, ReferenceOrderByHand) {
   EXPECT_EQ(GramEntryReference(a + 4, b, 3), 1.0 + 1.0 - big);
 }
 
-TEST(GramTest, EveryEntryInTheReferenceOrderOnBothPathsAndAnyThreads) {
+TEST(GramTest, EveryEntryInTheReferenceOrderOnEveryPathAndAnyThreads) {
+  // Which paths ran: the test is only as strong as the machine (this one has AVX-512F).
+  std::cout << "best vector path: " << ToString(BestVectorIsa()) << "\n";
   int differs_from_sequential = 0;
   int entries = 0;
   for (Eigen::Index n : {1, 2, 3, 4, 5, 6, 7, 8, 9, 13, 64, 899, 900, 901, 902}) {
-    for (Eigen::Index P : {1, 2, 3, 4, 5, 7, 8, 11, 13, 113}) {
+    for (Eigen::Index P : {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 113}) {
       if (n > 100 && P < 11) continue;  // keep the test short
       const Eigen::MatrixXd J = MakeJ(n, P, static_cast<unsigned>(1000 * n + P));
-      Eigen::MatrixXd g1, g2, gb;
-      LowerGram(J, &g1, 1);
+      Eigen::MatrixXd g1, g2, gb, g256;
+      LowerGram(J, &g1, 1);  // the best path: AVX-512 where the CPU has it
       LowerGram(J, &g2, 2);
-      LowerGram(J, &gb, 1, /*allow_avx2=*/false);
+      LowerGram(J, &gb, 1, VectorIsa::kBaseline);
+      LowerGram(J, &g256, 1, VectorIsa::kAvx2);
       ASSERT_EQ(g1.rows(), P);
       ASSERT_EQ(g1.cols(), P);
       for (Eigen::Index j = 0; j < P; ++j) {
@@ -76,6 +80,7 @@ TEST(GramTest, EveryEntryInTheReferenceOrderOnBothPathsAndAnyThreads) {
           EXPECT_EQ(Bits(g1(i, j)), Bits(want));
           EXPECT_EQ(Bits(g2(i, j)), Bits(want));
           EXPECT_EQ(Bits(gb(i, j)), Bits(want));
+          EXPECT_EQ(Bits(g256(i, j)), Bits(want));
           double seq = 0.0;
           for (Eigen::Index s = 0; s < n; ++s) seq += J(s, i) * J(s, j);
           ++entries;

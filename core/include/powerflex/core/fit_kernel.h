@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "powerflex/core/mlp.h"
+#include "powerflex/core/vector_isa.h"
 
 namespace powerflex {
 namespace internal {
@@ -70,8 +71,11 @@ class FitKernel {
 /// read): ||L^-1||_F^2, with L^-1 by forward substitution column by column, skipping the
 /// zeros above the diagonal (P^3 / 6 multiply-adds, against P^3 / 2 for a triangular solve of
 /// the identity). Element-wise loops in a fixed order, no fused multiply-add: the same bits on
-/// SSE2 and AVX2 (tested). Not finite if L has a zero or non-finite diagonal entry.
-double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, bool allow_avx2 = true);
+/// every vector path (max_isa caps it; tested). The columns are shared out over `threads`
+/// (1: serial; <= 0: OpenMP's default) and their norms summed in column order, so the result
+/// does not depend on the threads. Not finite if L has a zero or non-finite diagonal entry.
+double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, int threads = 1,
+                                  VectorIsa max_isa = VectorIsa::kAvx512);
 
 }  // namespace internal
 }  // namespace powerflex

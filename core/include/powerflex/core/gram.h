@@ -14,9 +14,13 @@
 // results stay the same bits (test GramTest.SameBitsAsEigenSse2Dot).
 //
 // Computed 3 x 4 entries at a time with 4-double vector lanes: AVX2 when the CPU has it
-// (chosen at run time), otherwise the same operations on SSE2 pairs.
+// (chosen at run time), otherwise the same operations on SSE2 pairs; with AVX-512F, 6 x 4
+// entries at a time with two entries' four lanes in each 8-double vector. Every path gives
+// the same bits (tested).
 
 #include <Eigen/Core>
+
+#include "powerflex/core/vector_isa.h"
 
 namespace powerflex {
 namespace internal {
@@ -24,10 +28,10 @@ namespace internal {
 /// gram(i, j) = column i . column j of J for i >= j, in the order above; the strict upper
 /// triangle is set to zero. gram is resized to P x P. Work is split over `threads` by
 /// column blocks (1: serial; <= 0: OpenMP's default); every entry is computed by one thread
-/// in the same order, so the result does not depend on `threads`. allow_avx2 = false forces
-/// the baseline path (for the tests: both paths give the same bits).
+/// in the same order, so the result does not depend on `threads`. max_isa caps the vector
+/// path (for the tests: every path gives the same bits).
 void LowerGram(const Eigen::MatrixXd& J, Eigen::MatrixXd* gram, int threads = 1,
-               bool allow_avx2 = true);
+               VectorIsa max_isa = VectorIsa::kAvx512);
 
 /// One entry in the order above, plainly (the reference of the tests).
 double GramEntryReference(const double* a, const double* b, Eigen::Index n);
