@@ -348,10 +348,30 @@ Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
   LmTrainerOptions lm = TrainerOptions(config.adp);
   lm.threads = std::clamp(threads, 1, 1024);
   const std::size_t K = problem.start.size();
+  std::vector<FitSummary> fits(K);
+  // An ensemble's members are independent fits: with at least as many members as threads
+  // (and no observer, which expects one fit at a time), each member is fitted on one
+  // thread and the members run side by side; a member's fit does not depend on its
+  // threads, so the models are the same bits either way.
+  const bool members_side_by_side = K > 1 && !observer && lm.threads > 1 &&
+                                    K >= static_cast<std::size_t>(lm.threads);
+  if (members_side_by_side) {
+    LmTrainerOptions one = lm;
+    one.threads = 1;
+    ParallelFor(0, static_cast<std::int64_t>(K), lm.threads, [&](std::int64_t mi) {
+      const std::size_t m = static_cast<std::size_t>(mi);
+      fits[m] = TrainLm(problem.X_train, problem.y_train, problem.X_holdout, problem.y_holdout,
+                        one, &problem.start[m]);
+    });
+  } else {
+    for (std::size_t m = 0; m < K; ++m) {
+      fits[m] = TrainLm(problem.X_train, problem.y_train, problem.X_holdout, problem.y_holdout,
+                        lm, &problem.start[m], observer);
+    }
+  }
   FitSummary total;
   for (std::size_t m = 0; m < K; ++m) {
-    const FitSummary fit = TrainLm(problem.X_train, problem.y_train, problem.X_holdout,
-                                   problem.y_holdout, lm, &problem.start[m], observer);
+    const FitSummary& fit = fits[m];
     if (m == 0) {
       total = fit;
     } else {

@@ -183,9 +183,55 @@ __attribute__((target("avx2"))) void JacobianChunkAvx2(const ChunkArgs& c, doubl
 }
 #endif
 
-// Column j of L^-1 into x[j .. P) (the entries above j are zero), then its squared norm.
-PF_AI double InverseColumnSquaredNorm(const double* L, Eigen::Index P, Eigen::Index j,
-                                      double* x) {
+// Columns j0 .. j0 + G - 1 of L^-1 (G <= kTraceGroup), each by forward substitution from its
+// own diagonal entry as InverseColumn below, side by side: x holds row i of the group at
+// x[i * kTraceGroup + r], so that one load of L(i, m) serves every column of the group and
+// the update of a row is one vector operation. Column r takes exactly InverseColumn's
+// operations in its order (each starts at m = j0 + r; the rows are element-wise), so the
+// grouping changes no bit. Writes the group's squared norms, each summed in row order.
+constexpr int kTraceGroup = 8;
+
+PF_AI void InverseColumnGroup(const double* L, Eigen::Index P, Eigen::Index j0, int G,
+                              double* x, double* norms) {
+  constexpr int R = kTraceGroup;
+  for (Eigen::Index i = j0; i < P; ++i) {
+    for (int r = 0; r < R; ++r) x[i * R + r] = (r < G && i == j0 + r) ? 1.0 : 0.0;
+  }
+  // The group's first rows: column r joins at m = j0 + r.
+  const Eigen::Index head_end = std::min<Eigen::Index>(P, j0 + G);
+  for (Eigen::Index m = j0; m < head_end; ++m) {
+    const double* col = L + m * P;
+    for (int r = 0; r <= static_cast<int>(m - j0); ++r) {
+      const double xm = x[m * R + r] / col[m];
+      x[m * R + r] = xm;
+      for (Eigen::Index i = m + 1; i < P; ++i) x[i * R + r] = x[i * R + r] - col[i] * xm;
+    }
+  }
+  // Every column active (a padding lane, r >= G, stays 0: 0 / L(m, m) = 0, 0 - L(i, m) 0 = 0).
+  for (Eigen::Index m = head_end; m < P; ++m) {
+    const double* col = L + m * P;
+    double xm[R];
+    _Pragma("GCC unroll 8")
+    for (int r = 0; r < R; ++r) {
+      xm[r] = x[m * R + r] / col[m];
+      x[m * R + r] = xm[r];
+    }
+    for (Eigen::Index i = m + 1; i < P; ++i) {
+      const double l = col[i];
+      _Pragma("GCC unroll 8")
+      for (int r = 0; r < R; ++r) x[i * R + r] = x[i * R + r] - l * xm[r];
+    }
+  }
+  for (int r = 0; r < G; ++r) {
+    double sum = 0.0;
+    for (Eigen::Index i = j0 + r; i < P; ++i) sum += x[i * R + r] * x[i * R + r];  // in order
+    norms[r] = sum;
+  }
+}
+
+// Column j of L^-1 into x[j .. P) (the entries above j are zero), then its squared norm: the
+// definition the grouped substitution above follows (the tests compare the two).
+double InverseColumnSquaredNorm(const double* L, Eigen::Index P, Eigen::Index j, double* x) {
   x[j] = 1.0;
   for (Eigen::Index i = j + 1; i < P; ++i) x[i] = 0.0;
   for (Eigen::Index m = j; m < P; ++m) {
@@ -195,51 +241,59 @@ PF_AI double InverseColumnSquaredNorm(const double* L, Eigen::Index P, Eigen::In
     for (Eigen::Index i = m + 1; i < P; ++i) x[i] = x[i] - col[i] * xm;  // element-wise
   }
   double sum = 0.0;
-  for (Eigen::Index i = j; i < P; ++i) sum += x[i] * x[i];  // in order (not vectorised)
+  for (Eigen::Index i = j; i < P; ++i) sum += x[i] * x[i];  // in order
   return sum;
 }
 
-// Column j's squared norm, on the path `isa` (the loops are element-wise, so every path gives
-// the same bits).
-double TraceColumnBaseline(const double* L, Eigen::Index P, Eigen::Index j, double* x) {
-  return InverseColumnSquaredNorm(L, P, j, x);
+void TraceGroupBaseline(const double* L, Eigen::Index P, Eigen::Index j0, int G, double* x,
+                        double* norms) {
+  InverseColumnGroup(L, P, j0, G, x, norms);
 }
 
 #if defined(__x86_64__) || defined(__i386__)
-__attribute__((target("avx2"))) double TraceColumnAvx2(const double* L, Eigen::Index P,
-                                                       Eigen::Index j, double* x) {
-  return InverseColumnSquaredNorm(L, P, j, x);
+__attribute__((target("avx2"))) void TraceGroupAvx2(const double* L, Eigen::Index P,
+                                                    Eigen::Index j0, int G, double* x,
+                                                    double* norms) {
+  InverseColumnGroup(L, P, j0, G, x, norms);
 }
-__attribute__((target("avx2,avx512f"))) double TraceColumnAvx512(const double* L, Eigen::Index P,
-                                                                 Eigen::Index j, double* x) {
-  return InverseColumnSquaredNorm(L, P, j, x);
+__attribute__((target("avx2,avx512f"))) void TraceGroupAvx512(const double* L, Eigen::Index P,
+                                                              Eigen::Index j0, int G, double* x,
+                                                              double* norms) {
+  InverseColumnGroup(L, P, j0, G, x, norms);
 }
 #endif
 
 }  // namespace
+
+double TraceOfInverseColumnByColumn(const Eigen::MatrixXd& L) {
+  PF_CHECK(L.rows() == L.cols());
+  const Eigen::Index P = L.rows();
+  std::vector<double> x(static_cast<std::size_t>(P));
+  double trace = 0.0;
+  for (Eigen::Index j = 0; j < P; ++j) trace += InverseColumnSquaredNorm(L.data(), P, j, x.data());
+  return trace;
+}
 
 double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, int threads, VectorIsa max_isa) {
   PF_CHECK(L.rows() == L.cols());
   const Eigen::Index P = L.rows();
   const VectorIsa isa = BestVectorIsa(max_isa);
   const int workers = ThreadCount(threads);
-  std::vector<double> x(static_cast<std::size_t>(P) * static_cast<std::size_t>(workers));
+  const std::size_t scratch = static_cast<std::size_t>(P) * kTraceGroup;
+  std::vector<double> x(scratch * static_cast<std::size_t>(workers));
   std::vector<double> column(static_cast<std::size_t>(P));
-  // Column j costs (P - j)^2 / 2: the longest first, taken dynamically.
-  ParallelForWithThread(0, P, threads, [&](int t, std::int64_t k) {
-    const Eigen::Index j = static_cast<Eigen::Index>(k);
-    double* xt = x.data() + static_cast<std::size_t>(t) * static_cast<std::size_t>(P);
+  // Group g costs about kTraceGroup (P - j0)^2 / 2: the longest first, taken dynamically.
+  const std::int64_t groups = (P + kTraceGroup - 1) / kTraceGroup;
+  ParallelForWithThread(0, groups, threads, [&](int t, std::int64_t g) {
+    const Eigen::Index j0 = static_cast<Eigen::Index>(g) * kTraceGroup;
+    const int G = static_cast<int>(std::min<Eigen::Index>(kTraceGroup, P - j0));
+    double* xt = x.data() + static_cast<std::size_t>(t) * scratch;
+    double* norms = column.data() + j0;
 #if defined(__x86_64__) || defined(__i386__)
-    if (isa == VectorIsa::kAvx512) {
-      column[static_cast<std::size_t>(j)] = TraceColumnAvx512(L.data(), P, j, xt);
-      return;
-    }
-    if (isa == VectorIsa::kAvx2) {
-      column[static_cast<std::size_t>(j)] = TraceColumnAvx2(L.data(), P, j, xt);
-      return;
-    }
+    if (isa == VectorIsa::kAvx512) return TraceGroupAvx512(L.data(), P, j0, G, xt, norms);
+    if (isa == VectorIsa::kAvx2) return TraceGroupAvx2(L.data(), P, j0, G, xt, norms);
 #endif
-    column[static_cast<std::size_t>(j)] = TraceColumnBaseline(L.data(), P, j, xt);
+    TraceGroupBaseline(L.data(), P, j0, G, xt, norms);
   });
   double trace = 0.0;
   for (const double c : column) trace += c;  // in column order, whatever the threads

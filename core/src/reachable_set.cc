@@ -204,6 +204,18 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
   const std::size_t nw = w_grid.size();
 
   std::vector<internal::MergeCache> caches(static_cast<std::size_t>(ThreadCount(threads)));
+  // The flexible layers' per-step buffers, allocated once (a step rewrites what it reads).
+  const bool flexible = mode == Mode::kFlexible;
+  const std::size_t rows = flexible ? static_cast<std::size_t>(g.nv) : 0;
+  const std::size_t row_size = nt * nw;
+  std::vector<double> edge_power(flexible ? (rows + 1) * nt * nw : 0);
+  // Per row j and t: the feasible inputs' dSoC brackets sorted by dmin descending (interval
+  // lo ascending), contiguous (what the merge reads), and how many there are.
+  std::vector<double> sorted_dmin(rows * row_size);
+  std::vector<double> sorted_dmax(rows * row_size);
+  std::vector<int> feasible(rows * nt, 0);
+  std::vector<int> next_cell_v_lo(rows * nt, -1);
+  std::vector<int> next_cell_v_hi(rows * nt, -1);
   for (int k = n_steps - 1; k >= 0; --k) {
     const ReachLayer& next = out.layers_[static_cast<std::size_t>(k) + 1];
     ReachLayer& cur = out.layers_[static_cast<std::size_t>(k)];
@@ -234,7 +246,6 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
     const int nv = g.nv;
     const int nx = g.nx;
     const double min_dv = model.MinDv(k);
-    std::vector<double> edge_power(static_cast<std::size_t>(nv + 1) * nt * nw);
     auto ep = [&](int e, std::size_t t, std::size_t w) -> double& {
       return edge_power[(static_cast<std::size_t>(e) * nt + t) * nw + w];
     };
@@ -246,17 +257,10 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
         }
       }
     }
-    const std::size_t row_size = nt * nw;
-    std::vector<double> dmin(static_cast<std::size_t>(nv) * row_size);
-    std::vector<double> dmax(static_cast<std::size_t>(nv) * row_size);
-    std::vector<unsigned char> ok(static_cast<std::size_t>(nv) * row_size, 0);
-    // Per row and t: the w indices sorted by dmin descending (interval lo ascending).
-    std::vector<int> order(static_cast<std::size_t>(nv) * row_size);
-    std::vector<double> sorted_dmin(static_cast<std::size_t>(nv) * row_size);
-    std::vector<double> sorted_dmax(static_cast<std::size_t>(nv) * row_size);
-    std::vector<int> feasible(static_cast<std::size_t>(nv) * nt, 0);
-    std::vector<int> next_cell_v_lo(static_cast<std::size_t>(nv) * nt, -1);
-    std::vector<int> next_cell_v_hi(static_cast<std::size_t>(nv) * nt, -1);
+    // Every entry the cells read below is written for this step first (the rows that are
+    // skipped are skipped by the cells too), except the next-cell rows: reset.
+    std::fill(next_cell_v_lo.begin(), next_cell_v_lo.end(), -1);
+    std::fill(next_cell_v_hi.begin(), next_cell_v_hi.end(), -1);
     const double rs = p.sun_radius_m;
     const double rr = p.ring_radius_m;
     // Rows are independent (each writes its own slices), so they run on the threads too.
@@ -265,6 +269,10 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
       const double v0 = g.dv_lo_mps + j * g.cell_dv_mps;
       const double v1 = v0 + g.cell_dv_mps;
       if (v0 < min_dv - 1e-12) return;  // part of the row would reverse
+      // The row's scratch: one t's brackets, their feasibility and their order.
+      std::vector<double> dmin(nw), dmax(nw);
+      std::vector<unsigned char> ok(nw);
+      std::vector<int> order(nw);
       for (std::size_t t = 0; t < nt; ++t) {
         // Image dv' range; dv' is increasing in dv (checked).
         double x_unused, a, c;
@@ -278,6 +286,7 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
           next_cell_v_hi[static_cast<std::size_t>(j) * nt + t] = jc;
         }
         const std::size_t base = static_cast<std::size_t>(j) * row_size + t * nw;
+        std::fill(ok.begin(), ok.end(), 0);
         for (std::size_t w = 0; w < nw; ++w) {
           const double pa = ep(j, t, w);
           const double pb = ep(j + 1, t, w);
@@ -294,22 +303,22 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
             }
           }
           if (!(pmax <= p_max)) continue;
-          ok[base + w] = 1;
-          dmin[base + w] = dt * model.SocRate_per_s(pmax);
-          dmax[base + w] = dt * model.SocRate_per_s(pmin);
+          ok[w] = 1;
+          dmin[w] = dt * model.SocRate_per_s(pmax);
+          dmax[w] = dt * model.SocRate_per_s(pmin);
         }
-        int* ord = &order[base];
+        int* ord = order.data();
         std::iota(ord, ord + nw, 0);
         std::sort(ord, ord + nw, [&](int x, int y) {
-          return dmin[base + static_cast<std::size_t>(x)] > dmin[base + static_cast<std::size_t>(y)];
+          return dmin[static_cast<std::size_t>(x)] > dmin[static_cast<std::size_t>(y)];
         });
         // The feasible inputs' brackets in that order, contiguous (what the merge reads).
         int m = 0;
         for (std::size_t q = 0; q < nw; ++q) {
           const std::size_t w = static_cast<std::size_t>(ord[q]);
-          if (!ok[base + w]) continue;
-          sorted_dmin[base + static_cast<std::size_t>(m)] = dmin[base + w];
-          sorted_dmax[base + static_cast<std::size_t>(m)] = dmax[base + w];
+          if (!ok[w]) continue;
+          sorted_dmin[base + static_cast<std::size_t>(m)] = dmin[w];
+          sorted_dmax[base + static_cast<std::size_t>(m)] = dmax[w];
           ++m;
         }
         feasible[static_cast<std::size_t>(j) * nt + t] = m;

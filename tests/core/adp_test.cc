@@ -508,7 +508,8 @@ TEST(EnsembleTest, StoredNetworkIsTheMeanAndGivesBackItsMembers) {
 
 // adp.ensemble_size = K: member 0 is the fit of the single network (same initialisation,
 // same targets), the others are fitted from their own initialisations, and the stored network
-// is their mean; the models are the same bits with one or two threads.
+// is their mean; the models are the same bits with any threads (1: members in turn; 2 and 3:
+// side by side, a thread each; 4, more threads than members: in turn, 4 threads each).
 TEST(EnsembleTest, MembersAreIndependentFitsOfTheSameTargets) {
   ProblemConfig cfg = SmallConfig();
   cfg.adp.warm_start = false;
@@ -529,6 +530,13 @@ TEST(EnsembleTest, MembersAreIndependentFitsOfTheSameTargets) {
   const Mlp stored = FitStep(ens, mode, k, X, targets, status, nullptr, &ens_fit, {}, 1);
   const Mlp stored2 = FitStep(ens, mode, k, X, targets, status, nullptr, nullptr, {}, 2);
   EXPECT_EQ(stored.params(), stored2.params());
+  for (int threads : {3, 4}) {
+    FitSummary fit;
+    const Mlp again = FitStep(ens, mode, k, X, targets, status, nullptr, &fit, {}, threads);
+    EXPECT_EQ(again.params(), stored.params()) << threads << " threads";
+    EXPECT_EQ(fit.iterations, ens_fit.iterations) << threads << " threads";
+    EXPECT_EQ(fit.train_rmse, ens_fit.train_rmse) << threads << " threads";
+  }
   EXPECT_EQ(stored.hidden(), (std::vector<int>{18}));
   const Mlp m0 = internal::EnsembleMember(stored, cfg.adp.hidden_layers, 3, 0);
   const Mlp m1 = internal::EnsembleMember(stored, cfg.adp.hidden_layers, 3, 1);

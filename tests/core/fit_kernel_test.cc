@@ -195,7 +195,7 @@ TEST(TraceOfInverseTest, ByHandAgainstTheInverseOnEveryVectorPathAndAnyThreads) 
   // L^-1 = [1/2 0; -1/8 1/4]: 1/4 + 1/64 + 1/16.
   EXPECT_EQ(internal::TraceOfInverseFromCholesky(L), 0.328125);
   EXPECT_EQ(internal::TraceOfInverseFromCholesky(Eigen::MatrixXd::Identity(5, 5) * 2.0), 1.25);
-  for (Eigen::Index P : {1, 3, 113}) {
+  for (Eigen::Index P : {1, 3, 7, 8, 9, 16, 17, 113}) {
     const Eigen::MatrixXd B = Uniform(P + 7, P, -1.0, 1.0, 80 + P);
     Eigen::MatrixXd H = B.transpose() * B;
     H.diagonal().array() += 0.01;
@@ -204,6 +204,8 @@ TEST(TraceOfInverseTest, ByHandAgainstTheInverseOnEveryVectorPathAndAnyThreads) 
     const double t = internal::TraceOfInverseFromCholesky(llt.matrixLLT());
     const double ref = H.inverse().trace();
     EXPECT_NEAR(t, ref, 1e-10 * ref) << "P " << P;
+    // The grouped substitution takes each column's own operations: the plain definition's bits.
+    EXPECT_EQ(internal::TraceOfInverseColumnByColumn(llt.matrixLLT()), t) << "P " << P;
     using internal::VectorIsa;
     EXPECT_EQ(internal::TraceOfInverseFromCholesky(llt.matrixLLT(), 1, VectorIsa::kBaseline), t)
         << "P " << P;

@@ -74,8 +74,13 @@ class FitKernel {
 /// every vector path (max_isa caps it; tested). The columns are shared out over `threads`
 /// (1: serial; <= 0: OpenMP's default) and their norms summed in column order, so the result
 /// does not depend on the threads. Not finite if L has a zero or non-finite diagonal entry.
+/// Eight columns are substituted side by side (one load of L per row serves all eight), each
+/// with exactly the operations of its own substitution.
 double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, int threads = 1,
                                   VectorIsa max_isa = VectorIsa::kAvx512);
+
+/// The same trace one column at a time, plainly (the definition; the tests' reference).
+double TraceOfInverseColumnByColumn(const Eigen::MatrixXd& L);
 
 }  // namespace internal
 }  // namespace powerflex
