@@ -1,6 +1,7 @@
 #include "powerflex/core/fit_kernel.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstring>
 
 #include "powerflex/core/check.h"
@@ -17,11 +18,36 @@ namespace powerflex {
 namespace internal {
 namespace {
 
-constexpr int kLanes = 4;
-using V = Simd<double>::V;
+// Samples per block: the unit of the layouts below. A block is one 8-double vector under
+// AVX-512, two 4-double vectors otherwise (AVX2, or SSE2 pairs on the baseline).
+constexpr int kLanes = 8;
+using V4 = Simd<double>::V;
+using VI4 = Simd<double>::VI;
+typedef double V8 __attribute__((vector_size(64)));
+typedef std::int64_t VI8 __attribute__((vector_size(64)));
 
-PF_AI void Load(const double* p, V& v) { std::memcpy(&v, p, sizeof(v)); }
-PF_AI void Store(double* p, const V& v) { std::memcpy(p, &v, sizeof(v)); }
+// Vector traits: VT is V4 or V8.
+template <typename VT>
+struct Vec;
+template <>
+struct Vec<V4> {
+  using I = VI4;
+  static constexpr int kWidth = 4;
+};
+template <>
+struct Vec<V8> {
+  using I = VI8;
+  static constexpr int kWidth = 8;
+};
+
+template <typename VT>
+PF_AI void Load(const double* p, VT& v) {
+  std::memcpy(&v, p, sizeof(v));
+}
+template <typename VT>
+PF_AI void Store(double* p, const VT& v) {
+  std::memcpy(p, &v, sizeof(v));
+}
 
 // The network as the kernel reads it; W of layer l is column-major out x in at
 // params + off[l] (entry (i, j) at i + j * out), then b.
@@ -33,9 +59,13 @@ struct NetView {
   const int* act_off;
 };
 
-// One block of 4 samples: x holds the inputs (input j at [j * 4 + lane]), act receives the
-// hidden activations (unit u at [u * 4 + lane]), y the outputs.
+// One block of 8 samples in vectors VT (H of them per block): x holds the inputs (input j at
+// [j * 8 + lane]), act receives the hidden activations (unit u at [u * 8 + lane]), y the
+// outputs.
+template <typename VT>
 PF_AI void ForwardBlock(const NetView& net, const double* x, double* act, double* y) {
+  constexpr int W8 = Vec<VT>::kWidth;
+  constexpr int H = kLanes / W8;
   const double* in = x;
   for (int l = 0; l < net.layers; ++l) {
     const int ni = net.sizes[l];
@@ -45,26 +75,39 @@ PF_AI void ForwardBlock(const NetView& net, const double* x, double* act, double
     const bool hidden = l + 1 < net.layers;
     double* out = hidden ? act + net.act_off[l] * kLanes : y;
     for (int i = 0; i < no; ++i) {
-      V acc = V{} + b[i];
+      VT acc[H];
+      _Pragma("GCC unroll 2")
+      for (int h = 0; h < H; ++h) acc[h] = VT{} + b[i];
       for (int j = 0; j < ni; ++j) {
-        V a;
-        Load(in + j * kLanes, a);
-        acc = acc + W[i + j * no] * a;
+        _Pragma("GCC unroll 2")
+        for (int h = 0; h < H; ++h) {
+          VT a;
+          Load(in + j * kLanes + h * W8, a);
+          acc[h] = acc[h] + W[i + j * no] * a;
+        }
       }
-      if (hidden) VTanh<double>(acc);
-      Store(out + i * kLanes, acc);
+      _Pragma("GCC unroll 2")
+      for (int h = 0; h < H; ++h) {
+        if (hidden) VTanhOf<double, VT, typename Vec<VT>::I>(acc[h]);
+        Store(out + i * kLanes + h * W8, acc[h]);
+      }
     }
     in = out;
   }
 }
 
-// Writes `lanes` (1..4) values of v to p.
-PF_AI void StoreLanes(double* p, const V& v, int lanes) {
+// Writes `lanes` (1..8) values of the block's vectors v[0..H) to p.
+template <typename VT>
+PF_AI void StoreLanes(double* p, const VT* v, int lanes) {
+  constexpr int W8 = Vec<VT>::kWidth;
+  constexpr int H = kLanes / W8;
   if (lanes == kLanes) {
-    Store(p, v);
+    _Pragma("GCC unroll 2")
+    for (int h = 0; h < H; ++h) Store(p + h * W8, v[h]);
   } else {
     double tmp[kLanes];
-    Store(tmp, v);
+    _Pragma("GCC unroll 2")
+    for (int h = 0; h < H; ++h) Store(tmp + h * W8, v[h]);
     std::memcpy(p, tmp, sizeof(double) * static_cast<std::size_t>(lanes));
   }
 }
@@ -72,10 +115,13 @@ PF_AI void StoreLanes(double* p, const V& v, int lanes) {
 // The backward pass of one block: delta of layer l's outputs, from the last layer down;
 // J(s, p) at J[p * ld + s] for the block's `lanes` samples starting at J's row 0.
 // d and d_next: scratch of the widest hidden layer's units.
+template <typename VT>
 PF_AI void JacobianBlock(const NetView& net, const double* x, const double* act, double* J,
                          Eigen::Index ld, int lanes, double* d, double* d_next) {
+  constexpr int W8 = Vec<VT>::kWidth;
+  constexpr int H = kLanes / W8;
   const int L = net.layers;
-  const V one = V{} + 1.0;
+  const VT one = VT{} + 1.0;
   auto input_of = [&](int l) { return l == 0 ? x : act + net.act_off[l - 1] * kLanes; };
   // Last layer (one output): d y / d W(0, j) = a_j, d y / d b = 1.
   {
@@ -83,18 +129,25 @@ PF_AI void JacobianBlock(const NetView& net, const double* x, const double* act,
     const double* a = input_of(L - 1);
     double* col = J + net.off[L - 1] * ld;
     for (int j = 0; j < ni; ++j) {
-      V v;
-      Load(a + j * kLanes, v);
+      VT v[H];
+      _Pragma("GCC unroll 2")
+      for (int h = 0; h < H; ++h) Load(a + j * kLanes + h * W8, v[h]);
       StoreLanes(col + j * ld, v, lanes);
     }
-    StoreLanes(col + ni * ld, one, lanes);
+    VT ones[H];
+    _Pragma("GCC unroll 2")
+    for (int h = 0; h < H; ++h) ones[h] = one;
+    StoreLanes(col + ni * ld, ones, lanes);
     if (L == 1) return;
     // delta of the last hidden layer: W(L-1)(0, j) (1 - a_j^2).
     const double* W = net.params + net.off[L - 1];
     for (int j = 0; j < ni; ++j) {
-      V v;
-      Load(a + j * kLanes, v);
-      Store(d + j * kLanes, W[j] * (one - v * v));
+      _Pragma("GCC unroll 2")
+      for (int h = 0; h < H; ++h) {
+        VT v;
+        Load(a + j * kLanes + h * W8, v);
+        Store(d + j * kLanes + h * W8, W[j] * (one - v * v));
+      }
     }
   }
   for (int l = L - 2; l >= 0; --l) {
@@ -103,34 +156,44 @@ PF_AI void JacobianBlock(const NetView& net, const double* x, const double* act,
     const double* a = input_of(l);
     double* col = J + net.off[l] * ld;
     for (int j = 0; j < ni; ++j) {
-      V aj;
-      Load(a + j * kLanes, aj);
+      VT aj[H];
+      _Pragma("GCC unroll 2")
+      for (int h = 0; h < H; ++h) Load(a + j * kLanes + h * W8, aj[h]);
       for (int i = 0; i < no; ++i) {
-        V di;
-        Load(d + i * kLanes, di);
-        StoreLanes(col + (i + j * no) * ld, di * aj, lanes);
+        VT prod[H];
+        _Pragma("GCC unroll 2")
+        for (int h = 0; h < H; ++h) {
+          VT di;
+          Load(d + i * kLanes + h * W8, di);
+          prod[h] = di * aj[h];
+        }
+        StoreLanes(col + (i + j * no) * ld, prod, lanes);
       }
     }
     for (int i = 0; i < no; ++i) {
-      V di;
-      Load(d + i * kLanes, di);
+      VT di[H];
+      _Pragma("GCC unroll 2")
+      for (int h = 0; h < H; ++h) Load(d + i * kLanes + h * W8, di[h]);
       StoreLanes(col + (no * ni + i) * ld, di, lanes);
     }
     if (l == 0) break;
     // delta of layer l's inputs: (sum_i W(l)(i, j) d_i) (1 - a_j^2), i in order.
     const double* W = net.params + net.off[l];
     for (int j = 0; j < ni; ++j) {
-      V acc;
-      Load(d, acc);
-      acc = W[j * no] * acc;
-      for (int i = 1; i < no; ++i) {
-        V di;
-        Load(d + i * kLanes, di);
-        acc = acc + W[i + j * no] * di;
+      _Pragma("GCC unroll 2")
+      for (int h = 0; h < H; ++h) {
+        VT acc;
+        Load(d + h * W8, acc);
+        acc = W[j * no] * acc;
+        for (int i = 1; i < no; ++i) {
+          VT di;
+          Load(d + i * kLanes + h * W8, di);
+          acc = acc + W[i + j * no] * di;
+        }
+        VT aj;
+        Load(a + j * kLanes + h * W8, aj);
+        Store(d_next + j * kLanes + h * W8, acc * (one - aj * aj));
       }
-      V aj;
-      Load(a + j * kLanes, aj);
-      Store(d_next + j * kLanes, acc * (one - aj * aj));
     }
     std::swap(d, d_next);
   }
@@ -145,41 +208,56 @@ struct ChunkArgs {
   int hidden_units;
 };
 
+template <typename VT>
 PF_AI void ForwardChunkAny(const ChunkArgs& c, double* y_norm) {
   const Eigen::Index blocks = (c.len + kLanes - 1) / kLanes;
   for (Eigen::Index b = 0; b < blocks; ++b) {
     double y[kLanes];
-    ForwardBlock(c.net, c.x + b * c.in_units * kLanes, c.act + b * c.hidden_units * kLanes, y);
+    ForwardBlock<VT>(c.net, c.x + b * c.in_units * kLanes, c.act + b * c.hidden_units * kLanes,
+                     y);
     const int lanes = static_cast<int>(std::min<Eigen::Index>(kLanes, c.len - b * kLanes));
     std::memcpy(y_norm + b * kLanes, y, sizeof(double) * static_cast<std::size_t>(lanes));
   }
 }
 
+template <typename VT>
 PF_AI void JacobianChunkAny(const ChunkArgs& c, double* J, Eigen::Index ld, double* d,
                             double* d_next) {
   const Eigen::Index blocks = (c.len + kLanes - 1) / kLanes;
   for (Eigen::Index b = 0; b < blocks; ++b) {
     const int lanes = static_cast<int>(std::min<Eigen::Index>(kLanes, c.len - b * kLanes));
-    JacobianBlock(c.net, c.x + b * c.in_units * kLanes, c.act + b * c.hidden_units * kLanes,
-                  J + b * kLanes, ld, lanes, d, d_next);
+    JacobianBlock<VT>(c.net, c.x + b * c.in_units * kLanes,
+                      c.act + b * c.hidden_units * kLanes, J + b * kLanes, ld, lanes, d, d_next);
   }
 }
 
-void ForwardChunkBaseline(const ChunkArgs& c, double* y_norm) { ForwardChunkAny(c, y_norm); }
+void ForwardChunkBaseline(const ChunkArgs& c, double* y_norm) {
+  ForwardChunkAny<V4>(c, y_norm);
+}
 void JacobianChunkBaseline(const ChunkArgs& c, double* J, Eigen::Index ld, double* d,
                            double* d_next) {
-  JacobianChunkAny(c, J, ld, d, d_next);
+  JacobianChunkAny<V4>(c, J, ld, d, d_next);
 }
 
 #if defined(__x86_64__) || defined(__i386__)
-// "avx2" without "fma": the same IEEE operations as the baseline path, one AVX op per vector.
+// "avx2" and "avx512f" without "fma": the same IEEE operations as the baseline path, one AVX
+// op per 4-double (AVX2) or 8-double (AVX-512) vector.
 __attribute__((target("avx2"))) void ForwardChunkAvx2(const ChunkArgs& c, double* y_norm) {
-  ForwardChunkAny(c, y_norm);
+  ForwardChunkAny<V4>(c, y_norm);
 }
 __attribute__((target("avx2"))) void JacobianChunkAvx2(const ChunkArgs& c, double* J,
                                                        Eigen::Index ld, double* d,
                                                        double* d_next) {
-  JacobianChunkAny(c, J, ld, d, d_next);
+  JacobianChunkAny<V4>(c, J, ld, d, d_next);
+}
+__attribute__((target("avx2,avx512f"))) void ForwardChunkAvx512(const ChunkArgs& c,
+                                                                double* y_norm) {
+  ForwardChunkAny<V8>(c, y_norm);
+}
+__attribute__((target("avx2,avx512f"))) void JacobianChunkAvx512(const ChunkArgs& c, double* J,
+                                                                 Eigen::Index ld, double* d,
+                                                                 double* d_next) {
+  JacobianChunkAny<V8>(c, J, ld, d, d_next);
 }
 #endif
 
@@ -301,8 +379,8 @@ double TraceOfInverseFromCholesky(const Eigen::MatrixXd& L, int threads, VectorI
 }
 
 FitKernel::FitKernel(const Mlp& net, const Eigen::Ref<const Eigen::MatrixXd>& X,
-                     Eigen::Index chunk, bool allow_avx2)
-    : sizes_(net.layer_sizes()), n_(X.cols()), chunk_(chunk), avx2_(allow_avx2 && CpuHasAvx2()) {
+                     Eigen::Index chunk, VectorIsa max_isa)
+    : sizes_(net.layer_sizes()), n_(X.cols()), chunk_(chunk), isa_(BestVectorIsa(max_isa)) {
   PF_CHECK(chunk > 0 && chunk % kLanes == 0);
   PF_CHECK(X.rows() == net.inputs());
   for (int l = 0; l < net.num_layers(); ++l) off_.push_back(net.ParamOffset(l));
@@ -346,7 +424,8 @@ void FitKernel::Forward(const double* params, Eigen::Index c, double* y_norm) {
       x_.data() + ChunkBegin(c) * inputs, act_[static_cast<std::size_t>(c)].data(),
       ChunkLength(c), inputs, hidden_units_};
 #if defined(__x86_64__) || defined(__i386__)
-  if (avx2_) return ForwardChunkAvx2(args, y_norm);
+  if (isa_ == VectorIsa::kAvx512) return ForwardChunkAvx512(args, y_norm);
+  if (isa_ == VectorIsa::kAvx2) return ForwardChunkAvx2(args, y_norm);
 #endif
   ForwardChunkBaseline(args, y_norm);
 }
@@ -364,12 +443,13 @@ void FitKernel::Jacobian(const double* params, Eigen::Index c, double* J, Eigen:
   double* d_next = d + scratch.size() / 2;
   double* rows = J + ChunkBegin(c);
 #if defined(__x86_64__) || defined(__i386__)
-  if (avx2_) return JacobianChunkAvx2(args, rows, ld, d, d_next);
+  if (isa_ == VectorIsa::kAvx512) return JacobianChunkAvx512(args, rows, ld, d, d_next);
+  if (isa_ == VectorIsa::kAvx2) return JacobianChunkAvx2(args, rows, ld, d, d_next);
 #endif
   JacobianChunkBaseline(args, rows, ld, d, d_next);
 }
 
-const char* FitKernel::Isa() const { return avx2_ ? "avx2" : "sse2"; }
+const char* FitKernel::Isa() const { return ToString(isa_); }
 
 }  // namespace internal
 }  // namespace powerflex

@@ -60,11 +60,11 @@ constexpr T InvFactorial(int k) {
 // tanh in place on a vector (see mlp_float.h): x clamped, e = exp(2x) by the Cody-Waite
 // reduction 2x = n ln2 + r and Horner's rule on the Taylor polynomial of exp(r), then
 // (e - 1) / (e + 1). Every step is a lane-wise IEEE operation.
-template <typename T>
-PF_AI void VTanh(typename Simd<T>::V& x) {
+// V: a vector of T of any width (Simd<T>::V, or 64 bytes under AVX-512), VI: the integer
+// vector of the same lanes.
+template <typename T, typename V, typename VI>
+PF_AI void VTanhOf(V& x) {
   using S = Simd<T>;
-  using V = typename S::V;
-  using VI = typename S::VI;
   const V hi = V{} + S::kClamp;
   const V lo = V{} - S::kClamp;
   x = x > hi ? hi : x;
@@ -83,6 +83,11 @@ PF_AI void VTanh(typename Simd<T>::V& x) {
   const VI bits = (ni + S::kExponentBias) << S::kMantissaBits;
   const V e = p * __builtin_bit_cast(V, bits);
   x = (e - T{1}) / (e + T{1});
+}
+
+template <typename T>
+PF_AI void VTanh(typename Simd<T>::V& x) {
+  VTanhOf<T, typename Simd<T>::V, typename Simd<T>::VI>(x);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
+#include <iostream>
 #include <vector>
 
 #include "powerflex/core/lm_trainer.h"
@@ -39,9 +40,9 @@ Mlp RandomNet(int inputs, std::vector<int> hidden, std::uint64_t seed) {
 }
 
 // The kernel's y_norm and J, all chunks, on the given path.
-void Evaluate(const Mlp& net, const Eigen::MatrixXd& X, Eigen::Index chunk, bool avx2,
-              Eigen::VectorXd* y, Eigen::MatrixXd* J) {
-  FitKernel k(net, X, chunk, avx2);
+void Evaluate(const Mlp& net, const Eigen::MatrixXd& X, Eigen::Index chunk,
+              internal::VectorIsa isa, Eigen::VectorXd* y, Eigen::MatrixXd* J) {
+  FitKernel k(net, X, chunk, isa);
   y->resize(X.cols());
   J->resize(X.cols(), net.num_params());
   for (Eigen::Index c = 0; c < k.chunks(); ++c) {
@@ -65,7 +66,7 @@ TEST(FitKernelTest, MatchesTheMlpAndItsDerivatives) {
         const Eigen::MatrixXd X = Uniform(inputs, n, -2.0, 2.0, 41);
         Eigen::VectorXd y;
         Eigen::MatrixXd J;
-        Evaluate(net, X, 128, true, &y, &J);
+        Evaluate(net, X, 128, internal::VectorIsa::kAvx512, &y, &J);
         MlpWorkspace ws;
         Eigen::VectorXd y_ref(n);
         Eigen::MatrixXd J_ref(n, net.num_params());
@@ -94,33 +95,35 @@ TEST(FitKernelTest, MatchesTheMlpAndItsDerivatives) {
 }
 
 // What the trainer's determinism rests on: a sample's values are the same bits whatever the
-// chunk size, its position in a block of 4, and the vector unit (SSE2 or AVX2).
-TEST(FitKernelTest, SameBitsForAnyChunkingAndEitherVectorUnit) {
+// chunk size, its position in a block of 8, and the vector path (SSE2, AVX2 or AVX-512).
+TEST(FitKernelTest, SameBitsForAnyChunkingAndEveryVectorPath) {
+  using internal::VectorIsa;
+  std::cout << "best vector path: " << internal::ToString(internal::BestVectorIsa()) << "\n";
   for (const std::vector<int>& hidden : Shapes()) {
     const Mlp net = RandomNet(3, hidden, 50);
     const Eigen::MatrixXd X = Uniform(3, 333, -1.5, 1.5, 51);
     Eigen::VectorXd y0;
     Eigen::MatrixXd J0;
-    Evaluate(net, X, 128, true, &y0, &J0);
-    for (Eigen::Index chunk : {4, 8, 128, 400}) {
-      for (bool avx2 : {true, false}) {
+    Evaluate(net, X, 128, VectorIsa::kAvx512, &y0, &J0);
+    for (Eigen::Index chunk : {8, 16, 128, 400}) {
+      for (VectorIsa isa : {VectorIsa::kAvx512, VectorIsa::kAvx2, VectorIsa::kBaseline}) {
         Eigen::VectorXd y;
         Eigen::MatrixXd J;
-        Evaluate(net, X, chunk, avx2, &y, &J);
-        EXPECT_TRUE(CompareMatrices(y, y0, 0.0)) << "chunk " << chunk << " avx2 " << avx2;
-        EXPECT_TRUE(CompareMatrices(J, J0, 0.0)) << "chunk " << chunk << " avx2 " << avx2;
+        Evaluate(net, X, chunk, isa, &y, &J);
+        EXPECT_TRUE(CompareMatrices(y, y0, 0.0)) << "chunk " << chunk << " " << ToString(isa);
+        EXPECT_TRUE(CompareMatrices(J, J0, 0.0)) << "chunk " << chunk << " " << ToString(isa);
       }
     }
     // Shifted by one sample: every sample moves to another lane.
     Eigen::VectorXd y1;
     Eigen::MatrixXd J1;
-    Evaluate(net, X.rightCols(332), 128, true, &y1, &J1);
+    Evaluate(net, X.rightCols(332), 128, VectorIsa::kAvx512, &y1, &J1);
     EXPECT_TRUE(CompareMatrices(y1, y0.tail(332), 0.0));
     EXPECT_TRUE(CompareMatrices(J1, J0.bottomRows(332), 0.0));
   }
-  const FitKernel k(RandomNet(3, {8, 8}, 52), Uniform(3, 9, -1, 1, 53), 4);
+  const FitKernel k(RandomNet(3, {8, 8}, 52), Uniform(3, 17, -1, 1, 53), 8);
   EXPECT_EQ(k.chunks(), 3);
-  EXPECT_EQ(k.ChunkBegin(2), 8);
+  EXPECT_EQ(k.ChunkBegin(2), 16);
   EXPECT_EQ(k.ChunkLength(2), 1);
 }
 
@@ -133,7 +136,7 @@ TEST(FitKernelTest, JacobianAfterAnotherForwardPassUsesItsParameters) {
   const Eigen::MatrixXd X = Uniform(3, 50, -1, 1, 61);
   Eigen::VectorXd yb;
   Eigen::MatrixXd Jb;
-  Evaluate(b, X, 128, true, &yb, &Jb);
+  Evaluate(b, X, 128, internal::VectorIsa::kAvx512, &yb, &Jb);
   FitKernel k(a, X, 128);
   Eigen::VectorXd y(50);
   Eigen::MatrixXd J(50, a.num_params());

@@ -3,16 +3,17 @@
 // (lm_trainer.h): the fit's own evaluation of the network, built for speed.
 //
 // - The inputs are normalised once per fit (they do not change while it runs).
-// - Samples are processed 4 at a time, one per lane of a 4-double vector (AVX2 when the CPU
-//   has it, chosen at run time; otherwise the same operations on SSE2 pairs). No operation
-//   mixes lanes, so a sample's values do not depend on its chunk, its lane or the padding.
+// - Samples are processed 8 at a time, one per lane: one 8-double vector with AVX-512F, two
+//   4-double vectors with AVX2 (chosen at run time), otherwise the same operations on SSE2
+//   pairs. No operation mixes lanes, so a sample's values do not depend on its chunk, its
+//   lane, the padding or the vector width.
 // - tanh is FastTanh in double (mlp_float.h: within 1e-15 of std::tanh, tested), vectorised.
 // - Forward keeps each chunk's activations, so the Jacobian at the same parameters is only
 //   the backward pass: after an accepted LM step the trial's forward pass is not repeated.
 // - Fixed rounding order: z_i = b_i + W_i0 a_0 + W_i1 a_1 + ... in order; the backward sums
 //   W^T delta over the next layer's units in order; no fused multiply-add (this file is
-//   built with -ffp-contract=off and the AVX2 path without the "fma" target). The SSE2 and
-//   AVX2 paths therefore give the same bits (tested), and so do any chunking and any thread
+//   built with -ffp-contract=off and the vector paths without the "fma" target). The SSE2,
+//   AVX2 and AVX-512 paths therefore give the same bits (tested), and so do any chunking and any thread
 //   count: models do not depend on the machine's vector unit, the workers or the threads.
 //
 // The network the fit shapes is the Mlp itself: its evaluation (std::tanh) differs from this
@@ -30,10 +31,10 @@ namespace internal {
 class FitKernel {
  public:
   /// X: inputs x n samples in physical units, normalised here with net's input map. The
-  /// samples are split into chunks of `chunk` samples (the last may be shorter), the unit of
-  /// work of a thread. allow_avx2 = false forces the baseline path (tests).
+  /// samples are split into chunks of `chunk` samples (a multiple of 8; the last may be
+  /// shorter), the unit of work of a thread. max_isa caps the vector path (tests).
   FitKernel(const Mlp& net, const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::Index chunk,
-            bool allow_avx2 = true);
+            VectorIsa max_isa = VectorIsa::kAvx512);
 
   Eigen::Index samples() const { return n_; }
   Eigen::Index chunks() const { return chunks_; }
@@ -50,7 +51,7 @@ class FitKernel {
   /// column p = parameter p of the Mlp's layout) at the parameters of chunk c's last Forward.
   void Jacobian(const double* params, Eigen::Index c, double* J, Eigen::Index ld);
 
-  /// "avx2" or "sse2": the path this kernel takes.
+  /// "avx512", "avx2" or "sse2": the path this kernel takes.
   const char* Isa() const;
 
  private:
@@ -61,9 +62,9 @@ class FitKernel {
   Eigen::Index n_ = 0;
   Eigen::Index chunk_ = 0;
   Eigen::Index chunks_ = 0;
-  bool avx2_ = false;
-  std::vector<double> x_;  // normalised inputs, per block of 4 samples: input j at [j * 4 + lane]
-  std::vector<std::vector<double>> act_;    // per chunk: per block, hidden unit u at [u * 4 + lane]
+  VectorIsa isa_ = VectorIsa::kBaseline;
+  std::vector<double> x_;  // normalised inputs, per block of 8 samples: input j at [j * 8 + lane]
+  std::vector<std::vector<double>> act_;    // per chunk: per block, hidden unit u at [u * 8 + lane]
   std::vector<std::vector<double>> delta_;  // per chunk: one block's sensitivities (scratch)
 };
 
