@@ -9,6 +9,7 @@
 #include "powerflex/core/adp.h"
 #include "powerflex/core/bellman_kernel.h"
 #include "powerflex/core/check.h"
+#include "powerflex/core/parallel_for.h"
 #include "powerflex/core/phi_screen.h"
 
 namespace powerflex {
@@ -242,12 +243,18 @@ void RefineEngineSpeed(const VehicleModel& model, const ReachableSets& reach, Mo
 }
 
 bool ClosedLoopOptions::IsValid(std::string* error) const {
-  if (rollout_candidates >= 0 && rollout_candidates <= 4096) return true;
-  if (error != nullptr) {
-    *error = "rollout_candidates = " + std::to_string(rollout_candidates) +
-             ": must be in [0, 4096]";
+  if (!(rollout_candidates >= 0 && rollout_candidates <= 4096)) {
+    if (error != nullptr) {
+      *error = "rollout_candidates = " + std::to_string(rollout_candidates) +
+               ": must be in [0, 4096]";
+    }
+    return false;
   }
-  return false;
+  if (!(threads >= 0 && threads <= 1024)) {
+    if (error != nullptr) *error = "threads = " + std::to_string(threads) + ": must be in [0, 1024]";
+    return false;
+  }
+  return true;
 }
 
 ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config) {
@@ -329,7 +336,8 @@ namespace {
 // run from its next state. Fills `best` with the winner's trajectory from k; returns its J.
 double RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                      const State& x, const CostToGo& phi, const Decision& greedy, int candidates,
-                     CandidateSet* scratch, Tail* best) {
+                     int threads, CandidateSet* scratch, std::vector<CandidateSet>* pool,
+                     Tail* best) {
   CandidateSet& all = *scratch;
   internal::DecideReference(model, reach, mode, k, x, &phi, &all);  // every value in double
   const int n = all.size();
@@ -357,25 +365,41 @@ double RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode
                                State{all.next(0, c), all.next(1, c), all.next(2, c)}});
   }
   // The greedy choice is always scored (with refine_w_e it may be off the grid), first, so
-  // it wins ties.
-  Tail trial;
-  auto score = [&](const Input& u, double fuel, const State& next) {
-    trial.Reset(k);
-    trial.u.push_back(u);
-    trial.fuel.push_back(fuel);
-    return fuel + GreedyTail(model, reach, mode, k + 1, next, phi, &all, &trial);
+  // it wins ties. The candidates' greedy runs are independent: they run side by side on
+  // `threads`, each with its own scratch, and are compared in this order afterwards, so the
+  // choice does not depend on the threads.
+  struct Scored {
+    Input u;
+    double fuel;
+    State next;
   };
-  double best_score = score(greedy.u, greedy.fuel_g, greedy.next);
-  std::swap(*best, trial);
+  std::vector<Scored> runs{{greedy.u, greedy.fuel_g, greedy.next}};
   for (const Candidate& c : chosen) {
     if (c.u.w_e_rad_s == greedy.u.w_e_rad_s && c.u.dT_Nm == greedy.u.dT_Nm) continue;
-    const double j = score(c.u, c.fuel, c.next);
-    if (j < best_score) {
-      best_score = j;
-      std::swap(*best, trial);
-    }
+    runs.push_back(Scored{c.u, c.fuel, c.next});
   }
-  return best_score;
+  std::vector<Tail> tails(runs.size());
+  std::vector<double> scores(runs.size(), kInf);
+  const int workers = std::min(ThreadCount(threads), static_cast<int>(runs.size()));
+  if (pool->size() < static_cast<std::size_t>(workers)) pool->resize(static_cast<std::size_t>(workers));
+  ParallelForWithThread(0, static_cast<std::int64_t>(runs.size()), workers,
+                        [&](int t, std::int64_t i) {
+                          const Scored& c = runs[static_cast<std::size_t>(i)];
+                          Tail& trial = tails[static_cast<std::size_t>(i)];
+                          trial.Reset(k);
+                          trial.u.push_back(c.u);
+                          trial.fuel.push_back(c.fuel);
+                          CandidateSet* own = t == 0 ? &all : &(*pool)[static_cast<std::size_t>(t)];
+                          scores[static_cast<std::size_t>(i)] =
+                              c.fuel + GreedyTail(model, reach, mode, k + 1, c.next, phi, own,
+                                                  &trial);
+                        });
+  std::size_t winner = 0;
+  for (std::size_t i = 1; i < runs.size(); ++i) {
+    if (scores[i] < scores[winner]) winner = i;
+  }
+  std::swap(*best, tails[winner]);
+  return scores[winner];
 }
 
 // The base trajectory of ClosedLoopOptions::base_inputs replayed on the plant from x0: false,
@@ -435,6 +459,7 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
   State x = x0;
   double fuel = 0.0;
   CandidateSet scratch;
+  std::vector<CandidateSet> pool;  // the rollout's other threads' scratch (slot 0 unused)
   r.trajectory.reserve(static_cast<std::size_t>(n) + 1);
   if (!reach.Contains(0, x)) {
     std::ostringstream os;
@@ -487,7 +512,7 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
       double own_score = kInf;
       if (d.found && options.rollout_candidates > 0) {
         own_score = RolloutChoice(model, reach, mode, k, x, *phi, d, options.rollout_candidates,
-                                  &scratch, &own);
+                                  options.threads, &scratch, &pool, &own);
         have_own = true;
       } else if (d.found && !(have_best && best_is_greedy_of == phi)) {
         own.Reset(k);
@@ -521,6 +546,7 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
     r.trajectory.push_back(tp);
     fuel += s.fuel_g;
     x = s.next;
+    if (options.progress) options.progress(k + 1, n);
   }
   TrajectoryPoint last;
   last.t_s = n * model.dt_s();

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "powerflex/core/controller.h"
 #include "powerflex/io/cycle_loader.h"
@@ -136,6 +138,52 @@ TEST(RolloutTest, FirstDecisionMatchesBruteForce) {
   const StepResult first = model.Step(0, x0, r.trajectory[0].u);
   EXPECT_NEAR(first.fuel_g + greedy_cost(1, first.next), best, 1e-9);
   EXPECT_EQ(r.trajectory[0].u.w_e_rad_s, best_w);
+}
+
+// The candidates' greedy runs side by side (ClosedLoopOptions::threads) give the same run bit
+// for bit as in turn, including the fortified rollout's; progress reports every applied step.
+TEST(RolloutTest, SameRunWithAnyThreadsAndProgressPerStep) {
+  ProblemConfig cfg;
+  cfg.initial_state = {0.0, 0.0, 0.58};
+  const VehicleModel model(cfg, PriusEngine(), UddsWindow(190, 202));
+  const Mode mode = Mode::kFlexible;
+  const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
+  const CrudeCost phi(0.0, 0.0);
+  const State x0 = InitialState(cfg, mode);
+  const RolloutResult base = RunController(model, reach, mode, x0, phi);
+  ASSERT_TRUE(base.feasible) << base.reason;
+  for (bool fortified : {false, true}) {
+    ClosedLoopOptions o;
+    o.rollout_candidates = 8;
+    if (fortified) o.base_inputs = AppliedInputs(base, model.steps());
+    std::vector<int> done;
+    o.progress = [&](int d, int total) {
+      EXPECT_EQ(total, model.steps());
+      done.push_back(d);
+    };
+    const RolloutResult one = RunController(model, reach, mode, x0, phi, o);
+    ASSERT_TRUE(one.feasible) << one.reason;
+    ASSERT_EQ(done.size(), static_cast<std::size_t>(model.steps()));
+    for (std::size_t i = 0; i < done.size(); ++i) EXPECT_EQ(done[i], static_cast<int>(i) + 1);
+    o.progress = {};
+    for (int threads : {2, 3, 0}) {
+      o.threads = threads;
+      const RolloutResult r = RunController(model, reach, mode, x0, phi, o);
+      ASSERT_EQ(r.trajectory.size(), one.trajectory.size());
+      for (std::size_t k = 0; k + 1 < r.trajectory.size(); ++k) {
+        EXPECT_EQ(r.trajectory[k].u.w_e_rad_s, one.trajectory[k].u.w_e_rad_s) << k;
+        EXPECT_EQ(r.trajectory[k].u.dT_Nm, one.trajectory[k].u.dT_Nm) << k;
+      }
+      EXPECT_EQ(r.fuel_g, one.fuel_g) << threads << " threads, fortified " << fortified;
+      EXPECT_EQ(r.terminal.soc, one.terminal.soc);
+      EXPECT_EQ(r.fortify.steps_kept, one.fortify.steps_kept);
+    }
+  }
+  ClosedLoopOptions bad;
+  bad.threads = -1;
+  std::string error;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_EQ(error, "threads = -1: must be in [0, 1024]");
 }
 
 TEST(RolloutTest, InvalidCandidateCountIsRejected) {

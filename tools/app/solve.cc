@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <sstream>
 #include <stdexcept>
@@ -64,6 +65,14 @@ class StepProgress {
   int end_;
 };
 
+// A closed loop's progress (ClosedLoopOptions::progress): steps applied of N, as `phase`.
+std::function<void(int, int)> LoopProgress(const ProgressSink& sink, const std::string& phase) {
+  if (!sink) return {};
+  return [&sink, phase](int done, int total) {
+    sink(ProgressEvent{phase, done, total, "step " + std::to_string(done - 1) + " applied"});
+  };
+}
+
 // The fortified rollout's base (AdpOptions::fortify_with_fixed_demand): the fixed-demand
 // models of the same config and seed (the bits a fixed-demand solve trains), their closed
 // loop with the same decision rule, and its inputs into `base`. Returns what the summary
@@ -81,8 +90,10 @@ nlohmann::json FixedDemandBase(const SolveInputs& in, const VehicleModel& model,
       model, reach, Mode::kFixed, in.threads,
       ExactTailOf(in, model, reach, Mode::kFixed, {}, &tail_shared), nullptr,
       [&](const AdpStepReport& r, int) { adp_progress.Update(r.step); });
-  const RolloutResult run =
-      RunController(model, reach, Mode::kFixed, InitialState(in.config, Mode::kFixed), set, loop);
+  ClosedLoopOptions base_loop = loop;
+  base_loop.progress = LoopProgress(progress, "fixed_base_rollout");
+  const RolloutResult run = RunController(model, reach, Mode::kFixed,
+                                          InitialState(in.config, Mode::kFixed), set, base_loop);
   *base = run.feasible ? AppliedInputs(run, n) : std::vector<Input>{};
   nlohmann::json j;
   j["base"] = "fixed-demand ADP, same config and seed";
@@ -201,6 +212,8 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
                                            [&](int k, int) { dp_progress.Update(k); });
     ClosedLoopOptions loop;
     loop.rollout_candidates = in.config.dp.rollout_candidates;
+    loop.threads = in.threads;
+    loop.progress = LoopProgress(progress, "dp_rollout");
     out.rollout =
         RunController(model, reach, in.mode, InitialState(in.config, in.mode), values, loop);
     value_memory = dp_report.value_memory_bytes;
@@ -260,9 +273,11 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
           progress(ProgressEvent{"adp", total - r.step, total, os.str()});
         });
     ClosedLoopOptions loop = ClosedLoopOptionsFrom(in.config);
+    loop.threads = in.threads;
     if (in.mode == Mode::kFlexible && in.config.adp.fortify_with_fixed_demand) {
       method_info["fortify"] = FixedDemandBase(in, model, progress, loop, &loop.base_inputs);
     }
+    loop.progress = LoopProgress(progress, "rollout");
     out.rollout =
         RunController(model, reach, in.mode, InitialState(in.config, in.mode), set, loop);
     if (out.rollout.fortify.base_given) {

@@ -131,6 +131,11 @@ struct ClosedLoopOptions {
   /// above the greedy run's (tested). An infeasible base (it leaves R(k) or misses the
   /// terminal set) is reported in RolloutResult::fortify and ignored.
   std::vector<Input> base_inputs;
+  /// Threads of a rollout's simulations: the candidates' greedy runs side by side (1: in
+  /// turn; 0: OpenMP's default). The run does not depend on it (tested). [0, 1024].
+  int threads = 1;
+  /// Called after each applied step with (steps done, N); may be empty.
+  std::function<void(int done, int total)> progress;
   bool IsValid(std::string* error) const;
 };
 
