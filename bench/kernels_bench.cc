@@ -172,7 +172,7 @@ void RunNetOn(benchmark::State& st, const FloatMlp& net, bool matmul_only) {
       benchmark::Counter(static_cast<double>(n), benchmark::Counter::kIsIterationInvariantRate);
   st.counters["flops"] = benchmark::Counter(static_cast<double>(n) * net.MatmulFlopsPerCandidate(),
                                             benchmark::Counter::kIsIterationInvariantRate);
-  st.SetLabel(FloatMlp::Isa());
+  st.SetLabel(net.Isa());
 }
 // The fixture's phi_{k+1}.
 void RunNet(benchmark::State& st, bool matmul_only) {
@@ -180,7 +180,14 @@ void RunNet(benchmark::State& st, bool matmul_only) {
 }
 void BM_NetFloat(benchmark::State& st) { RunNet(st, false); }
 void BM_NetMatmulOnly(benchmark::State& st) { RunNet(st, true); }
+// The same network held to the AVX2 path (the same bits as the AVX-512 path where the CPU
+// has one): BM_NetFloat / BM_NetFloatAvx2 is the 64-byte vectors' gain.
+void BM_NetFloatAvx2(benchmark::State& st) {
+  RunNetOn(st, FloatMlp(F().set.net(kStep + 1), true, powerflex::internal::VectorIsa::kAvx2),
+           false);
+}
 BENCHMARK(BM_NetFloat)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_NetFloatAvx2)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NetMatmulOnly)->Unit(benchmark::kMicrosecond);
 
 // An ensemble of five 8-8 networks as configs/powerflex.toml stores it (MergeEnsemble: one

@@ -24,6 +24,7 @@ template <typename T>
 struct Simd;
 template <>
 struct Simd<float> {
+  static constexpr int kLanes32 = 8;
   typedef float V __attribute__((vector_size(32)));
   typedef std::int32_t VI __attribute__((vector_size(32)));
   static constexpr float kClamp = 9.0f;  // tanh(9) = 1 - 3e-8
@@ -37,6 +38,7 @@ struct Simd<float> {
 };
 template <>
 struct Simd<double> {
+  static constexpr int kLanes32 = 4;
   typedef double V __attribute__((vector_size(32)));
   typedef std::int64_t VI __attribute__((vector_size(32)));
   static constexpr double kClamp = 19.0;  // 1 - tanh(19) = 6.3e-17: below half an ulp of 1

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <iostream>
 #include <limits>
 #include <utility>
 #include <vector>
@@ -177,22 +178,26 @@ TEST(DoubleSimdMlpTest, OutputErrorBoundHolds) { CheckOutputErrorBound<double>(1
 // the zero columns of each row skipped gives the same bits as the sum over every column, in
 // float and double, and the skip does cut the work (the blocks are found).
 template <typename T>
-void CheckZeroColumnsSkippedBitIdentically() {
+void CheckZeroColumnsSkippedBitIdentically(int inputs, int K) {
+  SCOPED_TRACE(testing::Message() << inputs << " inputs, " << K << " members");
   std::vector<Mlp> members;
-  for (int m = 0; m < 5; ++m) {
-    Mlp net(3, {8, 8});
+  for (int m = 0; m < K; ++m) {
+    Mlp net(inputs, {8, 8});
     net.InitializeNguyenWidrow(static_cast<std::uint64_t>(40 + m));
     members.push_back(net);
   }
   const Mlp stored = internal::MergeEnsemble(members);
-  ASSERT_EQ(stored.hidden(), (std::vector<int>{40, 40}));
+  ASSERT_EQ(stored.hidden(), (std::vector<int>{8 * K, 8 * K}));
+  // The skipping network takes the ensemble's member-by-member path; the dense one the
+  // generic path over every column.
   const SimdMlp<T> skipping(stored);
   const SimdMlp<T> dense(stored, /*skip_zero_columns=*/false);
-  // Layers 3 -> 40, 40 -> 40 in five 8 x 8 blocks, 40 -> 1: 120 + 320 + 40 multiply-adds.
-  EXPECT_EQ(dense.MatmulFlopsPerCandidate(), 2.0 * (3 * 40 + 40 * 40 + 40));
-  EXPECT_EQ(skipping.MatmulFlopsPerCandidate(), 2.0 * (3 * 40 + 5 * 8 * 8 + 40));
+  // Layers I -> 8K, 8K -> 8K in K 8 x 8 blocks, 8K -> 1.
+  const int H = 8 * K;
+  EXPECT_EQ(dense.MatmulFlopsPerCandidate(), 2.0 * (inputs * H + H * H + H));
+  EXPECT_EQ(skipping.MatmulFlopsPerCandidate(), 2.0 * (inputs * H + K * 8 * 8 + H));
   const long n = 512;
-  std::vector<T> in(static_cast<std::size_t>(3 * n));
+  std::vector<T> in(static_cast<std::size_t>(inputs * n));
   CounterRng rng(5, 6, 7);
   for (T& v : in) v = static_cast<T>(rng.Uniform(-1.2, 1.2));
   std::vector<T> a(static_cast<std::size_t>(n)), b(static_cast<std::size_t>(n));
@@ -206,22 +211,65 @@ void CheckZeroColumnsSkippedBitIdentically() {
   }
   // The members' own mean, in double: the stored network is their mean.
   MlpWorkspace ws;
-  Eigen::MatrixXd X(3, 1);
+  Eigen::MatrixXd X(inputs, 1);
   Eigen::VectorXd y(1);
   double mean = 0.0;
-  for (int i = 0; i < 3; ++i) X(i, 0) = static_cast<double>(in[static_cast<std::size_t>(i * n)]);
+  for (int i = 0; i < inputs; ++i) X(i, 0) = static_cast<double>(in[static_cast<std::size_t>(i * n)]);
   for (const Mlp& m : members) {
     m.EvaluateNormalized(X, y, &ws);
-    mean += y(0) / 5.0;
+    mean += y(0) / K;
   }
   EXPECT_NEAR(static_cast<double>(a[0]), mean, sizeof(T) == 4 ? 1e-4 : 1e-12);
 }
 TEST(FloatMlpTest, EnsembleZeroColumnsSkippedBitIdentically) {
-  CheckZeroColumnsSkippedBitIdentically<float>();
+  for (int inputs : {1, 3}) {
+    for (int K : {2, 5}) CheckZeroColumnsSkippedBitIdentically<float>(inputs, K);
+  }
 }
 TEST(DoubleSimdMlpTest, EnsembleZeroColumnsSkippedBitIdentically) {
-  CheckZeroColumnsSkippedBitIdentically<double>();
+  for (int inputs : {1, 3}) {
+    for (int K : {2, 5}) CheckZeroColumnsSkippedBitIdentically<double>(inputs, K);
+  }
 }
+
+// The AVX-512 path runs the AVX2 path's lane-wise source on 64-byte vectors: the same bits,
+// in float and double, for the specialised and the generic shapes and an ensemble (where the
+// CPU has both; otherwise the paths taken are compared, and the test says so). The baseline
+// (no FMA) is within the error bound of both.
+template <typename T>
+void CheckVectorPathsAgree() {
+  using internal::VectorIsa;
+  const std::vector<std::pair<int, std::vector<int>>> shapes = {
+      {3, {8, 8}}, {1, {8, 8}}, {3, {6}}, {2, {5, 4, 3}}, {3, {40, 40}}};
+  for (const auto& [inputs, hidden] : shapes) {
+    Mlp net(inputs, hidden);
+    net.InitializeNguyenWidrow(77);
+    const SimdMlp<T> wide(net, true, VectorIsa::kAvx512);
+    const SimdMlp<T> narrow(net, true, VectorIsa::kAvx2);
+    const SimdMlp<T> base(net, true, VectorIsa::kBaseline);
+    if (hidden.size() == 2 && hidden[0] == 8 && inputs == 3) {
+      std::cout << "paths: " << wide.Isa() << " / " << narrow.Isa() << " / " << base.Isa() << "\n";
+    }
+    const long n = 4 * SimdMlp<T>::kLanes;
+    std::vector<T> in(static_cast<std::size_t>(inputs * n));
+    CounterRng rng(9, 8, 7);
+    for (T& v : in) v = static_cast<T>(rng.Uniform(-1.5, 1.5));
+    std::vector<T> a(static_cast<std::size_t>(n)), b(a), c(a);
+    wide.EvaluateNormalized(in.data(), n, n, a.data());
+    narrow.EvaluateNormalized(in.data(), n, n, b.data());
+    base.EvaluateNormalized(in.data(), n, n, c.data());
+    const double bound = 2.0 * wide.OutputErrorBound(1.5);
+    for (long k = 0; k < n; ++k) {
+      const std::size_t i = static_cast<std::size_t>(k);
+      ASSERT_EQ(std::memcmp(&a[i], &b[i], sizeof(T)), 0)
+          << wide.Isa() << " vs " << narrow.Isa() << ", candidate " << k << ": " << a[i]
+          << " vs " << b[i];
+      EXPECT_LE(std::abs(static_cast<double>(a[i]) - static_cast<double>(c[i])), bound);
+    }
+  }
+}
+TEST(FloatMlpTest, Avx512AndAvx2PathsGiveTheSameBits) { CheckVectorPathsAgree<float>(); }
+TEST(DoubleSimdMlpTest, Avx512AndAvx2PathsGiveTheSameBits) { CheckVectorPathsAgree<double>(); }
 
 // The hoisted plant of AppendCandidates performs the same operations as Powertrain /
 // SocDeltaAndFuel, so candidates, fuel and next states are equal to the last bit.

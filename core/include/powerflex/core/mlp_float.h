@@ -2,8 +2,9 @@
 // Single- and double-precision SIMD copies of an Mlp for the Bellman-target kernel and the
 // screens of Decide (bellman_kernel.h, phi_screen.h).
 //
-// Layout: candidates are processed kLanes at a time (8 floats or 4 doubles per 32-byte
-// vector), one candidate per SIMD lane; the activations of a block are kept as one vector per
+// Layout: candidates are processed a vector at a time (16 floats or 8 doubles per 64-byte
+// AVX-512 vector, 8 or 4 per 32-byte vector on the other paths; batches are padded to
+// kLanes, the larger), one candidate per SIMD lane; the activations of a block are kept as one vector per
 // unit, so a layer is out * in multiply-adds of a broadcast weight with a vector of
 // activations. No operation mixes lanes, so a candidate's value does not depend on its block,
 // its lane or the batch.
@@ -15,10 +16,12 @@
 //   double: degree 13 (truncation < 4e-18 relative), x clamped to [-19, 19]; max abs error
 //           against std::tanh below 1e-15 (tested).
 //
-// Instruction set: the kernel is compiled twice, for the x86-64 baseline (SSE2) and, unless
-// the CMake option POWERFLEX_KERNEL_AVX2 is OFF, for AVX2+FMA, chosen once at run time by
-// CPUID. The two differ in rounding (FMA rounds once), so results are bit-identical for any
-// number of threads and workers on machines that take the same path (Isa() says which);
+// Instruction set: the kernel is compiled three times, for the x86-64 baseline (SSE2) and,
+// unless the CMake option POWERFLEX_KERNEL_AVX2 is OFF, for AVX2+FMA and AVX-512F+FMA, chosen
+// at run time by CPUID. The AVX2 and AVX-512 paths give the same bits (the same lane-wise
+// source; tested); the baseline differs from them in rounding (FMA rounds once), so results
+// are bit-identical for any number of threads and workers on machines that take an FMA path
+// or none (Isa() says which);
 // build with -DPOWERFLEX_KERNEL_AVX2=OFF for the same bits on every x86-64 machine. (The
 // default kernel and Decide use these networks only to screen: their results are those of the
 // double Mlp, bit for bit, on either path.)
@@ -26,6 +29,7 @@
 #include <vector>
 
 #include "powerflex/core/mlp.h"
+#include "powerflex/core/vector_isa.h"
 
 namespace powerflex {
 
@@ -36,14 +40,16 @@ constexpr double kFastTanhErrorDouble = 1e-15;
 template <typename T>
 class SimdMlp {
  public:
-  static constexpr int kLanes = static_cast<int>(32 / sizeof(T));
+  /// The padding unit of a batch: the lanes of the widest vector (64 bytes).
+  static constexpr int kLanes = static_cast<int>(64 / sizeof(T));
 
   SimdMlp() = default;
   /// Copies the parameters (rounded to T) and the normalisation (kept in double). With
   /// skip_zero_columns (the default), each row's sum skips the exactly-zero weights before
   /// its first and after its last non-zero one (the same bits; false: every column, kept for
-  /// the tests that show it).
-  explicit SimdMlp(const Mlp& net, bool skip_zero_columns = true);
+  /// the tests that show it). max_isa caps the vector path (tests and benchmarks).
+  explicit SimdMlp(const Mlp& net, bool skip_zero_columns = true,
+                   internal::VectorIsa max_isa = internal::VectorIsa::kAvx512);
 
   int inputs() const { return sizes_.empty() ? 0 : sizes_.front(); }
   const std::vector<int>& layer_sizes() const { return sizes_; }
@@ -72,8 +78,8 @@ class SimdMlp {
   /// are bounded by 1.
   double OutputErrorBound(double max_abs_input) const;
 
-  /// "avx2+fma" or "sse2": the code path this process uses.
-  static const char* Isa();
+  /// "avx512+fma", "avx2+fma" or "sse2": the code path this network takes.
+  const char* Isa() const;
 
  private:
   std::vector<int> sizes_;
@@ -87,6 +93,10 @@ class SimdMlp {
   std::vector<int> j_lo_, j_hi_;
   std::vector<double> row_abs_w_, abs_b_;  // per output row of each layer: sum |W_ij|, |b_i|
   MlpNormalization norm_;
+  internal::VectorIsa isa_ = internal::VectorIsa::kBaseline;
+  // K > 1: the network is the mean of K (inputs, 8, 8, 1) networks stored block-diagonally
+  // (adp.h), evaluated member by member in registers with the generic path's bits; else 0.
+  int ensemble_ = 0;
 };
 
 extern template class SimdMlp<float>;
