@@ -293,9 +293,63 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
                 const double shift = ds / g.soc_step;
                 const int m = static_cast<int>(std::floor(shift));
                 const double theta = shift - m;
-                const int count = exact ? b - a + 1 : static_cast<int>(pending.size());
+                // One node of the exact sweep, the grid's ends as SocBracket treats them (see
+                // the loop below).
+                auto edge = [&](int n) {
+                  int i0 = n + m;
+                  double frac = theta;
+                  if (i0 == -1 && frac > 1.0 - 1e-9) {
+                    i0 = 0;
+                    frac = 0.0;
+                  }
+                  if (i0 == ns - 1) {
+                    if (frac > 1e-9) return;
+                    frac = 0.0;
+                  }
+                  if (i0 < 0 || i0 >= ns) return;
+                  const std::size_t c = static_cast<std::size_t>(i0);
+                  const double value =
+                      ExactMean2(column[c], 1.0 - frac, i0 + 1 < ns ? column[c + 1] : kInf, frac);
+                  const double cost = cost_u + value;
+                  double& b_n = best[static_cast<std::size_t>(n)];
+                  if (cost < b_n) b_n = cost;
+                };
+                if (exact) {
+                  // The nodes whose reading lies strictly inside the grid, 0 <= n + m <= ns - 2,
+                  // in one branch-free loop the compiler vectorises: the same operations as
+                  // ExactMean2 (0 + w0 v0 = w0 v0; a +inf corner of positive weight gives +inf
+                  // through the sum, as ExactMean2's early return; theta = 0 reads v0 alone).
+                  const int in_lo = std::max(a, -m);
+                  const int in_hi = std::min(b, ns - 2 - m);
+                  if (in_lo <= in_hi) {
+                    double* bn = best.data();
+                    const double* col = column.data();
+                    if (theta > 0.0) {
+                      const double w0 = 1.0 - theta;
+                      for (int n = in_lo; n <= in_hi; ++n) {
+                        const double cost = cost_u + (w0 * col[n + m] + theta * col[n + m + 1]);
+                        bn[n] = cost < bn[n] ? cost : bn[n];
+                      }
+                    } else {
+                      for (int n = in_lo; n <= in_hi; ++n) {
+                        const double cost = cost_u + col[n + m];
+                        bn[n] = cost < bn[n] ? cost : bn[n];
+                      }
+                    }
+                  }
+                  // The rest (the grid's ends) node by node below.
+                  for (int n = a; n <= b; ++n) {
+                    if (n >= in_lo && n <= in_hi) {
+                      n = in_hi;
+                      continue;
+                    }
+                    edge(n);
+                  }
+                  continue;
+                }
+                const int count = static_cast<int>(pending.size());
                 for (int q = 0; q < count; ++q) {
-                  const int n = exact ? a + q : pending[static_cast<std::size_t>(q)];
+                  const int n = pending[static_cast<std::size_t>(q)];
                   if (n < a || n > b) continue;
                   int i0 = n + m;
                   double frac = theta;
