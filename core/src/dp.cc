@@ -107,6 +107,10 @@ double DpValueFunction::At(int k, std::size_t ix, std::size_t iv, int is) const 
   return const_cast<DpValueFunction*>(this)->At(k, ix, iv, is);
 }
 
+const double* DpValueFunction::Column(int k, std::size_t ix, std::size_t iv) const {
+  return &const_cast<DpValueFunction*>(this)->At(k, ix, iv, 0);
+}
+
 namespace internal {
 namespace {
 
@@ -120,15 +124,35 @@ double Bilinear(const DpValueFunction& f, int k, const Bracket& bx, const Bracke
   return FiniteMean2(a, 1.0 - bv.w, c, bv.w);
 }
 
-// Stage 1 of the backward pass's exact reading: the same weights, +inf when a corner of
-// positive weight is.
-double BilinearExact(const DpValueFunction& f, int k, const Bracket& bx, const Bracket& bv,
-                     int is) {
-  const double a = ExactMean2(f.At(k, bx.i0, bv.i0, is), 1.0 - bx.w, f.At(k, bx.i1, bv.i0, is),
-                              bx.w);
-  const double c = ExactMean2(f.At(k, bx.i0, bv.i1, is), 1.0 - bx.w, f.At(k, bx.i1, bv.i1, is),
-                              bx.w);
-  return ExactMean2(a, 1.0 - bv.w, c, bv.w);
+// ExactMean2 with its weights' signs known (w0 > 0: u0, w1 > 0: u1) for the values of
+// V_{k+1} (finite or +inf, never NaN): the same result, branch-free. A +inf corner of
+// positive weight makes the sum +inf, as ExactMean2's early return; the sum starts at 0.0
+// as there.
+inline double ExactMean2Known(double v0, double w0, bool u0, double v1, double w1, bool u1) {
+  double s = 0.0;
+  if (u0) s = s + w0 * v0;
+  if (u1) s = s + w1 * v1;
+  return s;
+}
+
+// Stage 1 of the backward pass's exact reading at every SoC node of the column (bx, bv) of
+// step k, into column[0 .. nsoc): Bilinear's weights, +inf when a corner of positive weight
+// is. The four corner columns are contiguous in SoC, read in one pass the compiler
+// vectorises.
+void BilinearExactColumn(const DpValueFunction& f, int k, const Bracket& bx, const Bracket& bv,
+                         double* column) {
+  const int ns = f.grid().nsoc;
+  const double* v00 = f.Column(k, bx.i0, bv.i0);
+  const double* v10 = f.Column(k, bx.i1, bv.i0);
+  const double* v01 = f.Column(k, bx.i0, bv.i1);
+  const double* v11 = f.Column(k, bx.i1, bv.i1);
+  const double wx0 = 1.0 - bx.w, wx1 = bx.w, wv0 = 1.0 - bv.w, wv1 = bv.w;
+  const bool ux0 = wx0 > 0.0, ux1 = wx1 > 0.0, uv0 = wv0 > 0.0, uv1 = wv1 > 0.0;
+  for (int s = 0; s < ns; ++s) {
+    const double a = ExactMean2Known(v00[s], wx0, ux0, v10[s], wx1, ux1);
+    const double c = ExactMean2Known(v01[s], wx0, ux0, v11[s], wx1, ux1);
+    column[s] = ExactMean2Known(a, wv0, uv0, c, wv1, uv1);
+  }
 }
 
 // SoC position: node index and weight of the upper node; false outside the grid.
@@ -261,11 +285,7 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
                 bx = BracketOf(g.dx_m, dx1);
                 bv = BracketOf(g.dv_mps, dv1);
                 if (!bx.valid || !bv.valid) continue;
-                if (exact) {
-                  for (int s = 0; s < ns; ++s) {
-                    column[static_cast<std::size_t>(s)] = BilinearExact(f, k + 1, bx, bv, s);
-                  }
-                }
+                if (exact) BilinearExactColumn(f, k + 1, bx, bv, column.data());
               }
               for (std::size_t w = 0; w < nw; ++w) {
                 const std::size_t idx = (j * nt + t) * nw + w;

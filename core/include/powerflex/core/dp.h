@@ -62,6 +62,8 @@ class DpValueFunction final : public CostToGo {
   /// Table entry at node (ix, iv, is) of step k.
   double& At(int k, std::size_t ix, std::size_t iv, int is);
   double At(int k, std::size_t ix, std::size_t iv, int is) const;
+  /// The SoC column of node (ix, iv) of step k: At(k, ix, iv, is) at [is], is < nsoc.
+  const double* Column(int k, std::size_t ix, std::size_t iv) const;
   /// Bytes the value tables take (the paper's memory comparison).
   std::size_t MemoryBytes() const { return values_.size() * sizeof(double); }
 
