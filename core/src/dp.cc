@@ -281,6 +281,9 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
               double hi1 = 0.0;
               if (!reach.SocInterval(k + 1, dx1, dv1, &lo1, &hi1)) continue;
               Bracket bx, bv;
+              // psi's dx, dv part at X' (the same for every input of this dT and every node).
+              const double motion =
+                  terminal_next ? MotionPenalty(dx1, dv1, model.bounds(), mode) : 0.0;
               if (!terminal_next) {
                 bx = BracketOf(g.dx_m, dx1);
                 bv = BracketOf(g.dv_mps, dv1);
@@ -300,9 +303,11 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
                 if (a > b) continue;
                 const double cost_u = fuel[idx];
                 if (terminal_next) {
+                  if (!std::isfinite(motion)) continue;  // outside the terminal set: +inf
                   for (int n = a; n <= b; ++n) {
-                    const State x1{dx1, dv1, NodeSoc(g, n) + ds};
-                    const double cost = cost_u + TerminalPenalty(x1, model.bounds(), mode);
+                    const double cost = cost_u + TerminalPenaltyGivenMotion(
+                                                     motion, NodeSoc(g, n) + ds, model.bounds(),
+                                                     mode);
                     double& b_n = best[static_cast<std::size_t>(n)];
                     if (cost < b_n) b_n = cost;
                   }

@@ -32,6 +32,30 @@ TEST(PenaltyComponentTest, EveryBranch) {
   EXPECT_TRUE(std::isinf(PenaltyComponent(std::nan(""), term, zero, g)));
 }
 
+// The split DP's terminal step uses: the motion part max(c1, c2) by hand, and psi from it
+// equal to psi of the whole state, bit for bit, on every branch.
+TEST(TerminalPenaltyTest, MotionPartAndTheRestGiveTheWhole) {
+  ProblemBounds b;
+  // dx = 1.25: 50; dv = -1.25: 75 (as below).
+  EXPECT_NEAR(MotionPenalty(1.25, -1.25, b, Mode::kFlexible), 75.0, 1e-9);
+  EXPECT_EQ(MotionPenalty(0.2, 0.3, b, Mode::kFlexible), 0.0);
+  EXPECT_TRUE(std::isinf(MotionPenalty(2.5, 0.0, b, Mode::kFlexible)));
+  EXPECT_EQ(MotionPenalty(2.5, 9.0, b, Mode::kFixed), 0.0);  // fixed: SoC alone
+  for (double kappa : {0.0, 480.0}) {
+    b.final_soc_value_g_per_unit_soc = kappa;
+    for (Mode mode : {Mode::kFixed, Mode::kFlexible}) {
+      for (const State& x : {State{1.25, -1.0, 0.62}, State{0.1, 0.2, 0.55}, State{0.0, 0.0, 0.6},
+                             State{1.9, 1.4, 0.66}, State{2.1, 0.0, 0.6}, State{0.0, 0.0, 0.69}}) {
+        const double whole = TerminalPenalty(x, b, mode);
+        const double split =
+            TerminalPenaltyGivenMotion(MotionPenalty(x.dx_m, x.dv_mps, b, mode), x.soc, b, mode);
+        EXPECT_EQ(whole, split) << ToString(mode) << " " << x.dx_m << " " << x.dv_mps << " "
+                                << x.soc;
+      }
+    }
+  }
+}
+
 TEST(TerminalPenaltyTest, MaxOfComponents) {
   const ProblemBounds b;
   // dx = 1.25: 100 (1.25 - 0.5) / (2 - 0.5) = 50; dv = -1.0: 100 (0.5) / 1.0 = 50;

@@ -21,4 +21,13 @@ double PenaltyComponent(double x, const Interval& terminal, const Interval& zero
 /// kappa * (terminal_soc.hi - SoC): the final charge valued as Fuel_comp values it, Eq. (37).
 double TerminalPenalty(const State& x, const ProblemBounds& bounds, Mode mode);
 
+/// The dx and dv part of Eq. (34) in flexible mode, max(c1, c2) (+inf outside the terminal
+/// set); 0 in fixed mode.
+double MotionPenalty(double dx_m, double dv_mps, const ProblemBounds& bounds, Mode mode);
+
+/// TerminalPenalty at SoC `soc` with the motion part given (MotionPenalty of the same
+/// state): the same value, for loops over SoC at one (dx, dv).
+double TerminalPenaltyGivenMotion(double motion, double soc, const ProblemBounds& bounds,
+                                  Mode mode);
+
 }  // namespace powerflex
