@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -32,8 +33,8 @@ TEST(PenaltyComponentTest, EveryBranch) {
   EXPECT_TRUE(std::isinf(PenaltyComponent(std::nan(""), term, zero, g)));
 }
 
-// The split DP's terminal step uses: the motion part max(c1, c2) by hand, and psi from it
-// equal to psi of the whole state, bit for bit, on every branch.
+// The split the DP's terminal step uses: the motion part max(c1, c2) by hand, and psi from it
+// equal, bit for bit, to Eq. (34) written out here from the components, on every branch.
 TEST(TerminalPenaltyTest, MotionPartAndTheRestGiveTheWhole) {
   ProblemBounds b;
   // dx = 1.25: 50; dv = -1.25: 75 (as below).
@@ -46,11 +47,19 @@ TEST(TerminalPenaltyTest, MotionPartAndTheRestGiveTheWhole) {
     for (Mode mode : {Mode::kFixed, Mode::kFlexible}) {
       for (const State& x : {State{1.25, -1.0, 0.62}, State{0.1, 0.2, 0.55}, State{0.0, 0.0, 0.6},
                              State{1.9, 1.4, 0.66}, State{2.1, 0.0, 0.6}, State{0.0, 0.0, 0.69}}) {
-        const double whole = TerminalPenalty(x, b, mode);
+        const double g = b.penalty_ceiling_g;
+        const double c3 = PenaltyComponent(x.soc, b.terminal_soc, b.zero_cost_soc, g);
+        double want = mode == Mode::kFixed
+                          ? c3
+                          : std::max({PenaltyComponent(x.dx_m, b.terminal_dx_m, b.zero_cost_dx_m, g),
+                                      PenaltyComponent(x.dv_mps, b.terminal_dv_mps, b.zero_cost_dv_mps, g),
+                                      c3});
+        if (kappa != 0.0 && std::isfinite(want)) want += kappa * (b.terminal_soc.hi - x.soc);
         const double split =
             TerminalPenaltyGivenMotion(MotionPenalty(x.dx_m, x.dv_mps, b, mode), x.soc, b, mode);
-        EXPECT_EQ(whole, split) << ToString(mode) << " " << x.dx_m << " " << x.dv_mps << " "
-                                << x.soc;
+        EXPECT_EQ(split, want) << ToString(mode) << " " << x.dx_m << " " << x.dv_mps << " "
+                               << x.soc;
+        EXPECT_EQ(TerminalPenalty(x, b, mode), want);
       }
     }
   }
