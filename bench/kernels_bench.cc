@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "powerflex/core/adp.h"
+#include "powerflex/core/dp.h"
 #include "powerflex/core/gram.h"
 #include "powerflex/core/mlp_float.h"
 #include "powerflex/io/cycle_loader.h"
@@ -321,15 +322,15 @@ BENCHMARK(BM_GramKernel)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_GramKernelAvx2)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_GramKernel2Threads)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
-// Reachable sets, flexible demand, UDDS 190-210 s, one thread: time per step.
+// Reachable sets, flexible demand, UDDS 190-210 s, one thread (and two): time per step.
 // reuse = false: every cell's merge recomputed (the same sets; the side-by-side base).
-void RunReachable(benchmark::State& st, bool reuse) {
+void RunReachable(benchmark::State& st, bool reuse, int threads) {
   const Fixture& f = F();
   const DriveCycle cycle =
       io::LoadDriveCycleCsv(std::string(POWERFLEX_DATA_DIR) + "/cycle_udds.csv").Segment(190, 210);
   const VehicleModel model(f.cfg, Prius(), cycle);
   for (auto _ : st) {
-    ReachableSets r = ReachableSets::Compute(model, Mode::kFlexible, 1, {}, reuse);
+    ReachableSets r = ReachableSets::Compute(model, Mode::kFlexible, threads, {}, reuse);
     benchmark::DoNotOptimize(&r);
   }
   st.counters["steps"] = model.steps();
@@ -337,10 +338,39 @@ void RunReachable(benchmark::State& st, bool reuse) {
       static_cast<double>(model.steps()) * 1e-3,
       benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
-void BM_ReachablePerStep(benchmark::State& st) { RunReachable(st, true); }
-void BM_ReachablePerStepReference(benchmark::State& st) { RunReachable(st, false); }
+void BM_ReachablePerStep(benchmark::State& st) { RunReachable(st, true, 1); }
+void BM_ReachablePerStepReference(benchmark::State& st) { RunReachable(st, false, 1); }
+void BM_ReachablePerStep2Threads(benchmark::State& st) { RunReachable(st, true, 2); }
 BENCHMARK(BM_ReachablePerStep)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ReachablePerStepReference)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ReachablePerStep2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The 3-D DP (flexible demand) at the default grid, the one the grid study of docs/results.md
+// settles on (dx 0.25 m, dv 0.0625 m/s, SoC 5e-4: 29 x 81 x 401 nodes), on UDDS 190-210 s:
+// its last 6 steps (the terminal step and 5 inner ones) per iteration, 1 and 2 threads.
+// Counters: ms per step, and the value table's memory per step.
+void RunDp(benchmark::State& st, int threads) {
+  static const DriveCycle cycle =
+      io::LoadDriveCycleCsv(std::string(POWERFLEX_DATA_DIR) + "/cycle_udds.csv").Segment(190, 210);
+  static const VehicleModel model(F().cfg, Prius(), cycle);
+  static const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
+  constexpr int kSteps = 6;
+  DpSolveReport report;
+  for (auto _ : st) {
+    DpValueFunction v =
+        SolveDp(model, reach, Mode::kFlexible, threads, &report, {}, model.steps() - kSteps);
+    benchmark::DoNotOptimize(&v);
+  }
+  st.counters["ms_per_step"] = benchmark::Counter(
+      kSteps * 1e-3, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  st.counters["nodes_per_step"] = static_cast<double>(report.nodes_per_step);
+  st.counters["mib_per_step"] =
+      static_cast<double>(report.value_memory_bytes) / kSteps / (1024.0 * 1024.0);
+}
+void BM_DpPerStep(benchmark::State& st) { RunDp(st, 1); }
+void BM_DpPerStep2Threads(benchmark::State& st) { RunDp(st, 2); }
+BENCHMARK(BM_DpPerStep)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DpPerStep2Threads)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 double ThreadCpuUs() {
   timespec ts{};

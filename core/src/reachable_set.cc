@@ -249,14 +249,16 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
     auto ep = [&](int e, std::size_t t, std::size_t w) -> double& {
       return edge_power[(static_cast<std::size_t>(e) * nt + t) * nw + w];
     };
-    for (int e = 0; e <= nv; ++e) {
+    // Battery power at every row edge (dv) and input: independent entries, on the threads.
+    ParallelFor(0, nv + 1, threads, [&](std::int64_t edge) {
+      const int e = static_cast<int>(edge);
       const double dv = g.dv_lo_mps + e * g.cell_dv_mps;
       for (std::size_t t = 0; t < nt; ++t) {
         for (std::size_t w = 0; w < nw; ++w) {
           ep(e, t, w) = power(plan.v_mps, plan.T_d_Nm, dv, t_grid[t], w_grid[w], T_e[w]);
         }
       }
-    }
+    });
     // Every entry the cells read below is written for this step first (the rows that are
     // skipped are skipped by the cells too), except the next-cell rows: reset.
     std::fill(next_cell_v_lo.begin(), next_cell_v_lo.end(), -1);
