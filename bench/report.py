@@ -196,6 +196,20 @@ def build(raw):
         "gram_kernel_us": bench_opt("BM_GramKernel", "cpu_time"),
         "gram_kernel_2threads_us": bench_opt("BM_GramKernel2Threads", "real_time"),
         "reachable_ms_per_step": bench("BM_ReachablePerStep", "ms_per_step"),
+        "reachable_ms_per_step_2threads": bench_opt("BM_ReachablePerStep2Threads", "ms_per_step"),
+        # The vector paths side by side (the same bits): AVX-512 over AVX2 where the CPU has
+        # AVX-512 (1.0-ish otherwise: both benchmarks then take the AVX2 path).
+        "gram_avx512_vs_avx2": None if "BM_GramKernelAvx2" not in k or "BM_GramKernel" not in k
+                               else bench("BM_GramKernelAvx2", "cpu_time") / bench("BM_GramKernel", "cpu_time"),
+        "float_net_avx512_vs_avx2": None if "BM_NetFloatAvx2" not in k
+                                    else bench("BM_NetFloat", "cand_per_s") / bench("BM_NetFloatAvx2", "cand_per_s"),
+        # The 3-D DP at the default grid (the grid study's), per step, and its table per step.
+        "dp_ms_per_step": bench_opt("BM_DpPerStep", "ms_per_step"),
+        "dp_ms_per_step_2threads": bench_opt("BM_DpPerStep2Threads", "ms_per_step"),
+        "dp_mib_per_step": bench_opt("BM_DpPerStep", "mib_per_step"),
+        "dp_nodes_per_step": bench_opt("BM_DpPerStep", "nodes_per_step"),
+        # The whole UDDS flexible job in process with the default config (the full run only).
+        "whole_udds_inprocess_s": None if quick else wall(raw, "time_solve_default"),
         "job_inprocess_s": wall(raw, "time_solve_default"),
         "job_inprocess_stall_rule_s": wall(raw, "time_solve_stall"),
         "job_inprocess_steps": adp["steps"],
@@ -287,7 +301,17 @@ def table(r):
         ("fit ms/step in the job, default / stall",
          f"{f['job_mean']:.0f} / {f['job_mean_stall_rule']:.0f} (mean it "
          f"{f['job_iterations_mean']:.0f} / {f['job_iterations_mean_stall_rule']:.0f})", ""),
-        ("reachable ms/step", f"{r['reachable_ms_per_step']:.1f}", ""),
+        ("reachable ms/step, 1 / 2 threads",
+         f"{r['reachable_ms_per_step']:.1f} / {opt(r['reachable_ms_per_step_2threads'], '{:.1f}')}",
+         "<= 5"),
+        ("3-D DP ms/step 1 / 2 threads (MiB/step)",
+         f"{opt(r['dp_ms_per_step'], '{:.0f}')} / {opt(r['dp_ms_per_step_2threads'], '{:.0f}')}"
+         f" ({opt(r['dp_mib_per_step'], '{:.1f}')})", ""),
+        ("AVX-512 vs AVX2, same bits: J^T J / float network",
+         f"{opt(r['gram_avx512_vs_avx2'], '{:.2f}x')} / {opt(r['float_net_avx512_vs_avx2'], '{:.2f}x')}",
+         ""),
+        ("whole UDDS in-process (full run only)", opt(r["whole_udds_inprocess_s"], "{:.1f} s"),
+         "< 60 s"),
         (f"job in-process ({r['window']}, {r['job_inprocess_steps']} steps)",
          f"{r['job_inprocess_s']:.1f} s (stall rule {r['job_inprocess_stall_rule_s']:.1f} s)",
          "< 60 s (whole UDDS)"),

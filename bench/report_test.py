@@ -13,6 +13,7 @@ REPORT = os.path.join(HERE, "report.py")
 
 REQUIRED = ["kernel_vs_scalar", "kernel_gemm_fraction", "float_vs_double_max_target_error_g",
             "fit_ms_per_step", "reachable_ms_per_step", "job_inprocess_s", "job_two_workers_s",
+            "fit_ms_per_step_2threads", "kernel_vs_torch", "fit_vs_scipy", "whole_udds_inprocess_s",
             "two_workers_speedup", "transport_share", "controller_decision_p50_us",
             "controller_decision_p99_us", "adp_vs_dp_memory_ratio", "machine", "peak_rss_bytes"]
 
@@ -38,7 +39,7 @@ def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
         bench("BM_KernelScalar", cand_per_s=3e6),
         bench("BM_KernelReference", cand_per_s=5e6),
         bench("BM_NetMatmulOnly", flops=40e9),
-        bench("BM_NetFloat", flops=20e9, label="avx2+fma"),
+        bench("BM_NetFloat", flops=20e9, cand_per_s=100e6, label="avx512+fma"),
         bench("BM_GemmFloatAvx2", flops=50e9),
         bench("BM_FitWarm", cpu_time=370.0, lm_iterations=200),
         bench("BM_FitCold", cpu_time=380.0, lm_iterations=200),
@@ -54,6 +55,11 @@ def make_raw(d, with_controller=True, job2_digest="abc", with_screened=True):
         bench("BM_FitWarmRecommended", cpu_time=30.0, lm_iterations=20),
         bench("BM_FitWarmRecommended2Threads/real_time", real_time=19.0),
         bench("BM_ReachablePerStep/iterations:1", ms_per_step=12.5),
+        bench("BM_ReachablePerStep2Threads/real_time", ms_per_step=7.5),
+        bench("BM_GramKernelAvx2", cpu_time=540.0),
+        bench("BM_NetFloatAvx2", cand_per_s=40e6),
+        bench("BM_DpPerStep", ms_per_step=280.0, mib_per_step=7.2, nodes_per_step=941949),
+        bench("BM_DpPerStep2Threads/real_time", ms_per_step=160.0),
         bench("BM_ControllerDecide/iterations:5000", p50_us=40.0, p99_us=90.0, p50_cpu_us=38.0,
               p99_cpu_us=70.0),
         bench("BM_ControllerDecideReference/iterations:2000", p50_us=180.0, p99_us=400.0,
@@ -127,6 +133,12 @@ class ReportTest(unittest.TestCase):
             self.assertAlmostEqual(f["job_mean_stall_rule"], 30.0)
             self.assertAlmostEqual(f["job_iterations_mean"], 150.0)
             self.assertEqual(r["reachable_ms_per_step"], 12.5)
+            self.assertEqual(r["reachable_ms_per_step_2threads"], 7.5)
+            self.assertAlmostEqual(r["gram_avx512_vs_avx2"], 2.0)         # 540 / 270
+            self.assertAlmostEqual(r["float_net_avx512_vs_avx2"], 2.5)    # 100e6 / 40e6
+            self.assertEqual((r["dp_ms_per_step"], r["dp_ms_per_step_2threads"]), (280.0, 160.0))
+            self.assertEqual(r["dp_mib_per_step"], 7.2)
+            self.assertIsNone(r["whole_udds_inprocess_s"])  # a quick run: no whole cycle
             self.assertAlmostEqual(r["job_inprocess_s"], 30.0)
             self.assertAlmostEqual(r["job_inprocess_stall_rule_s"], 10.0)
             self.assertAlmostEqual(r["job_two_workers_s"], 24.0)
@@ -189,6 +201,17 @@ class ReportTest(unittest.TestCase):
             self.assertIsNone(r["controller_service_fuel_comp_g"])
             self.assertIsNone(r["fit_vs_scipy"])  # the peer did not run either
             self.assertIsNone(r["kernel_vs_torch"])
+
+    def test_a_full_run_has_the_whole_cycle_time(self):
+        with tempfile.TemporaryDirectory() as d:
+            make_raw(d)
+            write(f"{d}/quick", "0\n")
+            out = os.path.join(d, "r.json")
+            p = run(d, out)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            r = json.load(open(out))
+            self.assertAlmostEqual(r["whole_udds_inprocess_s"], 30.0)  # time_solve_default
+            self.assertEqual(r["window"], "UDDS whole cycle")
 
     def test_missing_required_input_names_it(self):
         with tempfile.TemporaryDirectory() as d:
