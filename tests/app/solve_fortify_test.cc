@@ -5,8 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "powerflex/app/solve.h"
 #include "powerflex/io/config_loader.h"
@@ -46,7 +48,20 @@ TEST(SolveFortifyTest, FlexibleNeverScoresWorseThanTheFixedSolve) {
   for (std::uint64_t seed : {1u, 2u}) {
     cfg.adp.seed = seed;
     const app::SolveOutput fixed = SolveAdp(cfg, Mode::kFixed);
-    const app::SolveOutput flexible = SolveAdp(cfg, Mode::kFlexible);
+    // The closed loops report their progress: the base's and the rollout's, every step.
+    std::map<std::string, std::vector<int>> loops;
+    const app::SolveOutput flexible =
+        app::Solve(AdpInputs(cfg, Mode::kFlexible), [&](const app::ProgressEvent& e) {
+          if (e.phase == "rollout" || e.phase == "fixed_base_rollout") {
+            EXPECT_EQ(e.total, 16) << e.phase;
+            loops[e.phase].push_back(e.done);
+          }
+        });
+    for (const char* phase : {"fixed_base_rollout", "rollout"}) {
+      ASSERT_EQ(loops[phase].size(), 16u) << phase;
+      EXPECT_EQ(loops[phase].front(), 1) << phase;
+      EXPECT_EQ(loops[phase].back(), 16) << phase;
+    }
     ASSERT_TRUE(fixed.summary.at("feasible").get<bool>());
     ASSERT_TRUE(flexible.summary.at("feasible").get<bool>());
     EXPECT_FALSE(fixed.summary.contains("fortify")) << "fixed demand has no fixed-demand base";
