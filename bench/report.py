@@ -3,7 +3,8 @@
 
     bench/report.py RAW_DIR OUT_JSON
 
-RAW_DIR holds what bench/run.sh wrote: kernels.json (Google Benchmark), time_* ("start end"
+RAW_DIR holds what bench/run.sh wrote: kernels.json (Google Benchmark; with repetitions,
+each benchmark's median aggregate is used), time_* ("start end"
 in seconds), rss_* (kB, from /usr/bin/time -f %M or VmHWM), the summary.json of each job
 (adp_default/, adp_stall/, dp/, adpmem/, job1/, job2/, ctrl/) and fits.csv of the in-process
 jobs. A missing optional input (a process's RSS, the controller's run) gives null, never a
@@ -77,7 +78,13 @@ def machine():
 
 def build(raw):
     kernels = load_json(os.path.join(raw, "kernels.json"))
-    k = {b["name"].split("/")[0]: b for b in kernels.get("benchmarks", [])}
+    # With repetitions (bench/run.sh runs 3), each benchmark's median aggregate (its counters
+    # are medians too); a run without repetitions has only the iteration entries.
+    entries = kernels.get("benchmarks", [])
+    k = {b["name"].split("/")[0]: b for b in entries if b.get("run_type", "iteration") == "iteration"}
+    for b in entries:
+        if b.get("run_type") == "aggregate" and b.get("aggregate_name") == "median":
+            k[b.get("run_name", b["name"]).split("/")[0]] = b
 
     def bench(name, key):
         if name not in k or key not in k[name]:

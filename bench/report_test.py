@@ -202,6 +202,33 @@ class ReportTest(unittest.TestCase):
             self.assertIsNone(r["fit_vs_scipy"])  # the peer did not run either
             self.assertIsNone(r["kernel_vs_torch"])
 
+    def test_repetitions_give_the_median(self):
+        with tempfile.TemporaryDirectory() as d:
+            make_raw(d)
+            kernels = json.load(open(f"{d}/kernels.json"))
+            # Three repetitions of the fit with the median aggregate Google Benchmark writes:
+            # the report takes the median (40), not the last or a disturbed repetition (90).
+            for t in (30.0, 90.0):
+                kernels["benchmarks"].append(dict(name="BM_FitWarmRecommended",
+                                                  run_name="BM_FitWarmRecommended",
+                                                  run_type="iteration", cpu_time=t,
+                                                  lm_iterations=20))
+            kernels["benchmarks"].append(dict(name="BM_FitWarmRecommended_median",
+                                              run_name="BM_FitWarmRecommended",
+                                              run_type="aggregate", aggregate_name="median",
+                                              cpu_time=40.0, lm_iterations=20))
+            kernels["benchmarks"].append(dict(name="BM_FitWarmRecommended_stddev",
+                                              run_name="BM_FitWarmRecommended",
+                                              run_type="aggregate", aggregate_name="stddev",
+                                              cpu_time=25.0, lm_iterations=0))
+            write(f"{d}/kernels.json", json.dumps(kernels))
+            out = os.path.join(d, "r.json")
+            p = run(d, out)
+            self.assertEqual(p.returncode, 0, p.stderr)
+            r = json.load(open(out))
+            self.assertEqual(r["fit_recommended_ms_per_step"]["warm_start"], 40.0)
+            self.assertEqual(r["fit_recommended_ms_per_step"]["iterations"], 20)
+
     def test_a_full_run_has_the_whole_cycle_time(self):
         with tempfile.TemporaryDirectory() as d:
             make_raw(d)

@@ -66,8 +66,10 @@ TIME=/usr/bin/time
 now() { date +%s.%N; }
 echo "$QUICK" > "$TMP/quick"
 
-echo "== kernels (Google Benchmark, min time ${MINTIME} s)" >&2
-"$BUILD/bench/powerflex_bench" --benchmark_min_time="$MINTIME" \
+# Three repetitions of each: the report takes each benchmark's median, so one run disturbed by
+# the shared machine does not make a figure (docs/performance.md, "Machine").
+echo "== kernels (Google Benchmark, min time ${MINTIME} s, 3 repetitions, medians)" >&2
+"$BUILD/bench/powerflex_bench" --benchmark_min_time="$MINTIME" --benchmark_repetitions=3 \
   --benchmark_out="$TMP/kernels.json" --benchmark_out_format=json >&2
 
 # The fit's peer: step 15 of UDDS 190-220 s (paper.toml) as a problem file with powerflex's
