@@ -155,6 +155,24 @@ void BilinearExactColumn(const DpValueFunction& f, int k, const Bracket& bx, con
   }
 }
 
+// Where node n's successor reads the SoC axis when every node moves by m + theta nodes
+// (0 <= theta < 1): node i0 and the upper node's weight frac, the grid's ends as SocBracket
+// treats them (on the bottom node within rounding, on the top node within 1e-9 of a step,
+// nothing beyond); false outside the grid.
+inline bool NodeReading(int n, int m, double theta, int ns, int* i0, double* frac) {
+  *i0 = n + m;
+  *frac = theta;
+  if (*i0 == -1 && *frac > 1.0 - 1e-9) {
+    *i0 = 0;
+    *frac = 0.0;
+  }
+  if (*i0 == ns - 1) {
+    if (*frac > 1e-9) return false;
+    *frac = 0.0;
+  }
+  return *i0 >= 0 && *i0 < ns;
+}
+
 // SoC position: node index and weight of the upper node; false outside the grid.
 bool SocBracket(const DpGrid& g, double soc, int* is0, double* w) {
   const double t = (soc - g.soc_lo) / g.soc_step;
@@ -318,20 +336,11 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
                 const double shift = ds / g.soc_step;
                 const int m = static_cast<int>(std::floor(shift));
                 const double theta = shift - m;
-                // One node of the exact sweep, the grid's ends as SocBracket treats them (see
-                // the loop below).
+                // One node of the exact sweep at the grid's ends (NodeReading).
                 auto edge = [&](int n) {
-                  int i0 = n + m;
-                  double frac = theta;
-                  if (i0 == -1 && frac > 1.0 - 1e-9) {
-                    i0 = 0;
-                    frac = 0.0;
-                  }
-                  if (i0 == ns - 1) {
-                    if (frac > 1e-9) return;
-                    frac = 0.0;
-                  }
-                  if (i0 < 0 || i0 >= ns) return;
+                  int i0 = 0;
+                  double frac = 0.0;
+                  if (!NodeReading(n, m, theta, ns, &i0, &frac)) return;
                   const std::size_t c = static_cast<std::size_t>(i0);
                   const double value =
                       ExactMean2(column[c], 1.0 - frac, i0 + 1 < ns ? column[c + 1] : kInf, frac);
@@ -376,29 +385,12 @@ DpValueFunction SolveDp(const VehicleModel& model, const ReachableSets& reach, M
                 for (int q = 0; q < count; ++q) {
                   const int n = pending[static_cast<std::size_t>(q)];
                   if (n < a || n > b) continue;
-                  int i0 = n + m;
-                  double frac = theta;
-                  // The grid's ends as SocBracket treats them: on the bottom node within
-                  // rounding, on the top node within 1e-9 of a step, nothing beyond.
-                  if (i0 == -1 && frac > 1.0 - 1e-9) {
-                    i0 = 0;
-                    frac = 0.0;
-                  }
-                  if (i0 == ns - 1) {
-                    if (frac > 1e-9) continue;
-                    frac = 0.0;
-                  }
-                  if (i0 < 0 || i0 >= ns) continue;  // outside the SoC grid
-                  double value;
-                  if (exact) {
-                    const std::size_t c0 = static_cast<std::size_t>(i0);
-                    value = ExactMean2(column[c0], 1.0 - frac, i0 + 1 < ns ? column[c0 + 1] : kInf,
-                                       frac);
-                  } else {
-                    const double v0 = Bilinear(f, k + 1, bx, bv, i0);
-                    const double v1 = i0 + 1 < ns ? Bilinear(f, k + 1, bx, bv, i0 + 1) : kInf;
-                    value = FiniteMean2(v0, 1.0 - frac, v1, frac);
-                  }
+                  int i0 = 0;
+                  double frac = 0.0;
+                  if (!NodeReading(n, m, theta, ns, &i0, &frac)) continue;  // outside the grid
+                  const double v0 = Bilinear(f, k + 1, bx, bv, i0);
+                  const double v1 = i0 + 1 < ns ? Bilinear(f, k + 1, bx, bv, i0 + 1) : kInf;
+                  const double value = FiniteMean2(v0, 1.0 - frac, v1, frac);
                   const double cost = cost_u + value;
                   double& b_n = best[static_cast<std::size_t>(n)];
                   if (cost < b_n) b_n = cost;

@@ -28,6 +28,24 @@ typedef double V4u __attribute__((vector_size(32), aligned(8)));  // for unalign
 // Unaligned load (an out parameter: a returned AVX vector would change the baseline ABI).
 PF_AI void Load(V4* v, const double* p) { *v = *reinterpret_cast<const V4u*>(p); }
 
+// An entry from its four lane sums and the samples after the last full block of 4, in the
+// order of gram.h: (L0 + L2) and (L1 + L3), each with one of the two remaining products if
+// n mod 4 >= 2, their sum, then the odd last product.
+PF_AI double FinishEntry(double L0, double L1, double L2, double L3, const double* a,
+                         const double* b, Eigen::Index n) {
+  const Eigen::Index m4 = n / 4 * 4;
+  const Eigen::Index rest = n - m4;
+  double c0 = L0 + L2;
+  double c1 = L1 + L3;
+  if (rest >= 2) {
+    c0 += a[m4] * b[m4];
+    c1 += a[m4 + 1] * b[m4 + 1];
+  }
+  double r = c0 + c1;
+  if (rest % 2 == 1) r += a[n - 1] * b[n - 1];
+  return r;
+}
+
 // Entries (i0 + ti, j0 + tj), ti < TI, tj < TJ, of J^T J in the order of gram.h, n >= 4;
 // written to gram where i >= j.
 template <int TI, int TJ>
@@ -65,22 +83,13 @@ PF_AI void Tile(const double* J, Eigen::Index n, Eigen::Index i0, Eigen::Index j
       for (int ti = 0; ti < TI; ++ti) acc[ti][tj] += av[ti] * bv;
     }
   }
-  const Eigen::Index rest = n - m4;
   _Pragma("GCC unroll 4")
   for (int tj = 0; tj < TJ; ++tj) {
     _Pragma("GCC unroll 4")
     for (int ti = 0; ti < TI; ++ti) {
       if (i0 + ti < j0 + tj) continue;
       const V4 L = acc[ti][tj];
-      double c0 = L[0] + L[2];
-      double c1 = L[1] + L[3];
-      if (rest >= 2) {
-        c0 += a[ti][m4] * b[tj][m4];
-        c1 += a[ti][m4 + 1] * b[tj][m4 + 1];
-      }
-      double r = c0 + c1;
-      if (rest % 2 == 1) r += a[ti][n - 1] * b[tj][n - 1];
-      gram[(i0 + ti) + (j0 + tj) * P] = r;
+      gram[(i0 + ti) + (j0 + tj) * P] = FinishEntry(L[0], L[1], L[2], L[3], a[ti], b[tj], n);
     }
   }
 }
@@ -178,7 +187,6 @@ PF_AI void TilePairs(const double* J, Eigen::Index n, Eigen::Index i0, Eigen::In
       for (int ti = 0; ti < TI; ++ti) acc[ti][tp] += av[ti] * bv;
     }
   }
-  const Eigen::Index rest = n - m4;
   _Pragma("GCC unroll 4")
   for (int tj = 0; tj < TJ; ++tj) {
     _Pragma("GCC unroll 8")
@@ -186,15 +194,8 @@ PF_AI void TilePairs(const double* J, Eigen::Index n, Eigen::Index i0, Eigen::In
       if (i0 + ti < j0 + tj) continue;
       const V8 L = acc[ti][tj / 2];
       const int h = 4 * (tj % 2);
-      double c0 = L[h + 0] + L[h + 2];
-      double c1 = L[h + 1] + L[h + 3];
-      if (rest >= 2) {
-        c0 += a[ti][m4] * b[tj][m4];
-        c1 += a[ti][m4 + 1] * b[tj][m4 + 1];
-      }
-      double r = c0 + c1;
-      if (rest % 2 == 1) r += a[ti][n - 1] * b[tj][n - 1];
-      gram[(i0 + ti) + (j0 + tj) * P] = r;
+      gram[(i0 + ti) + (j0 + tj) * P] =
+          FinishEntry(L[h + 0], L[h + 1], L[h + 2], L[h + 3], a[ti], b[tj], n);
     }
   }
 }
