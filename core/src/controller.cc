@@ -251,7 +251,9 @@ bool ClosedLoopOptions::IsValid(std::string* error) const {
     return false;
   }
   if (!(threads >= 0 && threads <= 1024)) {
-    if (error != nullptr) *error = "threads = " + std::to_string(threads) + ": must be in [0, 1024]";
+    if (error != nullptr) {
+      *error = "threads = " + std::to_string(threads) + ": must be in [0, 1024]";
+    }
     return false;
   }
   return true;
@@ -381,19 +383,20 @@ double RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode
   std::vector<Tail> tails(runs.size());
   std::vector<double> scores(runs.size(), kInf);
   const int workers = std::min(ThreadCount(threads), static_cast<int>(runs.size()));
-  if (pool->size() < static_cast<std::size_t>(workers)) pool->resize(static_cast<std::size_t>(workers));
+  if (pool->size() < static_cast<std::size_t>(workers)) {
+    pool->resize(static_cast<std::size_t>(workers));
+  }
   ParallelForWithThread(0, static_cast<std::int64_t>(runs.size()), workers,
                         [&](int t, std::int64_t i) {
-                          const Scored& c = runs[static_cast<std::size_t>(i)];
-                          Tail& trial = tails[static_cast<std::size_t>(i)];
-                          trial.Reset(k);
-                          trial.u.push_back(c.u);
-                          trial.fuel.push_back(c.fuel);
-                          CandidateSet* own = t == 0 ? &all : &(*pool)[static_cast<std::size_t>(t)];
-                          scores[static_cast<std::size_t>(i)] =
-                              c.fuel + GreedyTail(model, reach, mode, k + 1, c.next, phi, own,
-                                                  &trial);
-                        });
+    const std::size_t r = static_cast<std::size_t>(i);
+    Tail& trial = tails[r];
+    trial.Reset(k);
+    trial.u.push_back(runs[r].u);
+    trial.fuel.push_back(runs[r].fuel);
+    CandidateSet* own = t == 0 ? &all : &(*pool)[static_cast<std::size_t>(t)];
+    scores[r] =
+        runs[r].fuel + GreedyTail(model, reach, mode, k + 1, runs[r].next, phi, own, &trial);
+  });
   std::size_t winner = 0;
   for (std::size_t i = 1; i < runs.size(); ++i) {
     if (scores[i] < scores[winner]) winner = i;

@@ -214,7 +214,9 @@ void CheckZeroColumnsSkippedBitIdentically(int inputs, int K) {
   Eigen::MatrixXd X(inputs, 1);
   Eigen::VectorXd y(1);
   double mean = 0.0;
-  for (int i = 0; i < inputs; ++i) X(i, 0) = static_cast<double>(in[static_cast<std::size_t>(i * n)]);
+  for (int i = 0; i < inputs; ++i) {
+    X(i, 0) = static_cast<double>(in[static_cast<std::size_t>(i * n)]);
+  }
   for (const Mlp& m : members) {
     m.EvaluateNormalized(X, y, &ws);
     mean += y(0) / K;

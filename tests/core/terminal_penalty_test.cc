@@ -49,11 +49,9 @@ TEST(TerminalPenaltyTest, MotionPartAndTheRestGiveTheWhole) {
                              State{1.9, 1.4, 0.66}, State{2.1, 0.0, 0.6}, State{0.0, 0.0, 0.69}}) {
         const double g = b.penalty_ceiling_g;
         const double c3 = PenaltyComponent(x.soc, b.terminal_soc, b.zero_cost_soc, g);
-        double want = mode == Mode::kFixed
-                          ? c3
-                          : std::max({PenaltyComponent(x.dx_m, b.terminal_dx_m, b.zero_cost_dx_m, g),
-                                      PenaltyComponent(x.dv_mps, b.terminal_dv_mps, b.zero_cost_dv_mps, g),
-                                      c3});
+        const double c1 = PenaltyComponent(x.dx_m, b.terminal_dx_m, b.zero_cost_dx_m, g);
+        const double c2 = PenaltyComponent(x.dv_mps, b.terminal_dv_mps, b.zero_cost_dv_mps, g);
+        double want = mode == Mode::kFixed ? c3 : std::max({c1, c2, c3});
         if (kappa != 0.0 && std::isfinite(want)) want += kappa * (b.terminal_soc.hi - x.soc);
         const double split =
             TerminalPenaltyGivenMotion(MotionPenalty(x.dx_m, x.dv_mps, b, mode), x.soc, b, mode);

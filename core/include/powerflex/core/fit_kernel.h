@@ -13,8 +13,9 @@
 // - Fixed rounding order: z_i = b_i + W_i0 a_0 + W_i1 a_1 + ... in order; the backward sums
 //   W^T delta over the next layer's units in order; no fused multiply-add (this file is
 //   built with -ffp-contract=off and the vector paths without the "fma" target). The SSE2,
-//   AVX2 and AVX-512 paths therefore give the same bits (tested), and so do any chunking and any thread
-//   count: models do not depend on the machine's vector unit, the workers or the threads.
+//   AVX2 and AVX-512 paths therefore give the same bits (tested), and so do any chunking and
+//   any thread count: models do not depend on the machine's vector unit, the workers or the
+//   threads.
 //
 // The network the fit shapes is the Mlp itself: its evaluation (std::tanh) differs from this
 // one by rounding only (~1e-15 relative per activation).
