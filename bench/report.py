@@ -277,7 +277,7 @@ def table(r):
          "n/a" if r["screened_vs_double_max_target_error_g"] is None
          else f"{r['screened_vs_double_max_target_error_g']:.1e} g", "0"),
         ("kernel vs previous kernel", f"{r['kernel_vs_previous']:.1f}x", ""),
-        ("kernel matmul / GEMM rate",
+        ("kernel matmul / AVX2 GEMM rate (the kernel: its best path)",
          f"{r['kernel_gemm_fraction']:.2f} ({r['kernel_matmul_flops'] / 1e9:.1f} / "
          f"{r['gemm_flops'] / 1e9:.1f} GFLOP/s)", ">= 0.5"),
         ("5-network ensemble, zero blocks skipped vs every column",
