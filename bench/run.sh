@@ -8,10 +8,11 @@
 #
 #   bench/run.sh [--quick] [--out FILE] [--build DIR]
 #
-# Full: whole UDDS (data/cycle_udds.csv, 1369 steps) for the jobs (four jobs of about 7
-# minutes each on 2 cores with the default fit rule), UDDS 190-250 s for the DP memory
-# comparison.
-# --quick: UDDS 190-220 s (30 steps) for everything and short kernel runs (~5 min on 2 cores).
+# Full: whole UDDS (data/cycle_udds.csv, 1369 steps) for the jobs (four jobs of about 3
+# minutes each on 2 cores with the default fit rule: whole_udds_inprocess_s), UDDS 190-250 s
+# for the DP memory comparison.
+# --quick: UDDS 190-220 s (30 steps) for everything and short kernel runs (about 2 minutes on
+# 2 cores).
 # Everything it starts runs on an isolated DDS domain and topic prefix and is stopped on exit.
 set -euo pipefail
 CALLER=$(pwd)
