@@ -6,8 +6,8 @@
 // AVX-512 vector, 8 or 4 per 32-byte vector on the other paths; batches are padded to
 // kLanes, the larger), one candidate per SIMD lane; the activations of a block are kept as
 // one vector per unit, so a layer is out * in multiply-adds of a broadcast weight with a
-// vector of activations. No operation mixes lanes, so a candidate's value does not depend on its block,
-// its lane or the batch.
+// vector of activations. No operation mixes lanes, so a candidate's value does not depend on
+// its block, its lane or the batch.
 //
 // tanh is FastTanh: tanh(x) = (e - 1) / (e + 1), e = exp(2x) by a Cody-Waite reduction
 // 2x = n ln2 + r, |r| <= ln2 / 2, and a Taylor polynomial of exp(r):
