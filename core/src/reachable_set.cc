@@ -35,10 +35,27 @@ struct Span {
 };
 
 // The widest connected component of a union of closed intervals (unsorted input). Returns
-// an empty span (lo > hi) when there is none.
-Span WidestComponent(std::vector<Span>* spans) {
+// an empty span (lo > hi) when there is none. shortcut = false: always by the sorted sweep
+// (the same result; the tests' reference).
+Span WidestComponent(std::vector<Span>* spans, bool shortcut) {
   Span best{1.0, 0.0};
   if (spans->empty()) return best;
+  // The common case (shortcut): the spans share a point (the largest lo is at most the
+  // smallest hi), so their union is one interval, [smallest lo, largest hi]: what the sweep
+  // below returns, without the sort.
+  if (shortcut) {
+    double max_lo = -std::numeric_limits<double>::infinity();
+    double min_hi = std::numeric_limits<double>::infinity();
+    double min_lo = std::numeric_limits<double>::infinity();
+    double max_hi = -std::numeric_limits<double>::infinity();
+    for (const Span& s : *spans) {
+      max_lo = std::max(max_lo, s.lo);
+      min_hi = std::min(min_hi, s.hi);
+      min_lo = std::min(min_lo, s.lo);
+      max_hi = std::max(max_hi, s.hi);
+    }
+    if (max_lo <= min_hi) return Span{min_lo, max_hi};
+  }
   std::sort(spans->begin(), spans->end(),
             [](const Span& a, const Span& b) { return a.lo < b.lo || (a.lo == b.lo && a.hi < b.hi); });
   Span cur = (*spans)[0];
@@ -232,7 +249,7 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
                std::min(static_cast<double>(next.soc_hi[0]) - d, soc_hi_box) - internal::kShrink};
         if (s.lo <= s.hi) spans.push_back(s);
       }
-      const Span best = internal::WidestComponent(&spans);
+      const Span best = internal::WidestComponent(&spans, reuse_merges);
       if (best.lo <= best.hi) {
         cur.soc_lo[0] = internal::FloatUp(best.lo);
         cur.soc_hi[0] = internal::FloatDown(best.hi);
@@ -376,6 +393,37 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
             const double* smin = &sorted_dmin[base];
             const double* smax = &sorted_dmax[base];
             const int m = feasible[static_cast<std::size_t>(j) * nt + t];
+            // The common case first (with reuse_merges): the non-empty spans share a point,
+            // so they merge into one run, [the first's lo (lo ascends with q), the largest
+            // hi]: the loop's result, from one branch-free pass.
+            if (reuse_merges) {
+              const double inf = std::numeric_limits<double>::infinity();
+              double first_lo = inf;  // the smallest lo: the first non-empty span's
+              double max_lo = -inf, min_hi = inf, max_hi = -inf;
+              for (int q = 0; q < m; ++q) {
+                const double lo = std::max(lo_next - smin[q], soc_lo_box) + internal::kShrink;
+                const double hi = std::min(hi_next - smax[q], soc_hi_box) - internal::kShrink;
+                const bool ok = lo <= hi;
+                first_lo = ok ? std::min(first_lo, lo) : first_lo;
+                max_lo = ok ? std::max(max_lo, lo) : max_lo;
+                min_hi = ok ? std::min(min_hi, hi) : min_hi;
+                max_hi = ok ? std::max(max_hi, hi) : max_hi;
+              }
+              if (!(first_lo <= max_hi)) {  // no span
+                memo.valid = true;
+                memo.lo_next = lo_next;
+                memo.hi_next = hi_next;
+                continue;
+              }
+              if (max_lo <= min_hi) {
+                memo.runs.push_back(Span{first_lo, max_hi});
+                memo.valid = true;
+                memo.lo_next = lo_next;
+                memo.hi_next = hi_next;
+                spans.insert(spans.end(), memo.runs.begin(), memo.runs.end());
+                continue;
+              }
+            }
             Span run{1.0, 0.0};
             for (int q = 0; q < m; ++q) {
               Span s{std::max(lo_next - smin[q], soc_lo_box) + internal::kShrink,
@@ -396,7 +444,7 @@ ReachableSets ReachableSets::Compute(const VehicleModel& model, Mode mode, int t
             memo.hi_next = hi_next;
             spans.insert(spans.end(), memo.runs.begin(), memo.runs.end());
           }
-          const Span best = internal::WidestComponent(&spans);
+          const Span best = internal::WidestComponent(&spans, reuse_merges);
           if (best.lo <= best.hi) {
             cur.soc_lo[static_cast<std::size_t>(cell)] = internal::FloatUp(best.lo);
             cur.soc_hi[static_cast<std::size_t>(cell)] = internal::FloatDown(best.hi);

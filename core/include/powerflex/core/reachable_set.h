@@ -72,8 +72,10 @@ class ReachableSets {
 
   /// Computes R(N) .. R(0). Throws std::invalid_argument if the grid does not fit the box.
   /// `threads` as ParallelFor; `progress` (may be empty) after each step. reuse_merges =
-  /// false recomputes every cell's merge over the engine speeds instead of reusing its left
-  /// neighbour's when their next-cell intervals are equal: the same sets, bit for bit
+  /// false takes none of the shortcuts: it recomputes every cell's merge over the engine
+  /// speeds instead of reusing its left neighbour's when their next-cell intervals are equal,
+  /// and merges and takes the widest component by the sorted sweep even where the intervals
+  /// share a point (one interval, found by a min/max pass). The same sets, bit for bit
   /// (tested); kept for the tests and the benchmarks' side-by-side ratio.
   static ReachableSets Compute(const VehicleModel& model, Mode mode, int threads = 1,
                                const Progress& progress = {}, bool reuse_merges = true);
