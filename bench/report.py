@@ -332,7 +332,7 @@ def table(r):
         ("same models 1 / 2 workers / in-process", str(r["same_models_1_2_workers_inprocess"]), "True"),
         ("controller decision p50 / p99 wall",
          f"{r['controller_decision_p50_us']:.0f} / {r['controller_decision_p99_us']:.0f} us",
-         "p99 < 100 us"),
+         "p99 < 50 us"),
         ("controller decision p50 / p99 CPU",
          f"{r['controller_decision_p50_cpu_us']:.0f} / {r['controller_decision_p99_cpu_us']:.0f} us", ""),
         ("reference decision p50 wall / p99 CPU",
