@@ -24,8 +24,11 @@ source "$SRC/tests/integration/lib.sh"
 RANDOM=$SEED
 echo "seed $SEED"
 
-# 60 s of UDDS where the engine must run, h = 200: 60 steps, several seconds of training.
-sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
+# 60 s of UDDS where the engine must run, h = 1000 (paper.toml's): 60 steps, several seconds
+# of training with one worker (about 7 s here). h = 200 used to take that long; since the
+# speed-ups of session 13 its job trained in 0.9 s, before the second worker had even joined,
+# and worker_kill had nothing left to kill.
+cp "$SRC/configs/paper.toml" "$TMP/job.toml"
 COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 --to 250 --mode flexible)
 N=60
 CO=("$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}" --task-size 40 --task-deadline 20)
@@ -39,9 +42,9 @@ if [ "$CASE" = limits ]; then
     ! grep -q "reachable sets" "$TMP/$name.log" || fail "$name: work started before the refusal"
     [ ! -e "$TMP/$name" ] || fail "$name: the job directory was created"
   }
-  refused samples "adp.samples_per_step = 200 exceeds Limits.max_samples_per_step = 199" --max-samples-per-step 199
-  refused tasks "tasks per step (adp.samples_per_step / task size, rounded up) = 5 exceeds Limits.max_tasks_per_step = 4" \
-    --task-size 40 --max-tasks-per-step 4
+  refused samples "adp.samples_per_step = 1000 exceeds Limits.max_samples_per_step = 999" --max-samples-per-step 999
+  refused tasks "tasks per step (adp.samples_per_step / task size, rounded up) = 25 exceeds Limits.max_tasks_per_step = 24" \
+    --task-size 40 --max-tasks-per-step 24
   refused params "network parameters (from adp.hidden_layers and adp.ensemble_size) = 113 exceeds Limits.max_params = 112" --max-params 112
   refused steps "steps of the cycle = 60 exceeds Limits.max_steps = 59" --max-steps 59
   echo "PASS: limits"
@@ -94,7 +97,17 @@ case "$CASE" in
     wait_for_fits "$TMP/job/fits.csv" "$AT" 120
     kill9 "$W1" "$W2"
     echo "killed both workers after $AT steps"
-    wait_for_log "$TMP/coordinator.log" "no live worker: waiting" 30
+    # Both lost, then the wait they cause: the job's start logs the same wait before any worker
+    # has joined, so that line alone would not be this one (a step in flight when the workers
+    # died could still finish after it).
+    wait_for_log "$TMP/coordinator.log" "worker w1 lost" 30
+    wait_for_log "$TMP/coordinator.log" "worker w2 lost" 30
+    for _ in $(seq 300); do
+      [ "$(grep -c -- "no live worker: waiting" "$TMP/coordinator.log")" -ge 2 ] && break
+      sleep 0.1
+    done
+    [ "$(grep -c -- "no live worker: waiting" "$TMP/coordinator.log")" -ge 2 ] ||
+      fail "the coordinator did not say it was waiting after the workers were lost"
     rows=$(fits_rows "$TMP/job/fits.csv")
     sleep 4
     [ "$(fits_rows "$TMP/job/fits.csv")" -eq "$rows" ] || fail "steps finished without any worker"
