@@ -24,11 +24,14 @@ source "$SRC/tests/integration/lib.sh"
 RANDOM=$SEED
 echo "seed $SEED"
 
-# 60 s of UDDS where the engine must run, h = 1000 (paper.toml's): 60 steps, several seconds
-# of training with one worker (about 7 s here). h = 200 used to take that long; since the
-# speed-ups of session 13 its job trained in 0.9 s, before the second worker had even joined,
-# and worker_kill had nothing left to kill.
-cp "$SRC/configs/paper.toml" "$TMP/job.toml"
+# 60 s of UDDS where the engine must run: 60 steps. h = 200 for most cases (a few seconds
+# under the sanitizers). The two cases that kill workers mid-job run at paper.toml's h = 1000,
+# about 7 s of training with one worker: since the speed-ups of session 13 an h = 200 job
+# trained in 0.9 s, before the second worker had even joined, and worker_kill had nothing
+# left to kill.
+H=200
+case "$CASE" in worker_kill|workers_gone) H=1000 ;; esac
+sed -e "s/^samples_per_step = .*/samples_per_step = $H/" "$SRC/configs/paper.toml" > "$TMP/job.toml"
 COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 --to 250 --mode flexible)
 N=60
 CO=("$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}" --task-size 40 --task-deadline 20)
@@ -42,9 +45,9 @@ if [ "$CASE" = limits ]; then
     ! grep -q "reachable sets" "$TMP/$name.log" || fail "$name: work started before the refusal"
     [ ! -e "$TMP/$name" ] || fail "$name: the job directory was created"
   }
-  refused samples "adp.samples_per_step = 1000 exceeds Limits.max_samples_per_step = 999" --max-samples-per-step 999
-  refused tasks "tasks per step (adp.samples_per_step / task size, rounded up) = 25 exceeds Limits.max_tasks_per_step = 24" \
-    --task-size 40 --max-tasks-per-step 24
+  refused samples "adp.samples_per_step = 200 exceeds Limits.max_samples_per_step = 199" --max-samples-per-step 199
+  refused tasks "tasks per step (adp.samples_per_step / task size, rounded up) = 5 exceeds Limits.max_tasks_per_step = 4" \
+    --task-size 40 --max-tasks-per-step 4
   refused params "network parameters (from adp.hidden_layers and adp.ensemble_size) = 113 exceeds Limits.max_params = 112" --max-params 112
   refused steps "steps of the cycle = 60 exceeds Limits.max_steps = 59" --max-steps 59
   echo "PASS: limits"
