@@ -55,14 +55,6 @@ template <typename T, typename V>
 PF_AI void StoreV(T* p, const V& v) {
   std::memcpy(p, &v, sizeof(v));
 }
-template <typename T>
-PF_AI void Load(const T* p, typename Simd<T>::V& v) {
-  LoadV<T>(p, v);
-}
-template <typename T>
-PF_AI void Store(T* p, const typename Simd<T>::V& v) {
-  StoreV<T>(p, v);
-}
 
 // z = act(W a + b) for one block; W row-major OUT x IN with rows `ld` apart (IN: a dense
 // layer; an ensemble's diagonal block reads IN columns of longer rows). Summation order: b,
@@ -97,21 +89,29 @@ struct NetView {
   int ensemble;  // K > 1: the (I, 8K, 8K, 1) mean of K 8-8 networks (SimdMlp::ensemble_); else 0
 };
 
+// The weights and biases of a network of three layers (the fixed-shape paths below).
+template <typename T>
+struct ThreeLayers {
+  const T* W[3];
+  const T* b[3];
+  explicit ThreeLayers(const NetView<T>& net) {
+    for (int l = 0; l < 3; ++l) {
+      W[l] = net.W + net.w_off[l];
+      b[l] = net.b + net.b_off[l];
+    }
+  }
+};
+
 // The default shapes (I, H1, H2, 1) with everything in registers.
 template <typename T, typename V, int I, int H1, int H2, bool kTanh>
 PF_AI void FixedNet(const NetView<T>& net, const T* in, long stride, long n, T* out) {
-  const T* W0 = net.W + net.w_off[0];
-  const T* W1 = net.W + net.w_off[1];
-  const T* W2 = net.W + net.w_off[2];
-  const T* b0 = net.b + net.b_off[0];
-  const T* b1 = net.b + net.b_off[1];
-  const T* b2 = net.b + net.b_off[2];
+  const ThreeLayers<T> L(net);
   for (long c = 0; c < n; c += kVl<T, V>) {
     V a0[I], a1[H1], a2[H2], y[1];
     for (int j = 0; j < I; ++j) LoadV<T>(in + j * stride + c, a0[j]);
-    Layer<T, V, I, H1, kTanh>(W0, b0, a0, a1);
-    Layer<T, V, H1, H2, kTanh>(W1, b1, a1, a2);
-    Layer<T, V, H2, 1, false>(W2, b2, a2, y);
+    Layer<T, V, I, H1, kTanh>(L.W[0], L.b[0], a0, a1);
+    Layer<T, V, H1, H2, kTanh>(L.W[1], L.b[1], a1, a2);
+    Layer<T, V, H2, 1, false>(L.W[2], L.b[2], a2, y);
     StoreV<T>(out + c, y[0]);
   }
 }
@@ -125,22 +125,17 @@ PF_AI void FixedNet(const NetView<T>& net, const T* in, long stride, long n, T* 
 template <typename T, typename V, int I, bool kTanh>
 PF_AI void EnsembleNet(const NetView<T>& net, const T* in, long stride, long n, T* out) {
   const long width = 8L * net.ensemble;
-  const T* W0 = net.W + net.w_off[0];
-  const T* W1 = net.W + net.w_off[1];
-  const T* W2 = net.W + net.w_off[2];
-  const T* b0 = net.b + net.b_off[0];
-  const T* b1 = net.b + net.b_off[1];
-  const T* b2 = net.b + net.b_off[2];
+  const ThreeLayers<T> L(net);
   for (long c = 0; c < n; c += kVl<T, V>) {
     V a0[I];
     for (int j = 0; j < I; ++j) LoadV<T>(in + j * stride + c, a0[j]);
-    V y = V{} + b2[0];
+    V y = V{} + L.b[2][0];
     for (int m = 0; m < net.ensemble; ++m) {
       V a1[8], a2[8];
-      Layer<T, V, I, 8, kTanh>(W0 + 8L * m * I, b0 + 8 * m, a0, a1);
-      Layer<T, V, 8, 8, kTanh>(W1 + 8L * m * width + 8L * m, b1 + 8 * m, a1, a2, width);
+      Layer<T, V, I, 8, kTanh>(L.W[0] + 8L * m * I, L.b[0] + 8 * m, a0, a1);
+      Layer<T, V, 8, 8, kTanh>(L.W[1] + 8L * m * width + 8L * m, L.b[1] + 8 * m, a1, a2, width);
 #pragma GCC unroll 8
-      for (int j = 0; j < 8; ++j) y = y + W2[8 * m + j] * a2[j];
+      for (int j = 0; j < 8; ++j) y = y + L.W[2][8 * m + j] * a2[j];
     }
     StoreV<T>(out + c, y);
   }
@@ -380,9 +375,9 @@ template <typename T>
 T OneFastTanh(T x) {
   T in[internal::Simd<T>::kLanes32] = {x};
   typename internal::Simd<T>::V v;
-  internal::Load(in, v);
+  internal::LoadV<T>(in, v);
   internal::VTanh<T>(v);
-  internal::Store(in, v);
+  internal::StoreV<T>(in, v);
   return in[0];
 }
 }  // namespace
