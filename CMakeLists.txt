@@ -47,6 +47,7 @@ find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(runtime)
 add_subdirectory(tools)
 add_subdirectory(fuzz)
 option(POWERFLEX_BUILD_SERVICE "Build the DDS service (needs Fast DDS and fastddsgen)" ON)

@@ -3,7 +3,7 @@ add_library(powerflex_coordinator src/dds_transport.cc src/coordinator_app.cc)
 add_library(powerflex::coordinator ALIAS powerflex_coordinator)
 target_include_directories(powerflex_coordinator PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(powerflex_coordinator PUBLIC powerflex::core powerflex::dds powerflex::service
-  powerflex::app)
+  powerflex::runtime)
 powerflex_set_warnings(powerflex_coordinator)
 
 add_executable(powerflex-coordinator main.cc)

@@ -14,16 +14,18 @@
 
 #include <iostream>
 
-#include "powerflex/app/cli_common.h"
+#include "powerflex/runtime/cli.h"
 #include "powerflex/dds/cli.h"
-#include "powerflex/dds/health.h"
+#include "powerflex/runtime/health.h"
 #include "powerflex/dds/log.h"
 
-#include "powerflex/app/solve.h"
+#include "powerflex/core/fuel_compensation.h"
 #include "powerflex/coordinator/coordinator_app.h"
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
-#include "powerflex/io/errors.h"
+#include "powerflex/io/data_dir.h"
+#include "powerflex/runtime/process.h"
+#include "powerflex/runtime/signals.h"
 
 int main(int argc, char** argv) {
   using namespace powerflex;
@@ -62,14 +64,14 @@ int main(int argc, char** argv) {
                  "Refuse a job whose networks have more parameters")->capture_default_str();
   cli.add_option("--max-steps", o.limits.max_steps, "Refuse a job with more steps")->capture_default_str();
   cli.add_flag("--exit-when-done", o.exit_when_done, "Exit after writing the job directory");
-  powerflex::dds::ProcessOptions p;
-  powerflex::dds::AddProcessOptions(cli, &p);
-  cli.footer(app::ExitCodesFooter());
-  if (const int rc = app::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
+  powerflex::runtime::ProcessOptions p;
+  powerflex::runtime::AddProcessOptions(cli, &p);
+  cli.footer(runtime::ExitCodesFooter());
+  if (const int rc = runtime::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
   o.log_level = p.EffectiveLogLevel(o.log_level);
-  app::Reporter reporter(p.output.Mode(), "coordinator");
+  runtime::Reporter reporter(p.output.Mode(), "coordinator");
   o.reporter = &reporter;
-  try {
+  return runtime::RunMain("powerflex-coordinator", reporter, [&] {
     o.config = config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(config_path);
     io::CycleLoadOptions copt;
     copt.vehicle = vehicle;
@@ -78,18 +80,15 @@ int main(int argc, char** argv) {
     if (from_s || to_s) {
       o.cycle = o.cycle.Segment(from_s.value_or(0.0), to_s.value_or(o.cycle.Steps() * o.cycle.time_step_s));
     }
-    o.engine = app::LoadBundledEngine(data_dir.empty() ? app::DefaultDataDir() : data_dir);
+    o.engine = io::LoadBundledEngine(data_dir.empty() ? io::DefaultDataDir() : data_dir);
     o.mode = mode == "fixed" ? Mode::kFixed : Mode::kFlexible;
     if (o.config.fuel_comp.in_objective && !o.config.fuel_comp.kappa_g_per_unit_soc) {
       // kappa is part of this objective: fitted here, once, and sent with the job, so that
       // workers and controllers solve the same problem (as `powerflex solve` does).
-      app::SolveInputs in;
-      in.config = o.config;
-      in.cycle = o.cycle;
-      in.engine = o.engine;
-      const app::ResolvedKappa k = app::ResolveKappa(in, [&](const app::ProgressEvent& e) {
-        reporter.Progress(e);
-      });
+      const ResolvedKappa k =
+          ResolveKappa(o.config, o.engine, o.cycle, std::nullopt, o.threads, [&] {
+            reporter.Progress({"kappa", 0, 0, "fitting kappa with fixed-demand DP"});
+          });
       if (k.source != "fitted") {
         throw std::invalid_argument(
             "fuel_comp.in_objective = true: kappa could not be fitted on this window; set "
@@ -117,19 +116,10 @@ int main(int argc, char** argv) {
       }
       o.job_id = clean.substr(0, 64);
     }
-    powerflex::dds::HealthFile health(p.health_file, "coordinator", o.job_id);
+    powerflex::runtime::HealthFile health(p.health_file, "coordinator", o.job_id);
     o.health = &health;
     powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
-    powerflex::dds::InstallSignalHandlers();
+    powerflex::runtime::InstallSignalHandlers();
     return coordinator::RunCoordinator(o);  // ~HealthFile writes "stopped"
-  } catch (const io::LoadError& e) {
-    reporter.Error("powerflex-coordinator", e.what(), app::kExitUsage);
-    return app::kExitUsage;
-  } catch (const std::invalid_argument& e) {
-    reporter.Error("powerflex-coordinator", e.what(), app::kExitUsage);
-    return app::kExitUsage;
-  } catch (const std::exception& e) {
-    reporter.Error("powerflex-coordinator", e.what(), app::kExitFailure);
-    return app::kExitFailure;
-  }
+  });
 }

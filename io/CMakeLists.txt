@@ -17,5 +17,8 @@ if(POWERFLEX_FUZZ)
 else()
   target_link_libraries(powerflex_io PRIVATE tomlplusplus::tomlplusplus)
 endif()
+target_compile_definitions(powerflex_io PRIVATE
+  POWERFLEX_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+  POWERFLEX_INSTALL_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/powerflex/data")
 set_target_properties(powerflex_io PROPERTIES POSITION_INDEPENDENT_CODE ON)
 powerflex_set_warnings(powerflex_io)

@@ -23,6 +23,7 @@ endfunction()
 
 powerflex_add_test_dir(core powerflex::core)
 powerflex_add_test_dir(io powerflex::io)
+powerflex_add_test_dir(runtime powerflex::runtime)
 powerflex_add_test_dir(app powerflex::app)
 if(POWERFLEX_BUILD_SERVICE)
   powerflex_add_test_dir(idl powerflex::idl)

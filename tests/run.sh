@@ -51,10 +51,10 @@ if [ "$SANITIZE" -eq 1 ]; then
   # tests/integration/lib.sh.
   export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
   rc=0
-  # 1. Unit tests of core, io, service and app (no DDS), with every ASan check; less the end-to-end
+  # 1. Unit tests of core, io, runtime, service and app (no DDS), with every ASan check; less the end-to-end
   #    runs that take minutes under ASan (they run in the default suite).
   ASAN_OPTIONS=$ASAN_BASE ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" \
-    --timeout 900 -L "^(core|io|service|app)$" -E "EndToEnd|fuzz_short" || rc=$?
+    --timeout 900 -L "^(core|io|runtime|service|app)$" -E "EndToEnd|fuzz_short" || rc=$?
   # 2. With DDS: the idl and dds tests, then real processes (a job with a controller, a killed
   #    worker, a coordinator killed and restarted). new_delete_type_mismatch=0 here only: Fast
   #    DDS 2.9.1 itself deletes each DataReader's 64-byte statistics::StatisticsReaderImpl through its

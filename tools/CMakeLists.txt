@@ -4,7 +4,7 @@ file(GLOB POWERFLEX_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/ap
 add_library(powerflex_app ${POWERFLEX_APP_SOURCES})
 add_library(powerflex::app ALIAS powerflex_app)
 target_include_directories(powerflex_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/app/include)
-target_link_libraries(powerflex_app PUBLIC powerflex::core powerflex::io CLI11::CLI11)
+target_link_libraries(powerflex_app PUBLIC powerflex::core powerflex::io powerflex::runtime CLI11::CLI11)
 powerflex_set_warnings(powerflex_app)
 
 add_executable(powerflex powerflex/main.cc)
@@ -13,7 +13,4 @@ target_compile_definitions(powerflex PRIVATE POWERFLEX_VERSION_STRING="${PROJECT
   POWERFLEX_INSTALL_PLOT_SCRIPT="${CMAKE_INSTALL_PREFIX}/share/powerflex/plot/powerflex_plot.py")
 target_link_libraries(powerflex PRIVATE powerflex::app CLI11::CLI11)
 powerflex_set_warnings(powerflex)
-target_compile_definitions(powerflex_app PRIVATE
-  POWERFLEX_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
-  POWERFLEX_INSTALL_DATA_DIR="${CMAKE_INSTALL_PREFIX}/share/powerflex/data"
-  POWERFLEX_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(powerflex_app PRIVATE POWERFLEX_VERSION="${PROJECT_VERSION}")

@@ -11,15 +11,17 @@
 
 #include <iostream>
 
-#include "powerflex/app/cli_common.h"
+#include "powerflex/runtime/cli.h"
 #include "powerflex/dds/cli.h"
-#include "powerflex/dds/health.h"
+#include "powerflex/runtime/health.h"
 #include "powerflex/dds/log.h"
+#include "powerflex/runtime/process.h"
+#include "powerflex/runtime/signals.h"
 
 #include "powerflex/worker/worker_app.h"
 
 int main(int argc, char** argv) {
-  namespace app = powerflex::app;
+  namespace runtime = powerflex::runtime;
   powerflex::worker::WorkerOptions o;
   o.worker_id = "w" + std::to_string(getpid());
   CLI::App cli{"powerflex-worker: Bellman targets for the powerflex coordinator"};
@@ -28,26 +30,20 @@ int main(int argc, char** argv) {
   cli.add_option("--threads", o.threads, "OpenMP threads")->check(CLI::Range(1, 256))->capture_default_str();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--job", o.job_id, "Serve only this job id");
-  powerflex::dds::ProcessOptions p;
-  powerflex::dds::AddProcessOptions(cli, &p);
-  cli.footer(app::ExitCodesFooter("; stopped by SIGINT/SIGTERM is 0"));
-  if (const int rc = app::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
+  powerflex::runtime::ProcessOptions p;
+  powerflex::runtime::AddProcessOptions(cli, &p);
+  cli.footer(runtime::ExitCodesFooter("; stopped by SIGINT/SIGTERM is 0"));
+  if (const int rc = runtime::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
   o.log_level = p.EffectiveLogLevel(o.log_level);
-  app::Reporter reporter(p.output.Mode(), "worker");
+  runtime::Reporter reporter(p.output.Mode(), "worker");
   o.reporter = &reporter;
-  try {
-    powerflex::dds::HealthFile health(p.health_file, "worker", o.worker_id);
+  return runtime::RunMain("powerflex-worker", reporter, [&] {
+    powerflex::runtime::HealthFile health(p.health_file, "worker", o.worker_id);
     o.health = &health;
     powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
-    powerflex::dds::InstallSignalHandlers();
+    powerflex::runtime::InstallSignalHandlers();
     powerflex::worker::WorkerApp worker(o);
     worker.Run();
-    return app::kExitOk;  // ~HealthFile writes "stopped"
-  } catch (const std::invalid_argument& e) {
-    reporter.Error("powerflex-worker", e.what(), app::kExitUsage);
-    return app::kExitUsage;
-  } catch (const std::exception& e) {
-    reporter.Error("powerflex-worker", e.what(), app::kExitFailure);
-    return app::kExitFailure;
-  }
+    return runtime::kExitOk;  // ~HealthFile writes "stopped"
+  });
 }

@@ -9,14 +9,18 @@
 #include <sstream>
 #include <thread>
 
-#include "powerflex/app/solve.h"
 #include "powerflex/core/adp.h"
 #include "powerflex/core/controller.h"
+#include "powerflex/core/fuel_compensation.h"
 #include "powerflex/core/reachable_set.h"
-#include "powerflex/dds/log.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
+#include "powerflex/io/digest.h"
 #include "powerflex/io/model_set_io.h"
+#include "powerflex/io/run_outputs.h"
+#include "powerflex/runtime/log.h"
+#include "powerflex/runtime/process.h"
+#include "powerflex/runtime/signals.h"
 
 namespace powerflex::controller {
 namespace {
@@ -37,9 +41,9 @@ class Session {
  public:
   explicit Session(const ControllerOptions& o)
       : opt_(o),
-        log_(dds::MakeLogger("controller", o.job_id, o.log_level)),
+        log_(runtime::MakeLogger("controller", o.job_id, o.log_level)),
         drops_(log_),
-        no_output_(app::OutputMode::kQuiet, "controller"),
+        no_output_(runtime::OutputMode::kQuiet, "controller"),
         rep_(o.reporter != nullptr ? *o.reporter : no_output_) {
     rep_.set_plain_sink([log = log_](const std::string& line) { log->info("{}", line); });
     if (!idl::IsValidId(opt_.job_id)) {
@@ -61,7 +65,7 @@ class Session {
     // Phase 1: every step's model of some version, and every reachable set.
     Health("waiting_for_models", false);
     while (!Ready()) {
-      if (dds::Stopping()) return Stopped();
+      if (runtime::StopRequested()) return Stopped();
       if (opt_.wait_timeout_s > 0.0 && Since(t0) > opt_.wait_timeout_s) {
         log_->error("timed out after {:.0f} s waiting for the models of job {}", Since(t0), opt_.job_id);
         rep_.Event("error", {{"exit_code", 1}, {"message", "timed out waiting for the models"}});
@@ -72,7 +76,7 @@ class Session {
       Beat();
       int best_count = 0;
       for (const auto& [version, vs] : versions_) best_count = std::max(best_count, vs.count);
-      rep_.Progress(app::ProgressEvent{
+      rep_.Progress(runtime::ProgressEvent{
           "waiting_for_models", best_count, std::max(steps_, 0),
           std::string(job_ ? "job known" : "job not yet announced") + ", " +
               std::to_string(reach_count_) + " reachable sets"});
@@ -103,12 +107,12 @@ class Session {
           if (k > 0 && opt_.step_period_s > 0.0) {
             std::this_thread::sleep_for(std::chrono::duration<double>(opt_.step_period_s));
           }
-          if (dds::Stopping()) {
+          if (runtime::StopRequested()) {
             stopped = true;
             return nullptr;
           }
           Beat();
-          rep_.Progress(app::ProgressEvent{"driving", k, steps_,
+          rep_.Progress(runtime::ProgressEvent{"driving", k, steps_,
                                            "model version " + std::to_string(active_version)});
           Poll();
           if (best_version_ > active_version) {  // between decisions, never within one
@@ -121,15 +125,8 @@ class Session {
         },
         loop);
     if (stopped) return Stopped();
-    rep_.Progress(app::ProgressEvent{"driving", steps_, steps_, "done"});
+    rep_.Progress(runtime::ProgressEvent{"driving", steps_, steps_, "done"});
 
-    app::SolveInputs in;
-    in.config = job_->config;
-    in.cycle = job_->cycle;
-    in.engine = job_->engine;
-    in.mode = mode;
-    in.method = app::Method::kAdp;
-    in.threads = 1;
     nlohmann::json info;
     if (no_fortify) {
       info["fortify"] = {{"base_given", false}, {"note", "not in the DDS controller"}};
@@ -138,13 +135,19 @@ class Session {
     info["model_version"] = active_version;
     info["model_versions_used"] = versions_used;
     info["job_id"] = opt_.job_id;
-    app::SolveOutput out;
+    io::RunOutputs out;
     out.rollout = ro;
-    out.summary = app::BuildSummary(in, model, *reach_, ro, active->MemoryBytes(), info);
+    // As `powerflex solve --method adp` (whose method digest for ADP is the config's).
+    const io::RunIdentity run{mode, "adp", io::ConfigDigest(job_->config)};
+    const ResolvedKappa kappa =
+        ResolveKappa(job_->config, job_->engine, job_->cycle, std::nullopt, 1);
+    out.summary = io::BuildRunSummary(job_->config, job_->cycle, run, model, *reach_, ro,
+                                      active->MemoryBytes(), info, kappa);
+    out.summary["peak_rss_bytes"] = runtime::PeakRssBytes();
     out.summary["wall_s"] = Since(t0);
     out.summary["dropped_messages"] = drops_.total();
     out.summary["dropped_by_topic"] = drops_.by_topic();
-    app::WriteSolveOutputs(opt_.out_dir, out);
+    io::WriteRunOutputs(opt_.out_dir, out);
     log_->info("done: fuel {:.2f} g, fuel_comp {:.2f} g, SoC_N {:.4f}, feasible {}; wrote {}",
                ro.fuel_g, out.summary.value("fuel_comp_g", 0.0), ro.terminal.soc, ro.feasible,
                opt_.out_dir);
@@ -153,7 +156,7 @@ class Session {
     nlohmann::json js = out.summary;
     js["out"] = opt_.out_dir;
     rep_.Summary(js, rc);
-    if (rep_.human()) std::cout << app::FormatResultsTable({out.summary}) << std::flush;
+    if (rep_.human()) std::cout << io::FormatResultsTable({out.summary}) << std::flush;
     return rc;
   }
 
@@ -244,9 +247,9 @@ class Session {
 
   ControllerOptions opt_;
   std::shared_ptr<spdlog::logger> log_;
-  dds::DropCounter drops_;
-  app::Reporter no_output_;
-  app::Reporter& rep_;
+  runtime::DropCounter drops_;
+  runtime::Reporter no_output_;
+  runtime::Reporter& rep_;
   std::unique_ptr<dds::Node> node_;
   std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
   std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;

@@ -11,17 +11,20 @@
 #include <random>
 #include <thread>
 
-#include "powerflex/app/progress.h"
-#include "powerflex/app/solve.h"
 #include "powerflex/coordinator/dds_transport.h"
 #include "powerflex/core/adp.h"
 #include "powerflex/core/reachable_set.h"
-#include "powerflex/dds/log.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
+#include "powerflex/io/atomic_file.h"
 #include "powerflex/io/digest.h"
 #include "powerflex/io/errors.h"
 #include "powerflex/io/model_set_io.h"
+#include "powerflex/io/run_outputs.h"
+#include "powerflex/runtime/console.h"
+#include "powerflex/runtime/log.h"
+#include "powerflex/runtime/process.h"
+#include "powerflex/runtime/signals.h"
 #include "powerflex/service/training_loop.h"
 
 namespace powerflex::coordinator {
@@ -102,16 +105,16 @@ std::ofstream OpenFitsCsv(const std::string& path, const AdpModelSet& resumed) {
   }
   std::ofstream out(path, std::ios::trunc);
   if (!out) throw std::runtime_error(path + ": cannot open for writing");
-  out << app::FitsCsvHeader();
+  out << io::FitsCsvHeader();
   for (const std::string& l : keep) out << l << '\n';
   out << std::flush;
   return out;
 }
 
 int RunCoordinator(const CoordinatorOptions& opt) {
-  auto log = dds::MakeLogger("coordinator", opt.job_id, opt.log_level);
-  app::Reporter no_output(app::OutputMode::kQuiet, "coordinator");
-  app::Reporter& rep = opt.reporter != nullptr ? *opt.reporter : no_output;
+  auto log = runtime::MakeLogger("coordinator", opt.job_id, opt.log_level);
+  runtime::Reporter no_output(runtime::OutputMode::kQuiet, "coordinator");
+  runtime::Reporter& rep = opt.reporter != nullptr ? *opt.reporter : no_output;
   // Plain progress lines go to the log (time, role and id in each line).
   rep.set_plain_sink([log](const std::string& line) { log->info("{}", line); });
   auto health = [&](const char* state, bool ready) {
@@ -142,7 +145,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   const ReachableSets reach =
       ReachableSets::Compute(model, opt.mode, opt.threads, [&](int k, int total) {
         beat();
-        rep.Progress(app::ProgressEvent{"reachable_sets", total - k, total, ""});
+        rep.Progress(runtime::ProgressEvent{"reachable_sets", total - k, total, ""});
       });
   log->info("reachable sets R({})..R(0) computed in {:.1f} s", n, Since(t0));
 
@@ -201,12 +204,12 @@ int RunCoordinator(const CoordinatorOptions& opt) {
     p.workers(workers);
     p.last_fit_rmse(last_rmse);
     const double elapsed = Since(t_train);
-    p.eta_s(app::EtaSeconds(elapsed, steps_done, n - resumed_steps - steps_done));
+    p.eta_s(runtime::EtaSeconds(elapsed, steps_done, n - resumed_steps - steps_done));
     p.state(state);
     progress_writer->Write(p);
   };
   service::DistributedCallbacks cb;
-  cb.should_stop = [&] { return dds::Stopping(); };
+  cb.should_stop = [&] { return runtime::StopRequested(); };
   service::SchedulerCounters counters;
   cb.on_poll = [&](const service::StepProgress& p) {
     counters = p.counters;
@@ -226,7 +229,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
     if (std::isfinite(last_rmse)) {
       os << ", last fit rmse " << std::setprecision(3) << last_rmse << " g";
     }
-    rep.Progress(app::ProgressEvent{"training", resumed_steps + steps_done, n, os.str()});
+    rep.Progress(runtime::ProgressEvent{"training", resumed_steps + steps_done, n, os.str()});
   };
   // Each finished step goes to the job directory as it is done: steps/phi_<k>.json and a line
   // of fits.csv; R(k) sizes go to reach.csv now.
@@ -236,7 +239,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   {
     std::vector<ReachReport> sizes;
     for (int k = 0; k <= n; ++k) sizes.push_back(reach.Report(k));
-    WriteText(opt.job_dir + "/reach.csv", app::ReachCsv(sizes));
+    WriteText(opt.job_dir + "/reach.csv", io::ReachCsv(sizes));
   }
   AdpModelSet staged(opt.mode, n, opt.config.adp.clamp_nonnegative,
                      opt.config.adp.target_log_scale_g);
@@ -253,7 +256,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
     beat();
     ++steps_done;
     last_rmse = r.fit.train_rmse;
-    fits_progress << app::FitsCsvRow(r) << std::flush;
+    fits_progress << io::FitsCsvRow(r) << std::flush;
   };
   std::function<void(int, const Mlp&, const FitSummary&)> on_model =
       [&](int k, const Mlp& net, const FitSummary& fit) {
@@ -277,7 +280,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
     rep.Event("error", {{"exit_code", 1}, {"message", "stopped before the job finished"}});
     return 1;
   }
-  rep.Progress(app::ProgressEvent{"training", n, n, "done"});
+  rep.Progress(runtime::ProgressEvent{"training", n, n, "done"});
   const double train_s = Since(t_train);
   publish_progress(0, 0, 0, static_cast<int>(transport.LiveWorkers().size()), idl::kJobDone);
 
@@ -320,7 +323,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
                     {"reassigned_lost", counters.reassigned_lost},
                     {"reassigned_deadline", counters.reassigned_deadline}};
   s["wall_s"] = Since(t0);
-  s["peak_rss_bytes"] = app::PeakRssBytes();
+  s["peak_rss_bytes"] = runtime::PeakRssBytes();
   WriteText(opt.job_dir + "/summary.json", s.dump(2) + "\n");
   log->info("job {} trained in {:.1f} s ({:.1f} s waiting on targets, {:.1f} s fitting); "
             "model_digest {}; wrote {}", opt.job_id, train_s, targets_s, fit_s,
@@ -331,7 +334,7 @@ int RunCoordinator(const CoordinatorOptions& opt) {
   if (opt.exit_when_done) return 0;
   health("serving", true);
   log->info("serving the models until stopped (SIGINT/SIGTERM)");
-  while (!dds::Stopping()) {
+  while (!runtime::StopRequested()) {
     beat();
     node.Wait(std::chrono::milliseconds(200));
     transport.LiveWorkers();  // keeps the worker table fresh for the log

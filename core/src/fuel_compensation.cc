@@ -73,4 +73,18 @@ KappaFit FitKappa(const ProblemConfig& config, const EngineMapData& engine,
   return FitLine(xs, ys);
 }
 
+ResolvedKappa ResolveKappa(const ProblemConfig& config, const EngineMapData& engine,
+                           const DriveCycle& cycle, std::optional<double> given, int threads,
+                           const std::function<void()>& before_fit) {
+  if (config.fuel_comp.kappa_g_per_unit_soc) {
+    return ResolvedKappa{*config.fuel_comp.kappa_g_per_unit_soc, "config"};
+  }
+  if (given) return ResolvedKappa{*given, "given"};
+  if (before_fit) before_fit();
+  const KappaFit fit =
+      FitKappa(config, engine, cycle, DefaultKappaTargets(config), 0.002, threads);
+  if (!fit.ok) return ResolvedKappa{0.0, "unavailable (fit failed)"};
+  return ResolvedKappa{fit.kappa_g_per_unit_soc, "fitted"};
+}
+
 }  // namespace powerflex

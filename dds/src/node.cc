@@ -1,27 +1,14 @@
 #include "powerflex/dds/node.h"
 
-#include <csignal>
 #include <cstdlib>
 #include <filesystem>
 #include <sstream>
 
 #include <fastdds/rtps/common/Guid.h>
 
+#include "powerflex/runtime/signals.h"
+
 namespace powerflex::dds {
-namespace {
-
-std::atomic<bool> g_stop{false};
-
-extern "C" void HandleStopSignal(int) { g_stop.store(true); }
-
-}  // namespace
-
-void InstallSignalHandlers() {
-  std::signal(SIGINT, HandleStopSignal);
-  std::signal(SIGTERM, HandleStopSignal);
-}
-
-bool Stopping() { return g_stop.load(); }
 
 std::string DefaultProfilesFile() {
   if (const char* env = std::getenv("POWERFLEX_QOS_FILE"); env != nullptr && *env != '\0') {
@@ -103,7 +90,7 @@ void Node::Notify() {
 void Node::Wait(std::chrono::milliseconds timeout) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   std::unique_lock<std::mutex> lock(wait_mu_);
-  while (!pending_ && !stop_.load() && !Stopping()) {
+  while (!pending_ && !stop_.load() && !runtime::StopRequested()) {
     const auto now = std::chrono::steady_clock::now();
     if (now >= deadline) break;
     const auto slice = std::min<std::chrono::steady_clock::duration>(

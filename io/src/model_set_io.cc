@@ -15,11 +15,10 @@
 #include <utility>
 #include <vector>
 
-#include <fcntl.h>
-#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
+#include "powerflex/io/atomic_file.h"
 #include "powerflex/io/digest.h"
 #include "powerflex/io/errors.h"
 
@@ -99,41 +98,6 @@ nlohmann::json Header(const char* format, const AdpModelSet& set, const std::str
   return j;
 }
 
-// Temp file, fsync, rename, fsync of the directory: a reader never sees a torn file, and after
-// a crash (even of the machine) the file is either the old one or the new one, complete.
-void WriteAtomically(const std::string& path, const nlohmann::json& j) {
-  const std::string tmp = path + ".tmp";
-  const std::string text = j.dump() + "\n";
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error(tmp + ": cannot open for writing: " + std::strerror(errno));
-  std::size_t done = 0;
-  while (done < text.size()) {
-    const ssize_t w = ::write(fd, text.data() + done, text.size() - done);
-    if (w < 0 && errno == EINTR) continue;
-    if (w <= 0) {
-      const std::string why = std::strerror(errno);
-      ::close(fd);
-      throw std::runtime_error(tmp + ": write failed: " + why);
-    }
-    done += static_cast<std::size_t>(w);
-  }
-  if (::fsync(fd) != 0) {
-    const std::string why = std::strerror(errno);
-    ::close(fd);
-    throw std::runtime_error(tmp + ": fsync failed: " + why);
-  }
-  ::close(fd);
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    throw std::runtime_error(path + ": cannot rename " + tmp + " into place");
-  }
-  const std::string dir = std::filesystem::path(path).parent_path().string();
-  const int dfd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    ::fsync(dfd);  // best effort: the rename is durable once the directory is
-    ::close(dfd);
-  }
-}
-
 }  // namespace
 
 void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
@@ -142,7 +106,7 @@ void SaveModelStepJson(const std::string& path, const AdpModelSet& set, int k,
   nlohmann::json j = Header("powerflex-model-step", set, config_digest, cycle_digest);
   j["model"] = ModelToJson(set, k);
   j["checksum"] = StepChecksum(set, k);
-  WriteAtomically(path, j);
+  WriteFileAtomically(path, j.dump() + "\n", Durability::kDurable);
 }
 
 namespace {
@@ -223,7 +187,7 @@ void SaveModelSetJson(const std::string& path, const AdpModelSet& set,
   nlohmann::json models = nlohmann::json::array();
   for (int k = 0; k < set.tail_start(); ++k) models.push_back(ModelToJson(set, k));
   j["models"] = std::move(models);
-  WriteAtomically(path, j);
+  WriteFileAtomically(path, j.dump() + "\n", Durability::kDurable);
 }
 
 namespace {

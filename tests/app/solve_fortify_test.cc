@@ -51,7 +51,7 @@ TEST(SolveFortifyTest, FlexibleNeverScoresWorseThanTheFixedSolve) {
     // The closed loops report their progress: the base's and the rollout's, every step.
     std::map<std::string, std::vector<int>> loops;
     const app::SolveOutput flexible =
-        app::Solve(AdpInputs(cfg, Mode::kFlexible), [&](const app::ProgressEvent& e) {
+        app::Solve(AdpInputs(cfg, Mode::kFlexible), [&](const runtime::ProgressEvent& e) {
           if (e.phase == "rollout" || e.phase == "fixed_base_rollout") {
             EXPECT_EQ(e.total, 16) << e.phase;
             loops[e.phase].push_back(e.done);
@@ -118,7 +118,7 @@ TEST(SolveFortifyTest, SharedExactTailsGiveTheSameRuns) {
     const app::SolveOutput own = app::Solve(in);
     in.exact_tails = tails;
     int shared_events = 0;  // the progress says a shared tail was taken, once
-    const app::SolveOutput shared = app::Solve(in, [&](const app::ProgressEvent& e) {
+    const app::SolveOutput shared = app::Solve(in, [&](const runtime::ProgressEvent& e) {
       if (e.phase == "exact_tail" && e.message == "shared with an earlier run") {
         ++shared_events;
         EXPECT_EQ(e.done, e.total);

@@ -32,6 +32,8 @@
 #include <mutex>
 #include <thread>
 
+#include "powerflex/io/data_dir.h"
+#include "powerflex/runtime/signals.h"
 #include "powerflex/app/solve.h"
 #include "powerflex/core/adp.h"
 #include "powerflex/core/reachable_set.h"
@@ -88,7 +90,7 @@ int main(int argc, char** argv) {
   try {
     const ProblemConfig config = io::LoadConfigToml(config_path);
     const DriveCycle cycle = io::LoadDriveCycleCsv(cycle_path, {}).Segment(from_s, to_s);
-    const EngineMapData engine = app::LoadBundledEngine(app::DefaultDataDir());
+    const EngineMapData engine = io::LoadBundledEngine(io::DefaultDataDir());
     const Mode mode = mode_s == "fixed" ? Mode::kFixed : Mode::kFlexible;
     const VehicleModel model(config, engine, cycle);
     const int n = model.steps();
@@ -96,7 +98,7 @@ int main(int argc, char** argv) {
     const std::string digest = io::ConfigDigest(config);
 
     node_options.name = "hostile";
-    powerflex::dds::InstallSignalHandlers();
+    powerflex::runtime::InstallSignalHandlers();
     powerflex::dds::Node node(node_options);
     auto job_w = node.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
     auto reach_w = node.MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
@@ -132,7 +134,7 @@ int main(int argc, char** argv) {
     std::vector<std::thread> threads;
     auto group = [&](std::function<void(std::uint64_t round, int k)> body) {
       threads.emplace_back([&, body] {
-        for (std::uint64_t round = 1; !powerflex::dds::Stopping(); ++round) {
+        for (std::uint64_t round = 1; !powerflex::runtime::StopRequested(); ++round) {
           body(round, static_cast<int>(round % static_cast<std::uint64_t>(n)));
           std::this_thread::sleep_for(std::chrono::milliseconds(static_cast<int>(period_s * 1000)));
         }
@@ -317,7 +319,7 @@ int main(int argc, char** argv) {
           sent.Add("model stale version", model_w->Write(d));
         }
     });
-    while (!powerflex::dds::Stopping()) {
+    while (!powerflex::runtime::StopRequested()) {
       if (!stats_path.empty()) {
         std::ofstream out(stats_path + ".tmp");
         sent.Print(out);

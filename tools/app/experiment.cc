@@ -9,6 +9,8 @@
 
 #include "powerflex/core/fuel_compensation.h"
 #include "powerflex/io/cycle_loader.h"
+#include "powerflex/io/data_dir.h"
+#include "powerflex/io/run_outputs.h"
 
 namespace powerflex::app {
 namespace {
@@ -53,7 +55,7 @@ std::vector<ExperimentWindow> DefaultExperimentWindows() {
 }
 
 std::string RunExperiment(const ExperimentOptions& opt, const ProgressSink& progress) {
-  const EngineMapData engine = LoadBundledEngine(opt.data_dir);
+  const EngineMapData engine = io::LoadBundledEngine(opt.data_dir);
   nlohmann::json results;
   results["windows"] = nlohmann::json::array();
   int runs_done = 0;
@@ -110,7 +112,7 @@ std::string RunExperiment(const ExperimentOptions& opt, const ProgressSink& prog
         }
         SolveOutput out = Solve(in, {});
         out.summary["kappa_source"] = kappa_source;
-        WriteSolveOutputs(dir + "/" + name, out);
+        io::WriteRunOutputs(dir + "/" + name, out);
         entry["runs"][name] = out.summary;
         ++runs_done;
       }

@@ -16,10 +16,13 @@
 
 #include "powerflex/app/experiment.h"
 #include "powerflex/core/fuel_compensation.h"
+#include "powerflex/io/atomic_file.h"
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
+#include "powerflex/io/data_dir.h"
 #include "powerflex/io/digest.h"
 #include "powerflex/io/errors.h"
+#include "powerflex/io/run_outputs.h"
 
 namespace powerflex::app {
 namespace {
@@ -55,20 +58,6 @@ double NumOr(const nlohmann::json& j, const char* key, double fallback = kNaN) {
 double PercentOf(double value, double reference) {
   if (!(std::abs(reference) >= 0.5) || !std::isfinite(value)) return kNaN;
   return 100.0 * (value - reference) / reference;
-}
-
-void WriteFileAtomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw std::runtime_error(tmp + ": cannot open for writing");
-    f << text;
-    f.flush();
-    if (!f) throw std::runtime_error(tmp + ": write failed");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw std::runtime_error(path + ": cannot rename " + tmp + ": " + ec.message());
 }
 
 // The JSON object in a file, or null when it is missing or not a complete JSON object (a run
@@ -175,7 +164,7 @@ WindowKappa KappaFor(const SuiteOptions& opt, const EngineMapData& engine, const
            {"r_squared", fit.r_squared},
            {"ok", fit.ok}};
   std::filesystem::create_directories(window_dir);
-  WriteFileAtomically(path, nlohmann::json{{"config_digest", config_digest},
+  io::WriteFileAtomically(path, nlohmann::json{{"config_digest", config_digest},
                                            {"cycle_digest", cycle_digest},
                                            {"kappa_g_per_unit_soc", k.kappa},
                                            {"kappa_source", k.source},
@@ -772,7 +761,7 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
   const auto t0 = Clock::now();
   const std::vector<PreparedWindow> windows = PrepareSuiteWindows(opt);
   const std::vector<std::uint64_t> seeds = SelectedSeeds(opt);
-  const EngineMapData engine = LoadBundledEngine(opt.data_dir);
+  const EngineMapData engine = io::LoadBundledEngine(opt.data_dir);
   std::filesystem::create_directories(opt.out_dir);
 
   // 1. kappa of every window (cheap: fixed-demand DP), so that every run's inputs and digests
@@ -921,7 +910,7 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
                                    {"run", r.name},
                                    {"seed", r.seed ? nlohmann::json(*r.seed) : nlohmann::json()},
                                    {"binary_sha256", BinaryDigest()}};
-        WriteSolveOutputs(r.dir, solved);
+        io::WriteRunOutputs(r.dir, solved);
         summary = solved.summary;
         done_cost += r.cost;
       }
@@ -956,8 +945,8 @@ SuiteResult RunSuite(const SuiteOptions& opt, const ProgressSink& progress,
     const GateReport gate = EvaluateGate(GateInputsFromResults(results), opt.gate);
     results["gate"] = GateToJson(gate);
     const std::string md = FormatSuiteMarkdown(results, opt.gate);
-    WriteFileAtomically(opt.out_dir + "/results.json", results.dump(2) + "\n");
-    WriteFileAtomically(opt.out_dir + "/results.md", md);
+    io::WriteFileAtomically(opt.out_dir + "/results.json", results.dump(2) + "\n");
+    io::WriteFileAtomically(opt.out_dir + "/results.md", md);
     out.gate = gate;
     out.markdown = md;
   }

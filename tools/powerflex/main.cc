@@ -6,7 +6,7 @@
 // Exit codes: 0 done (feasible), 2 bad usage or input (message names what and where),
 // 3 done but infeasible (no admissible control sequence reaches the terminal set),
 // 1 any other failure. --quiet: errors only; --json: one JSON object per line on stdout
-// (powerflex/app/progress.h); --options FILE: options from TOML ([solve], [experiment]).
+// (powerflex/runtime/console.h); --options FILE: options from TOML ([solve], [experiment]).
 // `powerflex experiment --suite FILE [--quick] [--resume] [--gate]` runs the benchmark suite
 // (powerflex/app/suite.h) and, with --gate, exits 4 when a quality-gate criterion fails.
 
@@ -24,12 +24,15 @@
 #include <string>
 #include <vector>
 
-#include "powerflex/app/cli_common.h"
+#include "powerflex/runtime/cli.h"
 #include "powerflex/app/experiment.h"
 #include "powerflex/app/solve.h"
 #include "powerflex/app/suite.h"
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
+#include "powerflex/io/data_dir.h"
+#include "powerflex/io/run_outputs.h"
+#include "powerflex/runtime/process.h"
 #include "powerflex/io/errors.h"
 #include "powerflex/io/suite_loader.h"
 
@@ -47,15 +50,15 @@ struct SolveArgs {
   std::string out_dir;
   std::string data_dir;
   int threads = 0;
-  powerflex::app::OutputOptions output;
+  powerflex::runtime::OutputOptions output;
 };
 
-powerflex::app::ProgressSink SinkFor(powerflex::app::Reporter* reporter) {
-  if (reporter->mode() == powerflex::app::OutputMode::kQuiet) return {};
-  return [reporter](const powerflex::app::ProgressEvent& e) { reporter->Progress(e); };
+powerflex::app::ProgressSink SinkFor(powerflex::runtime::Reporter* reporter) {
+  if (reporter->mode() == powerflex::runtime::OutputMode::kQuiet) return {};
+  return [reporter](const powerflex::runtime::ProgressEvent& e) { reporter->Progress(e); };
 }
 
-int RunSolveCommand(const SolveArgs& a, powerflex::app::Reporter* reporter) {
+int RunSolveCommand(const SolveArgs& a, powerflex::runtime::Reporter* reporter) {
   using namespace powerflex;
   app::SolveInputs in;
   in.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
@@ -68,20 +71,20 @@ int RunSolveCommand(const SolveArgs& a, powerflex::app::Reporter* reporter) {
                           a.to_s.value_or(cycle.Steps() * cycle.time_step_s));
   }
   in.cycle = cycle;
-  in.engine = app::LoadBundledEngine(a.data_dir.empty() ? app::DefaultDataDir() : a.data_dir);
+  in.engine = io::LoadBundledEngine(a.data_dir.empty() ? io::DefaultDataDir() : a.data_dir);
   in.mode = a.mode == "fixed" ? Mode::kFixed : Mode::kFlexible;
   in.method = a.method == "adp"    ? app::Method::kAdp
               : a.method == "ecms" ? app::Method::kEcms
                                    : app::Method::kDp;
   in.threads = a.threads;
   const app::SolveOutput out = app::Solve(in, SinkFor(reporter));
-  app::WriteSolveOutputs(a.out_dir, out);
-  const int rc = out.rollout.feasible ? app::kExitOk : app::kExitInfeasible;
+  io::WriteRunOutputs(a.out_dir, out);
+  const int rc = out.rollout.feasible ? runtime::kExitOk : runtime::kExitInfeasible;
   nlohmann::json summary = out.summary;
   summary["out"] = a.out_dir;
   reporter->Summary(summary, rc);
   if (reporter->human()) {
-    std::cout << app::FormatResultsTable({out.summary}) << std::flush;
+    std::cout << io::FormatResultsTable({out.summary}) << std::flush;
     reporter->Note("wrote " + a.out_dir + "/trajectory.csv and summary.json");
   }
   return rc;
@@ -97,7 +100,7 @@ struct ExperimentArgs {
   bool resume = false;
   bool gate = false;
   std::optional<int> seeds;
-  powerflex::app::OutputOptions output;
+  powerflex::runtime::OutputOptions output;
 };
 
 std::string FindPlotScript();
@@ -105,7 +108,7 @@ std::string FindPlotScript();
 // Draws the suite's figures with the plot script in a child process (its stdout goes to our
 // stderr, so --json stdout stays JSON only). Never a failure: a missing python3, script or
 // matplotlib is a note.
-void PlotSuite(const std::string& out_dir, powerflex::app::Reporter* reporter) {
+void PlotSuite(const std::string& out_dir, powerflex::runtime::Reporter* reporter) {
   const std::string script = FindPlotScript();
   if (script.empty()) {
     reporter->Note("note: no figures: powerflex_plot.py not found (set POWERFLEX_PLOT_SCRIPT)");
@@ -145,13 +148,13 @@ void PlotSuite(const std::string& out_dir, powerflex::app::Reporter* reporter) {
   }
 }
 
-int RunSuiteCommand(const ExperimentArgs& a, powerflex::app::Reporter* reporter) {
+int RunSuiteCommand(const ExperimentArgs& a, powerflex::runtime::Reporter* reporter) {
   using namespace powerflex;
   app::SuiteOptions opt;
   opt.spec = io::LoadSuiteToml(a.suite_path);
   opt.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
   opt.config_source = a.config_path.empty() ? "built-in defaults" : a.config_path;
-  opt.data_dir = a.data_dir.empty() ? app::DefaultDataDir() : a.data_dir;
+  opt.data_dir = a.data_dir.empty() ? io::DefaultDataDir() : a.data_dir;
   opt.out_dir = a.out_dir.empty() ? "out/suite" : a.out_dir;
   opt.threads = a.threads;
   opt.quick = a.quick;
@@ -160,9 +163,9 @@ int RunSuiteCommand(const ExperimentArgs& a, powerflex::app::Reporter* reporter)
   const app::SuiteResult result = app::RunSuite(
       opt, SinkFor(reporter), [reporter](const std::string& line) { reporter->Note(line); });
   const bool failed_gate = a.gate && !result.gate.AllPass();
-  const int rc = failed_gate ? app::kExitGateFailed : app::kExitOk;
+  const int rc = failed_gate ? app::kExitGateFailed : runtime::kExitOk;
   // The plot script writes to stderr: end the status line first.
-  if (reporter->mode() == app::OutputMode::kTerminal) app::Console::Get().EndStatus();
+  if (reporter->mode() == runtime::OutputMode::kTerminal) runtime::Console::Get().EndStatus();
   PlotSuite(opt.out_dir, reporter);
   reporter->Summary({{"out", opt.out_dir},
                      {"results_md", opt.out_dir + "/results.md"},
@@ -183,24 +186,24 @@ int RunSuiteCommand(const ExperimentArgs& a, powerflex::app::Reporter* reporter)
   return rc;
 }
 
-int RunExperimentCommand(const ExperimentArgs& a, powerflex::app::Reporter* reporter) {
+int RunExperimentCommand(const ExperimentArgs& a, powerflex::runtime::Reporter* reporter) {
   using namespace powerflex;
   if (!a.suite_path.empty()) return RunSuiteCommand(a, reporter);
   app::ExperimentOptions opt;
   opt.config = a.config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(a.config_path);
-  opt.data_dir = a.data_dir.empty() ? app::DefaultDataDir() : a.data_dir;
+  opt.data_dir = a.data_dir.empty() ? io::DefaultDataDir() : a.data_dir;
   opt.out_dir = a.out_dir.empty() ? "out/experiment" : a.out_dir;
   opt.threads = a.threads;
   opt.windows = app::DefaultExperimentWindows();
   const std::string table = app::RunExperiment(opt, SinkFor(reporter));
   reporter->Summary({{"out", opt.out_dir}, {"results_md", opt.out_dir + "/results.md"},
                      {"results_json", opt.out_dir + "/results.json"}},
-                    app::kExitOk);
+                    runtime::kExitOk);
   if (reporter->human()) {
     std::cout << table << std::flush;
     reporter->Note("wrote " + opt.out_dir + "/results.md and results.json");
   }
-  return app::kExitOk;
+  return runtime::kExitOk;
 }
 
 // The plot script: $POWERFLEX_PLOT_SCRIPT, else next to this binary, else the installed share
@@ -254,12 +257,13 @@ int ExecPlot(const std::vector<std::string>& args) {
 
 int main(int argc, char** argv) {
   namespace app = powerflex::app;
+  namespace runtime = powerflex::runtime;
   CLI::App cli{"powerflex: energy management of autonomous hybrids with flexible power demand"};
   cli.set_version_flag("--version", std::string("powerflex ") + POWERFLEX_VERSION_STRING);
   cli.require_subcommand(1);
   // Options of the subcommands also from a file: [solve] / [experiment] sections.
-  app::AddOptionsFile(cli);
-  cli.footer(app::ExitCodesFooter(
+  runtime::AddOptionsFile(cli);
+  cli.footer(runtime::ExitCodesFooter(
       ", 3 done but infeasible (solve), 4 a quality-gate criterion failed (experiment --suite "
       "--gate)"));
   SolveArgs a;
@@ -282,8 +286,8 @@ int main(int argc, char** argv) {
   solve->add_option("--data-dir", a.data_dir, "Directory of the engine data (default: bundled)");
   solve->add_option("--threads", a.threads, "OpenMP threads (0: all cores)")
       ->check(CLI::NonNegativeNumber);
-  app::AddOutputOptions(*solve, &a.output);
-  solve->footer(app::ExitCodesFooter(", 3 done but infeasible (no admissible control sequence "
+  runtime::AddOutputOptions(*solve, &a.output);
+  solve->footer(runtime::ExitCodesFooter(", 3 done but infeasible (no admissible control sequence "
                                      "reaches the terminal set)"));
   ExperimentArgs ex;
   CLI::App* experiment = cli.add_subcommand(
@@ -316,8 +320,8 @@ int main(int argc, char** argv) {
   experiment->add_option("--seeds", ex.seeds, "Use only the first N seeds of the suite's list")
       ->check(CLI::PositiveNumber)
       ->needs(suite_opt);
-  app::AddOutputOptions(*experiment, &ex.output);
-  experiment->footer(app::ExitCodesFooter(
+  runtime::AddOutputOptions(*experiment, &ex.output);
+  experiment->footer(runtime::ExitCodesFooter(
       ", 4 the suite completed but a quality-gate criterion failed (--suite --gate)"));
   // Everything after `plot` goes to the script unparsed (its own --help lists the options).
   CLI::App* plot = cli.add_subcommand(
@@ -325,22 +329,13 @@ int main(int argc, char** argv) {
   plot->set_help_flag();
   plot->allow_extras();
   plot->prefix_command();
-  if (const int rc = app::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
-  const app::OutputOptions& output = *solve ? a.output : ex.output;
-  app::Reporter reporter(output.Mode(), *solve ? "solve" : "experiment");
-  try {
+  if (const int rc = runtime::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
+  const runtime::OutputOptions& output = *solve ? a.output : ex.output;
+  runtime::Reporter reporter(output.Mode(), *solve ? "solve" : "experiment");
+  return runtime::RunMain("powerflex", reporter, [&] {
     if (*solve) return RunSolveCommand(a, &reporter);
     if (*experiment) return RunExperimentCommand(ex, &reporter);
     if (*plot) return ExecPlot(plot->remaining());
-  } catch (const powerflex::io::LoadError& e) {
-    reporter.Error("powerflex", e.what(), app::kExitUsage);
-    return app::kExitUsage;
-  } catch (const std::invalid_argument& e) {
-    reporter.Error("powerflex", e.what(), app::kExitUsage);
-    return app::kExitUsage;
-  } catch (const std::exception& e) {
-    reporter.Error("powerflex", e.what(), app::kExitFailure);
-    return app::kExitFailure;
-  }
-  return app::kExitOk;
+    return runtime::kExitOk;
+  });
 }

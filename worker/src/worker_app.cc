@@ -3,6 +3,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include "powerflex/runtime/signals.h"
+
 namespace powerflex::worker {
 namespace {
 
@@ -19,7 +21,7 @@ std::string Str(const eprosima::fastrtps::fixed_string<N>& s) {
 
 WorkerApp::WorkerApp(const WorkerOptions& options)
     : options_(options),
-      log_(dds::MakeLogger("worker", options.worker_id, options.log_level)),
+      log_(runtime::MakeLogger("worker", options.worker_id, options.log_level)),
       drops_(log_) {
   if (!idl::IsValidId(options_.worker_id)) {
     throw std::invalid_argument("--id '" + options_.worker_id +
@@ -76,14 +78,14 @@ void WorkerApp::Run() {
   // The first heartbeat waits until our task reader has matched a coordinator's writer, so a
   // coordinator does not assign tasks to a reader that cannot receive them yet.
   ReportStatus(true);
-  while (!node_->stopped() && !dds::Stopping() && task_reader_->Matched() == 0) {
+  while (!node_->stopped() && !runtime::StopRequested() && task_reader_->Matched() == 0) {
     node_->Wait(std::chrono::milliseconds(50));
     ReportStatus(false);
   }
   // Heartbeats come from their own thread, so a long computation never looks like a lost
   // worker to the coordinator.
   std::thread heartbeat([this] {
-    while (!node_->stopped() && !dds::Stopping()) {
+    while (!node_->stopped() && !runtime::StopRequested()) {
       PublishStatus(busy_.load() ? idl::kWorkerBusy : idl::kWorkerIdle);
       std::unique_lock<std::mutex> lock(heartbeat_mutex_);
       heartbeat_cv_.wait_for(lock, std::chrono::duration<double>(options_.status_period_s),
@@ -91,7 +93,7 @@ void WorkerApp::Run() {
       if (heartbeat_stop_) break;
     }
   });
-  while (!node_->stopped() && !dds::Stopping()) {
+  while (!node_->stopped() && !runtime::StopRequested()) {
     node_->Wait(std::chrono::milliseconds(50));
     PollJob();
     PollReach();

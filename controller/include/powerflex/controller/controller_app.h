@@ -7,8 +7,8 @@
 
 #include <string>
 
-#include "powerflex/app/progress.h"
-#include "powerflex/dds/health.h"
+#include "powerflex/runtime/console.h"
+#include "powerflex/runtime/health.h"
 #include "powerflex/dds/node.h"
 
 namespace powerflex::controller {
@@ -21,11 +21,11 @@ struct ControllerOptions {
   double wait_timeout_s = 0.0;    ///< give up waiting for the models after this (0: never)
   std::string log_level = "info";
   /// Progress output (--quiet, --json, terminal or plain); null: none. Not owned.
-  app::Reporter* reporter = nullptr;
+  runtime::Reporter* reporter = nullptr;
   /// --health-file; null: none. Not owned. States: "waiting_for_models" (not ready), then,
   /// once a complete model set is held, "driving" and "done" (ready); the owner's Stop()
   /// writes "stopped".
-  dds::HealthFile* health = nullptr;
+  runtime::HealthFile* health = nullptr;
 };
 
 /// Returns the process exit code: 0 done (feasible), 3 done but infeasible, 1 failure or

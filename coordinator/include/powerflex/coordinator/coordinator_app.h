@@ -16,8 +16,8 @@
 #include "powerflex/core/engine_map.h"
 #include "powerflex/core/terminal_penalty.h"
 #include "powerflex/core/adp.h"
-#include "powerflex/app/progress.h"
-#include "powerflex/dds/health.h"
+#include "powerflex/runtime/console.h"
+#include "powerflex/runtime/health.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/service/scheduler.h"
@@ -43,11 +43,11 @@ struct CoordinatorOptions {
   bool exit_when_done = false;
   std::string log_level = "info";
   /// Progress output (--quiet, --json, terminal or plain); null: none. Not owned.
-  app::Reporter* reporter = nullptr;
+  runtime::Reporter* reporter = nullptr;
   /// --health-file; null: none. Not owned. States: "starting", "reachable_sets" (not ready),
   /// then, once the job is published, "training" / "waiting_for_workers" and "serving"
   /// (ready); the owner's Stop() writes "stopped".
-  dds::HealthFile* health = nullptr;
+  runtime::HealthFile* health = nullptr;
 };
 
 /// Loads the checkpoints job_dir/steps/phi_k.json for k = N-1 down to the first missing or

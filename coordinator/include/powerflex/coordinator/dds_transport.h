@@ -11,7 +11,7 @@
 #include <memory>
 #include <string>
 
-#include "powerflex/dds/log.h"
+#include "powerflex/runtime/log.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
@@ -37,7 +37,7 @@ class DdsTransport final : public service::TaskSink,
                const FitSummary& fit) override;
 
   std::uint64_t dropped() const { return drops_.total(); }
-  const dds::DropCounter& drops() const { return drops_; }
+  const runtime::DropCounter& drops() const { return drops_; }
   /// Sum of the workers' reported compute time over all accepted-or-not results, s.
   double workers_compute_s() const { return compute_s_; }
   /// Called for every published model (the coordinator writes it to the job directory).
@@ -55,7 +55,7 @@ class DdsTransport final : public service::TaskSink,
   idl::JobContext job_;
   std::shared_ptr<spdlog::logger> log_;
   double lease_s_;
-  dds::DropCounter drops_;
+  runtime::DropCounter drops_;
   AdpModelSet staging_;  // one model at a time, for ToModelMsg
   double compute_s_ = 0.0;
   std::function<void(int, const Mlp&, const FitSummary&)> on_publish_;

@@ -6,6 +6,9 @@
 // terminal SoC window forced to narrow bands around several targets; kappa is the slope of the
 // least-squares line of fuel against final SoC over those runs.
 
+#include <functional>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "powerflex/core/config.h"
@@ -39,5 +42,18 @@ KappaFit FitKappa(const ProblemConfig& config, const EngineMapData& engine,
 
 /// The default targets: SoC_0 - 0.02 .. SoC_0 + 0.02 in steps of 0.01 (clipped to the box).
 std::vector<double> DefaultKappaTargets(const ProblemConfig& config);
+
+/// kappa of Eq. (37) for a run and where it came from: "config"
+/// (fuel_comp.kappa_g_per_unit_soc), "given", "fitted" (FitKappa with the default targets,
+/// here) or "unavailable (fit failed)" (then 0).
+struct ResolvedKappa {
+  double kappa_g_per_unit_soc = 0.0;
+  std::string source;
+};
+/// The config's kappa, else `given`, else fitted on the cycle (before_fit is called first:
+/// the fit solves fixed-demand DP five times).
+ResolvedKappa ResolveKappa(const ProblemConfig& config, const EngineMapData& engine,
+                           const DriveCycle& cycle, std::optional<double> given, int threads,
+                           const std::function<void()>& before_fit = {});
 
 }  // namespace powerflex

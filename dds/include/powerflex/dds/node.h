@@ -200,9 +200,4 @@ class Node {
   std::atomic<bool> stop_{false};
 };
 
-/// SIGINT / SIGTERM set a flag that Stopping() reports; Node::Wait() returns within 100 ms of
-/// it, so every main loop notices.
-void InstallSignalHandlers();
-bool Stopping();
-
 }  // namespace powerflex::dds

@@ -17,9 +17,9 @@
 #include <vector>
 
 #include "powerflex/core/adp.h"
-#include "powerflex/app/progress.h"
-#include "powerflex/dds/health.h"
-#include "powerflex/dds/log.h"
+#include "powerflex/runtime/console.h"
+#include "powerflex/runtime/health.h"
+#include "powerflex/runtime/log.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
@@ -35,10 +35,10 @@ struct WorkerOptions {
   double missing_inputs_timeout_s = 60.0;  ///< a task waits this long for phi_{k+1}, R(k+1)
   std::string log_level = "info";
   /// --json status events and the final summary (progress.h); null: none. Not owned.
-  app::Reporter* reporter = nullptr;
+  runtime::Reporter* reporter = nullptr;
   /// --health-file; null: none. Not owned. States: "starting" (not ready), then, once the
   /// DDS participant is up, "idle" or "working" (ready); the owner's Stop() writes "stopped".
-  dds::HealthFile* health = nullptr;
+  runtime::HealthFile* health = nullptr;
 };
 
 class WorkerApp {
@@ -77,7 +77,7 @@ class WorkerApp {
   WorkerOptions options_;
   std::shared_ptr<spdlog::logger> log_;
   std::unique_ptr<dds::Node> node_;
-  dds::DropCounter drops_;
+  runtime::DropCounter drops_;
   std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
   std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;
   std::unique_ptr<dds::Reader<msg::ModelMsg>> model_reader_;

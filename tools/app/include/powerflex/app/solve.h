@@ -1,6 +1,6 @@
 #pragma once
 // `powerflex solve`: one method on one cycle window, with the outputs scripts rely on.
-// Shared by the CLI, the experiment runner and (later) the service's controller.
+// Shared by the CLI and the experiment runner; the outputs' format is io/run_outputs.h.
 
 #include <functional>
 #include <map>
@@ -13,7 +13,6 @@
 #include <memory>
 #include <vector>
 
-#include "powerflex/app/progress.h"
 #include "powerflex/core/adp.h"
 #include "powerflex/core/config.h"
 #include "powerflex/core/controller.h"
@@ -23,8 +22,12 @@
 #include "powerflex/core/engine_map.h"
 #include "powerflex/core/terminal_penalty.h"
 #include "powerflex/core/vehicle_model.h"
+#include "powerflex/io/run_outputs.h"
+#include "powerflex/runtime/console.h"
 
 namespace powerflex::app {
+
+using runtime::ProgressEvent;
 
 /// kDp: exact grid DP; kAdp: the paper's ADP; kEcms: charge-sustaining ECMS (core/ecms.h),
 /// fixed demand only.
@@ -71,63 +74,21 @@ struct SolveInputs {
   std::shared_ptr<ExactTailCache> exact_tails;
 };
 
-/// Progress reports go here, unthrottled (app::Reporter throttles); empty = quiet.
+/// Progress reports go here, unthrottled (runtime::Reporter throttles); empty = quiet.
 using ProgressSink = std::function<void(const ProgressEvent& event)>;
 
-struct SolveOutput {
-  RolloutResult rollout;
-  std::vector<ReachReport> reach_reports;     ///< k = 0 .. N
-  std::vector<AdpStepReport> adp_reports;     ///< ADP only, k = N-1 .. 0
-  std::shared_ptr<AdpModelSet> model_set;     ///< ADP only
-  nlohmann::json summary;   ///< the summary.json object
-};
+/// What Solve returns (io::WriteRunOutputs writes it).
+using SolveOutput = io::RunOutputs;
 
 /// Runs the method and builds the summary (does not write files). Throws
 /// std::invalid_argument for kEcms with flexible demand or invalid inputs.ecms, before any work.
 SolveOutput Solve(const SolveInputs& inputs, const ProgressSink& progress = {});
 
-/// kappa of Eq. (37) for a run and where it came from: "config", "given"
-/// (SolveInputs::kappa_g_per_unit_soc), "fitted" (FitKappa with fixed-demand DP, here) or
-/// "unavailable (fit failed)" (then 0).
-struct ResolvedKappa {
-  double kappa_g_per_unit_soc = 0.0;
-  std::string source;
-};
+/// kappa of Eq. (37) for a run (powerflex::ResolveKappa of the inputs: the config's, else
+/// SolveInputs::kappa_g_per_unit_soc, else fitted here, with a "kappa" progress event first).
 ResolvedKappa ResolveKappa(const SolveInputs& inputs, const ProgressSink& progress = {});
 
-/// The summary.json object of a finished run (kappa: `kappa` when given, else as
-/// ResolveKappa resolves it). wall_s is left to the caller.
-nlohmann::json BuildSummary(const SolveInputs& inputs, const VehicleModel& model,
-                            const ReachableSets& reach, const RolloutResult& rollout,
-                            std::size_t value_memory_bytes, const nlohmann::json& method_info,
-                            const ProgressSink& progress = {},
-                            const ResolvedKappa* kappa = nullptr);
-
-/// Writes trajectory.csv and summary.json into dir (created if needed). Throws
-/// std::runtime_error naming the path on failure.
-void WriteSolveOutputs(const std::string& dir, const SolveOutput& output);
-
-/// Writes trajectory.csv for a rollout (columns: t_s, v_mps, dx_m, dv_mps, soc, w_e_rad_s,
-/// T_e_Nm, P_e_W, P_batt_W, dT_Nm, fuel_cum_g).
-void WriteTrajectoryCsv(const std::string& path, const RolloutResult& rollout);
-
-/// fits.csv: the header line and one row per ADP step (with '\n').
-std::string FitsCsvHeader();
-std::string FitsCsvRow(const AdpStepReport& report);
-/// reach.csv: R(k) size per step, k = 0 .. N.
-std::string ReachCsv(const std::vector<ReachReport>& reports);
-
-/// Loads the bundled engine data from a data directory.
-EngineMapData LoadBundledEngine(const std::string& data_dir);
-
-/// The data directory: $POWERFLEX_DATA_DIR, else the installed share dir, else the source
-/// tree's data/ (compiled in).
-std::string DefaultDataDir();
-
-/// Peak resident set size of this process, bytes.
-long long PeakRssBytes();
-
-/// The paper's Table 1 columns for a set of summaries, as aligned text.
-std::string FormatResultsTable(const std::vector<nlohmann::json>& summaries);
+/// The run identity of summary.json for the inputs' mode and method.
+io::RunIdentity RunIdentityOf(const SolveInputs& inputs);
 
 }  // namespace powerflex::app

@@ -1,5 +1,5 @@
-// Progress output (powerflex/app/progress.h): mode choice, the human line, the JSON lines.
-#include "powerflex/app/progress.h"
+// Progress output (powerflex/runtime/console.h): mode choice, the human line, the JSON lines.
+#include "powerflex/runtime/console.h"
 
 #include <gtest/gtest.h>
 
@@ -10,7 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace powerflex::app {
+namespace powerflex::runtime {
 namespace {
 
 std::vector<nlohmann::json> JsonLines(const std::string& text) {
@@ -137,4 +137,4 @@ TEST(ProgressTest, PlainLinesAreWholeLines) {
 }
 
 }  // namespace
-}  // namespace powerflex::app
+}  // namespace powerflex::runtime

@@ -1,7 +1,4 @@
-#include "powerflex/dds/health.h"
-
-#include <fcntl.h>
-#include <unistd.h>
+#include "powerflex/runtime/health.h"
 
 #include <cerrno>
 #include <cstdio>
@@ -11,16 +8,14 @@
 
 #include <nlohmann/json.hpp>
 
-namespace powerflex::dds {
+#include "powerflex/io/atomic_file.h"
+
+namespace powerflex::runtime {
 namespace {
 
 double UnixNow() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
       .count();
-}
-
-std::string SysError(const std::string& what, const std::string& path) {
-  return path + ": " + what + ": " + std::strerror(errno);
 }
 
 }  // namespace
@@ -35,39 +30,6 @@ std::string HealthJson(const std::string& role, const std::string& id, const std
   j["ready"] = ready;
   j["updated_unix_s"] = updated_unix_s;
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
-}
-
-void WriteFileAtomically(const std::string& path, const std::string& text) {
-  namespace fs = std::filesystem;
-  const fs::path target(path);
-  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  const std::string tmp =
-      (dir / ("." + target.filename().string() + ".tmp." + std::to_string(::getpid()))).string();
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw std::runtime_error(SysError("cannot create", tmp));
-  std::size_t written = 0;
-  while (written < text.size()) {
-    const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const std::string err = SysError("write failed", tmp);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      throw std::runtime_error(err);
-    }
-    written += static_cast<std::size_t>(n);
-  }
-  // No fsync: a health file describes the running process and need not survive a crash.
-  if (::close(fd) != 0) {
-    const std::string err = SysError("close failed", tmp);
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(err);
-  }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string err = SysError("cannot rename " + tmp + " to it", path);
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(err);
-  }
 }
 
 HealthFile::HealthFile(std::string path, std::string role, std::string id,
@@ -98,7 +60,7 @@ HealthFile::~HealthFile() { Stop(); }
 
 void HealthFile::WriteLocked() {
   try {
-    WriteFileAtomically(path_, HealthJson(role_, id_, state_, ready_, UnixNow()));
+    io::WriteFileAtomically(path_, HealthJson(role_, id_, state_, ready_, UnixNow()));
     last_error_.clear();
     error_reported_ = false;
   } catch (const std::exception& e) {
@@ -172,4 +134,4 @@ std::string HealthFile::last_error() const {
   return last_error_;
 }
 
-}  // namespace powerflex::dds
+}  // namespace powerflex::runtime

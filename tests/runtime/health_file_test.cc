@@ -1,7 +1,7 @@
 // The health-file writer (dds/health.h): the exact object, JSON escaping, atomic replacement,
 // the refresh and its stall rule, the final write. Times are only waited for, never asserted
 // as durations.
-#include "powerflex/dds/health.h"
+#include "powerflex/runtime/health.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -15,7 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace powerflex::dds {
+namespace powerflex::runtime {
 namespace {
 
 namespace fs = std::filesystem;
@@ -67,32 +67,6 @@ TEST(HealthJsonTest, EscapesIdsPerRfc8259) {
   // Not UTF-8: replaced by U+FFFD instead of producing an unparsable file.
   const std::string bad = HealthJson("worker", std::string("x\xff"), "idle", true, 1.0);
   EXPECT_EQ(nlohmann::json::parse(bad).at("id").get<std::string>(), "x\xef\xbf\xbd");
-}
-
-TEST_F(HealthFileTest, WriteFileAtomicallyReplacesAndLeavesNoTemporary) {
-  fs::create_directories(dir_);
-  const fs::path p = dir_ / "h.json";
-  WriteFileAtomically(p.string(), "first\n");
-  EXPECT_EQ(Slurp(p), "first\n");
-  WriteFileAtomically(p.string(), "second\n");
-  EXPECT_EQ(Slurp(p), "second\n");
-  int entries = 0;
-  for (const auto& e : fs::directory_iterator(dir_)) {
-    ++entries;
-    EXPECT_EQ(e.path().filename(), "h.json");
-  }
-  EXPECT_EQ(entries, 1);
-}
-
-TEST_F(HealthFileTest, WriteFileAtomicallyNamesThePathOnFailure) {
-  const fs::path p = dir_ / "missing" / "h.json";
-  try {
-    WriteFileAtomically(p.string(), "x");
-    FAIL() << "no exception";
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find((dir_ / "missing").string()), std::string::npos)
-        << e.what();
-  }
 }
 
 TEST_F(HealthFileTest, ReadersNeverSeeATornFile) {
@@ -188,4 +162,4 @@ TEST_F(HealthFileTest, UnwritablePathIsAnErrorNamingTheOption) {
 }
 
 }  // namespace
-}  // namespace powerflex::dds
+}  // namespace powerflex::runtime

@@ -1,14 +1,15 @@
 #pragma once
 // Command-line conventions shared by `powerflex` and the three service processes: the same
-// option names for the same meaning, the options file, the exit codes in every --help.
+// option names for the same meaning, the options file, the exit codes in every --help. The DDS
+// options (--domain, --prefix, --qos) are dds/cli.h's.
 
 #include <CLI/CLI.hpp>
 
 #include <string>
 
-#include "powerflex/app/progress.h"
+#include "powerflex/runtime/console.h"
 
-namespace powerflex::app {
+namespace powerflex::runtime {
 
 /// Exit codes of every powerflex program (each --help lists the ones it uses).
 inline constexpr int kExitOk = 0;          ///< done
@@ -48,6 +49,32 @@ inline std::string ExitCodesFooter(const std::string& extra = "") {
          extra + ".";
 }
 
+/// --log-level: debug, info, warn or error.
+inline void AddLogLevelOption(CLI::App& cli, std::string* log_level) {
+  cli.add_option("--log-level", *log_level, "debug, info, warn or error")
+      ->check(CLI::IsMember({"debug", "info", "warn", "error"}))
+      ->capture_default_str();
+}
+
+/// The options of a service process beyond the DDS ones.
+struct ProcessOptions {
+  std::string health_file;  ///< --health-file; empty: none (health.h)
+  OutputOptions output;     ///< --quiet, --json
+  /// The spdlog level: "error" under --quiet, else log_level.
+  std::string EffectiveLogLevel(const std::string& log_level) const {
+    return output.quiet ? "error" : log_level;
+  }
+};
+
+/// --health-file, --quiet, --json and --options FILE, the same in the three processes.
+inline void AddProcessOptions(CLI::App& cli, ProcessOptions* o) {
+  cli.add_option("--health-file", o->health_file,
+                 "Keep rewriting this JSON file with role, id, state, ready, updated_unix_s "
+                 "(for tools/health/check-health)");
+  AddOutputOptions(cli, &o->output);
+  AddOptionsFile(cli);
+}
+
 /// Parses argv; returns -1 to go on, else the exit code (0 after --help/--version, 2 after a
 /// usage error, whose message CLI11 prints).
 inline int ParseCommandLine(CLI::App& cli, int argc, char** argv) {
@@ -59,4 +86,4 @@ inline int ParseCommandLine(CLI::App& cli, int argc, char** argv) {
   return -1;
 }
 
-}  // namespace powerflex::app
+}  // namespace powerflex::runtime

@@ -1,4 +1,4 @@
-#include "powerflex/app/progress.h"
+#include "powerflex/runtime/console.h"
 
 #include <unistd.h>
 
@@ -8,7 +8,7 @@
 #include <limits>
 #include <sstream>
 
-namespace powerflex::app {
+namespace powerflex::runtime {
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -186,4 +186,4 @@ void Reporter::Error(const std::string& prefix, const std::string& message, int 
   Event("error", {{"exit_code", exit_code}, {"message", message}});
 }
 
-}  // namespace powerflex::app
+}  // namespace powerflex::runtime

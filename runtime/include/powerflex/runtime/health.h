@@ -3,8 +3,8 @@
 //   {"role": "coordinator"|"worker"|"controller", "id": ..., "state": ..., "ready": true|false,
 //    "updated_unix_s": <seconds since 1970, fractional>}
 // (read by tools/health/check-health, the Kubernetes readiness probes and the compose health
-// checks). Every write is atomic: a temporary file in the same directory, then rename(2), so a
-// reader sees the old or the new object, never a torn one.
+// checks). Every write is atomic (io::WriteFileAtomically), so a reader sees the old or the new
+// object, never a torn one.
 //
 // A thread rewrites the file every period_s while the process's main loop shows it is alive
 // (Beat() or Set() within stall_s); a main loop that hangs for longer than stall_s stops the
@@ -17,16 +17,12 @@
 #include <string>
 #include <thread>
 
-namespace powerflex::dds {
+namespace powerflex::runtime {
 
 /// The health object as one line of JSON (strings escaped per RFC 8259; bytes that are not
 /// valid UTF-8 are replaced by U+FFFD).
 std::string HealthJson(const std::string& role, const std::string& id, const std::string& state,
                        bool ready, double updated_unix_s);
-
-/// Writes text to path atomically (temporary file "<dir>/.<name>.tmp.<pid>", then rename).
-/// Throws std::runtime_error naming the path and the system error.
-void WriteFileAtomically(const std::string& path, const std::string& text);
 
 struct HealthFileOptions {
   double period_s = 1.0;  ///< rewrite interval, s (> 0; check-health's default max age is 15)
@@ -79,4 +75,4 @@ class HealthFile {
   std::thread thread_;
 };
 
-}  // namespace powerflex::dds
+}  // namespace powerflex::runtime

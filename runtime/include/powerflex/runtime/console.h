@@ -27,7 +27,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace powerflex::app {
+namespace powerflex::runtime {
 
 enum class OutputMode { kTerminal, kPlain, kQuiet, kJson };
 const char* ToString(OutputMode mode);
@@ -122,4 +122,4 @@ class Reporter {
   std::map<std::string, PhaseState> phases_;
 };
 
-}  // namespace powerflex::app
+}  // namespace powerflex::runtime

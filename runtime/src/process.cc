@@ -1,0 +1,34 @@
+#include "powerflex/runtime/process.h"
+
+#include <sys/resource.h>
+
+#include <exception>
+#include <stdexcept>
+
+#include "powerflex/io/errors.h"
+#include "powerflex/runtime/cli.h"
+
+namespace powerflex::runtime {
+
+int RunMain(const std::string& program, Reporter& reporter, const std::function<int()>& body) {
+  try {
+    return body();
+  } catch (const io::LoadError& e) {
+    reporter.Error(program, e.what(), kExitUsage);
+    return kExitUsage;
+  } catch (const std::invalid_argument& e) {
+    reporter.Error(program, e.what(), kExitUsage);
+    return kExitUsage;
+  } catch (const std::exception& e) {
+    reporter.Error(program, e.what(), kExitFailure);
+    return kExitFailure;
+  }
+}
+
+long long PeakRssBytes() {
+  struct rusage usage {};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<long long>(usage.ru_maxrss) * 1024LL;
+}
+
+}  // namespace powerflex::runtime

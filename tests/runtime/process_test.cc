@@ -1,0 +1,82 @@
+// runtime::RunMain: each kind of failure gives its exit code and one report naming the
+// program and the message; a body's own exit code passes through.
+#include "powerflex/runtime/process.h"
+
+#include <gtest/gtest.h>
+
+#include <stdexcept>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "powerflex/io/errors.h"
+#include "powerflex/runtime/cli.h"
+
+namespace powerflex::runtime {
+namespace {
+
+struct Outcome {
+  int rc = -1;
+  std::string err;
+  std::string out;
+};
+
+Outcome RunCaptured(OutputMode mode, const std::function<int()>& body) {
+  Reporter reporter(mode, "worker");
+  testing::internal::CaptureStderr();
+  testing::internal::CaptureStdout();
+  Outcome o;
+  o.rc = RunMain("powerflex-worker", reporter, body);
+  o.out = testing::internal::GetCapturedStdout();
+  o.err = testing::internal::GetCapturedStderr();
+  return o;
+}
+
+TEST(RunMainTest, TheBodysExitCodePassesThroughWithoutAReport) {
+  const Outcome o = RunCaptured(OutputMode::kPlain, [] { return kExitInfeasible; });
+  EXPECT_EQ(o.rc, 3);
+  EXPECT_EQ(o.err, "");
+  EXPECT_EQ(o.out, "");
+}
+
+TEST(RunMainTest, BadInputIsUsageAndOtherFailuresAreFailures) {
+  const Outcome load = RunCaptured(OutputMode::kPlain, []() -> int {
+    throw io::LoadError("configs/x.toml:3: adp.samples_per_step: -1, expected >= 1");
+  });
+  EXPECT_EQ(load.rc, 2);
+  EXPECT_EQ(load.err,
+            "powerflex-worker: configs/x.toml:3: adp.samples_per_step: -1, expected >= 1\n");
+  const Outcome arg = RunCaptured(OutputMode::kPlain, []() -> int {
+    throw std::invalid_argument("--threads 0: must be >= 1");
+  });
+  EXPECT_EQ(arg.rc, 2);
+  EXPECT_EQ(arg.err, "powerflex-worker: --threads 0: must be >= 1\n");
+  const Outcome run = RunCaptured(OutputMode::kPlain, []() -> int {
+    throw std::runtime_error("job dir: cannot create");
+  });
+  EXPECT_EQ(run.rc, 1);
+  EXPECT_EQ(run.err, "powerflex-worker: job dir: cannot create\n");
+}
+
+TEST(RunMainTest, JsonModeAlsoWritesTheErrorEvent) {
+  const Outcome o =
+      RunCaptured(OutputMode::kJson, []() -> int { throw std::runtime_error("lost the domain"); });
+  EXPECT_EQ(o.rc, 1);
+  EXPECT_EQ(o.err, "powerflex-worker: lost the domain\n");
+  const nlohmann::json j = nlohmann::json::parse(o.out);
+  EXPECT_EQ(j.at("event"), "error");
+  EXPECT_EQ(j.at("role"), "worker");
+  EXPECT_EQ(j.at("exit_code"), 1);
+  EXPECT_EQ(j.at("message"), "lost the domain");
+}
+
+TEST(RunMainTest, PeakRssIsThisProcesssAndGrows) {
+  const long long before = PeakRssBytes();
+  EXPECT_GT(before, 1 << 20);  // a gtest binary is more than a MiB resident
+  std::string big(64 << 20, 'x');  // touched: 64 MiB resident
+  EXPECT_GE(PeakRssBytes(), before + (48LL << 20) - before / 2);
+  EXPECT_EQ(big[12345], 'x');
+}
+
+}  // namespace
+}  // namespace powerflex::runtime
