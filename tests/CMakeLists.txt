@@ -28,6 +28,7 @@ powerflex_add_test_dir(app powerflex::app)
 if(POWERFLEX_BUILD_SERVICE)
   powerflex_add_test_dir(idl powerflex::idl)
   powerflex_add_test_dir(dds powerflex::dds)
+  powerflex_add_test_dir(intake powerflex::job_intake)
 endif()
 
 # Real processes over Fast DDS (isolated by domain id and topic prefix from the process id).

@@ -63,7 +63,7 @@ if [ "$SANITIZE" -eq 1 ]; then
   SANITIZE_TESTS='^(service_integration_equal|faults_worker_kill|faults_coordinator_restart)$'
   export ASAN_OPTIONS="$ASAN_BASE:new_delete_type_mismatch=0"
   ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
-    -L "^(idl|dds)$" || rc=$?
+    -L "^(idl|dds|intake)$" || rc=$?
   ctest --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
     -R "$SANITIZE_TESTS" || rc=$?
   if compgen -G "$REPORTS/*" > /dev/null; then

@@ -2,7 +2,7 @@
 add_library(powerflex_worker src/worker_app.cc)
 add_library(powerflex::worker ALIAS powerflex_worker)
 target_include_directories(powerflex_worker PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(powerflex_worker PUBLIC powerflex::core powerflex::dds)
+target_link_libraries(powerflex_worker PUBLIC powerflex::core powerflex::dds powerflex::job_intake)
 powerflex_set_warnings(powerflex_worker)
 
 add_executable(powerflex-worker main.cc)

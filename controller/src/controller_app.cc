@@ -21,6 +21,7 @@
 #include "powerflex/runtime/log.h"
 #include "powerflex/runtime/process.h"
 #include "powerflex/runtime/signals.h"
+#include "powerflex/service/job_intake.h"
 
 namespace powerflex::controller {
 namespace {
@@ -30,12 +31,6 @@ using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
-
-// The models of one version as they arrive.
-struct VersionSet {
-  std::unique_ptr<AdpModelSet> set;
-  int count = 0;
-};
 
 class Session {
  public:
@@ -50,6 +45,11 @@ class Session {
       throw std::invalid_argument("--job '" + opt_.job_id +
                                   "' must be 1-64 characters of [A-Za-z0-9._-]");
     }
+    service::JobIntakeOptions intake;
+    intake.job_id = opt_.job_id;
+    intake.follow_epochs = false;  // the job is fixed for this controller
+    intake.keep_versions = true;   // it drives with a complete version
+    intake_ = std::make_unique<service::JobIntake>(intake, &drops_, log_);
     dds::NodeOptions no = opt_.node;
     no.name = "powerflex-controller";  // sent in clear in discovery: no job id
     node_ = std::make_unique<dds::Node>(no);
@@ -74,35 +74,36 @@ class Session {
       node_->Wait(std::chrono::milliseconds(100));
       Poll();
       Beat();
-      int best_count = 0;
-      for (const auto& [version, vs] : versions_) best_count = std::max(best_count, vs.count);
       rep_.Progress(runtime::ProgressEvent{
-          "waiting_for_models", best_count, std::max(steps_, 0),
-          std::string(job_ ? "job known" : "job not yet announced") + ", " +
-              std::to_string(reach_count_) + " reachable sets"});
+          "waiting_for_models", intake_->most_version_steps(), std::max(intake_->steps(), 0),
+          std::string(intake_->has_job() ? "job known" : "job not yet announced") + ", " +
+              std::to_string(intake_->reach_count()) + " reachable sets"});
     }
     // Phase 2: Algorithm 2, stepping the plant; newer complete versions swap in between
     // decisions.
-    std::uint64_t active_version = best_version_;
+    std::uint64_t active_version = intake_->newest_complete_version();
     std::shared_ptr<AdpModelSet> active = Snapshot(active_version);
     log_->info("running Algorithm 2 with model version {}", active_version);
     Health("driving", true);
-    const Mode mode = job_->mode;
-    const VehicleModel& model = *model_;
+    const idl::JobContent& job = intake_->content();
+    const Mode mode = job.mode;
+    const VehicleModel& model = intake_->model();
+    const ReachableSets& reach = *intake_->reach();
+    const int steps = intake_->steps();
     std::vector<std::uint64_t> versions_used;
     bool stopped = false;
     // The same decision rule as `powerflex solve`, but for the fixed-demand safeguard: it
     // needs the fixed-demand job's models, which this controller does not subscribe to. It
     // drives without it and says so.
-    const ClosedLoopOptions loop = ClosedLoopOptionsFrom(job_->config);
-    const bool no_fortify = mode == Mode::kFlexible && job_->config.adp.fortify_with_fixed_demand;
+    const ClosedLoopOptions loop = ClosedLoopOptionsFrom(job.config);
+    const bool no_fortify = mode == Mode::kFlexible && job.config.adp.fortify_with_fixed_demand;
     if (no_fortify) {
       log_->warn(
           "adp.fortify_with_fixed_demand is set, but the DDS controller has only this job's "
           "models: driving without the fixed-demand safeguard (`powerflex solve` applies it)");
     }
     const RolloutResult ro = powerflex::RunController(
-        model, *reach_, mode, InitialState(job_->config, mode),
+        model, reach, mode, InitialState(job.config, mode),
         [&](int k) -> const CostToGo* {
           if (k > 0 && opt_.step_period_s > 0.0) {
             std::this_thread::sleep_for(std::chrono::duration<double>(opt_.step_period_s));
@@ -112,11 +113,12 @@ class Session {
             return nullptr;
           }
           Beat();
-          rep_.Progress(runtime::ProgressEvent{"driving", k, steps_,
+          rep_.Progress(runtime::ProgressEvent{"driving", k, steps,
                                            "model version " + std::to_string(active_version)});
           Poll();
-          if (best_version_ > active_version) {  // between decisions, never within one
-            active_version = best_version_;
+          if (intake_->newest_complete_version() > active_version) {
+            // Between decisions, never within one.
+            active_version = intake_->newest_complete_version();
             active = Snapshot(active_version);
             log_->info("switched to model version {} at step {}", active_version, k);
           }
@@ -125,7 +127,7 @@ class Session {
         },
         loop);
     if (stopped) return Stopped();
-    rep_.Progress(runtime::ProgressEvent{"driving", steps_, steps_, "done"});
+    rep_.Progress(runtime::ProgressEvent{"driving", steps, steps, "done"});
 
     nlohmann::json info;
     if (no_fortify) {
@@ -138,10 +140,10 @@ class Session {
     io::RunOutputs out;
     out.rollout = ro;
     // As `powerflex solve --method adp` (whose method digest for ADP is the config's).
-    const io::RunIdentity run{mode, "adp", io::ConfigDigest(job_->config)};
+    const io::RunIdentity run{mode, "adp", io::ConfigDigest(job.config)};
     const ResolvedKappa kappa =
-        ResolveKappa(job_->config, job_->engine, job_->cycle, std::nullopt, 1);
-    out.summary = io::BuildRunSummary(job_->config, job_->cycle, run, model, *reach_, ro,
+        ResolveKappa(job.config, job.engine, job.cycle, std::nullopt, 1);
+    out.summary = io::BuildRunSummary(job.config, job.cycle, run, model, reach, ro,
                                       active->MemoryBytes(), info, kappa);
     out.summary["peak_rss_bytes"] = runtime::PeakRssBytes();
     out.summary["wall_s"] = Since(t0);
@@ -173,77 +175,14 @@ class Session {
   }
 
   bool Ready() const {
-    return job_ && reach_count_ == steps_ + 1 && best_version_ > 0;
+    return intake_->ReachComplete() && intake_->newest_complete_version() > 0;
   }
 
   std::shared_ptr<AdpModelSet> Snapshot(std::uint64_t version) {
-    return std::make_shared<AdpModelSet>(*versions_[version].set);
+    return std::make_shared<AdpModelSet>(*intake_->version(version));
   }
 
-  void Poll() {
-    msg::JobSpec spec;
-    std::string sender;
-    while (job_reader_->Take(&spec, &sender)) {
-      if (job_) continue;  // the job is fixed for this controller
-      idl::JobContent content;
-      const idl::ValidationResult v = idl::ValidateJobSpec(spec, opt_.job_id, 0, {}, &content);
-      if (!v) {
-        drops_.Drop("job", sender, v.reason);
-        continue;
-      }
-      job_ = std::move(content);
-      model_ = std::make_unique<VehicleModel>(job_->config, job_->engine, job_->cycle);
-      steps_ = model_->steps();
-      have_reach_.assign(static_cast<std::size_t>(steps_) + 1, false);
-      log_->info("job {}: {} demand, {} steps on {}", opt_.job_id, ToString(job_->mode), steps_,
-                 job_->cycle.name);
-    }
-    msg::ReachLayerMsg r;
-    while (reach_reader_->Take(&r, &sender)) early_reach_.push_back({r, sender});
-    msg::ModelMsg m;
-    while (model_reader_->Take(&m, &sender)) early_models_.push_back({m, sender});
-    if (!job_) return;
-    const idl::JobContext ctx = job_->Context();
-    for (auto& [layer_msg, from] : early_reach_) {
-      const ReachGrid* grid = reach_ ? &reach_->grid() : nullptr;
-      const idl::ValidationResult v = idl::ValidateReachLayerMsg(layer_msg, ctx, {}, grid);
-      if (!v) {
-        drops_.Drop("reach", from, v.reason);
-        continue;
-      }
-      idl::ReachLayerStep layer = idl::FromReachLayerMsg(layer_msg);
-      if (!reach_) {
-        reach_ = std::make_unique<ReachableSets>(ReachableSets::Empty(job_->mode, layer.grid, steps_));
-      }
-      reach_->SetLayer(layer.step, std::move(layer.layer));
-      if (!have_reach_[static_cast<std::size_t>(layer.step)]) {
-        have_reach_[static_cast<std::size_t>(layer.step)] = true;
-        ++reach_count_;
-      }
-    }
-    early_reach_.clear();
-    for (auto& [model_msg, from] : early_models_) {
-      // Versions are independent sets here, so each is validated against "none held".
-      const idl::ValidationResult v = idl::ValidateModelMsg(model_msg, ctx, 0);
-      if (!v) {
-        drops_.Drop("model", from, v.reason);
-        continue;
-      }
-      const std::uint64_t version = model_msg.version();
-      VersionSet& vs = versions_[version];
-      if (!vs.set) {
-        vs.set = std::make_unique<AdpModelSet>(idl::MakeModelSet(model_msg));
-      }
-      const bool had = vs.set->Has(model_msg.step());
-      idl::ApplyModelMsg(model_msg, vs.set.get());
-      if (!had) ++vs.count;
-      if (vs.count == steps_ && version > best_version_) {
-        best_version_ = version;
-        log_->info("model version {} complete ({} steps)", version, steps_);
-      }
-    }
-    early_models_.clear();
-  }
+  void Poll() { intake_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get()}); }
 
   ControllerOptions opt_;
   std::shared_ptr<spdlog::logger> log_;
@@ -254,16 +193,7 @@ class Session {
   std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
   std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;
   std::unique_ptr<dds::Reader<msg::ModelMsg>> model_reader_;
-  std::optional<idl::JobContent> job_;
-  std::unique_ptr<VehicleModel> model_;
-  std::unique_ptr<ReachableSets> reach_;
-  std::vector<bool> have_reach_;
-  int reach_count_ = 0;
-  int steps_ = -1;
-  std::map<std::uint64_t, VersionSet> versions_;
-  std::uint64_t best_version_ = 0;
-  std::vector<std::pair<msg::ReachLayerMsg, std::string>> early_reach_;
-  std::vector<std::pair<msg::ModelMsg, std::string>> early_models_;
+  std::unique_ptr<service::JobIntake> intake_;
 };
 
 }  // namespace

@@ -12,11 +12,6 @@ using Clock = std::chrono::steady_clock;
 
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
-template <std::size_t N>
-std::string Str(const eprosima::fastrtps::fixed_string<N>& s) {
-  return std::string(s.c_str());
-}
-
 }  // namespace
 
 WorkerApp::WorkerApp(const WorkerOptions& options)
@@ -31,6 +26,9 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
     throw std::invalid_argument("--threads " + std::to_string(options_.threads) +
                                 " outside [1, 256]");
   }
+  service::JobIntakeOptions intake;
+  intake.job_id = options_.job_id;  // empty: any job
+  intake_ = std::make_unique<service::JobIntake>(intake, &drops_, log_);
   options_.node.name = "worker-" + options_.worker_id;
   node_ = std::make_unique<dds::Node>(options_.node);
   job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
@@ -95,9 +93,7 @@ void WorkerApp::Run() {
   });
   while (!node_->stopped() && !runtime::StopRequested()) {
     node_->Wait(std::chrono::milliseconds(50));
-    PollJob();
-    PollReach();
-    PollModels();
+    PollInputs();
     PollTasks();
     ProcessPending();
     ReportStatus(false);
@@ -120,112 +116,10 @@ void WorkerApp::Run() {
   }
 }
 
-void WorkerApp::PollJob() {
-  msg::JobSpec spec;
-  std::string sender;
-  while (job_reader_->Take(&spec, &sender)) {
-    const std::string expected = options_.job_id;
-    const std::uint64_t held = job_ && job_->content.job_id == Str(spec.job_id()) ? job_->content.epoch : 0;
-    if (job_ && job_->content.job_id == Str(spec.job_id()) && spec.epoch() == job_->content.epoch) {
-      continue;  // re-delivery of the job we have
-    }
-    idl::JobContent content;
-    const idl::ValidationResult v = idl::ValidateJobSpec(spec, expected, held, {}, &content);
-    if (!v) {
-      drops_.Drop("job", sender, v.reason);
-      continue;
-    }
-    if (job_ && job_->content.job_id == content.job_id &&
-        job_->content.config_digest == content.config_digest &&
-        job_->content.cycle_digest == content.cycle_digest && job_->content.mode == content.mode &&
-        job_->content.engine.speed_rad_s == content.engine.speed_rad_s &&
-        job_->content.engine.torque_Nm == content.engine.torque_Nm &&
-        job_->content.engine.fuel_g_s == content.engine.fuel_g_s &&
-        job_->content.engine.full_load_speed_rad_s == content.engine.full_load_speed_rad_s &&
-        job_->content.engine.full_load_torque_Nm == content.engine.full_load_torque_Nm) {
-      // The same job from a restarted coordinator: what we hold (R(k), phi_k) stays valid.
-      log_->info("job {} re-announced (epoch {}), same content: keeping its inputs",
-                 content.job_id, content.epoch);
-      job_->content.epoch = content.epoch;
-      continue;
-    }
-    Job job;
-    job.content = std::move(content);
-    job.model = std::make_unique<VehicleModel>(job.content.config, job.content.engine,
-                                               job.content.cycle);
-    const int n = job.model->steps();
-    // The grid comes with the first layer; until then a placeholder of the right mode.
-    job.have_reach.assign(static_cast<std::size_t>(n) + 1, false);
-    job.models = std::make_unique<AdpModelSet>(job.content.mode, n,
-                                               job.content.config.adp.clamp_nonnegative,
-                                               job.content.config.adp.target_log_scale_g);
-    job.versions.assign(static_cast<std::size_t>(n), 0);
-    log_->info("job {} (epoch {}): {} {} steps on {}", job.content.job_id, job.content.epoch,
-               ToString(job.content.mode), n, job.content.cycle.name);
-    job_ = std::move(job);
+void WorkerApp::PollInputs() {
+  if (intake_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get()})) {
     std::lock_guard<std::mutex> lock(status_mutex_);
-    status_job_id_ = job_->content.job_id;
-  }
-}
-
-void WorkerApp::PollReach() {
-  msg::ReachLayerMsg taken;
-  std::string from;
-  while (reach_reader_->Take(&taken, &from)) {
-    // Layers may arrive before the job (another topic): keep them until it is known.
-    if (early_reach_.size() >= kMaxEarly) {
-      drops_.Drop("reach", from, "too many layers before the job");
-      continue;
-    }
-    early_reach_.push_back({taken, from});
-  }
-  if (!job_) return;
-  while (!early_reach_.empty()) {
-    const msg::ReachLayerMsg m = std::move(early_reach_.front().first);
-    const std::string sender = std::move(early_reach_.front().second);
-    early_reach_.pop_front();
-    const ReachGrid* grid = job_->reach ? &job_->reach->grid() : nullptr;
-    const idl::ValidationResult v =
-        idl::ValidateReachLayerMsg(m, job_->content.Context(), {}, grid);
-    if (!v) {
-      drops_.Drop("reach", sender, v.reason);
-      continue;
-    }
-    idl::ReachLayerStep layer = idl::FromReachLayerMsg(m);
-    if (!job_->reach) {
-      job_->reach = std::make_unique<ReachableSets>(
-          ReachableSets::Empty(job_->content.mode, layer.grid, job_->model->steps()));
-    }
-    job_->reach->SetLayer(layer.step, std::move(layer.layer));
-    job_->have_reach[static_cast<std::size_t>(layer.step)] = true;
-  }
-}
-
-void WorkerApp::PollModels() {
-  msg::ModelMsg taken;
-  std::string from;
-  while (model_reader_->Take(&taken, &from)) {
-    if (early_models_.size() >= kMaxEarly) {
-      drops_.Drop("model", from, "too many models before the job");
-      continue;
-    }
-    early_models_.push_back({taken, from});
-  }
-  if (!job_) return;
-  while (!early_models_.empty()) {
-    const msg::ModelMsg m = std::move(early_models_.front().first);
-    const std::string sender = std::move(early_models_.front().second);
-    early_models_.pop_front();
-    const int k = m.step();
-    const std::uint64_t held =
-        k >= 0 && k < job_->model->steps() ? job_->versions[static_cast<std::size_t>(k)] : 0;
-    const idl::ValidationResult v = idl::ValidateModelMsg(m, job_->content.Context(), held);
-    if (!v) {
-      drops_.Drop("model", sender, v.reason);
-      continue;
-    }
-    idl::ApplyModelMsg(m, job_->models.get());
-    job_->versions[static_cast<std::size_t>(k)] = m.version();
+    status_job_id_ = intake_->content().job_id;
   }
 }
 
@@ -241,13 +135,6 @@ void WorkerApp::PollTasks() {
   }
 }
 
-bool WorkerApp::InputsReady(int step) const {
-  if (!job_ || !job_->reach) return false;
-  const int n = job_->model->steps();
-  if (!job_->have_reach[static_cast<std::size_t>(step) + 1]) return false;
-  return step + 1 == n || job_->models->Has(step + 1);
-}
-
 void WorkerApp::ProcessPending() {
   busy_ = !pending_.empty();
   in_flight_ = static_cast<std::int32_t>(pending_.size());
@@ -256,7 +143,7 @@ void WorkerApp::ProcessPending() {
     Pending p = std::move(pending_.front());
     pending_.pop_front();
     const msg::TaskMsg& t = p.task;
-    if (!job_) {
+    if (!intake_->has_job()) {
       if (Seconds(Clock::now() - p.received) > options_.missing_inputs_timeout_s) {
         drops_.Drop("task", p.sender, "no job announced for task " + std::to_string(t.task_id()));
       } else {
@@ -265,12 +152,12 @@ void WorkerApp::ProcessPending() {
       continue;
     }
     const idl::ValidationResult v =
-        idl::ValidateTaskMsg(t, job_->content.Context(), options_.worker_id);
+        idl::ValidateTaskMsg(t, intake_->content().Context(), options_.worker_id);
     if (!v) {
       drops_.Drop("task", p.sender, v.reason);
       continue;
     }
-    if (!InputsReady(t.step())) {
+    if (!intake_->InputsReady(t.step())) {
       if (Seconds(Clock::now() - p.received) > options_.missing_inputs_timeout_s) {
         result_writer_->Write(idl::ToErrorResultMsg(t, options_.worker_id,
                                                     idl::kResultMissingInputs,
@@ -285,10 +172,11 @@ void WorkerApp::ProcessPending() {
     Eigen::VectorXd targets(states.cols());
     std::vector<Input> argmin;
     std::vector<TargetStatus> status;
-    const int n = job_->model->steps();
+    const int n = intake_->steps();
     try {
-      ComputeBellmanTargets(*job_->model, *job_->reach, job_->content.mode, t.step(), states,
-                            t.step() + 1 < n ? job_->models.get() : nullptr, options_.threads,
+      ComputeBellmanTargets(intake_->model(), *intake_->reach(), intake_->content().mode,
+                            t.step(), states, t.step() + 1 < n ? &intake_->latest() : nullptr,
+                            options_.threads,
                             targets, &argmin, &status);
     } catch (const std::exception& e) {
       result_writer_->Write(idl::ToErrorResultMsg(t, options_.worker_id, idl::kResultComputeError,

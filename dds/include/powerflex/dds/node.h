@@ -29,6 +29,7 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
 #include "powerflex/idl/conversion.h"
+#include "powerflex/idl/inbox.h"
 
 namespace powerflex::dds {
 
@@ -70,11 +71,11 @@ class Writer {
 
 /// Typed reader; samples are taken by the owner's loop.
 template <class T>
-class Reader {
+class Reader final : public idl::Inbox<T> {
  public:
   explicit Reader(fdds::DataReader* r) : reader_(r) {}
   /// Takes the next valid sample; false when there is none.
-  bool Take(T* sample, std::string* sender = nullptr) {
+  bool Take(T* sample, std::string* sender = nullptr) override {
     fdds::SampleInfo info;
     while (reader_->take_next_sample(sample, &info) == ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data) continue;  // disposals and unregistrations

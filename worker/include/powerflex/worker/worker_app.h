@@ -20,6 +20,7 @@
 #include "powerflex/runtime/console.h"
 #include "powerflex/runtime/health.h"
 #include "powerflex/runtime/log.h"
+#include "powerflex/service/job_intake.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
@@ -50,27 +51,17 @@ class WorkerApp {
   std::uint64_t tasks_done() const { return tasks_done_.load(); }
 
  private:
-  struct Job {
-    idl::JobContent content;
-    std::unique_ptr<VehicleModel> model;
-    std::unique_ptr<ReachableSets> reach;
-    std::vector<bool> have_reach;
-    std::unique_ptr<AdpModelSet> models;
-    std::vector<std::uint64_t> versions;
-  };
   struct Pending {
     msg::TaskMsg task;
     std::chrono::steady_clock::time_point received;
     std::string sender;  ///< the writer's GUID, for the log of a dropped task
   };
 
-  void PollJob();
-  void PollReach();
-  void PollModels();
+  /// The job, R(k) and the models (JobIntake).
+  void PollInputs();
   void PollTasks();
   void ProcessPending();
   void PublishStatus(const char* state);
-  bool InputsReady(int step) const;
   /// Health state and --json status events (at most one a second), from the main loop.
   void ReportStatus(bool force);
 
@@ -84,11 +75,8 @@ class WorkerApp {
   std::unique_ptr<dds::Reader<msg::TaskMsg>> task_reader_;
   std::unique_ptr<dds::Writer<msg::ResultMsg>> result_writer_;
   std::unique_ptr<dds::Writer<msg::WorkerStatusMsg>> status_writer_;
-  std::optional<Job> job_;
+  std::unique_ptr<service::JobIntake> intake_;
   std::deque<Pending> pending_;
-  static constexpr std::size_t kMaxEarly = 2000000;  // messages held until the job is known
-  std::deque<std::pair<msg::ReachLayerMsg, std::string>> early_reach_;
-  std::deque<std::pair<msg::ModelMsg, std::string>> early_models_;
   // Read by the heartbeat thread.
   std::atomic<std::uint64_t> tasks_done_{0};
   std::atomic<std::int32_t> in_flight_{0};
