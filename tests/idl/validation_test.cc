@@ -475,11 +475,12 @@ TEST(ValidateJob, NonFiniteAndOutOfRangeValues) {
   m = ValidJob();
   m.cycle_speeds_mps()[1] = -1.0;
   EXPECT_REJECTED(ValidateJobSpec(m, "job-1", 0), "JobSpec.cycle_speeds_mps[1]");
-  m = ValidJob();
-  m.cycle_dt_s(2.0);  // the config says 1 s
-  EXPECT_REJECTED(ValidateJobSpec(m, "job-1", 0), "JobSpec.cycle_dt_s");
-  m.cycle_dt_s(kNaN);
-  EXPECT_REJECTED(ValidateJobSpec(m, "job-1", 0), "JobSpec.cycle_dt_s");
+  // The time step travels once, in the config: the received cycle is at the config's step, so
+  // a sender's cycle of another step does not match its own digest.
+  const msg::JobSpec two_s = ToJobSpec("job-1", 2, ProblemConfig{},
+                                       test::MakeCycle({0.0, 1.0, 2.0, 1.0}, 2.0),
+                                       test::PriusEngine(), Mode::kFixed);
+  EXPECT_REJECTED(ValidateJobSpec(two_s, "job-1", 0), "JobSpec.cycle_digest");
   m = ValidJob();
   m.mode(2);
   EXPECT_REJECTED(ValidateJobSpec(m, "job-1", 0), "JobSpec.mode");
