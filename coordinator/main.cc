@@ -120,6 +120,7 @@ int main(int argc, char** argv) {
     o.health = &health;
     powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
     powerflex::runtime::InstallSignalHandlers();
-    return coordinator::RunCoordinator(o);  // ~HealthFile writes "stopped"
+    coordinator::CoordinatorApp app(o);
+    return app.Run();  // ~HealthFile writes "stopped"
   });
 }

@@ -6,9 +6,12 @@
 // model_set.json, fits.csv, reach.csv. It then keeps serving the models (TRANSIENT_LOCAL) to
 // late joiners until stopped, unless --exit-when-done.
 
-#include <fstream>
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <limits>
 #include <memory>
-#include <optional>
+#include <mutex>
 #include <string>
 
 #include "powerflex/core/config.h"
@@ -16,10 +19,13 @@
 #include "powerflex/core/engine_map.h"
 #include "powerflex/core/terminal_penalty.h"
 #include "powerflex/core/adp.h"
+#include "powerflex/core/reachable_set.h"
+#include "powerflex/core/vehicle_model.h"
 #include "powerflex/runtime/console.h"
 #include "powerflex/runtime/health.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
+#include "powerflex/idl/powerflex.h"
 #include "powerflex/service/scheduler.h"
 
 #include <spdlog/spdlog.h>
@@ -50,17 +56,55 @@ struct CoordinatorOptions {
   runtime::HealthFile* health = nullptr;
 };
 
-/// Loads the checkpoints job_dir/steps/phi_k.json for k = N-1 down to the first missing or
-/// refused one (a refused file is renamed to .corrupt and logged), removes the checkpoints
-/// below that gap and leftover .tmp files, and returns how many steps were loaded into *set.
-int LoadCheckpoints(const std::string& job_dir, const std::string& config_digest,
-                    const std::string& cycle_digest, AdpModelSet* set, spdlog::logger& log);
+class DdsTransport;
 
-/// Rewrites fits.csv with the header and the complete rows of the steps `resumed` holds, and
-/// returns it open for appending the rest.
-std::ofstream OpenFitsCsv(const std::string& path, const AdpModelSet& resumed);
+/// The coordinator's process: one job from its options to its job directory. As Fast DDS's
+/// examples structure theirs: the constructor checks the job (id, limits, options a
+/// distributed job cannot have) and throws std::invalid_argument naming what is wrong; Run()
+/// does the work and returns the exit code; Stop(), from any thread (or SIGINT/SIGTERM), ends
+/// Run() at its next poll.
+class CoordinatorApp {
+ public:
+  explicit CoordinatorApp(const CoordinatorOptions& options);
+  ~CoordinatorApp();
+  CoordinatorApp(const CoordinatorApp&) = delete;
+  CoordinatorApp& operator=(const CoordinatorApp&) = delete;
 
-/// Runs the job; returns the process exit code (0 done, 1 failed).
-int RunCoordinator(const CoordinatorOptions& options);
+  /// R(N) .. R(0), the job and its sets published, the training (service::
+  /// RunDistributedTraining) with every step checkpointed, the job directory, then serving
+  /// the models until stopped (unless exit_when_done). 0 done, 1 stopped before the end.
+  int Run();
+  void Stop();
+
+ private:
+  bool Stopping() const;
+  void Health(const char* state, bool ready);
+  void Beat();
+  /// The job and R(0..N) on their topics (TRANSIENT_LOCAL: late joiners get them).
+  void Announce(const ReachableSets& reach);
+  /// The training loop over the workers and the job directory; the exit code.
+  int Train(const ReachableSets& reach, DdsTransport* transport);
+  void Serve(DdsTransport* transport);
+  void PublishProgress(int step, std::uint64_t done, std::uint64_t total, int workers,
+                       const char* state);
+
+  CoordinatorOptions opt_;
+  std::shared_ptr<spdlog::logger> log_;
+  runtime::Reporter no_output_;
+  runtime::Reporter& rep_;
+  std::unique_ptr<VehicleModel> model_;
+  std::atomic<bool> stop_{false};
+  std::mutex node_mu_;  ///< node_ between Run() and Stop()
+  // The node first: the writers are destroyed before it.
+  std::unique_ptr<dds::Node> node_;
+  std::unique_ptr<dds::Writer<msg::JobSpec>> job_writer_;
+  std::unique_ptr<dds::Writer<msg::ReachLayerMsg>> reach_writer_;
+  std::unique_ptr<dds::Writer<msg::JobProgressMsg>> progress_writer_;
+  std::chrono::steady_clock::time_point t0_;
+  std::chrono::steady_clock::time_point t_train_;
+  double last_rmse_ = std::numeric_limits<double>::quiet_NaN();
+  int steps_done_ = 0;
+  int resumed_steps_ = 0;
+};
 
 }  // namespace powerflex::coordinator
