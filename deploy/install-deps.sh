@@ -1,23 +1,36 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages powerflex needs, only those missing. Idempotent.
-# Usage: deploy/install-deps.sh [--peers]
+# Usage: deploy/install-deps.sh [--peers | --build-only]
 #   --peers: also the benchmarks' PyTorch peer (python3-torch, about 160 MB installed;
 #            bench/target_peer.py), which .ci/run installs for its smoke test.
+#   --build-only: only what building the binaries needs (tests and benchmarks off), as in the
+#            build stage of deploy/docker/Dockerfile.
 set -euo pipefail
 PEERS=0
+BUILD_ONLY=0
 for arg in "$@"; do
   case "$arg" in
     --peers) PEERS=1 ;;
-    -h|--help) sed -n '2,5p' "$0"; exit 0 ;;
+    --build-only) BUILD_ONLY=1 ;;
+    -h|--help) sed -n '2,7p' "$0"; exit 0 ;;
     *) echo "deploy/install-deps.sh: unknown option $arg (see --help)" >&2; exit 2 ;;
   esac
 done
 
-BUILD_PKGS=(
+if [ "$PEERS" -eq 1 ] && [ "$BUILD_ONLY" -eq 1 ]; then
+  echo "deploy/install-deps.sh: --peers and --build-only exclude each other" >&2; exit 2
+fi
+
+# Building the binaries with POWERFLEX_BUILD_TESTS=OFF and POWERFLEX_BUILD_BENCH=OFF.
+COMPILE_PKGS=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
   nlohmann-json3-dev libtomlplusplus-dev libcli11-dev libspdlog-dev libssl-dev
+)
+# The tests, benchmarks and tools around them.
+BUILD_PKGS=(
+  "${COMPILE_PKGS[@]}"
   libgtest-dev libgmock-dev libbenchmark-dev
   time   # /usr/bin/time: peak RSS of the processes bench/run.sh starts
   clang libclang-rt-dev libomp-dev   # the libFuzzer build of tests/fuzz/run.sh (ctest fuzz_short)
@@ -29,6 +42,9 @@ BUILD_PKGS=(
 )
 if [ "$PEERS" -eq 1 ]; then
   BUILD_PKGS+=(python3-torch)  # bench/target_peer.py: the Bellman kernel's PyTorch peer
+fi
+if [ "$BUILD_ONLY" -eq 1 ]; then
+  BUILD_PKGS=("${COMPILE_PKGS[@]}")
 fi
 
 missing=()

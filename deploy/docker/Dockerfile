@@ -15,20 +15,17 @@ FROM debian:12 AS build
 ENV DEBIAN_FRONTEND=noninteractive
 WORKDIR /src
 COPY deploy/install-deps.sh deploy/install-deps.sh
-RUN ./deploy/install-deps.sh && rm -rf /var/lib/apt/lists/*
+RUN ./deploy/install-deps.sh --build-only && rm -rf /var/lib/apt/lists/*
 COPY . .
+# Only the targets the image runs, then `cmake --install` of the runtime component (binaries,
+# check-health, data/, configs/, the profiles and make_profiles.py) and of the container
+# component (the entrypoint) into /stage; the install prefix is the one compiled in.
 RUN cmake -S . -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PREFIX=/usr/local \
       -DPOWERFLEX_BUILD_TESTS=OFF -DPOWERFLEX_BUILD_BENCH=OFF \
  && cmake --build /build -j"$(nproc)" --target powerflex powerflex-coordinator powerflex-worker \
       powerflex-controller \
- && mkdir -p /stage/usr/local/bin /stage/usr/local/share/powerflex \
- && cp /build/tools/powerflex /build/coordinator/powerflex-coordinator \
-      /build/worker/powerflex-worker /build/controller/powerflex-controller \
-      tools/health/check-health /stage/usr/local/bin/ \
- && cp deploy/docker/entrypoint.sh /stage/usr/local/bin/powerflex-entrypoint \
- && cp -r data configs /stage/usr/local/share/powerflex/ \
- && mkdir -p /stage/usr/local/share/powerflex/qos \
- && cp deploy/qos/*.xml deploy/qos/make_profiles.py /stage/usr/local/share/powerflex/qos/
+ && DESTDIR=/stage cmake --install /build --component runtime \
+ && DESTDIR=/stage cmake --install /build --component container
 
 FROM debian:12 AS runtime
 ENV DEBIAN_FRONTEND=noninteractive

@@ -89,7 +89,9 @@ services:
         --health-file /run/powerflex/health.json
     restart: on-failure
     healthcheck:
-      test: ["CMD", "check-health", "/run/powerflex/health.json", "--max-age", "15"]
+      # The string (shell) form: podman-compose 1.0.3 consumes the list form of the first
+      # replica in place, and then refuses the second replica's ("unknown healthcheck test type").
+      test: check-health /run/powerflex/health.json --max-age 15
       interval: 10s
       timeout: 5s
       retries: 3
