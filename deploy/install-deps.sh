@@ -38,6 +38,7 @@ BUILD_PKGS=(
   openssl tcpdump  # deploy/security/make-pki.sh; tests/security/security_test.sh capture
   # tests/deploy and `powerflex plot`: compose validation, manifest parsing, the figures
   docker-compose python3-yaml python3-matplotlib
+  python3-kubernetes  # tests/deploy/k8s_manifests_test.py: the Kubernetes API schema (its models)
   python3-scipy  # bench/fit_peer.py: the fit's peer (SciPy least_squares, MINPACK LM)
 )
 if [ "$PEERS" -eq 1 ]; then

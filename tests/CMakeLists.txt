@@ -112,6 +112,27 @@ if(POWERFLEX_BUILD_SERVICE)
                    ${PROJECT_SOURCE_DIR} idl)
   set_tests_properties(deploy_install_consumer_idl PROPERTIES LABELS deploy TIMEOUT 300)
 endif()
+if(POWERFLEX_BUILD_SERVICE AND POWERFLEX_DEBIAN_PYTHON3)
+  # The Kubernetes manifests against the Kubernetes 1.22 API schema of Debian's
+  # python3-kubernetes, a subset of the API server's rules, and the options the built binaries
+  # accept (their --help); compose.yaml's commands too. No cluster (docs/user-guide.md).
+  add_test(NAME deploy_k8s_manifests
+           COMMAND ${POWERFLEX_DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/k8s_manifests_test.py
+                   ${PROJECT_SOURCE_DIR} $<TARGET_FILE:powerflex> $<TARGET_FILE:powerflex-coordinator>
+                   $<TARGET_FILE:powerflex-worker> $<TARGET_FILE:powerflex-controller>)
+  set_tests_properties(deploy_k8s_manifests PROPERTIES LABELS deploy TIMEOUT 300)
+endif()
+# The container deployment for real (tests/container/container_test.sh, rootful podman): the
+# image built from deploy/docker/Dockerfile, compose.yaml with a discovery server, a coordinator,
+# two workers and a controller, the job's model_digest against the in-process one. Label
+# container: not in the default run; tests/run.sh --long runs it, .ci/run when its time allows.
+# About 20 minutes cold (base image, image build), 2 warm; skipped (77) without root or when
+# its Debian packages cannot be installed.
+add_test(NAME container_compose_job
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/container/container_test.sh ${PROJECT_BINARY_DIR}
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(container_compose_job PROPERTIES LABELS container TIMEOUT 3600
+                     SKIP_RETURN_CODE 77 PROCESSORS 2 RESOURCE_LOCK podman)
 if(POWERFLEX_BUILD_SERVICE)
   # One process per profiles file: Fast DDS refuses a second file with the same profile names.
   add_executable(deploy_qos_variants_test deploy/qos_variants_test.cc)

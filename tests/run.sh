@@ -4,8 +4,10 @@
 #
 #   ./tests/run.sh              default suite (Release build in build/)
 #   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood, the
-#                               whole bench/run.sh --quick) and
-#                               the bounded fuzzing run (label "fuzz", ~4 min)
+#                               whole bench/run.sh --quick),
+#                               the bounded fuzzing run (label "fuzz", ~4 min) and the
+#                               container deployment (label "container": podman, ~20 min
+#                               cold, ~2 min warm; tests/container/container_test.sh)
 #   ./tests/run.sh --sanitize   the sanitizer stage instead (CI runs both): an ASan + UBSan build
 #                               in build-asan/ and, under it, the core, io, service, app, idl
 #                               and dds unit tests (less the slow end-to-end ones) and the
@@ -23,7 +25,7 @@ for arg in "$@"; do
   case "$arg" in
     --long) LONG=1 ;;
     --sanitize) SANITIZE=1 ;;
-    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
     *) echo "tests/run.sh: unknown option $arg" >&2; exit 2 ;;
   esac
 done
@@ -82,7 +84,8 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 CTEST_ARGS=(--test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600)
 if [ "$LONG" -eq 0 ]; then
   # long: soak/scale, the flaky-by-Fast-DDS hostile flood and bench_quick_run; fuzz: the bounded libFuzzer run
-  # (its corpus replay is in the default run, label io).
-  CTEST_ARGS+=(-LE "long|fuzz")
+  # (its corpus replay is in the default run, label io); container: the image built and the
+  # compose deployment run with podman.
+  CTEST_ARGS+=(-LE "long|fuzz|container")
 fi
 ctest "${CTEST_ARGS[@]}"

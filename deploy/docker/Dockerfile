@@ -3,13 +3,20 @@
 #
 #   docker build -f deploy/docker/Dockerfile -t powerflex:0.1.0 .     (from the repository root)
 #
-# The build stage installs the build dependencies with deploy/install-deps.sh and builds the
-# three processes and the `powerflex` tool with CMake (tests and benchmarks off). The runtime
-# stage has only the shared libraries they link (Fast DDS 2.9, fastcdr, OpenMP, spdlog/fmt,
-# toml++), fastdds-tools for fast-discovery-server, python3 for the entrypoint's profile
-# rendering and the health check, the binaries, data/, configs/ and deploy/qos/.
-# This image was NOT built on the machine where these files were written (no Docker engine
-# there); tests/deploy only checks this file's structure. See docs/user-guide.md.
+#   podman build -f deploy/docker/Dockerfile --ignorefile deploy/docker/Dockerfile.dockerignore \
+#     -t powerflex:0.1.0 .                                              (podman 4.3, Debian 12)
+#
+# The build stage installs the compile dependencies (deploy/install-deps.sh --build-only),
+# builds the three processes and the `powerflex` tool with CMake (tests and benchmarks off) and
+# installs them with `cmake --install`: the runtime component (binaries, check-health, data/,
+# configs/, the Fast DDS profiles and make_profiles.py) and the container component (this
+# image's entrypoint), as cmake/PowerflexInstall.cmake lists them. The runtime stage has only
+# the shared libraries they link (Fast DDS 2.9, fastcdr, OpenMP, spdlog/fmt, toml++),
+# fastdds-tools for fast-discovery-server, python3 for the entrypoint's profile rendering and
+# the health check, and what the build stage installed.
+# Built and run with Debian's podman (no Docker engine where these files were written):
+# tests/container/container_test.sh builds this file as it is and runs compose.yaml with it.
+# Not tried with Docker itself. See docs/user-guide.md.
 
 FROM debian:12 AS build
 ENV DEBIAN_FRONTEND=noninteractive

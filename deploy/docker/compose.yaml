@@ -10,8 +10,10 @@
 # summary.json) and the controller's outputs are on the volume `powerflex-data`, mounted at
 # /var/lib/powerflex. Job settings come from the environment (defaults below), e.g.
 #   POWERFLEX_MODE=fixed POWERFLEX_JOB=udds-fixed docker compose ... up
-# Not run here: there was no Docker engine where this was written; tests/deploy validates it
-# with `docker-compose config` and checks its structure.
+# Run where this was written with Debian's podman-compose 1.0.3 and podman 4.3 (no Docker
+# engine there): tests/container/container_test.sh starts it with two workers (podman-compose
+# ignores --scale: an override file sets deploy.replicas) and checks the job's model_digest.
+# Not run with Docker Compose itself; tests/deploy validates it with `docker-compose config`.
 
 x-powerflex: &powerflex
   image: powerflex:${POWERFLEX_IMAGE_TAG:-0.1.0}

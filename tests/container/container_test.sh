@@ -154,11 +154,14 @@ podman run --rm --network none debian:12 true > "$TMP/podman-smoke.log" 2>&1 ||
 
 # ---- 3. The image, from the Dockerfile as it is ------------------------------------------
 # podman 4.3 reads only the context's .dockerignore, not deploy/docker/Dockerfile.dockerignore:
-# pass it. The layer cache makes a rebuild of an unchanged tree take seconds.
+# pass it. The layer cache makes a rebuild of an unchanged tree take seconds. The RUN steps use
+# the host's network (--network host): podman's default bridge network 10.88.0.0/16 is
+# unreachable when a bridge of the other backend (CNI's cni-podman0, left by an earlier podman
+# run) holds that subnet, seen here; apt-get in the build then cannot resolve the mirror.
 old_id=$(podman image inspect --format '{{.Id}}' "$IMAGE" 2>/dev/null || true)
 say "building $IMAGE from deploy/docker/Dockerfile (log: $TMP/build.log)"
 t=$SECONDS
-podman build -f "$SRC/deploy/docker/Dockerfile" --ignorefile "$SRC/deploy/docker/Dockerfile.dockerignore" \
+podman build --network host -f "$SRC/deploy/docker/Dockerfile" --ignorefile "$SRC/deploy/docker/Dockerfile.dockerignore" \
   -t "$IMAGE" "$SRC" > "$TMP/build.log" 2>&1 || { tail -n 40 "$TMP/build.log"; fail "podman build failed"; }
 BUILD_S=$((SECONDS - t))
 new_id=$(podman image inspect --format '{{.Id}}' "$IMAGE")

@@ -5,7 +5,10 @@
             the services, a scalable worker (no container_name, hostname, fixed id or host
             port), the job volume, every process pointed at the discovery server's port
   Dockerfile  every stage FROM debian:12, a build and a runtime stage, no non-Debian sources,
-            runtime packages known to apt, files it copies exist, entrypoint parses (sh -n)
+            runtime packages known to apt, files it copies exist, entrypoint parses (sh -n),
+            the build stage installs with `cmake --install` (no hand-copied file list)
+            (tests/container/container_test.sh builds and runs the image; k8s_manifests_test.py
+            checks the manifests against the Kubernetes API schema)
   k8s       every document has apiVersion/kind/metadata.name; selectors match template labels;
             containers have image and command/args, readiness probes, env for every $(VAR),
             mounts for declared volumes; claims and ConfigMap keys referenced exist; the Service
@@ -112,6 +115,20 @@ class Dockerfile(unittest.TestCase):
                                                    if l.endswith("AS runtime"))):]
         self.assertFalse(any("cmake" in l or "install-deps" in l for l in runtime),
                          "the runtime stage builds nothing")
+
+    def test_installs_with_cmake_install(self):
+        start = next(i for i, l in enumerate(self.lines) if l.endswith("AS build"))
+        end = next(i for i, l in enumerate(self.lines) if l.endswith("AS runtime"))
+        build = " ".join(self.lines[start:end])
+        self.assertIn("-DPOWERFLEX_BUILD_TESTS=OFF", build)
+        self.assertIn("-DPOWERFLEX_BUILD_BENCH=OFF", build)
+        self.assertIn("install-deps.sh --build-only", build)
+        for component in ("runtime", "container"):
+            self.assertRegex(build, r"DESTDIR=/stage cmake --install /build --component %s\b"
+                             % component)
+        # No hand-copied file list: the install rules (cmake/PowerflexInstall.cmake) decide.
+        self.assertIsNone(re.search(r"(^|&&|\s)(cp|mv|install)\s", build), build)
+        self.assertIn("COPY --from=build /stage/ /", self.lines)
 
     def test_debian_packages_only(self):
         text = "\n".join(self.lines)

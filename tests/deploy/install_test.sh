@@ -34,6 +34,24 @@ if [ "$WITH_IDL" = ON ]; then
   for b in powerflex-coordinator powerflex-worker powerflex-controller; do
     "$P/bin/$b" --version | grep -q "^$b " || fail "$b --version"
   done
+  [ -x "$P/share/powerflex/qos/make_profiles.py" ] || fail "not installed: make_profiles.py"
+  # The container image's entrypoint only with --component container (deploy/docker/Dockerfile).
+  [ ! -e "$P/bin/powerflex-entrypoint" ] || fail "a full install has the container entrypoint"
+  cmake --install "$BUILD" --prefix "$TMP/container" --component container > /dev/null ||
+    fail "cmake --install --component container"
+  [ -x "$TMP/container/bin/powerflex-entrypoint" ] || fail "--component container: no entrypoint"
+  # The runtime component: what the image gets; no headers, libraries or package config.
+  cmake --install "$BUILD" --prefix "$TMP/runtime" --component runtime > /dev/null ||
+    fail "cmake --install --component runtime"
+  for f in bin/powerflex bin/powerflex-coordinator bin/powerflex-worker bin/powerflex-controller \
+           bin/check-health share/powerflex/qos/make_profiles.py \
+           share/powerflex/qos/powerflex_profiles.xml share/powerflex/configs/paper.toml \
+           share/powerflex/data/cycle_udds.csv; do
+    [ -e "$TMP/runtime/$f" ] || fail "--component runtime: not installed: $f"
+  done
+  for d in include lib; do
+    [ ! -e "$TMP/runtime/$d" ] || fail "--component runtime installs $d/"
+  done
 fi
 "$P/bin/powerflex" --version | grep -q "^powerflex " || fail "powerflex --version"
 
