@@ -58,15 +58,20 @@ cleanup() {
                  --format '{{.Names}}' 2>/dev/null); do
       podman logs "$c" > "$TMP/$c.log" 2>&1
     done
-    (cd "$SRC/deploy/docker" && "${COMPOSE[@]}" down -v -t 5) > "$TMP/compose-down.log" 2>&1
-    podman ps -a -q --filter "label=io.podman.compose.project=$PROJECT" | xargs -r podman rm -f -t 2 \
+    # Stopped with each one's stop signal (SIGINT for the discovery server), removed with their
+    # anonymous volumes (the image's VOLUME /var/lib/powerflex, in every container without the
+    # named one), which podman-compose's `down -v` leaves.
+    podman ps -a -q --filter "label=io.podman.compose.project=$PROJECT" | xargs -r podman stop -t 5 \
       > /dev/null 2>&1
+    podman ps -a -q --filter "label=io.podman.compose.project=$PROJECT" | xargs -r podman rm -f -v \
+      > /dev/null 2>&1
+    (cd "$SRC/deploy/docker" && "${COMPOSE[@]}" down -v -t 5) > "$TMP/compose-down.log" 2>&1
     podman volume ls -q --filter "label=io.podman.compose.project=$PROJECT" | xargs -r podman volume rm -f \
       > /dev/null 2>&1
     podman network exists "${PROJECT}_default" 2>/dev/null &&
       podman network rm -f "${PROJECT}_default" > /dev/null 2>&1
   fi
-  podman rm -f -t 2 "${PROJECT}_solve" > /dev/null 2>&1
+  podman rm -f -v -t 2 "${PROJECT}_solve" > /dev/null 2>&1
   if { [ $rc -ne 0 ] && [ $rc -ne 77 ]; } || [ -n "${KEEP_TMP:-}" ]; then
     echo "---- logs ($TMP) ----"
     for f in "$TMP"/*.log; do [ -e "$f" ] && { echo "== $f"; tail -n 30 "$f"; }; done
