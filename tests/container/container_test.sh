@@ -48,30 +48,35 @@ fail() { echo "FAIL: $*"; exit 1; }
 skip() { echo "SKIP: $*"; exit 77; }
 json() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }
 
+# Removes what compose project $1 made: its containers, stopped with each one's stop signal
+# (SIGINT for the discovery server) and removed with their anonymous volumes (the image's VOLUME
+# /var/lib/powerflex, in every container without the named one; podman-compose's `down -v`
+# leaves those), its named volume and its network (which podman-compose 1.0.3's `down` leaves).
+remove_project() {
+  local p=$1
+  podman ps -a -q --filter "label=io.podman.compose.project=$p" | xargs -r podman stop -t 5 \
+    > /dev/null 2>&1
+  podman ps -a -q --filter "label=io.podman.compose.project=$p" | xargs -r podman rm -f -v \
+    > /dev/null 2>&1
+  podman volume ls -q --filter "label=io.podman.compose.project=$p" | xargs -r podman volume rm -f \
+    > /dev/null 2>&1
+  podman network exists "${p}_default" 2>/dev/null && podman network rm -f "${p}_default" > /dev/null 2>&1
+  podman rm -f -v -t 2 "${p}_solve" > /dev/null 2>&1
+  return 0
+}
+
 cleanup() {
   local rc=$?
   set +e
   if [ "$CLEANUP_COMPOSE" -eq 1 ]; then
-    # Keep the containers' logs, then remove what the project made (podman-compose 1.0.3's
-    # `down` leaves the network, and a container it failed to create may still exist).
+    # Keep the containers' logs, then remove what the project made (remove_project rather
+    # than `podman-compose down -v`, which leaves the network and the anonymous volumes).
     for c in $(podman ps -a --filter "label=io.podman.compose.project=$PROJECT" \
                  --format '{{.Names}}' 2>/dev/null); do
       podman logs "$c" > "$TMP/$c.log" 2>&1
     done
-    # Stopped with each one's stop signal (SIGINT for the discovery server), removed with their
-    # anonymous volumes (the image's VOLUME /var/lib/powerflex, in every container without the
-    # named one), which podman-compose's `down -v` leaves.
-    podman ps -a -q --filter "label=io.podman.compose.project=$PROJECT" | xargs -r podman stop -t 5 \
-      > /dev/null 2>&1
-    podman ps -a -q --filter "label=io.podman.compose.project=$PROJECT" | xargs -r podman rm -f -v \
-      > /dev/null 2>&1
-    (cd "$SRC/deploy/docker" && "${COMPOSE[@]}" down -v -t 5) > "$TMP/compose-down.log" 2>&1
-    podman volume ls -q --filter "label=io.podman.compose.project=$PROJECT" | xargs -r podman volume rm -f \
-      > /dev/null 2>&1
-    podman network exists "${PROJECT}_default" 2>/dev/null &&
-      podman network rm -f "${PROJECT}_default" > /dev/null 2>&1
   fi
-  podman rm -f -v -t 2 "${PROJECT}_solve" > /dev/null 2>&1
+  command -v podman > /dev/null && remove_project "$PROJECT"
   if { [ $rc -ne 0 ] && [ $rc -ne 77 ]; } || [ -n "${KEEP_TMP:-}" ]; then
     echo "---- logs ($TMP) ----"
     for f in "$TMP"/*.log; do [ -e "$f" ] && { echo "== $f"; tail -n 30 "$f"; }; done
@@ -137,6 +142,15 @@ for path in sys.argv[1:]:
 sys.exit(1)
 EOF
 }
+
+# A run killed outright (ctest's timeout) could not clean up: remove the projects of test runs
+# whose process is gone.
+for p in $({ podman ps -a --format '{{index .Labels "io.podman.compose.project"}}'
+             podman volume ls --format '{{index .Labels "io.podman.compose.project"}}'
+             podman network ls --format '{{.Name}}' | sed 's/_default$//'; } 2>/dev/null |
+           grep -E '^pfct[0-9]+$' | sort -u); do
+  kill -0 "${p#pfct}" 2>/dev/null || { say "removing the leftovers of an earlier run ($p)"; remove_project "$p"; }
+done
 
 # ---- 2. The base image debian:12, made once -----------------------------------------------
 BASE_NOTE="cached"
