@@ -16,7 +16,6 @@
 #include "powerflex/runtime/health.h"
 #include "powerflex/dds/log.h"
 #include "powerflex/runtime/process.h"
-#include "powerflex/runtime/signals.h"
 
 #include "powerflex/controller/controller_app.h"
 
@@ -41,8 +40,7 @@ int main(int argc, char** argv) {
   return runtime::RunMain("powerflex-controller", reporter, [&] {
     powerflex::runtime::HealthFile health(p.health_file, "controller", o.job_id);
     o.health = &health;
-    powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
-    powerflex::runtime::InstallSignalHandlers();
+    powerflex::dds::PrepareServiceProcess();
     return powerflex::controller::RunController(o);  // ~HealthFile writes "stopped"
   });
 }

@@ -25,7 +25,6 @@
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/data_dir.h"
 #include "powerflex/runtime/process.h"
-#include "powerflex/runtime/signals.h"
 
 int main(int argc, char** argv) {
   using namespace powerflex;
@@ -118,8 +117,7 @@ int main(int argc, char** argv) {
     }
     powerflex::runtime::HealthFile health(p.health_file, "coordinator", o.job_id);
     o.health = &health;
-    powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
-    powerflex::runtime::InstallSignalHandlers();
+    powerflex::dds::PrepareServiceProcess();
     coordinator::CoordinatorApp app(o);
     return app.Run();  // ~HealthFile writes "stopped"
   });

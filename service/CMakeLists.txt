@@ -29,13 +29,14 @@ if(POWERFLEX_BUILD_TESTS)
   endforeach()
 endif()
 
-# The job intake of workers and controllers (job_intake.h): DDS-free too, but it reads the
-# messages (idl) through idl::Inbox, so it is built with the service processes.
+# The job intake of workers and controllers (job_intake.h) and a worker's task processing
+# (task_processor.h): DDS-free too, but they read and write the messages (idl) through
+# idl::Inbox / idl::Outbox, so they are built with the service processes.
 if(POWERFLEX_BUILD_SERVICE)
-  add_library(powerflex_job_intake intake/job_intake.cc)
+  add_library(powerflex_job_intake intake/job_intake.cc intake/task_processor.cc)
   add_library(powerflex::job_intake ALIAS powerflex_job_intake)
   target_include_directories(powerflex_job_intake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(powerflex_job_intake PUBLIC powerflex::core powerflex::idl
-                        powerflex::runtime)
+                        powerflex::runtime powerflex::service)
   powerflex_set_warnings(powerflex_job_intake)
 endif()

@@ -16,7 +16,6 @@
 #include "powerflex/runtime/health.h"
 #include "powerflex/dds/log.h"
 #include "powerflex/runtime/process.h"
-#include "powerflex/runtime/signals.h"
 
 #include "powerflex/worker/worker_app.h"
 
@@ -40,8 +39,7 @@ int main(int argc, char** argv) {
   return runtime::RunMain("powerflex-worker", reporter, [&] {
     powerflex::runtime::HealthFile health(p.health_file, "worker", o.worker_id);
     o.health = &health;
-    powerflex::dds::RouteFastDdsLogToStderr();  // stdout: results and --json only
-    powerflex::runtime::InstallSignalHandlers();
+    powerflex::dds::PrepareServiceProcess();
     powerflex::worker::WorkerApp worker(o);
     worker.Run();
     return runtime::kExitOk;  // ~HealthFile writes "stopped"

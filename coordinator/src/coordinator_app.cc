@@ -208,8 +208,8 @@ int CoordinatorApp::Train(const ReachableSets& reach, DdsTransport* transport) {
   // Resume: the finished steps N-1 .. k+1 from their checkpoints; a torn or corrupted one is
   // set aside (never loaded) and its step retrained with everything below it.
   const io::ResumedSteps resumed = dir.LoadCheckpoints(&staged);
-  for (const std::string& why : resumed.refused) {
-    log_->warn("checkpoint refused, its step will be retrained: {}", why);
+  for (const io::RefusedCheckpoint& c : resumed.refused) {
+    log_->warn("checkpoint refused, step {} will be retrained: {}", c.step, c.why);
   }
   resumed_steps_ = resumed.steps;
   if (resumed.steps > 0) {

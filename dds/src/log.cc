@@ -5,6 +5,8 @@
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
 
+#include "powerflex/runtime/signals.h"
+
 namespace powerflex::dds {
 
 void RouteFastDdsLogToStderr() {
@@ -13,6 +15,11 @@ void RouteFastDdsLogToStderr() {
   consumer->stderr_threshold(fdds::Log::Kind::Info);  // every kind to stderr
   fdds::Log::ClearConsumers();
   fdds::Log::RegisterConsumer(std::move(consumer));
+}
+
+void PrepareServiceProcess() {
+  RouteFastDdsLogToStderr();  // stdout: results and --json only
+  runtime::InstallSignalHandlers();
 }
 
 }  // namespace powerflex::dds

@@ -37,7 +37,7 @@ ResumedSteps JobDirectory::LoadCheckpoints(AdpModelSet* set) const {
     try {
       LoadModelStepJson(path, config_digest_, cycle_digest_, k, set);
     } catch (const LoadError& e) {
-      out.refused.push_back(e.what());
+      out.refused.push_back({k, e.what()});
       std::error_code ec;
       fs::rename(path, path + ".corrupt", ec);
       break;

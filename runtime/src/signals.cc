@@ -8,13 +8,13 @@ namespace {
 
 std::atomic<bool> g_stop{false};
 
-extern "C" void HandleStopSignal(int) { g_stop.store(true); }
+extern "C" void powerflex_runtime_on_stop_signal(int) { g_stop.store(true); }
 
 }  // namespace
 
 void InstallSignalHandlers() {
-  std::signal(SIGINT, HandleStopSignal);
-  std::signal(SIGTERM, HandleStopSignal);
+  std::signal(SIGINT, powerflex_runtime_on_stop_signal);
+  std::signal(SIGTERM, powerflex_runtime_on_stop_signal);
 }
 
 bool StopRequested() { return g_stop.load(); }

@@ -58,7 +58,8 @@ TEST(JobDirectoryTest, CheckpointsComeBackDownToTheFirstGapAndOnlyWithTheirDiges
   const ResumedSteps o = other.LoadCheckpoints(&none);
   EXPECT_EQ(o.steps, 0);
   ASSERT_EQ(o.refused.size(), 1u);
-  EXPECT_NE(o.refused[0].find(dir.CheckpointPath(4)), std::string::npos) << o.refused[0];
+  EXPECT_EQ(o.refused[0].step, 4);
+  EXPECT_NE(o.refused[0].why.find(dir.CheckpointPath(4)), std::string::npos) << o.refused[0].why;
   EXPECT_TRUE(fs::exists(dir.CheckpointPath(4) + ".corrupt"));
   EXPECT_FALSE(fs::exists(dir.CheckpointPath(3)));  // below the refused one
   fs::remove_all(d);

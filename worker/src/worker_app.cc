@@ -29,6 +29,11 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
   service::JobIntakeOptions intake;
   intake.job_id = options_.job_id;  // empty: any job
   intake_ = std::make_unique<service::JobIntake>(intake, &drops_, log_);
+  service::TaskProcessorOptions tasks;
+  tasks.worker_id = options_.worker_id;
+  tasks.threads = options_.threads;
+  tasks.missing_inputs_timeout_s = options_.missing_inputs_timeout_s;
+  processor_ = std::make_unique<service::TaskProcessor>(tasks, &clock_, &drops_, log_);
   options_.node.name = "worker-" + options_.worker_id;
   node_ = std::make_unique<dds::Node>(options_.node);
   job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
@@ -94,8 +99,7 @@ void WorkerApp::Run() {
   while (!node_->stopped() && !runtime::StopRequested()) {
     node_->Wait(std::chrono::milliseconds(50));
     PollInputs();
-    PollTasks();
-    ProcessPending();
+    ProcessTasks();
     ReportStatus(false);
   }
   {
@@ -123,77 +127,17 @@ void WorkerApp::PollInputs() {
   }
 }
 
-void WorkerApp::PollTasks() {
-  msg::TaskMsg t;
-  std::string sender;
-  while (task_reader_->Take(&t, &sender)) {
-    if (pending_.size() >= 10000) {
-      drops_.Drop("task", sender, "more than 10000 tasks pending");
-      continue;
-    }
-    pending_.push_back(Pending{t, Clock::now(), sender});
-  }
-}
-
-void WorkerApp::ProcessPending() {
-  busy_ = !pending_.empty();
-  in_flight_ = static_cast<std::int32_t>(pending_.size());
-  std::deque<Pending> waiting;
-  while (!pending_.empty()) {
-    Pending p = std::move(pending_.front());
-    pending_.pop_front();
-    const msg::TaskMsg& t = p.task;
-    if (!intake_->has_job()) {
-      if (Seconds(Clock::now() - p.received) > options_.missing_inputs_timeout_s) {
-        drops_.Drop("task", p.sender, "no job announced for task " + std::to_string(t.task_id()));
-      } else {
-        waiting.push_back(std::move(p));
-      }
-      continue;
-    }
-    const idl::ValidationResult v =
-        idl::ValidateTaskMsg(t, intake_->content().Context(), options_.worker_id);
-    if (!v) {
-      drops_.Drop("task", p.sender, v.reason);
-      continue;
-    }
-    if (!intake_->InputsReady(t.step())) {
-      if (Seconds(Clock::now() - p.received) > options_.missing_inputs_timeout_s) {
-        result_writer_->Write(idl::ToErrorResultMsg(t, options_.worker_id,
-                                                    idl::kResultMissingInputs,
-                                                    "phi_{k+1} or R(k+1) not received in time", 0.0));
-      } else {
-        waiting.push_back(std::move(p));
-      }
-      continue;
-    }
-    const auto t0 = Clock::now();
-    const Eigen::Matrix3Xd states = idl::FromTaskMsg(t);
-    Eigen::VectorXd targets(states.cols());
-    std::vector<Input> argmin;
-    std::vector<TargetStatus> status;
-    const int n = intake_->steps();
-    try {
-      ComputeBellmanTargets(intake_->model(), *intake_->reach(), intake_->content().mode,
-                            t.step(), states, t.step() + 1 < n ? &intake_->latest() : nullptr,
-                            options_.threads,
-                            targets, &argmin, &status);
-    } catch (const std::exception& e) {
-      result_writer_->Write(idl::ToErrorResultMsg(t, options_.worker_id, idl::kResultComputeError,
-                                                  e.what(), Seconds(Clock::now() - t0)));
-      continue;
-    }
-    if (!result_writer_->Write(idl::ToResultMsg(t, options_.worker_id, targets, argmin, status,
-                                                Seconds(Clock::now() - t0)))) {
-      log_->error("could not write the result of task {}", t.task_id());
-    }
-    ++tasks_done_;
+void WorkerApp::ProcessTasks() {
+  processor_->Take(*task_reader_);
+  busy_ = processor_->held() > 0;
+  in_flight_ = static_cast<std::int32_t>(processor_->held());
+  processor_->Process(*intake_, *result_writer_, [this](std::size_t held) {
+    tasks_done_ = processor_->done();
     last_task_at_ = Clock::now();
-    in_flight_ = static_cast<std::int32_t>(pending_.size() + waiting.size());
-  }
-  pending_ = std::move(waiting);
-  busy_ = !pending_.empty();
-  in_flight_ = static_cast<std::int32_t>(pending_.size());
+    in_flight_ = static_cast<std::int32_t>(held);
+  });
+  busy_ = processor_->held() > 0;
+  in_flight_ = static_cast<std::int32_t>(processor_->held());
 }
 
 void WorkerApp::PublishStatus(const char* state) {

@@ -53,11 +53,11 @@ class Node;
 
 /// Typed writer. T is the generated struct, P its PubSubType.
 template <class T>
-class Writer {
+class Writer final : public idl::Outbox<T> {
  public:
   explicit Writer(fdds::DataWriter* w) : writer_(w) {}
   /// false when the write failed (e.g. resource limits); never throws.
-  bool Write(const T& sample) { return writer_->write(const_cast<T*>(&sample)); }
+  bool Write(const T& sample) override { return writer_->write(const_cast<T*>(&sample)); }
   int Matched() const {
     fdds::PublicationMatchedStatus s;
     writer_->get_publication_matched_status(s);

@@ -1,10 +1,12 @@
 #pragma once
-// A source of received messages of one type: what a DDS reader is to the code that consumes
-// it (dds::Reader implements it) and what an in-memory queue is to that code's tests.
+// A source of received messages of one type (Inbox) and a sink of messages to send (Outbox):
+// what a DDS reader and writer are to the code that uses them (dds::Reader and dds::Writer
+// implement them) and what an in-memory queue is to that code's tests.
 
 #include <deque>
 #include <string>
 #include <utility>
+#include <vector>
 
 namespace powerflex::idl {
 
@@ -34,6 +36,25 @@ class QueueInbox final : public Inbox<T> {
 
  private:
   std::deque<std::pair<T, std::string>> queue_;
+};
+
+template <class T>
+class Outbox {
+ public:
+  virtual ~Outbox() = default;
+  /// Sends a message; false when it could not be sent (never throws).
+  virtual bool Write(const T& message) = 0;
+};
+
+/// An Outbox that keeps what was written (tests).
+template <class T>
+class VectorOutbox final : public Outbox<T> {
+ public:
+  bool Write(const T& message) override {
+    sent.push_back(message);
+    return true;
+  }
+  std::vector<T> sent;
 };
 
 }  // namespace powerflex::idl

@@ -21,11 +21,16 @@
 
 namespace powerflex::io {
 
+/// A checkpoint that LoadCheckpoints set aside (renamed to <path>.corrupt).
+struct RefusedCheckpoint {
+  int step = 0;
+  std::string why;  ///< "<path>: <reason>"
+};
+
 /// What LoadCheckpoints found.
 struct ResumedSteps {
   int steps = 0;  ///< phi_{N-1} .. phi_{N-steps} loaded
-  /// One line per checkpoint set aside ("<path>: <why>"), renamed to <path>.corrupt.
-  std::vector<std::string> refused;
+  std::vector<RefusedCheckpoint> refused;
 };
 
 class JobDirectory {

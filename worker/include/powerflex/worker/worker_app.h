@@ -20,7 +20,9 @@
 #include "powerflex/runtime/console.h"
 #include "powerflex/runtime/health.h"
 #include "powerflex/runtime/log.h"
+#include "powerflex/service/clock.h"
 #include "powerflex/service/job_intake.h"
+#include "powerflex/service/task_processor.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
@@ -51,16 +53,11 @@ class WorkerApp {
   std::uint64_t tasks_done() const { return tasks_done_.load(); }
 
  private:
-  struct Pending {
-    msg::TaskMsg task;
-    std::chrono::steady_clock::time_point received;
-    std::string sender;  ///< the writer's GUID, for the log of a dropped task
-  };
 
   /// The job, R(k) and the models (JobIntake).
   void PollInputs();
-  void PollTasks();
-  void ProcessPending();
+  /// Takes the tasks that arrived and computes those whose inputs are there (TaskProcessor).
+  void ProcessTasks();
   void PublishStatus(const char* state);
   /// Health state and --json status events (at most one a second), from the main loop.
   void ReportStatus(bool force);
@@ -76,7 +73,8 @@ class WorkerApp {
   std::unique_ptr<dds::Writer<msg::ResultMsg>> result_writer_;
   std::unique_ptr<dds::Writer<msg::WorkerStatusMsg>> status_writer_;
   std::unique_ptr<service::JobIntake> intake_;
-  std::deque<Pending> pending_;
+  service::SteadyClock clock_;
+  std::unique_ptr<service::TaskProcessor> processor_;
   // Read by the heartbeat thread.
   std::atomic<std::uint64_t> tasks_done_{0};
   std::atomic<std::int32_t> in_flight_{0};

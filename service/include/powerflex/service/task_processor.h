@@ -1,0 +1,64 @@
+#pragma once
+// A worker's tasks: each received TaskMsg validated against the job (JobIntake), held until
+// its inputs (R(k+1), phi_{k+1}) are there, computed with ComputeBellmanTargets (Eq. (36)) and
+// answered with a ResultMsg; a task whose inputs do not come within the timeout is answered
+// with kResultMissingInputs (the coordinator re-assigns it), one of no job is dropped. Time
+// is read from a service::Clock, so the tests (tests/intake) drive the timeout.
+
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <string>
+
+#include <spdlog/spdlog.h>
+
+#include "powerflex/idl/inbox.h"
+#include "powerflex/idl/powerflex.h"
+#include "powerflex/runtime/log.h"
+#include "powerflex/service/clock.h"
+#include "powerflex/service/job_intake.h"
+
+namespace powerflex::service {
+
+struct TaskProcessorOptions {
+  std::string worker_id;                   ///< tasks addressed to another worker are dropped
+  int threads = 1;                         ///< of ComputeBellmanTargets, [1, 256]
+  double missing_inputs_timeout_s = 60.0;  ///< > 0
+  std::size_t max_pending = 10000;         ///< tasks held; more are dropped, [1, 10^7]
+};
+
+class TaskProcessor {
+ public:
+  /// Throws std::invalid_argument on options out of range or a null argument.
+  TaskProcessor(TaskProcessorOptions options, const Clock* clock, runtime::DropCounter* drops,
+                std::shared_ptr<spdlog::logger> log);
+
+  /// Takes the tasks that arrived (up to max_pending held).
+  void Take(idl::Inbox<msg::TaskMsg>& tasks);
+  /// Computes every held task whose inputs are there, in arrival order, and answers it on
+  /// `results`; keeps the others until their timeout. `after_task` (optional) is called
+  /// after each answered task with the tasks still held. Returns the tasks computed.
+  int Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>& results,
+              const std::function<void(std::size_t held)>& after_task = {});
+
+  std::size_t held() const { return pending_.size(); }
+  std::uint64_t done() const { return done_; }
+
+ private:
+  struct Pending {
+    msg::TaskMsg task;
+    TimePoint received;
+    std::string sender;
+  };
+  bool TimedOut(const Pending& p) const;
+
+  TaskProcessorOptions options_;
+  const Clock* clock_;
+  runtime::DropCounter* drops_;
+  std::shared_ptr<spdlog::logger> log_;
+  std::deque<Pending> pending_;
+  std::uint64_t done_ = 0;
+};
+
+}  // namespace powerflex::service

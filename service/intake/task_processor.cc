@@ -1,0 +1,120 @@
+#include "powerflex/service/task_processor.h"
+
+#include <Eigen/Core>
+#include <exception>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include "powerflex/core/adp.h"
+#include "powerflex/idl/conversion.h"
+
+namespace powerflex::service {
+namespace {
+
+double Seconds(Duration d) { return std::chrono::duration<double>(d).count(); }
+
+}  // namespace
+
+TaskProcessor::TaskProcessor(TaskProcessorOptions options, const Clock* clock,
+                             runtime::DropCounter* drops, std::shared_ptr<spdlog::logger> log)
+    : options_(std::move(options)), clock_(clock), drops_(drops), log_(std::move(log)) {
+  if (clock_ == nullptr || drops_ == nullptr || log_ == nullptr) {
+    throw std::invalid_argument("TaskProcessor: the clock, drop counter and log must be given");
+  }
+  if (!idl::IsValidId(options_.worker_id)) {
+    throw std::invalid_argument("worker id '" + options_.worker_id +
+                                "' must be 1-64 characters of [A-Za-z0-9._-]");
+  }
+  if (options_.threads < 1 || options_.threads > 256) {
+    throw std::invalid_argument("--threads " + std::to_string(options_.threads) +
+                                " outside [1, 256]");
+  }
+  if (!(options_.missing_inputs_timeout_s > 0.0)) {
+    throw std::invalid_argument("TaskProcessorOptions.missing_inputs_timeout_s = " +
+                                std::to_string(options_.missing_inputs_timeout_s) +
+                                ": must be > 0");
+  }
+  if (options_.max_pending < 1 || options_.max_pending > 10000000) {
+    throw std::invalid_argument("TaskProcessorOptions.max_pending = " +
+                                std::to_string(options_.max_pending) +
+                                ": must be in [1, 10000000]");
+  }
+}
+
+void TaskProcessor::Take(idl::Inbox<msg::TaskMsg>& tasks) {
+  msg::TaskMsg t;
+  std::string sender;
+  while (tasks.Take(&t, &sender)) {
+    if (pending_.size() >= options_.max_pending) {
+      drops_->Drop("task", sender,
+                   "more than " + std::to_string(options_.max_pending) + " tasks pending");
+      continue;
+    }
+    pending_.push_back(Pending{t, clock_->Now(), sender});
+  }
+}
+
+bool TaskProcessor::TimedOut(const Pending& p) const {
+  return Seconds(clock_->Now() - p.received) > options_.missing_inputs_timeout_s;
+}
+
+int TaskProcessor::Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>& results,
+                           const std::function<void(std::size_t held)>& after_task) {
+  int computed = 0;
+  std::deque<Pending> waiting;
+  while (!pending_.empty()) {
+    Pending p = std::move(pending_.front());
+    pending_.pop_front();
+    const msg::TaskMsg& t = p.task;
+    if (!intake.has_job()) {
+      if (TimedOut(p)) {
+        drops_->Drop("task", p.sender, "no job announced for task " + std::to_string(t.task_id()));
+      } else {
+        waiting.push_back(std::move(p));
+      }
+      continue;
+    }
+    const idl::ValidationResult v =
+        idl::ValidateTaskMsg(t, intake.content().Context(), options_.worker_id);
+    if (!v) {
+      drops_->Drop("task", p.sender, v.reason);
+      continue;
+    }
+    if (!intake.InputsReady(t.step())) {
+      if (TimedOut(p)) {
+        results.Write(idl::ToErrorResultMsg(t, options_.worker_id, idl::kResultMissingInputs,
+                                            "phi_{k+1} or R(k+1) not received in time", 0.0));
+      } else {
+        waiting.push_back(std::move(p));
+      }
+      continue;
+    }
+    const TimePoint t0 = clock_->Now();
+    const Eigen::Matrix3Xd states = idl::FromTaskMsg(t);
+    Eigen::VectorXd targets(states.cols());
+    std::vector<Input> argmin;
+    std::vector<TargetStatus> status;
+    const int n = intake.steps();
+    try {
+      ComputeBellmanTargets(intake.model(), *intake.reach(), intake.content().mode, t.step(),
+                            states, t.step() + 1 < n ? &intake.latest() : nullptr,
+                            options_.threads, targets, &argmin, &status);
+    } catch (const std::exception& e) {
+      results.Write(idl::ToErrorResultMsg(t, options_.worker_id, idl::kResultComputeError,
+                                          e.what(), Seconds(clock_->Now() - t0)));
+      continue;
+    }
+    if (!results.Write(idl::ToResultMsg(t, options_.worker_id, targets, argmin, status,
+                                        Seconds(clock_->Now() - t0)))) {
+      log_->error("could not write the result of task {}", t.task_id());
+    }
+    ++done_;
+    ++computed;
+    if (after_task) after_task(pending_.size() + waiting.size());
+  }
+  pending_ = std::move(waiting);
+  return computed;
+}
+
+}  // namespace powerflex::service
