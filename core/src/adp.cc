@@ -68,22 +68,19 @@ void AdpModelSet::Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
     tail_->Evaluate(k, X, out);  // the DP's own values: no clamp, no log map
     return;
   }
-  PF_CHECK(Has(k));
-  const Mlp& net = *nets_[static_cast<std::size_t>(k)];
-  thread_local MlpWorkspace ws;
-  if (mode_ == Mode::kFlexible) {
-    net.Evaluate(X, out, &ws);
-  } else {
-    // Fixed demand: the network sees [SoC] only.
-    thread_local Eigen::MatrixXd soc;
-    if (soc.cols() < X.cols()) soc.resize(1, X.cols());
-    soc.leftCols(X.cols()) = X.row(2);
-    net.Evaluate(soc.leftCols(X.cols()), out, &ws);
-  }
-  if (log_scale_g_ > 0.0) {
-    out = log_scale_g_ * out.array().min(50.0).exp() - log_scale_g_;  // inverse of log1p(V/s)
-  }
-  if (clamp_nonnegative_) out = out.cwiseMax(0.0);
+  const NetworkView view = NetworkAt(k);
+  PF_CHECK(view);
+  EvaluateNetworkView(view, X, out);  // the network, then the inverse log map and the clamp
+}
+
+NetworkView AdpModelSet::NetworkAt(int k) const {
+  if (!Has(k)) return {};
+  NetworkView view;
+  view.net = &*nets_[static_cast<std::size_t>(k)];
+  view.soc_only = mode_ == Mode::kFixed;  // fixed demand: the network sees [SoC] only
+  view.clamp_nonnegative = clamp_nonnegative_;
+  view.log_scale_g = log_scale_g_;
+  return view;
 }
 
 std::size_t AdpModelSet::MemoryBytes() const {
@@ -132,50 +129,6 @@ Eigen::Matrix3Xd DrawSamples(const ReachableSets& reach, int k, int h, std::uint
     X.col(l) << x.dx_m, x.dv_mps, x.soc;
   }
   return X;
-}
-
-void ComputeBellmanTargets(const VehicleModel& model, const ReachableSets& reach, Mode mode,
-                           int k, const Eigen::Ref<const Eigen::Matrix3Xd>& states,
-                           const CostToGo* phi_next, int threads,
-                           Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
-                           std::vector<TargetStatus>* status) {
-  ComputeBellmanTargetsWith(BellmanKernelOptions{}, model, reach, mode, k, states, phi_next,
-                            threads, targets, argmin, status);
-}
-
-void internal::ComputeBellmanTargetsReference(const VehicleModel& model,
-                                              const ReachableSets& reach, Mode mode, int k,
-                                              const Eigen::Ref<const Eigen::Matrix3Xd>& states,
-                                              const CostToGo* phi_next, int threads,
-                                              Eigen::Ref<Eigen::VectorXd> targets,
-                                              std::vector<Input>* argmin,
-                                              std::vector<TargetStatus>* status) {
-  const Eigen::Index n = states.cols();
-  PF_CHECK(targets.size() == n);
-  PF_CHECK(k + 1 == model.steps() || phi_next != nullptr);
-  argmin->assign(static_cast<std::size_t>(n), Input{});
-  status->assign(static_cast<std::size_t>(n), TargetStatus::kOk);
-  std::vector<CandidateSet> scratch(static_cast<std::size_t>(ThreadCount(threads)));
-  ParallelForWithThread(
-      0, n, threads,
-      [&](int thread, std::int64_t i) {
-        const State x{states(0, i), states(1, i), states(2, i)};
-        const Decision d =
-            DecideReference(model, reach, mode, k, x, phi_next,
-                            &scratch[static_cast<std::size_t>(thread)]);
-        const std::size_t si = static_cast<std::size_t>(i);
-        if (!d.found) {
-          targets(i) = std::numeric_limits<double>::quiet_NaN();
-          (*status)[si] = scratch[static_cast<std::size_t>(thread)].size() == 0
-                              ? TargetStatus::kNoAdmissibleInput
-                              : TargetStatus::kNonFinite;
-          return;
-        }
-        targets(i) = d.cost;  // Eq. (36)
-        (*argmin)[si] = d.u;
-        if (!std::isfinite(d.cost)) (*status)[si] = TargetStatus::kNonFinite;
-      },
-      8);
 }
 
 LmTrainerOptions TrainerOptions(const AdpOptions& adp) {

@@ -6,11 +6,10 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "powerflex/core/adp.h"
-#include "powerflex/core/bellman_kernel.h"
 #include "powerflex/core/check.h"
 #include "powerflex/core/parallel_for.h"
 #include "powerflex/core/phi_screen.h"
+#include "powerflex/core/plant_tables.h"
 
 namespace powerflex {
 
@@ -66,8 +65,8 @@ namespace {
 
 // Fills scratch->value(c) by the screen of phi_screen.h (one group: the state's candidates):
 // exact for every candidate that can be, or tie, the argmin, +inf for the others. False if the
-// screen does not apply.
-bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch) {
+// screen does not apply (phi_{k1} has no network view, or a log-scaled one).
+bool ScreenedValues(const CostToGo& phi, int k1, int n, CandidateSet* scratch) {
   const std::size_t begin[2] = {0, static_cast<std::size_t>(n)};
   ScreenCandidates c;
   c.dx = scratch->next.data();
@@ -77,11 +76,12 @@ bool ScreenedValues(const AdpModelSet& set, int k1, int n, CandidateSet* scratch
   c.fuel = scratch->fuel_g.data();
   c.group_begin = begin;
   c.groups = 1;
-  return ScreenedPhiValues(set, k1, c, scratch->value.data());
+  return ScreenedPhiValues(phi, k1, c, scratch->value.data());
 }
 
-// The admissible candidates into `scratch` by the hoisted plant of the Bellman kernel: the
-// same candidates as GenerateCandidates, bit for bit (bellman_kernel_test.cc).
+// The admissible candidates into `scratch` by the hoisted plant (plant_tables.h, shared with
+// the Bellman kernel): the same candidates as GenerateCandidates, bit for bit
+// (bellman_kernel_test.cc).
 void HoistedCandidates(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                        const State& x, CandidateSet* scratch) {
   thread_local std::vector<int> index;
@@ -166,10 +166,11 @@ Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode
   internal::HoistedCandidates(model, reach, mode, k, x, scratch);
   const int n = scratch->size();
   if (n == 0) return Decision{};
-  const auto* set = k + 1 < model.steps() ? dynamic_cast<const AdpModelSet*>(phi) : nullptr;
-  if (set == nullptr || !internal::ScreenedValues(*set, k + 1, n, scratch)) {
-    internal::AllValues(model, mode, k, phi, scratch);  // psi next, or no screen: every candidate
-  }
+  // phi_{k+1} a network (CostToGo::NetworkAt): the screen; psi next, or no screen: every
+  // candidate in double.
+  const bool screened = k + 1 < model.steps() && phi != nullptr &&
+                        internal::ScreenedValues(*phi, k + 1, n, scratch);
+  if (!screened) internal::AllValues(model, mode, k, phi, scratch);
   return internal::Pick(model, reach, mode, k, x, phi, *scratch);
 }
 

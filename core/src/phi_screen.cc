@@ -5,7 +5,6 @@
 #include <limits>
 #include <vector>
 
-#include "powerflex/core/adp.h"
 #include "powerflex/core/check.h"
 #include "powerflex/core/mlp_float.h"
 
@@ -84,7 +83,7 @@ void Level(const SimdMlp<T>& net, const ScreenCandidates& cand, bool clamp, cons
   net.EvaluateNormalized(in.data(), padded, padded, out.data());
   raw.resize(m);
   for (std::size_t j = 0; j < m; ++j) {
-    // As AdpModelSet::Evaluate: the output map, then the clamp at 0.
+    // As EvaluateNetworkView (no log scale here): the output map, then the clamp at 0.
     double v = norm.output_offset + norm.output_scale * static_cast<double>(out[j]);
     raw[j] = v;
     if (clamp) v = std::max(v, 0.0);
@@ -129,18 +128,19 @@ void Level(const SimdMlp<T>& net, const ScreenCandidates& cand, bool clamp, cons
 
 }  // namespace
 
-bool ScreenedPhiValues(const AdpModelSet& set, int k1, const ScreenCandidates& cand,
+bool ScreenedPhiValues(const CostToGo& phi, int k1, const ScreenCandidates& cand,
                        double* value, ScreenStats* stats) {
-  if (set.log_scale_g() > 0.0 || !set.Has(k1)) return false;
+  const NetworkView view = phi.NetworkAt(k1);
+  if (!view || view.log_scale_g > 0.0) return false;
   PF_CHECK(cand.group_begin != nullptr && cand.group_begin[0] == 0);
   const std::size_t m = cand.group_begin[cand.groups];
   if (m == 0) return true;
-  const Mlp& mlp = set.net(k1);
-  PF_CHECK(mlp.inputs() == 1 || mlp.inputs() == 3);
+  const Mlp& mlp = *view.net;
+  PF_CHECK(mlp.inputs() == (view.soc_only ? 1 : 3));
   thread_local Scratch scratch;
   Scratch& w = scratch;
   w.copies.Update(mlp);
-  const bool clamp = set.clamp_nonnegative();
+  const bool clamp = view.clamp_nonnegative;
   Level(w.copies.f, cand, clamp, nullptr, m, cand.group_begin, cand.groups, w.in_f, w.out_f,
         w.raw, value, &w.keep1, &w.gb1);
   w.keep2.clear();
@@ -159,7 +159,7 @@ bool ScreenedPhiValues(const AdpModelSet& set, int k1, const ScreenCandidates& c
       w.next.col(j) << cand.dx[c * cand.stride], cand.dv[c * cand.stride],
           cand.soc[c * cand.stride];
     }
-    set.Evaluate(k1, w.next.leftCols(me), w.exact.head(me));
+    phi.Evaluate(k1, w.next.leftCols(me), w.exact.head(me));
     for (Eigen::Index j = 0; j < me; ++j) {
       value[w.keep2[static_cast<std::size_t>(j)]] = w.exact(j);
     }

@@ -5,8 +5,6 @@
 
 namespace powerflex {
 
-const char* ToString(Mode mode) { return mode == Mode::kFixed ? "fixed" : "flexible"; }
-
 // Eq. (35).
 double PenaltyComponent(double x, const Interval& terminal, const Interval& zero_cost,
                         double gamma) {

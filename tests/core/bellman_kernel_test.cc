@@ -18,6 +18,7 @@
 
 #include "powerflex/core/adp.h"
 #include "powerflex/core/mlp_float.h"
+#include "powerflex/core/plant_tables.h"
 #include "powerflex/core/rng.h"
 #include "powerflex/io/cycle_loader.h"
 #include "test_util.h"

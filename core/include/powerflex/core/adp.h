@@ -16,8 +16,9 @@
 #include <optional>
 #include <vector>
 
-#include "powerflex/core/bellman_kernel.h"
+#include "powerflex/core/bellman_kernel.h"  // ComputeBellmanTargets, TargetStatus
 #include "powerflex/core/controller.h"
+#include "powerflex/core/cost_to_go.h"
 #include "powerflex/core/dp.h"
 #include "powerflex/core/lm_trainer.h"
 #include "powerflex/core/mlp.h"
@@ -31,7 +32,6 @@ namespace powerflex {
 class AdpModelSet final : public CostToGo {
  public:
   AdpModelSet() = default;
-  /// clamp_nonnegative: see AdpOptions::clamp_nonnegative.
   /// clamp_nonnegative, log_scale_g: see AdpOptions.
   AdpModelSet(Mode mode, int steps, bool clamp_nonnegative = true, double log_scale_g = 0.0);
   bool clamp_nonnegative() const { return clamp_nonnegative_; }
@@ -56,9 +56,13 @@ class AdpModelSet final : public CostToGo {
   const FitSummary& fit(int k) const { return fits_[static_cast<std::size_t>(k)]; }
   void Set(int k, Mlp net, const FitSummary& fit);
 
-  /// phi_k of each column; thread-safe (one workspace per thread). Tail steps: V_k.
+  /// phi_k of each column; thread-safe (one workspace per thread): EvaluateNetworkView of
+  /// NetworkAt(k). Tail steps: V_k.
   void Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
                 Eigen::Ref<Eigen::VectorXd> out) const override;
+  /// Network phi_k with this set's input rows ([SoC] in fixed mode), clamp and log scale
+  /// when Has(k); none on the exact tail (its DP tables go through Evaluate).
+  NetworkView NetworkAt(int k) const override;
 
   /// Bytes of the parameters and normalisations (the paper's memory comparison), plus the
   /// exact tail's tables.
@@ -105,34 +109,6 @@ SampleFocus FocusOn(const RolloutResult& run, int steps, const AdpOptions& adp);
 Eigen::Matrix3Xd DrawSamples(const ReachableSets& reach, int k, int h, std::uint64_t seed,
                              const SampleFocus* focus = nullptr);
 
-/// Status of one Bellman target.
-enum class TargetStatus : std::uint8_t {
-  kOk = 0,
-  kNoAdmissibleInput = 1,  ///< no grid input keeps the state in R(k+1) (the sample is dropped)
-  kNonFinite = 2,          ///< the best cost was not finite (phi_{k+1} returned inf/NaN)
-};
-
-/// Eq. (36) for a batch of states at step k: targets(i) = min over the grid of
-/// dt*fuel + phi_{k+1}(X'), argmin input, status. phi_next is null when k + 1 == N (psi).
-/// The kernel of bellman_kernel.h with default BellmanKernelOptions (phi_{k+1} in single
-/// precision when it is an AdpModelSet); parallel over chunks of samples with ParallelFor;
-/// each candidate's value is a function of its own next state only, so results do not depend
-/// on `threads` or on the chunking.
-void ComputeBellmanTargets(const VehicleModel& model, const ReachableSets& reach, Mode mode,
-                           int k, const Eigen::Ref<const Eigen::Matrix3Xd>& states,
-                           const CostToGo* phi_next, int threads, Eigen::Ref<Eigen::VectorXd> targets,
-                           std::vector<Input>* argmin, std::vector<TargetStatus>* status);
-
-/// ComputeBellmanTargets with explicit kernel options. The fast path applies when phi_next
-/// is an AdpModelSet (or k + 1 == N) and adp.refine_w_e is off; otherwise it is
-/// internal::ComputeBellmanTargetsReference.
-void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const VehicleModel& model,
-                               const ReachableSets& reach, Mode mode, int k,
-                               const Eigen::Ref<const Eigen::Matrix3Xd>& states,
-                               const CostToGo* phi_next, int threads,
-                               Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
-                               std::vector<TargetStatus>* status);
-
 namespace internal {
 /// An ensemble of K networks of one shape and one normalisation (AdpOptions::ensemble_size)
 /// as one network of K times the widths with block-diagonal weights, whose output is exactly
@@ -141,15 +117,6 @@ Mlp MergeEnsemble(const std::vector<Mlp>& members);
 /// Member m of a network made by MergeEnsemble from K members of widths `hidden`: its blocks,
 /// the output layer's weights times K, and the shared (mean) output bias.
 Mlp EnsembleMember(const Mlp& stored, const std::vector<int>& hidden, int K, int m);
-
-/// The reference: internal::DecideReference (every candidate in double, batched per sample)
-/// for every sample; any CostToGo.
-void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSets& reach,
-                                    Mode mode, int k,
-                                    const Eigen::Ref<const Eigen::Matrix3Xd>& states,
-                                    const CostToGo* phi_next, int threads,
-                                    Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
-                                    std::vector<TargetStatus>* status);
 }  // namespace internal
 
 /// Fits phi_k to the valid targets (Algorithm 1 lines 5-10). The last holdout_fraction of the

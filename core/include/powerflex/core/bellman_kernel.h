@@ -1,41 +1,46 @@
 #pragma once
-// The fast Bellman-target kernel behind ComputeBellmanTargets (Eq. (36)); docs/performance.md
-// has the measurements.
+// The Bellman targets of Eq. (36) for a batch of states (ComputeBellmanTargets: what the
+// workers compute), their fast kernel and its reference; docs/performance.md has the
+// measurements.
 //
-// Per call (one step k) the per-input parts of the plant that do not depend on the state are
-// computed once: for each grid w_e the engine torque, ring and generator torques and the fuel
-// (Eqs. (5), (6), (12), (13)). Per sample, (dx', dv') depend on dT_d only (Eqs. (18), (19)),
-// so R(k+1)'s SoC interval is looked up once per dT_d, and the generator's electrical power
-// once per w_e; the inner loop over (dT_d, w_e) is then a few multiplications and one square
-// root (Eqs. (7)-(10)). It performs exactly the floating-point operations of
-// VehicleModel::Powertrain / SocDeltaAndFuel in the same order, so the admissible candidates,
-// their fuel and their next states are bit-identical to GenerateCandidates (tested).
+// Per call (one step k) the plant is hoisted out of the per-sample loop (plant_tables.h: the
+// state-independent part per grid w_e once, R(k+1)'s SoC interval once per dT_d), and the
+// admissible candidates, their fuel and their next states are bit-identical to
+// GenerateCandidates (tested).
 //
 // phi_{k+1} of the candidates of a chunk of samples is then evaluated either
 //   - kDoubleScreened (the default): by the three-level screen of phi_screen.h, which gives
 //     the targets and argmins of kDouble bit for bit;
 //   - kFloat: in single precision, 8 candidates per SIMD vector (one candidate per lane, no
 //     horizontal operation), with a fast tanh (max abs error ~2e-7, see mlp_float.h); or
-//   - kDouble: with the double Mlp (AdpModelSet::Evaluate), i.e. exactly the reference.
+//   - kDouble: with CostToGo::Evaluate (the double Mlp), i.e. exactly the reference.
 // With kFloat and kDouble each candidate's value is a pure function of its own next state;
 // with kDoubleScreened a candidate may get +inf or a sure +0 depending on its sample's other
 // candidates, but each sample's target and argmin are the exact ones. Either way targets and
 // argmins never depend on a sample's position in a chunk, the chunk size or the thread.
 // The minimum over a sample's candidates is taken in double, in candidate order (dT_d major,
 // then w_e), first minimum wins, as Decide.
+//
+// The fast paths apply when phi_{k+1} is a network (CostToGo::NetworkAt, cost_to_go.h; an
+// AdpModelSet outside its exact tail) or psi (k + 1 == N); any other cost-to-go (DP tables, an
+// exact tail, ECMS) takes the reference, every candidate through Evaluate.
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <vector>
 
-#include "powerflex/core/controller.h"
+#include "powerflex/core/cost_to_go.h"
+#include "powerflex/core/mode.h"
 #include "powerflex/core/phi_screen.h"
+#include "powerflex/core/reachable_set.h"
+#include "powerflex/core/vehicle_model.h"
 
 namespace powerflex {
 
 /// Arithmetic of phi_{k+1} inside the kernel.
 enum class KernelPrecision {
   kFloat,   ///< single precision SIMD network with fast tanh (measured in bench/)
-  kDouble,  ///< the double reference network (AdpModelSet::Evaluate) on every candidate
+  kDouble,  ///< the double reference network (CostToGo::Evaluate) on every candidate
   /// The default: the values of kDouble bit for bit (targets and argmins identical, tested),
   /// by the screen of phi_screen.h (as Decide): every candidate by the float network, those
   /// that can be, or tie, a sample's minimum by a double SIMD network, and the few that still
@@ -55,27 +60,43 @@ struct BellmanKernelOptions {
   ScreenStats* screen_stats = nullptr;
 };
 
-namespace internal {
-
-/// The state-independent part of the plant at step k for every grid w_e (exactly the values
-/// VehicleModel::Powertrain computes).
-struct PlantTables {
-  std::vector<double> w_e;       ///< engine speed grid, rad/s
-  std::vector<double> T_r;       ///< ring torque, Eq. (6)
-  std::vector<double> T_g;       ///< generator torque, Eq. (5)
-  std::vector<double> fuel_g;    ///< dt * fuel rate, Eq. (12)
-  std::vector<unsigned char> ok; ///< 0: the fuel map has no value (never admissible)
-  std::vector<double> dT;        ///< dT_d grid (or {0} in fixed mode)
+/// Status of one Bellman target.
+enum class TargetStatus : std::uint8_t {
+  kOk = 0,
+  kNoAdmissibleInput = 1,  ///< no grid input keeps the state in R(k+1) (the sample is dropped)
+  kNonFinite = 2,          ///< the best cost was not finite (phi_{k+1} returned inf/NaN)
 };
-PlantTables MakePlantTables(const VehicleModel& model, Mode mode, int k);
 
-/// The admissible candidates of one state, in GenerateCandidates' order, from the tables.
-/// Appends to the vectors: input index (dT index * w_e count + w_e index), fuel, next state.
-void AppendCandidates(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
-                      const PlantTables& tables, const State& x, std::vector<int>* input_index,
-                      std::vector<double>* fuel_g, std::vector<double>* next_dx,
-                      std::vector<double>* next_dv, std::vector<double>* next_soc);
+/// Eq. (36) for a batch of states at step k: targets(i) = min over the grid of
+/// dt*fuel + phi_{k+1}(X'), argmin input, status. phi_next is null when k + 1 == N (psi).
+/// The kernel with default BellmanKernelOptions (phi_{k+1} screened when it is a network,
+/// CostToGo::NetworkAt); parallel over chunks of samples with ParallelFor; each sample's
+/// target and argmin are a function of its own candidates only, so results do not depend on
+/// `threads` or on the chunking.
+void ComputeBellmanTargets(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+                           int k, const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                           const CostToGo* phi_next, int threads, Eigen::Ref<Eigen::VectorXd> targets,
+                           std::vector<Input>* argmin, std::vector<TargetStatus>* status);
 
+/// ComputeBellmanTargets with explicit kernel options. The fast path applies when phi_next
+/// has a network at k + 1 (CostToGo::NetworkAt) or k + 1 == N, and adp.refine_w_e is off;
+/// otherwise it is internal::ComputeBellmanTargetsReference.
+void ComputeBellmanTargetsWith(const BellmanKernelOptions& options, const VehicleModel& model,
+                               const ReachableSets& reach, Mode mode, int k,
+                               const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                               const CostToGo* phi_next, int threads,
+                               Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
+                               std::vector<TargetStatus>* status);
+
+namespace internal {
+/// The reference: internal::DecideReference (every candidate in double, batched per sample)
+/// for every sample; any CostToGo.
+void ComputeBellmanTargetsReference(const VehicleModel& model, const ReachableSets& reach,
+                                    Mode mode, int k,
+                                    const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                                    const CostToGo* phi_next, int threads,
+                                    Eigen::Ref<Eigen::VectorXd> targets, std::vector<Input>* argmin,
+                                    std::vector<TargetStatus>* status);
 }  // namespace internal
 
 }  // namespace powerflex

@@ -8,21 +8,13 @@
 #include <string>
 #include <vector>
 
+#include "powerflex/core/cost_to_go.h"
+#include "powerflex/core/mode.h"
 #include "powerflex/core/reachable_set.h"
 #include "powerflex/core/terminal_penalty.h"
 #include "powerflex/core/vehicle_model.h"
 
 namespace powerflex {
-
-/// A cost-to-go approximation phi_k for k = 1 .. N (k = N is evaluated as the exact psi by
-/// the callers, never through this interface).
-class CostToGo {
- public:
-  virtual ~CostToGo() = default;
-  /// out(i) = phi_k(X.col(i)), X rows = [dx, dv, SoC]. Must be thread-safe.
-  virtual void Evaluate(int k, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
-                        Eigen::Ref<Eigen::VectorXd> out) const = 0;
-};
 
 /// The admissible candidates of one state at step k: inputs u on the grid with the plant step
 /// feasible and X' in R(k+1). Reused buffers (no allocation once grown).
@@ -52,12 +44,12 @@ struct Decision {
 /// `phi` may be null only when k + 1 == N.
 ///
 /// The same decision as internal::DecideReference (same input, cost, next state and fuel, bit
-/// for bit; tested), faster when phi is an AdpModelSet without log scale: the candidates go
-/// through the screen of the Bellman kernel (phi_screen.h: float SIMD network, double SIMD
-/// network, each with a forward error bound from the weights), and only those that can still
-/// be, or tie, the minimum are evaluated with the double network. Afterwards scratch->value
-/// holds the double cost-to-go of those candidates (+0 where the clamp makes it sure) and
-/// +inf for the others.
+/// for bit; tested), faster when phi_{k+1} is a network without log scale
+/// (CostToGo::NetworkAt, e.g. an AdpModelSet's): the candidates go through the screen of the
+/// Bellman kernel (phi_screen.h: float SIMD network, double SIMD network, each with a forward
+/// error bound from the weights), and only those that can still be, or tie, the minimum are
+/// evaluated by phi->Evaluate. Afterwards scratch->value holds the double cost-to-go of those
+/// candidates (+0 where the clamp makes it sure) and +inf for the others.
 Decision Decide(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
                 const State& x, const CostToGo* phi, CandidateSet* scratch);
 

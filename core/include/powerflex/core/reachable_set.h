@@ -28,7 +28,7 @@
 #include <functional>
 #include <vector>
 
-#include "powerflex/core/terminal_penalty.h"
+#include "powerflex/core/mode.h"
 #include "powerflex/core/vehicle_model.h"
 
 namespace powerflex {

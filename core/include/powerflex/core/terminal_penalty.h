@@ -2,13 +2,10 @@
 // The terminal penalty psi, Eqs. (34)-(35).
 
 #include "powerflex/core/config.h"
+#include "powerflex/core/mode.h"
 #include "powerflex/core/vehicle_model.h"
 
 namespace powerflex {
-
-/// Demand mode: fixed (state [SoC], input [w_e]) or flexible (state [dx, dv, SoC]).
-enum class Mode { kFixed, kFlexible };
-const char* ToString(Mode mode);
 
 /// One c_i of Eq. (35): 0 inside [low, high], rising linearly to gamma at the terminal bound;
 /// +infinity outside the terminal interval (such a state is not in R(N)).
