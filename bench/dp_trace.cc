@@ -66,7 +66,7 @@ int Run(int argc, char** argv) {
   const DpValueFunction f = SolveDp(model, reach, mode, threads, nullptr);
   ClosedLoopOptions loop;
   loop.rollout_candidates = cfg.dp.rollout_candidates;
-  const RolloutResult r = RunController(model, reach, mode, InitialState(cfg, mode), f, loop);
+  const RolloutResult r = RunClosedLoop(model, reach, mode, InitialState(cfg, mode), f, loop);
   if (!r.feasible) {
     std::fprintf(stderr, "powerflex_dp_trace: the loop failed: %s\n", r.reason.c_str());
     return 3;

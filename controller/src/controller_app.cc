@@ -97,7 +97,7 @@ class Session {
           "adp.fortify_with_fixed_demand is set, but the DDS controller has only this job's "
           "models: driving without the fixed-demand safeguard (`powerflex solve` applies it)");
     }
-    const RolloutResult ro = powerflex::RunController(
+    const RolloutResult ro = powerflex::RunClosedLoop(
         model, *reach_, mode, InitialState(job_->config, mode),
         [&](int k) -> const CostToGo* {
           if (k > 0 && opt_.step_period_s > 0.0) {

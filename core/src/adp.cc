@@ -454,7 +454,7 @@ AdpModelSet TrainAdpWithTail(const VehicleModel& model, const ReachableSets& rea
   AdpModelSet set =
       TrainAdpPass(model, reach, mode, threads, nullptr, 0, reports, progress, tail);
   for (int pass = 1; pass <= cfg.adp.focus_passes; ++pass) {
-    const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), set,
+    const RolloutResult run = RunClosedLoop(model, reach, mode, InitialState(cfg, mode), set,
                                             ClosedLoopOptionsFrom(cfg));
     if (!run.feasible) break;
     const SampleFocus focus = FocusOn(run, model.steps(), cfg.adp);

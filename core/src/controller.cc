@@ -311,7 +311,7 @@ double GreedyTail(const VehicleModel& model, const ReachableSets& reach, Mode mo
     if (!reach.Contains(j, s)) return kInf;
     const Decision d = Decide(model, reach, mode, j, s, &phi, scratch);
     if (!d.found) return kInf;
-    const StepResult r = model.Step(j, s, d.u);  // the plant, as in RunController
+    const StepResult r = model.Step(j, s, d.u);  // the plant, as in RunClosedLoop
     PF_CHECK(r.feasible());
     fuel += r.fuel_g;
     if (tail != nullptr) {
@@ -446,13 +446,13 @@ bool ReplayBase(const VehicleModel& model, const ReachableSets& reach, Mode mode
 
 }  // namespace
 
-RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+RolloutResult RunClosedLoop(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                             const State& x0, const CostToGo& phi,
                             const ClosedLoopOptions& options) {
-  return RunController(model, reach, mode, x0, [&phi](int) { return &phi; }, options);
+  return RunClosedLoop(model, reach, mode, x0, [&phi](int) { return &phi; }, options);
 }
 
-RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+RolloutResult RunClosedLoop(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                             const State& x0,
                             const std::function<const CostToGo*(int k)>& phi_for_step,
                             const ClosedLoopOptions& options) {

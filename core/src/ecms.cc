@@ -89,7 +89,7 @@ Decision DecideEcms(const VehicleModel& model, const ReachableSets& reach, int k
   return d;
 }
 
-// The loop of RunController (controller.cc) with DecideEcms at every step: same rows, same
+// The loop of RunClosedLoop (controller.cc) with DecideEcms at every step: same rows, same
 // plant step, same reasons.
 RolloutResult RunEcms(const VehicleModel& model, const ReachableSets& reach, const State& x0,
                       double lambda_g_per_unit_soc, double soc_ref) {

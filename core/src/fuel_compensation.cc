@@ -65,7 +65,7 @@ KappaFit FitKappa(const ProblemConfig& config, const EngineMapData& engine,
     DpSolveReport report;
     const DpValueFunction values = SolveDp(model, reach, Mode::kFixed, threads, &report);
     const RolloutResult run =
-        RunController(model, reach, Mode::kFixed, InitialState(c, Mode::kFixed), values);
+        RunClosedLoop(model, reach, Mode::kFixed, InitialState(c, Mode::kFixed), values);
     if (!run.feasible) continue;
     xs.push_back(run.terminal.soc);
     ys.push_back(run.fuel_g);

@@ -149,7 +149,7 @@ TEST(BellmanTest, WithDpValuesReproducesDp) {
   EXPECT_GT(below, 0);
   // Algorithm 2 with the DP values: the plant trajectory's cost is the DP optimum's value at
   // x0 within the interpolation error (both the trajectory and V_0 use the same tables).
-  const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), dp);
+  const RolloutResult run = RunClosedLoop(model, reach, mode, InitialState(cfg, mode), dp);
   ASSERT_TRUE(run.feasible) << run.reason;
   EXPECT_NEAR(run.fuel_g + run.terminal_penalty_g, dp.Value(0, InitialState(cfg, mode)), 0.5);
 }
@@ -270,7 +270,7 @@ TEST(AdpTest, FocusPassesAreDeterministicAndTrainOnTheRun) {
       EXPECT_EQ(reports[static_cast<std::size_t>(i)].step, n - 1 - i % n);
     }
     // The second pass is the first pass's run, focused: rebuild it by hand.
-    const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), uniform,
+    const RolloutResult run = RunClosedLoop(model, reach, mode, InitialState(cfg, mode), uniform,
                                             ClosedLoopOptionsFrom(cfg));
     ASSERT_TRUE(run.feasible) << run.reason;
     const SampleFocus focus = FocusOn(run, n, cfg.adp);
@@ -404,8 +404,8 @@ TEST(ExactTailTest, WholeHorizonTailIsTheDp) {
   EXPECT_TRUE(set.Complete());
   const DpValueFunction dp = SolveDp(model, reach, mode, 2, nullptr);
   const State x0 = InitialState(cfg, mode);
-  const RolloutResult a = RunController(model, reach, mode, x0, set);
-  const RolloutResult b = RunController(model, reach, mode, x0, dp);
+  const RolloutResult a = RunClosedLoop(model, reach, mode, x0, set);
+  const RolloutResult b = RunClosedLoop(model, reach, mode, x0, dp);
   ASSERT_TRUE(a.feasible) << a.reason;
   ASSERT_EQ(a.trajectory.size(), b.trajectory.size());
   for (std::size_t i = 0; i < a.trajectory.size(); ++i) {
@@ -595,7 +595,7 @@ TEST(AdpTest, EndToEndThirtySeconds) {
   for (Mode mode : {Mode::kFixed, Mode::kFlexible}) {
     const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
     const AdpModelSet set = TrainAdp(model, reach, mode, 2, nullptr);
-    const RolloutResult adp = RunController(model, reach, mode, InitialState(cfg, mode), set);
+    const RolloutResult adp = RunClosedLoop(model, reach, mode, InitialState(cfg, mode), set);
     ASSERT_TRUE(adp.feasible) << adp.reason;
     EXPECT_TRUE(std::isfinite(TerminalPenalty(adp.terminal, cfg.bounds, mode)));
     // Physically consistent step by step: re-stepping the plant reproduces every state.
@@ -610,7 +610,7 @@ TEST(AdpTest, EndToEndThirtySeconds) {
     }
     DpSolveReport report;
     const DpValueFunction values = SolveDp(model, reach, mode, 2, &report);
-    const RolloutResult dp = RunController(model, reach, mode, InitialState(cfg, mode), values);
+    const RolloutResult dp = RunClosedLoop(model, reach, mode, InitialState(cfg, mode), values);
     ASSERT_TRUE(dp.feasible) << dp.reason;
     const int m = mode == Mode::kFlexible;
     comp[m][0] = CompensatedFuel_g(adp.fuel_g, kappa.kappa_g_per_unit_soc, adp.terminal.soc, 0.6);

@@ -378,7 +378,7 @@ TEST(DecideTest, ScreenedDecisionsIdenticalToReference) {
 TEST(DecideTest, RolloutIdenticalToReference) {
   const Trained t({8, 8}, Mode::kFlexible);
   const State x0 = InitialState(t.cfg, Mode::kFlexible);
-  const RolloutResult r = RunController(t.model, t.reach, Mode::kFlexible, x0, t.set);
+  const RolloutResult r = RunClosedLoop(t.model, t.reach, Mode::kFlexible, x0, t.set);
   ASSERT_TRUE(r.feasible) << r.reason;
   CandidateSet scratch;
   State x = x0;

@@ -69,7 +69,7 @@ TEST(DpTest, StandstillSingleIntegratorClosedForm) {
   // From SoC 0.55 the rollout charges just enough (or pays the penalty) as the closed form.
   cfg.initial_state = {0.0, 0.0, 0.55};
   const VehicleModel m55(cfg, PriusEngine(), cycle);
-  const RolloutResult run = RunController(m55, reach, Mode::kFixed, State{0, 0, 0.55}, v);
+  const RolloutResult run = RunClosedLoop(m55, reach, Mode::kFixed, State{0, 0, 0.55}, v);
   ASSERT_TRUE(run.feasible) << run.reason;
   double best = kInf;
   for (int j = 0; j <= n; ++j) {
@@ -132,7 +132,7 @@ TEST(DpTest, FixedDemandRolloutAgainstEnumeration) {
   DpSolveReport report;
   const DpValueFunction v = SolveDp(model, reach, Mode::kFixed, 1, &report);
   const State x0{0, 0, 0.587};
-  const RolloutResult run = RunController(model, reach, Mode::kFixed, x0, v);
+  const RolloutResult run = RunClosedLoop(model, reach, Mode::kFixed, x0, v);
   ASSERT_TRUE(run.feasible) << run.reason;
   const double dp_cost = run.fuel_g + run.terminal_penalty_g;
 
@@ -172,7 +172,7 @@ TEST(DpTest, FlexibleNoWorseThanFixedAndEndsInTerminalSet) {
     const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
     DpSolveReport report;
     const DpValueFunction v = SolveDp(model, reach, mode, 2, &report);
-    const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), v);
+    const RolloutResult run = RunClosedLoop(model, reach, mode, InitialState(cfg, mode), v);
     ASSERT_TRUE(run.feasible) << ToString(mode) << ": " << run.reason;
     EXPECT_TRUE(std::isfinite(TerminalPenalty(run.terminal, cfg.bounds, mode)));
     EXPECT_GT(report.value_memory_bytes, 0u);
@@ -292,7 +292,7 @@ double DpCost(const ProblemConfig& cfg, const DriveCycle& cycle, Mode mode) {
   const VehicleModel model(cfg, PriusEngine(), cycle);
   const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
   const DpValueFunction v = SolveDp(model, reach, mode, 2, nullptr);
-  const RolloutResult run = RunController(model, reach, mode, InitialState(cfg, mode), v);
+  const RolloutResult run = RunClosedLoop(model, reach, mode, InitialState(cfg, mode), v);
   EXPECT_TRUE(run.feasible) << run.reason;
   return run.fuel_g + run.terminal_penalty_g;
 }
@@ -386,7 +386,7 @@ TEST(DpGridEndToEndTest, FlexibleRecommendedIsConvergedOnTheFirstSuiteWindow) {
     ClosedLoopOptions loop;
     loop.rollout_candidates = c.dp.rollout_candidates;
     const RolloutResult run =
-        RunController(model, reach, Mode::kFlexible, InitialState(c, Mode::kFlexible), v, loop);
+        RunClosedLoop(model, reach, Mode::kFlexible, InitialState(c, Mode::kFlexible), v, loop);
     EXPECT_TRUE(run.feasible) << run.reason;
     return CompensatedFuel_g(run.fuel_g, kappa.kappa_g_per_unit_soc, run.terminal.soc,
                              c.initial_state[2]);

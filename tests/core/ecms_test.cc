@@ -1,6 +1,6 @@
 // ECMS with fixed demand: the decision against a brute-force argmin computed here from the
 // plant model, the lambda = 0 limit, monotonicity of the final SoC in lambda, the rollout
-// against the plant, the relation to RunController, and the bisection on real and synthetic
+// against the plant, the relation to RunClosedLoop, and the bisection on real and synthetic
 // responses.
 
 #include "powerflex/core/ecms.h"
@@ -336,7 +336,7 @@ TEST(EcmsTest, BisectionReportsTheJumpOnUdds190To250) {
   EXPECT_TRUE(std::isfinite(TerminalPenalty(res.rollout.terminal, w.cfg.bounds, Mode::kFixed)));
 }
 
-// RunController with an EcmsCostToGo makes the same decisions for k = 0 .. N-2 (it shares
+// RunClosedLoop with an EcmsCostToGo makes the same decisions for k = 0 .. N-2 (it shares
 // the candidates and the argmin) but scores the last step with psi; RunEcms applies the lambda
 // rule there too. Checked against the brute-force argmin of each rule at the last step.
 TEST(EcmsTest, LastStepUsesLambdaWhereRunControllerUsesPsi) {
@@ -347,7 +347,7 @@ TEST(EcmsTest, LastStepUsesLambdaWhereRunControllerUsesPsi) {
     const double lambda = 10.0 * i;
     const EcmsCostToGo phi(lambda, 0.6);
     const RolloutResult mine = RunEcms(w.model, w.reach, w.x0, lambda, 0.6);
-    const RolloutResult theirs = RunController(w.model, w.reach, Mode::kFixed, w.x0, phi);
+    const RolloutResult theirs = RunClosedLoop(w.model, w.reach, Mode::kFixed, w.x0, phi);
     ASSERT_TRUE(mine.feasible && theirs.feasible);
     for (int k = 0; k < n; ++k) {  // rows 0 .. N-1 hold the states x_0 .. x_{N-1}
       const TrajectoryPoint& a = mine.trajectory[static_cast<std::size_t>(k)];
@@ -380,7 +380,7 @@ TEST(EcmsTest, LastStepUsesLambdaWhereRunControllerUsesPsi) {
   EXPECT_GT(last_steps_differ, 0);
 }
 
-// An initial state outside R(0) is reported as RunController reports it.
+// An initial state outside R(0) is reported as RunClosedLoop reports it.
 TEST(EcmsTest, InitialStateOutsideR0IsInfeasible) {
   const UddsCase& w = Window();
   const State x{0.0, 0.0, 0.45};  // below the state box

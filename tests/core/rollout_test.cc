@@ -53,7 +53,7 @@ TEST(RolloutTest, NeverWorseThanGreedy) {
     const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
     const CrudeCost phi(0.0, 0.0);  // greedy = least fuel now
     const State x0 = InitialState(cfg, mode);
-    const RolloutResult greedy = RunController(model, reach, mode, x0, phi);
+    const RolloutResult greedy = RunClosedLoop(model, reach, mode, x0, phi);
     ASSERT_TRUE(greedy.feasible) << greedy.reason;
     // The crude greedy run pays the terminal penalty: there is room to improve.
     ASSERT_GT(greedy.terminal_penalty_g, 1.0) << ToString(mode);
@@ -61,7 +61,7 @@ TEST(RolloutTest, NeverWorseThanGreedy) {
     for (int candidates : {2, 8, 64}) {
       ClosedLoopOptions o;
       o.rollout_candidates = candidates;
-      const RolloutResult r = RunController(model, reach, mode, x0, phi, o);
+      const RolloutResult r = RunClosedLoop(model, reach, mode, x0, phi, o);
       ASSERT_TRUE(r.feasible) << r.reason;
       EXPECT_LE(J(r), J(greedy) + 1e-9) << ToString(mode) << " L=" << candidates;
       // The fuel of a run is the plant's: the sum over its steps of the fuel each input burns.
@@ -130,10 +130,10 @@ TEST(RolloutTest, FirstDecisionMatchesBruteForce) {
   ASSERT_TRUE(std::isfinite(best));
   ClosedLoopOptions o;
   o.rollout_candidates = 4096;
-  const RolloutResult r = RunController(model, reach, Mode::kFixed, x0, phi, o);
+  const RolloutResult r = RunClosedLoop(model, reach, Mode::kFixed, x0, phi, o);
   ASSERT_TRUE(r.feasible) << r.reason;
   // The brute force's greedy run from x0 is the controller's greedy run: same cost.
-  EXPECT_NEAR(J(RunController(model, reach, Mode::kFixed, x0, phi)), greedy_cost(0, x0), 1e-9);
+  EXPECT_NEAR(J(RunClosedLoop(model, reach, Mode::kFixed, x0, phi)), greedy_cost(0, x0), 1e-9);
   // The rollout's own greedy choice may tie the brute force's argmin only if it costs the same.
   const StepResult first = model.Step(0, x0, r.trajectory[0].u);
   EXPECT_NEAR(first.fuel_g + greedy_cost(1, first.next), best, 1e-9);
@@ -150,7 +150,7 @@ TEST(RolloutTest, SameRunWithAnyThreadsAndProgressPerStep) {
   const ReachableSets reach = ReachableSets::Compute(model, mode, 2);
   const CrudeCost phi(0.0, 0.0);
   const State x0 = InitialState(cfg, mode);
-  const RolloutResult base = RunController(model, reach, mode, x0, phi);
+  const RolloutResult base = RunClosedLoop(model, reach, mode, x0, phi);
   ASSERT_TRUE(base.feasible) << base.reason;
   for (bool fortified : {false, true}) {
     ClosedLoopOptions o;
@@ -161,14 +161,14 @@ TEST(RolloutTest, SameRunWithAnyThreadsAndProgressPerStep) {
       EXPECT_EQ(total, model.steps());
       done.push_back(d);
     };
-    const RolloutResult one = RunController(model, reach, mode, x0, phi, o);
+    const RolloutResult one = RunClosedLoop(model, reach, mode, x0, phi, o);
     ASSERT_TRUE(one.feasible) << one.reason;
     ASSERT_EQ(done.size(), static_cast<std::size_t>(model.steps()));
     for (std::size_t i = 0; i < done.size(); ++i) EXPECT_EQ(done[i], static_cast<int>(i) + 1);
     o.progress = {};
     for (int threads : {2, 3, 0}) {
       o.threads = threads;
-      const RolloutResult r = RunController(model, reach, mode, x0, phi, o);
+      const RolloutResult r = RunClosedLoop(model, reach, mode, x0, phi, o);
       ASSERT_EQ(r.trajectory.size(), one.trajectory.size());
       for (std::size_t k = 0; k + 1 < r.trajectory.size(); ++k) {
         EXPECT_EQ(r.trajectory[k].u.w_e_rad_s, one.trajectory[k].u.w_e_rad_s) << k;
@@ -194,7 +194,7 @@ TEST(RolloutTest, InvalidCandidateCountIsRejected) {
   ClosedLoopOptions o;
   o.rollout_candidates = -1;
   try {
-    RunController(model, reach, Mode::kFixed, InitialState(cfg, Mode::kFixed), phi, o);
+    RunClosedLoop(model, reach, Mode::kFixed, InitialState(cfg, Mode::kFixed), phi, o);
     FAIL() << "no exception";
   } catch (const std::invalid_argument& e) {
     EXPECT_STREQ(e.what(), "rollout_candidates = -1: must be in [0, 4096]");
@@ -215,7 +215,7 @@ TEST(FortifiedRolloutTest, FixedDemandRunIsAFlexibleRun) {
   const ReachableSets flexible = ReachableSets::Compute(model, Mode::kFlexible, 2);
   const CrudeCost phi(250.0, 0.0);
   const RolloutResult run =
-      RunController(model, fixed, Mode::kFixed, InitialState(cfg, Mode::kFixed), phi);
+      RunClosedLoop(model, fixed, Mode::kFixed, InitialState(cfg, Mode::kFixed), phi);
   ASSERT_TRUE(run.feasible) << run.reason;
   State x = InitialState(cfg, Mode::kFlexible);
   ASSERT_EQ(x.dx_m, 0.0);
@@ -233,7 +233,7 @@ TEST(FortifiedRolloutTest, FixedDemandRunIsAFlexibleRun) {
   // So the fortified flexible run takes it as its base, with the same score.
   ClosedLoopOptions o;
   o.base_inputs = AppliedInputs(run, model.steps());
-  const RolloutResult f = RunController(model, flexible, Mode::kFlexible,
+  const RolloutResult f = RunClosedLoop(model, flexible, Mode::kFlexible,
                                         InitialState(cfg, Mode::kFlexible), phi, o);
   EXPECT_TRUE(f.fortify.base_given);
   ASSERT_TRUE(f.fortify.base_feasible) << f.fortify.base_reason;
@@ -272,16 +272,16 @@ TEST(FortifiedRolloutTest, NeverWorseThanItsBaseNorThanGreedy) {
     const State x0 = w.x0;
     const CrudeCost poor(0.0, 0.0);
     const CrudeCost good(400.0, 0.0);
-    const RolloutResult base = RunController(model, w.fixed, Mode::kFixed, x0, good);
+    const RolloutResult base = RunClosedLoop(model, w.fixed, Mode::kFixed, x0, good);
     ASSERT_TRUE(base.feasible) << base.reason;
-    const RolloutResult greedy = RunController(model, w.flexible, Mode::kFlexible, x0, poor);
+    const RolloutResult greedy = RunClosedLoop(model, w.flexible, Mode::kFlexible, x0, poor);
     ASSERT_TRUE(greedy.feasible) << greedy.reason;
     ASSERT_LT(J(base), J(greedy) - 1.0) << "the base must be the better";
     for (int candidates : {0, 8}) {
       ClosedLoopOptions o;
       o.rollout_candidates = candidates;
       o.base_inputs = AppliedInputs(base, model.steps());
-      const RolloutResult f = RunController(model, w.flexible, Mode::kFlexible, x0, poor, o);
+      const RolloutResult f = RunClosedLoop(model, w.flexible, Mode::kFlexible, x0, poor, o);
       const std::string what =
           "kappa " + std::to_string(kappa) + ", L = " + std::to_string(candidates);
       ASSERT_TRUE(f.feasible) << what << ": " << f.reason;
@@ -310,13 +310,13 @@ TEST(FortifiedRolloutTest, AWorseBaseChangesNothing) {
   const ReachableSets& flexible = w.flexible;
   const State x0 = w.x0;
   const CrudeCost good(400.0, 100.0);  // prices SoC and steers the deviations to zero
-  const RolloutResult base = RunController(model, fixed, Mode::kFixed, x0, CrudeCost(0.0, 0.0));
+  const RolloutResult base = RunClosedLoop(model, fixed, Mode::kFixed, x0, CrudeCost(0.0, 0.0));
   ASSERT_TRUE(base.feasible) << base.reason;
-  const RolloutResult greedy = RunController(model, flexible, Mode::kFlexible, x0, good);
+  const RolloutResult greedy = RunClosedLoop(model, flexible, Mode::kFlexible, x0, good);
   ASSERT_LT(J(greedy), J(base) - 1.0);
   ClosedLoopOptions o;
   o.base_inputs = AppliedInputs(base, model.steps());
-  const RolloutResult f = RunController(model, flexible, Mode::kFlexible, x0, good, o);
+  const RolloutResult f = RunClosedLoop(model, flexible, Mode::kFlexible, x0, good, o);
   ASSERT_EQ(f.trajectory.size(), greedy.trajectory.size());
   for (std::size_t k = 0; k + 1 < f.trajectory.size(); ++k) {
     EXPECT_EQ(f.trajectory[k].u.w_e_rad_s, greedy.trajectory[k].u.w_e_rad_s) << k;
@@ -335,11 +335,11 @@ TEST(FortifiedRolloutTest, AnInfeasibleBaseIsReportedAndIgnored) {
   const ReachableSets reach = ReachableSets::Compute(model, Mode::kFlexible, 2);
   const State x0 = InitialState(cfg, Mode::kFlexible);
   const CrudeCost phi(250.0, 0.0);
-  const RolloutResult greedy = RunController(model, reach, Mode::kFlexible, x0, phi);
+  const RolloutResult greedy = RunClosedLoop(model, reach, Mode::kFlexible, x0, phi);
   ASSERT_TRUE(greedy.feasible) << greedy.reason;
   ClosedLoopOptions short_base;
   short_base.base_inputs = std::vector<Input>(3, Input{0.0, 0.0});
-  const RolloutResult a = RunController(model, reach, Mode::kFlexible, x0, phi, short_base);
+  const RolloutResult a = RunClosedLoop(model, reach, Mode::kFlexible, x0, phi, short_base);
   EXPECT_TRUE(a.fortify.base_given);
   EXPECT_FALSE(a.fortify.base_feasible);
   EXPECT_EQ(a.fortify.base_reason, "base_inputs has 3 inputs for 10 steps");
@@ -348,7 +348,7 @@ TEST(FortifiedRolloutTest, AnInfeasibleBaseIsReportedAndIgnored) {
   const double dT = model.torque_deviation_grid().back();
   ClosedLoopOptions wild;
   wild.base_inputs = std::vector<Input>(static_cast<std::size_t>(model.steps()), Input{0.0, dT});
-  const RolloutResult b = RunController(model, reach, Mode::kFlexible, x0, phi, wild);
+  const RolloutResult b = RunClosedLoop(model, reach, Mode::kFlexible, x0, phi, wild);
   EXPECT_FALSE(b.fortify.base_feasible);
   EXPECT_NE(b.fortify.base_reason.find("base input "), std::string::npos) << b.fortify.base_reason;
   EXPECT_EQ(b.fuel_g, greedy.fuel_g);

@@ -92,7 +92,7 @@ nlohmann::json FixedDemandBase(const SolveInputs& in, const VehicleModel& model,
       [&](const AdpStepReport& r, int) { adp_progress.Update(r.step); });
   ClosedLoopOptions base_loop = loop;
   base_loop.progress = LoopProgress(progress, "fixed_base_rollout");
-  const RolloutResult run = RunController(model, reach, Mode::kFixed,
+  const RolloutResult run = RunClosedLoop(model, reach, Mode::kFixed,
                                           InitialState(in.config, Mode::kFixed), set, base_loop);
   *base = run.feasible ? AppliedInputs(run, n) : std::vector<Input>{};
   nlohmann::json j;
@@ -215,7 +215,7 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
     loop.threads = in.threads;
     loop.progress = LoopProgress(progress, "dp_rollout");
     out.rollout =
-        RunController(model, reach, in.mode, InitialState(in.config, in.mode), values, loop);
+        RunClosedLoop(model, reach, in.mode, InitialState(in.config, in.mode), values, loop);
     value_memory = dp_report.value_memory_bytes;
     method_info["dp_nodes_per_step"] = dp_report.nodes_per_step;
     method_info["dp_reachable_nodes_without_value"] = dp_report.reachable_nodes_without_value;
@@ -279,7 +279,7 @@ SolveOutput Solve(const SolveInputs& given, const ProgressSink& progress) {
     }
     loop.progress = LoopProgress(progress, "rollout");
     out.rollout =
-        RunController(model, reach, in.mode, InitialState(in.config, in.mode), set, loop);
+        RunClosedLoop(model, reach, in.mode, InitialState(in.config, in.mode), set, loop);
     if (out.rollout.fortify.base_given) {
       const FortifyReport& f = out.rollout.fortify;
       nlohmann::json& j = method_info["fortify"];

@@ -1,7 +1,7 @@
 #pragma once
 // Customised ADP (DESIGN.md section 3): Algorithm 1 trains phi_{N-1} .. phi_0 backward in
 // time inside the reachable sets, with Bellman targets from Eq. (36); Algorithm 2 is
-// RunController (controller.h) with the trained set as the cost-to-go.
+// RunClosedLoop (controller.h) with the trained set as the cost-to-go.
 //
 // The pieces are separate so the distributed service runs exactly the same arithmetic:
 // DrawSamples (coordinator), ComputeBellmanTargets (workers), FitStep (coordinator). TrainAdp

@@ -137,8 +137,9 @@ ClosedLoopOptions ClosedLoopOptionsFrom(const ProblemConfig& config);
 /// Algorithm 2 from x0: at each k pick the Decide() argmin (or the rollout choice, see
 /// ClosedLoopOptions) and step the plant model; fuel and states come from the plant, never
 /// from phi. A state outside R(k) or without admissible input ends the run as infeasible
-/// with the reason.
-RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+/// with the reason. (The service's controller process, which runs this loop on the models
+/// it receives, is controller::RunController.)
+RolloutResult RunClosedLoop(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                             const State& x0, const CostToGo& phi,
                             const ClosedLoopOptions& options = {});
 
@@ -146,7 +147,7 @@ RolloutResult RunController(const VehicleModel& model, const ReachableSets& reac
 /// phi used for the decision at step k (a controller that swaps in newer models between
 /// decisions, never within one; a rollout simulates the future with that same phi);
 /// returning null stops the run (reason "stopped").
-RolloutResult RunController(const VehicleModel& model, const ReachableSets& reach, Mode mode,
+RolloutResult RunClosedLoop(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                             const State& x0,
                             const std::function<const CostToGo*(int k)>& phi_for_step,
                             const ClosedLoopOptions& options = {});

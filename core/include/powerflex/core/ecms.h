@@ -18,10 +18,10 @@
 // every step has a candidate and the run ends in the terminal set R(N) whatever lambda is.
 // The grid argmin is used as it is (AdpOptions::refine_w_e is not applied).
 //
-// The last step: RunController (Decide) always scores the last step with phi_N = psi, the
+// The last step: RunClosedLoop (Decide) always scores the last step with phi_N = psi, the
 // terminal penalty. RunEcms does not: it applies the same lambda rule at every step,
 // k = N-1 included, and never evaluates psi to decide (psi is only reported, as
-// RolloutResult::terminal_penalty_g). RunController with an EcmsCostToGo gives the same
+// RolloutResult::terminal_penalty_g). RunClosedLoop with an EcmsCostToGo gives the same
 // decisions and trajectory for k = 0 .. N-2 (tested) and differs at most in the last step.
 //
 // Charge-sustaining ECMS: SolveEcms finds lambda by bisection on [lambda_min, lambda_max] so
@@ -77,7 +77,7 @@ struct EcmsOptions {
 };
 
 /// phi_k(X) = -lambda * (SoC - soc_ref) for every k: the ECMS rule as a CostToGo, so that
-/// RunController / Decide can run it (with psi at the last step, see the file comment).
+/// RunClosedLoop / Decide can run it (with psi at the last step, see the file comment).
 class EcmsCostToGo final : public CostToGo {
  public:
   /// lambda in g per unit SoC (finite, >= 0: checked).
@@ -99,7 +99,7 @@ Decision DecideEcms(const VehicleModel& model, const ReachableSets& reach, int k
                     const State& x, const EcmsCostToGo& phi, CandidateSet* scratch);
 
 /// The closed loop from x0 with one lambda: DecideEcms at every step (the last included), the
-/// plant stepped exactly as RunController does (fuel and states from VehicleModel::Step), the
+/// plant stepped exactly as RunClosedLoop does (fuel and states from VehicleModel::Step), the
 /// same trajectory rows and the same infeasibility reasons. `reach` must be Mode::kFixed and
 /// of the model's horizon (checked). soc_ref only shifts the cost by a constant.
 RolloutResult RunEcms(const VehicleModel& model, const ReachableSets& reach, const State& x0,
@@ -140,7 +140,7 @@ struct EcmsResult {
 /// Charge-sustaining ECMS: lambda by bisection (see the file comment), then the run with it.
 /// The returned rollout is the evaluated run whose final SoC is closest to the target (the
 /// first met one when met; of equally close ones the latest, the nearest to the crossing). x0 must be in R(0) (else the rollout is infeasible with
-/// RunController's reason and lambda_min is reported). Throws std::invalid_argument if
+/// RunClosedLoop's reason and lambda_min is reported). Throws std::invalid_argument if
 /// `options` is invalid.
 EcmsResult SolveEcms(const VehicleModel& model, const ReachableSets& reach, const State& x0,
                      const EcmsOptions& options, const EcmsProgress& progress = {});
