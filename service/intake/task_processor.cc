@@ -6,7 +6,7 @@
 #include <utility>
 #include <vector>
 
-#include "powerflex/core/adp.h"
+#include "powerflex/core/bellman_kernel.h"
 #include "powerflex/idl/conversion.h"
 
 namespace powerflex::service {
