@@ -1,4 +1,4 @@
-// The health-file writer (dds/health.h): the exact object, JSON escaping, atomic replacement,
+// The health-file writer (runtime/health.h): the exact object, JSON escaping, atomic replacement,
 // the refresh and its stall rule, the final write. Times are only waited for, never asserted
 // as durations.
 #include "powerflex/runtime/health.h"

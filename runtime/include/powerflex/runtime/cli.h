@@ -18,7 +18,7 @@ inline constexpr int kExitUsage = 2;       ///< bad usage or input (the message 
 inline constexpr int kExitInfeasible = 3;  ///< done, but no admissible control sequence
 inline constexpr int kExitSignal = 130;    ///< stopped by SIGINT/SIGTERM before finishing
 
-/// --quiet and --json (see progress.h for what each mode prints).
+/// --quiet and --json (see console.h for what each mode prints).
 struct OutputOptions {
   bool quiet = false;
   bool json = false;

@@ -37,7 +37,7 @@ struct WorkerOptions {
   double status_period_s = 0.5;     ///< WorkerStatus heartbeat
   double missing_inputs_timeout_s = 60.0;  ///< a task waits this long for phi_{k+1}, R(k+1)
   std::string log_level = "info";
-  /// --json status events and the final summary (progress.h); null: none. Not owned.
+  /// --json status events and the final summary (runtime/console.h); null: none. Not owned.
   runtime::Reporter* reporter = nullptr;
   /// --health-file; null: none. Not owned. States: "starting" (not ready), then, once the
   /// DDS participant is up, "idle" or "working" (ready); the owner's Stop() writes "stopped".

@@ -7,7 +7,7 @@
 // discretised problem), fixed ECMS, and fixed and flexible ADP for every seed (adp.seed).
 // Outputs in the out directory:
 //   <window-slug>/kappa.json                          the kappa fit (reused by --resume)
-//   <window-slug>/<mode>-<method>[-seed<N>]/          WriteSolveOutputs of each run
+//   <window-slug>/<mode>-<method>[-seed<N>]/          io::WriteRunOutputs of each run
 //   results.json   every run's summary, the kappa fits, per-window aggregates, the gate
 //   results.md     the aggregate table and the quality-gate table
 // results.json and results.md are rewritten after every window (marked partial until the
