@@ -6,11 +6,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
-#include <regex>
 #include <set>
 #include <sstream>
 #include <string>
@@ -41,8 +41,7 @@ std::map<std::string, int> LayersFromDoc(const std::string& path, std::string* e
     *error = "cannot read " + path;
     return layers;
   }
-  const std::regex item(R"(^(\d+)\.\s)");
-  const std::regex name("`([a-z_0-9]+)`");
+  // Plain string parsing (no std::regex: GCC 12's -O1 sanitizer build warns inside it).
   bool in_core = false;
   std::string line;
   while (std::getline(in, line)) {
@@ -50,14 +49,26 @@ std::map<std::string, int> LayersFromDoc(const std::string& path, std::string* e
       in_core = line == "## core";
       continue;
     }
-    std::smatch m;
-    if (!in_core || !std::regex_search(line, m, item)) continue;
-    const int layer = std::stoi(m[1]);
-    for (std::sregex_iterator it(line.begin(), line.end(), name), end; it != end; ++it) {
-      const std::string component = (*it)[1];
-      if (!layers.emplace(component, layer).second) {
+    // "<digits>. " at the start of the line.
+    std::size_t digits = 0;
+    while (digits < line.size() && std::isdigit(static_cast<unsigned char>(line[digits]))) {
+      ++digits;
+    }
+    if (!in_core || digits == 0 || line.compare(digits, 2, ". ") != 0) continue;
+    const int layer = std::stoi(line.substr(0, digits));
+    // Every `name` of [a-z_0-9] on the line.
+    for (std::size_t open = line.find('`'); open != std::string::npos;) {
+      const std::size_t close = line.find('`', open + 1);
+      if (close == std::string::npos) break;
+      const std::string component = line.substr(open + 1, close - open - 1);
+      const bool plain = !component.empty() &&
+                         std::all_of(component.begin(), component.end(), [](char c) {
+                           return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_';
+                         });
+      if (plain && !layers.emplace(component, layer).second) {
         *error = component + " is listed twice in " + path;
       }
+      open = line.find('`', close + 1);
     }
   }
   if (layers.empty()) *error = "no numbered layer list under \"## core\" in " + path;
@@ -67,7 +78,6 @@ std::map<std::string, int> LayersFromDoc(const std::string& path, std::string* e
 // Every quoted #include of core's headers and sources.
 std::vector<Include> CoreIncludes() {
   std::vector<Include> out;
-  const std::regex directive(R"(^\s*#\s*include\s*"([^"]+)\")");
   for (const char* dir : {"core/include/powerflex/core", "core/src"}) {
     for (const fs::directory_entry& e : fs::directory_iterator(kSource + "/" + dir)) {
       const fs::path& p = e.path();
@@ -77,11 +87,17 @@ std::vector<Include> CoreIncludes() {
       int n = 0;
       while (std::getline(in, line)) {
         ++n;
-        std::smatch m;
-        if (std::regex_search(line, m, directive)) {
-          out.push_back(
-              {std::string(dir) + "/" + p.filename().string(), n, p.stem().string(), m[1]});
-        }
+        // #include "TARGET" (spaces allowed around '#' and after "include").
+        std::size_t i = line.find_first_not_of(" \t");
+        if (i == std::string::npos || line[i] != '#') continue;
+        i = line.find_first_not_of(" \t", i + 1);
+        if (i == std::string::npos || line.compare(i, 7, "include") != 0) continue;
+        i = line.find_first_not_of(" \t", i + 7);
+        if (i == std::string::npos || line[i] != '"') continue;
+        const std::size_t end = line.find('"', i + 1);
+        if (end == std::string::npos) continue;
+        out.push_back({std::string(dir) + "/" + p.filename().string(), n, p.stem().string(),
+                       line.substr(i + 1, end - i - 1)});
       }
     }
   }

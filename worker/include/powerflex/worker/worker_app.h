@@ -1,20 +1,17 @@
 #pragma once
 // powerflex-worker: announces itself, takes the tasks addressed to it, computes Bellman targets
-// (Eq. (36)) with the core kernel on N OpenMP threads and returns them. It builds the job's
-// model from the JobSpec and takes phi_{k+1} and R(k+1) from the model and reachable-set topics
-// (RELIABLE + TRANSIENT_LOCAL, so a worker that joins late gets them), caching them.
+// (Eq. (36)) with the core kernel on N OpenMP threads and returns them. The job, R(k+1) and
+// phi_{k+1} come from the job, reachable-set and model topics (RELIABLE + TRANSIENT_LOCAL, so a
+// worker that joins late gets them) through service::JobIntake; the tasks go through
+// service::TaskProcessor. This class is the DDS wiring, the heartbeat and the status.
 
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
-#include <mutex>
 #include <cstdint>
-#include <deque>
-#include <map>
 #include <memory>
-#include <optional>
+#include <mutex>
 #include <string>
-#include <vector>
 
 #include "powerflex/core/adp.h"
 #include "powerflex/runtime/console.h"
