@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "powerflex/io/atomic_file.h"
 #include "powerflex/io/digest.h"
 #include "powerflex/io/model_set_io.h"
 
@@ -92,30 +93,21 @@ void WriteRunOutputs(const std::string& dir, const RunOutputs& output) {
   std::filesystem::create_directories(dir, ec);
   if (ec) throw std::runtime_error(dir + ": cannot create directory: " + ec.message());
   WriteTrajectoryCsv(dir + "/trajectory.csv", output.rollout);
-  auto write = [](const std::string& path, const std::string& text) {
-    std::ofstream f(path);
-    if (!f) throw std::runtime_error(path + ": cannot open for writing");
-    f << text;
-    if (!f) throw std::runtime_error(path + ": write failed");
-  };
-  write(dir + "/reach.csv", ReachCsv(output.reach_reports));
+  WriteFileAtomically(dir + "/reach.csv", ReachCsv(output.reach_reports));
   if (!output.adp_reports.empty()) {
     std::string fits = FitsCsvHeader();
     for (auto it = output.adp_reports.rbegin(); it != output.adp_reports.rend(); ++it) {
       fits += FitsCsvRow(*it);
     }
-    write(dir + "/fits.csv", fits);
+    WriteFileAtomically(dir + "/fits.csv", fits);
   }
   if (output.model_set) {
     SaveModelSetJson(dir + "/model_set.json", *output.model_set,
-                         output.summary.value("config_digest", ""),
-                         output.summary.value("cycle_digest", ""));
+                     output.summary.value("config_digest", ""),
+                     output.summary.value("cycle_digest", ""));
   }
-  const std::string path = dir + "/summary.json";
-  std::ofstream f(path);
-  if (!f) throw std::runtime_error(path + ": cannot open for writing");
-  f << output.summary.dump(2) << '\n';
-  if (!f) throw std::runtime_error(path + ": write failed");
+  // Last, and whole: a run directory with a summary is a finished run (the suite's --resume).
+  WriteFileAtomically(dir + "/summary.json", output.summary.dump(2) + "\n");
 }
 
 std::string FormatResultsTable(const std::vector<nlohmann::json>& rows) {

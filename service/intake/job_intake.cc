@@ -5,15 +5,6 @@
 #include <utility>
 
 namespace powerflex::service {
-namespace {
-
-template <std::size_t N>
-std::string Str(const eprosima::fastrtps::fixed_string<N>& s) {
-  return std::string(s.c_str());
-}
-
-}  // namespace
-
 JobIntake::JobIntake(JobIntakeOptions options, runtime::DropCounter* drops,
                      std::shared_ptr<spdlog::logger> log)
     : options_(std::move(options)), drops_(drops), log_(std::move(log)) {
@@ -75,7 +66,7 @@ bool JobIntake::TakeJobs(idl::Inbox<msg::JobSpec>& jobs) {
   std::string sender;
   while (jobs.Take(&spec, &sender)) {
     if (job_ && !options_.follow_epochs) continue;  // the first job stays
-    const bool same_id = job_ && job_->content.job_id == Str(spec.job_id());
+    const bool same_id = job_ && job_->content.job_id == spec.job_id().to_string();
     if (same_id && spec.epoch() == job_->content.epoch) continue;  // a re-delivery
     idl::JobContent content;
     const idl::ValidationResult v = idl::ValidateJobSpec(

@@ -3,50 +3,36 @@
 #include "powerflex/io/atomic_file.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 #include <string>
+
+#include "test_util.h"
 
 namespace powerflex::io {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string Slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 class AtomicFileTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("pf-atomic-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-  }
   void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
+  const fs::path dir_ = test::MakeTempDir("pf-atomic");
 };
 
 TEST_F(AtomicFileTest, ReplacesTheWholeFileAndLeavesNoTemporary) {
   for (const Durability d : {Durability::kAtomic, Durability::kDurable}) {
     fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    fs::create_directories(dir_);  // empty for each durability
     const fs::path p = dir_ / "h.json";
     WriteFileAtomically(p.string(), "a longer first text\n", d);
-    EXPECT_EQ(Slurp(p), "a longer first text\n");
+    EXPECT_EQ(test::ReadFile(p.string()), "a longer first text\n");
     WriteFileAtomically(p.string(), "second\n", d);
-    EXPECT_EQ(Slurp(p), "second\n");  // not the tail of the longer first text
+    EXPECT_EQ(test::ReadFile(p.string()), "second\n");  // not the tail of the longer first text
     const std::string binary("\0\x01\xff", 3);
     WriteFileAtomically(p.string(), binary, d);
-    EXPECT_EQ(Slurp(p), binary);
+    EXPECT_EQ(test::ReadFile(p.string()), binary);
     int entries = 0;
     for (const auto& e : fs::directory_iterator(dir_)) {
       ++entries;

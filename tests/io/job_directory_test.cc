@@ -17,13 +17,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Slurp(const std::string& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
 AdpModelSet SetWith(std::initializer_list<int> steps) {
   AdpModelSet set(Mode::kFixed, 5);
   for (int k : steps) {
@@ -77,7 +70,7 @@ TEST(JobDirectoryTest, FitsKeepTheWholeRowsOfTheResumedSteps) {
   r.step = 0;
   dir.AppendFit(r);
   dir.CloseFits();
-  const std::string text = Slurp(d + "/fits.csv");
+  const std::string text = test::ReadFile(d + "/fits.csv");
   std::istringstream in(text);
   std::string header, a, b, c, rest;
   std::getline(in, header);

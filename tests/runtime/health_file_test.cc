@@ -15,17 +15,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "test_util.h"
+
 namespace powerflex::runtime {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string Slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 class HealthFileTest : public ::testing::Test {
  protected:
@@ -80,7 +75,7 @@ TEST_F(HealthFileTest, ReadersNeverSeeATornFile) {
   });
   int reads = 0;
   while (!done || reads < 300) {
-    const nlohmann::json j = nlohmann::json::parse(Slurp(p));  // throws on a torn file
+    const nlohmann::json j = nlohmann::json::parse(test::ReadFile(p.string()));  // throws on a torn file
     ASSERT_EQ(j.at("id").get<std::string>().size(), 200u);
     ++reads;
   }
@@ -91,7 +86,7 @@ TEST_F(HealthFileTest, StatesReadyAndTheFinalWrite) {
   const fs::path p = dir_ / "sub" / "h.json";  // the directory is created
   {
     HealthFile h(p.string(), "coordinator", "job-1");
-    nlohmann::json j = nlohmann::json::parse(Slurp(p));
+    nlohmann::json j = nlohmann::json::parse(test::ReadFile(p.string()));
     EXPECT_EQ(j.at("role"), "coordinator");
     EXPECT_EQ(j.at("id"), "job-1");
     EXPECT_EQ(j.at("state"), "starting");
@@ -102,11 +97,11 @@ TEST_F(HealthFileTest, StatesReadyAndTheFinalWrite) {
     EXPECT_LE(j.at("updated_unix_s").get<double>(), now);
     EXPECT_GT(j.at("updated_unix_s").get<double>(), now - 3600.0);
     h.Set("training", true);
-    j = nlohmann::json::parse(Slurp(p));  // written at once on a change
+    j = nlohmann::json::parse(test::ReadFile(p.string()));  // written at once on a change
     EXPECT_EQ(j.at("state"), "training");
     EXPECT_EQ(j.at("ready"), true);
   }  // destructor: final write
-  const nlohmann::json j = nlohmann::json::parse(Slurp(p));
+  const nlohmann::json j = nlohmann::json::parse(test::ReadFile(p.string()));
   EXPECT_EQ(j.at("state"), "stopped");
   EXPECT_EQ(j.at("ready"), false);
   EXPECT_EQ(j.at("id"), "job-1");
@@ -116,7 +111,7 @@ TEST_F(HealthFileTest, RefreshesWhileBeatingAndGoesStaleWhenTheLoopStalls) {
   const fs::path p = dir_ / "h.json";
   HealthFile h(p.string(), "worker", "w", {0.02, 0.3});
   h.Set("idle", true);
-  auto stamp = [&] { return nlohmann::json::parse(Slurp(p)).at("updated_unix_s").get<double>(); };
+  auto stamp = [&] { return nlohmann::json::parse(test::ReadFile(p.string())).at("updated_unix_s").get<double>(); };
   // Beating: the stamp keeps advancing.
   const double t0 = stamp();
   ASSERT_TRUE(WaitFor([&] {

@@ -70,11 +70,13 @@ TEST(RunMainTest, JsonModeAlsoWritesTheErrorEvent) {
   EXPECT_EQ(j.at("message"), "lost the domain");
 }
 
-TEST(RunMainTest, PeakRssIsThisProcesssAndGrows) {
+TEST(RunMainTest, PeakRssIsThisProcesssAndCoversWhatItHolds) {
   const long long before = PeakRssBytes();
   EXPECT_GT(before, 1 << 20);  // a gtest binary is more than a MiB resident
-  std::string big(64 << 20, 'x');  // touched: 64 MiB resident
-  EXPECT_GE(PeakRssBytes(), before + (48LL << 20) - before / 2);
+  std::string big(64 << 20, 'x');  // written, so 64 MiB are resident
+  const long long after = PeakRssBytes();
+  EXPECT_GE(after, before);       // a peak never falls
+  EXPECT_GE(after, 64LL << 20);   // and covers the 64 MiB held now
   EXPECT_EQ(big[12345], 'x');
 }
 

@@ -21,6 +21,9 @@ std::string DataPath(const std::string& name);
 /// A fresh empty temporary directory, removed at program exit is NOT guaranteed.
 std::string MakeTempDir(const std::string& prefix);
 
+/// The whole content of a file, bytes as they are ("" when it cannot be read).
+std::string ReadFile(const std::string& path);
+
 }  // namespace powerflex::test
 
 #include "powerflex/core/config.h"
@@ -44,11 +47,6 @@ DriveCycle UddsWindow(double from_s, double to_s);
 /// does not depend on the order it is drawn in.
 Eigen::MatrixXd UniformColumns(Eigen::Index rows, Eigen::Index cols, double lo, double hi,
                                std::uint64_t seed, std::uint64_t stream);
-
-/// Whether reading V_k at x is exact (core/dp.h): every grid corner of positive
-/// interpolation weight around x finite. A bracket search of its own, not dp.cc's; false
-/// outside the grid.
-bool ExactReading(const DpValueFunction& v, int k, const State& x);
 
 /// Whether reading V_k at x is exact (core/dp.h): every grid corner of positive
 /// interpolation weight around x finite. A bracket search of its own, not dp.cc's; false
