@@ -100,16 +100,17 @@ case "$CASE" in
     wait_for_fits "$TMP/job/fits.csv" "$AT" 120
     kill9 "$W1" "$W2"
     echo "killed both workers after $AT steps"
-    # Both lost, then the wait they cause: the job's start logs the same wait before any worker
-    # has joined, so that line alone would not be this one (a step in flight when the workers
-    # died could still finish after it).
+    # Both lost, then the wait they cause. The job's start may log the same wait (when the
+    # coordinator is up before any worker joins) or may not (CI saw both), so what counts is a
+    # wait line after the second loss (a step in flight when the workers died can still finish).
     wait_for_log "$TMP/coordinator.log" "worker w1 lost" 30
     wait_for_log "$TMP/coordinator.log" "worker w2 lost" 30
-    for _ in $(seq 300); do
-      [ "$(grep -c -- "no live worker: waiting" "$TMP/coordinator.log")" -ge 2 ] && break
-      sleep 0.1
-    done
-    [ "$(grep -c -- "no live worker: waiting" "$TMP/coordinator.log")" -ge 2 ] ||
+    waited_after_loss() {
+      awk '/worker w[12] lost/ { lost++ } lost >= 2 && /no live worker: waiting/ { found = 1 }
+           END { exit !found }' "$TMP/coordinator.log"
+    }
+    for _ in $(seq 300); do waited_after_loss && break; sleep 0.1; done
+    waited_after_loss ||
       fail "the coordinator did not say it was waiting after the workers were lost"
     rows=$(fits_rows "$TMP/job/fits.csv")
     sleep 4
