@@ -292,71 +292,84 @@ FitProblem PrepareFit(const ProblemConfig& config, Mode mode, int k,
   return problem;
 }
 
-Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
-            const Eigen::Ref<const Eigen::Matrix3Xd>& states,
-            const Eigen::Ref<const Eigen::VectorXd>& targets,
-            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
-            const LmIterationObserver& observer, int threads) {
-  FitProblem problem = PrepareFit(config, mode, k, states, targets, status, warm);
+FitSummary FitMember(const ProblemConfig& config, const FitProblem& problem, int m,
+                     Mlp* net, int threads, const LmIterationObserver& observer) {
+  if (m < 0 || m >= static_cast<int>(problem.start.size())) {
+    throw std::invalid_argument("FitMember: member " + std::to_string(m) + " outside [0, " +
+                                std::to_string(problem.start.size()) + ")");
+  }
+  if (net == nullptr) throw std::invalid_argument("FitMember: null network");
   LmTrainerOptions lm = TrainerOptions(config.adp);
   lm.threads = std::clamp(threads, 1, 1024);
+  *net = problem.start[static_cast<std::size_t>(m)];
+  return TrainLm(problem.X_train, problem.y_train, problem.X_holdout, problem.y_holdout, lm,
+                 net, observer);
+}
+
+Mlp CombineMembers(const FitProblem& problem, std::vector<Mlp> members,
+                   const std::vector<FitSummary>& fits, FitSummary* summary) {
   const std::size_t K = problem.start.size();
-  std::vector<FitSummary> fits(K);
-  // An ensemble's members are independent fits: with at least as many members as threads
-  // (and no observer, which expects one fit at a time), each member is fitted on one
-  // thread and the members run side by side; a member's fit does not depend on its
-  // threads, so the models are the same bits either way.
-  const bool members_side_by_side = K > 1 && !observer && lm.threads > 1 &&
-                                    K >= static_cast<std::size_t>(lm.threads);
-  if (members_side_by_side) {
-    LmTrainerOptions one = lm;
-    one.threads = 1;
-    ParallelFor(0, static_cast<std::int64_t>(K), lm.threads, [&](std::int64_t mi) {
-      const std::size_t m = static_cast<std::size_t>(mi);
-      fits[m] = TrainLm(problem.X_train, problem.y_train, problem.X_holdout, problem.y_holdout,
-                        one, &problem.start[m]);
-    });
-  } else {
-    for (std::size_t m = 0; m < K; ++m) {
-      fits[m] = TrainLm(problem.X_train, problem.y_train, problem.X_holdout, problem.y_holdout,
-                        lm, &problem.start[m], observer);
-    }
+  if (K == 0 || members.size() != K || fits.size() != K) {
+    throw std::invalid_argument("CombineMembers: " + std::to_string(members.size()) +
+                                " members and " + std::to_string(fits.size()) +
+                                " fit summaries for an ensemble of " + std::to_string(K));
   }
-  FitSummary total;
-  for (std::size_t m = 0; m < K; ++m) {
-    const FitSummary& fit = fits[m];
-    if (m == 0) {
-      total = fit;
-    } else {
-      total.iterations += fit.iterations;
-      total.effective_params += fit.effective_params;
-    }
+  FitSummary total = fits.front();
+  for (std::size_t m = 1; m < K; ++m) {
+    total.iterations += fits[m].iterations;
+    total.effective_params += fits[m].effective_params;
   }
   if (K == 1) {
     if (summary != nullptr) *summary = total;
-    return std::move(problem.start.front());
+    return std::move(members.front());
   }
   // The ensemble: iterations and effective parameters summed over the members, termination,
   // alpha and beta of member 0, the errors of the mean.
-  Mlp stored = internal::MergeEnsemble(problem.start);
+  Mlp stored = internal::MergeEnsemble(members);
   total.train_rmse = Rmse(stored, problem.X_train, problem.y_train);
   total.holdout_rmse = Rmse(stored, problem.X_holdout, problem.y_holdout);
   if (summary != nullptr) *summary = total;
   return stored;
 }
 
-void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
-                     const Eigen::Ref<const Eigen::Matrix3Xd>& states,
-                     const Eigen::Ref<const Eigen::VectorXd>& targets,
-                     const std::vector<TargetStatus>& status, AdpModelSet* set,
-                     AdpStepReport* rep, int threads, const Mlp* warm_without_net) {
-  rep->step = k;
-  rep->samples = static_cast<int>(states.cols());
+Mlp FitStep(const ProblemConfig& config, Mode mode, int k,
+            const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+            const Eigen::Ref<const Eigen::VectorXd>& targets,
+            const std::vector<TargetStatus>& status, const Mlp* warm, FitSummary* summary,
+            const LmIterationObserver& observer, int threads) {
+  const FitProblem problem = PrepareFit(config, mode, k, states, targets, status, warm);
+  threads = std::clamp(threads, 1, 1024);
+  const std::size_t K = problem.start.size();
+  std::vector<Mlp> members = problem.start;
+  std::vector<FitSummary> fits(K);
+  // An ensemble's members are independent fits: with at least as many members as threads
+  // (and no observer, which expects one fit at a time), each member is fitted on one
+  // thread and the members run side by side; a member's fit does not depend on its
+  // threads, so the models are the same bits either way (and the same when the members are
+  // fitted by different workers of the service, FitMember).
+  const bool members_side_by_side =
+      K > 1 && !observer && threads > 1 && K >= static_cast<std::size_t>(threads);
+  if (members_side_by_side) {
+    ParallelFor(0, static_cast<std::int64_t>(K), threads, [&](std::int64_t mi) {
+      const std::size_t m = static_cast<std::size_t>(mi);
+      fits[m] = FitMember(config, problem, static_cast<int>(m), &members[m], 1);
+    });
+  } else {
+    for (std::size_t m = 0; m < K; ++m) {
+      fits[m] = FitMember(config, problem, static_cast<int>(m), &members[m], threads, observer);
+    }
+  }
+  return CombineMembers(problem, std::move(members), fits, summary);
+}
+
+void SummariseTargets(const Eigen::Ref<const Eigen::VectorXd>& targets,
+                      const std::vector<TargetStatus>& status, AdpStepReport* rep) {
+  rep->samples = static_cast<int>(targets.size());
   rep->dropped = 0;
   double sum = 0.0;
   rep->target_min = std::numeric_limits<double>::infinity();
   rep->target_max = -std::numeric_limits<double>::infinity();
-  for (Eigen::Index i = 0; i < states.cols(); ++i) {
+  for (Eigen::Index i = 0; i < targets.size(); ++i) {
     if (status[static_cast<std::size_t>(i)] != TargetStatus::kOk) {
       ++rep->dropped;
       continue;
@@ -366,6 +379,15 @@ void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
     rep->target_max = std::max(rep->target_max, targets(i));
   }
   rep->target_mean = sum / std::max(1, rep->samples - rep->dropped);
+}
+
+void FitAndStoreStep(const ProblemConfig& config, Mode mode, int k,
+                     const Eigen::Ref<const Eigen::Matrix3Xd>& states,
+                     const Eigen::Ref<const Eigen::VectorXd>& targets,
+                     const std::vector<TargetStatus>& status, AdpModelSet* set,
+                     AdpStepReport* rep, int threads, const Mlp* warm_without_net) {
+  rep->step = k;
+  SummariseTargets(targets, status, rep);
   const Mlp* warm = set->Has(k + 1) ? &set->net(k + 1) : warm_without_net;
   Mlp net = FitStep(config, mode, k, states, targets, status, warm, &rep->fit, {}, threads);
   set->Set(k, std::move(net), rep->fit);

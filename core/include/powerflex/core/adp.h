@@ -148,6 +148,20 @@ FitProblem PrepareFit(const ProblemConfig& config, Mode mode, int k,
                       const Eigen::Ref<const Eigen::VectorXd>& targets,
                       const std::vector<TargetStatus>& status, const Mlp* warm);
 
+/// Member m of a step's fit (FitStep's second half): *net becomes problem.start[m] trained
+/// by TrainLm with the step's options. `threads` (>= 1) share the member's fit; the network
+/// does not depend on them, so any process may fit any member (the service's fit tasks).
+/// Throws std::invalid_argument for m outside [0, start.size()) or a null net.
+FitSummary FitMember(const ProblemConfig& config, const FitProblem& problem, int m, Mlp* net,
+                     int threads = 1, const LmIterationObserver& observer = {});
+
+/// The stored phi_k from its fitted members (FitStep's end): one member as it is; K > 1
+/// merged (internal::MergeEnsemble) with iterations and effective parameters summed, the
+/// termination, alpha and beta of member 0 and the RMSEs of the mean. Throws
+/// std::invalid_argument unless there is one member and one summary per start network.
+Mlp CombineMembers(const FitProblem& problem, std::vector<Mlp> members,
+                   const std::vector<FitSummary>& fits, FitSummary* summary);
+
 /// What happened at one step of Algorithm 1.
 struct AdpStepReport {
   int step = 0;
@@ -164,6 +178,11 @@ struct AdpStepReport {
   /// stored; given to the progress callback, not to `reports`).
   bool warm_start_only = false;
 };
+
+/// The target statistics of a step into `rep` (samples, dropped, min, mean and max of the
+/// valid targets).
+void SummariseTargets(const Eigen::Ref<const Eigen::VectorXd>& targets,
+                      const std::vector<TargetStatus>& status, AdpStepReport* rep);
 
 /// The end of one step of Algorithm 1, shared by TrainAdp and the distributed coordinator so
 /// both run the same arithmetic: the target statistics into `rep`, then FitStep warm-started
