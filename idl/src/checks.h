@@ -88,6 +88,34 @@ inline ValidationResult CheckId(const char* field, const std::string& id) {
 inline bool FitReal(double x) { return !std::isinf(x); }  // NaN = "not available"
 inline bool FitRmse(double x) { return std::isnan(x) || (std::isfinite(x) && x >= 0.0); }
 
+// The fit summary a ModelMsg or a fit ResultMsg carries ("<msg>.fit_iterations", ...).
+inline ValidationResult CheckFitFields(const std::string& msg, std::int64_t iterations,
+                                       const std::string& termination, double train_rmse,
+                                       double holdout_rmse, double effective_params,
+                                       double alpha, double beta) {
+  if (iterations < 0) {
+    return ValidationResult::Fail(Why((msg + ".fit_iterations").c_str(), iterations, "expected >= 0"));
+  }
+  FitSummary::Termination parsed{};
+  if (!TerminationFromString(termination, &parsed)) {
+    return ValidationResult::Fail(msg + ".fit_termination: " + Quoted(termination) +
+                                  ", expected param_change, max_iterations, mu_limit, gradient or rmse_stall");
+  }
+  if (!FitRmse(train_rmse)) {
+    return ValidationResult::Fail(
+        Why((msg + ".fit_train_rmse").c_str(), train_rmse, "expected NaN or finite >= 0"));
+  }
+  if (!FitRmse(holdout_rmse)) {
+    return ValidationResult::Fail(
+        Why((msg + ".fit_holdout_rmse").c_str(), holdout_rmse, "expected NaN or finite >= 0"));
+  }
+  if (!FitReal(effective_params) || !FitReal(alpha) || !FitReal(beta)) {
+    return ValidationResult::Fail(msg + ".fit_effective_params/fit_alpha/fit_beta: infinite, "
+                                        "expected finite or NaN");
+  }
+  return ValidationResult::Ok();
+}
+
 // Runs a validation so that nothing escapes: a received message is never a crash, also when
 // an allocation for a reason string fails.
 template <typename F>

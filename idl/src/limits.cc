@@ -31,7 +31,8 @@ bool Limits::IsValid(std::string* error) const {
          check("max_map_points", max_map_points, 4, 100000000, "[4, 1e8]") &&
          check("max_config_bytes", max_config_bytes, 1, 1000000000, "[1, 1e9]") &&
          check("max_threads", max_threads, 1, 1000000, "[1, 1e6]") &&
-         check("max_tasks_per_step", max_tasks_per_step, 1, 10000000, "[1, 1e7]");
+         check("max_tasks_per_step", max_tasks_per_step, 1, 10000000, "[1, 1e7]") &&
+         check("max_ensemble_members", max_ensemble_members, 1, 1000, "[1, 1000]");
 }
 
 ValidationResult CheckJobWithinLimits(const ProblemConfig& config, int steps, int task_size,
@@ -55,6 +56,10 @@ ValidationResult CheckJobWithinLimits(const ProblemConfig& config, int steps, in
   if (tasks > limits.max_tasks_per_step) {
     return exceeds("tasks per step (adp.samples_per_step / task size, rounded up)", tasks,
                    "max_tasks_per_step", limits.max_tasks_per_step);
+  }
+  if (config.adp.ensemble_size > limits.max_ensemble_members) {
+    return exceeds("adp.ensemble_size", config.adp.ensemble_size, "max_ensemble_members",
+                   limits.max_ensemble_members);
   }
   // The stored network: an ensemble is one network of K times the widths (config.h).
   const std::vector<int> hidden = EnsembleHiddenLayers(config.adp);

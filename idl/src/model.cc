@@ -102,29 +102,9 @@ ValidationResult CheckModelStructure(const msg::ModelMsg& m, const Limits& limit
     return ValidationResult::Fail(
         Why("ModelMsg.log_scale_g", m.log_scale_g(), "expected [0, 1000]"));
   }
-  if (m.fit_iterations() < 0) {
-    return ValidationResult::Fail(
-        Why("ModelMsg.fit_iterations", m.fit_iterations(), "expected >= 0"));
-  }
-  FitSummary::Termination termination{};
-  if (!TerminationFromString(Str(m.fit_termination()), &termination)) {
-    return ValidationResult::Fail("ModelMsg.fit_termination: " + Quoted(Str(m.fit_termination())) +
-                                  ", expected param_change, max_iterations, mu_limit, gradient or rmse_stall");
-  }
-  if (!FitRmse(m.fit_train_rmse())) {
-    return ValidationResult::Fail(
-        Why("ModelMsg.fit_train_rmse", m.fit_train_rmse(), "expected NaN or finite >= 0"));
-  }
-  if (!FitRmse(m.fit_holdout_rmse())) {
-    return ValidationResult::Fail(
-        Why("ModelMsg.fit_holdout_rmse", m.fit_holdout_rmse(), "expected NaN or finite >= 0"));
-  }
-  if (!FitReal(m.fit_effective_params()) || !FitReal(m.fit_alpha()) || !FitReal(m.fit_beta())) {
-    return ValidationResult::Fail(
-        "ModelMsg.fit_effective_params/fit_alpha/fit_beta: infinite, "
-        "expected finite or NaN");
-  }
-  return ValidationResult::Ok();
+  return CheckFitFields("ModelMsg", m.fit_iterations(), Str(m.fit_termination()),
+                        m.fit_train_rmse(), m.fit_holdout_rmse(), m.fit_effective_params(),
+                        m.fit_alpha(), m.fit_beta());
 }
 
 }  // namespace internal

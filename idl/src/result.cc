@@ -41,6 +41,27 @@ ValidationResult CheckResultStructure(const msg::ResultMsg& m, std::int64_t expe
   return ValidationResult::Ok();
 }
 
+// A successful fit result: its parameters and summary (what FromFitResultMsg relies on).
+ValidationResult CheckFitResult(const msg::ResultMsg& m, const Limits& limits) {
+  if (m.params().empty() || static_cast<std::int64_t>(m.params().size()) > limits.max_params) {
+    return ValidationResult::Fail(
+        Why("ResultMsg.params.size()", m.params().size(),
+            "expected [1, Limits.max_params = " + std::to_string(limits.max_params) + "]"));
+  }
+  std::size_t bad = 0;
+  if (!AllFinite(m.params(), &bad))
+    return ValidationResult::Fail(NotFinite("ResultMsg.params", bad, m.params()[bad]));
+  const std::size_t others = m.targets().size() + m.argmin_w_e().size() + m.argmin_dT().size() +
+                             m.sample_status().size();
+  if (others != 0) {
+    return ValidationResult::Fail(
+        Why("ResultMsg target sequences (total size)", others, "expected 0 for a fit task"));
+  }
+  return CheckFitFields("ResultMsg", m.fit_iterations(), Str(m.fit_termination()),
+                        m.fit_train_rmse(), m.fit_holdout_rmse(), m.fit_effective_params(),
+                        m.fit_alpha(), m.fit_beta());
+}
+
 }  // namespace internal
 
 // ---------------------------------------------------------------------------------------------
@@ -61,6 +82,14 @@ msg::ResultMsg ResultHeader(const msg::TaskMsg& task, const std::string& worker_
   m.worker_id(worker_id);
   m.first_sample(task.first_sample());
   m.compute_s(compute_s);
+  m.kind(task.kind());
+  m.member(task.member());
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  m.fit_train_rmse(nan);
+  m.fit_holdout_rmse(nan);
+  m.fit_effective_params(nan);
+  m.fit_alpha(nan);
+  m.fit_beta(nan);
   return m;
 }
 
@@ -88,6 +117,26 @@ msg::ResultMsg ToResultMsg(const msg::TaskMsg& task, const std::string& worker_i
     m.argmin_dT()[i] = argmin[i].dT_Nm;
     m.sample_status()[i] = static_cast<std::uint8_t>(sample_status[i]);
   }
+  m.status(kResultOk);
+  return m;
+}
+
+msg::ResultMsg ToFitResultMsg(const msg::TaskMsg& task, const std::string& worker_id,
+                              const Eigen::Ref<const Eigen::VectorXd>& params,
+                              const FitSummary& fit, double compute_s) {
+  if (task.kind() != kTaskFit) {
+    throw std::invalid_argument("ToFitResultMsg: task " + std::to_string(task.task_id()) +
+                                " is not a fit task");
+  }
+  msg::ResultMsg m = ResultHeader(task, worker_id, compute_s);
+  m.params().assign(params.data(), params.data() + params.size());
+  m.fit_iterations(fit.iterations);
+  m.fit_termination(ToString(fit.termination));
+  m.fit_train_rmse(fit.train_rmse);
+  m.fit_holdout_rmse(fit.holdout_rmse);
+  m.fit_effective_params(fit.effective_params);
+  m.fit_alpha(fit.alpha);
+  m.fit_beta(fit.beta);
   m.status(kResultOk);
   return m;
 }
@@ -134,7 +183,21 @@ ValidationResult ValidateResultMsg(const msg::ResultMsg& m, const JobContext& jo
       return ValidationResult::Fail(
           Why("ResultMsg.compute_s", m.compute_s(), "expected finite >= 0"));
     }
+    if (m.kind() != issued.kind()) {
+      return ValidationResult::Fail(Why("ResultMsg.kind", static_cast<int>(m.kind()),
+                                        "expected the task's kind " +
+                                            std::to_string(static_cast<int>(issued.kind()))));
+    }
+    if (m.member() != issued.member()) {
+      return ValidationResult::Fail(
+          Why("ResultMsg.member", m.member(), "expected the task's " + std::to_string(issued.member())));
+    }
     if (m.status() != kResultOk) return ValidationResult::Ok();
+    if (m.kind() == kTaskFit) return internal::CheckFitResult(m, limits);
+    if (!m.params().empty()) {
+      return ValidationResult::Fail(
+          Why("ResultMsg.params.size()", m.params().size(), "expected 0 for a targets task"));
+    }
     if (issued.count() < 1 || issued.count() > limits.max_states_per_task) {
       return ValidationResult::Fail(
           Why("ResultMsg: the issued task's count", issued.count(),
@@ -177,6 +240,34 @@ TaskResult FromResultMsg(const msg::ResultMsg& m) {
     out.argmin[i] = Input{m.argmin_w_e()[i], m.argmin_dT()[i]};
     out.sample_status[i] = static_cast<TargetStatus>(m.sample_status()[i]);
   }
+  out.compute_s = m.compute_s();
+  return out;
+}
+
+}  // namespace powerflex::idl
+
+namespace powerflex::idl {
+
+FitResult FromFitResultMsg(const msg::ResultMsg& m) {
+  if (m.kind() != kTaskFit || m.status() != kResultOk) {
+    throw std::invalid_argument("FromFitResultMsg: kind " + std::to_string(m.kind()) +
+                                ", status " + std::to_string(m.status()) +
+                                ": not a successful fit result");
+  }
+  FitResult out;
+  out.member = m.member();
+  out.params = Eigen::Map<const Eigen::VectorXd>(m.params().data(),
+                                                 static_cast<Eigen::Index>(m.params().size()));
+  out.fit.iterations = m.fit_iterations();
+  if (!TerminationFromString(Str(m.fit_termination()), &out.fit.termination)) {
+    throw std::invalid_argument("FromFitResultMsg: fit_termination " +
+                                Quoted(Str(m.fit_termination())) + " is unknown");
+  }
+  out.fit.train_rmse = m.fit_train_rmse();
+  out.fit.holdout_rmse = m.fit_holdout_rmse();
+  out.fit.effective_params = m.fit_effective_params();
+  out.fit.alpha = m.fit_alpha();
+  out.fit.beta = m.fit_beta();
   out.compute_s = m.compute_s();
   return out;
 }

@@ -112,6 +112,21 @@ TaskOutcome InMemoryTransport::Compute(const FakeWorker& w, const TaskAssignment
     return o;
   }
   const auto t0 = std::chrono::steady_clock::now();
+  o.kind = task.kind;
+  o.member = task.member;
+  if (task.kind == TaskKind::kFit) {
+    // As a worker: the step's problem prepared from the states and targets it was sent,
+    // warm-started from the phi_{k+1} it has received, and member `member` fitted.
+    const FitProblem problem =
+        PrepareFit(model_.config(), mode_, task.step, task.states, task.targets, task.status,
+                   models_.Has(task.step + 1) ? &models_.net(task.step + 1) : nullptr);
+    Mlp net = problem.start.at(static_cast<std::size_t>(task.member));
+    o.fit = FitMember(model_.config(), problem, task.member, &net, w.threads);
+    o.params = net.params();
+    o.compute_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return o;
+  }
   o.targets.resize(task.states.cols());
   ComputeBellmanTargets(model_, reach_, mode_, task.step, task.states,
                         task.step + 1 < n ? &models_ : nullptr, w.threads, o.targets, &o.argmin,

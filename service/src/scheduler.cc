@@ -46,6 +46,14 @@ bool SchedulerOptions::IsValid(std::string* error) const {
   return true;
 }
 
+const char* ToString(TaskKind kind) {
+  switch (kind) {
+    case TaskKind::kTargets: return "targets";
+    case TaskKind::kFit: return "fit";
+  }
+  return "unknown";
+}
+
 const char* ToString(ResultDisposition d) {
   switch (d) {
     case ResultDisposition::kAccepted: return "accepted";
@@ -59,7 +67,11 @@ const char* ToString(ResultDisposition d) {
 
 std::string StepProgress::Describe() const {
   std::ostringstream os;
-  os << "step " << step << ": " << tasks_done << "/" << tasks_total << " tasks";
+  if (phase == TaskKind::kFit) {
+    os << "step " << step << " fit: " << tasks_done << "/" << tasks_total << " members";
+  } else {
+    os << "step " << step << ": " << tasks_done << "/" << tasks_total << " tasks";
+  }
   if (waiting_for_workers) {
     os << ", waiting for workers";
   } else {
@@ -106,6 +118,41 @@ void StepScheduler::BeginStep(const std::string& job_id, int step, Eigen::Matrix
   tasks_done_ = 0;
   samples_done_ = 0;
   failure_.clear();
+  phase_ = TaskKind::kTargets;
+  fit_params_ = 0;
+  member_params_.clear();
+  member_fits_.clear();
+  for (auto& [id, w] : workers_) {
+    w.in_flight = 0;
+    w.done = 0;
+  }
+}
+
+void StepScheduler::BeginFit(int members, int params) {
+  if (phase_ != TaskKind::kTargets || !Complete()) {
+    throw std::logic_error("StepScheduler::BeginFit: the targets of step " +
+                           std::to_string(step_) + " are not complete");
+  }
+  if (members < 1 || params < 1) {
+    throw std::invalid_argument("StepScheduler::BeginFit: " + std::to_string(members) +
+                                " members of " + std::to_string(params) +
+                                " parameters, expected >= 1 each");
+  }
+  phase_ = TaskKind::kFit;
+  targets_ids_ = {tasks_.front().id, tasks_.back().id + 1};
+  fit_params_ = params;
+  member_params_.assign(static_cast<std::size_t>(members), Eigen::VectorXd());
+  member_fits_.assign(static_cast<std::size_t>(members), FitSummary{});
+  tasks_.clear();
+  for (int m = 0; m < members; ++m) {
+    Task t;
+    t.id = next_task_id_++;
+    t.first_sample = 0;
+    t.count = static_cast<int>(states_.cols());
+    t.member = m;
+    tasks_.push_back(t);
+  }
+  tasks_done_ = 0;
   for (auto& [id, w] : workers_) {
     w.in_flight = 0;
     w.done = 0;
@@ -208,8 +255,14 @@ std::vector<TaskAssignment> StepScheduler::Dispatch() {
     a.task_id = t.id;
     a.attempt = t.attempt;
     a.worker_id = best_id;
+    a.kind = phase_;
     a.first_sample = t.first_sample;
     a.states = states_.middleCols(t.first_sample, t.count);
+    if (phase_ == TaskKind::kFit) {
+      a.member = t.member;
+      a.targets = targets_;
+      a.status = status_;
+    }
     out.push_back(std::move(a));
   }
   return out;
@@ -224,9 +277,15 @@ ResultDisposition StepScheduler::OnResult(const TaskOutcome& o) {
     ++counters_.stale;
     return ResultDisposition::kStale;
   }
+  if (phase_ == TaskKind::kFit && o.kind == TaskKind::kTargets &&
+      o.task_id >= targets_ids_.first && o.task_id < targets_ids_.second) {
+    ++counters_.duplicates;  // a late copy of a targets result: the step has all of them
+    return ResultDisposition::kDuplicate;
+  }
   Task* task = FindTask(o.task_id);
   if (task == nullptr || o.attempt < 0 || o.attempt > task->attempt ||
-      o.first_sample != task->first_sample) {
+      o.first_sample != task->first_sample || o.kind != phase_ ||
+      (phase_ == TaskKind::kFit && o.member != task->member)) {
     ++counters_.mismatched;
     return ResultDisposition::kMismatched;
   }
@@ -243,16 +302,24 @@ ResultDisposition StepScheduler::OnResult(const TaskOutcome& o) {
     if (task->state == TaskState::kInFlight) Requeue(task);
     task->avoid.insert(o.worker_id);
     if (++task->errors >= options_.max_task_errors && failure_.empty()) {
-      failure_ = "step " + std::to_string(step_) + " task " + std::to_string(task->id) +
-                 " (samples " + std::to_string(task->first_sample) + ".." +
-                 std::to_string(task->first_sample + task->count - 1) + ") failed " +
+      const std::string what =
+          phase_ == TaskKind::kFit
+              ? "fit of member " + std::to_string(task->member)
+              : "samples " + std::to_string(task->first_sample) + ".." +
+                    std::to_string(task->first_sample + task->count - 1);
+      failure_ = "step " + std::to_string(step_) + " task " + std::to_string(task->id) + " (" +
+                 what + ") failed " +
                  std::to_string(task->errors) + " times; last from worker '" + o.worker_id +
                  "' (status " + std::to_string(o.status_code) + "): " + o.error;
     }
     return ResultDisposition::kErrorReassigned;
   }
   const auto n = static_cast<std::size_t>(task->count);
-  if (o.targets.size() != task->count || o.argmin.size() != n || o.status.size() != n) {
+  const bool sizes_ok =
+      phase_ == TaskKind::kFit
+          ? o.params.size() == fit_params_
+          : o.targets.size() == task->count && o.argmin.size() == n && o.status.size() == n;
+  if (!sizes_ok) {
     ++counters_.mismatched;
     return ResultDisposition::kMismatched;
   }
@@ -269,13 +336,18 @@ ResultDisposition StepScheduler::OnResult(const TaskOutcome& o) {
     task->worker.clear();
   }
   task->state = TaskState::kDone;
-  targets_.segment(task->first_sample, task->count) = o.targets;
-  std::copy(o.argmin.begin(), o.argmin.end(),
-            argmin_.begin() + static_cast<std::ptrdiff_t>(task->first_sample));
-  std::copy(o.status.begin(), o.status.end(),
-            status_.begin() + static_cast<std::ptrdiff_t>(task->first_sample));
+  if (phase_ == TaskKind::kFit) {
+    member_params_[static_cast<std::size_t>(task->member)] = o.params;
+    member_fits_[static_cast<std::size_t>(task->member)] = o.fit;
+  } else {
+    targets_.segment(task->first_sample, task->count) = o.targets;
+    std::copy(o.argmin.begin(), o.argmin.end(),
+              argmin_.begin() + static_cast<std::ptrdiff_t>(task->first_sample));
+    std::copy(o.status.begin(), o.status.end(),
+              status_.begin() + static_cast<std::ptrdiff_t>(task->first_sample));
+    samples_done_ += task->count;
+  }
   ++tasks_done_;
-  samples_done_ += task->count;
   ++counters_.results_accepted;
   auto it = workers_.find(o.worker_id);
   if (it != workers_.end()) ++it->second.done;
@@ -298,6 +370,7 @@ StepProgress StepScheduler::Progress() const {
   }
   p.samples_total = static_cast<int>(states_.cols());
   p.samples_done = samples_done_;
+  p.phase = phase_;
   int eligible = 0;
   for (const auto& [id, w] : workers_) {
     WorkerLoad load;

@@ -80,17 +80,11 @@ AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSet
 
   StepScheduler scheduler(options.scheduler, clock);
   auto stop = [&] { return callbacks.should_stop && callbacks.should_stop(); };
-  for (; k >= 0; --k) {
-    AdpStepReport rep;
-    rep.step = k;
-    const TimePoint t0 = clock.Now();
-    Eigen::Matrix3Xd drawn = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
-    if (drawn.cols() == 0) {
-      throw std::runtime_error("R(" + std::to_string(k) + ") is empty: nothing to train on");
-    }
-    scheduler.BeginStep(options.job_id, k, std::move(drawn));
+  // Moves tasks and results between the scheduler and the transport until the phase is
+  // complete; false if asked to stop first.
+  auto run_phase = [&]() -> bool {
     while (!scheduler.Complete()) {
-      if (stop()) return set;
+      if (stop()) return false;
       for (const std::string& id : transport.workers->TakeLostWorkers()) {
         scheduler.OnWorkerLost(id);
       }
@@ -102,12 +96,43 @@ AdpModelSet RunDistributedTraining(const VehicleModel& model, const ReachableSet
       }
       if (scheduler.Failed()) throw std::runtime_error(scheduler.failure());
     }
+    return true;
+  };
+  for (; k >= 0; --k) {
+    AdpStepReport rep;
+    rep.step = k;
+    const TimePoint t0 = clock.Now();
+    Eigen::Matrix3Xd drawn = DrawSamples(reach, k, cfg.adp.samples_per_step, cfg.adp.seed);
+    if (drawn.cols() == 0) {
+      throw std::runtime_error("R(" + std::to_string(k) + ") is empty: nothing to train on");
+    }
+    scheduler.BeginStep(options.job_id, k, std::move(drawn));
+    if (!run_phase()) return set;
     const TimePoint t1 = clock.Now();
     // From here on exactly TrainAdp's arithmetic (core/src/adp.cc).
     const Eigen::Matrix3Xd& X = scheduler.states();
     const Eigen::VectorXd& targets = scheduler.targets();
     const std::vector<TargetStatus>& status = scheduler.status();
-    FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep, options.fit_threads);
+    if (options.fits_on_workers) {
+      // FitStep split where it is independent: PrepareFit here (the members' start networks
+      // and normalisation), FitMember on the workers (each warm-starts from the phi_{k+1}
+      // published to them), CombineMembers here.
+      rep.step = k;
+      SummariseTargets(targets, status, &rep);
+      const FitProblem problem =
+          PrepareFit(cfg, mode, k, X, targets, status, set.Has(k + 1) ? &set.net(k + 1) : nullptr);
+      scheduler.BeginFit(static_cast<int>(problem.start.size()),
+                         static_cast<int>(problem.start.front().num_params()));
+      if (!run_phase()) return set;
+      std::vector<Mlp> members = problem.start;
+      for (std::size_t m = 0; m < members.size(); ++m) {
+        members[m].SetParams(scheduler.member_params()[m]);
+      }
+      Mlp net = CombineMembers(problem, std::move(members), scheduler.member_fits(), &rep.fit);
+      set.Set(k, std::move(net), rep.fit);
+    } else {
+      FitAndStoreStep(cfg, mode, k, X, targets, status, &set, &rep, options.fit_threads);
+    }
     const TimePoint t2 = clock.Now();
     rep.targets_s = std::chrono::duration<double>(t1 - t0).count();
     rep.fit_s = std::chrono::duration<double>(t2 - t1).count();

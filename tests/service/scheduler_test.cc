@@ -435,5 +435,131 @@ TEST(SchedulerTest, NoWorkerMeansWaitingThenCompletesWhenOneJoins) {
   EXPECT_FALSE(s.Progress().waiting_for_workers);
 }
 
+// The answer to a fit task: member m's parameters are (m, m, ..., m) + 0.5.
+TaskOutcome FitAnswer(const TaskAssignment& a, int params) {
+  TaskOutcome o;
+  o.job_id = a.job_id;
+  o.step = a.step;
+  o.task_id = a.task_id;
+  o.attempt = a.attempt;
+  o.worker_id = a.worker_id;
+  o.kind = TaskKind::kFit;
+  o.first_sample = a.first_sample;
+  o.member = a.member;
+  o.params = Eigen::VectorXd::Constant(params, a.member + 0.5);
+  o.fit.iterations = 10 + a.member;
+  return o;
+}
+
+// Completes the targets phase of a step with the correct answers; returns what was sent.
+std::vector<TaskAssignment> CompleteTargets(StepScheduler* s) {
+  std::vector<TaskAssignment> sent;
+  for (int round = 0; round < 100 && !s->Complete(); ++round) {
+    for (const auto& t : s->Dispatch()) {
+      sent.push_back(t);
+      s->OnResult(Answer(t));
+    }
+  }
+  return sent;
+}
+
+TEST(SchedulerFitTest, BeginFitBeforeTheTargetsAreCompleteThrows) {
+  ManualClock clock;
+  StepScheduler s(Options(4), clock);
+  s.BeginStep("job", 3, MakeStates(10));
+  s.UpdateWorkers({Worker("a", 1)});
+  EXPECT_THROW(s.BeginFit(2, 5), std::logic_error);
+  CompleteTargets(&s);
+  EXPECT_THROW(s.BeginFit(0, 5), std::invalid_argument);
+  EXPECT_THROW(s.BeginFit(2, 0), std::invalid_argument);
+}
+
+TEST(SchedulerFitTest, OneTaskPerMemberWithTheWholeStepSpreadOverWorkersAndKeptByMember) {
+  ManualClock clock;
+  StepScheduler s(Options(4, 1), clock);
+  const int h = 10;
+  s.BeginStep("job", 3, MakeStates(h));
+  s.UpdateWorkers({Worker("a", 1), Worker("b", 1), Worker("c", 1)});
+  const std::vector<TaskAssignment> targets = CompleteTargets(&s);
+  s.BeginFit(3, 7);
+  EXPECT_EQ(s.phase(), TaskKind::kFit);
+  EXPECT_FALSE(s.Complete());
+  const std::vector<TaskAssignment> fits = s.Dispatch();
+  ASSERT_EQ(fits.size(), 3u);
+  std::set<std::string> workers;
+  std::set<int> members;
+  for (const auto& t : fits) {
+    EXPECT_EQ(t.kind, TaskKind::kFit);
+    EXPECT_EQ(t.first_sample, 0);
+    ASSERT_EQ(t.states.cols(), h);
+    ASSERT_EQ(t.targets.size(), h);
+    ASSERT_EQ(t.status.size(), static_cast<std::size_t>(h));
+    for (int l = 0; l < h; ++l) EXPECT_EQ(t.targets(l), 10.0 * l + 1.0);
+    for (const auto& u : targets) EXPECT_NE(t.task_id, u.task_id) << "fit tasks get new ids";
+    workers.insert(t.worker_id);
+    members.insert(t.member);
+  }
+  EXPECT_EQ(workers.size(), 3u) << "one member per worker when each takes one task";
+  EXPECT_EQ(members, (std::set<int>{0, 1, 2}));
+  EXPECT_EQ(s.Progress().Describe(), "step 3 fit: 0/3 members, 3 in flight, 3 workers");
+  // Answered in reverse order: kept by member, not by arrival.
+  for (auto it = fits.rbegin(); it != fits.rend(); ++it) {
+    EXPECT_EQ(s.OnResult(FitAnswer(*it, 7)), ResultDisposition::kAccepted);
+  }
+  ASSERT_TRUE(s.Complete());
+  for (int m = 0; m < 3; ++m) {
+    EXPECT_EQ(s.member_params()[static_cast<std::size_t>(m)], Eigen::VectorXd::Constant(7, m + 0.5));
+    EXPECT_EQ(s.member_fits()[static_cast<std::size_t>(m)].iterations, 10 + m);
+  }
+}
+
+TEST(SchedulerFitTest, WrongMemberSizeOrKindAreMismatchedAndLateTargetsAreDuplicates) {
+  ManualClock clock;
+  StepScheduler s(Options(5), clock);
+  s.BeginStep("job", 1, MakeStates(10));
+  s.UpdateWorkers({Worker("a", 2)});
+  const std::vector<TaskAssignment> targets = CompleteTargets(&s);
+  s.BeginFit(2, 4);
+  const std::vector<TaskAssignment> fits = s.Dispatch();
+  ASSERT_EQ(fits.size(), 2u);
+  // A late copy of a targets result of this step.
+  EXPECT_EQ(s.OnResult(Answer(targets.front())), ResultDisposition::kDuplicate);
+  TaskOutcome wrong_member = FitAnswer(fits[0], 4);
+  wrong_member.member = 1 - fits[0].member;
+  EXPECT_EQ(s.OnResult(wrong_member), ResultDisposition::kMismatched);
+  EXPECT_EQ(s.OnResult(FitAnswer(fits[0], 5)), ResultDisposition::kMismatched);
+  TaskOutcome as_targets = Answer(fits[0]);  // a targets answer to a fit task
+  EXPECT_EQ(s.OnResult(as_targets), ResultDisposition::kMismatched);
+  EXPECT_EQ(s.Progress().counters.mismatched, 3);
+  EXPECT_EQ(s.Progress().counters.duplicates, 1);
+  EXPECT_EQ(s.OnResult(FitAnswer(fits[0], 4)), ResultDisposition::kAccepted);
+  EXPECT_EQ(s.OnResult(FitAnswer(fits[0], 4)), ResultDisposition::kDuplicate);
+  EXPECT_FALSE(s.Complete());
+}
+
+TEST(SchedulerFitTest, AFitTaskOfALostWorkerGoesToAnotherWithTheNextAttempt) {
+  ManualClock clock;
+  StepScheduler s(Options(5, 1), clock);
+  s.BeginStep("job", 0, MakeStates(10));
+  s.UpdateWorkers({Worker("a", 1), Worker("b", 1)});
+  CompleteTargets(&s);
+  s.BeginFit(2, 3);
+  std::vector<TaskAssignment> fits = s.Dispatch();
+  ASSERT_EQ(fits.size(), 2u);
+  const TaskAssignment held_by_a = fits[0].worker_id == "a" ? fits[0] : fits[1];
+  const TaskAssignment held_by_b = fits[0].worker_id == "a" ? fits[1] : fits[0];
+  s.OnWorkerLost("a");
+  EXPECT_EQ(s.OnResult(FitAnswer(held_by_b, 3)), ResultDisposition::kAccepted);
+  const std::vector<TaskAssignment> again = s.Dispatch();
+  ASSERT_EQ(again.size(), 1u);
+  EXPECT_EQ(again[0].worker_id, "b");
+  EXPECT_EQ(again[0].task_id, held_by_a.task_id);
+  EXPECT_EQ(again[0].member, held_by_a.member);
+  EXPECT_EQ(again[0].attempt, 1);
+  EXPECT_EQ(s.OnResult(FitAnswer(again[0], 3)), ResultDisposition::kAccepted);
+  EXPECT_TRUE(s.Complete());
+  EXPECT_EQ(s.Progress().counters.reassigned_lost, 1);
+}
+
 }  // namespace
 }  // namespace powerflex::service

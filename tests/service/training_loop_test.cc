@@ -9,7 +9,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <map>
 #include <memory>
+#include <set>
 #include <stdexcept>
 #include <vector>
 
@@ -54,6 +56,15 @@ const Problem& Flexible() {
 }
 const Problem& Fixed() {
   static const Problem p(Mode::kFixed);
+  return p;
+}
+// An ensemble of three members per step (AdpOptions::ensemble_size).
+const Problem& Ensemble() {
+  static const Problem p(Mode::kFlexible, [] {
+    ProblemConfig cfg = SmallConfig();
+    cfg.adp.ensemble_size = 3;
+    return cfg;
+  }());
   return p;
 }
 
@@ -344,6 +355,54 @@ TEST(DistributedTrainingTest, RejectsInvalidOptionsAndMissingTransport) {
   EXPECT_THROW(RunDistributedTraining(h.problem.model, h.problem.reach, h.problem.mode, Options(),
                                       missing, h.clock),
                std::invalid_argument);
+}
+
+TEST(DistributedFitTest, EnsembleMembersAreFittedOnDifferentWorkersBitIdentically) {
+  Harness h(Ensemble());
+  for (const char* id : {"a", "b", "c"}) h.transport.AddWorker(id, 1);
+  const AdpModelSet set = h.Run(Options());
+  ExpectSameAsReference(h, set);
+  // Every step had one fit task per member, and its three members went to three workers.
+  std::map<int, std::map<int, std::string>> fitter;  // step -> member -> worker
+  for (const TaskAssignment& t : h.transport.sent()) {
+    if (t.kind == TaskKind::kFit) fitter[t.step][t.member] = t.worker_id;
+  }
+  ASSERT_EQ(static_cast<int>(fitter.size()), Ensemble().model.steps());
+  for (const auto& [step, members] : fitter) {
+    ASSERT_EQ(members.size(), 3u) << "step " << step;
+    std::set<std::string> workers;
+    for (const auto& [m, w] : members) workers.insert(w);
+    EXPECT_EQ(workers.size(), 3u) << "step " << step;
+  }
+}
+
+TEST(DistributedFitTest, AWorkerKilledWhileItHoldsAFitTaskChangesNoBit) {
+  Harness h(Ensemble());
+  h.transport.AddWorker("a", 1);
+  h.transport.AddWorker("b", 1);
+  DistributedCallbacks cb;
+  bool killed = false;
+  cb.on_poll = [&](const StepProgress& p) {
+    if (!killed && p.step == 3 && p.phase == TaskKind::kFit && p.tasks_in_flight > 0) {
+      h.transport.KillWorker("a");
+      killed = true;
+    }
+  };
+  const AdpModelSet set = h.Run(Options(), cb);
+  EXPECT_TRUE(killed);
+  ExpectSameAsReference(h, set);
+  EXPECT_GT(h.last.counters.reassigned_lost, 0);
+}
+
+TEST(DistributedFitTest, TheCoordinatorFitsWhenAskedAndSendsNoFitTask) {
+  Harness h(Ensemble());
+  h.transport.AddWorker("a", 2);
+  DistributedTrainingOptions o = Options();
+  o.fits_on_workers = false;
+  o.fit_threads = 2;
+  const AdpModelSet set = h.Run(o);
+  ExpectSameAsReference(h, set);
+  for (const TaskAssignment& t : h.transport.sent()) EXPECT_EQ(t.kind, TaskKind::kTargets);
 }
 
 }  // namespace

@@ -65,10 +65,14 @@ inline constexpr char kJobTraining[] = "training";
 inline constexpr char kJobDone[] = "done";
 inline constexpr char kJobFailed[] = "failed";
 
+/// TaskMsg.kind and ResultMsg.kind: what a task asks for.
+inline constexpr std::uint8_t kTaskTargets = 0;  ///< the Bellman targets of a batch of samples
+inline constexpr std::uint8_t kTaskFit = 1;      ///< the fit of one ensemble member of phi_k
+
 /// ResultMsg.status values (0 ok, anything else an error; these are the ones workers send).
 inline constexpr std::int32_t kResultOk = 0;
 inline constexpr std::int32_t kResultMissingInputs = 1;  ///< phi_{k+1} or R(k+1) not available
-inline constexpr std::int32_t kResultComputeError = 2;   ///< the target computation failed
+inline constexpr std::int32_t kResultComputeError = 2;   ///< the computation (targets or fit) failed
 
 /// Mode <-> the octet of the messages (0 fixed, 1 flexible).
 std::uint8_t ModeToOctet(Mode mode);

@@ -37,6 +37,8 @@ struct Limits {
   std::int64_t max_config_bytes = 1 << 20;
   /// WorkerStatusMsg.threads. [1, 10^6].
   std::int64_t max_threads = 4096;
+  /// Ensemble members of a network, TaskMsg.member < this. [1, 1000]. AdpOptions allows 16.
+  std::int64_t max_ensemble_members = 16;
   /// Tasks of one step, ceil(samples / task size). [1, 10^7]. Every task is one message each
   /// way and one entry of the coordinator's tables.
   std::int64_t max_tasks_per_step = 100000;

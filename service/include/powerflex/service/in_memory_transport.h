@@ -1,7 +1,8 @@
 #pragma once
 // An in-memory transport for unit tests: tasks go to in-process fake workers that run the real
-// core kernel (ComputeBellmanTargets) against the models published through this same object,
-// as real workers take phi_{k+1} from the model topic. Knobs make it misbehave the way a
+// core kernel (ComputeBellmanTargets) and the real fit (PrepareFit, FitMember) against the
+// models published through this same object, as real workers take phi_{k+1} from the model
+// topic. Knobs make it misbehave the way a
 // network and crashing processes do: workers killed at once or after n tasks, hung workers,
 // results delayed, reordered and duplicated, arbitrary outcomes injected.
 //

@@ -1,9 +1,11 @@
 #pragma once
-// The coordinator's scheduling of one step (DESIGN.md section 5): the h sample states are cut
-// into tasks, tasks are assigned explicitly to live workers by load, a task whose worker is
-// lost or whose deadline passes is re-assigned, the first valid result of each task is kept,
-// and the targets are assembled by sample index, so the outcome does not depend on how many
-// workers there were, who did what, or in which order the results came.
+// The coordinator's scheduling of one step (DESIGN.md section 5), in two phases. Targets: the
+// h sample states are cut into tasks, tasks are assigned explicitly to live workers by load, a
+// task whose worker is lost or whose deadline passes is re-assigned, the first valid result of
+// each task is kept, and the targets are assembled by sample index. Fit (BeginFit, when the
+// workers fit): one task per ensemble member, scheduled the same way, each result kept by
+// member. So the outcome does not depend on how many workers there were, who did what, or in
+// which order the results came.
 //
 // StepScheduler is a plain single-threaded class: it does no I/O and reads time only from the
 // injected Clock. The caller (RunDistributedTraining) moves messages between it and the
@@ -14,6 +16,7 @@
 #include <map>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "powerflex/core/adp.h"
@@ -82,13 +85,15 @@ struct StepProgress {
   int tasks_pending = 0;  ///< waiting for a worker
   int samples_total = 0;
   int samples_done = 0;
+  TaskKind phase = TaskKind::kTargets;  ///< kFit: the tasks are the members' fits
   /// Tasks remain but no worker is live: the step waits until one appears.
   bool waiting_for_workers = false;
   std::map<std::string, WorkerLoad> workers;  ///< live workers, by id
   SchedulerCounters counters;
 
-  /// One line, e.g. "step 12: 7/10 tasks, 2 in flight, 2 workers" or
-  /// "step 12: 7/10 tasks, waiting for workers".
+  /// One line, e.g. "step 12: 7/10 tasks, 2 in flight, 2 workers",
+  /// "step 12: 7/10 tasks, waiting for workers" or "step 12 fit: 1/5 members, 2 in flight,
+  /// 2 workers".
   std::string Describe() const;
 };
 
@@ -112,6 +117,14 @@ class StepScheduler {
   /// options.task_size. The previous step's state is dropped (its late results count as
   /// stale). Throws std::invalid_argument if job_id is empty, step < 0 or there is no sample.
   void BeginStep(const std::string& job_id, int step, Eigen::Matrix3Xd states);
+
+  /// Starts the step's fit phase once its targets are Complete(): one fit task per ensemble
+  /// member 0 .. members - 1 (new task ids), carrying all of the step's samples, targets and
+  /// statuses; a result is accepted only with `params` values. Throws std::logic_error
+  /// before the targets are complete and std::invalid_argument for members or params < 1.
+  void BeginFit(int members, int params);
+  /// The phase the step is in (kTargets after BeginStep, kFit after BeginFit).
+  TaskKind phase() const { return phase_; }
 
   /// The directory's view: workers in `live` are added or updated (threads, state); known
   /// workers missing from it are lost (OnWorkerLost).
@@ -148,6 +161,9 @@ class StepScheduler {
   const Eigen::VectorXd& targets() const { return targets_; }
   const std::vector<Input>& argmin() const { return argmin_; }
   const std::vector<TargetStatus>& status() const { return status_; }
+  /// Once the fit phase is Complete(): each member's parameters and fit summary, by member.
+  const std::vector<Eigen::VectorXd>& member_params() const { return member_params_; }
+  const std::vector<FitSummary>& member_fits() const { return member_fits_; }
 
  private:
   enum class TaskState { kPending, kInFlight, kDone };
@@ -155,6 +171,7 @@ class StepScheduler {
     std::uint64_t id = 0;
     int first_sample = 0;
     int count = 0;
+    int member = 0;       ///< fit tasks
     TaskState state = TaskState::kPending;
     int attempt = -1;     ///< last issued attempt; -1 before the first dispatch
     std::string worker;   ///< holder while in flight
@@ -181,7 +198,12 @@ class StepScheduler {
   Eigen::VectorXd targets_;
   std::vector<Input> argmin_;
   std::vector<TargetStatus> status_;
-  std::vector<Task> tasks_;  ///< by id - first id of the step
+  TaskKind phase_ = TaskKind::kTargets;
+  int fit_params_ = 0;
+  std::pair<std::uint64_t, std::uint64_t> targets_ids_{0, 0};  ///< [first, end) in the fit phase
+  std::vector<Eigen::VectorXd> member_params_;
+  std::vector<FitSummary> member_fits_;
+  std::vector<Task> tasks_;  ///< by id - first id of the phase
   int tasks_done_ = 0;
   int samples_done_ = 0;
   std::map<std::string, Worker> workers_;

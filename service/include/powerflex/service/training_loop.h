@@ -1,9 +1,11 @@
 #pragma once
 // The coordinator's backward walk (Algorithm 1 distributed, DESIGN.md section 5): for
-// k = N-1 .. 0, DrawSamples, the targets from the workers through a StepScheduler, FitStep,
-// publish phi_k. The arithmetic is TrainAdp's (adp.h) step for step, and the targets are
-// assembled by sample index, so the models are bit-identical to TrainAdp's whatever the number
-// of workers, their threads, lost workers or the order of the results.
+// k = N-1 .. 0, DrawSamples, the targets from the workers through a StepScheduler, the fit
+// (by default a fit task per ensemble member on the workers, FitMember; or the coordinator's
+// own FitStep), publish phi_k. The arithmetic is TrainAdp's (adp.h) step for step, the targets
+// are assembled by sample index and the members by index, so the models are bit-identical to
+// TrainAdp's whatever the number of workers, their threads, lost workers, who fitted what or
+// the order of the results.
 
 #include <cstdint>
 #include <functional>
@@ -25,6 +27,9 @@ struct DistributedTrainingOptions {
   SchedulerOptions scheduler;
   /// Longest wait for results before the loop looks at workers and deadlines again, > 0.
   Duration poll_interval = std::chrono::milliseconds(100);
+  /// true: each step's fit is one task per ensemble member on the workers (the coordinator
+  /// only prepares the problem and merges the members); false: the coordinator fits.
+  bool fits_on_workers = true;
   /// Threads of the coordinator's own fits, >= 1 (the models do not depend on it).
   int fit_threads = 1;
 

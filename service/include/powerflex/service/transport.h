@@ -20,16 +20,28 @@
 
 namespace powerflex::service {
 
-/// One task: samples first_sample .. first_sample + states.cols() - 1 of a step, assigned to
-/// one worker. (TaskMsg.)
+/// What a task asks a worker for. (TaskMsg.kind.)
+enum class TaskKind {
+  kTargets,  ///< the Bellman targets of a batch of the step's samples (ComputeBellmanTargets)
+  kFit,      ///< one ensemble member of phi_k fitted to the step's samples (FitMember)
+};
+const char* ToString(TaskKind kind);
+
+/// One task, assigned to one worker. (TaskMsg.) A targets task holds samples first_sample ..
+/// first_sample + states.cols() - 1 of a step; a fit task holds all of them (first_sample 0)
+/// with their targets and statuses, and the member to fit.
 struct TaskAssignment {
   std::string job_id;
   int step = 0;
   std::uint64_t task_id = 0;  ///< unique within a job (across steps)
   int attempt = 0;            ///< 0 at the first dispatch, +1 per reassignment
   std::string worker_id;      ///< the only worker that should compute it
+  TaskKind kind = TaskKind::kTargets;
   int first_sample = 0;
   Eigen::Matrix3Xd states;    ///< [dx_m, dv_mps, soc] per column
+  int member = 0;             ///< kFit: the ensemble member, [0, adp.ensemble_size)
+  Eigen::VectorXd targets;    ///< kFit: one per state; empty for kTargets
+  std::vector<TargetStatus> status;  ///< kFit: one per state; empty for kTargets
 };
 
 /// A worker's answer to a task. (ResultMsg, already validated by the transport.)
@@ -39,11 +51,17 @@ struct TaskOutcome {
   std::uint64_t task_id = 0;
   int attempt = 0;
   std::string worker_id;      ///< who computed it
+  TaskKind kind = TaskKind::kTargets;
   int first_sample = 0;
-  /// ComputeBellmanTargets' outputs, one per state of the task (empty when status_code != 0).
+  /// kTargets: ComputeBellmanTargets' outputs, one per state of the task (empty when
+  /// status_code != 0).
   Eigen::VectorXd targets;
   std::vector<Input> argmin;
   std::vector<TargetStatus> status;
+  /// kFit: the member, its fitted parameters (Mlp layout) and its fit summary.
+  int member = 0;
+  Eigen::VectorXd params;
+  FitSummary fit;
   double compute_s = 0.0;     ///< the worker's compute time, seconds
   int status_code = 0;        ///< 0 ok; otherwise an error (idl::kResultMissingInputs, ...)
   std::string error;          ///< the worker's reason when status_code != 0
