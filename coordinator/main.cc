@@ -48,7 +48,7 @@ int main(int argc, char** argv) {
       ->required();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--data-dir", data_dir, "Directory of the engine data (default: bundled)");
-  cli.add_option("--threads", o.threads, "Threads for R(k) and the fits (the models do not depend on it; with workers on the same cores set OMP_WAIT_POLICY=passive)")->check(CLI::Range(1, 256))->capture_default_str();
+  cli.add_option("--threads", o.threads, "Threads for R(k) and, with --fit-on coordinator, the fits (the models do not depend on it; with workers on the same cores set OMP_WAIT_POLICY=passive)")->check(CLI::Range(1, 256))->capture_default_str();
   cli.add_option("--task-size", task_size, "States per task")->check(CLI::Range(1, 100000))->capture_default_str();
   cli.add_option("--model-version", o.model_version, "Version of the published models")->check(CLI::PositiveNumber)->capture_default_str();
   double deadline_s = 30.0;
@@ -62,6 +62,11 @@ int main(int argc, char** argv) {
   cli.add_option("--max-params", o.limits.max_params,
                  "Refuse a job whose networks have more parameters")->capture_default_str();
   cli.add_option("--max-steps", o.limits.max_steps, "Refuse a job with more steps")->capture_default_str();
+  std::string fit_on = "workers";
+  cli.add_option("--fit-on", fit_on,
+                 "Who fits each step: workers (one task per ensemble member) or coordinator "
+                 "(the models are the same bits either way)")
+      ->check(CLI::IsMember({"workers", "coordinator"}))->capture_default_str();
   cli.add_flag("--exit-when-done", o.exit_when_done, "Exit after writing the job directory");
   powerflex::runtime::ProcessOptions p;
   powerflex::runtime::AddProcessOptions(cli, &p);
@@ -96,6 +101,7 @@ int main(int argc, char** argv) {
       o.config.fuel_comp.kappa_g_per_unit_soc = k.kappa_g_per_unit_soc;
     }
     o.scheduler.task_size = task_size;
+    o.fits_on_workers = fit_on == "workers";
     o.scheduler.task_deadline = std::chrono::duration_cast<powerflex::service::Duration>(
         std::chrono::duration<double>(deadline_s));
     if (o.job_id.empty()) {

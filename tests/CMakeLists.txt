@@ -33,7 +33,7 @@ endif()
 
 # Real processes over Fast DDS (isolated by domain id and topic prefix from the process id).
 if(POWERFLEX_BUILD_SERVICE)
-  foreach(case equal late version)
+  foreach(case equal late version ensemble)
     add_test(NAME service_integration_${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/service_test.sh
                      ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})

@@ -160,6 +160,7 @@ int CoordinatorApp::Train(const ReachableSets& reach, DdsTransport* transport) {
   dopt.model_version = opt_.model_version;
   dopt.scheduler = opt_.scheduler;
   dopt.fit_threads = opt_.threads;
+  dopt.fits_on_workers = opt_.fits_on_workers;
   {
     // Task ids unique across coordinators and restarts: a random upper half.
     std::random_device rd;
@@ -271,8 +272,10 @@ int CoordinatorApp::Train(const ReachableSets& reach, DdsTransport* transport) {
   s["value_memory_bytes"] = set.MemoryBytes();
   s["train_wall_s"] = train_s;
   s["targets_wait_s"] = targets_s;   // waiting on the workers (dispatch, compute, transport)
-  s["fit_s"] = fit_s;                // the coordinator's own fitting (the workers wait on it)
-  s["workers_compute_s"] = transport->workers_compute_s();  // summed over workers and tasks
+  s["fit_s"] = fit_s;                // the fits: on the workers, or the coordinator's own
+  s["fits_on"] = opt_.fits_on_workers ? "workers" : "coordinator";
+  s["workers_compute_s"] = transport->workers_compute_s();  // targets, summed over workers and tasks
+  s["workers_fit_compute_s"] = transport->workers_fit_compute_s();  // fits, the same
   s["workers_seen"] = transport->LiveWorkers().size();
   s["dropped_messages"] = transport->dropped();
   s["dropped_by_topic"] = transport->drops().by_topic();

@@ -26,10 +26,19 @@ DdsTransport::DdsTransport(dds::Node* node, const idl::JobContext& job, const Ad
 }
 
 void DdsTransport::Send(const service::TaskAssignment& t) {
-  msg::TaskMsg m = idl::ToTaskMsg(t.job_id, t.step, t.task_id, static_cast<std::uint32_t>(t.attempt),
-                                  t.worker_id, t.first_sample, t.states);
-  issued_[t.task_id] = m;
+  const auto attempt = static_cast<std::uint32_t>(t.attempt);
+  msg::TaskMsg m =
+      t.kind == service::TaskKind::kFit
+          ? idl::ToFitTaskMsg(t.job_id, t.step, t.task_id, attempt, t.worker_id, t.member,
+                              t.states, t.targets, t.status)
+          : idl::ToTaskMsg(t.job_id, t.step, t.task_id, attempt, t.worker_id, t.first_sample,
+                           t.states);
   if (!task_writer_->Write(m)) log_->error("could not write task {}", t.task_id);
+  // What a result is checked against: the header and count, not the bulk.
+  m.states().clear();
+  m.targets().clear();
+  m.sample_status().clear();
+  issued_[t.task_id] = std::move(m);
 }
 
 std::vector<service::TaskOutcome> DdsTransport::Wait(service::Duration timeout) {
@@ -57,9 +66,15 @@ std::vector<service::TaskOutcome> DdsTransport::Wait(service::Duration timeout) 
     o.worker_id = Str(m.worker_id());
     o.first_sample = static_cast<int>(m.first_sample());
     o.compute_s = m.compute_s();
-    compute_s_ += m.compute_s();
+    (m.kind() == idl::kTaskFit ? fit_compute_s_ : compute_s_) += m.compute_s();
     o.status_code = m.status();
-    if (m.status() == idl::kResultOk) {
+    o.kind = m.kind() == idl::kTaskFit ? service::TaskKind::kFit : service::TaskKind::kTargets;
+    o.member = m.member();
+    if (m.status() == idl::kResultOk && o.kind == service::TaskKind::kFit) {
+      idl::FitResult r = idl::FromFitResultMsg(m);
+      o.params = std::move(r.params);
+      o.fit = r.fit;
+    } else if (m.status() == idl::kResultOk) {
       idl::TaskResult r = idl::FromResultMsg(m);
       o.targets = std::move(r.targets);
       o.argmin = std::move(r.argmin);

@@ -6,6 +6,7 @@
 #include <utility>
 #include <vector>
 
+#include "powerflex/core/adp.h"
 #include "powerflex/core/bellman_kernel.h"
 #include "powerflex/idl/conversion.h"
 
@@ -91,6 +92,16 @@ int TaskProcessor::Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>&
       continue;
     }
     const TimePoint t0 = clock_->Now();
+    if (t.kind() == idl::kTaskFit) {
+      if (!results.Write(Fit(intake, t, t0))) {
+        log_->error("could not write the result of fit task {}", t.task_id());
+      }
+      ++done_;
+      ++fits_done_;
+      ++computed;
+      if (after_task) after_task(pending_.size() + waiting.size());
+      continue;
+    }
     const Eigen::Matrix3Xd states = idl::FromTaskMsg(t);
     Eigen::VectorXd targets(states.cols());
     std::vector<Input> argmin;
@@ -115,6 +126,36 @@ int TaskProcessor::Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>&
   }
   pending_ = std::move(waiting);
   return computed;
+}
+
+msg::ResultMsg TaskProcessor::Fit(const JobIntake& intake, const msg::TaskMsg& t,
+                                  TimePoint t0) const {
+  // The coordinator's FitStep split (adp.h): this step's problem from the samples and targets
+  // sent, warm-started from the phi_{k+1} received (what the coordinator's set holds), and
+  // member `member` fitted; the coordinator merges the members.
+  try {
+    const idl::FitTask task = idl::FromFitTaskMsg(t);
+    const int n = intake.steps();
+    const AdpModelSet& latest = intake.latest();
+    const Mlp* warm = t.step() + 1 < n && latest.Has(t.step() + 1) ? &latest.net(t.step() + 1) : nullptr;
+    const ProblemConfig& config = intake.model().config();
+    if (task.member >= config.adp.ensemble_size) {
+      return idl::ToErrorResultMsg(t, options_.worker_id, idl::kResultComputeError,
+                                   "member " + std::to_string(task.member) +
+                                       " outside the job's adp.ensemble_size = " +
+                                       std::to_string(config.adp.ensemble_size),
+                                   0.0);
+    }
+    const FitProblem problem = PrepareFit(config, intake.content().mode, t.step(), task.states,
+                                          task.targets, task.status, warm);
+    Mlp net = problem.start[static_cast<std::size_t>(task.member)];
+    const FitSummary fit = FitMember(config, problem, task.member, &net, options_.threads);
+    return idl::ToFitResultMsg(t, options_.worker_id, net.params(), fit,
+                               Seconds(clock_->Now() - t0));
+  } catch (const std::exception& e) {
+    return idl::ToErrorResultMsg(t, options_.worker_id, idl::kResultComputeError, e.what(),
+                                 Seconds(clock_->Now() - t0));
+  }
 }
 
 }  // namespace powerflex::service

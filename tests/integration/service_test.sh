@@ -8,6 +8,9 @@
 #                  controller trajectory == in-process trajectory
 #         late     a controller started after training still gets every model
 #         version  a running controller switches to a newer model version when it is published
+#                  (the first coordinator fits itself, --fit-on coordinator)
+#         ensemble an ensemble of 3 members per step: both workers fit members (fit tasks),
+#                  models == in-process solve
 set -euo pipefail
 BUILD=$1
 SRC=$2
@@ -18,8 +21,13 @@ source "$SRC/tests/integration/lib.sh"
 sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
 COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 --to 200 --mode flexible)
 
-# In-process with 2 threads (targets and fits); the coordinators below fit with 1 (equal,
-# version) or 3 (late) threads: the models must not depend on it.
+if [ "$CASE" = ensemble ]; then
+  sed -i -e 's/^ensemble_size = .*/ensemble_size = 3/' "$TMP/job.toml"
+  grep -q '^ensemble_size = 3' "$TMP/job.toml" || fail "could not set ensemble_size in $TMP/job.toml"
+fi
+
+# In-process with 2 threads (targets and fits); the workers below fit with 1 thread each and
+# the coordinator of `version` with 1: the models must not depend on who fits or with what.
 "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet --threads 2 > /dev/null
 
 start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
@@ -40,7 +48,8 @@ case "$CASE" in
     wait "${PIDS[-1]}" || fail "late controller exited with $?"
     ;;
   version)
-    start coordinator "$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}"
+    start coordinator "$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}" \
+      --fit-on coordinator
     wait_for_file "$TMP/job/summary.json" 240
     # A slow controller (1 s per step) starts on version 1 ...
     start controller "$CTRL" --job j "${NET[@]}" --out "$TMP/ctl" --timeout 120 --step-period 1.0
@@ -56,6 +65,20 @@ case "$CASE" in
     case " $used " in *" 2 "*) ;; *) fail "the controller did not switch to version 2: $used" ;; esac
     [ "$(json "$TMP/ctl/summary.json" model_version)" = "2" ] || fail "final model version is not 2"
     grep -q "switched to model version 2" "$TMP/controller.log" || fail "no switch logged"
+    ;;
+  ensemble)
+    start controller "$CTRL" --job j "${NET[@]}" --out "$TMP/ctl" --timeout 240
+    CTL_PID=${PIDS[-1]}
+    start coordinator "$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}"
+    wait_for_file "$TMP/job/summary.json" 240
+    wait "$CTL_PID" || fail "controller exited with $?"
+    [ "$(json "$TMP/job/summary.json" fits_on)" = "workers" ] || fail "the fits were not on the workers"
+    pf_stop_pids "${PIDS[0]}" "${PIDS[1]}"
+    for w in 1 2; do
+      fits=$(sed -n 's/.*stopping: [0-9]* tasks done (\([0-9]*\) fits).*/\1/p' "$TMP/worker-$w.log")
+      echo "worker w$w fitted ${fits:-0} members"
+      [ "${fits:-0}" -gt 0 ] || fail "worker w$w fitted no member"
+    done
     ;;
   *) fail "unknown case $CASE" ;;
 esac

@@ -109,11 +109,13 @@ void WorkerApp::Run() {
   heartbeat_cv_.notify_all();
   heartbeat.join();
   PublishStatus(idl::kWorkerStopping);
-  log_->info("stopping: {} tasks done, {} messages dropped ({})", tasks_done_.load(), drops_.total(),
+  log_->info("stopping: {} tasks done ({} fits), {} messages dropped ({})", tasks_done_.load(),
+             processor_->fits_done(), drops_.total(),
              drops_.Describe());
   if (options_.reporter != nullptr) {
     options_.reporter->Summary({{"id", options_.worker_id},
                                 {"tasks_done", tasks_done_.load()},
+                                {"fits_done", processor_->fits_done()},
                                 {"dropped_messages", drops_.total()},
                                 {"dropped_by_topic", drops_.by_topic()}},
                                0);

@@ -1,7 +1,8 @@
 #pragma once
 // powerflex-coordinator: owns one job (config + cycle + mode). Computes R(N) .. R(0) and
 // publishes them with the job, walks k = N-1 .. 0 dispatching the sampled states to the live
-// workers (service::RunDistributedTraining), fits and publishes phi_k, and writes the job
+// workers (service::RunDistributedTraining), has phi_k fitted (by the workers, one task per
+// ensemble member, or itself), publishes it, and writes the job
 // directory: summary.json (with the same model_digest as `powerflex solve --method adp`),
 // model_set.json, fits.csv, reach.csv. It then keeps serving the models (TRANSIENT_LOCAL) to
 // late joiners until stopped, unless --exit-when-done.
@@ -41,7 +42,10 @@ struct CoordinatorOptions {
   std::string job_id;               ///< IsValidId
   std::string job_dir;              ///< created if needed
   std::uint64_t model_version = 1;  ///< version of the published models
-  int threads = 1;                  ///< for R(k) and the fits (workers have the rest)
+  int threads = 1;                  ///< for R(k) and its own fits (workers have the rest)
+  /// true: each step's fit is done by the workers, one task per ensemble member; false: by
+  /// the coordinator (service::DistributedTrainingOptions::fits_on_workers).
+  bool fits_on_workers = true;
   service::SchedulerOptions scheduler;
   /// Bounds a job must fit before it starts (samples, tasks, network size, steps).
   idl::Limits limits;

@@ -38,8 +38,11 @@ class DdsTransport final : public service::TaskSink,
 
   std::uint64_t dropped() const { return drops_.total(); }
   const runtime::DropCounter& drops() const { return drops_; }
-  /// Sum of the workers' reported compute time over all accepted-or-not results, s.
+  /// Sum of the workers' reported compute time of targets tasks over all results received
+  /// (accepted or not), s.
   double workers_compute_s() const { return compute_s_; }
+  /// The same for fit tasks, s.
+  double workers_fit_compute_s() const { return fit_compute_s_; }
   /// Called for every published model (the coordinator writes it to the job directory).
   void set_on_publish(std::function<void(int, const Mlp&, const FitSummary&)> f) {
     on_publish_ = std::move(f);
@@ -58,6 +61,7 @@ class DdsTransport final : public service::TaskSink,
   runtime::DropCounter drops_;
   AdpModelSet staging_;  // one model at a time, for ToModelMsg
   double compute_s_ = 0.0;
+  double fit_compute_s_ = 0.0;
   std::function<void(int, const Mlp&, const FitSummary&)> on_publish_;
   std::unique_ptr<dds::Writer<msg::TaskMsg>> task_writer_;
   std::unique_ptr<dds::Writer<msg::ModelMsg>> model_writer_;

@@ -1,7 +1,8 @@
 #pragma once
 // A worker's tasks: each received TaskMsg validated against the job (JobIntake), held until
-// its inputs (R(k+1), phi_{k+1}) are there, computed with ComputeBellmanTargets (Eq. (36)) and
-// answered with a ResultMsg; a task whose inputs do not come within the timeout is answered
+// its inputs (R(k+1), phi_{k+1}) are there, computed (a targets task with
+// ComputeBellmanTargets, Eq. (36); a fit task with PrepareFit and FitMember, warm-started from
+// the phi_{k+1} received) and answered with a ResultMsg; a task whose inputs do not come within the timeout is answered
 // with kResultMissingInputs (the coordinator re-assigns it), one of no job is dropped. Time
 // is read from a service::Clock, so the tests (tests/intake) drive the timeout.
 
@@ -44,6 +45,8 @@ class TaskProcessor {
 
   std::size_t held() const { return pending_.size(); }
   std::uint64_t done() const { return done_; }
+  /// Of done(), the fit tasks.
+  std::uint64_t fits_done() const { return fits_done_; }
 
  private:
   struct Pending {
@@ -52,6 +55,8 @@ class TaskProcessor {
     std::string sender;
   };
   bool TimedOut(const Pending& p) const;
+  /// The answer to a fit task whose inputs are there (an error result if the fit throws).
+  msg::ResultMsg Fit(const JobIntake& intake, const msg::TaskMsg& t, TimePoint t0) const;
 
   TaskProcessorOptions options_;
   const Clock* clock_;
@@ -59,6 +64,7 @@ class TaskProcessor {
   std::shared_ptr<spdlog::logger> log_;
   std::deque<Pending> pending_;
   std::uint64_t done_ = 0;
+  std::uint64_t fits_done_ = 0;
 };
 
 }  // namespace powerflex::service
