@@ -221,6 +221,10 @@ ValidationResult ValidateResultMsg(const msg::ResultMsg& m, const JobContext& jo
 }
 
 TaskResult FromResultMsg(const msg::ResultMsg& m) {
+  if (m.kind() != kTaskTargets) {
+    throw std::invalid_argument("FromResultMsg: kind " + std::to_string(m.kind()) +
+                                " is not a targets result");
+  }
   if (m.status() != kResultOk) {
     throw std::invalid_argument("FromResultMsg: status " + std::to_string(m.status()) +
                                 " is an error");

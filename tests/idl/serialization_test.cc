@@ -90,6 +90,48 @@ TEST(Serialization, TaskMsgRoundTrip) {
   EXPECT_EQ(FromTaskMsg(out), states);
 }
 
+TEST(Serialization, FitTaskAndFitResultRoundTrip) {
+  Eigen::Matrix3Xd states(3, 300);
+  Eigen::VectorXd targets(300);
+  std::vector<TargetStatus> status(300, TargetStatus::kOk);
+  for (Eigen::Index i = 0; i < states.cols(); ++i) {
+    states.col(i) << 0.01 * static_cast<double>(i), -0.5, 0.55 + 1e-4 * static_cast<double>(i);
+    targets(i) = 1.0 / static_cast<double>(i + 3);
+  }
+  status[7] = TargetStatus::kNonFinite;
+  targets(7) = std::numeric_limits<double>::quiet_NaN();
+  const msg::TaskMsg in = ToFitTaskMsg("job-1", 12, 77, 1, "worker-9", 3, states, targets, status);
+  msg::TaskMsg out;
+  ASSERT_TRUE((RoundTrip<msg::TaskMsgPubSubType>(in, &out)));
+  const FitTask t = FromFitTaskMsg(out);
+  EXPECT_EQ(t.member, 3);
+  EXPECT_EQ(t.states, states);
+  EXPECT_EQ(t.status, status);
+  EXPECT_TRUE(std::isnan(t.targets(7)));
+  EXPECT_EQ(t.targets.head(7), targets.head(7));
+  EXPECT_EQ(t.targets.tail(292), targets.tail(292));
+
+  FitSummary fit;
+  fit.iterations = 9;
+  fit.termination = FitSummary::Termination::kParamChange;
+  fit.train_rmse = 1.0 / 3.0;
+  fit.effective_params = 17.25;
+  fit.alpha = 1e-3;
+  fit.beta = 2e3;
+  const Eigen::VectorXd params = Eigen::VectorXd::LinSpaced(105, -2.0, 2.0 / 3.0);
+  const msg::ResultMsg rin = ToFitResultMsg(out, "worker-9", params, fit, 0.125);
+  msg::ResultMsg rout;
+  ASSERT_TRUE((RoundTrip<msg::ResultMsgPubSubType>(rin, &rout)));
+  const FitResult r = FromFitResultMsg(rout);
+  EXPECT_EQ(r.member, 3);
+  EXPECT_EQ(r.params, params);
+  EXPECT_EQ(r.fit.iterations, 9);
+  EXPECT_EQ(r.fit.termination, FitSummary::Termination::kParamChange);
+  EXPECT_EQ(r.fit.train_rmse, 1.0 / 3.0);
+  EXPECT_TRUE(std::isnan(r.fit.holdout_rmse));
+  EXPECT_EQ(r.compute_s, 0.125);
+}
+
 TEST(Serialization, ModelKeyIsJobAndStep) {
   msg::ModelMsgPubSubType type;
   ASSERT_TRUE(type.m_isGetKeyDefined);

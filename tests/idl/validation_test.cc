@@ -326,6 +326,71 @@ TEST(ValidateTask, UnknownJobWrongWorkerStepOutOfRange) {
   EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.step");
 }
 
+msg::TaskMsg ValidFitTask() {
+  Eigen::VectorXd targets = Eigen::VectorXd::Constant(5, 2.0);
+  targets(1) = kNaN;
+  std::vector<TargetStatus> status(5, TargetStatus::kOk);
+  status[1] = TargetStatus::kNoAdmissibleInput;
+  return ToFitTaskMsg("job-1", 3, 40, 0, "worker-1", 2, Eigen::Matrix3Xd::Constant(3, 5, 0.6),
+                      targets, status);
+}
+
+TEST(ValidateFitTask, ValidPasses) {
+  const ValidationResult r = ValidateTaskMsg(ValidFitTask(), kJob, "worker-1");
+  EXPECT_TRUE(r.ok) << r.reason;
+  EXPECT_EQ(ValidFitTask().kind(), kTaskFit);
+  EXPECT_EQ(ValidTask().kind(), kTaskTargets);
+}
+
+TEST(ValidateFitTask, KindMemberAndSequencesMustAgree) {
+  msg::TaskMsg m = ValidFitTask();
+  m.kind(2);
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.kind: 2, expected 0 (targets) or 1 (fit)");
+  m = ValidFitTask();
+  m.member(-1);
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.member: -1");
+  m.member(16);  // Limits.max_ensemble_members = 16 (AdpOptions allows 16 members, 0..15)
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.member: 16");
+  m = ValidFitTask();
+  m.targets().pop_back();
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.targets.size(): 4, expected count = 5");
+  m = ValidFitTask();
+  m.sample_status().push_back(0);
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.sample_status.size(): 6");
+  m = ValidFitTask();
+  m.sample_status()[3] = 3;
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.sample_status[3] = 3");
+  m = ValidFitTask();
+  m.targets()[0] = kInf;  // status ok needs a finite target; index 1 (no input) may be NaN
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.targets (status ok)[0]");
+  m = ValidFitTask();
+  m.first_sample(5);  // a fit task holds the whole step
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.first_sample: 5, expected 0 for a fit task");
+  // A targets task carries no fit payload.
+  m = ValidTask();
+  m.member(1);
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.member: 1, expected 0 for a targets task");
+  m = ValidTask();
+  m.targets().push_back(1.0);
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "expected 0 for a targets task");
+}
+
+TEST(ValidateFitTask, CountIsBoundedBySamplesPerStepNotStatesPerTask) {
+  Limits limits;
+  limits.max_states_per_task = 4;  // a targets task of 5 states is too big ...
+  EXPECT_REJECTED(ValidateTaskMsg(ValidTask(), kJob, "worker-1", limits), "TaskMsg.count");
+  // ... a fit task holds all samples of the step: bounded by max_samples_per_step.
+  EXPECT_TRUE(ValidateTaskMsg(ValidFitTask(), kJob, "worker-1", limits).ok);
+  limits.max_samples_per_step = 4;
+  EXPECT_REJECTED(ValidateTaskMsg(ValidFitTask(), kJob, "worker-1", limits),
+                  "TaskMsg.count: 5, expected [1, 4] for a fit task");
+  msg::TaskMsg m = ValidFitTask();
+  m.count(std::numeric_limits<std::int32_t>::max());  // huge declared count, short sequences
+  EXPECT_REJECTED(ValidateTaskMsg(m, kJob, "worker-1"), "TaskMsg.count");
+  EXPECT_THROW(FromFitTaskMsg(m), std::invalid_argument);
+  EXPECT_THROW(FromFitTaskMsg(ValidTask()), std::invalid_argument);
+}
+
 // ----- ResultMsg ------------------------------------------------------------------------------
 
 msg::ResultMsg ValidResult(const msg::TaskMsg& task) {
@@ -579,6 +644,83 @@ TEST(JobLimitsTest, EnsembleCountsTheStoredNetwork) {
   limits.max_layer_width = 15;
   EXPECT_THAT(CheckJobWithinLimits(config, 60, 100, limits).reason,
               HasSubstr("adp.hidden_layers[0] * adp.ensemble_size = 16 exceeds Limits.max_layer_width = 15"));
+}
+
+// ----- ResultMsg of a fit task ----------------------------------------------------------------
+
+msg::ResultMsg ValidFitResult(const msg::TaskMsg& task) {
+  FitSummary fit;
+  fit.iterations = 12;
+  fit.termination = FitSummary::Termination::kRmseStall;
+  fit.train_rmse = 0.01;
+  fit.holdout_rmse = 0.02;
+  fit.effective_params = 20.5;
+  fit.alpha = 0.1;
+  fit.beta = 300.0;
+  return ToFitResultMsg(task, "worker-1", Eigen::VectorXd::LinSpaced(33, -1.0, 1.0), fit, 0.4);
+}
+
+TEST(ValidateFitResult, ValidPassesAndDecodesExactly) {
+  const msg::TaskMsg task = ValidFitTask();
+  const msg::ResultMsg m = ValidFitResult(task);
+  const ValidationResult r = ValidateResultMsg(m, kJob, task);
+  ASSERT_TRUE(r.ok) << r.reason;
+  const FitResult f = FromFitResultMsg(m);
+  EXPECT_EQ(f.member, 2);
+  EXPECT_EQ(f.params, Eigen::VectorXd::LinSpaced(33, -1.0, 1.0));
+  EXPECT_EQ(f.fit.iterations, 12);
+  EXPECT_EQ(f.fit.termination, FitSummary::Termination::kRmseStall);
+  EXPECT_EQ(f.fit.train_rmse, 0.01);
+  EXPECT_EQ(f.fit.holdout_rmse, 0.02);
+  EXPECT_EQ(f.fit.effective_params, 20.5);
+  EXPECT_EQ(f.fit.alpha, 0.1);
+  EXPECT_EQ(f.fit.beta, 300.0);
+  EXPECT_EQ(f.compute_s, 0.4);
+  EXPECT_THROW(ToFitResultMsg(ValidTask(), "worker-1", f.params, f.fit, 0.0), std::invalid_argument);
+  EXPECT_THROW(FromResultMsg(m), std::invalid_argument);  // no targets in it
+}
+
+TEST(ValidateFitResult, KindMemberParamsAndSummaryAreChecked) {
+  const msg::TaskMsg task = ValidFitTask();
+  msg::ResultMsg m = ValidFitResult(task);
+  m.kind(kTaskTargets);
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, task), "ResultMsg.kind: 0, expected the task's kind 1");
+  m = ValidFitResult(task);
+  m.member(0);
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, task), "ResultMsg.member: 0, expected the task's 2");
+  m = ValidFitResult(task);
+  m.params().clear();
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, task), "ResultMsg.params.size(): 0");
+  m = ValidFitResult(task);
+  m.params()[7] = kNaN;
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, task), "ResultMsg.params[7]");
+  Limits small;
+  small.max_params = 32;
+  EXPECT_REJECTED(ValidateResultMsg(ValidFitResult(task), kJob, task, small),
+                  "ResultMsg.params.size(): 33, expected [1, Limits.max_params = 32]");
+  m = ValidFitResult(task);
+  m.fit_termination("bored");
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, task), "ResultMsg.fit_termination: 'bored'");
+  m = ValidFitResult(task);
+  m.fit_train_rmse(-1.0);
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, task), "ResultMsg.fit_train_rmse");
+  m = ValidFitResult(task);
+  m.fit_iterations(-3);
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, task), "ResultMsg.fit_iterations: -3");
+  m = ValidFitResult(task);
+  m.targets().push_back(1.0);
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, task), "expected 0 for a fit task");
+  // A targets result with parameters in it.
+  const msg::TaskMsg targets_task = ValidTask();
+  m = ValidResult(targets_task);
+  m.params().push_back(1.0);
+  EXPECT_REJECTED(ValidateResultMsg(m, kJob, targets_task), "ResultMsg.params.size(): 1, expected 0");
+  // An error answer to a fit task is valid and not decoded.
+  const msg::ResultMsg err = ToErrorResultMsg(task, "worker-1", kResultComputeError, "no", 0.0);
+  EXPECT_TRUE(ValidateResultMsg(err, kJob, task).ok);
+  EXPECT_EQ(err.kind(), kTaskFit);
+  EXPECT_EQ(err.member(), 2);
+  EXPECT_THROW(FromFitResultMsg(err), std::invalid_argument);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -32,6 +33,7 @@ struct Job {
   std::unique_ptr<ReachableSets> reach;
   AdpModelSet models{Mode::kFixed, 3};
   Job() {
+    config.adp.hidden_layers = {4};  // phi_2's shape, so that a fit of step 1 warm-starts from it
     model = std::make_unique<VehicleModel>(config, test::PriusEngine(), cycle);
     reach = std::make_unique<ReachableSets>(ReachableSets::Compute(*model, Mode::kFixed));
     models = AdpModelSet(Mode::kFixed, 3, config.adp.clamp_nonnegative,
@@ -172,6 +174,61 @@ TEST(TaskProcessorTest, ForeignTasksAndTasksBeyondTheCapAreDropped) {
   EXPECT_TRUE(none.results.sent.empty());
   EXPECT_EQ(none.drops.by_topic().at("task"), 1u);
   EXPECT_EQ(none.processor.held(), 0u);
+}
+
+TEST(TaskProcessorTest, AFitTaskIsFitStepWarmStartedFromTheReceivedNetwork) {
+  Wiring w;
+  w.AnnounceJob();
+  const Eigen::Matrix3Xd x = w.job.States(1, 40);
+  Eigen::VectorXd targets(x.cols());
+  std::vector<TargetStatus> status(static_cast<std::size_t>(x.cols()), TargetStatus::kOk);
+  for (Eigen::Index i = 0; i < x.cols(); ++i) targets(i) = 30.0 - 20.0 * x(2, i);
+  status[3] = TargetStatus::kNoAdmissibleInput;
+  targets(3) = std::numeric_limits<double>::quiet_NaN();
+  w.tasks.Push(idl::ToFitTaskMsg("job-1", 1, 51, 0, "w1", 0, x, targets, status));
+  w.Step();
+  ASSERT_EQ(w.results.sent.size(), 1u);
+  const msg::ResultMsg& m = w.results.sent[0];
+  ASSERT_EQ(m.status(), idl::kResultOk) << m.error_message();
+  EXPECT_EQ(w.processor.fits_done(), 1u);
+  const idl::FitResult r = idl::FromFitResultMsg(m);
+  // The coordinator's own fit of the step (one member: FitStep's network), warm-started from
+  // phi_2 as the coordinator holds it.
+  FitSummary expected_fit;
+  const Mlp expected = FitStep(w.job.config, Mode::kFixed, 1, x, targets, status,
+                               &w.job.models.net(2), &expected_fit);
+  EXPECT_EQ(r.params, expected.params());
+  EXPECT_EQ(r.fit.iterations, expected_fit.iterations);
+  EXPECT_EQ(r.fit.train_rmse, expected_fit.train_rmse);
+  EXPECT_EQ(r.fit.termination, expected_fit.termination);
+  // The warm start mattered: a cold fit ends elsewhere.
+  const Mlp cold = FitStep(w.job.config, Mode::kFixed, 1, x, targets, status, nullptr, nullptr);
+  EXPECT_NE(r.params, cold.params());
+}
+
+TEST(TaskProcessorTest, AFitTaskWaitsForPhiAndAMemberBeyondTheEnsembleIsAnError) {
+  Wiring w;
+  const Eigen::Matrix3Xd x = w.job.States(0, 10);
+  const Eigen::VectorXd targets = Eigen::VectorXd::Constant(10, 5.0);
+  const std::vector<TargetStatus> status(10, TargetStatus::kOk);
+  w.AnnounceJob();
+  // Step 0 needs phi_1, which never comes: held, then answered missing inputs.
+  w.tasks.Push(idl::ToFitTaskMsg("job-1", 0, 61, 0, "w1", 0, x, targets, status));
+  // The job's ensemble has one member: member 1 does not exist.
+  w.tasks.Push(idl::ToFitTaskMsg("job-1", 1, 62, 0, "w1", 1, x, targets, status));
+  w.Step();
+  ASSERT_EQ(w.results.sent.size(), 1u);
+  EXPECT_EQ(w.results.sent[0].task_id(), 62u);
+  EXPECT_EQ(w.results.sent[0].status(), idl::kResultComputeError);
+  EXPECT_NE(std::string(w.results.sent[0].error_message()).find("adp.ensemble_size = 1"),
+            std::string::npos)
+      << w.results.sent[0].error_message();
+  w.clock.Advance(std::chrono::seconds(6));
+  w.Step();
+  ASSERT_EQ(w.results.sent.size(), 2u);
+  EXPECT_EQ(w.results.sent[1].task_id(), 61u);
+  EXPECT_EQ(w.results.sent[1].status(), idl::kResultMissingInputs);
+  EXPECT_EQ(w.results.sent[1].kind(), idl::kTaskFit);
 }
 
 TEST(TaskProcessorTest, OptionsAreChecked) {

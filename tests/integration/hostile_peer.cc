@@ -239,6 +239,18 @@ int main(int argc, char** argv) {
           m = idl::ToTaskMsg(job_id, k, 7000000 + round, 0, w, 0, states);
           m.count(5);
           sent.Add("task malformed (count)", task_w->Write(m));
+          m = idl::ToTaskMsg(job_id, k, 7000000 + round, 0, w, 0, states);
+          m.kind(7);
+          sent.Add("task malformed (kind)", task_w->Write(m));
+          m = idl::ToFitTaskMsg(job_id, k, 7000000 + round, 0, w, 0, states,
+                                Eigen::VectorXd::Constant(4, 1.0),
+                                std::vector<TargetStatus>(4, TargetStatus::kOk));
+          m.targets().pop_back();
+          sent.Add("fit task malformed (targets)", task_w->Write(m));
+          m = idl::ToFitTaskMsg(job_id, k, 7000000 + round, 0, w, 15, states,
+                                Eigen::VectorXd::Constant(4, 1.0),
+                                std::vector<TargetStatus>(4, TargetStatus::kOk));
+          sent.Add("fit task member beyond the ensemble", task_w->Write(m));
           if (oversized && round % 4 == 1) {
             m = idl::ToTaskMsg(job_id, k, 7000000 + round, 0, w, 0, states);
             m.count(100001);  // declared above Limits.max_states_per_task
@@ -294,6 +306,17 @@ int main(int argc, char** argv) {
             d.targets()[0] = kNaN;
             d.sample_status()[0] = 0;
             sent.Add("result non-finite", result_w->Write(d));
+          }
+          if (d.status() == 0 && !d.params().empty()) {
+            d = r;
+            d.params()[0] = kNaN;
+            sent.Add("fit result non-finite", result_w->Write(d));
+            d = r;
+            d.kind(0);
+            sent.Add("fit result wrong kind", result_w->Write(d));
+            d = r;
+            d.params().pop_back();
+            sent.Add("fit result wrong size", result_w->Write(d));
           }
           d = r;
           d.attempt(r.attempt() + 1000);

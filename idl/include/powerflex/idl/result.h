@@ -56,7 +56,8 @@ struct TaskResult {
   double compute_s = 0.0;
 };
 
-/// Decodes a result; throws std::invalid_argument if status != 0, the four sequences differ
+/// Decodes a targets result; throws std::invalid_argument if it is a fit result, status != 0,
+/// the four sequences differ
 /// in size or a status value is unknown.
 TaskResult FromResultMsg(const msg::ResultMsg& m);
 
