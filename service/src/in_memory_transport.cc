@@ -10,19 +10,35 @@ namespace powerflex::service {
 InMemoryTransport::InMemoryTransport(const VehicleModel& model, const ReachableSets& reach,
                                      Mode mode, ManualClock* clock,
                                      const InMemoryTransportOptions& options)
-    : model_(model),
-      reach_(reach),
-      mode_(mode),
-      clock_(clock),
-      options_(options),
-      rng_(options.seed),
-      models_(mode, model.steps(), model.config().adp.clamp_nonnegative,
-              model.config().adp.target_log_scale_g) {
+    : clock_(clock), options_(options), rng_(options.seed) {
+  AddJob("", model, reach, mode);
   if (clock_ == nullptr) throw std::invalid_argument("InMemoryTransport: null clock");
   if (options_.max_delay_polls < 0) {
     throw std::invalid_argument("InMemoryTransportOptions.max_delay_polls = " +
                                 std::to_string(options_.max_delay_polls) + ": must be >= 0");
   }
+}
+
+void InMemoryTransport::AddJob(const std::string& job_id, const VehicleModel& model,
+                               const ReachableSets& reach, Mode mode) {
+  jobs_.insert_or_assign(job_id, Job{&model, &reach, mode,
+                                     AdpModelSet(mode, model.steps(),
+                                                 model.config().adp.clamp_nonnegative,
+                                                 model.config().adp.target_log_scale_g)});
+}
+
+InMemoryTransport::Job& InMemoryTransport::JobOf(const std::string& job_id) {
+  auto it = jobs_.find(job_id);
+  return it != jobs_.end() ? it->second : jobs_.at("");
+}
+
+const InMemoryTransport::Job& InMemoryTransport::JobOf(const std::string& job_id) const {
+  auto it = jobs_.find(job_id);
+  return it != jobs_.end() ? it->second : jobs_.at("");
+}
+
+const AdpModelSet& InMemoryTransport::published(const std::string& job_id) const {
+  return JobOf(job_id).models;
 }
 
 void InMemoryTransport::AddWorker(const std::string& id, int threads) {
@@ -100,13 +116,16 @@ TaskOutcome InMemoryTransport::Compute(const FakeWorker& w, const TaskAssignment
   o.attempt = task.attempt;
   o.worker_id = task.worker_id;
   o.first_sample = task.first_sample;
-  const int n = model_.steps();
+  const Job& job = JobOf(task.job_id);
+  const VehicleModel& model = *job.model;
+  const AdpModelSet& models = job.models;
+  const int n = model.steps();
   if (task.step < 0 || task.step >= n) {
     o.status_code = 2;
     o.error = "step " + std::to_string(task.step) + " outside [0, " + std::to_string(n) + ")";
     return o;
   }
-  if (task.step + 1 < n && !models_.Has(task.step + 1)) {
+  if (task.step + 1 < n && !models.Has(task.step + 1)) {
     o.status_code = 1;  // idl::kResultMissingInputs
     o.error = "phi_" + std::to_string(task.step + 1) + " not received";
     return o;
@@ -118,18 +137,18 @@ TaskOutcome InMemoryTransport::Compute(const FakeWorker& w, const TaskAssignment
     // As a worker: the step's problem prepared from the states and targets it was sent,
     // warm-started from the phi_{k+1} it has received, and member `member` fitted.
     const FitProblem problem =
-        PrepareFit(model_.config(), mode_, task.step, task.states, task.targets, task.status,
-                   models_.Has(task.step + 1) ? &models_.net(task.step + 1) : nullptr);
+        PrepareFit(model.config(), job.mode, task.step, task.states, task.targets, task.status,
+                   models.Has(task.step + 1) ? &models.net(task.step + 1) : nullptr);
     Mlp net = problem.start.at(static_cast<std::size_t>(task.member));
-    o.fit = FitMember(model_.config(), problem, task.member, &net, w.threads);
+    o.fit = FitMember(model.config(), problem, task.member, &net, w.threads);
     o.params = net.params();
     o.compute_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return o;
   }
   o.targets.resize(task.states.cols());
-  ComputeBellmanTargets(model_, reach_, mode_, task.step, task.states,
-                        task.step + 1 < n ? &models_ : nullptr, w.threads, o.targets, &o.argmin,
+  ComputeBellmanTargets(model, *job.reach, job.mode, task.step, task.states,
+                        task.step + 1 < n ? &models : nullptr, w.threads, o.targets, &o.argmin,
                         &o.status);
   o.compute_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -190,9 +209,9 @@ std::vector<std::string> InMemoryTransport::TakeLostWorkers() {
   return lost;
 }
 
-void InMemoryTransport::Publish(const std::string& /*job_id*/, int step, std::uint64_t /*version*/,
+void InMemoryTransport::Publish(const std::string& job_id, int step, std::uint64_t /*version*/,
                                 const Mlp& net, const FitSummary& fit) {
-  models_.Set(step, net, fit);
+  JobOf(job_id).models.Set(step, net, fit);
   ++publish_count_;
 }
 

@@ -206,9 +206,22 @@ void StepScheduler::OnWorkerLost(const std::string& worker_id) {
   workers_.erase(it);
 }
 
-std::vector<TaskAssignment> StepScheduler::Dispatch() {
+std::map<std::string, int> StepScheduler::InFlightByWorker() const {
+  std::map<std::string, int> out;
+  for (const auto& [id, w] : workers_) {
+    if (w.in_flight > 0) out.emplace(id, w.in_flight);
+  }
+  return out;
+}
+
+std::vector<TaskAssignment> StepScheduler::Dispatch(std::size_t max_tasks,
+                                                    const std::map<std::string, int>& elsewhere) {
   std::vector<TaskAssignment> out;
-  if (step_ < 0 || Complete() || Failed()) return out;
+  if (step_ < 0 || Complete() || Failed() || max_tasks == 0) return out;
+  auto other = [&](const std::string& id) {
+    auto it = elsewhere.find(id);
+    return it == elsewhere.end() ? 0 : std::max(0, it->second);
+  };
   const TimePoint now = clock_.Now();
   for (Task& t : tasks_) {
     if (t.state == TaskState::kInFlight && now >= t.deadline) {
@@ -218,6 +231,7 @@ std::vector<TaskAssignment> StepScheduler::Dispatch() {
     }
   }
   for (Task& t : tasks_) {
+    if (out.size() >= max_tasks) break;
     if (t.state != TaskState::kPending) continue;
     // Workers that missed this task's deadline or answered it with an error get it again
     // only if no other worker is live (else a hung worker would take it back forever).
@@ -229,18 +243,21 @@ std::vector<TaskAssignment> StepScheduler::Dispatch() {
     // in_flight_a * max_b < in_flight_b * max_a); ties: fewer in flight, then id.
     Worker* best = nullptr;
     std::string best_id;
+    int best_load = 0;
     for (auto& [id, w] : workers_) {
       if (w.info.state == "stopping") continue;
       if (others && t.avoid.count(id) != 0) continue;
       const int max = MaxInFlight(w);
-      if (w.in_flight >= max) continue;
+      const int load = w.in_flight + other(id);
+      if (load >= max) continue;
       if (best != nullptr) {
-        const long long lhs = static_cast<long long>(w.in_flight) * MaxInFlight(*best);
-        const long long rhs = static_cast<long long>(best->in_flight) * max;
-        if (lhs > rhs || (lhs == rhs && w.in_flight >= best->in_flight)) continue;
+        const long long lhs = static_cast<long long>(load) * MaxInFlight(*best);
+        const long long rhs = static_cast<long long>(best_load) * max;
+        if (lhs > rhs || (lhs == rhs && load >= best_load)) continue;
       }
       best = &w;
       best_id = id;
+      best_load = load;
     }
     if (best == nullptr) continue;  // every worker it may go to is full (or there is none)
     ++t.attempt;

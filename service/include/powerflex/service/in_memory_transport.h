@@ -38,9 +38,15 @@ class InMemoryTransport final : public TaskSink,
                                 public WorkerDirectory,
                                 public ModelPublisher {
  public:
-  /// model, reach and clock must outlive the transport.
+  /// model, reach and clock must outlive the transport. Tasks of any job id not added with
+  /// AddJob are computed on this problem.
   InMemoryTransport(const VehicleModel& model, const ReachableSets& reach, Mode mode,
                     ManualClock* clock, const InMemoryTransportOptions& options = {});
+
+  /// Another job the fake workers serve (tasks and models of `job_id`), for a pool of several
+  /// jobs. model and reach must outlive the transport.
+  void AddJob(const std::string& job_id, const VehicleModel& model, const ReachableSets& reach,
+              Mode mode);
 
   /// A worker joins (or a killed one comes back, with nothing queued). threads >= 1.
   void AddWorker(const std::string& id, int threads = 1);
@@ -58,8 +64,9 @@ class InMemoryTransport final : public TaskSink,
   /// Delivers `outcome` as is on the next Wait (malformed, wrong-job, late results).
   void InjectOutcome(const TaskOutcome& outcome);
 
-  /// What the fake workers have: every published step.
-  const AdpModelSet& published() const { return models_; }
+  /// What the fake workers have: every published step (of the constructor's job, or of
+  /// job_id when it was added with AddJob).
+  const AdpModelSet& published(const std::string& job_id = "") const;
   int publish_count() const { return publish_count_; }
   /// Tasks a worker has received (also while dead: they are lost).
   int tasks_received(const std::string& id) const;
@@ -91,13 +98,19 @@ class InMemoryTransport final : public TaskSink,
     TaskOutcome outcome;
   };
 
+  struct Job {
+    const VehicleModel* model;
+    const ReachableSets* reach;
+    Mode mode;
+    AdpModelSet models;
+  };
+  Job& JobOf(const std::string& job_id);
+  const Job& JobOf(const std::string& job_id) const;
   TaskOutcome Compute(const FakeWorker& w, const TaskAssignment& task) const;
   void Kill(const std::string& id);
   long long Delay();
 
-  const VehicleModel& model_;
-  const ReachableSets& reach_;
-  Mode mode_;
+  std::map<std::string, Job> jobs_;  ///< "" is the constructor's job
   ManualClock* clock_;
   InMemoryTransportOptions options_;
   std::mt19937_64 rng_;
@@ -105,7 +118,6 @@ class InMemoryTransport final : public TaskSink,
   std::vector<std::string> lost_;
   std::vector<Pending> pending_;
   long long round_ = 0;
-  AdpModelSet models_;
   int publish_count_ = 0;
   std::vector<TaskAssignment> sent_;
   int duplicates_delivered_ = 0;

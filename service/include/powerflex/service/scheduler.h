@@ -12,7 +12,9 @@
 // transport.
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <set>
 #include <string>
@@ -138,9 +140,14 @@ class StepScheduler {
   /// to live, non-stopping workers below their in-flight limit, each to the worker with the
   /// lowest load in_flight / max_in_flight (ties: fewer in flight, then id). A task does not
   /// go back to a worker that missed its deadline or answered it with an error while another
-  /// worker is live. Returns the assignments to send. Empty when the step is complete or
-  /// failed.
-  std::vector<TaskAssignment> Dispatch();
+  /// worker is live. Returns the assignments to send, at most `max_tasks`. Empty when the
+  /// step is complete or failed. `elsewhere` (worker id -> tasks of other jobs in flight
+  /// there, for a pool shared by several jobs) counts towards each worker's load and limit.
+  std::vector<TaskAssignment> Dispatch(
+      std::size_t max_tasks = std::numeric_limits<std::size_t>::max(),
+      const std::map<std::string, int>& elsewhere = {});
+  /// This job's tasks in flight, by worker (live workers with at least one).
+  std::map<std::string, int> InFlightByWorker() const;
 
   /// Takes an outcome. Checked against the issued task: job, step, task id, attempt <= the
   /// issued one, first_sample and, for status_code 0, the sizes of the three sequences equal
