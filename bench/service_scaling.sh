@@ -1,62 +1,100 @@
 #!/usr/bin/env bash
-# One training job with 1 and then 2 workers (one thread each) on this machine, side by side in
-# one run: wall times, their ratio, and where the coordinator's time goes (waiting on the
-# workers' targets vs its own fitting; transport = waiting minus the workers' compute time per
-# worker).
+# The service on this machine with 1 and then 2 one-thread workers, side by side in one run
+# (the fits on the workers, the coordinator only scheduling):
+#   - one job of configs/paper.toml (one network per step): its wall time with 1 and 2
+#     workers (two_workers_speedup) and where the time goes (targets, fits, transport);
+#   - one job with an ensemble of 2 networks per step (adp.ensemble_size = 2), whose members
+#     are fitted on different workers at once (ensemble2_two_workers_speedup, goal >= 1.6).
+# Every pair must give the same models with 1 and 2 workers (model_digest), else it fails.
+# Prints a table and writes JSON (--out FILE; merged into FILE's object when FILE exists, so
+# `--out bench-results.json` adds the keys to bench/run.sh's results).
 #
-#   bench/service_scaling.sh [BUILD_DIR] [--from S --to S] [--samples H]
+#   bench/service_scaling.sh [--build DIR] [--from S --to S] [--samples H] [--out FILE]
 set -euo pipefail
+CALLER=$(pwd)
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
+source "$ROOT/deploy/lib/procs.sh"  # pf_stop_pids; OMP_WAIT_POLICY
 BUILD=$ROOT/build
 FROM=190
-TO=250
+TO=220
 H=1000
+OUT=
 while [ $# -gt 0 ]; do
   case "$1" in
     --from) FROM=$2; shift 2 ;;
     --to) TO=$2; shift 2 ;;
     --samples) H=$2; shift 2 ;;
-    *) BUILD=$1; shift ;;
+    --out) OUT=$2; shift 2 ;;
+    --build) BUILD=$2; shift 2 ;;
+    -h|--help) sed -n 2,13p "$0"; exit 0 ;;
+    *) echo "bench/service_scaling.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
+if [ -n "$OUT" ]; then case "$OUT" in /*) ;; *) OUT=$CALLER/$OUT ;; esac; fi
 TMP=$(mktemp -d -t pf-bench-XXXXXX)
 PIDS=()
-cleanup() { for p in "${PIDS[@]}"; do kill -INT "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
-trap cleanup EXIT
-sed -e "s/^samples_per_step = .*/samples_per_step = $H/" "$ROOT/configs/paper.toml" > "$TMP/c.toml"
-for W in 1 2; do
-  DOMAIN=$(( ($$ % 150) + 60 + W ))
-  PREFIX="bench$$w$W"
-  PIDS=()
-  for i in $(seq "$W"); do
-    "$BUILD/worker/powerflex-worker" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX" \
-      > "$TMP/w$W-$i.log" 2>&1 &
-    PIDS+=("$!")
+cleanup() { pf_stop_pids "${PIDS[@]}"; PIDS=(); }
+trap 'cleanup; rm -rf "$TMP"' EXIT
+sed -e "s/^samples_per_step = .*/samples_per_step = $H/" "$ROOT/configs/paper.toml" > "$TMP/single.toml"
+sed -e "s/^ensemble_size = .*/ensemble_size = 2/" "$TMP/single.toml" > "$TMP/ensemble2.toml"
+grep -q '^ensemble_size = 2' "$TMP/ensemble2.toml" || { echo "could not set ensemble_size" >&2; exit 1; }
+run=0
+for CASE in single ensemble2; do
+  for W in 1 2; do
+    run=$(( run + 1 ))
+    DOMAIN=$(( ($$ % 100) + 100 + run ))
+    PREFIX="bench$$r$run"
+    for i in $(seq "$W"); do
+      "$BUILD/worker/powerflex-worker" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX" \
+        > "$TMP/$CASE-w$W-$i.log" 2>&1 &
+      PIDS+=("$!")
+    done
+    echo "== $CASE job, $W one-thread worker(s)" >&2
+    "$BUILD/coordinator/powerflex-coordinator" --config "$TMP/$CASE.toml" \
+      --cycle "$ROOT/data/cycle_udds.csv" --from "$FROM" --to "$TO" --mode flexible \
+      --job "bench-$CASE-w$W" --job-dir "$TMP/$CASE-$W" --domain "$DOMAIN" --prefix "$PREFIX" \
+      --exit-when-done --quiet 2> "$TMP/$CASE-coord$W.log" ||
+      { echo "the coordinator failed ($TMP/$CASE-coord$W.log):" >&2; tail -5 "$TMP/$CASE-coord$W.log" >&2; exit 1; }
+    cleanup
   done
-  sleep 1
-  start=$(date +%s.%N)
-  "$BUILD/coordinator/powerflex-coordinator" --config "$TMP/c.toml" --cycle "$ROOT/data/cycle_udds.csv" \
-    --from "$FROM" --to "$TO" --mode flexible --job "bench-w$W" --job-dir "$TMP/job$W" \
-    --domain "$DOMAIN" --prefix "$PREFIX" --exit-when-done --quiet 2> "$TMP/coord$W.log"
-  end=$(date +%s.%N)
-  echo "$start $end" > "$TMP/time$W"
-  cleanup
 done
-python3 - "$TMP" <<'PY'
-import json, sys
-tmp = sys.argv[1]
-rows = {}
-for w in (1, 2):
-    s = json.load(open(f"{tmp}/job{w}/summary.json"))
-    rows[w] = s
-    wait = s["targets_wait_s"]; fit = s["fit_s"]; comp = s["workers_compute_s"]
-    transport = max(0.0, wait - comp / w)
-    print(f"{w} worker(s): train {s['train_wall_s']:.1f} s = targets wait {wait:.1f} s + fit {fit:.1f} s; "
-          f"workers' compute {comp:.1f} s; transport/dispatch {transport:.1f} s "
-          f"({100*transport/s['train_wall_s']:.1f} % of the coordinator's time), digest {s['model_digest'][:12]}")
-r = rows[1]["train_wall_s"] / rows[2]["train_wall_s"]
-print(f"two_workers_speedup = {r:.2f} (targets only: {rows[1]['targets_wait_s']/rows[2]['targets_wait_s']:.2f})")
-print("same models:", rows[1]["model_digest"] == rows[2]["model_digest"])
+python3 - "$TMP" "$OUT" "$FROM" "$TO" "$H" <<'PY'
+import json, os, sys
+tmp, out, start, end, h = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
+res = {}
+for case in ("single", "ensemble2"):
+    s = {w: json.load(open(f"{tmp}/{case}-{w}/summary.json")) for w in (1, 2)}
+    for w in (1, 2):
+        r = s[w]
+        print(f"{case:9s} {w} worker(s): train {r['train_wall_s']:.2f} s = targets {r['targets_wait_s']:.2f} s"
+              f" + fits {r['fit_s']:.2f} s; workers' compute: targets {r['workers_compute_s']:.2f} s,"
+              f" fits {r['workers_fit_compute_s']:.2f} s; digest {r['model_digest'][:12]}")
+    if s[1]["model_digest"] != s[2]["model_digest"]:
+        sys.exit(f"{case}: the models differ between 1 and 2 workers")
+    res[case] = s
+single, ens = res["single"], res["ensemble2"]
+keys = {
+    "service_scaling_window": f"UDDS {start}-{end} s, h = {h}, flexible",
+    "two_workers_speedup": single[1]["train_wall_s"] / single[2]["train_wall_s"],
+    "two_workers_targets_speedup": single[1]["targets_wait_s"] / single[2]["targets_wait_s"],
+    "ensemble2_two_workers_speedup": ens[1]["train_wall_s"] / ens[2]["train_wall_s"],
+    "ensemble2_two_workers_fit_speedup": ens[1]["fit_s"] / ens[2]["fit_s"],
+    "ensemble2_job_one_worker_s": ens[1]["train_wall_s"],
+    "ensemble2_job_two_workers_s": ens[2]["train_wall_s"],
+}
+for k in ("two_workers_speedup", "two_workers_targets_speedup", "ensemble2_two_workers_speedup",
+          "ensemble2_two_workers_fit_speedup"):
+    print(f"{k} = {keys[k]:.2f}")
+if out:
+    merged = {}
+    if os.path.exists(out):
+        with open(out) as f:
+            merged = json.load(f)
+    merged.update(keys)
+    with open(out + ".tmp", "w") as f:
+        json.dump(merged, f, indent=2, sort_keys=True)
+        f.write("\n")
+    os.replace(out + ".tmp", out)
+    print(f"wrote {out}")
 PY
-rm -rf "$TMP"
