@@ -33,7 +33,7 @@ endif()
 # (task_processor.h): DDS-free too, but they read and write the messages (idl) through
 # idl::Inbox / idl::Outbox, so they are built with the service processes.
 if(POWERFLEX_BUILD_SERVICE)
-  add_library(powerflex_job_intake intake/job_intake.cc intake/task_processor.cc)
+  add_library(powerflex_job_intake intake/job_intake.cc intake/job_cache.cc intake/task_processor.cc)
   add_library(powerflex::job_intake ALIAS powerflex_job_intake)
   target_include_directories(powerflex_job_intake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
   target_link_libraries(powerflex_job_intake PUBLIC powerflex::core powerflex::idl

@@ -28,11 +28,15 @@ int main(int argc, char** argv) {
   cli.add_option("--id", o.worker_id, "Worker id, unique per domain and prefix")->capture_default_str();
   cli.add_option("--threads", o.threads, "OpenMP threads")->check(CLI::Range(1, 256))->capture_default_str();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
-  cli.add_option("--job", o.job_id, "Serve only this job id");
+  cli.add_option("--job", o.job_id, "Serve only this job id (default: every job announced)");
+  cli.add_option("--cache-jobs", o.cache_max_jobs, "Jobs whose inputs are held at most (the least recently used idle one is evicted for a new one)")->check(CLI::Range(1, 100000))->capture_default_str();
+  std::size_t cache_mib = o.cache_max_bytes >> 20;
+  cli.add_option("--cache-mib", cache_mib, "Memory for the jobs' inputs (R(k), networks), MiB")->check(CLI::Range(1, 1 << 24))->capture_default_str();
   powerflex::runtime::ProcessOptions p;
   powerflex::runtime::AddProcessOptions(cli, &p);
   cli.footer(runtime::ExitCodesFooter("; stopped by SIGINT/SIGTERM is 0"));
   if (const int rc = runtime::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
+  o.cache_max_bytes = cache_mib << 20;
   o.log_level = p.EffectiveLogLevel(o.log_level);
   runtime::Reporter reporter(p.output.Mode(), "worker");
   o.reporter = &reporter;

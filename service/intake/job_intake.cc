@@ -51,6 +51,23 @@ int JobIntake::most_version_steps() const {
   return most;
 }
 
+std::size_t JobIntake::MemoryBytes() const {
+  if (!job_) return 0;
+  const EngineMapData& e = job_->content.engine;
+  std::size_t bytes = sizeof(double) * (job_->content.cycle.speed_mps.size() + e.speed_rad_s.size() +
+                                        e.torque_Nm.size() + e.fuel_g_s.size() +
+                                        e.full_load_speed_rad_s.size() + e.full_load_torque_Nm.size());
+  if (job_->reach) {
+    bytes += static_cast<std::size_t>(job_->reach_count) *
+             static_cast<std::size_t>(job_->reach->grid().cells()) * 2 * sizeof(float);
+  }
+  bytes += job_->latest->MemoryBytes();
+  for (const auto& [v, vs] : job_->versions) {
+    if (vs.set) bytes += vs.set->MemoryBytes();
+  }
+  return bytes;
+}
+
 bool JobIntake::SameContent(const idl::JobContent& a, const idl::JobContent& b) {
   return a.job_id == b.job_id && a.config_digest == b.config_digest &&
          a.cycle_digest == b.cycle_digest && a.mode == b.mode &&

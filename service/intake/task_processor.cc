@@ -41,6 +41,11 @@ TaskProcessor::TaskProcessor(TaskProcessorOptions options, const Clock* clock,
                                 std::to_string(options_.max_pending) +
                                 ": must be in [1, 10000000]");
   }
+  if (options_.max_unknown_job < 1 || options_.max_unknown_job > 10000000) {
+    throw std::invalid_argument("TaskProcessorOptions.max_unknown_job = " +
+                                std::to_string(options_.max_unknown_job) +
+                                ": must be in [1, 10000000]");
+  }
 }
 
 void TaskProcessor::Take(idl::Inbox<msg::TaskMsg>& tasks) {
@@ -60,22 +65,43 @@ bool TaskProcessor::TimedOut(const Pending& p) const {
   return Seconds(clock_->Now() - p.received) > options_.missing_inputs_timeout_s;
 }
 
-int TaskProcessor::Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>& results,
-                           const std::function<void(std::size_t held)>& after_task) {
+int TaskProcessor::Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>& results) {
+  // One job: a task of another job is validated against it (and dropped with the reason).
+  return Process(
+      [&](const std::string&) { return intake.has_job() ? &intake : nullptr; }, results);
+}
+
+std::set<std::string> TaskProcessor::held_jobs() const {
+  std::set<std::string> jobs;
+  for (const Pending& p : pending_) jobs.insert(p.task.job_id().to_string());
+  return jobs;
+}
+
+int TaskProcessor::Process(const JobLookup& find, idl::Outbox<msg::ResultMsg>& results,
+                           const std::function<void(const std::string&, std::size_t)>& after_task) {
   int computed = 0;
   std::deque<Pending> waiting;
+  std::size_t unknown = 0;
   while (!pending_.empty()) {
     Pending p = std::move(pending_.front());
     pending_.pop_front();
     const msg::TaskMsg& t = p.task;
-    if (!intake.has_job()) {
+    const std::string job_id = t.job_id().to_string();
+    const JobIntake* found = find(job_id);
+    if (found == nullptr) {
       if (TimedOut(p)) {
         drops_->Drop("task", p.sender, "no job announced for task " + std::to_string(t.task_id()));
+      } else if (unknown >= options_.max_unknown_job) {
+        drops_->Drop("task", p.sender,
+                     "more than " + std::to_string(options_.max_unknown_job) +
+                         " tasks held of jobs not known");
       } else {
+        ++unknown;
         waiting.push_back(std::move(p));
       }
       continue;
     }
+    const JobIntake& intake = *found;
     const idl::ValidationResult v =
         idl::ValidateTaskMsg(t, intake.content().Context(), options_.worker_id);
     if (!v) {
@@ -99,7 +125,7 @@ int TaskProcessor::Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>&
       ++done_;
       ++fits_done_;
       ++computed;
-      if (after_task) after_task(pending_.size() + waiting.size());
+      if (after_task) after_task(job_id, pending_.size() + waiting.size());
       continue;
     }
     const Eigen::Matrix3Xd states = idl::FromTaskMsg(t);
@@ -122,7 +148,7 @@ int TaskProcessor::Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>&
     }
     ++done_;
     ++computed;
-    if (after_task) after_task(pending_.size() + waiting.size());
+    if (after_task) after_task(job_id, pending_.size() + waiting.size());
   }
   pending_ = std::move(waiting);
   return computed;

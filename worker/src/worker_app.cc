@@ -26,9 +26,11 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
     throw std::invalid_argument("--threads " + std::to_string(options_.threads) +
                                 " outside [1, 256]");
   }
-  service::JobIntakeOptions intake;
-  intake.job_id = options_.job_id;  // empty: any job
-  intake_ = std::make_unique<service::JobIntake>(intake, &drops_, log_);
+  service::JobCacheOptions cache;
+  cache.only_job = options_.job_id;  // empty: any job
+  cache.max_jobs = options_.cache_max_jobs;
+  cache.max_bytes = options_.cache_max_bytes;
+  cache_ = std::make_unique<service::JobCache>(cache, &drops_, log_);
   service::TaskProcessorOptions tasks;
   tasks.worker_id = options_.worker_id;
   tasks.threads = options_.threads;
@@ -123,9 +125,11 @@ void WorkerApp::Run() {
 }
 
 void WorkerApp::PollInputs() {
-  if (intake_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get()})) {
+  const std::vector<std::string> announced =
+      cache_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get()});
+  if (!announced.empty()) {
     std::lock_guard<std::mutex> lock(status_mutex_);
-    status_job_id_ = intake_->content().job_id;
+    if (status_job_id_.empty()) status_job_id_ = announced.back();
   }
 }
 
@@ -133,11 +137,18 @@ void WorkerApp::ProcessTasks() {
   processor_->Take(*task_reader_);
   busy_ = processor_->held() > 0;
   in_flight_ = static_cast<std::int32_t>(processor_->held());
-  processor_->Process(*intake_, *result_writer_, [this](std::size_t held) {
-    tasks_done_ = processor_->done();
-    last_task_at_ = Clock::now();
-    in_flight_ = static_cast<std::int32_t>(held);
-  });
+  // Jobs with tasks held are never evicted from the cache.
+  cache_->SetBusy(processor_->held_jobs());
+  processor_->Process(
+      [this](const std::string& job_id) { return cache_->Find(job_id); }, *result_writer_,
+      [this](const std::string& job_id, std::size_t held) {
+        tasks_done_ = processor_->done();
+        last_task_at_ = Clock::now();
+        in_flight_ = static_cast<std::int32_t>(held);
+        cache_->Touch(job_id);
+        std::lock_guard<std::mutex> lock(status_mutex_);
+        status_job_id_ = job_id;  // the job last worked on
+      });
   busy_ = processor_->held() > 0;
   in_flight_ = static_cast<std::int32_t>(processor_->held());
 }

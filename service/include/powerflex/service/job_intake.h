@@ -91,6 +91,11 @@ class JobIntake {
   /// Layers and models held until their job is known.
   std::size_t held_early() const { return early_reach_.size() + early_models_.size(); }
 
+  /// What the held job takes in memory, estimated: its cycle and engine map, the layers of
+  /// R(k) received (two floats per cell) and the networks held (AdpModelSet::MemoryBytes, per
+  /// version when keep_versions). 0 without a job.
+  std::size_t MemoryBytes() const;
+
  private:
   struct VersionSet {
     std::unique_ptr<AdpModelSet> set;

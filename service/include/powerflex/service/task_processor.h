@@ -9,6 +9,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <deque>
+#include <functional>
+#include <set>
 #include <memory>
 #include <string>
 
@@ -27,6 +29,8 @@ struct TaskProcessorOptions {
   int threads = 1;                         ///< of ComputeBellmanTargets, [1, 256]
   double missing_inputs_timeout_s = 60.0;  ///< > 0
   std::size_t max_pending = 10000;         ///< tasks held; more are dropped, [1, 10^7]
+  /// Of those, tasks of a job not (yet) known; more are dropped at once, [1, 10^7].
+  std::size_t max_unknown_job = 1000;
 };
 
 class TaskProcessor {
@@ -38,10 +42,16 @@ class TaskProcessor {
   /// Takes the tasks that arrived (up to max_pending held).
   void Take(idl::Inbox<msg::TaskMsg>& tasks);
   /// Computes every held task whose inputs are there, in arrival order, and answers it on
-  /// `results`; keeps the others until their timeout. `after_task` (optional) is called
-  /// after each answered task with the tasks still held. Returns the tasks computed.
-  int Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>& results,
-              const std::function<void(std::size_t held)>& after_task = {});
+  /// `results`; keeps the others until their timeout. `find` gives the intake of a task's job
+  /// (null: not known, the task waits). `after_task` (optional) is called after each answered
+  /// task with its job id and the tasks still held. Returns the tasks computed.
+  using JobLookup = std::function<const JobIntake*(const std::string& job_id)>;
+  int Process(const JobLookup& find, idl::Outbox<msg::ResultMsg>& results,
+              const std::function<void(const std::string& job_id, std::size_t held)>& after_task = {});
+  /// The same for a worker of one job.
+  int Process(const JobIntake& intake, idl::Outbox<msg::ResultMsg>& results);
+  /// The jobs of the tasks held.
+  std::set<std::string> held_jobs() const;
 
   std::size_t held() const { return pending_.size(); }
   std::uint64_t done() const { return done_; }

@@ -1,13 +1,16 @@
 #pragma once
-// powerflex-worker: announces itself, takes the tasks addressed to it, computes Bellman targets
-// (Eq. (36)) with the core kernel on N OpenMP threads and returns them. The job, R(k+1) and
-// phi_{k+1} come from the job, reachable-set and model topics (RELIABLE + TRANSIENT_LOCAL, so a
-// worker that joins late gets them) through service::JobIntake; the tasks go through
-// service::TaskProcessor. This class is the DDS wiring, the heartbeat and the status.
+// powerflex-worker: announces itself, takes the tasks addressed to it, of any job, computes
+// them with the core on N OpenMP threads (Bellman targets, Eq. (36); or the fit of one
+// ensemble member) and returns them. Each job, its R(k+1) and phi_{k+1} come from the job,
+// reachable-set and model topics (RELIABLE + TRANSIENT_LOCAL, so a worker that joins late gets
+// them) into service::JobCache (one JobIntake per job, bounded in jobs and bytes); the tasks
+// go through service::TaskProcessor. This class is the DDS wiring, the heartbeat and the
+// status.
 
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -18,7 +21,7 @@
 #include "powerflex/runtime/health.h"
 #include "powerflex/runtime/log.h"
 #include "powerflex/service/clock.h"
-#include "powerflex/service/job_intake.h"
+#include "powerflex/service/job_cache.h"
 #include "powerflex/service/task_processor.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
@@ -30,7 +33,9 @@ struct WorkerOptions {
   dds::NodeOptions node;
   std::string worker_id;            ///< unique on the domain + prefix; IsValidId
   int threads = 1;                  ///< OpenMP threads for the targets, [1, 256]
-  std::string job_id;               ///< empty: serve whatever job is announced
+  std::string job_id;               ///< empty: serve every job announced
+  std::size_t cache_max_jobs = 256;                   ///< JobCacheOptions::max_jobs
+  std::size_t cache_max_bytes = std::size_t{2} << 30;  ///< JobCacheOptions::max_bytes
   double status_period_s = 0.5;     ///< WorkerStatus heartbeat
   double missing_inputs_timeout_s = 60.0;  ///< a task waits this long for phi_{k+1}, R(k+1)
   std::string log_level = "info";
@@ -51,7 +56,7 @@ class WorkerApp {
 
  private:
 
-  /// The job, R(k) and the models (JobIntake).
+  /// The jobs, their R(k) and models (JobCache).
   void PollInputs();
   /// Takes the tasks that arrived and computes those whose inputs are there (TaskProcessor).
   void ProcessTasks();
@@ -69,7 +74,7 @@ class WorkerApp {
   std::unique_ptr<dds::Reader<msg::TaskMsg>> task_reader_;
   std::unique_ptr<dds::Writer<msg::ResultMsg>> result_writer_;
   std::unique_ptr<dds::Writer<msg::WorkerStatusMsg>> status_writer_;
-  std::unique_ptr<service::JobIntake> intake_;
+  std::unique_ptr<service::JobCache> cache_;
   service::SteadyClock clock_;
   std::unique_ptr<service::TaskProcessor> processor_;
   // Read by the heartbeat thread.

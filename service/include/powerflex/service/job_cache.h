@@ -1,0 +1,95 @@
+#pragma once
+// What a worker holds of the jobs it serves: one JobIntake per job (the job, R(0..N), the
+// newest network of each step), created when the job is announced, so a worker takes tasks of
+// any job in the pool. The messages are routed by job id; layers and models of a job not yet
+// announced are held back (up to one cap). The cache is bounded in jobs and in bytes
+// (JobIntake::MemoryBytes): a new job, or inputs that make the jobs too big, evict the jobs
+// used least recently (their last task longest ago, the newest job last) that have no task
+// held; a new job with no room left is dropped with the reason. An evicted job's later layers and models are dropped (counted, with
+// the reason), and its later tasks find no job: they are answered as missing inputs, so the
+// coordinator gives them to another worker.
+
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <spdlog/spdlog.h>
+
+#include "powerflex/idl/inbox.h"
+#include "powerflex/idl/powerflex.h"
+#include "powerflex/runtime/log.h"
+#include "powerflex/service/job_intake.h"
+
+namespace powerflex::service {
+
+struct JobCacheOptions {
+  /// Take only this job; empty: any job.
+  std::string only_job;
+  /// Jobs held at most, [1, 100000].
+  std::size_t max_jobs = 256;
+  /// Estimated bytes of all jobs held at most, >= 1. 2 GiB hold about fifty whole-UDDS
+  /// jobs of the default grid (R(k) is about 38 MB of them each).
+  std::size_t max_bytes = std::size_t{2} << 30;
+  /// Layers and models held before their job is announced, each kind over all jobs,
+  /// [1, 10^7].
+  std::size_t max_early = 100000;
+};
+
+class JobCache {
+ public:
+  /// Throws std::invalid_argument on options out of range or a null drop counter or log.
+  JobCache(JobCacheOptions options, runtime::DropCounter* drops,
+           std::shared_ptr<spdlog::logger> log);
+
+  /// Takes everything the inboxes hold, routes it to its job's intake (jobs first). Returns
+  /// the ids of the jobs that were announced or replaced (new content) in this poll.
+  std::vector<std::string> Poll(const JobInboxes& inboxes);
+
+  /// The intake of a job (with its job), or null if the job is not held.
+  const JobIntake* Find(const std::string& job_id) const;
+  /// Marks a job used now (the eviction order) and, with `busy`, as holding tasks (a busy job
+  /// is never evicted).
+  void Touch(const std::string& job_id);
+  void SetBusy(const std::set<std::string>& job_ids) { busy_ = job_ids; }
+
+  std::vector<std::string> job_ids() const;
+  std::size_t jobs() const { return entries_.size(); }
+  /// Estimated bytes of every job held (JobIntake::MemoryBytes), as of the last Poll.
+  std::size_t bytes() const;
+  std::uint64_t evictions() const { return evictions_; }
+  const JobCacheOptions& options() const { return options_; }
+
+ private:
+  struct Entry {
+    std::unique_ptr<JobIntake> intake;
+    idl::QueueInbox<msg::JobSpec> jobs;
+    idl::QueueInbox<msg::ReachLayerMsg> reach;
+    idl::QueueInbox<msg::ModelMsg> models;
+    std::uint64_t used = 0;  ///< the tick of the last Touch or announcement
+  };
+  template <class T>
+  using Held = std::vector<std::pair<T, std::string>>;
+
+  /// Evicts idle jobs, least recently used first, until at most `jobs` are held and their
+  /// bytes are within the bound; false if that cannot be reached.
+  bool MakeRoom(const std::string& for_job, std::size_t jobs);
+  Entry* Create(const std::string& job_id);
+
+  JobCacheOptions options_;
+  runtime::DropCounter* drops_;
+  std::shared_ptr<spdlog::logger> log_;
+  std::map<std::string, Entry> entries_;
+  std::set<std::string> busy_;
+  Held<msg::ReachLayerMsg> early_reach_;
+  Held<msg::ModelMsg> early_models_;
+  std::set<std::string> evicted_;  ///< their messages are dropped (bounded: max_jobs ids)
+  std::uint64_t tick_ = 0;
+  std::uint64_t evictions_ = 0;
+  bool over_said_ = false;
+};
+
+}  // namespace powerflex::service

@@ -1,0 +1,180 @@
+#include "powerflex/service/job_cache.h"
+
+#include <algorithm>
+#include <limits>
+#include <stdexcept>
+#include <utility>
+
+namespace powerflex::service {
+
+JobCache::JobCache(JobCacheOptions options, runtime::DropCounter* drops,
+                   std::shared_ptr<spdlog::logger> log)
+    : options_(std::move(options)), drops_(drops), log_(std::move(log)) {
+  if (drops_ == nullptr || log_ == nullptr) {
+    throw std::invalid_argument("JobCache: the drop counter and the log must be given");
+  }
+  if (options_.max_jobs < 1 || options_.max_jobs > 100000) {
+    throw std::invalid_argument("JobCacheOptions.max_jobs = " + std::to_string(options_.max_jobs) +
+                                ": must be in [1, 100000]");
+  }
+  if (options_.max_bytes < 1) {
+    throw std::invalid_argument("JobCacheOptions.max_bytes = 0: must be >= 1");
+  }
+  if (options_.max_early < 1 || options_.max_early > 10000000) {
+    throw std::invalid_argument("JobCacheOptions.max_early = " +
+                                std::to_string(options_.max_early) +
+                                ": must be in [1, 10000000]");
+  }
+  if (!options_.only_job.empty() && !idl::IsValidId(options_.only_job)) {
+    throw std::invalid_argument("job id '" + options_.only_job +
+                                "' must be 1-64 characters of [A-Za-z0-9._-]");
+  }
+}
+
+const JobIntake* JobCache::Find(const std::string& job_id) const {
+  auto it = entries_.find(job_id);
+  if (it == entries_.end() || !it->second.intake->has_job()) return nullptr;
+  return it->second.intake.get();
+}
+
+void JobCache::Touch(const std::string& job_id) {
+  auto it = entries_.find(job_id);
+  if (it != entries_.end()) it->second.used = ++tick_;
+}
+
+std::vector<std::string> JobCache::job_ids() const {
+  std::vector<std::string> ids;
+  for (const auto& [id, e] : entries_) ids.push_back(id);
+  return ids;
+}
+
+std::size_t JobCache::bytes() const {
+  std::size_t total = 0;
+  for (const auto& [id, e] : entries_) total += e.intake->MemoryBytes();
+  return total;
+}
+
+bool JobCache::MakeRoom(const std::string& for_job, std::size_t jobs) {
+  for (;;) {
+    const bool full = entries_.size() > jobs || bytes() > options_.max_bytes;
+    if (!full) return true;
+    // The idle job used least recently.
+    auto victim = entries_.end();
+    for (auto it = entries_.begin(); it != entries_.end(); ++it) {
+      if (busy_.count(it->first) != 0) continue;
+      if (victim == entries_.end() || it->second.used < victim->second.used) victim = it;
+    }
+    if (victim == entries_.end()) return false;
+    log_->warn("job cache full ({} jobs, {} bytes; limits {} jobs, {} bytes): evicting job {} "
+               "for job {}", entries_.size(), bytes(), options_.max_jobs, options_.max_bytes,
+               victim->first, for_job);
+    if (evicted_.size() >= options_.max_jobs) evicted_.erase(evicted_.begin());
+    evicted_.insert(victim->first);
+    entries_.erase(victim);
+    ++evictions_;
+  }
+}
+
+JobCache::Entry* JobCache::Create(const std::string& job_id) {
+  JobIntakeOptions o;
+  o.job_id = job_id;
+  o.follow_epochs = true;
+  o.keep_versions = false;
+  o.max_early = options_.max_early;
+  Entry& e = entries_[job_id];
+  e.intake = std::make_unique<JobIntake>(o, drops_, log_);
+  e.used = ++tick_;
+  return &e;
+}
+
+std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
+  std::vector<std::string> announced;
+  std::set<std::string> touched;
+  // Jobs first: a layer or model of a job announced in this poll goes straight to it.
+  if (in.jobs != nullptr) {
+    msg::JobSpec spec;
+    std::string sender;
+    while (in.jobs->Take(&spec, &sender)) {
+      const std::string id = spec.job_id().to_string();
+      if (!options_.only_job.empty() && id != options_.only_job) {
+        drops_->Drop("job", sender, "JobSpec.job_id: '" + id.substr(0, 64) +
+                                        "', expected this worker's job '" + options_.only_job + "'");
+        continue;
+      }
+      if (!idl::IsValidId(id)) {
+        drops_->Drop("job", sender, "JobSpec.job_id: not 1-64 characters of [A-Za-z0-9._-]");
+        continue;
+      }
+      auto it = entries_.find(id);
+      Entry* e = it == entries_.end() ? nullptr : &it->second;
+      if (e == nullptr) {
+        if (!MakeRoom(id, options_.max_jobs - 1)) {
+          drops_->Drop("job", sender,
+                       "job cache full: " + std::to_string(entries_.size()) + " jobs of " +
+                           std::to_string(bytes()) + " bytes, all with tasks held (limits " +
+                           std::to_string(options_.max_jobs) + " jobs, " +
+                           std::to_string(options_.max_bytes) + " bytes)");
+          continue;
+        }
+        e = Create(id);
+        evicted_.erase(id);  // announced again: taken again
+      }
+      e->jobs.Push(std::move(spec), std::move(sender));
+      touched.insert(id);
+    }
+  }
+  for (const std::string& id : touched) {
+    Entry& e = entries_.at(id);
+    if (e.intake->Poll({&e.jobs, nullptr, nullptr})) announced.push_back(id);
+    if (!e.intake->has_job()) entries_.erase(id);  // its announcement was refused (and counted)
+  }
+  // Layers and models: to their job, or held until it is announced.
+  auto route = [&](auto* inbox, auto& held, const char* topic, auto queue_of) {
+    using Message = typename std::decay_t<decltype(held)>::value_type::first_type;
+    std::decay_t<decltype(held)> still;
+    auto place = [&](Message&& m, std::string&& sender) {
+      const std::string id = m.job_id().to_string();
+      auto it = entries_.find(id);
+      if (it != entries_.end()) {
+        queue_of(it->second).Push(std::move(m), std::move(sender));
+        touched.insert(id);
+      } else if (evicted_.count(id) != 0) {
+        drops_->Drop(topic, sender, "job '" + id + "' was evicted from the job cache");
+      } else if (still.size() >= options_.max_early) {
+        drops_->Drop(topic, sender, "more than " + std::to_string(options_.max_early) +
+                                        " held before their job is announced");
+      } else {
+        still.emplace_back(std::move(m), std::move(sender));
+      }
+    };
+    for (auto& [m, sender] : held) place(std::move(m), std::move(sender));
+    if (inbox != nullptr) {
+      Message m;
+      std::string sender;
+      while (inbox->Take(&m, &sender)) place(std::move(m), std::move(sender));
+    }
+    held = std::move(still);
+  };
+  route(in.reach, early_reach_, "reach", [](Entry& e) -> auto& { return e.reach; });
+  route(in.models, early_models_, "model", [](Entry& e) -> auto& { return e.models; });
+  for (const std::string& id : touched) {
+    auto it = entries_.find(id);
+    if (it == entries_.end()) continue;
+    Entry& e = it->second;
+    e.intake->Poll({nullptr, &e.reach, &e.models});
+  }
+  // What was taken may have grown the jobs past the byte bound: the least recently used idle
+  // ones go (the newest last).
+  if (!MakeRoom("the inputs received", options_.max_jobs) && !over_said_) {
+    log_->warn("job cache over its bound ({} bytes of {}), every job has tasks held", bytes(),
+               options_.max_bytes);
+    over_said_ = true;
+  }
+  if (bytes() <= options_.max_bytes) over_said_ = false;
+  for (auto it = announced.begin(); it != announced.end();) {
+    it = entries_.count(*it) != 0 ? it + 1 : announced.erase(it);
+  }
+  return announced;
+}
+
+}  // namespace powerflex::service

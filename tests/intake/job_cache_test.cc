@@ -1,0 +1,183 @@
+// service::JobCache (a worker's jobs) fed through idl::QueueInbox: several jobs side by side
+// each with its own inputs, messages routed by job id and held before their job, the bounds in
+// jobs and bytes with the least recently used idle job evicted (and a busy one never), an
+// evicted job's later messages dropped with the reason, and a worker of one job.
+#include "powerflex/service/job_cache.h"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+
+#include <spdlog/sinks/null_sink.h>
+
+#include "powerflex/core/reachable_set.h"
+#include "powerflex/io/digest.h"
+#include "test_util.h"
+
+namespace powerflex::service {
+namespace {
+
+// A 3-step fixed-demand problem announced under any job id.
+struct Fixture {
+  ProblemConfig config;
+  DriveCycle cycle = test::MakeCycle({0.0, 1.0, 2.0, 1.0});
+  std::unique_ptr<VehicleModel> model;
+  std::unique_ptr<ReachableSets> reach;
+  Fixture() {
+    model = std::make_unique<VehicleModel>(config, test::PriusEngine(), cycle);
+    reach = std::make_unique<ReachableSets>(ReachableSets::Compute(*model, Mode::kFixed));
+  }
+  msg::JobSpec Job(const std::string& id, std::uint64_t epoch = 1) const {
+    return idl::ToJobSpec(id, epoch, config, cycle, test::PriusEngine(), Mode::kFixed);
+  }
+  msg::ReachLayerMsg Layer(const std::string& id, int k) const {
+    return idl::ToReachLayerMsg(id, *reach, k);
+  }
+  msg::ModelMsg Model(const std::string& id, int k) const {
+    AdpModelSet set(Mode::kFixed, 3, config.adp.clamp_nonnegative, config.adp.target_log_scale_g);
+    Mlp net(1, {4});
+    net.InitializeNguyenWidrow(7);
+    set.Set(k, net, FitSummary{});
+    return idl::ToModelMsg(id, set, k, 1, io::ConfigDigest(config));
+  }
+};
+
+struct Inboxes {
+  idl::QueueInbox<msg::JobSpec> jobs;
+  idl::QueueInbox<msg::ReachLayerMsg> reach;
+  idl::QueueInbox<msg::ModelMsg> models;
+  JobInboxes All() { return {&jobs, &reach, &models}; }
+  // The job, all of R(0..3) and phi_2.
+  void Everything(const Fixture& f, const std::string& id) {
+    jobs.Push(f.Job(id));
+    for (int k = 0; k <= 3; ++k) reach.Push(f.Layer(id, k));
+    models.Push(f.Model(id, 2));
+  }
+};
+
+std::shared_ptr<spdlog::logger> NullLog() {
+  return std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
+}
+
+TEST(JobCacheTest, JobsAreHeldSideBySideEachWithItsOwnInputs) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCache cache({}, &drops, NullLog());
+  Inboxes in;
+  in.Everything(f, "a");
+  in.jobs.Push(f.Job("b"));
+  in.reach.Push(f.Layer("b", 3));  // b has R(3) only
+  const std::vector<std::string> announced = cache.Poll(in.All());
+  EXPECT_EQ(announced, (std::vector<std::string>{"a", "b"}));
+  ASSERT_NE(cache.Find("a"), nullptr);
+  ASSERT_NE(cache.Find("b"), nullptr);
+  EXPECT_EQ(cache.Find("c"), nullptr);
+  EXPECT_EQ(cache.Find("a")->reach_count(), 4);
+  EXPECT_EQ(cache.Find("b")->reach_count(), 1);
+  EXPECT_TRUE(cache.Find("a")->InputsReady(1));   // R(2) and phi_2
+  EXPECT_TRUE(cache.Find("b")->InputsReady(2));   // R(3), psi
+  EXPECT_FALSE(cache.Find("b")->InputsReady(1));  // nothing of a's went to b
+  EXPECT_EQ(cache.jobs(), 2u);
+  EXPECT_EQ(cache.bytes(), cache.Find("a")->MemoryBytes() + cache.Find("b")->MemoryBytes());
+  EXPECT_GT(cache.Find("a")->MemoryBytes(), cache.Find("b")->MemoryBytes());
+  EXPECT_EQ(drops.total(), 0u);
+}
+
+TEST(JobCacheTest, LayersAndModelsBeforeTheirJobAreHeldThenRouted) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCache cache({}, &drops, NullLog());
+  Inboxes in;
+  for (int k = 0; k <= 3; ++k) in.reach.Push(f.Layer("late", k));
+  in.models.Push(f.Model("late", 2));
+  EXPECT_TRUE(cache.Poll(in.All()).empty());
+  EXPECT_EQ(cache.Find("late"), nullptr);
+  in.jobs.Push(f.Job("late"));
+  EXPECT_EQ(cache.Poll(in.All()), (std::vector<std::string>{"late"}));
+  ASSERT_NE(cache.Find("late"), nullptr);
+  EXPECT_TRUE(cache.Find("late")->ReachComplete());
+  EXPECT_TRUE(cache.Find("late")->InputsReady(1));
+}
+
+TEST(JobCacheTest, AFullCacheEvictsTheLeastRecentlyUsedIdleJobAndNeverABusyOne) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCacheOptions o;
+  o.max_jobs = 2;
+  JobCache cache(o, &drops, NullLog());
+  Inboxes in;
+  in.Everything(f, "a");
+  in.Everything(f, "b");
+  cache.Poll(in.All());
+  cache.Touch("a");  // b is now the least recently used
+  in.Everything(f, "c");
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.job_ids(), (std::vector<std::string>{"a", "c"}));
+  EXPECT_EQ(cache.evictions(), 1u);
+  // b's later messages are dropped, naming the eviction.
+  in.models.Push(f.Model("b", 1));
+  cache.Poll(in.All());
+  EXPECT_EQ(drops.by_topic().at("model"), 1u);
+  // Both held jobs have tasks: a new job is refused, nothing is evicted.
+  cache.SetBusy({"a", "c"});
+  in.jobs.Push(f.Job("d"));
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.job_ids(), (std::vector<std::string>{"a", "c"}));
+  EXPECT_EQ(drops.by_topic().at("job"), 1u);
+  // Announced again once there is room, b is taken again.
+  cache.SetBusy({"c"});
+  in.Everything(f, "b");
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.job_ids(), (std::vector<std::string>{"b", "c"}));
+  EXPECT_TRUE(cache.Find("b")->InputsReady(1));
+}
+
+TEST(JobCacheTest, TheByteBoundEvictsToo) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  // Measure two jobs, then bound a cache to just over their bytes: the third evicts one.
+  JobCache measure({}, &drops, NullLog());
+  Inboxes m;
+  m.Everything(f, "a");
+  m.Everything(f, "b");
+  measure.Poll(m.All());
+  JobCacheOptions o;
+  o.max_bytes = measure.bytes() + 1;
+  JobCache cache(o, &drops, NullLog());
+  Inboxes in;
+  in.Everything(f, "a");
+  in.Everything(f, "b");
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.jobs(), 2u);
+  in.Everything(f, "c");
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.evictions(), 1u);
+  EXPECT_EQ(cache.jobs(), 2u);
+  EXPECT_LE(cache.bytes(), o.max_bytes);
+  EXPECT_NE(cache.Find("c"), nullptr);
+}
+
+TEST(JobCacheTest, OnlyJobAndInvalidAnnouncementsAreDropped) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCacheOptions o;
+  o.only_job = "mine";
+  JobCache cache(o, &drops, NullLog());
+  Inboxes in;
+  in.jobs.Push(f.Job("other"));
+  msg::JobSpec bad = f.Job("mine");
+  bad.epoch(0);  // not a valid epoch
+  in.jobs.Push(bad);
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.jobs(), 0u);
+  EXPECT_EQ(drops.by_topic().at("job"), 2u);
+  in.Everything(f, "mine");
+  cache.Poll(in.All());
+  EXPECT_NE(cache.Find("mine"), nullptr);
+  o.max_jobs = 0;
+  EXPECT_THROW(JobCache(o, &drops, NullLog()), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace powerflex::service
