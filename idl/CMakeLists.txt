@@ -48,7 +48,7 @@ set_target_properties(powerflex_idl_generated PROPERTIES POSITION_INDEPENDENT_CO
 
 # Our conversion code, with the project's warning set, plus the generated objects.
 add_library(powerflex_idl src/catalogue.cc src/limits.cc src/job.cc src/reach.cc src/task.cc
-  src/result.cc src/model.cc src/status.cc $<TARGET_OBJECTS:powerflex_idl_generated>)
+  src/result.cc src/model.cc src/status.cc src/request.cc $<TARGET_OBJECTS:powerflex_idl_generated>)
 add_library(powerflex::idl ALIAS powerflex_idl)
 target_include_directories(powerflex_idl PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -42,6 +42,8 @@
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 10000 workers
     powerflex_progress_*  topic "job_progress" (JobProgressMsg, key job_id)
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 1000 jobs
+    powerflex_requests_*  topic "job_request" (JobRequestMsg, key job_id): the same, so a
+                          service that starts after a submit still receives it
 
   Common to all endpoints:
     - max_instances is raised from the default 10 (the 11th key's write() fails otherwise) and
@@ -487,6 +489,61 @@
     </data_writer>
 
     <data_reader profile_name="powerflex_progress_reader">
+      <topic>
+        <historyQos>
+          <kind>KEEP_LAST</kind>
+          <depth>1</depth>
+        </historyQos>
+        <resourceLimitsQos>
+          <max_samples>1000</max_samples>
+          <max_instances>1000</max_instances>
+          <max_samples_per_instance>1</max_samples_per_instance>
+          <allocated_samples>100</allocated_samples>
+        </resourceLimitsQos>
+      </topic>
+      <qos>
+        <durability>
+          <kind>TRANSIENT_LOCAL</kind>
+        </durability>
+        <reliability>
+          <kind>RELIABLE</kind>
+        </reliability>
+        <data_sharing>
+          <kind>OFF</kind>
+        </data_sharing>
+      </qos>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+    <data_writer profile_name="powerflex_requests_writer">
+      <topic>
+        <historyQos>
+          <kind>KEEP_LAST</kind>
+          <depth>1</depth>
+        </historyQos>
+        <resourceLimitsQos>
+          <max_samples>1000</max_samples>
+          <max_instances>1000</max_instances>
+          <max_samples_per_instance>1</max_samples_per_instance>
+          <allocated_samples>100</allocated_samples>
+        </resourceLimitsQos>
+      </topic>
+      <qos>
+        <durability>
+          <kind>TRANSIENT_LOCAL</kind>
+        </durability>
+        <reliability>
+          <kind>RELIABLE</kind>
+          <max_blocking_time>
+            <sec>5</sec>
+          </max_blocking_time>
+        </reliability>
+        <data_sharing>
+          <kind>OFF</kind>
+        </data_sharing>
+      </qos>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_writer>
+    <data_reader profile_name="powerflex_requests_reader">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>

@@ -71,7 +71,7 @@ openssl req -x509 -new -key ca.key -sha256 -days "$DAYS" -subj "/C=$COUNTRY/O=$O
   -addext "basicConstraints=critical,CA:TRUE" \
   -addext "keyUsage=critical,keyCertSign,cRLSign,digitalSignature" \
   -out ca.pem
-ROLES=(coordinator worker controller)
+ROLES=(coordinator worker controller client)
 for role in "${ROLES[@]}"; do
   openssl genpkey -algorithm EC -pkeyopt ec_paramgen_curve:P-256 -out "$role.key" 2> /dev/null
   openssl req -new -key "$role.key" -subj "/C=$COUNTRY/O=$ORG/CN=powerflex $role" -out "$role.csr"
@@ -166,9 +166,10 @@ PERM
 PERM
   } > "permissions_$role.xml"
 }
-permissions coordinator "job reach task model job_progress" "result worker_status"
+permissions coordinator "job reach task model job_progress" "result worker_status job_request"
 permissions worker "result worker_status" "job reach model task"
 permissions controller "" "job reach model job_progress"
+permissions client "job_request" "job_progress model"
 
 # ---- signatures ------------------------------------------------------------------------------
 # Each signature is verified the way Fast DDS does it (PKCS7_verify against the CA, text mode).

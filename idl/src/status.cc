@@ -42,9 +42,15 @@ ValidationResult ValidateWorkerStatusMsg(const msg::WorkerStatusMsg& m, const Li
 ValidationResult ValidateJobProgressMsg(const msg::JobProgressMsg& m,
                                         const std::string& expected_job_id, const Limits& limits) {
   return internal::Guarded("JobProgressMsg", [&]() -> ValidationResult {
-    if (auto r = CheckJobId("JobProgressMsg.job_id", Str(m.job_id()), expected_job_id); !r)
+    if (expected_job_id.empty()) {
+      if (auto r = CheckId("JobProgressMsg.job_id", Str(m.job_id())); !r) return r;
+    } else if (auto r = CheckJobId("JobProgressMsg.job_id", Str(m.job_id()), expected_job_id); !r) {
       return r;
-    if (m.steps_total() < 1 || m.steps_total() > limits.max_steps) {
+    }
+    const std::string state = Str(m.state());
+    // A refused job may be one whose steps were never known.
+    const int min_steps = state == kJobRefused ? 0 : 1;
+    if (m.steps_total() < min_steps || m.steps_total() > limits.max_steps) {
       return ValidationResult::Fail(Why("JobProgressMsg.steps_total", m.steps_total(),
                                         "expected [1, " + std::to_string(limits.max_steps) + "]"));
     }
@@ -68,11 +74,12 @@ ValidationResult ValidateJobProgressMsg(const msg::JobProgressMsg& m,
       return ValidationResult::Fail(
           Why("JobProgressMsg.eta_s", m.eta_s(), "expected NaN or finite >= 0"));
     }
-    const std::string state = Str(m.state());
     if (state != kJobStarting && state != kJobTraining && state != kJobDone &&
-        state != kJobFailed) {
-      return ValidationResult::Fail("JobProgressMsg.state: " + Quoted(state) +
-                                    ", expected starting, training, done or failed");
+        state != kJobFailed && state != kJobQueued && state != kJobCancelled &&
+        state != kJobRefused) {
+      return ValidationResult::Fail(
+          "JobProgressMsg.state: " + Quoted(state) +
+          ", expected queued, starting, training, done, failed, cancelled or refused");
     }
     return ValidationResult::Ok();
   });

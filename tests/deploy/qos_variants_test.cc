@@ -163,6 +163,7 @@ void MakeEndpoints(dds::DomainId_t domain, const std::string& prefix, Endpoints*
       {kModelTopic.name, [] { return new msg::ModelMsgPubSubType(); }},
       {kWorkerStatusTopic.name, [] { return new msg::WorkerStatusMsgPubSubType(); }},
       {kJobProgressTopic.name, [] { return new msg::JobProgressMsgPubSubType(); }},
+      {kJobRequestTopic.name, [] { return new msg::JobRequestMsgPubSubType(); }},
   };
   for (const TopicSpec& spec : kAllTopics) {
     SCOPED_TRACE(spec.name);

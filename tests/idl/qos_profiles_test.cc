@@ -120,6 +120,7 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
       {kModelTopic.name, dds::TypeSupport(new msg::ModelMsgPubSubType())},
       {kWorkerStatusTopic.name, dds::TypeSupport(new msg::WorkerStatusMsgPubSubType())},
       {kJobProgressTopic.name, dds::TypeSupport(new msg::JobProgressMsgPubSubType())},
+      {kJobRequestTopic.name, dds::TypeSupport(new msg::JobRequestMsgPubSubType())},
   };
   const std::map<std::string, Expected> expected{
       {kJobTopic.name, {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 100}},
@@ -130,6 +131,8 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
       {kWorkerStatusTopic.name,
        {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 1000}},
       {kJobProgressTopic.name,
+       {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 100}},
+      {kJobRequestTopic.name,
        {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 100}},
   };
   ASSERT_EQ(std::size(kAllTopics), expected.size());

@@ -723,5 +723,73 @@ TEST(ValidateFitResult, KindMemberParamsAndSummaryAreChecked) {
   EXPECT_THROW(FromFitResultMsg(err), std::invalid_argument);
 }
 
+// ----- JobRequestMsg ---------------------------------------------------------------------------
+
+msg::JobRequestMsg ValidSubmit() {
+  return ToSubmitRequest(5, "client-1", "job-9", ProblemConfig{},
+                         test::MakeCycle({0.0, 1.0, 2.0, 1.0}), test::PriusEngine(), Mode::kFixed);
+}
+
+TEST(ValidateJobRequest, ASubmitCarriesTheWholeJobAndACancelOnlyItsId) {
+  JobRequest r;
+  const ValidationResult v = ValidateJobRequestMsg(ValidSubmit(), Limits{}, &r);
+  ASSERT_TRUE(v.ok) << v.reason;
+  EXPECT_EQ(r.job_id, "job-9");
+  EXPECT_EQ(r.request_id, 5u);
+  EXPECT_EQ(r.action, kRequestSubmit);
+  EXPECT_EQ(r.requester, "client-1");
+  EXPECT_EQ(r.job.job_id, "job-9");
+  EXPECT_EQ(r.job.steps, 3);
+  EXPECT_EQ(r.job.mode, Mode::kFixed);
+  const msg::JobRequestMsg cancel = ToCancelRequest(6, "", "job-9");
+  ASSERT_TRUE(ValidateJobRequestMsg(cancel, Limits{}, &r).ok);
+  EXPECT_EQ(r.action, kRequestCancel);
+  EXPECT_THROW(ToCancelRequest(0, "", "job-9"), std::invalid_argument);
+  EXPECT_THROW(ToCancelRequest(1, "bad id", "job-9"), std::invalid_argument);
+}
+
+TEST(ValidateJobRequest, BadFieldsAndABadJobAreNamed) {
+  msg::JobRequestMsg m = ValidSubmit();
+  m.action("restart");
+  EXPECT_REJECTED(ValidateJobRequestMsg(m, Limits{}, nullptr), "JobRequestMsg.action: 'restart'");
+  m = ValidSubmit();
+  m.request_id(0);
+  EXPECT_REJECTED(ValidateJobRequestMsg(m, Limits{}, nullptr), "JobRequestMsg.request_id: 0");
+  m = ValidSubmit();
+  m.job_id("other");  // the job inside names another id
+  EXPECT_REJECTED(ValidateJobRequestMsg(m, Limits{}, nullptr), "JobRequestMsg.job: JobSpec.job_id");
+  m = ValidSubmit();
+  m.job().cycle_speeds_mps()[1] = -1.0;
+  EXPECT_REJECTED(ValidateJobRequestMsg(m, Limits{}, nullptr),
+                  "JobRequestMsg.job: JobSpec.cycle_speeds_mps[1]");
+  Limits few;
+  few.max_steps = 2;
+  EXPECT_REJECTED(ValidateJobRequestMsg(ValidSubmit(), few, nullptr), "JobRequestMsg.job: JobSpec.steps: 3");
+  m = ValidSubmit();
+  m.requester("x y");
+  EXPECT_REJECTED(ValidateJobRequestMsg(m, Limits{}, nullptr), "JobRequestMsg.requester");
+}
+
+TEST(ValidateJobProgress, ServiceStatesAndAnyJob) {
+  msg::JobProgressMsg p;
+  p.job_id("job-9");
+  p.steps_total(3);
+  p.step(3);
+  p.last_fit_rmse(kNaN);
+  p.eta_s(kNaN);
+  for (const char* state : {kJobQueued, kJobCancelled, kJobRefused, kJobDone}) {
+    p.state(state);
+    EXPECT_TRUE(ValidateJobProgressMsg(p, "", Limits{}).ok) << state;
+  }
+  p.steps_total(0);
+  p.step(0);
+  p.state(kJobRefused);  // a refused job may have no known steps
+  EXPECT_TRUE(ValidateJobProgressMsg(p, "", Limits{}).ok);
+  p.state(kJobQueued);
+  EXPECT_REJECTED(ValidateJobProgressMsg(p, "", Limits{}), "JobProgressMsg.steps_total");
+  p.job_id("bad id");
+  EXPECT_REJECTED(ValidateJobProgressMsg(p, "", Limits{}), "JobProgressMsg.job_id");
+}
+
 }  // namespace
 }  // namespace powerflex::idl

@@ -193,6 +193,11 @@ TopicType ForTopic(const std::string& name) {
         idl::kJobProgressTopic,
         [job](msg::JobProgressMsg* m, int i) { m->job_id(job + std::to_string(i)); });
   }
+  if (name == idl::kJobRequestTopic.name) {
+    return Typed<msg::JobRequestMsg, msg::JobRequestMsgPubSubType>(
+        idl::kJobRequestTopic,
+        [job](msg::JobRequestMsg* m, int i) { m->job_id(job + std::to_string(i)); });
+  }
   Usage("--topic '" + name + "': not a powerflex topic (conversion.h kAllTopics)");
 }
 

@@ -143,13 +143,14 @@ check_same_as_inproc() {  # check_same_as_inproc JOB_DIR CTL_DIR
 case "$CASE" in
   pki)
     make_pki "$TMP/pki"
-    for role in coordinator worker controller; do
+    for role in coordinator worker controller client; do
       openssl verify -CAfile "$TMP/pki/ca.pem" "$TMP/pki/$role.pem" > /dev/null ||
         fail "$role.pem does not verify against ca.pem"
       openssl x509 -in "$TMP/pki/$role.pem" -noout -text | grep -q "ASN1 OID: prime256v1" ||
         fail "$role.pem is not an ECDSA P-256 key"
     done
-    for doc in governance permissions_coordinator permissions_worker permissions_controller; do
+    for doc in governance permissions_coordinator permissions_worker permissions_controller \
+        permissions_client; do
       openssl smime -verify -text -in "$TMP/pki/$doc.p7s" -CAfile "$TMP/pki/ca.pem" \
         -out "$TMP/$doc.signed" 2> /dev/null || fail "$doc.p7s does not verify"
       # The signed text is the .xml (smime -text adds a Content-Type header and CRLFs).
@@ -163,9 +164,11 @@ NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
 errors = []
 # The role table of deploy/security/README.md, written out independently of make-pki.sh.
 expected = {
-    "coordinator": ({"job", "reach", "task", "model", "job_progress"}, {"result", "worker_status"}),
+    "coordinator": ({"job", "reach", "task", "model", "job_progress"},
+                    {"result", "worker_status", "job_request"}),
     "worker": ({"result", "worker_status"}, {"job", "reach", "model", "task"}),
     "controller": (set(), {"job", "reach", "model", "job_progress"}),
+    "client": ({"job_request"}, {"job_progress", "model"}),
 }
 g = ET.parse(os.path.join(pki, "governance.xml")).getroot().find("domain_access_rules/domain_rule")
 for tag, want in (("allow_unauthenticated_participants", "false"),

@@ -26,10 +26,12 @@ inline constexpr TopicSpec kWorkerStatusTopic{"worker_status", "powerflex_status
                                               "powerflex_status_reader"};
 inline constexpr TopicSpec kJobProgressTopic{"job_progress", "powerflex_progress_writer",
                                              "powerflex_progress_reader"};
+inline constexpr TopicSpec kJobRequestTopic{"job_request", "powerflex_requests_writer",
+                                            "powerflex_requests_reader"};
 /// Every topic, for loops (tests, tools).
-inline constexpr TopicSpec kAllTopics[] = {kJobTopic,        kReachTopic, kTaskTopic,
-                                           kResultTopic,     kModelTopic, kWorkerStatusTopic,
-                                           kJobProgressTopic};
+inline constexpr TopicSpec kAllTopics[] = {kJobTopic,         kReachTopic, kTaskTopic,
+                                           kResultTopic,      kModelTopic, kWorkerStatusTopic,
+                                           kJobProgressTopic, kJobRequestTopic};
 
 /// Participant profiles: loopback UDP + 16 MiB shared memory (one machine, the default), and
 /// UDP on every interface + shared memory (several hosts).
@@ -64,6 +66,12 @@ inline constexpr char kJobStarting[] = "starting";
 inline constexpr char kJobTraining[] = "training";
 inline constexpr char kJobDone[] = "done";
 inline constexpr char kJobFailed[] = "failed";
+inline constexpr char kJobQueued[] = "queued";        ///< accepted by the service, waiting
+inline constexpr char kJobCancelled[] = "cancelled";  ///< cancelled by a request
+inline constexpr char kJobRefused[] = "refused";      ///< not accepted (message says why)
+/// JobRequestMsg.action values.
+inline constexpr char kRequestSubmit[] = "submit";
+inline constexpr char kRequestCancel[] = "cancel";
 
 /// TaskMsg.kind and ResultMsg.kind: what a task asks for.
 inline constexpr std::uint8_t kTaskTargets = 0;  ///< the Bellman targets of a batch of samples

@@ -17,7 +17,7 @@
 // Identifiers (job ids, worker ids) are 1..64 characters from [A-Za-z0-9._-], so they fit the
 // IDL bounds and can be put in topic names and content-filter parameters without quoting.
 //
-// One header per message (job.h, reach.h, task.h, result.h, model.h, status.h, each
+// One header per message (job.h, reach.h, task.h, result.h, model.h, status.h, request.h, each
 // implemented in the source of the same name), the topic catalogue (catalogue.h) and what
 // every validation shares (limits.h); this header includes them all.
 
@@ -26,6 +26,7 @@
 #include "powerflex/idl/limits.h"
 #include "powerflex/idl/model.h"
 #include "powerflex/idl/reach.h"
+#include "powerflex/idl/request.h"
 #include "powerflex/idl/result.h"
 #include "powerflex/idl/status.h"
 #include "powerflex/idl/task.h"
