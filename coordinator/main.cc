@@ -21,6 +21,7 @@
 
 #include "powerflex/core/fuel_compensation.h"
 #include "powerflex/coordinator/coordinator_app.h"
+#include "powerflex/coordinator/service_app.h"
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/cycle_loader.h"
 #include "powerflex/io/data_dir.h"
@@ -36,7 +37,7 @@ int main(int argc, char** argv) {
   CLI::App cli{"powerflex-coordinator: distributed ADP training over DDS"};
   cli.set_version_flag("--version", std::string("powerflex-coordinator ") + POWERFLEX_VERSION_STRING);
   cli.add_option("--config", config_path, "Config file (TOML)")->check(CLI::ExistingFile);
-  cli.add_option("--cycle", cycle_path, "Drive cycle CSV")->required()->check(CLI::ExistingFile);
+  cli.add_option("--cycle", cycle_path, "Drive cycle CSV (the one job; not with --service)")->check(CLI::ExistingFile);
   cli.add_option("--from", from_s, "Window start, s");
   cli.add_option("--to", to_s, "Window end, s");
   cli.add_option("--vehicle", vehicle, "Vehicle column of an NGSIM platoon file");
@@ -44,8 +45,18 @@ int main(int argc, char** argv) {
   cli.add_option("--mode", mode, "Demand mode")->check(CLI::IsMember({"fixed", "flexible"}))->capture_default_str();
   cli.add_option("--job", o.job_id, "Job id (default: <cycle>-<mode>)");
   cli.add_option("--job-dir,--out", o.job_dir,
-                 "Job directory (checkpoints, summary.json, model_set.json, fits.csv)")
-      ->required();
+                 "Job directory (checkpoints, summary.json, model_set.json, fits.csv)");
+  bool service_mode = false;
+  coordinator::ServiceOptions so;
+  cli.add_flag("--service", service_mode,
+               "Run as the long-running training service: jobs come from the job_request topic "
+               "(powerflex submit), several at once over the workers, their directories under "
+               "--state-dir");
+  cli.add_option("--state-dir", so.state_dir, "--service: where each job's directory is (jobs/<id>/)");
+  cli.add_option("--max-running", so.max_running, "--service: jobs trained at once")
+      ->check(CLI::Range(1, 1000))->capture_default_str();
+  cli.add_option("--max-queued", so.max_queued, "--service: jobs waiting to start; more are refused")
+      ->check(CLI::Range(0, 100000))->capture_default_str();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--data-dir", data_dir, "Directory of the engine data (default: bundled)");
   cli.add_option("--threads", o.threads, "Threads for R(k) and, with --fit-on coordinator, the fits (the models do not depend on it; with workers on the same cores set OMP_WAIT_POLICY=passive)")->check(CLI::Range(1, 256))->capture_default_str();
@@ -76,6 +87,30 @@ int main(int argc, char** argv) {
   runtime::Reporter reporter(p.output.Mode(), "coordinator");
   o.reporter = &reporter;
   return runtime::RunMain("powerflex-coordinator", reporter, [&] {
+    if (service_mode) {
+      if (!cycle_path.empty() || !o.job_dir.empty() || !config_path.empty()) {
+        throw std::invalid_argument(
+            "--service takes its jobs from the job_request topic: no --cycle, --config or "
+            "--job-dir (use --state-dir)");
+      }
+      so.node = o.node;
+      so.threads = o.threads;
+      so.scheduler = o.scheduler;
+      so.scheduler.task_size = task_size;
+      so.scheduler.task_deadline = std::chrono::duration_cast<powerflex::service::Duration>(
+          std::chrono::duration<double>(deadline_s));
+      so.limits = o.limits;
+      so.worker_lease_s = o.worker_lease_s;
+      so.log_level = o.log_level;
+      so.reporter = &reporter;
+      powerflex::runtime::HealthFile health(p.health_file, "coordinator", "service");
+      so.health = &health;
+      powerflex::dds::PrepareServiceProcess();
+      coordinator::ServiceApp app(so);
+      return app.Run();
+    }
+    if (cycle_path.empty()) throw std::invalid_argument("--cycle is required (or --service)");
+    if (o.job_dir.empty()) throw std::invalid_argument("--job-dir is required (or --service)");
     o.config = config_path.empty() ? ProblemConfig{} : io::LoadConfigToml(config_path);
     io::CycleLoadOptions copt;
     copt.vehicle = vehicle;

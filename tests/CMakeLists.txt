@@ -33,6 +33,13 @@ endif()
 
 # Real processes over Fast DDS (isolated by domain id and topic prefix from the process id).
 if(POWERFLEX_BUILD_SERVICE)
+  foreach(case jobs refuse restart cancel)
+    add_test(NAME training_service_${case}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/training_service_test.sh
+                     ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})
+    set_tests_properties(training_service_${case} PROPERTIES LABELS integration TIMEOUT 600
+                         RESOURCE_LOCK dds_processes)
+  endforeach()
   foreach(case equal late version ensemble)
     add_test(NAME service_integration_${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/service_test.sh

@@ -1,4 +1,4 @@
-# The `powerflex` command-line tool (solve, experiment). The solve logic is a small
+# The `powerflex` command-line tool (solve, experiment, plot; submit and jobs with the service). The solve logic is a small
 # library so the service processes can write the same outputs.
 file(GLOB POWERFLEX_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/app/*.cc)
 add_library(powerflex_app ${POWERFLEX_APP_SOURCES})
@@ -14,3 +14,9 @@ target_compile_definitions(powerflex PRIVATE POWERFLEX_VERSION_STRING="${PROJECT
 target_link_libraries(powerflex PRIVATE powerflex::app CLI11::CLI11)
 powerflex_set_warnings(powerflex)
 target_compile_definitions(powerflex_app PRIVATE POWERFLEX_VERSION="${PROJECT_VERSION}")
+
+# The service's client commands (submit, jobs) speak DDS: only with the service.
+if(POWERFLEX_BUILD_SERVICE)
+  target_link_libraries(powerflex PRIVATE powerflex::client)
+  target_compile_definitions(powerflex PRIVATE POWERFLEX_WITH_CLIENT=1)
+endif()

@@ -224,7 +224,7 @@ int CoordinatorApp::Train(const ReachableSets& reach, DdsTransport* transport) {
     last_rmse_ = r.fit.train_rmse;
     dir.AppendFit(r);
   };
-  transport->set_on_publish([&](int k, const Mlp& net, const FitSummary& fit) {
+  transport->set_on_publish([&](const std::string&, int k, const Mlp& net, const FitSummary& fit) {
     if (k >= n - resumed.steps) return;  // republished from its checkpoint: already on disk
     staged.Set(k, net, fit);
     dir.SaveCheckpoint(staged, k);

@@ -1,5 +1,7 @@
 #include "powerflex/coordinator/dds_transport.h"
 
+#include <iterator>
+
 namespace powerflex::coordinator {
 namespace {
 
@@ -12,12 +14,25 @@ std::string Str(const eprosima::fastrtps::fixed_string<N>& s) {
 
 DdsTransport::DdsTransport(dds::Node* node, const idl::JobContext& job, const AdpOptions& adp,
                            std::shared_ptr<spdlog::logger> log, double lease_s)
-    : node_(node),
-      job_(job),
-      log_(std::move(log)),
-      lease_s_(lease_s),
-      drops_(log_),
-      staging_(job.mode, job.steps, adp.clamp_nonnegative, adp.target_log_scale_g) {
+    : DdsTransport(node, std::move(log), lease_s) {
+  AddJob(job, adp);
+}
+
+void DdsTransport::AddJob(const idl::JobContext& job, const AdpOptions& adp) {
+  jobs_.insert_or_assign(
+      job.job_id,
+      Job{job, AdpModelSet(job.mode, job.steps, adp.clamp_nonnegative, adp.target_log_scale_g)});
+}
+
+void DdsTransport::RemoveJob(const std::string& job_id) {
+  jobs_.erase(job_id);
+  for (auto it = issued_.begin(); it != issued_.end();) {
+    it = it->first.first == job_id ? issued_.erase(it) : std::next(it);
+  }
+}
+
+DdsTransport::DdsTransport(dds::Node* node, std::shared_ptr<spdlog::logger> log, double lease_s)
+    : node_(node), log_(std::move(log)), lease_s_(lease_s), drops_(log_) {
   task_writer_ = node_->MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
   model_writer_ = node_->MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
   result_reader_ = node_->MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
@@ -38,7 +53,7 @@ void DdsTransport::Send(const service::TaskAssignment& t) {
   m.states().clear();
   m.targets().clear();
   m.sample_status().clear();
-  issued_[t.task_id] = std::move(m);
+  issued_[{t.job_id, t.task_id}] = std::move(m);
 }
 
 std::vector<service::TaskOutcome> DdsTransport::Wait(service::Duration timeout) {
@@ -48,12 +63,19 @@ std::vector<service::TaskOutcome> DdsTransport::Wait(service::Duration timeout) 
   msg::ResultMsg m;
   std::string sender;
   while (result_reader_->Take(&m, &sender)) {
-    auto it = issued_.find(m.task_id());
+    const std::string job_id = Str(m.job_id());
+    auto job = jobs_.find(job_id);
+    if (job == jobs_.end()) {
+      drops_.Drop("result", sender,
+                  "ResultMsg.job_id: '" + job_id.substr(0, 64) + "' is no job being trained here");
+      continue;
+    }
+    auto it = issued_.find({job_id, m.task_id()});
     if (it == issued_.end()) {
       drops_.Drop("result", sender, "task " + std::to_string(m.task_id()) + " was never issued");
       continue;
     }
-    const idl::ValidationResult v = idl::ValidateResultMsg(m, job_, it->second);
+    const idl::ValidationResult v = idl::ValidateResultMsg(m, job->second.context, it->second);
     if (!v) {
       drops_.Drop("result", sender, v.reason);
       continue;
@@ -152,9 +174,11 @@ std::vector<std::string> DdsTransport::TakeLostWorkers() {
 
 void DdsTransport::Publish(const std::string& job_id, int step, std::uint64_t version,
                            const Mlp& net, const FitSummary& fit) {
-  staging_.Set(step, net, fit);
-  if (on_publish_) on_publish_(step, net, fit);
-  if (!model_writer_->Write(idl::ToModelMsg(job_id, staging_, step, version, job_.config_digest))) {
+  Job& job = jobs_.at(job_id);  // only jobs added publish
+  job.staging.Set(step, net, fit);
+  if (on_publish_) on_publish_(job_id, step, net, fit);
+  if (!model_writer_->Write(
+          idl::ToModelMsg(job_id, job.staging, step, version, job.context.config_digest))) {
     log_->error("could not write model {} of job {}", step, job_id);
   }
 }

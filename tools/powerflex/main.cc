@@ -10,6 +10,9 @@
 // `powerflex experiment --suite FILE [--quick] [--resume] [--gate]` runs the benchmark suite
 // (powerflex/app/suite.h) and, with --gate, exits 4 when a quality-gate criterion fails.
 
+#ifdef POWERFLEX_WITH_CLIENT
+#include "powerflex/client/client.h"
+#endif
 #include <CLI/CLI.hpp>
 
 #include <sys/wait.h>
@@ -329,10 +332,31 @@ int main(int argc, char** argv) {
   plot->set_help_flag();
   plot->allow_extras();
   plot->prefix_command();
+#ifdef POWERFLEX_WITH_CLIENT
+  powerflex::client::SubmitArgs submit_args;
+  CLI::App* submit = powerflex::client::AddSubmitCommand(cli, &submit_args);
+  powerflex::client::JobsArgs jobs_args;
+  CLI::App* jobs = powerflex::client::AddJobsCommand(cli, &jobs_args);
+#endif
   if (const int rc = runtime::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
-  const runtime::OutputOptions& output = *solve ? a.output : ex.output;
-  runtime::Reporter reporter(output.Mode(), *solve ? "solve" : "experiment");
+  const runtime::OutputOptions* output = *solve ? &a.output : &ex.output;
+  std::string role = *solve ? "solve" : "experiment";
+#ifdef POWERFLEX_WITH_CLIENT
+  if (*submit) {
+    output = &submit_args.output;
+    role = "submit";
+  }
+  if (*jobs) {
+    output = &jobs_args.output;
+    role = "jobs";
+  }
+#endif
+  runtime::Reporter reporter(output->Mode(), role);
   return runtime::RunMain("powerflex", reporter, [&] {
+#ifdef POWERFLEX_WITH_CLIENT
+    if (*submit) return powerflex::client::RunSubmit(submit_args, &reporter);
+    if (*jobs) return powerflex::client::RunJobs(jobs_args, &reporter);
+#endif
     if (*solve) return RunSolveCommand(a, &reporter);
     if (*experiment) return RunExperimentCommand(ex, &reporter);
     if (*plot) return ExecPlot(plot->remaining());

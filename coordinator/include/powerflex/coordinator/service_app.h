@@ -1,0 +1,99 @@
+#pragma once
+// powerflex-coordinator --service: the long-running training service. It takes jobs at run
+// time from the job_request topic (JobRequestMsg: submit a whole JobSpec, or cancel), admits
+// them within named bounds (jobs queued, the idl::Limits of a job) or refuses them with the
+// reason on job_progress, trains up to max_running at once over one shared pool of workers
+// (service::TrainingPool: the fits on the workers, each job's models the bits of `powerflex
+// solve`), writes each job's directory under the state directory as the one-job coordinator
+// does (checkpoints, fits.csv, reach.csv, model_set.json, summary.json), and keeps serving every
+// job's inputs and models to late joiners (TRANSIENT_LOCAL). Restarted on the same state
+// directory, it takes every job up again in submission order: unfinished ones resume from
+// their checkpoints (bit-identical), finished ones are served again.
+//
+// State directory: jobs/<job id>/ per job, with request.cdr (the submitted JobSpec, CDR as on
+// the wire), cancelled (present once cancelled) and the job directory's files.
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include <spdlog/spdlog.h>
+
+#include "powerflex/dds/node.h"
+#include "powerflex/idl/conversion.h"
+#include "powerflex/idl/powerflex.h"
+#include "powerflex/runtime/console.h"
+#include "powerflex/runtime/health.h"
+#include "powerflex/service/scheduler.h"
+
+namespace powerflex::coordinator {
+
+struct ServiceOptions {
+  dds::NodeOptions node;
+  std::string state_dir;            ///< created if needed
+  int max_running = 4;              ///< jobs trained at once, [1, 1000]
+  int max_queued = 64;              ///< jobs waiting to start, [0, 100000]; more are refused
+  int threads = 1;                  ///< for R(k)
+  service::SchedulerOptions scheduler;
+  idl::Limits limits;               ///< what one job may be
+  double worker_lease_s = 3.0;
+  std::string log_level = "info";
+  /// Progress output; null: none. Not owned.
+  runtime::Reporter* reporter = nullptr;
+  /// --health-file; null: none. States "starting", then "serving" (ready). Not owned.
+  runtime::HealthFile* health = nullptr;
+};
+
+class DdsTransport;
+
+class ServiceApp {
+ public:
+  /// Throws std::invalid_argument for options out of range.
+  explicit ServiceApp(const ServiceOptions& options);
+  ~ServiceApp();
+  ServiceApp(const ServiceApp&) = delete;
+  ServiceApp& operator=(const ServiceApp&) = delete;
+
+  /// Serves until Stop() (or SIGINT/SIGTERM); 0.
+  int Run();
+  void Stop();
+
+ private:
+  struct Job;
+  bool Stopping() const;
+  void Recover();
+  void TakeRequests();
+  void Submit(const idl::JobRequest& request, const msg::JobSpec& spec, const std::string& sender);
+  void Cancel(const std::string& job_id, const std::string& sender);
+  void StartQueued();
+  void Start(Job* job);
+  void Finish(Job* job);
+  void Fail(Job* job, const std::string& why);
+  void Publish(const Job& job, bool force);
+  void PublishRefusal(const std::string& job_id, int steps, const std::string& why);
+  int Running() const;
+  int Queued() const;
+
+  ServiceOptions opt_;
+  std::shared_ptr<spdlog::logger> log_;
+  runtime::Reporter no_output_;
+  runtime::Reporter& rep_;
+  std::atomic<bool> stop_{false};
+  std::mutex node_mu_;
+  std::unique_ptr<dds::Node> node_;
+  std::unique_ptr<dds::Writer<msg::JobSpec>> job_writer_;
+  std::unique_ptr<dds::Writer<msg::ReachLayerMsg>> reach_writer_;
+  std::unique_ptr<dds::Writer<msg::JobProgressMsg>> progress_writer_;
+  std::unique_ptr<dds::Reader<msg::JobRequestMsg>> request_reader_;
+  std::unique_ptr<DdsTransport> transport_;
+  struct Pool;
+  std::unique_ptr<Pool> pool_;
+  std::map<std::string, std::unique_ptr<Job>> jobs_;
+  std::uint64_t next_order_ = 1;
+};
+
+}  // namespace powerflex::coordinator

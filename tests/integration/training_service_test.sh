@@ -1,0 +1,194 @@
+#!/usr/bin/env bash
+# The long-running training service with real processes (powerflex-coordinator --service, two
+# workers, `powerflex submit` and `powerflex jobs`). Every job's models must be the bits of
+# `powerflex solve` (model_digest), whatever else the service does at the same time.
+#
+#   training_service_test.sh BUILD_DIR SOURCE_DIR CASE
+#   CASE: jobs     three jobs (flexible, fixed, an ensemble of 3) submitted at once, in
+#                  random order, trained side by side; `powerflex jobs` lists them done; a
+#                  worker is SIGKILLed while it holds tasks of two jobs (a third worker joins)
+#         refuse   a job beyond the service's --max-steps is refused with the bound named
+#                  (exit 2), a full queue refuses with --max-queued named, and the jobs taken
+#                  are trained undisturbed
+#         restart  four jobs queued (--max-running 1); the service is SIGKILLed mid-way and
+#                  restarted on the same state directory: every job finishes, bit-identical,
+#                  and the finished ones are served again
+#         cancel   a job cancelled with `powerflex jobs --cancel` ends cancelled (and stays so
+#                  after a restart); the other job trains undisturbed
+set -euo pipefail
+BUILD=$1
+SRC=$2
+CASE=$3
+source "$SRC/tests/integration/lib.sh"
+
+sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/small.toml"
+sed -e 's/^ensemble_size = .*/ensemble_size = 3/' "$TMP/small.toml" > "$TMP/ensemble.toml"
+# paper.toml's h = 1000: long enough (a few seconds) to kill or cancel mid-job.
+cp "$SRC/configs/paper.toml" "$TMP/long.toml"
+CYCLE=(--cycle "$SRC/data/cycle_udds.csv")
+# Job specs: id config from to mode
+JOBS_A=("fa small 190 200 flexible" "xb small 200 210 fixed" "ec ensemble 190 200 flexible")
+
+inproc() {  # inproc ID CONFIG FROM TO MODE -> $TMP/inproc-ID
+  "$PF" solve --config "$TMP/$2.toml" "${CYCLE[@]}" --from "$3" --to "$4" --mode "$5" \
+    --method adp --out "$TMP/inproc-$1" --quiet --threads 2 > /dev/null
+}
+submit() {  # submit ID CONFIG FROM TO MODE [ARGS...]: in the background, log submit-ID.log
+  local id=$1 cfg=$2 from=$3 to=$4 mode=$5; shift 5
+  start "submit-$id" "$PF" submit --config "$TMP/$cfg.toml" "${CYCLE[@]}" --from "$from" --to "$to" \
+    --mode "$mode" --job "$id" "${NET[@]}" --json "$@"
+}
+submit_digest() {  # the model_digest of submit-ID.log's summary
+  python3 - "$TMP/submit-$1.log" <<'PY'
+import json, sys
+for line in open(sys.argv[1]):
+    line = line.strip()
+    if line.startswith("{"):
+        e = json.loads(line)
+        if e.get("event") == "summary":
+            print(e.get("summary", {}).get("model_digest", ""))
+PY
+}
+expect_job_done() {  # expect_job_done ID STATE_DIR: its summary.json == powerflex solve's
+  wait_for_file "$2/jobs/$1/summary.json" 240
+  expect_same_models "$2/jobs/$1" "$TMP/inproc-$1"
+}
+service() {  # service NAME [ARGS...]
+  local name=$1; shift
+  start "$name" "$COORD" --service --state-dir "$TMP/state" "${NET[@]}" "$@"
+  SVC=$LAST_PID
+}
+
+case "$CASE" in
+  jobs)
+    for spec in "${JOBS_A[@]}"; do inproc $spec; done
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"; W1=$LAST_PID
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
+    service service
+    # Submitted at once, in a random order.
+    mapfile -t order < <(printf '%s\n' "${JOBS_A[@]}" | shuf)
+    SUBMITS=()
+    for spec in "${order[@]}"; do submit $spec --wait --timeout 200; SUBMITS+=("$LAST_PID"); done
+    for p in "${SUBMITS[@]}"; do wait "$p" || fail "a submit exited with $?"; done
+    for spec in "${JOBS_A[@]}"; do
+      read -r id _ <<< "$spec"
+      expect_job_done "$id" "$TMP/state"
+      [ "$(submit_digest "$id")" = "$(json "$TMP/inproc-$id/summary.json" model_digest)" ] ||
+        fail "the models $id's submitter received differ from powerflex solve's"
+    done
+    # The three ran side by side: each started before any of them finished.
+    python3 - "$TMP/service.log" <<'PY' || fail "the jobs did not run side by side"
+import re, sys
+started, first_done = [], None
+for i, line in enumerate(open(sys.argv[1])):
+    if re.search(r"job \w+ started", line): started.append(i)
+    if first_done is None and re.search(r"job \w+ trained in", line): first_done = i
+sys.exit(0 if len(started) == 3 and first_done is not None and max(started) < first_done else 1)
+PY
+    "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
+    cat "$TMP/jobs.txt"
+    for id in fa xb ec; do grep -Eq "^$id +done, " "$TMP/jobs.txt" || fail "powerflex jobs does not list $id done"; done
+    # A worker killed while it holds tasks of two jobs: long jobs, w1 killed once both have
+    # steps done, a third worker joins.
+    inproc la long 190 220 flexible
+    inproc lb long 220 250 flexible
+    submit la long 190 220 flexible --wait --timeout 300; SA=$LAST_PID
+    submit lb long 220 250 flexible --wait --timeout 300; SB=$LAST_PID
+    wait_for_fits "$TMP/state/jobs/la/fits.csv" 2 120
+    wait_for_fits "$TMP/state/jobs/lb/fits.csv" 2 120
+    kill9 "$W1"
+    echo "killed w1 with jobs la and lb in training"
+    start worker-3 "$WORKER" --id w3 --threads 1 "${NET[@]}"
+    wait "$SA" || fail "submit la exited with $?"
+    wait "$SB" || fail "submit lb exited with $?"
+    expect_job_done la "$TMP/state"
+    expect_job_done lb "$TMP/state"
+    grep -q "worker w1 lost" "$TMP/service.log" || fail "w1's loss was not seen"
+    ;;
+  refuse)
+    inproc ok small 190 200 flexible
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
+    service service --max-steps 20 --max-queued 1 --max-running 1
+    set +e
+    "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 250 --job big "${NET[@]}" \
+      > "$TMP/big.out" 2> "$TMP/big.err"
+    rc=$?
+    set -e
+    cat "$TMP/big.err"
+    [ $rc -eq 2 ] || fail "a job beyond --max-steps: exit $rc, expected 2"
+    grep -q "refused: steps of the cycle = 60 exceeds Limits.max_steps = 20" "$TMP/big.err" ||
+      fail "the refusal does not name the bound"
+    # One long job running, one queued: the next is refused, naming --max-queued.
+    submit run long 190 210 flexible
+    wait "$LAST_PID" || fail "submit run exited with $?"
+    submit queued small 200 210 flexible
+    wait "$LAST_PID" || fail "submit queued exited with $?"
+    set +e
+    "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 200 --job ok "${NET[@]}" \
+      2> "$TMP/full.err" > /dev/null
+    rc=$?
+    set -e
+    cat "$TMP/full.err"
+    if [ $rc -eq 2 ]; then
+      grep -q "service full: 1 jobs queued (--max-queued 1)" "$TMP/full.err" || fail "no --max-queued in the refusal"
+    else
+      # The long job may have finished already and the queued one started: then ok is taken.
+      [ $rc -eq 0 ] || fail "submit ok: exit $rc"
+      echo "(the queue had room again; ok was taken)"
+    fi
+    # The service is undisturbed: a valid job still trains bit-identically.
+    wait_for_file "$TMP/state/jobs/run/summary.json" 240
+    "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 200 --job ok "${NET[@]}" \
+      --wait --timeout 200 --quiet || fail "submit ok --wait failed"
+    expect_job_done ok "$TMP/state"
+    kill -0 "$SVC" 2>/dev/null || fail "the service exited"
+    ;;
+  restart)
+    JOBS_R=("r1 long 190 220 flexible" "r2 small 200 210 fixed" "r3 long 220 250 flexible" "r4 ensemble 190 200 flexible")
+    for spec in "${JOBS_R[@]}"; do inproc $spec; done
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
+    service service --max-running 1
+    for spec in "${JOBS_R[@]}"; do submit $spec; wait "$LAST_PID" || fail "submit exited with $?"; done
+    # Killed in the middle of r1 (the others queued behind it).
+    wait_for_fits "$TMP/state/jobs/r1/fits.csv" 5 120
+    kill9 "$SVC"
+    echo "killed the service during r1 ($(fits_rows "$TMP/state/jobs/r1/fits.csv") steps done)"
+    [ ! -e "$TMP/state/jobs/r4/summary.json" ] || fail "r4 finished before the kill"
+    service service-2 --max-running 2
+    for spec in "${JOBS_R[@]}"; do read -r id _ <<< "$spec"; expect_job_done "$id" "$TMP/state"; done
+    grep -q "job r1 started: .* steps from checkpoints" "$TMP/service-2.log" ||
+      fail "r1 did not resume from its checkpoints"
+    # Restarted again: everything is finished, and served again.
+    kill9 "$SVC"
+    service service-3
+    wait_for_log "$TMP/service-3.log" "job r4 served again" 60
+    "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
+    cat "$TMP/jobs.txt"
+    for id in r1 r2 r3 r4; do grep -Eq "^$id +done, " "$TMP/jobs.txt" || fail "$id is not done after the restart"; done
+    ;;
+  cancel)
+    inproc keep small 200 210 fixed
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
+    service service
+    submit gone long 190 250 flexible --wait --timeout 200; SG=$LAST_PID
+    wait_for_fits "$TMP/state/jobs/gone/fits.csv" 2 120
+    "$PF" jobs --cancel gone "${NET[@]}" || fail "powerflex jobs --cancel failed"
+    set +e; wait "$SG"; rc=$?; set -e
+    [ $rc -eq 1 ] || fail "the cancelled job's submit --wait exited $rc, expected 1"
+    grep -q '"state":"cancelled"' "$TMP/submit-gone.log" || fail "the submitter did not see the cancel"
+    [ -e "$TMP/state/jobs/gone/cancelled" ] || fail "no cancelled mark in the job directory"
+    [ ! -e "$TMP/state/jobs/gone/summary.json" ] || fail "the cancelled job wrote a summary"
+    submit keep small 200 210 fixed --wait --timeout 200
+    wait "$LAST_PID" || fail "submit keep exited with $?"
+    expect_job_done keep "$TMP/state"
+    kill9 "$SVC"
+    service service-2
+    sleep 2
+    "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
+    cat "$TMP/jobs.txt"
+    grep -Eq "^gone +cancelled" "$TMP/jobs.txt" || fail "gone is not cancelled after a restart"
+    ;;
+  *) fail "unknown case $CASE" ;;
+esac
+echo "PASS: $CASE"
