@@ -60,6 +60,23 @@ std::string ReadAll(const fs::path& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
+idl::Limits WireLimits(const idl::Limits& service) {
+  idl::Limits w;
+  w.max_states_per_task = std::max(w.max_states_per_task, service.max_states_per_task);
+  w.max_samples_per_step = std::max(w.max_samples_per_step, service.max_samples_per_step);
+  w.max_hidden_layers = std::max(w.max_hidden_layers, service.max_hidden_layers);
+  w.max_layer_width = std::max(w.max_layer_width, service.max_layer_width);
+  w.max_params = std::max(w.max_params, service.max_params);
+  w.max_cells = std::max(w.max_cells, service.max_cells);
+  w.max_steps = std::max(w.max_steps, service.max_steps);
+  w.max_map_points = std::max(w.max_map_points, service.max_map_points);
+  w.max_config_bytes = std::max(w.max_config_bytes, service.max_config_bytes);
+  w.max_threads = std::max(w.max_threads, service.max_threads);
+  w.max_tasks_per_step = std::max(w.max_tasks_per_step, service.max_tasks_per_step);
+  w.max_ensemble_members = std::max(w.max_ensemble_members, service.max_ensemble_members);
+  return w;
+}
+
 bool SameJob(const idl::JobContent& a, const idl::JobContent& b) {
   return a.config_digest == b.config_digest && a.cycle_digest == b.cycle_digest &&
          a.mode == b.mode && a.engine.fuel_g_s == b.engine.fuel_g_s &&
@@ -243,7 +260,9 @@ void ServiceApp::TakeRequests() {
   std::string sender;
   while (request_reader_->Take(&m, &sender)) {
     idl::JobRequest request;
-    const idl::ValidationResult v = idl::ValidateJobRequestMsg(m, opt_.limits, &request);
+    // What any receiver takes (the wire's bounds, or the service's when larger); the
+    // service's own bounds on a job are checked on submit, naming the bound.
+    const idl::ValidationResult v = idl::ValidateJobRequestMsg(m, WireLimits(opt_.limits), &request);
     if (!v) {
       transport_->Drop("job_request", sender, v.reason);
       const std::string id = m.job_id().to_string();

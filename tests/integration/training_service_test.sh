@@ -144,25 +144,37 @@ PY
     kill -0 "$SVC" 2>/dev/null || fail "the service exited"
     ;;
   restart)
-    JOBS_R=("r1 long 190 220 flexible" "r2 small 200 210 fixed" "r3 long 220 250 flexible" "r4 ensemble 190 200 flexible")
+    JOBS_R=("r1 long 190 250 flexible" "r2 small 200 210 fixed" "r3 long 250 310 flexible" "r4 ensemble 190 200 flexible")
     for spec in "${JOBS_R[@]}"; do inproc $spec; done
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
     start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
     service service --max-running 1
-    for spec in "${JOBS_R[@]}"; do submit $spec; wait "$LAST_PID" || fail "submit exited with $?"; done
-    # Killed in the middle of r1 (the others queued behind it).
-    wait_for_fits "$TMP/state/jobs/r1/fits.csv" 5 120
+    SUBMITS=()
+    for spec in "${JOBS_R[@]}"; do submit $spec; SUBMITS+=("$LAST_PID"); done
+    for p in "${SUBMITS[@]}"; do wait "$p" || fail "a submit exited with $?"; done
+    # Killed in the middle of a long job, with the others queued behind it.
+    mid=
+    for _ in $(seq 1200); do
+      for id in r1 r3; do
+        f="$TMP/state/jobs/$id/fits.csv"
+        if [ "$(fits_rows "$f")" -ge 5 ] && [ ! -e "$TMP/state/jobs/$id/summary.json" ]; then mid=$id; fi
+      done
+      [ -n "$mid" ] && break
+      sleep 0.1
+    done
+    [ -n "$mid" ] || fail "no long job was caught mid-way"
     kill9 "$SVC"
-    echo "killed the service during r1 ($(fits_rows "$TMP/state/jobs/r1/fits.csv") steps done)"
-    [ ! -e "$TMP/state/jobs/r4/summary.json" ] || fail "r4 finished before the kill"
+    done_before=$(find "$TMP/state/jobs" -name summary.json | wc -l)
+    echo "killed the service during $mid ($(fits_rows "$TMP/state/jobs/$mid/fits.csv") steps done, $done_before jobs finished)"
+    [ "$done_before" -lt 4 ] || fail "every job finished before the kill"
     service service-2 --max-running 2
     for spec in "${JOBS_R[@]}"; do read -r id _ <<< "$spec"; expect_job_done "$id" "$TMP/state"; done
-    grep -q "job r1 started: .* steps from checkpoints" "$TMP/service-2.log" ||
-      fail "r1 did not resume from its checkpoints"
+    grep -q "job $mid started: .* steps from checkpoints" "$TMP/service-2.log" ||
+      fail "$mid did not resume from its checkpoints"
     # Restarted again: everything is finished, and served again.
     kill9 "$SVC"
     service service-3
-    wait_for_log "$TMP/service-3.log" "job r4 served again" 60
+    for id in r1 r2 r3 r4; do wait_for_log "$TMP/service-3.log" "job $id served again" 60; done
     "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
     cat "$TMP/jobs.txt"
     for id in r1 r2 r3 r4; do grep -Eq "^$id +done, " "$TMP/jobs.txt" || fail "$id is not done after the restart"; done
