@@ -58,11 +58,11 @@ if [ "$SANITIZE" -eq 1 ]; then
   ASAN_OPTIONS=$ASAN_BASE ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" \
     --timeout 900 -L "^(core|io|runtime|service|app)$" -E "EndToEnd|fuzz_short" || rc=$?
   # 2. With DDS: the idl and dds tests, then real processes (a job with a controller, a killed
-  #    worker, a coordinator killed and restarted). new_delete_type_mismatch=0 here only: Fast
+  #    worker, a coordinator killed and restarted, the service with three jobs). new_delete_type_mismatch=0 here only: Fast
   #    DDS 2.9.1 itself deletes each DataReader's 64-byte statistics::StatisticsReaderImpl through its
   #    56-byte RTPSReader base (a sized delete inside libfastrtps when a participant deletes its
   #    readers), which would abort every DDS process at exit.
-  SANITIZE_TESTS='^(service_integration_equal|faults_worker_kill|faults_coordinator_restart)$'
+  SANITIZE_TESTS='^(service_integration_equal|faults_worker_kill|faults_coordinator_restart|training_service_jobs)$'
   export ASAN_OPTIONS="$ASAN_BASE:new_delete_type_mismatch=0"
   ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
     -L "^(idl|dds|intake)$" || rc=$?
