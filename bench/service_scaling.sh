@@ -4,7 +4,10 @@
 #   - one job of configs/paper.toml (one network per step): its wall time with 1 and 2
 #     workers (two_workers_speedup) and where the time goes (targets, fits, transport);
 #   - one job with an ensemble of 2 networks per step (adp.ensemble_size = 2), whose members
-#     are fitted on different workers at once (ensemble2_two_workers_speedup, goal >= 1.6).
+#     are fitted on different workers at once (ensemble2_two_workers_speedup, goal >= 1.6);
+#   - four 30-step jobs submitted at once to the training service (powerflex-coordinator
+#     --service --max-running 4): steps trained per second with 2 workers against 1
+#     (jobs4_two_workers_throughput_ratio, goal >= 1.8).
 # Every pair must give the same models with 1 and 2 workers (model_digest), else it fails.
 # Prints a table and writes JSON (--out FILE; merged into FILE's object when FILE exists, so
 # `--out bench-results.json` adds the keys to bench/run.sh's results).
@@ -59,8 +62,37 @@ for CASE in single ensemble2; do
     cleanup
   done
 done
+# Four jobs at once through the service: windows of 30 steps each.
+JOBS4=("190 220" "220 250" "250 280" "280 310")
+for W in 1 2; do
+  run=$(( run + 1 ))
+  DOMAIN=$(( ($$ % 100) + 100 + run ))
+  PREFIX="bench$$r$run"
+  for i in $(seq "$W"); do
+    "$BUILD/worker/powerflex-worker" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX" \
+      > "$TMP/jobs4-w$W-$i.log" 2>&1 &
+    PIDS+=("$!")
+  done
+  "$BUILD/coordinator/powerflex-coordinator" --service --state-dir "$TMP/jobs4-$W" --max-running 4 \
+    --domain "$DOMAIN" --prefix "$PREFIX" > "$TMP/jobs4-service$W.log" 2>&1 &
+  PIDS+=("$!")
+  echo "== four jobs at once through the service, $W one-thread worker(s)" >&2
+  start=$(date +%s.%N)
+  SUBMITS=()
+  for j in "${JOBS4[@]}"; do
+    read -r a b <<< "$j"
+    "$BUILD/tools/powerflex" submit --config "$TMP/single.toml" --cycle "$ROOT/data/cycle_udds.csv" \
+      --from "$a" --to "$b" --mode flexible --job "j$a" --wait --timeout 900 --quiet \
+      --domain "$DOMAIN" --prefix "$PREFIX" > /dev/null 2> "$TMP/jobs4-submit$W-$a.log" &
+    SUBMITS+=("$!")
+  done
+  for p in "${SUBMITS[@]}"; do wait "$p" || { echo "a submit failed ($TMP/jobs4-submit$W-*.log)" >&2; exit 1; }; done
+  end=$(date +%s.%N)
+  echo "$start $end" > "$TMP/jobs4-time$W"
+  cleanup
+done
 python3 - "$TMP" "$OUT" "$FROM" "$TO" "$H" <<'PY'
-import json, os, sys
+import glob, json, os, sys
 tmp, out, start, end, h = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
 res = {}
 for case in ("single", "ensemble2"):
@@ -74,6 +106,20 @@ for case in ("single", "ensemble2"):
         sys.exit(f"{case}: the models differ between 1 and 2 workers")
     res[case] = s
 single, ens = res["single"], res["ensemble2"]
+jobs4 = {}
+for w in (1, 2):
+    t0, t1 = map(float, open(f"{tmp}/jobs4-time{w}").read().split())
+    sums = {os.path.basename(os.path.dirname(p)): json.load(open(p))
+            for p in glob.glob(f"{tmp}/jobs4-{w}/jobs/*/summary.json")}
+    if len(sums) != 4:
+        sys.exit(f"jobs4 with {w} worker(s): {len(sums)} of 4 jobs finished")
+    steps = sum(s["steps"] for s in sums.values())
+    jobs4[w] = {"wall_s": t1 - t0, "steps": steps, "steps_per_s": steps / (t1 - t0),
+                "digests": {k: v["model_digest"] for k, v in sums.items()}}
+    print(f"jobs4     {w} worker(s): {steps} steps of 4 jobs in {t1 - t0:.2f} s, "
+          f"{steps / (t1 - t0):.2f} steps/s (submission to the last model received)")
+if jobs4[1]["digests"] != jobs4[2]["digests"]:
+    sys.exit("jobs4: the models differ between 1 and 2 workers")
 keys = {
     "service_scaling_window": f"UDDS {start}-{end} s, h = {h}, flexible",
     "two_workers_speedup": single[1]["train_wall_s"] / single[2]["train_wall_s"],
@@ -82,9 +128,12 @@ keys = {
     "ensemble2_two_workers_fit_speedup": ens[1]["fit_s"] / ens[2]["fit_s"],
     "ensemble2_job_one_worker_s": ens[1]["train_wall_s"],
     "ensemble2_job_two_workers_s": ens[2]["train_wall_s"],
+    "jobs4_one_worker_steps_per_s": jobs4[1]["steps_per_s"],
+    "jobs4_two_workers_steps_per_s": jobs4[2]["steps_per_s"],
+    "jobs4_two_workers_throughput_ratio": jobs4[2]["steps_per_s"] / jobs4[1]["steps_per_s"],
 }
 for k in ("two_workers_speedup", "two_workers_targets_speedup", "ensemble2_two_workers_speedup",
-          "ensemble2_two_workers_fit_speedup"):
+          "ensemble2_two_workers_fit_speedup", "jobs4_two_workers_throughput_ratio"):
     print(f"{k} = {keys[k]:.2f}")
 if out:
     merged = {}
