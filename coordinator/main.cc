@@ -140,21 +140,7 @@ int main(int argc, char** argv) {
     o.scheduler.task_deadline = std::chrono::duration_cast<powerflex::service::Duration>(
         std::chrono::duration<double>(deadline_s));
     if (o.job_id.empty()) {
-      // "cycle_udds[190-250s]" -> "cycle_udds-190-250s-flexible"
-      std::string id;
-      for (char c : o.cycle.name + "-" + mode) {
-        const bool keep = std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '.' || c == '_';
-        if (keep) {
-          id += c;
-        } else if (!id.empty() && id.back() != '-') {
-          id += '-';
-        }
-      }
-      std::string clean;
-      for (char c : id) {
-        if (!(c == '-' && !clean.empty() && clean.back() == '-')) clean += c;
-      }
-      o.job_id = clean.substr(0, 64);
+      o.job_id = idl::DefaultJobId(o.cycle.name, mode);
     }
     powerflex::runtime::HealthFile health(p.health_file, "coordinator", o.job_id);
     o.health = &health;

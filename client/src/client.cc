@@ -40,24 +40,6 @@ std::uint64_t RandomRequestId() {
   return id == 0 ? 1 : id;
 }
 
-// "cycle_udds[190-250s]" + "flexible" -> "cycle_udds-190-250s-flexible" (as the coordinator).
-std::string DefaultJobId(const std::string& cycle_name, const std::string& mode) {
-  std::string id;
-  for (char c : cycle_name + "-" + mode) {
-    const bool keep = std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '.' || c == '_';
-    if (keep) {
-      id += c;
-    } else if (!id.empty() && id.back() != '-') {
-      id += '-';
-    }
-  }
-  std::string clean;
-  for (char c : id) {
-    if (!(c == '-' && !clean.empty() && clean.back() == '-')) clean += c;
-  }
-  return clean.substr(0, 64);
-}
-
 bool Terminal(const std::string& state) {
   return state == idl::kJobDone || state == idl::kJobFailed || state == idl::kJobCancelled ||
          state == idl::kJobRefused;
@@ -153,7 +135,7 @@ int RunSubmit(const SubmitArgs& a, runtime::Reporter* rep) {
   }
   // Checks a service would make, here first (VehicleModel checks the config and the cycle).
   const VehicleModel model(config, engine, cycle);
-  const std::string job_id = a.job_id.empty() ? DefaultJobId(cycle.name, a.mode) : a.job_id;
+  const std::string job_id = a.job_id.empty() ? idl::DefaultJobId(cycle.name, a.mode) : a.job_id;
   if (!idl::IsValidId(job_id)) {
     throw std::invalid_argument("--job '" + job_id + "' must be 1-64 characters of [A-Za-z0-9._-]");
   }

@@ -1,6 +1,7 @@
 // The topic catalogue: names, the task filter, the type objects, ids and the mode octet.
 #include "powerflex/idl/conversion.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -51,6 +52,19 @@ bool ModeFromOctet(std::uint8_t octet, Mode* mode) {
     return true;
   }
   return false;
+}
+
+std::string DefaultJobId(const std::string& cycle_name, const std::string& mode) {
+  std::string id;
+  for (char c : cycle_name + "-" + mode) {
+    const bool keep = std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '.' || c == '_';
+    if (keep) {
+      if (!(c == '-' && !id.empty() && id.back() == '-')) id += c;
+    } else if (!id.empty() && id.back() != '-') {
+      id += '-';
+    }
+  }
+  return id.substr(0, 64);
 }
 
 }  // namespace powerflex::idl

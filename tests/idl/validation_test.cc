@@ -791,5 +791,12 @@ TEST(ValidateJobProgress, ServiceStatesAndAnyJob) {
   EXPECT_REJECTED(ValidateJobProgressMsg(p, "", Limits{}), "JobProgressMsg.job_id");
 }
 
+TEST(DefaultJobId, CycleWindowAndModeInIdCharacters) {
+  EXPECT_EQ(DefaultJobId("cycle_udds[190-250s]", "flexible"), "cycle_udds-190-250s-flexible");
+  EXPECT_EQ(DefaultJobId("ngsim i-80 [v1] (0-60s)", "fixed"), "ngsim-i-80-v1-0-60s-fixed");
+  EXPECT_EQ(DefaultJobId(std::string(100, 'a'), "fixed").size(), 64u);
+  EXPECT_TRUE(IsValidId(DefaultJobId("[[x]]", "fixed")));
+}
+
 }  // namespace
 }  // namespace powerflex::idl

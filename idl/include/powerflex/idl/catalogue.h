@@ -56,6 +56,10 @@ void RegisterTypeObjects();
 
 /// 1..64 characters from [A-Za-z0-9._-].
 bool IsValidId(const std::string& id);
+/// The default job id of a cycle window and mode: the characters outside [A-Za-z0-9._-]
+/// become single '-', cut to 64. "cycle_udds[190-250s]", "flexible" ->
+/// "cycle_udds-190-250s-flexible".
+std::string DefaultJobId(const std::string& cycle_name, const std::string& mode);
 
 /// WorkerStatusMsg.state values.
 inline constexpr char kWorkerIdle[] = "idle";
