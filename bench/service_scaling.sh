@@ -92,7 +92,7 @@ for W in 1 2; do
   cleanup
 done
 python3 - "$TMP" "$OUT" "$FROM" "$TO" "$H" <<'PY'
-import glob, json, os, sys
+import glob, json, os, re, sys
 tmp, out, start, end, h = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
 res = {}
 for case in ("single", "ensemble2"):
@@ -114,7 +114,14 @@ for w in (1, 2):
     if len(sums) != 4:
         sys.exit(f"jobs4 with {w} worker(s): {len(sums)} of 4 jobs finished")
     steps = sum(s["steps"] for s in sums.values())
+    cpu = None
+    for line in open(f"{tmp}/jobs4-service{w}.log"):
+        m = re.search(r"service stopping: .* (\d+) tasks sent, cpu ([0-9.]+) s", line)
+        if m:
+            cpu = float(m.group(2))
     jobs4[w] = {"wall_s": t1 - t0, "steps": steps, "steps_per_s": steps / (t1 - t0),
+                "service_cpu_s": cpu,
+                "tasks_sent": sum(v["scheduler"]["tasks_sent"] for v in sums.values()),
                 "digests": {k: v["model_digest"] for k, v in sums.items()}}
     print(f"jobs4     {w} worker(s): {steps} steps of 4 jobs in {t1 - t0:.2f} s, "
           f"{steps / (t1 - t0):.2f} steps/s (submission to the last model received)")
@@ -131,6 +138,18 @@ keys = {
     "jobs4_one_worker_steps_per_s": jobs4[1]["steps_per_s"],
     "jobs4_two_workers_steps_per_s": jobs4[2]["steps_per_s"],
     "jobs4_two_workers_throughput_ratio": jobs4[2]["steps_per_s"] / jobs4[1]["steps_per_s"],
+    # What bench/service_model.py is calibrated on and checked against.
+    "service_scaling_raw": {
+        "samples_per_step": int(h),
+        "single": {str(w): {k: single[w][k] for k in ("train_wall_s", "targets_wait_s", "fit_s",
+                                                     "workers_compute_s", "workers_fit_compute_s",
+                                                     "steps", "scheduler")} for w in (1, 2)},
+        "ensemble2": {str(w): {k: ens[w][k] for k in ("train_wall_s", "targets_wait_s", "fit_s",
+                                                      "workers_compute_s", "workers_fit_compute_s",
+                                                      "steps", "scheduler")} for w in (1, 2)},
+        "jobs4": {str(w): {k: jobs4[w][k] for k in ("wall_s", "steps", "service_cpu_s", "tasks_sent")}
+                  for w in (1, 2)},
+    },
 }
 for k in ("two_workers_speedup", "two_workers_targets_speedup", "ensemble2_two_workers_speedup",
           "ensemble2_two_workers_fit_speedup", "jobs4_two_workers_throughput_ratio"):

@@ -210,7 +210,11 @@ int ServiceApp::Run() {
       if (j->state == idl::kJobTraining) Publish(*j, false);
     }
   }
-  log_->info("service stopping: {} jobs known, {} training", jobs_.size(), Running());
+  std::int64_t tasks = 0;
+  for (const auto& [id, j] : jobs_) tasks += j->last.counters.tasks_sent;
+  log_->info("service stopping: {} jobs known, {} training; {} tasks sent, cpu {:.3f} s, "
+             "peak rss {} bytes", jobs_.size(), Running(), tasks, runtime::CpuSeconds(),
+             runtime::PeakRssBytes());
   return 0;
 }
 

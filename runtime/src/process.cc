@@ -31,4 +31,13 @@ long long PeakRssBytes() {
   return static_cast<long long>(usage.ru_maxrss) * 1024LL;
 }
 
+double CpuSeconds() {
+  struct rusage usage {};
+  getrusage(RUSAGE_SELF, &usage);
+  auto seconds = [](const timeval& t) {
+    return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec);
+  };
+  return seconds(usage.ru_utime) + seconds(usage.ru_stime);
+}
+
 }  // namespace powerflex::runtime

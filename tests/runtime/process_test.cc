@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+
 #include <stdexcept>
 #include <string>
 
@@ -78,6 +80,22 @@ TEST(RunMainTest, PeakRssIsThisProcesssAndCoversWhatItHolds) {
   EXPECT_GE(after, before);       // a peak never falls
   EXPECT_GE(after, 64LL << 20);   // and covers the 64 MiB held now
   EXPECT_EQ(big[12345], 'x');
+}
+
+TEST(RunMainTest, CpuSecondsCountsWorkDoneAndNeverFalls) {
+  const double before = CpuSeconds();
+  EXPECT_GE(before, 0.0);
+  // Busy for at least 50 ms of wall time on this thread: the CPU time grows by about that
+  // (a lower bound only; the machine may be loaded, which stretches wall time, not CPU time).
+  const auto t0 = std::chrono::steady_clock::now();
+  volatile double sink = 0.0;
+  double cpu = before;
+  while ((cpu = CpuSeconds()) - before < 0.05) {
+    for (int i = 0; i < 100000; ++i) sink = sink + 1e-9 * i;
+    ASSERT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(60)) << "CPU time never grew";
+  }
+  EXPECT_GE(cpu, before + 0.05);
+  EXPECT_GE(CpuSeconds(), cpu);
 }
 
 }  // namespace

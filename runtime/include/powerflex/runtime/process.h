@@ -17,5 +17,7 @@ int RunMain(const std::string& program, Reporter& reporter, const std::function<
 
 /// Peak resident set size of this process, bytes.
 long long PeakRssBytes();
+/// CPU time of this process so far (user + system, all threads), seconds.
+double CpuSeconds();
 
 }  // namespace powerflex::runtime
