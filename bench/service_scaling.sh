@@ -43,16 +43,21 @@ sed -e "s/^samples_per_step = .*/samples_per_step = $H/" "$ROOT/configs/paper.to
 sed -e "s/^ensemble_size = .*/ensemble_size = 2/" "$TMP/single.toml" > "$TMP/ensemble2.toml"
 grep -q '^ensemble_size = 2' "$TMP/ensemble2.toml" || { echo "could not set ensemble_size" >&2; exit 1; }
 run=0
+# start_workers N LOG_PREFIX: N one-thread workers on $DOMAIN / $PREFIX (pids in PIDS).
+start_workers() {
+  local i
+  for i in $(seq "$1"); do
+    "$BUILD/worker/powerflex-worker" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX" \
+      > "$TMP/$2-$i.log" 2>&1 &
+    PIDS+=("$!")
+  done
+}
 for CASE in single ensemble2; do
   for W in 1 2; do
     run=$(( run + 1 ))
     DOMAIN=$(( ($$ % 100) + 100 + run ))
     PREFIX="bench$$r$run"
-    for i in $(seq "$W"); do
-      "$BUILD/worker/powerflex-worker" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX" \
-        > "$TMP/$CASE-w$W-$i.log" 2>&1 &
-      PIDS+=("$!")
-    done
+    start_workers "$W" "$CASE-w$W"
     echo "== $CASE job, $W one-thread worker(s)" >&2
     "$BUILD/coordinator/powerflex-coordinator" --config "$TMP/$CASE.toml" \
       --cycle "$ROOT/data/cycle_udds.csv" --from "$FROM" --to "$TO" --mode flexible \
@@ -68,11 +73,7 @@ for W in 1 2; do
   run=$(( run + 1 ))
   DOMAIN=$(( ($$ % 100) + 100 + run ))
   PREFIX="bench$$r$run"
-  for i in $(seq "$W"); do
-    "$BUILD/worker/powerflex-worker" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX" \
-      > "$TMP/jobs4-w$W-$i.log" 2>&1 &
-    PIDS+=("$!")
-  done
+  start_workers "$W" "jobs4-w$W"
   "$BUILD/coordinator/powerflex-coordinator" --service --state-dir "$TMP/jobs4-$W" --max-running 4 \
     --domain "$DOMAIN" --prefix "$PREFIX" > "$TMP/jobs4-service$W.log" 2>&1 &
   PIDS+=("$!")

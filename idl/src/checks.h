@@ -88,6 +88,30 @@ inline ValidationResult CheckId(const char* field, const std::string& id) {
 inline bool FitReal(double x) { return !std::isinf(x); }  // NaN = "not available"
 inline bool FitRmse(double x) { return std::isnan(x) || (std::isfinite(x) && x >= 0.0); }
 
+// The fit summary's fields of a ModelMsg or a fit ResultMsg (the same names in both), written
+// and read.
+template <class Msg>
+inline void SetFitFields(const FitSummary& fit, Msg* m) {
+  m->fit_iterations(fit.iterations);
+  m->fit_termination(ToString(fit.termination));
+  m->fit_train_rmse(fit.train_rmse);
+  m->fit_holdout_rmse(fit.holdout_rmse);
+  m->fit_effective_params(fit.effective_params);
+  m->fit_alpha(fit.alpha);
+  m->fit_beta(fit.beta);
+}
+// False if the termination is unknown (the other fields are read anyway).
+template <class Msg>
+inline bool GetFitFields(const Msg& m, FitSummary* fit) {
+  fit->iterations = m.fit_iterations();
+  fit->train_rmse = m.fit_train_rmse();
+  fit->holdout_rmse = m.fit_holdout_rmse();
+  fit->effective_params = m.fit_effective_params();
+  fit->alpha = m.fit_alpha();
+  fit->beta = m.fit_beta();
+  return TerminationFromString(Str(m.fit_termination()), &fit->termination);
+}
+
 // The fit summary a ModelMsg or a fit ResultMsg carries ("<msg>.fit_iterations", ...).
 inline ValidationResult CheckFitFields(const std::string& msg, std::int64_t iterations,
                                        const std::string& termination, double train_rmse,

@@ -138,13 +138,7 @@ msg::ModelMsg ToModelMsg(const std::string& job_id, const AdpModelSet& set, int 
   m.output_scale(norm.output_scale);
   m.clamp_nonnegative(set.clamp_nonnegative());
   m.log_scale_g(set.log_scale_g());
-  m.fit_iterations(fit.iterations);
-  m.fit_termination(ToString(fit.termination));
-  m.fit_train_rmse(fit.train_rmse);
-  m.fit_holdout_rmse(fit.holdout_rmse);
-  m.fit_effective_params(fit.effective_params);
-  m.fit_alpha(fit.alpha);
-  m.fit_beta(fit.beta);
+  internal::SetFitFields(fit, &m);
   m.steps_total(set.steps());
   return m;
 }
@@ -200,13 +194,7 @@ ModelStep FromModelMsg(const msg::ModelMsg& m) {
   norm.output_offset = m.output_offset();
   norm.output_scale = m.output_scale();
   out.net.set_normalization(norm);
-  out.fit.iterations = m.fit_iterations();
-  powerflex::TerminationFromString(Str(m.fit_termination()), &out.fit.termination);
-  out.fit.train_rmse = m.fit_train_rmse();
-  out.fit.holdout_rmse = m.fit_holdout_rmse();
-  out.fit.effective_params = m.fit_effective_params();
-  out.fit.alpha = m.fit_alpha();
-  out.fit.beta = m.fit_beta();
+  internal::GetFitFields(m, &out.fit);  // validated: the termination is known
   return out;
 }
 

@@ -130,13 +130,7 @@ msg::ResultMsg ToFitResultMsg(const msg::TaskMsg& task, const std::string& worke
   }
   msg::ResultMsg m = ResultHeader(task, worker_id, compute_s);
   m.params().assign(params.data(), params.data() + params.size());
-  m.fit_iterations(fit.iterations);
-  m.fit_termination(ToString(fit.termination));
-  m.fit_train_rmse(fit.train_rmse);
-  m.fit_holdout_rmse(fit.holdout_rmse);
-  m.fit_effective_params(fit.effective_params);
-  m.fit_alpha(fit.alpha);
-  m.fit_beta(fit.beta);
+  internal::SetFitFields(fit, &m);
   m.status(kResultOk);
   return m;
 }
@@ -262,16 +256,10 @@ FitResult FromFitResultMsg(const msg::ResultMsg& m) {
   out.member = m.member();
   out.params = Eigen::Map<const Eigen::VectorXd>(m.params().data(),
                                                  static_cast<Eigen::Index>(m.params().size()));
-  out.fit.iterations = m.fit_iterations();
-  if (!TerminationFromString(Str(m.fit_termination()), &out.fit.termination)) {
+  if (!internal::GetFitFields(m, &out.fit)) {
     throw std::invalid_argument("FromFitResultMsg: fit_termination " +
                                 Quoted(Str(m.fit_termination())) + " is unknown");
   }
-  out.fit.train_rmse = m.fit_train_rmse();
-  out.fit.holdout_rmse = m.fit_holdout_rmse();
-  out.fit.effective_params = m.fit_effective_params();
-  out.fit.alpha = m.fit_alpha();
-  out.fit.beta = m.fit_beta();
   out.compute_s = m.compute_s();
   return out;
 }

@@ -13,52 +13,15 @@
 
 #include "powerflex/core/reachable_set.h"
 #include "powerflex/io/digest.h"
+#include "intake_fixture.h"
 #include "test_util.h"
 
 namespace powerflex::service {
 namespace {
 
-// A 3-step fixed-demand problem announced under any job id.
-struct Fixture {
-  ProblemConfig config;
-  DriveCycle cycle = test::MakeCycle({0.0, 1.0, 2.0, 1.0});
-  std::unique_ptr<VehicleModel> model;
-  std::unique_ptr<ReachableSets> reach;
-  Fixture() {
-    model = std::make_unique<VehicleModel>(config, test::PriusEngine(), cycle);
-    reach = std::make_unique<ReachableSets>(ReachableSets::Compute(*model, Mode::kFixed));
-  }
-  msg::JobSpec Job(const std::string& id, std::uint64_t epoch = 1) const {
-    return idl::ToJobSpec(id, epoch, config, cycle, test::PriusEngine(), Mode::kFixed);
-  }
-  msg::ReachLayerMsg Layer(const std::string& id, int k) const {
-    return idl::ToReachLayerMsg(id, *reach, k);
-  }
-  msg::ModelMsg Model(const std::string& id, int k) const {
-    AdpModelSet set(Mode::kFixed, 3, config.adp.clamp_nonnegative, config.adp.target_log_scale_g);
-    Mlp net(1, {4});
-    net.InitializeNguyenWidrow(7);
-    set.Set(k, net, FitSummary{});
-    return idl::ToModelMsg(id, set, k, 1, io::ConfigDigest(config));
-  }
-};
-
-struct Inboxes {
-  idl::QueueInbox<msg::JobSpec> jobs;
-  idl::QueueInbox<msg::ReachLayerMsg> reach;
-  idl::QueueInbox<msg::ModelMsg> models;
-  JobInboxes All() { return {&jobs, &reach, &models}; }
-  // The job, all of R(0..3) and phi_2.
-  void Everything(const Fixture& f, const std::string& id) {
-    jobs.Push(f.Job(id));
-    for (int k = 0; k <= 3; ++k) reach.Push(f.Layer(id, k));
-    models.Push(f.Model(id, 2));
-  }
-};
-
-std::shared_ptr<spdlog::logger> NullLog() {
-  return std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
-}
+using test_intake::Fixture;
+using test_intake::Inboxes;
+using test_intake::NullLog;
 
 TEST(JobCacheTest, JobsAreHeldSideBySideEachWithItsOwnInputs) {
   const Fixture f;
