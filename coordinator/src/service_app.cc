@@ -289,15 +289,21 @@ void ServiceApp::Submit(const idl::JobRequest& request, const msg::JobSpec& spec
   if (it != jobs_.end()) {
     // A re-delivery (the topic is durable) or a second submit of the same job: nothing to do.
     if (SameJob(it->second->content, request.job)) return;
+    // The refusal goes out on the job's key, then the job's own state again (job_progress keeps
+    // one sample per job): a submitter that still sees only the job's state follows a job
+    // whose models its own JobSpec refuses (their config digest differs), so it never reports
+    // them as its own.
     PublishRefusal(id, steps, "job " + id + " exists with another config, cycle or mode (state " +
                                   it->second->state + "); submit under a new id");
+    Publish(*it->second, true);
     log_->warn("refused job {} from {}: it exists with other content", id, sender);
     return;
   }
   std::string why;
-  if (Queued() >= opt_.max_queued) {
-    why = "service full: " + std::to_string(Queued()) + " jobs queued (--max-queued " +
-          std::to_string(opt_.max_queued) + ")";
+  if (Running() + Queued() >= opt_.max_running + opt_.max_queued) {
+    why = "service full: " + std::to_string(Running()) + " jobs running (--max-running " +
+          std::to_string(opt_.max_running) + ") and " + std::to_string(Queued()) +
+          " queued (--max-queued " + std::to_string(opt_.max_queued) + ")";
   } else if (const idl::ValidationResult v = idl::CheckJobWithinLimits(
                  request.job.config, steps, opt_.scheduler.task_size, opt_.limits);
              !v) {
@@ -491,9 +497,9 @@ void ServiceApp::Fail(Job* job, const std::string& why) {
   Publish(*job, true);
 }
 
-void ServiceApp::Publish(const Job& job, bool force) {
+void ServiceApp::Publish(Job& job, bool force) {
   if (!force && Since(job.last_published) < 1.0) return;
-  const_cast<Job&>(job).last_published = Clock::now();
+  job.last_published = Clock::now();
   const int n = job.content.steps;
   msg::JobProgressMsg p;
   p.job_id(job.id);

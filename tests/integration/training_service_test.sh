@@ -130,7 +130,8 @@ PY
     set -e
     cat "$TMP/full.err"
     if [ $rc -eq 2 ]; then
-      grep -q "service full: 1 jobs queued (--max-queued 1)" "$TMP/full.err" || fail "no --max-queued in the refusal"
+      grep -q "service full: 1 jobs running (--max-running 1) and 1 queued (--max-queued 1)" "$TMP/full.err" ||
+        fail "no --max-queued in the refusal"
     else
       # The long job may have finished already and the queued one started: then ok is taken.
       [ $rc -eq 0 ] || fail "submit ok: exit $rc"

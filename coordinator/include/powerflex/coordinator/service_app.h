@@ -36,7 +36,8 @@ struct ServiceOptions {
   dds::NodeOptions node;
   std::string state_dir;            ///< created if needed
   int max_running = 4;              ///< jobs trained at once, [1, 1000]
-  int max_queued = 64;              ///< jobs waiting to start, [0, 100000]; more are refused
+  int max_queued = 64;              ///< jobs waiting to start beyond max_running, [0, 100000];
+                                    ///< more are refused
   int threads = 1;                  ///< for R(k)
   service::SchedulerOptions scheduler;
   idl::Limits limits;               ///< what one job may be
@@ -73,7 +74,8 @@ class ServiceApp {
   void Start(Job* job);
   void Finish(Job* job);
   void Fail(Job* job, const std::string& why);
-  void Publish(const Job& job, bool force);
+  /// The job's progress (at most once a second unless forced).
+  void Publish(Job& job, bool force);
   void PublishRefusal(const std::string& job_id, int steps, const std::string& why);
   int Running() const;
   int Queued() const;
