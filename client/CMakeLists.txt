@@ -6,3 +6,7 @@ target_include_directories(powerflex_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/i
 target_link_libraries(powerflex_client PUBLIC powerflex::core powerflex::io powerflex::dds
   powerflex::job_intake powerflex::runtime CLI11::CLI11)
 powerflex_set_warnings(powerflex_client)
+
+# `powerflex submit` and `powerflex jobs` in the tool (tools/ is configured before the service).
+target_link_libraries(powerflex PRIVATE powerflex::client)
+target_compile_definitions(powerflex PRIVATE POWERFLEX_WITH_CLIENT=1)

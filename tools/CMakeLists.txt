@@ -14,9 +14,5 @@ target_compile_definitions(powerflex PRIVATE POWERFLEX_VERSION_STRING="${PROJECT
 target_link_libraries(powerflex PRIVATE powerflex::app CLI11::CLI11)
 powerflex_set_warnings(powerflex)
 target_compile_definitions(powerflex_app PRIVATE POWERFLEX_VERSION="${PROJECT_VERSION}")
-
-# The service's client commands (submit, jobs) speak DDS: only with the service.
-if(POWERFLEX_BUILD_SERVICE)
-  target_link_libraries(powerflex PRIVATE powerflex::client)
-  target_compile_definitions(powerflex PRIVATE POWERFLEX_WITH_CLIENT=1)
-endif()
+# The service's client commands (submit, jobs) speak DDS: client/CMakeLists.txt adds them to
+# this tool when the service is built (this directory is configured before that option).
