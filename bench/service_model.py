@@ -6,18 +6,25 @@ What it models (docs/scaling.md says why each part is there):
     ensemble member), then the next step (the backward walk: step k needs phi_{k+1});
   - W workers of one thread, each holding at most q = in_flight_per_thread tasks (FIFO),
     computing a targets task in t_target and a fit task in t_fit seconds;
-  - one coordinator (a single thread) that spends c_task seconds of CPU per task (half to send
-    it, half to take its result: validation, scheduling, the step's PrepareFit and merge,
-    checkpoints and R(k) are all folded into it) and dispatches in turn over the running jobs
-    (at most M at once), each task to the least loaded worker;
-  - a one-way transport latency L per message;
+  - one coordinator (a single thread) that spends c_start seconds to start a job (its
+    reachable sets and their announcement, during which it dispatches nothing) and c_task
+    seconds of CPU per task (half to send it, half to take its result: validation,
+    scheduling, the step's PrepareFit and merge and the checkpoints are folded into it), and
+    dispatches in turn over the running jobs (at most M at once), each task to the least
+    loaded worker;
+  - a one-way transport latency per message of L + L1 (W - 1): L from the one-job run with one
+    worker, L1 (what each further worker adds) from the same job with two;
   - on one machine of C cores, worker threads and the coordinator share them (a worker's
     compute is stretched by max(1, (W + coordinator utilisation) / C)).
 
 Calibration (from the JSON of `bench/service_scaling.sh --out FILE`, key service_scaling_raw):
-  t_target, t_fit from the workers' own compute times of the 1-worker runs, c_task from the
-  service's CPU time over its tasks (four jobs, 1 worker), and L such that the model gives the
-  measured wall time of the one-job 1-worker run. The model is then checked against every other
+  t_target, t_fit from the workers' own compute times of the 1-worker runs, c_start from the
+  service's log (four jobs, 1 worker: the time from a job's submission, or the previous
+  start, to its start), c_task from the service's CPU time less the starts over its tasks,
+  and L and L1 such that the model gives the measured wall times of the one-job runs with 1
+  and 2 workers. The
+  four-job points are the service's own wall time (first submission received to the last job
+  trained), without the submitting processes' start-up. The model is then checked against every other
   measured point (one job, an ensemble of 2, four jobs; 1 and 2 workers): within 15 %.
 
   bench/service_model.py --calibration FILE [--out JSON] [--quick]
@@ -55,7 +62,7 @@ def simulate(p, jobs, workers, max_running=None, cores=None, shards=1):
                 "coordinator_utilisation": max(o["coordinator_utilisation"] for o in outs)}
     M = jobs if max_running is None else max_running
     T, K, N, q = p["T"], p["K"], p["N"], p["q"]
-    L, c_half = p["L"], p["c_task"] / 2.0
+    L, c_half = p["L"] + p.get("L1", 0.0) * (workers - 1), p["c_task"] / 2.0
     # Core sharing on one machine, iterated with the coordinator's utilisation.
     stretch = 1.0
     for _ in range(3 if cores else 1):
@@ -95,8 +102,12 @@ def _run(p, jobs, workers, M, stretch, T, K, N, q, L, c_half):
         state[j]["left"] = n
 
     def admit(now):
+        nonlocal coord_free, coord_busy
         while waiting and len(running) < M:
             j = waiting.popleft()
+            # The job's start (R(k), its announcement) holds the coordinator.
+            coord_free = max(now, coord_free) + p.get("c_start", 0.0)
+            coord_busy += p.get("c_start", 0.0)
             state[j] = {"step": N}
             start_phase(j, "t")
             running.append(j)
@@ -183,20 +194,33 @@ def calibrate(raw):
     t_fit1 = single1["workers_fit_compute_s"] / N
     t_fit2 = ens1["workers_fit_compute_s"] / (2 * N)
     j1 = raw["jobs4"]["1"]
-    if not j1.get("service_cpu_s"):
-        raise ModelError("service_scaling_raw.jobs4.1 has no service_cpu_s (an older bench?)")
-    c_task = j1["service_cpu_s"] / j1["tasks_sent"]
-    base = {"t_target": t_target, "t_fit": t_fit1, "c_task": c_task, "T": T, "K": 1, "N": N, "q": 2}
+    if not j1.get("service_cpu_s") or "job_start_s" not in j1:
+        raise ModelError("service_scaling_raw.jobs4.1 has no service_cpu_s or job_start_s (an older bench?)")
+    c_start = j1["job_start_s"]
+    c_task = max(0.0, j1["service_cpu_s"] - 4 * c_start) / j1["tasks_sent"]
+    base = {"t_target": t_target, "t_fit": t_fit1, "c_task": c_task, "c_start": c_start,
+            "T": T, "K": 1, "N": N, "q": 2}
+    # train_wall_s of the one-job coordinator starts after its reachable sets.
     target = single1["train_wall_s"]
     lo, hi = 0.0, 0.05
     for _ in range(60):
         mid = (lo + hi) / 2
-        got = simulate(dict(base, L=mid), 1, 1, cores=2)["makespan_s"]
+        got = simulate(dict(base, L=mid, c_start=0.0), 1, 1, cores=2)["makespan_s"]
         if got < target:
             lo = mid
         else:
             hi = mid
     base["L"] = (lo + hi) / 2
+    target2 = raw["single"]["2"]["train_wall_s"]
+    lo, hi = -base["L"], 0.05
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        got = simulate(dict(base, L1=mid, c_start=0.0), 1, 2, cores=2)["makespan_s"]
+        if got < target2:
+            lo = mid
+        else:
+            hi = mid
+    base["L1"] = (lo + hi) / 2
     return base, t_fit2
 
 
@@ -215,17 +239,19 @@ def main():
         return 2
     print(f"calibration: t_target {1e3 * p['t_target']:.2f} ms, t_fit {1e3 * p['t_fit']:.1f} ms "
           f"(ensemble member {1e3 * t_fit2:.1f} ms), coordinator {1e3 * p['c_task']:.2f} ms CPU per "
-          f"task, latency L {1e3 * p['L']:.2f} ms; T = {p['T']} targets tasks per step, N = {p['N']}")
+          f"task and {1e3 * p['c_start']:.0f} ms per job start, latency L {1e3 * p['L']:.2f} ms "
+          f"+ {1e3 * p['L1']:.2f} ms per further worker; "
+          f"T = {p['T']} targets tasks per step, N = {p['N']}")
     checks = []
     N = p["N"]
     for case, key, K, tf in (("one job", "single", 1, p["t_fit"]),
                              ("ensemble of 2", "ensemble2", 2, t_fit2)):
         for w in (1, 2):
-            got = simulate(dict(p, K=K, t_fit=tf), 1, w, cores=2)["makespan_s"]
+            got = simulate(dict(p, K=K, t_fit=tf, c_start=0.0), 1, w, cores=2)["makespan_s"]
             checks.append((f"{case}, {w} worker(s)", raw[key][str(w)]["train_wall_s"], got))
     for w in (1, 2):
         got = simulate(p, 4, w, max_running=4, cores=2)["makespan_s"]
-        checks.append((f"four jobs, {w} worker(s)", raw["jobs4"][str(w)]["wall_s"], got))
+        checks.append((f"four jobs, {w} worker(s)", raw["jobs4"][str(w)]["service_wall_s"], got))
     print(f"\n{'measured point':28s} {'measured s':>10s} {'model s':>8s} {'error':>7s}")
     worst = 0.0
     for name, meas, got in checks:
@@ -237,7 +263,10 @@ def main():
     workers = [1, 4, 16, 64, 256, 512] if not a.quick else [1, 16, 512]
     jobs = [1, 10, 100, 1000] if not a.quick else [1, 100]
     preds = []
-    print(f"\nprediction (one coordinator; each worker on a core of its own; all jobs admitted):")
+    # Beyond this machine the per-worker latency L1 is not extrapolated (docs/scaling.md: most
+    # likely the workers and the coordinator sharing two cores); the predictions take L1 = 0.
+    p = dict(p, L1=0.0)
+    print(f"\nprediction (one coordinator; each worker on a core of its own; all jobs admitted; L1 = 0):")
     print(f"{'jobs':>5s} {'workers':>7s} {'steps/s':>9s} {'p50 job s':>9s} {'p99 job s':>9s} {'coord. util':>11s}")
     for J in jobs:
         for W in workers:
@@ -252,8 +281,8 @@ def main():
             print(f"{J:5d} {W:7d} {row['steps_per_s']:9.1f} {row['latency_p50_s']:9.1f} "
                   f"{row['latency_p99_s']:9.1f} {row['coordinator_utilisation']:11.2f}")
     # The coordinator's ceiling: every task costs it c_task, a step T + K tasks.
-    ceiling = 1.0 / (p["c_task"] * (p["T"] + 1))
-    print(f"\none coordinator's ceiling: 1 / (c_task (T + K)) = {ceiling:.0f} steps/s")
+    ceiling = 1.0 / (p["c_task"] * (p["T"] + 1) + p["c_start"] / p["N"])
+    print(f"\none coordinator's ceiling: 1 / (c_task (T + K) + c_start / N) = {ceiling:.0f} steps/s")
     sharded = []
     J = max(jobs)
     print(f"sharded ({J} jobs, 512 workers over S coordinators, jobs and workers split evenly):")

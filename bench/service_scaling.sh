@@ -93,7 +93,7 @@ for W in 1 2; do
   cleanup
 done
 python3 - "$TMP" "$OUT" "$FROM" "$TO" "$H" <<'PY'
-import glob, json, os, re, sys
+import datetime, glob, json, os, re, sys
 tmp, out, start, end, h = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
 res = {}
 for case in ("single", "ensemble2"):
@@ -116,12 +116,26 @@ for w in (1, 2):
         sys.exit(f"jobs4 with {w} worker(s): {len(sums)} of 4 jobs finished")
     steps = sum(s["steps"] for s in sums.values())
     cpu = None
+    queued, started, trained = {}, {}, {}
+    stamp = lambda line: datetime.datetime.strptime(line[:23], "%Y-%m-%dT%H:%M:%S.%f").timestamp()
     for line in open(f"{tmp}/jobs4-service{w}.log"):
         m = re.search(r"service stopping: .* (\d+) tasks sent, cpu ([0-9.]+) s", line)
         if m:
             cpu = float(m.group(2))
+        for what, table in (("queued", queued), ("started", started), ("trained in", trained)):
+            m = re.search(r"job (\S+) " + what, line)
+            if m:
+                table[m.group(1)] = stamp(line)
+    # The coordinator's own time to start a job (R(N)..R(0) and their announcement): from the
+    # later of its submission and the previous start to its start, in start order.
+    start_s, prev = [], 0.0
+    for job, t in sorted(started.items(), key=lambda kv: kv[1]):
+        start_s.append(t - max(queued[job], prev))
+        prev = t
     jobs4[w] = {"wall_s": t1 - t0, "steps": steps, "steps_per_s": steps / (t1 - t0),
                 "service_cpu_s": cpu,
+                "service_wall_s": max(trained.values()) - min(queued.values()),
+                "job_start_s": sum(start_s) / len(start_s),
                 "tasks_sent": sum(v["scheduler"]["tasks_sent"] for v in sums.values()),
                 "digests": {k: v["model_digest"] for k, v in sums.items()}}
     print(f"jobs4     {w} worker(s): {steps} steps of 4 jobs in {t1 - t0:.2f} s, "
@@ -148,7 +162,8 @@ keys = {
         "ensemble2": {str(w): {k: ens[w][k] for k in ("train_wall_s", "targets_wait_s", "fit_s",
                                                       "workers_compute_s", "workers_fit_compute_s",
                                                       "steps", "scheduler")} for w in (1, 2)},
-        "jobs4": {str(w): {k: jobs4[w][k] for k in ("wall_s", "steps", "service_cpu_s", "tasks_sent")}
+        "jobs4": {str(w): {k: jobs4[w][k] for k in ("wall_s", "steps", "service_cpu_s", "tasks_sent",
+                                                    "service_wall_s", "job_start_s")}
                   for w in (1, 2)},
     },
 }

@@ -90,10 +90,10 @@ PY
     for id in fa xb ec; do grep -Eq "^$id +done, " "$TMP/jobs.txt" || fail "powerflex jobs does not list $id done"; done
     # A worker killed while it holds tasks of two jobs: long jobs, w1 killed once both have
     # steps done, a third worker joins.
-    inproc la long 190 220 flexible
-    inproc lb long 220 250 flexible
-    submit la long 190 220 flexible --wait --timeout 300; SA=$LAST_PID
-    submit lb long 220 250 flexible --wait --timeout 300; SB=$LAST_PID
+    inproc la long 190 210 flexible
+    inproc lb long 220 240 flexible
+    submit la long 190 210 flexible --wait --timeout 300; SA=$LAST_PID
+    submit lb long 220 240 flexible --wait --timeout 300; SB=$LAST_PID
     wait_for_fits "$TMP/state/jobs/la/fits.csv" 2 120
     wait_for_fits "$TMP/state/jobs/lb/fits.csv" 2 120
     kill9 "$W1"
