@@ -215,12 +215,14 @@ std::map<std::string, int> StepScheduler::InFlightByWorker() const {
 }
 
 std::vector<TaskAssignment> StepScheduler::Dispatch(std::size_t max_tasks,
-                                                    const std::map<std::string, int>& elsewhere) {
+                                                    std::map<std::string, int>* pool) {
   std::vector<TaskAssignment> out;
   if (step_ < 0 || Complete() || Failed() || max_tasks == 0) return out;
-  auto other = [&](const std::string& id) {
-    auto it = elsewhere.find(id);
-    return it == elsewhere.end() ? 0 : std::max(0, it->second);
+  // A worker's load: its tasks of this job, or of the whole pool when given.
+  auto load_of = [&](const std::string& id, const Worker& w) {
+    if (pool == nullptr) return w.in_flight;
+    auto it = pool->find(id);
+    return it == pool->end() ? w.in_flight : std::max(w.in_flight, it->second);
   };
   const TimePoint now = clock_.Now();
   for (Task& t : tasks_) {
@@ -248,7 +250,7 @@ std::vector<TaskAssignment> StepScheduler::Dispatch(std::size_t max_tasks,
       if (w.info.state == "stopping") continue;
       if (others && t.avoid.count(id) != 0) continue;
       const int max = MaxInFlight(w);
-      const int load = w.in_flight + other(id);
+      const int load = load_of(id, w);
       if (load >= max) continue;
       if (best != nullptr) {
         const long long lhs = static_cast<long long>(load) * MaxInFlight(*best);
@@ -265,6 +267,7 @@ std::vector<TaskAssignment> StepScheduler::Dispatch(std::size_t max_tasks,
     t.worker = best_id;
     t.deadline = now + options_.task_deadline;
     ++best->in_flight;
+    if (pool != nullptr) ++(*pool)[best_id];
     ++counters_.tasks_sent;
     TaskAssignment a;
     a.job_id = job_id_;

@@ -63,11 +63,8 @@ void TrainingPool::DispatchInTurn() {
     any = false;
     for (std::size_t i = 0; i < order.size(); ++i) {
       StepScheduler& s = order[(start + i) % order.size()]->job->scheduler();
-      std::map<std::string, int> elsewhere = total;
-      for (const auto& [w, n] : s.InFlightByWorker()) elsewhere[w] -= n;
-      for (const TaskAssignment& task : s.Dispatch(1, elsewhere)) {
+      for (const TaskAssignment& task : s.Dispatch(1, &total)) {  // counts it in total
         transport_.tasks->Send(task);
-        ++total[task.worker_id];
         any = true;
       }
     }

@@ -141,11 +141,12 @@ class StepScheduler {
   /// lowest load in_flight / max_in_flight (ties: fewer in flight, then id). A task does not
   /// go back to a worker that missed its deadline or answered it with an error while another
   /// worker is live. Returns the assignments to send, at most `max_tasks`. Empty when the
-  /// step is complete or failed. `elsewhere` (worker id -> tasks of other jobs in flight
-  /// there, for a pool shared by several jobs) counts towards each worker's load and limit.
+  /// step is complete or failed. `pool` (for a pool shared by several jobs; may be null):
+  /// worker id -> tasks in flight there over the whole pool, this job's included; it is the
+  /// load and limit of each worker then, and it is updated for the tasks handed out.
   std::vector<TaskAssignment> Dispatch(
       std::size_t max_tasks = std::numeric_limits<std::size_t>::max(),
-      const std::map<std::string, int>& elsewhere = {});
+      std::map<std::string, int>* pool = nullptr);
   /// This job's tasks in flight, by worker (live workers with at least one).
   std::map<std::string, int> InFlightByWorker() const;
 
