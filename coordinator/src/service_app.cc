@@ -438,6 +438,7 @@ void ServiceApp::Start(Job* job) {
 void ServiceApp::Finish(Job* job) {
   const service::JobTraining* training = pool_->pool->Find(job->id);
   const AdpModelSet set = training->set();
+  const service::SchedulerCounters counters = training->scheduler().Progress().counters;
   pool_->pool->Remove(job->id);
   transport_->RemoveJob(job->id);
   job->dir->CloseFits();
@@ -450,7 +451,7 @@ void ServiceApp::Finish(Job* job) {
       targets_s += r.targets_s;
       fit_s += r.fit_s;
     }
-    const service::SchedulerCounters& c = job->last.counters;
+    const service::SchedulerCounters& c = counters;
     nlohmann::json s;
     s["job_id"] = job->id;
     s["mode"] = ToString(job->content.mode);
