@@ -7,7 +7,8 @@
 #   CASE: jobs     three jobs (flexible, fixed, an ensemble of 3) submitted at once, in
 #                  random order, trained side by side; `powerflex jobs` lists them done; a
 #                  worker is SIGKILLed while it holds tasks of two jobs (a third worker joins)
-#         refuse   a job beyond the service's --max-steps is refused with the bound named
+#         refuse   a submit with no service says so (exit 1); a job beyond the service's
+#                  --max-steps is refused with the bound named
 #                  (exit 2), a full queue refuses with --max-queued named, and the jobs taken
 #                  are trained undisturbed
 #         restart  four jobs queued (--max-running 1); the service is SIGKILLed mid-way and
@@ -107,6 +108,16 @@ PY
     ;;
   refuse)
     inproc ok small 190 200 flexible
+    # No service yet: the submit says so, naming the domain and prefix, and exits 1.
+    set +e
+    "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 200 --job early "${NET[@]}" \
+      --connect-timeout 2 > /dev/null 2> "$TMP/early.err"
+    rc=$?
+    set -e
+    cat "$TMP/early.err"
+    [ $rc -eq 1 ] || fail "a submit with no service: exit $rc, expected 1"
+    grep -q "no training service on domain $DOMAIN, prefix '$PREFIX' within 2 s" "$TMP/early.err" ||
+      fail "the submit did not say that no service answered"
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
     service service --max-steps 20 --max-queued 1 --max-running 1
     set +e
