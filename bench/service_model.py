@@ -263,8 +263,9 @@ def main():
     workers = [1, 4, 16, 64, 256, 512] if not a.quick else [1, 16, 512]
     jobs = [1, 10, 100, 1000] if not a.quick else [1, 100]
     preds = []
-    # Beyond this machine the per-worker latency L1 is not extrapolated (docs/scaling.md: most
-    # likely the workers and the coordinator sharing two cores); the predictions take L1 = 0.
+    # Beyond this machine the per-worker latency L1 is not extrapolated: it is the two cores
+    # shared and every task reaching every worker (the task topic's reader-side filter). The
+    # predictions take L1 = 0, a task delivered to its worker only (docs/scaling.md).
     p = dict(p, L1=0.0)
     print(f"\nprediction (one coordinator; each worker on a core of its own; all jobs admitted; L1 = 0):")
     print(f"{'jobs':>5s} {'workers':>7s} {'steps/s':>9s} {'p50 job s':>9s} {'p99 job s':>9s} {'coord. util':>11s}")
