@@ -335,7 +335,19 @@ def check_cli11(exe, args, where):
     for names, _, required in options:
         if required and not set(names) & seen:
             errors.append("%s: required option %s missing" % (where, names[0]))
+    # Options a program requires unless another is given (CLI11 cannot say so in --help; the
+    # program checks it when it starts).
+    unless, needed = REQUIRED_UNLESS.get(prog, ((), ()))
+    if needed and not set(unless) & seen:
+        for name in needed:
+            if name not in seen:
+                errors.append("%s: required option %s missing (without %s)" % (where, name, unless[0]))
     return errors
+
+
+# powerflex-coordinator trains the one job of --cycle into --job-dir, unless it is the
+# training service (--service), which takes its jobs from the job_request topic.
+REQUIRED_UNLESS = {"powerflex-coordinator": (("--service",), ("--cycle", "--job-dir"))}
 
 
 def check_health_errors(args, where):
@@ -568,6 +580,7 @@ class Image(unittest.TestCase):
             program_errors(["powerflex-worker", "--domain", "300", "--threads", "two"], "bad") +
             program_errors(["powerflex-coordinator", "--config", "c.toml", "--mode", "flex",
                             "--exit-when-done=1"], "bad") +
+            program_errors(["powerflex-coordinator", "--service", "--state-dir", "/s"], "ok") +
             program_errors(["check-health", "/run/powerflex/health.json", "--max-ages", "15"], "bad") +
             program_errors(["powerflex-trainer"], "bad"))
         for why in ("has no option --idd", "--threads needs a value", "required option --cycle",
@@ -576,6 +589,7 @@ class Image(unittest.TestCase):
                     "required option --job-dir", "check-health --max-ages",
                     "not a program of the image"):
             self.assertIn(why, errors)
+        self.assertNotIn("ok:", errors)  # the service needs neither --cycle nor --job-dir
 
 
 class Kustomize(unittest.TestCase):
