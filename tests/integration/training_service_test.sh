@@ -65,11 +65,14 @@ case "$CASE" in
     for spec in "${JOBS_A[@]}"; do inproc $spec; done
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"; W1=$LAST_PID
     start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
-    service service
-    # Submitted at once, in a random order.
+    # Submitted at once, in a random order, before the service is up: each submitter waits
+    # for it, so the three requests reach it together (however long each submitter took to
+    # start) and the jobs start side by side.
     mapfile -t order < <(printf '%s\n' "${JOBS_A[@]}" | shuf)
     SUBMITS=()
     for spec in "${order[@]}"; do submit $spec --wait --timeout 200; SUBMITS+=("$LAST_PID"); done
+    sleep 3
+    service service
     for p in "${SUBMITS[@]}"; do wait "$p" || fail "a submit exited with $?"; done
     for spec in "${JOBS_A[@]}"; do
       read -r id _ <<< "$spec"
