@@ -35,6 +35,9 @@ if(POWERFLEX_BUILD_TESTS)
   # quick benchmark run for real (label long: opt-in, ./tests/run.sh --long; ~5-10 min).
   add_test(NAME bench_report_smoke COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/report_test.py)
   set_tests_properties(bench_report_smoke PROPERTIES LABELS bench TIMEOUT 60)
+  # The service's discrete-event model against hand calculations (docs/scaling.md).
+  add_test(NAME bench_service_model_smoke COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/service_model_test.py)
+  set_tests_properties(bench_service_model_smoke PROPERTIES LABELS bench TIMEOUT 60)
   # The fit's SciPy peer on a made-up problem (Debian's interpreter, for python3-scipy).
   find_program(POWERFLEX_BENCH_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
   if(POWERFLEX_BENCH_PYTHON3)

@@ -185,6 +185,19 @@ def _run(p, jobs, workers, M, stretch, T, K, N, q, L, c_half):
             "coordinator_utilisation": coord_busy / makespan}
 
 
+def fit_parameter(base, name, lo, hi, workers, measured):
+    """The value of base[name] in [lo, hi] for which one job on `workers` workers (this
+    machine's two cores) takes `measured` seconds, by bisection (the wall time grows with it)."""
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        got = simulate(dict(base, **{name: mid}, c_start=0.0), 1, workers, cores=2)["makespan_s"]
+        if got < measured:
+            lo = mid
+        else:
+            hi = mid
+    return (lo + hi) / 2
+
+
 def calibrate(raw):
     h = raw["samples_per_step"]
     single1, ens1 = raw["single"]["1"], raw["ensemble2"]["1"]
@@ -200,27 +213,9 @@ def calibrate(raw):
     c_task = max(0.0, j1["service_cpu_s"] - 4 * c_start) / j1["tasks_sent"]
     base = {"t_target": t_target, "t_fit": t_fit1, "c_task": c_task, "c_start": c_start,
             "T": T, "K": 1, "N": N, "q": 2}
-    # train_wall_s of the one-job coordinator starts after its reachable sets.
-    target = single1["train_wall_s"]
-    lo, hi = 0.0, 0.05
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        got = simulate(dict(base, L=mid, c_start=0.0), 1, 1, cores=2)["makespan_s"]
-        if got < target:
-            lo = mid
-        else:
-            hi = mid
-    base["L"] = (lo + hi) / 2
-    target2 = raw["single"]["2"]["train_wall_s"]
-    lo, hi = -base["L"], 0.05
-    for _ in range(60):
-        mid = (lo + hi) / 2
-        got = simulate(dict(base, L1=mid, c_start=0.0), 1, 2, cores=2)["makespan_s"]
-        if got < target2:
-            lo = mid
-        else:
-            hi = mid
-    base["L1"] = (lo + hi) / 2
+    # train_wall_s of the one-job coordinator starts after its reachable sets (c_start = 0).
+    base["L"] = fit_parameter(base, "L", 0.0, 0.05, 1, single1["train_wall_s"])
+    base["L1"] = fit_parameter(base, "L1", -base["L"], 0.05, 2, raw["single"]["2"]["train_wall_s"])
     return base, t_fit2
 
 
