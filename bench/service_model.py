@@ -219,6 +219,16 @@ def calibrate(raw):
     return base, t_fit2
 
 
+def summary_row(out, jobs, workers, shards, steps):
+    """One prediction: throughput, job latency p50 and p99, the busiest coordinator's share."""
+    lat = sorted(out["latency_s"])
+    return {"jobs": jobs, "workers": workers, "shards": shards,
+            "steps_per_s": jobs * steps / out["makespan_s"],
+            "latency_p50_s": lat[len(lat) // 2],
+            "latency_p99_s": lat[min(len(lat) - 1, int(0.99 * len(lat)))],
+            "coordinator_utilisation": out["coordinator_utilisation"]}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--calibration", required=True, help="JSON of bench/service_scaling.sh --out")
@@ -266,13 +276,7 @@ def main():
     print(f"{'jobs':>5s} {'workers':>7s} {'steps/s':>9s} {'p50 job s':>9s} {'p99 job s':>9s} {'coord. util':>11s}")
     for J in jobs:
         for W in workers:
-            out = simulate(p, J, W)
-            lat = sorted(out["latency_s"])
-            row = {"jobs": J, "workers": W, "shards": 1,
-                   "steps_per_s": J * N / out["makespan_s"],
-                   "latency_p50_s": lat[len(lat) // 2],
-                   "latency_p99_s": lat[min(len(lat) - 1, int(0.99 * len(lat)))],
-                   "coordinator_utilisation": out["coordinator_utilisation"]}
+            row = summary_row(simulate(p, J, W), J, W, 1, N)
             preds.append(row)
             print(f"{J:5d} {W:7d} {row['steps_per_s']:9.1f} {row['latency_p50_s']:9.1f} "
                   f"{row['latency_p99_s']:9.1f} {row['coordinator_utilisation']:11.2f}")
@@ -283,12 +287,7 @@ def main():
     J = max(jobs)
     print(f"sharded ({J} jobs, 512 workers over S coordinators, jobs and workers split evenly):")
     for S in (1, 2, 4, 8):
-        out = simulate(p, J, 512, shards=S)
-        lat = sorted(out["latency_s"])
-        row = {"jobs": J, "workers": 512, "shards": S, "steps_per_s": J * N / out["makespan_s"],
-               "latency_p50_s": lat[len(lat) // 2],
-               "latency_p99_s": lat[min(len(lat) - 1, int(0.99 * len(lat)))],
-               "coordinator_utilisation": out["coordinator_utilisation"]}
+        row = summary_row(simulate(p, J, 512, shards=S), J, 512, S, N)
         sharded.append(row)
         print(f"  S = {S}: {row['steps_per_s']:.0f} steps/s, p50 {row['latency_p50_s']:.1f} s, "
               f"p99 {row['latency_p99_s']:.1f} s, busiest coordinator {row['coordinator_utilisation']:.2f}")

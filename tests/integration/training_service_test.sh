@@ -54,6 +54,16 @@ expect_job_done() {  # expect_job_done ID STATE_DIR: its summary.json == powerfl
   wait_for_file "$2/jobs/$1/summary.json" 240
   expect_same_models "$2/jobs/$1" "$TMP/inproc-$1"
 }
+# run_rc NAME CMD...: runs CMD in the foreground, stderr in $TMP/NAME.err (shown), its exit
+# code in RC (the script's `set -e` kept).
+run_rc() {
+  local name=$1; shift
+  set +e
+  "$@" > /dev/null 2> "$TMP/$name.err"
+  RC=$?
+  set -e
+  cat "$TMP/$name.err"
+}
 service() {  # service NAME [ARGS...]
   local name=$1; shift
   start "$name" "$COORD" --service --state-dir "$TMP/state" "${NET[@]}" "$@"
@@ -112,24 +122,15 @@ PY
   refuse)
     inproc ok small 190 200 flexible
     # No service yet: the submit says so, naming the domain and prefix, and exits 1.
-    set +e
-    "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 200 --job early "${NET[@]}" \
-      --connect-timeout 2 > /dev/null 2> "$TMP/early.err"
-    rc=$?
-    set -e
-    cat "$TMP/early.err"
-    [ $rc -eq 1 ] || fail "a submit with no service: exit $rc, expected 1"
+    run_rc early "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 200 --job early \
+      "${NET[@]}" --connect-timeout 2
+    [ $RC -eq 1 ] || fail "a submit with no service: exit $RC, expected 1"
     grep -q "no training service on domain $DOMAIN, prefix '$PREFIX' within 2 s" "$TMP/early.err" ||
       fail "the submit did not say that no service answered"
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
     service service --max-steps 20 --max-queued 1 --max-running 1
-    set +e
-    "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 250 --job big "${NET[@]}" \
-      > "$TMP/big.out" 2> "$TMP/big.err"
-    rc=$?
-    set -e
-    cat "$TMP/big.err"
-    [ $rc -eq 2 ] || fail "a job beyond --max-steps: exit $rc, expected 2"
+    run_rc big "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 250 --job big "${NET[@]}"
+    [ $RC -eq 2 ] || fail "a job beyond --max-steps: exit $RC, expected 2"
     grep -q "refused: steps of the cycle = 60 exceeds Limits.max_steps = 20" "$TMP/big.err" ||
       fail "the refusal does not name the bound"
     # One long job running, one queued: the next is refused, naming --max-queued.
@@ -137,18 +138,13 @@ PY
     wait "$LAST_PID" || fail "submit run exited with $?"
     submit queued small 200 210 flexible
     wait "$LAST_PID" || fail "submit queued exited with $?"
-    set +e
-    "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 200 --job ok "${NET[@]}" \
-      2> "$TMP/full.err" > /dev/null
-    rc=$?
-    set -e
-    cat "$TMP/full.err"
-    if [ $rc -eq 2 ]; then
+    run_rc full "$PF" submit --config "$TMP/small.toml" "${CYCLE[@]}" --from 190 --to 200 --job ok "${NET[@]}"
+    if [ $RC -eq 2 ]; then
       grep -q "service full: 1 jobs running (--max-running 1) and 1 queued (--max-queued 1)" "$TMP/full.err" ||
         fail "no --max-queued in the refusal"
     else
       # The long job may have finished already and the queued one started: then ok is taken.
-      [ $rc -eq 0 ] || fail "submit ok: exit $rc"
+      [ $RC -eq 0 ] || fail "submit ok: exit $RC"
       echo "(the queue had room again; ok was taken)"
     fi
     # The service is undisturbed: a valid job still trains bit-identically.
