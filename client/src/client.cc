@@ -101,7 +101,12 @@ CLI::App* AddSubmitCommand(CLI::App& cli, SubmitArgs* a) {
 CLI::App* AddJobsCommand(CLI::App& cli, JobsArgs* a) {
   CLI::App* j = cli.add_subcommand("jobs", "The training service's jobs: state, progress, ETA");
   j->add_option("--cancel", a->cancel, "Cancel this job");
-  j->add_option("--listen", a->listen_s, "Seconds to gather the service's reports")
+  j->add_option("--listen", a->listen_s,
+                 "Seconds to gather the service's reports once a service is found")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  j->add_option("--connect-timeout", a->connect_timeout_s,
+                "Seconds to find a service, and (--cancel) for it to report the job cancelled")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   AddClientNodeOptions(j, &a->node, &a->log_level, &a->output);
@@ -259,29 +264,69 @@ int RunJobs(const JobsArgs& a, runtime::Reporter* rep) {
   if (!a.cancel.empty()) {
     writer = node.MakeWriter<msg::JobRequestMsg, msg::JobRequestMsgPubSubType>(idl::kJobRequestTopic);
   }
+  const std::string where = "on domain " + std::to_string(a.node.domain_id) + ", prefix '" +
+                            a.node.topic_prefix + "'";
   std::map<std::string, msg::JobProgressMsg> jobs;
-  const auto t0 = Clock::now();
-  bool cancel_sent = false;
-  while (Since(t0) < a.listen_s && !runtime::StopRequested()) {
+  const auto take = [&] {
     msg::JobProgressMsg p;
     std::string sender;
     while (progress->Take(&p, &sender)) {
       if (!idl::ValidateJobProgressMsg(p, "")) continue;
       jobs[p.job_id().to_string()] = p;
     }
-    if (writer != nullptr && !cancel_sent && writer->Matched() > 0) {
-      writer->Write(idl::ToCancelRequest(RandomRequestId(), "powerflex-jobs", a.cancel));
-      writer->raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(5, 0));
-      cancel_sent = true;
+  };
+  // A service first (its progress writer, and its request reader to cancel): the reports are
+  // durable, so they arrive once matched, however long discovery took on a loaded machine.
+  const auto t0 = Clock::now();
+  while (progress->Matched() == 0 || (writer != nullptr && writer->Matched() == 0)) {
+    if (Since(t0) > a.connect_timeout_s || runtime::StopRequested()) {
+      rep->Error("powerflex jobs",
+                 "no training service " + where + " within " +
+                     std::to_string(static_cast<int>(a.connect_timeout_s)) +
+                     " s (start powerflex-coordinator --service)",
+                 runtime::kExitFailure);
+      return runtime::kExitFailure;
     }
     node.Wait(std::chrono::milliseconds(100));
   }
-  if (writer != nullptr && !cancel_sent) {
-    rep->Error("powerflex jobs", "no training service to cancel job " + a.cancel + " on domain " +
-                                     std::to_string(a.node.domain_id) + ", prefix '" +
-                                     a.node.topic_prefix + "'",
-               runtime::kExitFailure);
-    return runtime::kExitFailure;
+  const auto t_matched = Clock::now();
+  while (Since(t_matched) < a.listen_s && !runtime::StopRequested()) {
+    take();
+    node.Wait(std::chrono::milliseconds(100));
+  }
+  take();
+  if (!a.cancel.empty()) {
+    // Cancelled only when the service says so: the job's next report is terminal. A job that
+    // had ended already is left as it is, and said so.
+    const auto known = jobs.find(a.cancel);
+    if (known != jobs.end() && Terminal(known->second.state().to_string())) {
+      rep->Error("powerflex jobs",
+                 "job " + a.cancel + " has already ended (" + known->second.state().to_string() +
+                     "); nothing to cancel",
+                 runtime::kExitFailure);
+      return runtime::kExitFailure;
+    }
+    writer->Write(idl::ToCancelRequest(RandomRequestId(), "powerflex-jobs", a.cancel));
+    writer->raw()->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(
+        static_cast<std::int32_t>(a.connect_timeout_s), 0));
+    rep->Note("cancel of job " + a.cancel + " sent");
+    const auto t_sent = Clock::now();
+    std::string state;
+    while (!runtime::StopRequested()) {
+      take();
+      const auto it = jobs.find(a.cancel);
+      if (it != jobs.end()) state = it->second.state().to_string();
+      if (Terminal(state) || Since(t_sent) > a.connect_timeout_s) break;
+      node.Wait(std::chrono::milliseconds(100));
+    }
+    if (state != idl::kJobCancelled) {
+      rep->Error("powerflex jobs",
+                 state.empty() ? "no service " + where + " reports a job " + a.cancel
+                               : "job " + a.cancel + " was not cancelled: its state is " + state,
+                 runtime::kExitFailure);
+      return runtime::kExitFailure;
+    }
+    rep->Note("job " + a.cancel + " cancelled");
   }
   for (const auto& [id, p] : jobs) {
     const int total = p.steps_total();
@@ -299,13 +344,6 @@ int RunJobs(const JobsArgs& a, runtime::Reporter* rep) {
     }
   }
   if (!rep->json() && jobs.empty()) runtime::Console::Get().Out("no jobs reported");
-  if (!a.cancel.empty()) {
-    rep->Note("cancel of job " + a.cancel + " sent");
-    if (jobs.count(a.cancel) == 0) {
-      rep->Error("powerflex jobs", "no service reports a job " + a.cancel, runtime::kExitFailure);
-      return runtime::kExitFailure;
-    }
-  }
   rep->Summary({{"jobs", jobs.size()}}, runtime::kExitOk);
   return runtime::kExitOk;
 }

@@ -15,7 +15,8 @@
 #                  restarted on the same state directory: every job finishes, bit-identical,
 #                  and the finished ones are served again
 #         cancel   a job cancelled with `powerflex jobs --cancel` ends cancelled (and stays so
-#                  after a restart); the other job trains undisturbed
+#                  after a restart); the other job trains undisturbed; cancelling a finished
+#                  or an unknown job fails and says which
 set -euo pipefail
 BUILD=$1
 SRC=$2
@@ -205,6 +206,13 @@ PY
     submit keep small 200 210 fixed --wait --timeout 200
     wait "$LAST_PID" || fail "submit keep exited with $?"
     expect_job_done keep "$TMP/state"
+    # A job that has ended is not cancelled, nor is one the service does not have; both say so.
+    run_rc cancel-done "$PF" jobs --cancel keep "${NET[@]}"
+    [ "$RC" -eq 1 ] && grep -q "job keep has already ended (done)" "$TMP/cancel-done.err" ||
+      fail "cancelling a finished job: exit $RC, expected 1 and 'already ended'"
+    run_rc cancel-unknown "$PF" jobs --cancel nosuch --connect-timeout 3 "${NET[@]}"
+    [ "$RC" -eq 1 ] && grep -q "reports a job nosuch" "$TMP/cancel-unknown.err" ||
+      fail "cancelling an unknown job: exit $RC, expected 1 and 'reports a job nosuch'"
     kill9 "$SVC"
     service service-2
     sleep 2

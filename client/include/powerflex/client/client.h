@@ -36,7 +36,8 @@ struct JobsArgs {
   dds::NodeOptions node;
   std::string log_level = "warn";
   std::string cancel;        ///< a job to cancel
-  double listen_s = 2.0;     ///< how long to gather the service's reports
+  double listen_s = 2.0;     ///< how long to gather the service's reports, once matched
+  double connect_timeout_s = 30.0;  ///< to find a service; --cancel: for it to answer
   runtime::OutputOptions output;
 };
 
@@ -48,8 +49,9 @@ CLI::App* AddJobsCommand(CLI::App& cli, JobsArgs* args);
 /// service took the request in time, 2 bad input or the service refused the job (the message
 /// says why).
 int RunSubmit(const SubmitArgs& args, runtime::Reporter* reporter);
-/// Prints one line per job (or one JSON event per job with --json); 0, or 1 when --cancel
-/// names a job no service reports.
+/// Prints one line per job (or one JSON event per job with --json); 0, or 1 when no service
+/// answers, or --cancel names a job the service does not report cancelled (unknown, or ended
+/// already).
 int RunJobs(const JobsArgs& args, runtime::Reporter* reporter);
 
 }  // namespace powerflex::client
