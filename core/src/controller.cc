@@ -406,6 +406,32 @@ double RolloutChoice(const VehicleModel& model, const ReachableSets& reach, Mode
   return scores[winner];
 }
 
+}  // namespace
+
+Decision DecideStep(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                    const State& x, const CostToGo& phi, const ClosedLoopOptions& options,
+                    CandidateSet* scratch, std::vector<CandidateSet>* pool) {
+  std::string invalid;
+  if (!options.IsValid(&invalid)) throw std::invalid_argument(invalid);
+  if (!options.base_inputs.empty()) {
+    throw std::invalid_argument("DecideStep: ClosedLoopOptions.base_inputs must be empty "
+                                "(the fortified rollout needs RunClosedLoop)");
+  }
+  Decision d = Decide(model, reach, mode, k, x, &phi, scratch);
+  if (!d.found || options.rollout_candidates == 0) return d;
+  Tail best;
+  d.cost = RolloutChoice(model, reach, mode, k, x, phi, d, options.rollout_candidates,
+                         options.threads, scratch, pool, &best);
+  d.u = best.u.front();
+  d.fuel_g = best.fuel.front();
+  const StepResult r = model.Step(k, x, d.u);
+  PF_CHECK(r.feasible());
+  d.next = r.next;
+  return d;
+}
+
+namespace {
+
 // The base trajectory of ClosedLoopOptions::base_inputs replayed on the plant from x0: false,
 // with the reason in `report`, when it leaves R(k) or misses the terminal set.
 bool ReplayBase(const VehicleModel& model, const ReachableSets& reach, Mode mode, const State& x0,

@@ -152,6 +152,17 @@ RolloutResult RunClosedLoop(const VehicleModel& model, const ReachableSets& reac
                             const std::function<const CostToGo*(int k)>& phi_for_step,
                             const ClosedLoopOptions& options = {});
 
+/// One decision of Algorithm 2 at step k from x, on its own: the Decide() argmin or, with
+/// options.rollout_candidates > 0, the rollout's choice among the best candidates (each
+/// continued greedily to N on `model`), but without RunClosedLoop's memory of a tentative
+/// trajectory across steps (options.base_inputs must be empty: checked). For a controller
+/// whose plant is not `model`: the online drive decides on each horizon's plan and steps the
+/// road (online.h). found = false when no input is admissible; `next` and `fuel_g` are
+/// `model`'s. The scratch buffers are reused across calls.
+Decision DecideStep(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
+                    const State& x, const CostToGo& phi, const ClosedLoopOptions& options,
+                    CandidateSet* scratch, std::vector<CandidateSet>* pool);
+
 /// J = fuel + psi(X_N) of the greedy Algorithm 2 run from x at step k (k = N: psi(x)); +inf
 /// when it fails to reach the terminal set. The base policy of the rollout.
 double GreedyCostToGo(const VehicleModel& model, const ReachableSets& reach, Mode mode, int k,
