@@ -1,5 +1,5 @@
 # powerflex-controller: a small library plus a thin main.
-add_library(powerflex_controller src/controller_app.cc)
+add_library(powerflex_controller src/controller_app.cc src/online_app.cc)
 add_library(powerflex::controller ALIAS powerflex_controller)
 target_include_directories(powerflex_controller PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(powerflex_controller PUBLIC powerflex::core powerflex::io powerflex::dds powerflex::runtime

@@ -13,21 +13,17 @@
 
 namespace powerflex::io {
 
-nlohmann::json BuildRunSummary(const ProblemConfig& config, const DriveCycle& cycle,
-                               const RunIdentity& run, const VehicleModel& model,
-                               const ReachableSets& reach, const RolloutResult& ro,
-                               std::size_t value_memory, const nlohmann::json& method_info,
-                               const ResolvedKappa& k) {
-  const int n = model.steps();
-  const ReachReport r0 = reach.Report(0);
+nlohmann::json BuildDriveSummary(const ProblemConfig& config, const DriveCycle& cycle,
+                                 const RunIdentity& run, const RolloutResult& ro,
+                                 const ResolvedKappa& k) {
   const double kappa = k.kappa_g_per_unit_soc;  // Eq. (37)
   const State x0 = InitialState(config, run.mode);
   nlohmann::json s;
   s["mode"] = ToString(run.mode);
   s["method"] = run.method;
   s["cycle"] = cycle.name;
-  s["steps"] = n;
-  s["dt_s"] = model.dt_s();
+  s["steps"] = cycle.Steps();
+  s["dt_s"] = config.time_step_s;
   s["initial_soc"] = x0.soc;
   s["terminal_dx_m"] = ro.terminal.dx_m;
   s["terminal_dv_mps"] = ro.terminal.dv_mps;
@@ -39,15 +35,25 @@ nlohmann::json BuildRunSummary(const ProblemConfig& config, const DriveCycle& cy
   s["kappa_source"] = k.source;
   s["feasible"] = ro.feasible;
   if (!ro.feasible) s["reason"] = ro.reason;
+  s["config_digest"] = ConfigDigest(config);
+  s["method_config_digest"] = run.method_config_digest;
+  s["cycle_digest"] = CycleDigest(cycle);
+  return s;
+}
+
+nlohmann::json BuildRunSummary(const ProblemConfig& config, const DriveCycle& cycle,
+                               const RunIdentity& run, const VehicleModel& model,
+                               const ReachableSets& reach, const RolloutResult& ro,
+                               std::size_t value_memory, const nlohmann::json& method_info,
+                               const ResolvedKappa& k) {
+  nlohmann::json s = BuildDriveSummary(config, cycle, run, ro, k);
+  const ReachReport r0 = reach.Report(0);
   s["value_memory_bytes"] = value_memory;
   for (auto it = method_info.begin(); it != method_info.end(); ++it) s[it.key()] = it.value();
   s["reach_r0_cells"] = r0.cells;
   s["reach_r0_area_m_mps"] = r0.area_m_mps;
   s["reach_r0_soc"] = {r0.soc_min, r0.soc_max};
   s["engine_torque_scale"] = model.engine().scale();
-  s["config_digest"] = ConfigDigest(config);
-  s["method_config_digest"] = run.method_config_digest;
-  s["cycle_digest"] = CycleDigest(cycle);
   return s;
 }
 

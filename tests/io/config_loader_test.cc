@@ -210,6 +210,18 @@ TEST(ConfigLoaderTest, PowerflexTomlIsPaperWithTheSafeguards) {
   ExpectSameConfig(LoadConfigToml(ConfigPath("powerflex.toml")), expected);
 }
 
+// The online controller's config: powerflex.toml without the two things the service does not
+// train (the exact tail, the fixed-demand safeguard).
+TEST(ConfigLoaderTest, OnlineTomlIsPowerflexForTheService) {
+  ProblemConfig expected;
+  expected.adp.ensemble_size = 5;
+  expected.adp.rollout_candidates = 8;
+  expected.adp.stall_rmse_tol_g = 0.01;
+  expected.dp.rollout_candidates = 8;
+  expected.fuel_comp.in_objective = true;
+  ExpectSameConfig(LoadConfigToml(ConfigPath("online.toml")), expected);
+}
+
 TEST(ConfigLoaderTest, TestSmallToml) {
   ProblemConfig expected;
   expected.adp.samples_per_step = 60;

@@ -37,7 +37,13 @@ struct RunIdentity {
   std::string method_config_digest;  ///< the digest of what the method's result depends on
 };
 
-/// The summary.json object of a finished run, Fuel_comp by Eq. (37) with `kappa`. Leaves
+/// What every summary.json of a drive has: mode, method, cycle, steps, the terminal state and
+/// penalty, fuel and Fuel_comp by Eq. (37) with `kappa`, feasibility, the digests.
+nlohmann::json BuildDriveSummary(const ProblemConfig& config, const DriveCycle& cycle,
+                                 const RunIdentity& run, const RolloutResult& rollout,
+                                 const ResolvedKappa& kappa);
+
+/// The summary.json object of a finished run (BuildDriveSummary and the method's), Fuel_comp by Eq. (37) with `kappa`. Leaves
 /// wall_s and peak_rss_bytes to the caller (the process knows them).
 nlohmann::json BuildRunSummary(const ProblemConfig& config, const DriveCycle& cycle,
                                const RunIdentity& run, const VehicleModel& model,
