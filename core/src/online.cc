@@ -140,18 +140,29 @@ int OnlineDrive::steps_on(int index) const {
 }
 
 bool OnlineDrive::Fallback(const State& x, StepResult* out, Input* u) const {
-  std::vector<double> torques{0.0};
+  // dT_d: the grid value whose next dv is nearest -dx / tau (fixed demand, dT_d = 0, when
+  // there is no deviation), then the nearer to 0; the first with a feasible input is used.
+  struct Torque {
+    double dT;
+    double miss;
+  };
+  std::vector<Torque> torques{{0.0, 0.0}};
   if (mode_ == Mode::kFlexible) {
+    const double target = -x.dx_m / kFallbackReturnTime_s;
+    torques.clear();
     for (double d : road_.torque_deviation_grid()) {
-      if (d != 0.0) torques.push_back(d);
+      double dx_next = 0.0, dv_next = 0.0;
+      road_.StepFlexible(t_, x.dx_m, x.dv_mps, d, &dx_next, &dv_next);
+      torques.push_back({d, std::abs(dv_next - target)});
     }
-    std::stable_sort(torques.begin(), torques.end(),
-                     [](double a, double b) { return std::abs(a) < std::abs(b); });
+    std::stable_sort(torques.begin(), torques.end(), [](const Torque& a, const Torque& b) {
+      return a.miss < b.miss || (a.miss == b.miss && std::abs(a.dT) < std::abs(b.dT));
+    });
   }
-  for (double dT : torques) {
+  for (const Torque& tq : torques) {
     double best = std::numeric_limits<double>::infinity();
     for (double w : road_.engine_speed_grid()) {
-      const Input cand{w, dT};
+      const Input cand{w, tq.dT};
       const StepResult r = road_.Step(t_, x, cand);
       if (!r.feasible()) continue;
       const double cost = r.fuel_g - lambda_ * (r.next.soc - x.soc);  // ECMS, ecms.h

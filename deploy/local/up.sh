@@ -6,6 +6,16 @@
 #
 #   ./deploy/local/up.sh [--config FILE] [--cycle FILE] [--from S --to S] [--workers N]
 #                        [--out DIR] [--no-dp]
+#   ./deploy/local/up.sh --online [--cycle FILE] [--horizon H] [--renew T] [--time-scale X]
+#                        [--plan-noise MPS] [--config FILE] [--workers N] [--out DIR] [--no-offline]
+#
+# --online: the receding-horizon demo. A training service (powerflex-coordinator --service)
+# and N workers; powerflex-controller --online drives the whole cycle (default UDDS, 1369 s)
+# on a clock X times real time (default 1: real time, 23 min for UDDS), submitting the next H s
+# (default 60) of its plan every T s (default 20). Then the offline whole-cycle runs it is
+# judged against, in process with the same config (default configs/online.toml): fixed and
+# flexible ADP, and fixed-demand DP at two SoC grids (its convergence). Writes
+# DIR/online/summary.json (the controller's, with offline_* keys added) and prints a table.
 #
 # Defaults: configs/paper.toml, data/cycle_udds.csv, 190-250 s (the 60 s of highest wheel energy
 # of UDDS: the engine has to run), 2 workers, out/local. Each process's id is written to
@@ -21,16 +31,30 @@ TO=250
 WORKERS=2
 OUT="$ROOT/out/local"
 DP=1
+ONLINE=0
+HORIZON=60
+RENEW=20
+TIME_SCALE=1
+PLAN_NOISE=0
+OFFLINE=1
+CONFIG_SET=0
+FROM_SET=0
 while [ $# -gt 0 ]; do
   case "$1" in
-    --config) CONFIG=$2; shift 2 ;;
+    --config) CONFIG=$2; CONFIG_SET=1; shift 2 ;;
     --cycle) CYCLE=$2; shift 2 ;;
-    --from) FROM=$2; shift 2 ;;
-    --to) TO=$2; shift 2 ;;
+    --from) FROM=$2; FROM_SET=1; shift 2 ;;
+    --to) TO=$2; FROM_SET=1; shift 2 ;;
     --workers) WORKERS=$2; shift 2 ;;
     --out) OUT=$2; shift 2 ;;
     --no-dp) DP=0; shift ;;
-    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
+    --online) ONLINE=1; shift ;;
+    --horizon) HORIZON=$2; shift 2 ;;
+    --renew) RENEW=$2; shift 2 ;;
+    --time-scale) TIME_SCALE=$2; shift 2 ;;
+    --plan-noise) PLAN_NOISE=$2; shift 2 ;;
+    --no-offline) OFFLINE=0; shift ;;
+    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
     *) echo "up.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -71,6 +95,77 @@ start() {  # start ROLE-N LOGNAME command...
   PIDS+=("$pid")
   echo "$pid" > "$OUT/pids/$name.pid"
 }
+
+if [ "$ONLINE" -eq 1 ]; then
+  [ "$CONFIG_SET" -eq 1 ] || CONFIG="$ROOT/configs/online.toml"
+  WINDOW=()
+  [ "$FROM_SET" -eq 1 ] && WINDOW=(--from "$FROM" --to "$TO")
+  ON="$OUT/online"
+  mkdir -p "$ON"
+  rm -rf "$ON/state"
+  echo "powerflex online: domain $DOMAIN, prefix $PREFIX, $WORKERS worker(s), $(basename "$CYCLE"), horizon $HORIZON s renewed every $RENEW s, clock x$TIME_SCALE" >&2
+  start service "$COORD" --service --state-dir "$ON/state" --domain "$DOMAIN" --prefix "$PREFIX"
+  for i in $(seq "$WORKERS"); do
+    start "worker-$i" "$WORKER" --id "w$i" --threads 1 --domain "$DOMAIN" --prefix "$PREFIX"
+  done
+  rc=0
+  "$CTRL" --online --config "$CONFIG" --cycle "$CYCLE" "${WINDOW[@]}" --horizon "$HORIZON" \
+    --renew "$RENEW" --time-scale "$TIME_SCALE" --plan-noise "$PLAN_NOISE" --job-prefix "up$$" \
+    --out "$ON" --domain "$DOMAIN" --prefix "$PREFIX" > "$ON/online.table" \
+    2> "$OUT/logs/controller-online.log" || rc=$?
+  if [ $rc -ne 0 ] && [ $rc -ne 3 ]; then
+    echo "up.sh: the online controller failed (exit $rc); see $OUT/logs/" >&2
+    tail -5 "$OUT/logs/service.log" "$OUT/logs/controller-online.log" >&2 || true
+    exit 1
+  fi
+  pf_stop_pids "${PIDS[@]}"
+  PIDS=()
+  rm -f "$OUT"/pids/*.pid
+  TABLES=("$ON/online.table")
+  REFS=()
+  if [ "$OFFLINE" -eq 1 ]; then
+    # The yardsticks, whole cycle, in process: the same config, so the same kappa.
+    for run in fixed-adp flexible-adp; do
+      echo "== offline ${run%-adp} ADP over the whole cycle (in process)" >&2
+      "$PF" solve --config "$CONFIG" --cycle "$CYCLE" "${WINDOW[@]}" --mode "${run%-adp}" --method adp \
+        --threads "$(nproc)" --out "$ON/offline-$run" > "$ON/offline-$run.table" \
+        2> "$OUT/logs/solve-offline-$run.log" || [ $? -eq 3 ]
+      TABLES+=("$ON/offline-$run.table")
+      REFS+=("$ON/offline-$run")
+    done
+    SOC_STEP=$(sed -n 's/^fixed_soc_step *= *\([0-9.eE-]*\).*/\1/p' "$CONFIG")
+    SOC_STEP=${SOC_STEP:-0.0001}
+    HALF=$(python3 -c "print($SOC_STEP / 2)")
+    for step in "$SOC_STEP" "$HALF"; do
+      echo "== offline fixed-demand DP, SoC grid $step (in process)" >&2
+      sed -e "s/^fixed_soc_step *=.*/fixed_soc_step = $step/" "$CONFIG" > "$ON/dp-$step.toml"
+      grep -q "^fixed_soc_step" "$ON/dp-$step.toml" || sed -i "s/^\[dp\]/[dp]\nfixed_soc_step = $step/" "$ON/dp-$step.toml"
+      "$PF" solve --config "$ON/dp-$step.toml" --cycle "$CYCLE" "${WINDOW[@]}" --mode fixed --method dp \
+        --threads "$(nproc)" --out "$ON/offline-fixed-dp-$step" > "$ON/offline-fixed-dp-$step.table" \
+        2> "$OUT/logs/solve-offline-dp-$step.log" || [ $? -eq 3 ]
+      TABLES+=("$ON/offline-fixed-dp-$step.table")
+      REFS+=("$ON/offline-fixed-dp-$step")
+    done
+    python3 "$ROOT/deploy/local/online_summary.py" "$ON/summary.json" "${REFS[@]}"
+  fi
+  echo
+  echo "Results ($(basename "$CYCLE"); online: horizon $HORIZON s every $RENEW s, clock x$TIME_SCALE; outputs under $ON):"
+  head -1 "${TABLES[0]}"
+  for t in "${TABLES[@]}"; do tail -n +2 "$t"; done
+  python3 - "$ON/summary.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+def g(k, f="{:.3f}"):
+    v = s.get(k)
+    return "n/a" if v is None else f.format(v)
+print(f"online: {s['fallback_steps']} of {s['steps']} steps on the fallback ({100 * s['fallback_share']:.1f} %, "
+      f"{s['fallback_steps_after_first_set']} after the first set); time to a set p50 {g('time_to_model_p50_s', '{:.1f}')} s, "
+      f"p99 {g('time_to_model_p99_s', '{:.1f}')} s; real-time margin {g('realtime_margin', '{:.2f}')}")
+if "online_vs_offline_flexible_adp_pct" in s:
+    print(f"online Fuel_comp {s['fuel_comp_g']:.2f} g: {s['online_vs_offline_flexible_adp_pct']:+.2f} % against offline flexible ADP")
+PY
+  exit 0
+fi
 
 echo "powerflex: domain $DOMAIN, prefix $PREFIX, $WORKERS worker(s), $(basename "$CYCLE") ${FROM}-${TO} s" >&2
 TABLES=()

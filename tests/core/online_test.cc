@@ -250,6 +250,35 @@ TEST(OnlineTest, FallbackIsFixedDemandEcms) {
   EXPECT_TRUE(r.feasible) << r.reason;  // SoC stays in its terminal interval on this window
 }
 
+TEST(OnlineTest, FallbackSteersTheDeviationsBack) {
+  // From 2 m ahead and 0.5 m/s fast, with no models: each step's dT_d is the grid value whose
+  // next dv is nearest -dx / tau (checked over the grid here), and the deviations decay.
+  ProblemConfig cfg;
+  const DriveCycle road = UddsWindow(190, 230);
+  const VehicleModel model(cfg, PriusEngine(), road);
+  const State x0{2.0, 0.5, 0.6};
+  OnlineDrive drive(model, Mode::kFlexible, x0, {}, 300.0);
+  while (!drive.done()) drive.Step();
+  const RolloutResult& r = drive.result();
+  ASSERT_EQ(drive.count(OnlineSource::kNoModels), road.Steps()) << r.reason;
+  for (int t = 0; t < road.Steps(); ++t) {
+    const TrajectoryPoint& row = r.trajectory[static_cast<std::size_t>(t)];
+    const double target = -row.x.dx_m / kFallbackReturnTime_s;
+    double best = std::numeric_limits<double>::infinity();
+    for (double d : model.torque_deviation_grid()) {
+      double dx1 = 0, dv1 = 0;
+      model.StepFlexible(t, row.x.dx_m, row.x.dv_mps, d, &dx1, &dv1);
+      best = std::min(best, std::abs(dv1 - target));
+    }
+    double dx1 = 0, dv1 = 0;
+    model.StepFlexible(t, row.x.dx_m, row.x.dv_mps, row.u.dT_Nm, &dx1, &dv1);
+    EXPECT_EQ(std::abs(dv1 - target), best) << t;  // this window: every such dT_d is feasible
+  }
+  EXPECT_LT(std::abs(r.terminal.dx_m), 0.2);
+  EXPECT_LT(std::abs(r.terminal.dv_mps), 0.1);
+  EXPECT_TRUE(r.feasible) << r.reason;
+}
+
 TEST(OnlineTest, AWrongPlanStillDrivesTheRoad) {
   // Plans with a 2 m/s error 12 steps ahead: the decisions are the plan's, the fuel and the
   // states the road's; every row is still its horizon's decision and the road's step.

@@ -14,6 +14,10 @@
 #         restart  four jobs queued (--max-running 1); the service is SIGKILLed mid-way and
 #                  restarted on the same state directory: every job finishes, bit-identical,
 #                  and the finished ones are served again
+#         online   powerflex-controller --online drives UDDS 180-300 s with 40 s horizons renewed
+#                  every 20 s on a clock 3x real time while a worker is SIGKILLed: it finishes,
+#                  every step is decided by the newest complete set that covers it (or the
+#                  fallback, counted), and the horizons' models are `powerflex solve`'s
 #         cancel   a job cancelled with `powerflex jobs --cancel` ends cancelled (and stays so
 #                  after a restart); the other job trains undisturbed; cancelling a finished
 #                  or an unknown job fails and says which
@@ -219,6 +223,68 @@ PY
     "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
     cat "$TMP/jobs.txt"
     grep -Eq "^gone +cancelled" "$TMP/jobs.txt" || fail "gone is not cancelled after a restart"
+    ;;
+  online)
+    # kappa fixed: each horizon's job then equals `powerflex solve` of its window (a solve fits
+    # kappa on its own window otherwise).
+    sed -e 's/^samples_per_step = .*/samples_per_step = 200/' \
+        -e 's/^in_objective = true.*/in_objective = true\nkappa_g_per_unit_soc = 290.0/' \
+        "$SRC/configs/online.toml" > "$TMP/online.toml"
+    grep -q "^kappa_g_per_unit_soc = 290.0" "$TMP/online.toml" || fail "could not set kappa"
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"; W1=$LAST_PID
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
+    service service
+    start controller "$CTRL" --online --config "$TMP/online.toml" "${CYCLE[@]}" --from 180 --to 300 \
+      --horizon 40 --renew 20 --time-scale 3 --job-prefix on --out "$TMP/online" "${NET[@]}"
+    CT=$LAST_PID
+    wait_for_log "$TMP/controller.log" "horizon 1 submitted" 120
+    kill9 "$W1"
+    echo "killed w1 while the controller drives"
+    inproc h0 online 180 220 flexible
+    inproc h2 online 220 260 flexible
+    wait "$CT" || fail "the online controller exited with $?"
+    grep -q "worker w1 lost" "$TMP/service.log" || fail "w1's loss was not seen"
+    for h in 0 2; do
+      expect_same_models "$TMP/state/jobs/on-h$h" "$TMP/inproc-h$h"
+    done
+    python3 - "$TMP/online" <<'PY' || fail "the online drive's outputs do not hold together"
+import csv, json, math, sys
+d = sys.argv[1]
+s = json.load(open(f"{d}/summary.json"))
+for k in ("fuel_comp_g", "fallback_share", "time_to_model_p50_s", "time_to_model_p99_s", "realtime_margin"):
+    assert k in s, f"summary.json has no {k}"
+assert s["feasible"], s.get("reason")
+assert s["steps"] == 120 and s["horizons"] == 5 and s["horizons_complete"] == 5, s
+hz = {int(r["horizon"]): r for r in csv.DictReader(open(f"{d}/horizons.csv"))}
+assert sorted(hz) == [0, 1, 2, 3, 4], hz
+for h, r in hz.items():
+    assert int(r["start_step"]) == 20 * h and int(r["steps"]) == min(40, 120 - 20 * h), r
+    assert r["service_state"] == "done", r
+    assert float(r["time_to_model_s"]) > 0 and int(r["first_step"]) >= 20 * h, r
+steps = list(csv.DictReader(open(f"{d}/steps.csv")))
+assert len(steps) == 120
+fallback = 0
+used = {h: 0 for h in hz}
+for t, row in enumerate(steps):
+    h = int(row["horizon"])
+    avail = [g for g, r in hz.items()
+             if int(r["first_step"]) <= t < int(r["start_step"]) + int(r["steps"])]
+    if h < 0:
+        fallback += 1
+        if row["source"] == "no_models":
+            assert not avail, f"step {t}: on the fallback with sets {avail} there"
+        continue
+    used[h] += 1
+    assert row["source"] == "models"
+    assert avail and h == max(avail), f"step {t}: horizon {h}, the newest there is {avail}"
+assert fallback == s["fallback_steps"] == sum(s["fallback_by_reason"].values()), (fallback, s)
+assert math.isclose(s["fallback_share"], fallback / 120)
+for h, r in hz.items():
+    assert used[h] == int(r["steps_driven"]), (h, used[h], r)
+assert sum(1 for _ in open(f"{d}/trajectory.csv")) == 122
+print(f"online: fuel_comp {s['fuel_comp_g']:.2f} g, {fallback} fallback steps, "
+      f"time to a set p50 {s['time_to_model_p50_s']:.2f} s")
+PY
     ;;
   *) fail "unknown case $CASE" ;;
 esac

@@ -24,12 +24,12 @@
 // Fallback (a step not decided by a horizon's models; counted by reason, OnlineSource): the
 // newest horizon that covers step t and whose R(k) holds the state decides; when none does
 // (before the first set arrives, every covering set late, or the state outside their R(k)),
-// or its input is not feasible on the road (a wrong plan), the car drives with fixed demand
-// (dT_d = 0: exactly the planned wheel torque) and picks the engine speed by ECMS,
-// argmin fuel - lambda * dSoC over the feasible grid inputs with lambda = kappa (ecms.h): the
-// rule a practitioner would use with no model at all. When dT_d = 0 has no feasible input,
-// the smallest |dT_d| that has one. A fallback step keeps the deviations as they are (it does
-// not steer them back): the next horizon's models do.
+// or its input is not feasible on the road (a wrong plan), a rule decides: the torque
+// deviation steers the car back onto the plan, dT_d the grid value whose next dv is nearest
+// -dx / tau (tau = kFallbackReturnTime_s; with no deviation that is dT_d = 0, fixed demand:
+// exactly the planned wheel torque), and the engine speed is ECMS's, argmin fuel - lambda *
+// dSoC over the feasible grid inputs with lambda = kappa (ecms.h): the rule a practitioner
+// would use with no model at all. When that dT_d has no feasible input, the next nearest.
 //
 // Pure numerics: no clock, no DDS; the controller process (powerflex-controller --online)
 // submits the horizons and Offer()s each set as it arrives, and tests offer them in process.
@@ -96,6 +96,9 @@ enum class OnlineSource {
 };
 const char* ToString(OnlineSource source);
 constexpr int kOnlineSourceCount = 4;
+
+/// The fallback's return time: it aims at dv = -dx / tau, s.
+constexpr double kFallbackReturnTime_s = 5.0;
 
 /// One step of the drive.
 struct OnlineStep {
