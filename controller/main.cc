@@ -75,10 +75,10 @@ int main(int argc, char** argv) {
                               "Drive a whole cycle with receding-horizon jobs submitted to the "
                               "training service as it drives (docs/user-guide.md, \"Online\")");
   const auto only_online = [&](CLI::Option* opt) { return opt->needs(online); };
-  only_online(cli.add_option("--cycle", a.cycle_path, "--online: the road (default: the bundled UDDS)"));
+  only_online(cli.add_option("--cycle", a.cycle_path, "--online: the road (default: the bundled UDDS)")->check(CLI::ExistingFile));
   only_online(cli.add_option("--from", a.from_s, "--online: the road's window start, s"));
   only_online(cli.add_option("--to", a.to_s, "--online: the road's window end, s"));
-  only_online(cli.add_option("--config", a.config_path, "--online: the jobs' config (default: built-in defaults)"));
+  only_online(cli.add_option("--config", a.config_path, "--online: the jobs' config (default: built-in defaults)")->check(CLI::ExistingFile));
   only_online(cli.add_option("--data-dir", a.data_dir, "--online: the engine data (default: bundled)"));
   only_online(cli.add_option("--mode", a.mode, "--online: demand mode")
                   ->check(CLI::IsMember({"fixed", "flexible"}))->capture_default_str());

@@ -2,6 +2,8 @@
 """Adds the offline yardsticks to an online drive's summary.json (deploy/local/up.sh --online).
 
     online_summary.py ONLINE_SUMMARY RUN_DIR...
+    online_summary.py --config-with-kappa CONFIG ONLINE_SUMMARY   (prints CONFIG with the
+        drive's kappa set under [fuel_comp], unless it sets one itself)
 
 RUN_DIRs are `powerflex solve` outputs named offline-fixed-adp, offline-flexible-adp and
 offline-fixed-dp-<soc step> (two or more grids: the DP's figure is the finest grid's, quoted
@@ -13,10 +15,25 @@ online_vs_offline_flexible_adp_pct; rewrites the file in place.
 """
 import json
 import os
+import re
 import sys
 
 
+def config_with_kappa(config_path, summary_path):
+    text = open(config_path).read()
+    kappa = json.load(open(summary_path))["kappa_g_per_unit_soc"]
+    line = f"kappa_g_per_unit_soc = {kappa!r}  # the online drive's (online_summary.py)"
+    if re.search(r"^\s*kappa_g_per_unit_soc\s*=", text, re.M):
+        return text
+    if re.search(r"^\[fuel_comp\]\s*$", text, re.M):
+        return re.sub(r"^\[fuel_comp\]\s*$", "[fuel_comp]\n" + line, text, count=1, flags=re.M)
+    return text.rstrip("\n") + "\n\n[fuel_comp]\n" + line + "\n"
+
+
 def main(argv):
+    if len(argv) == 4 and argv[1] == "--config-with-kappa":
+        sys.stdout.write(config_with_kappa(argv[2], argv[3]))
+        return
     if len(argv) < 3:
         sys.exit(__doc__)
     path = argv[1]

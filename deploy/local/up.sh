@@ -124,10 +124,13 @@ if [ "$ONLINE" -eq 1 ]; then
   TABLES=("$ON/online.table")
   REFS=()
   if [ "$OFFLINE" -eq 1 ]; then
-    # The yardsticks, whole cycle, in process: the same config, so the same kappa.
+    # The yardsticks, whole cycle, in process: the same config with the drive's kappa (a fit
+    # depends on the DP's SoC grid, which the DP's grid study changes).
+    python3 "$ROOT/deploy/local/online_summary.py" --config-with-kappa "$CONFIG" "$ON/summary.json" \
+      > "$ON/offline.toml"
     for run in fixed-adp flexible-adp; do
       echo "== offline ${run%-adp} ADP over the whole cycle (in process)" >&2
-      "$PF" solve --config "$CONFIG" --cycle "$CYCLE" "${WINDOW[@]}" --mode "${run%-adp}" --method adp \
+      "$PF" solve --config "$ON/offline.toml" --cycle "$CYCLE" "${WINDOW[@]}" --mode "${run%-adp}" --method adp \
         --threads "$(nproc)" --out "$ON/offline-$run" > "$ON/offline-$run.table" \
         2> "$OUT/logs/solve-offline-$run.log" || [ $? -eq 3 ]
       TABLES+=("$ON/offline-$run.table")
@@ -138,7 +141,7 @@ if [ "$ONLINE" -eq 1 ]; then
     HALF=$(python3 -c "print($SOC_STEP / 2)")
     for step in "$SOC_STEP" "$HALF"; do
       echo "== offline fixed-demand DP, SoC grid $step (in process)" >&2
-      sed -e "s/^fixed_soc_step *=.*/fixed_soc_step = $step/" "$CONFIG" > "$ON/dp-$step.toml"
+      sed -e "s/^fixed_soc_step *=.*/fixed_soc_step = $step/" "$ON/offline.toml" > "$ON/dp-$step.toml"
       grep -q "^fixed_soc_step" "$ON/dp-$step.toml" || sed -i "s/^\[dp\]/[dp]\nfixed_soc_step = $step/" "$ON/dp-$step.toml"
       "$PF" solve --config "$ON/dp-$step.toml" --cycle "$CYCLE" "${WINDOW[@]}" --mode fixed --method dp \
         --threads "$(nproc)" --out "$ON/offline-fixed-dp-$step" > "$ON/offline-fixed-dp-$step.table" \

@@ -347,7 +347,9 @@ def check_cli11(exe, args, where):
 
 # powerflex-coordinator trains the one job of --cycle into --job-dir, unless it is the
 # training service (--service), which takes its jobs from the job_request topic.
-REQUIRED_UNLESS = {"powerflex-coordinator": (("--service",), ("--cycle", "--job-dir"))}
+# powerflex-controller drives the job of --job, unless it is --online (its own jobs).
+REQUIRED_UNLESS = {"powerflex-coordinator": (("--service",), ("--cycle", "--job-dir")),
+                   "powerflex-controller": (("--online",), ("--job",))}
 
 
 def check_health_errors(args, where):
@@ -427,9 +429,13 @@ def container_env(c, configmaps):
 
 # ---- The tests ---------------------------------------------------------------------------
 
-def manifests():
+KUSTOMIZATIONS = ("deploy/k8s", "deploy/k8s/service")  # the one-job run; the training service
+
+
+def manifests(directory=None):
     docs = []
-    for f in sorted(glob.glob(path("deploy/k8s/*.yaml"))):
+    dirs = KUSTOMIZATIONS if directory is None else (directory,)
+    for f in sorted(f for d in dirs for f in glob.glob(path(d, "*.yaml"))):
         if os.path.basename(f) == "kustomization.yaml":
             continue
         with open(f) as fh:
@@ -553,26 +559,27 @@ class Image(unittest.TestCase):
 
     def test_compose_commands(self):
         exe = shutil.which("docker-compose") or "/usr/bin/docker-compose"
-        p = run([exe, "-f", path("deploy/docker/compose.yaml"), "config"],
-                env={k: v for k, v in os.environ.items() if not k.startswith("POWERFLEX_")})
-        self.assertEqual(p.returncode, 0, p.stderr)
-        doc = yaml.safe_load(p.stdout)
-        errors = []
-        for name, svc in doc["services"].items():
-            self.assertTrue(svc["image"].startswith("powerflex:"), name)
-            cmd = [c.replace("$$", "$") for c in svc["command"]]
-            cmd = [re.sub(r'"?\$POWERFLEX_WORKER_ID"?', "w1", c) for c in cmd]
-            errors += program_errors(cmd, "compose " + name)
-            test = svc.get("healthcheck", {}).get("test")
-            if isinstance(test, list) and test[0] in ("CMD", "CMD-SHELL"):
-                test = test[1:] if test[0] == "CMD" else shlex.split(test[1])
-            elif isinstance(test, str):
-                test = shlex.split(test)
-            if test:
-                errors += program_errors(test, "compose %s healthcheck" % name)
-        self.assertEqual(errors, [])
-        with open(path("deploy/docker/compose.yaml")) as f:
-            self.assertIn('image: powerflex:${POWERFLEX_IMAGE_TAG:-%s}' % self.version, f.read())
+        for f in ("deploy/docker/compose.yaml", "deploy/docker/compose.service.yaml"):
+            p = run([exe, "-f", path(f), "config"],
+                    env={k: v for k, v in os.environ.items() if not k.startswith("POWERFLEX_")})
+            self.assertEqual(p.returncode, 0, f + ": " + p.stderr)
+            doc = yaml.safe_load(p.stdout)
+            errors = []
+            for name, svc in doc["services"].items():
+                self.assertTrue(svc["image"].startswith("powerflex:"), name)
+                cmd = [c.replace("$$", "$") for c in svc["command"]]
+                cmd = [re.sub(r'"?\$POWERFLEX_WORKER_ID"?', "w1", c) for c in cmd]
+                errors += program_errors(cmd, "%s %s" % (f, name))
+                test = svc.get("healthcheck", {}).get("test")
+                if isinstance(test, list) and test[0] in ("CMD", "CMD-SHELL"):
+                    test = test[1:] if test[0] == "CMD" else shlex.split(test[1])
+                elif isinstance(test, str):
+                    test = shlex.split(test)
+                if test:
+                    errors += program_errors(test, "%s %s healthcheck" % (f, name))
+            self.assertEqual(errors, [])
+            with open(path(f)) as fh:
+                self.assertIn('image: powerflex:${POWERFLEX_IMAGE_TAG:-%s}' % self.version, fh.read())
 
     def test_the_check_can_fail(self):
         errors = "\n".join(
@@ -593,23 +600,26 @@ class Image(unittest.TestCase):
 
 
 class Kustomize(unittest.TestCase):
-    def setUp(self):
-        with open(path("deploy/k8s/kustomization.yaml")) as f:
-            self.kust = yaml.safe_load(f)
-
     def test_resources_exist(self):
-        self.assertEqual(self.kust.get("apiVersion"), "kustomize.config.k8s.io/v1beta1")
-        self.assertEqual(self.kust.get("kind"), "Kustomization")
-        for r in self.kust["resources"]:
-            self.assertTrue(os.path.isfile(path("deploy/k8s", r)), r)
+        for d in KUSTOMIZATIONS:
+            with open(path(d, "kustomization.yaml")) as f:
+                kust = yaml.safe_load(f)
+            self.assertEqual(kust.get("apiVersion"), "kustomize.config.k8s.io/v1beta1", d)
+            self.assertEqual(kust.get("kind"), "Kustomization", d)
+            listed = set(kust["resources"])
+            for r in listed:
+                self.assertTrue(os.path.isfile(path(d, r)), "%s: %s" % (d, r))
+            here = {os.path.basename(f) for f in glob.glob(path(d, "*.yaml"))} - {"kustomization.yaml"}
+            self.assertEqual(here, listed, "%s: every manifest is a resource" % d)
 
     @unittest.skipUnless(shutil.which("kubectl"), "no kubectl installed")
     def test_kubectl_kustomize_renders_every_object(self):
-        p = run(["kubectl", "kustomize", path("deploy/k8s")])
-        self.assertEqual(p.returncode, 0, p.stderr)
-        rendered = sorted((d["kind"], d["metadata"]["name"]) for d in yaml.safe_load_all(p.stdout) if d)
-        files = sorted((d["kind"], d["metadata"]["name"]) for _, d in manifests())
-        self.assertEqual(rendered, files)
+        for d in KUSTOMIZATIONS:
+            p = run(["kubectl", "kustomize", path(d)])
+            self.assertEqual(p.returncode, 0, p.stderr)
+            rendered = sorted((x["kind"], x["metadata"]["name"]) for x in yaml.safe_load_all(p.stdout) if x)
+            files = sorted((x["kind"], x["metadata"]["name"]) for _, x in manifests(d))
+            self.assertEqual(rendered, files, d)
 
 
 if __name__ == "__main__":
