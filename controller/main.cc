@@ -89,6 +89,11 @@ int main(int argc, char** argv) {
   only_online(cli.add_option("--plan-noise", on.online.plan_noise_mps,
                              "--online: std of each plan's speed error H s ahead, m/s (0: the recorded speed)")
                   ->check(CLI::Range(0.0, 10.0))->capture_default_str());
+  std::string horizon_end = "value";
+  only_online(cli.add_option("--horizon-end", horizon_end,
+                             "--online: an intermediate horizon's terminal cost: value (only the "
+                             "charge it leaves, at kappa) or drive-penalty (the drive's psi)")
+                  ->check(CLI::IsMember({"value", "drive-penalty"}))->capture_default_str());
   only_online(cli.add_option("--plan-seed", on.online.plan_seed, "--online: seed of the plans' errors")->capture_default_str());
   only_online(cli.add_option("--job-prefix", on.job_prefix, "--online: horizon r is job PREFIX-hr (default: online-<random>)"));
   only_online(cli.add_option("--threads", on.threads, "--online: threads of the decisions and R(k)")
@@ -120,6 +125,8 @@ int main(int argc, char** argv) {
       }
       on.engine = io::LoadBundledEngine(data);
       on.mode = a.mode == "fixed" ? powerflex::Mode::kFixed : powerflex::Mode::kFlexible;
+      on.horizon_end = horizon_end == "value" ? powerflex::HorizonEnd::kValue
+                                              : powerflex::HorizonEnd::kDrivePenalty;
       on.online.horizon_steps = Steps("--horizon", a.horizon_s, on.config.time_step_s);
       on.online.renew_steps = Steps("--renew", a.renew_s, on.config.time_step_s);
       if (on.job_prefix.empty()) {

@@ -188,7 +188,9 @@ class OnlineSession {
     auto h = std::make_unique<Horizon>();
     h->plan = PlanHorizon(opt_.road, opt_.online, index);
     h->job_id = opt_.job_prefix + "-h" + std::to_string(index);
-    auto model = std::make_shared<const VehicleModel>(config, opt_.engine, h->plan.plan);
+    const ProblemConfig job_config =
+        HorizonConfig(config, h->plan, opt_.road.Steps(), opt_.horizon_end);
+    auto model = std::make_shared<const VehicleModel>(job_config, opt_.engine, h->plan.plan);
     h->model = model;
     const Mode mode = opt_.mode;
     const int threads = opt_.threads;
@@ -199,7 +201,8 @@ class OnlineSession {
     std::uint64_t request_id = (static_cast<std::uint64_t>((*rd)()) << 32) ^ (*rd)();
     if (request_id == 0) request_id = 1;
     const msg::JobRequestMsg request = idl::ToSubmitRequest(
-        request_id, "powerflex-controller", h->job_id, config, h->plan.plan, opt_.engine, opt_.mode);
+        request_id, "powerflex-controller", h->job_id, job_config, h->plan.plan, opt_.engine,
+        opt_.mode);
     service::JobIntakeOptions io;
     io.job_id = h->job_id;
     h->intake = std::make_unique<service::JobIntake>(io, &drops_, log_);
@@ -287,6 +290,7 @@ class OnlineSession {
     s["time_scale"] = opt_.time_scale;
     s["plan_noise_mps"] = opt_.online.plan_noise_mps;
     s["plan_seed"] = opt_.online.plan_seed;
+    s["horizon_end"] = ToString(opt_.horizon_end);
     s["job_prefix"] = opt_.job_prefix;
     s["horizons"] = static_cast<int>(horizons.size());
     s["horizons_complete"] = static_cast<int>(latency.size());

@@ -82,6 +82,27 @@ HorizonPlan PlanHorizon(const DriveCycle& road, const OnlineOptions& o, int inde
   return h;
 }
 
+const char* ToString(HorizonEnd e) {
+  switch (e) {
+    case HorizonEnd::kValue: return "value";
+    case HorizonEnd::kDrivePenalty: return "drive-penalty";
+  }
+  return "?";
+}
+
+ProblemConfig HorizonConfig(const ProblemConfig& drive, const HorizonPlan& plan, int road_steps,
+                            HorizonEnd end) {
+  ProblemConfig c = drive;
+  const bool last = plan.start + plan.plan.Steps() >= road_steps;
+  if (!last && end == HorizonEnd::kValue) {
+    ProblemBounds& b = c.bounds;
+    b.zero_cost_dx_m = b.terminal_dx_m;
+    b.zero_cost_dv_mps = b.terminal_dv_mps;
+    b.zero_cost_soc = b.terminal_soc;
+  }
+  return c;
+}
+
 const char* ToString(OnlineSource s) {
   switch (s) {
     case OnlineSource::kModels: return "models";

@@ -120,6 +120,38 @@ TEST(OnlineTest, PlanErrorIsARandomWalkOfTheGivenSpread) {
   EXPECT_NE(PlanHorizon(road, o, 7).plan.speed_mps, PlanHorizon(road, other, 7).plan.speed_mps);
 }
 
+TEST(OnlineTest, AnIntermediateHorizonCostsOnlyItsCharge) {
+  // HorizonEnd::kValue: inside the terminal set psi is kappa * (terminal_soc.hi - SoC) (by
+  // hand), outside it +inf; the last horizon and kDrivePenalty keep the drive's psi.
+  ProblemConfig drive;
+  drive.fuel_comp.in_objective = true;
+  drive.fuel_comp.kappa_g_per_unit_soc = 250.0;
+  const DriveCycle road = UddsWindow(180, 330);  // 150 steps: horizons at 0 .. 100
+  const OnlineOptions o = Options(60, 20);
+  const HorizonPlan mid = PlanHorizon(road, o, 2);
+  const HorizonPlan last = PlanHorizon(road, o, HorizonCount(road.Steps(), o) - 1);
+  const ProblemConfig c = HorizonConfig(drive, mid, road.Steps(), HorizonEnd::kValue);
+  std::string why;
+  ASSERT_TRUE(c.IsValid(&why)) << why;
+  const VehicleModel m(c, PriusEngine(), mid.plan);
+  const ProblemBounds& b = m.bounds();
+  for (const State& x : {State{1.9, -1.4, 0.54}, State{0.0, 0.0, 0.6}, State{-1.99, 1.49, 0.669}}) {
+    EXPECT_DOUBLE_EQ(TerminalPenalty(x, b, Mode::kFlexible), 250.0 * (0.67 - x.soc));
+  }
+  EXPECT_EQ(TerminalPenalty(State{2.1, 0.0, 0.6}, b, Mode::kFlexible),
+            std::numeric_limits<double>::infinity());
+  EXPECT_EQ(TerminalPenalty(State{0.0, 0.0, 0.52}, b, Mode::kFlexible),
+            std::numeric_limits<double>::infinity());
+  // The drive's psi: 100 g at 1.9 m is 100 * (1.9 - 0.5) / 1.5 plus the charge.
+  const ProblemConfig d = HorizonConfig(drive, mid, road.Steps(), HorizonEnd::kDrivePenalty);
+  const VehicleModel md(d, PriusEngine(), mid.plan);
+  EXPECT_DOUBLE_EQ(TerminalPenalty(State{1.9, 0.0, 0.6}, md.bounds(), Mode::kFlexible),
+                   100.0 * 1.4 / 1.5 + 250.0 * (0.67 - 0.6));
+  const ProblemConfig l = HorizonConfig(drive, last, road.Steps(), HorizonEnd::kValue);
+  EXPECT_EQ(l.bounds.zero_cost_dx_m.lo, drive.bounds.zero_cost_dx_m.lo);
+  EXPECT_EQ(l.bounds.zero_cost_soc.hi, drive.bounds.zero_cost_soc.hi);
+}
+
 TEST(OnlineTest, OneHorizonOverTheRoadIsAlgorithmTwo) {
   // H >= N and the plan is the road: the drive is RunClosedLoop's greedy run, bit for bit.
   ProblemConfig cfg;

@@ -17,7 +17,8 @@
 #         online   powerflex-controller --online drives UDDS 180-300 s with 40 s horizons renewed
 #                  every 20 s on a clock 2x real time while a worker is SIGKILLed: it finishes,
 #                  every step is decided by the newest complete set that covers it (or the
-#                  fallback, counted), and the horizons' models are `powerflex solve`'s
+#                  fallback, counted), and two intermediate horizons' models are `powerflex
+#                  solve`'s with the zero-cost boxes widened to the terminal set
 #         cancel   a job cancelled with `powerflex jobs --cancel` ends cancelled (and stays so
 #                  after a restart); the other job trains undisturbed; cancelling a finished
 #                  or an unknown job fails and says which
@@ -231,6 +232,12 @@ PY
         -e 's/^in_objective = true.*/in_objective = true\nkappa_g_per_unit_soc = 290.0/' \
         "$SRC/configs/online.toml" > "$TMP/online.toml"
     grep -q "^kappa_g_per_unit_soc = 290.0" "$TMP/online.toml" || fail "could not set kappa"
+    # An intermediate horizon's job (--horizon-end value): the zero-cost boxes are the terminal set.
+    sed -e 's/^zero_cost_dx_m = .*/zero_cost_dx_m = [-2.0, 2.0]/' \
+        -e 's/^zero_cost_dv_mps = .*/zero_cost_dv_mps = [-1.5, 1.5]/' \
+        -e 's/^zero_cost_soc = .*/zero_cost_soc = [0.53, 0.67]/' "$TMP/online.toml" > "$TMP/mid.toml"
+    [ "$(grep -c '^zero_cost_.* = \[-2.0, 2.0\]\|^zero_cost_.* = \[-1.5, 1.5\]\|^zero_cost_soc = \[0.53, 0.67\]' "$TMP/mid.toml")" = 3 ] ||
+      fail "could not widen the zero-cost boxes"
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"; W1=$LAST_PID
     start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
     service service
@@ -240,8 +247,8 @@ PY
     wait_for_log "$TMP/controller.log" "horizon 1 submitted" 120
     kill9 "$W1"
     echo "killed w1 while the controller drives"
-    inproc h0 online 180 220 flexible
-    inproc h2 online 220 260 flexible
+    inproc h0 mid 180 220 flexible
+    inproc h2 mid 220 260 flexible
     wait "$CT" || fail "the online controller exited with $?"
     grep -q "worker w1 lost" "$TMP/service.log" || fail "w1's loss was not seen"
     for h in 0 2; do

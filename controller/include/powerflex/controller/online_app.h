@@ -31,6 +31,7 @@ struct OnlineControllerOptions {
   EngineMapData engine;
   Mode mode = Mode::kFlexible;
   OnlineOptions online;      ///< horizon and renewal in steps, the plans' error
+  HorizonEnd horizon_end = HorizonEnd::kValue;  ///< the intermediate horizons' terminal cost
   double time_scale = 1.0;   ///< drive seconds per wall second, (0, 1000]
   std::string job_prefix;    ///< horizon r is job "<prefix>-h<r>"
   double connect_timeout_s = 30.0;  ///< for a training service to be there

@@ -14,12 +14,15 @@
 // plant: the fuel, the SoC and the deviations are the road's.
 //
 // The terminal set of every horizon is the drive's own (ProblemBounds: dx and dv in the
-// terminal box, SoC in its interval, psi of Eqs. (34)-(35), with fuel_comp.in_objective the
-// final SoC valued at kappa): each horizon asks that the deviations return to the terminal
-// box by its end, as the paper asks of one, and values the charge it leaves at the same kappa
-// that Fuel_comp charges for the whole drive, so that a horizon neither hoards nor drains the
-// battery for the next. Only the last horizon's end is the drive's end; the earlier ends are
-// never reached, since the next horizon takes over T steps after the previous one started.
+// terminal box, SoC in its interval): each horizon asks that the deviations be back in the
+// terminal box by its end, as the paper asks of one. Its terminal cost (HorizonEnd): by
+// default an intermediate horizon costs only the charge it leaves, at the same kappa that
+// Fuel_comp charges for the whole drive (fuel_comp.in_objective), so that a horizon neither
+// hoards nor drains the battery for the next and keeps the freedom the whole drive has; the
+// last horizon ends with the drive's psi of Eqs. (34)-(35). Only the last horizon's end is the
+// drive's end; the earlier ends are never reached, since the next horizon takes over T steps
+// after the previous one started. HorizonEnd::kDrivePenalty (every end the drive's psi) is
+// kept for the comparison in docs/results.md.
 //
 // Fallback (a step not decided by a horizon's models; counted by reason, OnlineSource): the
 // newest horizon that covers step t and whose R(k) holds the state decides; when none does
@@ -76,6 +79,25 @@ int HorizonCount(int road_steps, const OnlineOptions& options);
 /// to a standard deviation of plan_noise_mps H steps ahead; clipped at 0 m/s. A pure function
 /// of (road, options, index): the same plan whoever computes it.
 HorizonPlan PlanHorizon(const DriveCycle& road, const OnlineOptions& options, int index);
+
+/// What a horizon's end costs (its job's terminal penalty psi).
+enum class HorizonEnd {
+  /// Intermediate horizons keep the drive's terminal set (dx, dv, SoC in their terminal
+  /// intervals) but cost only the charge they leave, at kappa: the zero-cost boxes of Eq. (35)
+  /// widened to the terminal set, so psi = kappa * (terminal_soc.hi - SoC) inside it. Nothing
+  /// ends there (the next horizon takes over), so the deviations and the charge are free within
+  /// the set, and the charge is priced as Fuel_comp prices it. The last horizon: the drive's psi.
+  kValue = 0,
+  /// Every horizon ends with the drive's own psi (Eqs. (34)-(35): the deviations and SoC pulled
+  /// into the zero-cost boxes, up to gamma at the set's edge), as if each were the drive's end.
+  kDrivePenalty,
+};
+const char* ToString(HorizonEnd end);
+
+/// The config of horizon `plan`'s job: the drive's, with the end of HorizonEnd for a horizon
+/// that ends before the road's end (road_steps); the last horizon's is the drive's.
+ProblemConfig HorizonConfig(const ProblemConfig& drive, const HorizonPlan& plan, int road_steps,
+                            HorizonEnd end);
 
 /// A horizon's complete model set, as it arrives.
 struct HorizonModels {
