@@ -6,7 +6,7 @@
 //       [--step-period S] [--timeout S] [--health-file PATH] [--quiet] [--json]
 //       [--log-level L] [--options FILE]
 //   powerflex-controller --online --out DIR [--cycle FILE] [--from S --to S] [--config FILE]
-//       [--mode M] [--horizon S] [--renew S] [--time-scale X] [--plan-noise MPS]
+//       [--mode M] [--horizon S] [--renew S] [--time-scale X] [--plan-noise F]
 //       [--plan-seed N] [--job-prefix P] [--threads N] [--connect-timeout S] [DDS options]
 //
 // Exit codes: 0 done (feasible), 3 done but infeasible, 2 bad options, 1 failure or timeout,
@@ -86,9 +86,9 @@ int main(int argc, char** argv) {
   only_online(cli.add_option("--renew", a.renew_s, "--online: a new horizon every T s")->capture_default_str());
   only_online(cli.add_option("--time-scale", on.time_scale, "--online: drive seconds per wall second (1: real time)")
                   ->check(CLI::Range(1e-3, 1000.0))->capture_default_str());
-  only_online(cli.add_option("--plan-noise", on.online.plan_noise_mps,
-                             "--online: std of each plan's speed error H s ahead, m/s (0: the recorded speed)")
-                  ->check(CLI::Range(0.0, 10.0))->capture_default_str());
+  only_online(cli.add_option("--plan-noise", on.online.plan_noise,
+                             "--online: std of each plan's relative speed error H s ahead (0.1: 10 %; 0: the recorded speed)")
+                  ->check(CLI::Range(0.0, 1.0))->capture_default_str());
   std::string horizon_end = "value";
   only_online(cli.add_option("--horizon-end", horizon_end,
                              "--online: an intermediate horizon's terminal cost: value (only the "

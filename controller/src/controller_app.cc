@@ -22,6 +22,7 @@
 #include "powerflex/runtime/process.h"
 #include "powerflex/runtime/signals.h"
 #include "powerflex/service/job_intake.h"
+#include "session_base.h"
 
 namespace powerflex::controller {
 namespace {
@@ -32,15 +33,10 @@ double Since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-class Session {
+class Session : SessionBase {
  public:
   explicit Session(const ControllerOptions& o)
-      : opt_(o),
-        log_(runtime::MakeLogger("controller", o.job_id, o.log_level)),
-        drops_(log_),
-        no_output_(runtime::OutputMode::kQuiet, "controller"),
-        rep_(o.reporter != nullptr ? *o.reporter : no_output_) {
-    rep_.set_plain_sink([log = log_](const std::string& line) { log->info("{}", line); });
+      : SessionBase(o.job_id, o.log_level, o.reporter, o.health), opt_(o) {
     if (!idl::IsValidId(opt_.job_id)) {
       throw std::invalid_argument("--job '" + opt_.job_id +
                                   "' must be 1-64 characters of [A-Za-z0-9._-]");
@@ -163,16 +159,6 @@ class Session {
   }
 
  private:
-  void Health(const char* state, bool ready) {
-    if (opt_.health != nullptr) opt_.health->Set(state, ready);
-  }
-  void Beat() {
-    if (opt_.health != nullptr) opt_.health->Beat();
-  }
-  int Stopped() {
-    rep_.Event("error", {{"exit_code", 130}, {"message", "stopped by a signal before finishing"}});
-    return 130;
-  }
 
   bool Ready() const {
     return intake_->ReachComplete() && intake_->newest_complete_version() > 0;
@@ -185,10 +171,6 @@ class Session {
   void Poll() { intake_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get()}); }
 
   ControllerOptions opt_;
-  std::shared_ptr<spdlog::logger> log_;
-  runtime::DropCounter drops_;
-  runtime::Reporter no_output_;
-  runtime::Reporter& rep_;
   std::unique_ptr<dds::Node> node_;
   std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
   std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;

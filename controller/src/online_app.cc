@@ -26,6 +26,7 @@
 #include "powerflex/runtime/process.h"
 #include "powerflex/runtime/signals.h"
 #include "powerflex/service/job_intake.h"
+#include "session_base.h"
 
 namespace powerflex::controller {
 namespace {
@@ -61,15 +62,10 @@ struct Horizon {
   bool offered = false;
 };
 
-class OnlineSession {
+class OnlineSession : SessionBase {
  public:
   explicit OnlineSession(const OnlineControllerOptions& o)
-      : opt_(o),
-        log_(runtime::MakeLogger("controller", o.job_prefix, o.log_level)),
-        drops_(log_),
-        no_output_(runtime::OutputMode::kQuiet, "controller"),
-        rep_(o.reporter != nullptr ? *o.reporter : no_output_) {
-    rep_.set_plain_sink([log = log_](const std::string& line) { log->info("{}", line); });
+      : SessionBase(o.job_prefix, o.log_level, o.reporter, o.health), opt_(o) {
     std::string why;
     if (!opt_.online.IsValid(&why)) throw std::invalid_argument(why);
     if (!(opt_.time_scale > 0.0 && opt_.time_scale <= 1000.0)) {
@@ -288,7 +284,7 @@ class OnlineSession {
     s["horizon_s"] = opt_.online.horizon_steps * dt;
     s["renew_s"] = renew_s;
     s["time_scale"] = opt_.time_scale;
-    s["plan_noise_mps"] = opt_.online.plan_noise_mps;
+    s["plan_noise"] = opt_.online.plan_noise;
     s["plan_seed"] = opt_.online.plan_seed;
     s["horizon_end"] = ToString(opt_.horizon_end);
     s["job_prefix"] = opt_.job_prefix;
@@ -353,22 +349,8 @@ class OnlineSession {
     return rc;
   }
 
-  void Health(const char* state, bool ready) {
-    if (opt_.health != nullptr) opt_.health->Set(state, ready);
-  }
-  void Beat() {
-    if (opt_.health != nullptr) opt_.health->Beat();
-  }
-  int Stopped() {
-    rep_.Event("error", {{"exit_code", 130}, {"message", "stopped by a signal before finishing"}});
-    return 130;
-  }
 
   OnlineControllerOptions opt_;
-  std::shared_ptr<spdlog::logger> log_;
-  runtime::DropCounter drops_;
-  runtime::Reporter no_output_;
-  runtime::Reporter& rep_;
 };
 
 }  // namespace

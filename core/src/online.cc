@@ -38,9 +38,8 @@ bool OnlineOptions::IsValid(std::string* error) const {
     return fail("online renewal = " + std::to_string(renew_steps) + " steps: must be in [1, " +
                 std::to_string(horizon_steps) + "] (the horizon)");
   }
-  if (!std::isfinite(plan_noise_mps) || plan_noise_mps < 0.0 || plan_noise_mps > 10.0) {
-    return fail("online plan noise = " + std::to_string(plan_noise_mps) +
-                " m/s: must be in [0, 10]");
+  if (!std::isfinite(plan_noise) || plan_noise < 0.0 || plan_noise > 1.0) {
+    return fail("online plan noise = " + std::to_string(plan_noise) + ": must be in [0, 1]");
   }
   return true;
 }
@@ -69,15 +68,15 @@ HorizonPlan PlanHorizon(const DriveCycle& road, const OnlineOptions& o, int inde
   h.plan.name = road.name;
   h.plan.time_step_s = road.time_step_s;
   h.plan.speed_mps.resize(static_cast<std::size_t>(steps) + 1);
-  const double scale = o.plan_noise_mps / std::sqrt(static_cast<double>(o.horizon_steps));
+  const double scale = o.plan_noise / std::sqrt(static_cast<double>(o.horizon_steps));
   double error = 0.0;
   for (int j = 0; j <= steps; ++j) {
-    if (j > 0 && o.plan_noise_mps > 0.0) {
+    if (j > 0 && o.plan_noise > 0.0) {
       error += scale * StandardNormal(o.plan_seed, kPlanStream + static_cast<std::uint64_t>(index),
                                       static_cast<std::uint64_t>(j));
     }
     const double v = road.speed_mps[static_cast<std::size_t>(h.start + j)];
-    h.plan.speed_mps[static_cast<std::size_t>(j)] = std::max(0.0, v + error);
+    h.plan.speed_mps[static_cast<std::size_t>(j)] = std::max(0.0, v * (1.0 + error));
   }
   return h;
 }

@@ -7,7 +7,7 @@
 #   ./deploy/local/up.sh [--config FILE] [--cycle FILE] [--from S --to S] [--workers N]
 #                        [--out DIR] [--no-dp]
 #   ./deploy/local/up.sh --online [--cycle FILE] [--horizon H] [--renew T] [--time-scale X]
-#                        [--plan-noise MPS] [--config FILE] [--workers N] [--out DIR] [--no-offline]
+#                        [--plan-noise F] [--config FILE] [--workers N] [--out DIR] [--no-offline]
 #
 # --online: the receding-horizon demo. A training service (powerflex-coordinator --service)
 # and N workers; powerflex-controller --online drives the whole cycle (default UDDS, 1369 s)

@@ -23,28 +23,15 @@ namespace {
 using test::PriusEngine;
 using test::UddsWindow;
 
-// phi_k(X) = a * (0.6 - SoC) + b * (dx^2 + dv^2): a cost-to-go that needs no training (the
-// tests check what the drive does with the models it is given, not the models).
-class QuadCost final : public CostToGo {
- public:
-  QuadCost(double a, double b) : a_(a), b_(b) {}
-  void Evaluate(int, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
-                Eigen::Ref<Eigen::VectorXd> out) const override {
-    for (Eigen::Index i = 0; i < X.cols(); ++i) {
-      out(i) = a_ * (0.6 - X(2, i)) + b_ * (X(0, i) * X(0, i) + X(1, i) * X(1, i));
-    }
-  }
-
- private:
-  double a_;
-  double b_;
-};
+// A cost-to-go that needs no training: the tests check what the drive does with the models
+// it is given, not the models.
+using QuadCost = test::QuadraticCost;
 
 OnlineOptions Options(int h, int t, double noise = 0.0) {
   OnlineOptions o;
   o.horizon_steps = h;
   o.renew_steps = t;
-  o.plan_noise_mps = noise;
+  o.plan_noise = noise;
   return o;
 }
 
@@ -92,12 +79,14 @@ TEST(OnlineTest, PlansWithoutNoiseAreTheRoad) {
 }
 
 TEST(OnlineTest, PlanErrorIsARandomWalkOfTheGivenSpread) {
-  // A constant 20 m/s road (no clipping at 0): the error is 0 at the start, its spread H steps
-  // ahead is plan_noise_mps and halfway sqrt(1/2) of it; a plan is a pure function of its index.
+  // A constant 20 m/s road (no clipping at 0) and a relative error of 7.5 %: the error is 0 at
+  // the start, its spread H steps ahead 1.5 m/s and halfway sqrt(1/2) of it; a plan is a pure
+  // function of its index; where the road stops, so does every plan.
   DriveCycle road;
   road.name = "flat";
   road.speed_mps.assign(4001, 20.0);
-  const OnlineOptions o = Options(40, 1, 1.5);
+  for (int i = 3500; i < 3510; ++i) road.speed_mps[static_cast<std::size_t>(i)] = 0.0;
+  const OnlineOptions o = Options(40, 1, 0.075);
   const int n = 3000;
   double sum_end = 0, sq_end = 0, sq_mid = 0;
   for (int r = 0; r < n; ++r) {
@@ -115,6 +104,12 @@ TEST(OnlineTest, PlanErrorIsARandomWalkOfTheGivenSpread) {
   EXPECT_NEAR(sum_end / n, 0.0, 0.12);  // 4 standard errors of the mean (1.5 / sqrt(3000))
   EXPECT_EQ(PlanHorizon(road, o, 7).plan.speed_mps, PlanHorizon(road, o, 7).plan.speed_mps);
   EXPECT_NE(PlanHorizon(road, o, 7).plan.speed_mps, PlanHorizon(road, o, 8).plan.speed_mps);
+  for (int r = 3465; r < 3500; ++r) {
+    const HorizonPlan p = PlanHorizon(road, o, r);
+    for (int i = std::max(3500, r); i < std::min(3510, r + 41); ++i) {
+      ASSERT_EQ(p.plan.speed_mps[static_cast<std::size_t>(i - r)], 0.0) << r << " " << i;
+    }
+  }
   OnlineOptions other = o;
   other.plan_seed = 2;
   EXPECT_NE(PlanHorizon(road, o, 7).plan.speed_mps, PlanHorizon(road, other, 7).plan.speed_mps);
@@ -312,12 +307,12 @@ TEST(OnlineTest, FallbackSteersTheDeviationsBack) {
 }
 
 TEST(OnlineTest, AWrongPlanStillDrivesTheRoad) {
-  // Plans with a 2 m/s error 12 steps ahead: the decisions are the plan's, the fuel and the
+  // Plans with a 20 % error 12 steps ahead: the decisions are the plan's, the fuel and the
   // states the road's; every row is still its horizon's decision and the road's step.
   ProblemConfig cfg;
   const DriveCycle road = UddsWindow(190, 226);
   const VehicleModel model(cfg, PriusEngine(), road);
-  const OnlineOptions o = Options(12, 6, 2.0);
+  const OnlineOptions o = Options(12, 6, 0.2);
   const Mode mode = Mode::kFlexible;
   auto phi = std::make_shared<QuadCost>(300.0, 2.0);
   std::vector<HorizonModels> sets;
@@ -359,6 +354,7 @@ TEST(OnlineTest, RejectsWhatItCannotUse) {
   EXPECT_NE(why.find("[1, 60]"), std::string::npos) << why;
   EXPECT_FALSE(Options(0, 1).IsValid(&why));
   EXPECT_FALSE(Options(60, 20, -1.0).IsValid(&why));
+  EXPECT_FALSE(Options(60, 20, 1.5).IsValid(&why));
   EXPECT_FALSE(Options(60, 20, std::nan("")).IsValid(&why));
   while (!drive.done()) drive.Step();
   EXPECT_THROW(drive.Step(), std::logic_error);

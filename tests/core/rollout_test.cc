@@ -23,22 +23,9 @@ using test::UddsWindow;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// phi_k(X) = a * (s_ref - SoC) + b * (dx^2 + dv^2): a deliberately poor cost-to-go (it prices
-// SoC wrongly and knows nothing of the terminal set), so the greedy run is far from optimal.
-class CrudeCost final : public CostToGo {
- public:
-  CrudeCost(double a, double b) : a_(a), b_(b) {}
-  void Evaluate(int, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
-                Eigen::Ref<Eigen::VectorXd> out) const override {
-    for (Eigen::Index i = 0; i < X.cols(); ++i) {
-      out(i) = a_ * (0.6 - X(2, i)) + b_ * (X(0, i) * X(0, i) + X(1, i) * X(1, i));
-    }
-  }
-
- private:
-  double a_;
-  double b_;
-};
+// A deliberately poor cost-to-go (it prices SoC wrongly and knows nothing of the terminal
+// set), so the greedy run is far from optimal.
+using CrudeCost = test::QuadraticCost;
 
 double J(const RolloutResult& r) { return r.feasible ? r.fuel_g + r.terminal_penalty_g : kInf; }
 

@@ -27,6 +27,7 @@ std::string ReadFile(const std::string& path);
 }  // namespace powerflex::test
 
 #include "powerflex/core/config.h"
+#include "powerflex/core/cost_to_go.h"
 #include "powerflex/core/dp.h"
 #include "powerflex/core/drive_cycle.h"
 #include "powerflex/core/engine_map.h"
@@ -52,5 +53,23 @@ Eigen::MatrixXd UniformColumns(Eigen::Index rows, Eigen::Index cols, double lo, 
 /// interpolation weight around x finite. A bracket search of its own, not dp.cc's; false
 /// outside the grid.
 bool ExactReading(const DpValueFunction& v, int k, const State& x);
+
+/// phi_k(X) = a * (0.6 - SoC) + b * (dx^2 + dv^2): a cost-to-go that needs no training and
+/// knows nothing of the terminal set (a deliberately poor one, for the rollout's tests; any
+/// one, for tests of what a controller does with the phi it is given).
+class QuadraticCost final : public CostToGo {
+ public:
+  QuadraticCost(double a, double b) : a_(a), b_(b) {}
+  void Evaluate(int, const Eigen::Ref<const Eigen::Matrix3Xd>& X,
+                Eigen::Ref<Eigen::VectorXd> out) const override {
+    for (Eigen::Index i = 0; i < X.cols(); ++i) {
+      out(i) = a_ * (0.6 - X(2, i)) + b_ * (X(0, i) * X(0, i) + X(1, i) * X(1, i));
+    }
+  }
+
+ private:
+  double a_;
+  double b_;
+};
 
 }  // namespace powerflex::test

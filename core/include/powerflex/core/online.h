@@ -55,9 +55,9 @@ namespace powerflex {
 struct OnlineOptions {
   int horizon_steps = 60;  ///< H / dt: the steps of plan each job covers, [1, 100000]
   int renew_steps = 20;    ///< T / dt: a new horizon every T, [1, horizon_steps]
-  /// The standard deviation (m/s) of the plan's speed error H steps ahead; 0: every plan is
-  /// the road itself. Finite, [0, 10].
-  double plan_noise_mps = 0.0;
+  /// The standard deviation of the plan's relative speed error H steps ahead (0.1: 10 %); 0:
+  /// every plan is the road itself. Finite, [0, 1].
+  double plan_noise = 0.0;
   std::uint64_t plan_seed = 1;  ///< the plans' prediction errors (with the horizon's index)
   bool IsValid(std::string* error) const;
 };
@@ -74,10 +74,12 @@ struct HorizonPlan {
 int HorizonCount(int road_steps, const OnlineOptions& options);
 
 /// Horizon `index` (< HorizonCount): min(H, N - start) steps from start = index * T. Its speed
-/// is the road's plus a prediction error that is 0 at start (the car knows its own speed) and
-/// grows as a random walk, e(j) = e(j-1) + plan_noise_mps / sqrt(H) * z_j (z standard normal),
-/// to a standard deviation of plan_noise_mps H steps ahead; clipped at 0 m/s. A pure function
-/// of (road, options, index): the same plan whoever computes it.
+/// is the road's times (1 + e(j)), a relative prediction error that is 0 at start (the car
+/// knows its own speed) and grows as a random walk, e(j) = e(j-1) + plan_noise / sqrt(H) * z_j
+/// (z standard normal), to a standard deviation of plan_noise H steps ahead; clipped at 0 m/s.
+/// Relative, so a stop is predicted as a stop (a planner knows a red light or a stopped
+/// leader) and the error grows with the speed. A pure function of (road, options, index): the
+/// same plan whoever computes it.
 HorizonPlan PlanHorizon(const DriveCycle& road, const OnlineOptions& options, int index);
 
 /// What a horizon's end costs (its job's terminal penalty psi).
