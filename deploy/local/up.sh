@@ -7,7 +7,8 @@
 #   ./deploy/local/up.sh [--config FILE] [--cycle FILE] [--from S --to S] [--workers N]
 #                        [--out DIR] [--no-dp]
 #   ./deploy/local/up.sh --online [--cycle FILE] [--horizon H] [--renew T] [--time-scale X]
-#                        [--plan-noise F] [--config FILE] [--workers N] [--out DIR] [--no-offline]
+#                        [--plan-noise F] [--horizon-end value|drive-penalty] [--config FILE]
+#                        [--workers N] [--out DIR] [--no-offline]
 #
 # --online: the receding-horizon demo. A training service (powerflex-coordinator --service)
 # and N workers; powerflex-controller --online drives the whole cycle (default UDDS, 1369 s)
@@ -36,6 +37,7 @@ HORIZON=60
 RENEW=20
 TIME_SCALE=1
 PLAN_NOISE=0
+HORIZON_END=value
 OFFLINE=1
 CONFIG_SET=0
 FROM_SET=0
@@ -53,8 +55,9 @@ while [ $# -gt 0 ]; do
     --renew) RENEW=$2; shift 2 ;;
     --time-scale) TIME_SCALE=$2; shift 2 ;;
     --plan-noise) PLAN_NOISE=$2; shift 2 ;;
+    --horizon-end) HORIZON_END=$2; shift 2 ;;
     --no-offline) OFFLINE=0; shift ;;
-    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,26p' "$0"; exit 0 ;;
     *) echo "up.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -110,7 +113,7 @@ if [ "$ONLINE" -eq 1 ]; then
   done
   rc=0
   "$CTRL" --online --config "$CONFIG" --cycle "$CYCLE" "${WINDOW[@]}" --horizon "$HORIZON" \
-    --renew "$RENEW" --time-scale "$TIME_SCALE" --plan-noise "$PLAN_NOISE" --job-prefix "up$$" \
+    --renew "$RENEW" --time-scale "$TIME_SCALE" --plan-noise "$PLAN_NOISE" --horizon-end "$HORIZON_END" --job-prefix "up$$" \
     --out "$ON" --domain "$DOMAIN" --prefix "$PREFIX" > "$ON/online.table" \
     2> "$OUT/logs/controller-online.log" || rc=$?
   if [ $rc -ne 0 ] && [ $rc -ne 3 ]; then
