@@ -57,7 +57,7 @@ while [ $# -gt 0 ]; do
     --plan-noise) PLAN_NOISE=$2; shift 2 ;;
     --horizon-end) HORIZON_END=$2; shift 2 ;;
     --no-offline) OFFLINE=0; shift ;;
-    -h|--help) sed -n '2,26p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
     *) echo "up.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
