@@ -211,6 +211,7 @@ class OnlineSession : SessionBase {
     h->submitted_s = Since(t0);
     log_->info("horizon {} submitted as job {}: steps {}-{}", index, h->job_id, h->plan.start,
                h->plan.start + h->plan.plan.Steps());
+    by_id_[h->job_id] = h.get();
     horizons->push_back(std::move(h));
   }
 
@@ -219,18 +220,16 @@ class OnlineSession : SessionBase {
   void Receive(dds::Reader<msg::JobProgressMsg>* progress, dds::Reader<msg::ModelMsg>* models,
                std::vector<std::unique_ptr<Horizon>>* horizons, Clock::time_point t0,
                int next_step, OnlineDrive* drive) {
-    std::map<std::string, Horizon*> by_id;
-    for (auto& h : *horizons) by_id[h->job_id] = h.get();
     msg::ModelMsg m;
     std::string sender;
     while (models->Take(&m, &sender)) {
-      const auto it = by_id.find(m.job_id().to_string());
-      if (it != by_id.end() && !it->second->offered) it->second->models.Push(m, sender);
+      const auto it = by_id_.find(m.job_id().to_string());
+      if (it != by_id_.end() && !it->second->offered) it->second->models.Push(m, sender);
     }
     msg::JobProgressMsg p;
     while (progress->Take(&p, &sender)) {
-      const auto it = by_id.find(p.job_id().to_string());
-      if (it == by_id.end() || !idl::ValidateJobProgressMsg(p, it->first)) continue;
+      const auto it = by_id_.find(p.job_id().to_string());
+      if (it == by_id_.end() || !idl::ValidateJobProgressMsg(p, it->first)) continue;
       const std::string state = p.state().to_string();
       if (state != it->second->service_state &&
           (state == idl::kJobRefused || state == idl::kJobFailed || state == idl::kJobCancelled)) {
@@ -351,6 +350,7 @@ class OnlineSession : SessionBase {
 
 
   OnlineControllerOptions opt_;
+  std::map<std::string, Horizon*> by_id_;  ///< the horizons submitted, by job id (not owned)
 };
 
 }  // namespace
