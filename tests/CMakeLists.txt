@@ -68,11 +68,10 @@ if(POWERFLEX_BUILD_SERVICE)
   add_test(NAME hostile_messages
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/hostile_test.sh
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-  # Label "long": under its flood, Fast DDS 2.9.1 sometimes aborts a receiving process inside
-  # its own reader history (DataReaderHistory.cpp:822, assertion `vit != instances_.end()`,
-  # before our validation runs), so this test fails about one run in three. It is kept out of
-  # the default run and reported; DDS Security (deploy/security) keeps such a peer out.
-  set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults;long" TIMEOUT 400
+  # In the default run since issue 16: the Fast DDS 2.9.1 abort it used to meet one run in three
+  # (DataReaderHistory.cpp:822) cannot happen with the topics' keys as they are now
+  # (docs/fastdds.md).
+  set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults" TIMEOUT 600
                        RESOURCE_LOCK dds_processes)
   # The command lines of the three processes: health files, options files, --json/--quiet.
   foreach(case health options output)

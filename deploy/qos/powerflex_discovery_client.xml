@@ -60,13 +60,13 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>1000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -83,20 +83,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_jobs_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>8000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>32</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>32</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -110,20 +109,20 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_models_writer">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>100000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>100000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>100000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -140,20 +139,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_models_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>800000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>1024</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -167,20 +165,20 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_reach_writer">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>100000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>100000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>100000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -197,20 +195,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_reach_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>800000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>1024</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -224,7 +221,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_tasks_writer">
@@ -236,7 +233,7 @@
           <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -253,7 +250,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_tasks_reader">
@@ -262,10 +259,10 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples_per_instance>256</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -279,7 +276,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_results_writer">
@@ -291,7 +288,7 @@
           <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -308,7 +305,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_results_reader">
@@ -317,10 +314,10 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>1024</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -334,7 +331,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_status_writer">
@@ -455,13 +452,13 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>1000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -478,20 +475,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_requests_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>32</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>32</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -505,7 +501,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
   </profiles>
 </dds>

@@ -44,13 +44,13 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>1000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -67,20 +67,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_jobs_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>8000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>32</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>32</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -94,20 +93,20 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_models_writer">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>100000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>100000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>100000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -124,20 +123,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_models_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>800000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>1024</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -151,20 +149,20 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_reach_writer">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>100000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>100000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>100000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -181,20 +179,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_reach_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>800000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>1024</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -208,7 +205,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_tasks_writer">
@@ -220,7 +217,7 @@
           <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -237,7 +234,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_tasks_reader">
@@ -246,10 +243,10 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples_per_instance>256</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -263,7 +260,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_results_writer">
@@ -275,7 +272,7 @@
           <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -292,7 +289,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_results_reader">
@@ -301,10 +298,10 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>1024</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -318,7 +315,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_status_writer">
@@ -439,13 +436,13 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>1000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -462,20 +459,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_requests_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>32</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>32</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -489,7 +485,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
   </profiles>
 </dds>

@@ -46,13 +46,13 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>1000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -69,20 +69,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_jobs_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>8000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>32</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>32</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -96,20 +95,20 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_models_writer">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>100000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>100000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>100000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -126,20 +125,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_models_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>800000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>1024</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -153,20 +151,20 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_reach_writer">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>100000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>100000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>100000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -183,20 +181,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_reach_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>800000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>1024</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -210,7 +207,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_tasks_writer">
@@ -222,7 +219,7 @@
           <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -239,7 +236,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_tasks_reader">
@@ -248,10 +245,10 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples_per_instance>256</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -265,7 +262,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_results_writer">
@@ -277,7 +274,7 @@
           <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -294,7 +291,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_results_reader">
@@ -303,10 +300,10 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>1024</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -320,7 +317,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_status_writer">
@@ -441,13 +438,13 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>1000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -464,20 +461,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_requests_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>32</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>32</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -491,7 +487,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
   </profiles>
 </dds>

@@ -23,35 +23,43 @@
   whoever wants it (add it to a participant's userTransports).
 
   Endpoint profiles (data_writer / data_reader, "<name>_writer" and "<name>_reader")
-    powerflex_jobs_*      topic "job" (JobSpec, key job_id)
-                          RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, up to 1000 jobs
-    powerflex_models_*    topic "model" (ModelMsg, key job_id + step)
-                          RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 100000 instances
-    powerflex_reach_*     topic "reach" (ReachLayerMsg, key job_id + step)
-                          RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 100000 instances
-                          The readers of these three keep the last 8 per key (writers 1): a
-                          bad sample from another writer of the same key (any participant
-                          can write one without DDS Security) must not push the real one out
-                          of the reader's history before the process has taken and
-                          validated it, and a late joiner gets one sample from each writer.
+    powerflex_jobs_*      topic "job" (JobSpec)
+    powerflex_models_*    topic "model" (ModelMsg)
+    powerflex_reach_*     topic "reach" (ReachLayerMsg)
+    powerflex_requests_*  topic "job_request" (JobRequestMsg)
+                          No key (issue 16, docs/fastdds.md: a keyed reader of Fast DDS 2.9.1
+                          aborts when a writer's GAP covers a fragmented sample it has partly
+                          received; these types are large enough to be fragmented). RELIABLE,
+                          TRANSIENT_LOCAL. Writers KEEP_LAST 1000 (jobs, requests) or 100000
+                          (models, reach layers) samples for late joiners; a receiver keeps the
+                          newest per job and step itself. Readers KEEP_ALL, at most 32 / 1024
+                          samples not yet taken: a full reader refuses the next sample, which
+                          its writer sends again (reliable), so no peer can push a real sample
+                          out of a reader before the process has taken and validated it.
     powerflex_tasks_*     topic "task" (TaskMsg, no key)
-                          RELIABLE, VOLATILE, KEEP_ALL (at most 5000 unacknowledged samples)
+                          RELIABLE, VOLATILE, KEEP_ALL (writer: at most 5000 unacknowledged
+                          samples; reader: at most 256 not yet taken)
     powerflex_results_*   topic "result" (ResultMsg, no key)
-                          RELIABLE, VOLATILE, KEEP_ALL (at most 5000 unacknowledged samples)
+                          RELIABLE, VOLATILE, KEEP_ALL (writer 5000, reader 1024)
     powerflex_status_*    topic "worker_status" (WorkerStatusMsg, key worker_id)
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 10000 workers
     powerflex_progress_*  topic "job_progress" (JobProgressMsg, key job_id)
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 1000 jobs
-    powerflex_requests_*  topic "job_request" (JobRequestMsg, key job_id): the same, so a
-                          service that starts after a submit still receives it
+                          These two are keyed: their types are bounded small (a few hundred
+                          bytes), so no DDS writer fragments them, and a reader refuses any
+                          larger sample before it stores a fragment of it.
+
+  Memory (issue 16): every type is bounded (idl/powerflex.idl). Every reader of the six bulk
+  topics is PREALLOCATED: it holds each sample in a slot of the type's maximum serialized size
+  (calloc'd: only the bytes of the samples it held are resident) and refuses any larger sample
+  before storing a byte of it, so what a peer can make a reader hold is at most its max_samples
+  times the type's maximum (docs/fastdds.md lists both). Writers are DYNAMIC: each sample is
+  allocated at its own size, so a TRANSIENT_LOCAL history of 100000 models costs what they are.
+  allocated_samples 1: nothing is reserved before it is needed.
 
   Common to all endpoints:
-    - max_instances is raised from the default 10 (the 11th key's write() fails otherwise) and
-      max_samples = max_instances x max_samples_per_instance (entity creation fails if less).
-    - historyMemoryPolicy PREALLOCATED_WITH_REALLOC: the bulk sequences are unbounded in the
-      IDL, so the preallocated size is small and a payload grows on demand.
-    - data sharing OFF: one delivery path (the transport) for every topic; the two small
-      status types are bounded and would otherwise switch to data sharing on their own.
+    - data sharing OFF: one delivery path (the transport) for every topic; bounded types would
+      otherwise switch to data sharing on their own.
     - writers block at most 5 s in write() when their history is full of unacknowledged
       samples (KEEP_ALL) before write() fails.
 -->
@@ -124,13 +132,13 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>1000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -147,20 +155,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_jobs_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>8000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>32</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>32</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -174,20 +181,20 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_models_writer">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>100000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>100000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>100000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -204,20 +211,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_models_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>800000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>1024</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -231,20 +237,20 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_reach_writer">
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>100000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>100000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>100000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -261,20 +267,19 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_reach_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>8</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>800000</max_samples>
-          <max_instances>100000</max_instances>
-          <max_samples_per_instance>8</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>1024</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -288,7 +293,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_tasks_writer">
@@ -300,7 +305,7 @@
           <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -317,7 +322,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_tasks_reader">
@@ -326,10 +331,10 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples_per_instance>256</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -343,7 +348,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_results_writer">
@@ -355,7 +360,7 @@
           <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
           <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -372,7 +377,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
 
     <data_reader profile_name="powerflex_results_reader">
@@ -381,10 +386,10 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>1024</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples_per_instance>1024</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -398,7 +403,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
 
     <data_writer profile_name="powerflex_status_writer">
@@ -518,13 +523,13 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>1000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>1000</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -541,19 +546,18 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>DYNAMIC</historyMemoryPolicy>
     </data_writer>
     <data_reader profile_name="powerflex_requests_reader">
       <topic>
         <historyQos>
-          <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
-          <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
-          <allocated_samples>100</allocated_samples>
+          <max_samples>32</max_samples>
+          <max_instances>1</max_instances>
+          <max_samples_per_instance>32</max_samples_per_instance>
+          <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
       <qos>
@@ -567,7 +571,7 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
-      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+      <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
   </profiles>
 </dds>

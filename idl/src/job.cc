@@ -17,6 +17,14 @@ namespace powerflex::idl {
 // ---------------------------------------------------------------------------------------------
 // JobSpec.
 
+std::string ConfigToml(const msg::JobSpec& m) {
+  return std::string(m.config_toml().begin(), m.config_toml().end());
+}
+
+void SetConfigToml(msg::JobSpec& m, const std::string& text) {
+  m.config_toml(std::vector<char>(text.begin(), text.end()));
+}
+
 msg::JobSpec ToJobSpec(const std::string& job_id, std::uint64_t epoch, const ProblemConfig& config,
                        const DriveCycle& cycle, const EngineMapData& engine, Mode mode) {
   if (!IsValidId(job_id))
@@ -26,7 +34,7 @@ msg::JobSpec ToJobSpec(const std::string& job_id, std::uint64_t epoch, const Pro
   msg::JobSpec m;
   m.job_id(job_id);
   m.epoch(epoch);
-  m.config_toml(io::ConfigToToml(config));
+  SetConfigToml(m, io::ConfigToToml(config));
   m.config_digest(io::ConfigDigest(config));
   m.cycle_name(cycle.name);
   m.cycle_speeds_mps(cycle.speed_mps);
@@ -126,7 +134,7 @@ ValidationResult ValidateJobSpecImpl(const msg::JobSpec& m, const std::string& e
     return ValidationResult::Fail(std::string("JobSpec engine map: ") + e.what());
   }
   try {
-    job.config = io::ParseConfigToml(m.config_toml(), "JobSpec.config_toml");
+    job.config = io::ParseConfigToml(ConfigToml(m), "JobSpec.config_toml");
   } catch (const std::exception& e) {
     return ValidationResult::Fail(e.what());
   }

@@ -21,15 +21,21 @@ bool Limits::IsValid(std::string* error) const {
           std::string("Limits.") + name + " = " + std::to_string(value) + ": must be in " + range;
     return false;
   };
-  return check("max_states_per_task", max_states_per_task, 1, 10000000, "[1, 1e7]") &&
-         check("max_samples_per_step", max_samples_per_step, 1, 1000000000, "[1, 1e9]") &&
+  // The sizes that travel in a sequence cannot exceed its bound in idl/powerflex.idl: a
+  // larger limit would admit jobs whose messages no reader can hold.
+  return check("max_states_per_task", max_states_per_task, 1, msg::MAX_STATES_PER_TASK,
+               "[1, 1e5] (the IDL bound MAX_STATES_PER_TASK)") &&
+         check("max_samples_per_step", max_samples_per_step, 1, msg::MAX_SAMPLES_PER_STEP,
+               "[1, 1e6] (the IDL bound MAX_SAMPLES_PER_STEP)") &&
          check("max_hidden_layers", max_hidden_layers, 0, 6, "[0, 6]") &&
          check("max_layer_width", max_layer_width, 1, 100000, "[1, 1e5]") &&
-         check("max_params", max_params, 1, 1000000000, "[1, 1e9]") &&
-         check("max_cells", max_cells, 1, 1000000000, "[1, 1e9]") &&
-         check("max_steps", max_steps, 1, 1000000, "[1, 1e6]") &&
-         check("max_map_points", max_map_points, 4, 100000000, "[4, 1e8]") &&
-         check("max_config_bytes", max_config_bytes, 1, 1000000000, "[1, 1e9]") &&
+         check("max_params", max_params, 1, msg::MAX_PARAMS, "[1, 1e6] (the IDL bound MAX_PARAMS)") &&
+         check("max_cells", max_cells, 1, msg::MAX_CELLS, "[1, 4e6] (the IDL bound MAX_CELLS)") &&
+         check("max_steps", max_steps, 1, msg::MAX_STEPS, "[1, 1e6] (the IDL bound MAX_STEPS)") &&
+         check("max_map_points", max_map_points, 4, msg::MAX_MAP_POINTS,
+               "[4, 1e6] (the IDL bound MAX_MAP_POINTS)") &&
+         check("max_config_bytes", max_config_bytes, 1, msg::MAX_CONFIG_BYTES,
+               "[1, 1048576] (the IDL bound MAX_CONFIG_BYTES)") &&
          check("max_threads", max_threads, 1, 1000000, "[1, 1e6]") &&
          check("max_tasks_per_step", max_tasks_per_step, 1, 10000000, "[1, 1e7]") &&
          check("max_ensemble_members", max_ensemble_members, 1, 1000, "[1, 1000]");

@@ -329,7 +329,22 @@ TEST(LimitsTest, DefaultsAreValidAndErrorsNameTheField) {
   Limits l;
   l.max_cells = 0;
   EXPECT_FALSE(l.IsValid(&error));
-  EXPECT_EQ(error, "Limits.max_cells = 0: must be in [1, 1e9]");
+  EXPECT_EQ(error, "Limits.max_cells = 0: must be in [1, 4e6] (the IDL bound MAX_CELLS)");
+  // No limit may admit messages longer than the IDL's bounds, which are the defaults.
+  EXPECT_EQ(Limits{}.max_cells, static_cast<std::int64_t>(msg::MAX_CELLS));
+  EXPECT_EQ(Limits{}.max_params, static_cast<std::int64_t>(msg::MAX_PARAMS));
+  EXPECT_EQ(Limits{}.max_steps, static_cast<std::int64_t>(msg::MAX_STEPS));
+  EXPECT_EQ(Limits{}.max_map_points, static_cast<std::int64_t>(msg::MAX_MAP_POINTS));
+  EXPECT_EQ(Limits{}.max_config_bytes, static_cast<std::int64_t>(msg::MAX_CONFIG_BYTES));
+  EXPECT_EQ(Limits{}.max_samples_per_step, static_cast<std::int64_t>(msg::MAX_SAMPLES_PER_STEP));
+  EXPECT_EQ(Limits{}.max_states_per_task, static_cast<std::int64_t>(msg::MAX_STATES_PER_TASK));
+  l = Limits{};
+  l.max_params = static_cast<std::int64_t>(msg::MAX_PARAMS) + 1;
+  EXPECT_FALSE(l.IsValid(&error));
+  EXPECT_EQ(error, "Limits.max_params = 1000001: must be in [1, 1e6] (the IDL bound MAX_PARAMS)");
+  l = Limits{};
+  l.max_steps = static_cast<std::int64_t>(msg::MAX_STEPS) + 1;
+  EXPECT_FALSE(l.IsValid(&error));
   l = Limits{};
   l.max_hidden_layers = 7;  // layer_sizes is bounded to 8 entries in the IDL
   EXPECT_FALSE(l.IsValid(&error));

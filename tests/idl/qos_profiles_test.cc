@@ -87,10 +87,14 @@ TEST_F(QosProfiles, ParticipantsHaveFastLeaseAndTunedTransports) {
             ReturnCode_t::RETCODE_OK);
 }
 
+// The design of deploy/qos/powerflex_profiles.xml (its header says why).
 struct Expected {
   dds::DurabilityQosPolicyKind durability;
-  dds::HistoryQosPolicyKind history;
-  std::int32_t min_instances;  // at least this many keys (or unlimited)
+  bool keyed;
+  // Keyed: at least this many keys (or unlimited). Unkeyed: the TRANSIENT_LOCAL writers keep
+  // exactly this many samples (KEEP_LAST), the VOLATILE ones at most this many unacknowledged.
+  std::int32_t writer_samples;
+  std::int32_t reader_samples;  // unkeyed: the KEEP_ALL reader holds at most this many
 };
 
 bool AtLeast(std::int32_t value, std::int32_t wanted) { return value <= 0 || value >= wanted; }
@@ -122,18 +126,17 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
       {kJobProgressTopic.name, dds::TypeSupport(new msg::JobProgressMsgPubSubType())},
       {kJobRequestTopic.name, dds::TypeSupport(new msg::JobRequestMsgPubSubType())},
   };
+  const auto kTransient = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  const auto kVolatile = dds::VOLATILE_DURABILITY_QOS;
   const std::map<std::string, Expected> expected{
-      {kJobTopic.name, {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 100}},
-      {kReachTopic.name, {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 100000}},
-      {kModelTopic.name, {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 100000}},
-      {kTaskTopic.name, {dds::VOLATILE_DURABILITY_QOS, dds::KEEP_ALL_HISTORY_QOS, 1}},
-      {kResultTopic.name, {dds::VOLATILE_DURABILITY_QOS, dds::KEEP_ALL_HISTORY_QOS, 1}},
-      {kWorkerStatusTopic.name,
-       {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 1000}},
-      {kJobProgressTopic.name,
-       {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 100}},
-      {kJobRequestTopic.name,
-       {dds::TRANSIENT_LOCAL_DURABILITY_QOS, dds::KEEP_LAST_HISTORY_QOS, 100}},
+      {kJobTopic.name, {kTransient, false, 1000, 32}},
+      {kReachTopic.name, {kTransient, false, 100000, 1024}},
+      {kModelTopic.name, {kTransient, false, 100000, 1024}},
+      {kTaskTopic.name, {kVolatile, false, 5000, 256}},
+      {kResultTopic.name, {kVolatile, false, 5000, 1024}},
+      {kWorkerStatusTopic.name, {kTransient, true, 1000, 0}},
+      {kJobProgressTopic.name, {kTransient, true, 100, 0}},
+      {kJobRequestTopic.name, {kTransient, false, 1000, 32}},
   };
   ASSERT_EQ(std::size(kAllTopics), expected.size());
 
@@ -159,25 +162,41 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
     EXPECT_EQ(rq.reliability().kind, dds::RELIABLE_RELIABILITY_QOS);
     EXPECT_EQ(wq.durability().kind, want.durability);
     EXPECT_EQ(rq.durability().kind, want.durability);
-    EXPECT_EQ(wq.history().kind, want.history);
-    EXPECT_EQ(rq.history().kind, want.history);
-    if (want.history == dds::KEEP_LAST_HISTORY_QOS) {
+    // Every type is bounded (idl/powerflex.idl), and only the two small status types have a key
+    // (docs/fastdds.md: a keyed reader of Fast DDS 2.9.1 aborts on a GAP over a partly
+    // received fragmented sample; these cannot be fragmented).
+    EXPECT_TRUE(type->is_bounded());
+    EXPECT_EQ(type->m_isGetKeyDefined, want.keyed);
+    if (want.keyed) {
+      EXPECT_LT(type->m_typeSize, 1024u) << "a keyed type must stay far below one datagram";
+      EXPECT_EQ(wq.history().kind, dds::KEEP_LAST_HISTORY_QOS);
+      EXPECT_EQ(rq.history().kind, dds::KEEP_LAST_HISTORY_QOS);
       EXPECT_EQ(wq.history().depth, 1);
-      // Job, reach and model readers keep 8 per key so that samples from another writer of
-      // the same key cannot push the real one out before it is taken and validated.
-      const bool deep = spec.name == std::string(kJobTopic.name) ||
-                        spec.name == std::string(kReachTopic.name) ||
-                        spec.name == std::string(kModelTopic.name);
-      EXPECT_EQ(rq.history().depth, deep ? 8 : 1);
-      EXPECT_GE(rq.resource_limits().max_samples_per_instance, rq.history().depth);
-    }
-    for (const dds::ResourceLimitsQosPolicy& rl : {wq.resource_limits(), rq.resource_limits()}) {
-      EXPECT_TRUE(AtLeast(rl.max_instances, want.min_instances)) << rl.max_instances;
-      // max_samples must hold every instance's samples (or be unlimited).
-      if (rl.max_samples > 0 && rl.max_instances > 0 && rl.max_samples_per_instance > 0) {
+      EXPECT_EQ(rq.history().depth, 1);
+      for (const dds::ResourceLimitsQosPolicy& rl : {wq.resource_limits(), rq.resource_limits()}) {
+        EXPECT_TRUE(AtLeast(rl.max_instances, want.writer_samples)) << rl.max_instances;
+        // max_samples must hold every instance's samples (or entity creation fails).
         EXPECT_GE(static_cast<std::int64_t>(rl.max_samples),
                   static_cast<std::int64_t>(rl.max_instances) * rl.max_samples_per_instance);
       }
+    } else {
+      // Writers: a TRANSIENT_LOCAL history of the last writer_samples samples (KEEP_ALL for the
+      // volatile task and result topics), each allocated at its own size.
+      EXPECT_EQ(wq.history().kind, want.durability == kTransient ? dds::KEEP_LAST_HISTORY_QOS
+                                                                 : dds::KEEP_ALL_HISTORY_QOS);
+      if (want.durability == kTransient) {
+        EXPECT_EQ(wq.history().depth, want.writer_samples);
+      }
+      EXPECT_EQ(wq.resource_limits().max_samples, want.writer_samples);
+      EXPECT_EQ(wq.endpoint().history_memory_policy,
+                eprosima::fastrtps::rtps::DYNAMIC_RESERVE_MEMORY_MODE);
+      // Readers: KEEP_ALL up to reader_samples not yet taken, each in a slot of the type's
+      // maximum (PREALLOCATED: a larger sample is refused before a byte of it is stored).
+      EXPECT_EQ(rq.history().kind, dds::KEEP_ALL_HISTORY_QOS);
+      EXPECT_EQ(rq.resource_limits().max_samples, want.reader_samples);
+      EXPECT_EQ(rq.resource_limits().max_samples_per_instance, want.reader_samples);
+      EXPECT_EQ(rq.endpoint().history_memory_policy, eprosima::fastrtps::rtps::PREALLOCATED_MEMORY_MODE);
+      EXPECT_EQ(rq.resource_limits().allocated_samples, 1);
     }
     EXPECT_EQ(wq.data_sharing().kind(), dds::OFF);
 

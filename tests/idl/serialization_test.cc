@@ -132,35 +132,86 @@ TEST(Serialization, FitTaskAndFitResultRoundTrip) {
   EXPECT_EQ(r.compute_s, 0.125);
 }
 
-TEST(Serialization, ModelKeyIsJobAndStep) {
-  msg::ModelMsgPubSubType type;
+// Only the two small status types are keyed (docs/fastdds.md: a keyed reader of Fast DDS 2.9.1
+// aborts on a GAP over a partly received fragmented sample), and their key is their id.
+TEST(Serialization, OnlyTheSmallStatusTypesAreKeyed) {
+  EXPECT_FALSE(msg::JobSpecPubSubType().m_isGetKeyDefined);
+  EXPECT_FALSE(msg::ReachLayerMsgPubSubType().m_isGetKeyDefined);
+  EXPECT_FALSE(msg::ModelMsgPubSubType().m_isGetKeyDefined);
+  EXPECT_FALSE(msg::TaskMsgPubSubType().m_isGetKeyDefined);
+  EXPECT_FALSE(msg::ResultMsgPubSubType().m_isGetKeyDefined);
+  EXPECT_FALSE(msg::JobRequestMsgPubSubType().m_isGetKeyDefined);
+  msg::JobProgressMsgPubSubType type;
   ASSERT_TRUE(type.m_isGetKeyDefined);
-  auto key = [&type](msg::ModelMsg m) {
+  ASSERT_TRUE(msg::WorkerStatusMsgPubSubType().m_isGetKeyDefined);
+  auto key = [&type](msg::JobProgressMsg m) {
     InstanceHandle_t h;
     EXPECT_TRUE(type.getKey(&m, &h, false));
     return h;
   };
-  msg::ModelMsg a;
+  msg::JobProgressMsg a;
   a.job_id("job-1");
   a.step(3);
-  a.version(1);
-  msg::ModelMsg newer = a;
-  newer.version(2);
-  newer.params({1.0, 2.0});
-  msg::ModelMsg other_step = a;
-  other_step.step(4);
-  msg::ModelMsg other_job = a;
+  msg::JobProgressMsg later = a;
+  later.step(2);
+  later.state("training");
+  msg::JobProgressMsg other_job = a;
   other_job.job_id("job-2");
-  EXPECT_EQ(key(a), key(newer));  // a new version replaces the old one (KEEP_LAST 1 per key)
-  EXPECT_NE(key(a), key(other_step));
+  EXPECT_EQ(key(a), key(later));  // a newer report replaces the old one (KEEP_LAST 1 per key)
   EXPECT_NE(key(a), key(other_job));
-  // Tasks and results are not keyed.
-  EXPECT_FALSE(msg::TaskMsgPubSubType().m_isGetKeyDefined);
-  EXPECT_FALSE(msg::ResultMsgPubSubType().m_isGetKeyDefined);
-  EXPECT_TRUE(msg::ReachLayerMsgPubSubType().m_isGetKeyDefined);
-  EXPECT_TRUE(msg::JobSpecPubSubType().m_isGetKeyDefined);
-  EXPECT_TRUE(msg::WorkerStatusMsgPubSubType().m_isGetKeyDefined);
-  EXPECT_TRUE(msg::JobProgressMsgPubSubType().m_isGetKeyDefined);
+}
+
+// Every type is bounded, and its largest message is the one its bounds allow: each bulk
+// sequence at its bound (the Limits defaults) serialises within the type's maximum, which is
+// what a PREALLOCATED reader's slot holds.
+TEST(Serialization, EveryTypeIsBoundedAndHoldsItsLargestMessage) {
+  msg::JobSpec job;
+  job.config_toml(std::vector<char>(msg::MAX_CONFIG_BYTES, '#'));
+  job.cycle_speeds_mps(std::vector<double>(msg::MAX_CYCLE_SAMPLES, 1.0));
+  for (auto* v : {&job.map_speed_rad_s(), &job.map_torque_Nm(), &job.map_fuel_g_s(),
+                  &job.full_load_speed_rad_s(), &job.full_load_torque_Nm()}) {
+    v->assign(msg::MAX_MAP_POINTS, 1.0);
+  }
+  job.job_id(std::string(64, 'j'));
+  msg::JobSpecPubSubType job_type;
+  EXPECT_TRUE(job_type.is_bounded());
+  EXPECT_LE(job_type.getSerializedSizeProvider(&job)(), job_type.m_typeSize);
+  msg::JobRequestMsg request;
+  request.job(job);
+  msg::JobRequestMsgPubSubType request_type;
+  EXPECT_TRUE(request_type.is_bounded());
+  EXPECT_LE(request_type.getSerializedSizeProvider(&request)(), request_type.m_typeSize);
+  msg::ModelMsg model;
+  model.params(std::vector<double>(msg::MAX_PARAMS, 1.0));
+  msg::ModelMsgPubSubType model_type;
+  EXPECT_TRUE(model_type.is_bounded());
+  EXPECT_LE(model_type.getSerializedSizeProvider(&model)(), model_type.m_typeSize);
+  // And the bound is what sets the maximum: the rest of a model is under 1 KB.
+  EXPECT_LT(model_type.m_typeSize, (msg::MAX_PARAMS + 1) * 8 + 1024);
+  msg::ReachLayerMsg reach;
+  reach.soc_lo(std::vector<float>(msg::MAX_CELLS, 0.5f));
+  reach.soc_hi(std::vector<float>(msg::MAX_CELLS, 0.6f));
+  msg::ReachLayerMsgPubSubType reach_type;
+  EXPECT_TRUE(reach_type.is_bounded());
+  EXPECT_LE(reach_type.getSerializedSizeProvider(&reach)(), reach_type.m_typeSize);
+  msg::TaskMsg task;
+  task.states(std::vector<double>(msg::MAX_FIT_STATES, 0.5));
+  task.targets(std::vector<double>(msg::MAX_SAMPLES_PER_STEP, 1.0));
+  task.sample_status(std::vector<std::uint8_t>(msg::MAX_SAMPLES_PER_STEP, 0));
+  msg::TaskMsgPubSubType task_type;
+  EXPECT_TRUE(task_type.is_bounded());
+  EXPECT_LE(task_type.getSerializedSizeProvider(&task)(), task_type.m_typeSize);
+  msg::ResultMsg result;
+  for (auto* v : {&result.targets(), &result.argmin_w_e(), &result.argmin_dT()}) {
+    v->assign(msg::MAX_STATES_PER_TASK, 1.0);
+  }
+  result.sample_status(std::vector<std::uint8_t>(msg::MAX_STATES_PER_TASK, 0));
+  result.params(std::vector<double>(msg::MAX_PARAMS, 1.0));
+  msg::ResultMsgPubSubType result_type;
+  EXPECT_TRUE(result_type.is_bounded());
+  EXPECT_LE(result_type.getSerializedSizeProvider(&result)(), result_type.m_typeSize);
+  EXPECT_TRUE(msg::WorkerStatusMsgPubSubType().is_bounded());
+  EXPECT_TRUE(msg::JobProgressMsgPubSubType().is_bounded());
 }
 
 TEST(Serialization, TruncatedPayloadIsRefused) {

@@ -492,10 +492,11 @@ TEST(ValidateJob, UnknownJobAndStaleEpoch) {
 TEST(ValidateJob, DigestsMustMatchTheContent) {
   msg::JobSpec m = ValidJob();
   // The same text with one value changed: still a valid config, but not the digested one.
-  std::string& toml = m.config_toml();
+  std::string toml = ConfigToml(m);
   const std::size_t at = toml.find("mass_kg = 1350");
   ASSERT_NE(at, std::string::npos) << toml;
   toml.replace(at, 14, "mass_kg = 1351");
+  SetConfigToml(m, toml);
   EXPECT_REJECTED(ValidateJobSpec(m, "job-1", 0), "JobSpec.config_digest");
   m = ValidJob();
   m.cycle_speeds_mps()[2] = 2.5;
@@ -504,11 +505,11 @@ TEST(ValidateJob, DigestsMustMatchTheContent) {
 
 TEST(ValidateJob, BadConfigText) {
   msg::JobSpec m = ValidJob();
-  m.config_toml("this is = = not toml");
+  SetConfigToml(m, "this is = = not toml");
   const ValidationResult r = ValidateJobSpec(m, "job-1", 0);
   EXPECT_FALSE(r.ok);
   EXPECT_THAT(r.reason, HasSubstr("JobSpec.config_toml"));
-  m.config_toml("");
+  SetConfigToml(m, "");
   EXPECT_REJECTED(ValidateJobSpec(m, "job-1", 0), "JobSpec.config_toml");
   Limits tiny;
   tiny.max_config_bytes = 10;

@@ -7,11 +7,13 @@
 // What it does not do (only DDS Security can stop that, see deploy/security/): forge a valid
 // message before the real one, or impersonate a worker. Its "oversized" messages exceed the
 // receivers' Limits by their declared sizes (a 1 MiB + 1 config, a 300-wide layer, a task
-// count above 100000, 6 million cells); a sample above what the transport carries never
-// reaches a receiver at all (Fast DDS refuses it at the sender: "Buffer too small").
+// count above 100000, 6 million cells); those above the IDL bounds (the config, the cells) are
+// refused by every reader before it stores a byte of them (idl/powerflex.idl). Its writers are
+// the project's (DYNAMIC memory: a sample of any size can be written).
 //
 //   powerflex-hostile-peer --config FILE --cycle FILE --from S --to S --mode M --job ID
 //       --worker ID [--worker ID ...] --domain D --prefix P [--period S]
+//       [--flood-rate R --flood-bytes B --flood-above-bound-every N]
 // Prints one line per kind of message with how many it sent when stopped (SIGINT/SIGTERM), and
 // with --stats FILE after every round. A write may block for up to the profile's 5 s when a
 // receiver does not acknowledge one of its samples (e.g. one it refused); the real
@@ -83,6 +85,17 @@ int main(int argc, char** argv) {
   std::string stats_path;
   cli.add_option("--stats", stats_path, "Rewrite the counts of what was sent to FILE after each round");
   cli.add_option("--oversized", oversized, "Also send messages above the receivers' limits");
+  double flood_rate = 0;
+  std::size_t flood_bytes = 1 << 20;
+  std::uint64_t flood_above_bound_every = 0;
+  cli.add_option("--flood-rate", flood_rate,
+                 "Also flood: this many large samples per second, in turn on the model, result, "
+                 "task, job and reach topics (0: no flood)")->check(CLI::NonNegativeNumber);
+  cli.add_option("--flood-bytes", flood_bytes, "Bulk bytes of each flood sample (within the IDL bounds)")
+      ->check(CLI::Range(std::size_t{8}, std::size_t{1} << 23));
+  cli.add_option("--flood-above-bound-every", flood_above_bound_every,
+                 "In every Nth round of the five topics, make the model, result and job samples "
+                 "one element longer than their IDL bound (0: never)");
   cli.add_option("--domain", node_options.domain_id);
   cli.add_option("--prefix", node_options.topic_prefix);
   CLI11_PARSE(cli, argc, argv);
@@ -100,9 +113,17 @@ int main(int argc, char** argv) {
     node_options.name = "hostile";
     powerflex::runtime::InstallSignalHandlers();
     powerflex::dds::Node node(node_options);
-    auto job_w = node.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
-    auto reach_w = node.MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
-    auto model_w = node.MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+    // Its TRANSIENT_LOCAL writers keep the last 16 samples, not the service's 1000 or 100000:
+    // a late joiner still gets some of them, without receiving every sample of the flood first.
+    auto short_history = [](eprosima::fastdds::dds::DataWriterQos& q) {
+      q.history().depth = 16;
+      q.resource_limits().max_samples = 16;
+      q.resource_limits().max_samples_per_instance = 16;
+    };
+    auto job_w = node.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, short_history);
+    auto reach_w = node.MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic,
+                                                                                     short_history);
+    auto model_w = node.MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, short_history);
     auto task_w = node.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
     auto result_w = node.MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
     auto status_w =
@@ -161,7 +182,7 @@ int main(int argc, char** argv) {
           sent.Add("job wrong job", job_w->Write(m));
           m = real_job;
           m.epoch(std::numeric_limits<std::uint64_t>::max());
-          m.config_toml(std::string((1 << 20) + 1, '#'));  // one byte over Limits.max_config_bytes
+          idl::SetConfigToml(m, std::string((1 << 20) + 1, '#'));  // one byte over Limits.max_config_bytes
           if (oversized) sent.Add("job oversized config", job_w->Write(m));
           m = real_job;
           m.epoch(1);  // older than any coordinator's (ms since 1970)
@@ -188,6 +209,11 @@ int main(int argc, char** argv) {
           m.nx(3000);
           m.nv(2000);
           if (oversized) sent.Add("reach oversized (cells)", reach_w->Write(m));
+          if (oversized && round % 50 == 1) {  // 6 million cells of each, above MAX_CELLS: 48 MB
+            m.soc_lo(std::vector<float>(6000000, 0.5f));
+            m.soc_hi(std::vector<float>(6000000, 0.6f));
+            sent.Add("reach above its IDL bound (cells)", reach_w->Write(m));
+          }
         }
     });
     // ---- models (workers, controllers)
@@ -288,10 +314,12 @@ int main(int argc, char** argv) {
           sent.Add("progress malformed", progress_w->Write(m));
         }
     });
-    // ---- echoes of what the real processes sent
-    group([&](std::uint64_t round, int k) {
-      (void)round;
-      (void)k;
+    // ---- echoes of what the real processes sent, within milliseconds of the original (its
+    // own loop, not a round): most arrive while their step still runs (duplicates), the rest
+    // after it (stale)
+    threads.emplace_back([&] {
+      while (!powerflex::runtime::StopRequested()) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
         msg::ResultMsg r;
         std::string from;
         while (result_r->Take(&r, &from)) {
@@ -328,7 +356,75 @@ int main(int argc, char** argv) {
           d.task_id(r.task_id() ^ (std::uint64_t{1} << 62));
           sent.Add("result task never issued", result_w->Write(d));
         }
+      }
     });
+    // ---- a flood of large samples: --flood-rate per second of --flood-bytes each, in turn on
+    // five topics; in every --flood-above-bound-every-th round, the model, result and job
+    // samples one element above their IDL bound (a reader refuses those before it stores a
+    // byte; the others are stored, taken and dropped by validation)
+    if (flood_rate > 0) {
+      threads.emplace_back([&] {
+        const auto gap = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+            std::chrono::duration<double>(1.0 / flood_rate));
+        const std::size_t doubles = flood_bytes / 8;
+        auto next = std::chrono::steady_clock::now();
+        for (std::uint64_t i = 0; !powerflex::runtime::StopRequested(); ++i) {
+          // Every Nth round of the five topics, the model, result and job samples of that round.
+          const std::uint64_t round5 = i / 5;
+          const bool above = flood_above_bound_every > 0 &&
+                             round5 % flood_above_bound_every == flood_above_bound_every - 1;
+          const int k = static_cast<int>(i % static_cast<std::uint64_t>(n));
+          const std::string tag = above ? " above its IDL bound" : "";
+          switch (i % 5) {
+            case 0: {
+              msg::ModelMsg m = idl::ToModelMsg(job_id, shaped, k, 1000000, digest);
+              m.params(std::vector<double>(above ? msg::MAX_PARAMS + 1 : doubles, 0.5));
+              sent.Add("flood model" + tag, model_w->Write(m));
+              break;
+            }
+            case 1: {
+              msg::ResultMsg m;
+              m.job_id(job_id);
+              m.step(k);
+              m.task_id(9000000 + i);
+              m.worker_id(workers.front());
+              const std::size_t count =
+                  above ? msg::MAX_STATES_PER_TASK + 1 : std::min<std::size_t>(doubles / 3, msg::MAX_STATES_PER_TASK);
+              m.targets(std::vector<double>(count, 1.0));
+              m.argmin_w_e(std::vector<double>(count, 100.0));
+              m.argmin_dT(std::vector<double>(count, 0.0));
+              m.sample_status(std::vector<std::uint8_t>(count, 0));
+              sent.Add("flood result" + tag, result_w->Write(m));
+              break;
+            }
+            case 2: {
+              const Eigen::Matrix3Xd states =
+                  Eigen::Matrix3Xd::Constant(3, static_cast<Eigen::Index>(std::max<std::size_t>(1, doubles / 3)), 0.6);
+              msg::TaskMsg m = idl::ToTaskMsg(job_id, k, 8000000 + i, 0,
+                                              workers[i % workers.size()], 0, states);
+              sent.Add("flood task", task_w->Write(m));
+              break;
+            }
+            case 3: {
+              msg::JobSpec m = real_job;
+              m.epoch(std::numeric_limits<std::uint64_t>::max());
+              m.cycle_speeds_mps(std::vector<double>(above ? msg::MAX_CYCLE_SAMPLES + 1 : doubles, 1.0));
+              sent.Add("flood job" + tag, job_w->Write(m));
+              break;
+            }
+            default: {
+              msg::ReachLayerMsg m = idl::ToReachLayerMsg(job_id, reach, k);
+              m.soc_lo(std::vector<float>(doubles, 0.5f));
+              m.soc_hi(std::vector<float>(doubles, 0.6f));
+              sent.Add("flood reach", reach_w->Write(m));
+              break;
+            }
+          }
+          next += gap;
+          std::this_thread::sleep_until(next);
+        }
+      });
+    }
     // ---- stale copies of the real models
     group([&](std::uint64_t round, int k) {
       (void)round;

@@ -1,10 +1,23 @@
 #!/usr/bin/env bash
-# Hostile and broken DDS messages (issue 5): while a job trains, powerflex-hostile-peer
+# Hostile and broken DDS messages (issues 5 and 16): while a job trains, powerflex-hostile-peer
 # publishes malformed, oversized, non-finite, wrong-job, wrong-step, stale-version and
-# duplicate messages on every topic. Every process must drop and count them, log the sender,
-# keep running, and produce the undisturbed result: the coordinator's models bit-identical to
-# the in-process run, and two controllers (one from the start, one joining after training,
-# which also receives the peer's TRANSIENT_LOCAL samples) driving the in-process trajectory.
+# duplicate messages on every topic, and floods them with large samples. Every process must
+# drop and count them, log the sender, keep running, keep its memory, and produce the
+# undisturbed result: the coordinator's models bit-identical to the in-process run, and two
+# controllers (one from the start, one joining after training, which also receives the peer's
+# TRANSIENT_LOCAL samples) driving the in-process trajectory.
+#
+# The flood (FLOOD below): 10 samples/s of 256 KiB each, in turn on the model, result, task,
+# job and reach topics; in every 4th round of the five (every 2 s) the model, result and job
+# samples are one element above their IDL bound instead (8 MB, 0.8 MB, 8 MB), beside the peer's rounds every 0.1 s (which also carry a config of 1 MiB + 1,
+# above Limits, and every 5 s a 48 MB reachable-set layer, above its IDL bound). The peer's
+# writers keep their last 16 samples for late joiners.
+# Memory: the same job runs first without the peer; every process's peak RSS with the peer
+# must stay within 1.5x of its own without (HOSTILE_RSS_RATIO).
+# Deterministic by construction: the coordinator starts only after every worker and the first
+# controller have dropped the peer's messages of every topic they read (their first drop of a
+# topic is logged), and the peer echoes each real result within milliseconds, so each echo is
+# counted either as a duplicate (its step still runs) or as stale (it has ended).
 #
 #   hostile_test.sh BUILD_DIR SOURCE_DIR
 set -euo pipefail
@@ -13,36 +26,63 @@ SRC=$2
 CASE=hostile
 source "$SRC/tests/integration/lib.sh"
 HOSTILE="$BUILD/tests/powerflex-hostile-peer"
+RSS=(python3 "$SRC/tests/integration/peak_rss.py")
+FLOOD=(--flood-rate 10 --flood-bytes 262144 --flood-above-bound-every 4)
+HOSTILE_RSS_RATIO=${HOSTILE_RSS_RATIO:-1.5}
 
 sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
 WINDOW=(--cycle "$SRC/data/cycle_udds.csv" --from 190 --to 220 --mode flexible)
 COMMON=(--config "$TMP/job.toml" "${WINDOW[@]}")
 "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
 
-start hostile "$HOSTILE" "${COMMON[@]}" --job j --worker w1 --worker w2 "${NET[@]}" --period 0.1 --stats "$TMP/hostile.stats" ${HOSTILE_ARGS:-}
+# run_job NAME: coordinator, two workers, a controller from the start and one joining after
+# training; outputs in $TMP/NAME, peak RSS of each process in $TMP/NAME/rss.<process>.
+run_job() {
+  local name=$1 d="$TMP/$1" w
+  mkdir -p "$d"
+  start "$name-worker-1" "${RSS[@]}" "$d/rss.worker-1" "$WORKER" --id w1 --threads 1 --job j "${NET[@]}"; W1=$LAST_PID
+  start "$name-worker-2" "${RSS[@]}" "$d/rss.worker-2" "$WORKER" --id w2 --threads 1 --job j "${NET[@]}"; W2=$LAST_PID
+  start "$name-controller" "${RSS[@]}" "$d/rss.controller" "$CTRL" --job j "${NET[@]}" --out "$d/ctl" --timeout 300; CTL=$LAST_PID
+  if [ -n "${H:-}" ]; then
+    # Every receiver has met the peer on every topic it reads before the job starts.
+    for w in 1 2; do
+      for t in job reach model task; do
+        wait_for_log "$TMP/$name-worker-$w.log" "dropped a $t message from" 120
+      done
+    done
+    for t in job reach model; do wait_for_log "$TMP/$name-controller.log" "dropped a $t message from" 120; done
+  fi
+  # Version 3, so that the peer's stale copies (version 2) are plausible.
+  start "$name-coordinator" "${RSS[@]}" "$d/rss.coordinator" "$COORD" "${COMMON[@]}" --job j \
+    --job-dir "$d/job" "${NET[@]}" --task-size 40 --model-version 3; CO=$LAST_PID
+  wait_for_file "$d/job/summary.json" 300
+  wait "$CTL" || fail "$name: controller exited with $?"
+  start "$name-controller-late" "${RSS[@]}" "$d/rss.controller-late" "$CTRL" --job j "${NET[@]}" \
+    --out "$d/ctl-late" --timeout 120
+  wait "$LAST_PID" || fail "$name: late controller exited with $?"
+  for p in "$W1" "$W2" "$CO" ${H:-}; do kill -0 "$p" 2>/dev/null || fail "$name: a process died (pid $p)"; done
+  pf_stop_pids "$W1" "$W2" "$CO"
+  for p in "$W1" "$W2" "$CO"; do wait "$p" 2>/dev/null || true; done
+  expect_same_models "$d/job" "$TMP/inproc"
+  expect_same_drive "$d/ctl" "$TMP/inproc"
+  expect_same_drive "$d/ctl-late" "$TMP/inproc"
+}
+
+H=
+run_job calm
+start hostile "$HOSTILE" "${COMMON[@]}" --job j --worker w1 --worker w2 "${NET[@]}" --period 0.1 \
+  "${FLOOD[@]}" --stats "$TMP/hostile.stats" ${HOSTILE_ARGS:-}
 H=$LAST_PID
-sleep 4  # reachable sets, then its first rounds: some bad samples are there before the job
-start worker-1 "$WORKER" --id w1 --threads 1 --job j "${NET[@]}"; W1=$LAST_PID
-start worker-2 "$WORKER" --id w2 --threads 1 --job j "${NET[@]}"; W2=$LAST_PID
-start controller "$CTRL" --job j "${NET[@]}" --out "$TMP/ctl" --timeout 300; CTL=$LAST_PID
-# Version 3, so that the peer's stale copies (version 2) are plausible.
-start coordinator "$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}" --task-size 40 \
-  --model-version 3; CO=$LAST_PID
-wait_for_file "$TMP/job/summary.json" 300
-wait "$CTL" || fail "controller exited with $?"
-start controller-late "$CTRL" --job j "${NET[@]}" --out "$TMP/ctl-late" --timeout 120
-wait "$LAST_PID" || fail "late controller exited with $?"
-for p in "$W1" "$W2" "$CO" "$H"; do kill -0 "$p" 2>/dev/null || fail "a process died (pid $p)"; done
+run_job hostile
 kill9 "$H"  # its writes may be blocked (see hostile_peer.cc); the counts are in its stats file
-pf_stop_pids "$W1" "$W2" "$CO"
+# Logs of the hostile run under the names the checks below use.
+for p in worker-1 worker-2 controller controller-late coordinator; do cp "$TMP/hostile-$p.log" "$TMP/$p.log"; done
+cp -r "$TMP/hostile/job" "$TMP/job"; cp -r "$TMP/hostile/ctl" "$TMP/ctl"
 echo "--- the peer sent:"; cat "$TMP/hostile.stats"
 for kind in "model stale version" "result duplicate, altered" "result duplicate" "task oversized (count)"; do
   grep -q "^sent [1-9][0-9]* x $kind\$" "$TMP/hostile.stats" || fail "no '$kind' message was sent"
 done
 
-expect_same_models "$TMP/job" "$TMP/inproc"
-expect_same_drive "$TMP/ctl" "$TMP/inproc"
-expect_same_drive "$TMP/ctl-late" "$TMP/inproc"
 
 # Dropped and counted by every receiver, per topic.
 dropped() {  # dropped SUMMARY TOPIC -> count
@@ -55,9 +95,10 @@ for t in result worker_status; do
 done
 # The late controller may finish before the peer's samples reach it: it is checked for its
 # result only.
-dups=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['scheduler']['duplicates'])" "$TMP/job/summary.json")
-echo "coordinator dropped $dups duplicate results (scheduler)"
-[ "$dups" -gt 0 ] || fail "no duplicate result was dropped"
+# Each echo of a real result is a duplicate (its step still ran) or stale (it had ended).
+read -r dups stale < <(python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['scheduler']; print(s['duplicates'], s['stale'])" "$TMP/job/summary.json")
+echo "coordinator dropped $dups duplicate and $stale stale results (scheduler)"
+[ $((dups + stale)) -gt 0 ] || fail "no duplicate or stale result was dropped"
 for c in ctl; do
   for t in job reach model; do
     n=$(dropped "$TMP/$c/summary.json" $t)
@@ -75,4 +116,13 @@ done
 # The sender is logged (a GUID), and the reasons name the field.
 grep -Eq "dropped a model message from [0-9a-f.]+\|[0-9a-f.]+" "$TMP/worker-1.log" || fail "no sender logged"
 grep -q "JobSpec.epoch" "$TMP/worker-1.log" || fail "no field named in the job drops"
+# Memory: each process's peak RSS with the peer within HOSTILE_RSS_RATIO of its own without.
+over=()
+for p in coordinator worker-1 worker-2 controller controller-late; do
+  calm=$(cat "$TMP/calm/rss.$p"); hostile=$(cat "$TMP/hostile/rss.$p")
+  echo "peak RSS $p: $((calm / 1024)) MB undisturbed, $((hostile / 1024)) MB with the peer"
+  python3 -c "import sys; sys.exit(0 if int(sys.argv[2]) <= float(sys.argv[3]) * int(sys.argv[1]) else 1)" \
+    "$calm" "$hostile" "$HOSTILE_RSS_RATIO" || over+=("$p ($hostile kB > $HOSTILE_RSS_RATIO x $calm kB)")
+done
+[ ${#over[@]} -eq 0 ] || fail "peak RSS with the peer above $HOSTILE_RSS_RATIO x without: ${over[*]}"
 echo "PASS: hostile (model_digest $(json "$TMP/inproc/summary.json" model_digest))"

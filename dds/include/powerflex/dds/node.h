@@ -10,6 +10,7 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
@@ -122,8 +123,11 @@ class Node {
     return t;
   }
 
+  /// A writer with the topic's profile; `adjust`, if given, changes its QoS first (tests only:
+  /// the hostile peer keeps a shorter history than the service's writers).
   template <class T, class P>
-  std::unique_ptr<Writer<T>> MakeWriter(const idl::TopicSpec& spec) {
+  std::unique_ptr<Writer<T>> MakeWriter(const idl::TopicSpec& spec,
+                                        const std::function<void(fdds::DataWriterQos&)>& adjust = {}) {
     fdds::Topic* topic = TopicFor<P>(spec);
     fdds::DataWriterQos qos;
     if (publisher_->get_datawriter_qos_from_profile(spec.writer_profile, qos) !=
@@ -131,6 +135,7 @@ class Node {
       throw std::runtime_error(std::string("no data writer profile ") + spec.writer_profile +
                                " for topic " + spec.name);
     }
+    if (adjust) adjust(qos);
     // Writer-side content filtering off, so that readers filter their own samples (a worker
     // receives every task and keeps those addressed to it). Fast DDS 2.9 evaluates a filtered
     // reader's filter inside DataWriter::write, racing with that reader's removal ("DataWriter

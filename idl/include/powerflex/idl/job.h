@@ -29,6 +29,11 @@ struct JobContent {
   JobContext Context() const { return {job_id, steps, mode, config_digest}; }
 };
 
+/// JobSpec.config_toml as text, and set from text (the member is a bounded sequence of char,
+/// see idl/powerflex.idl).
+std::string ConfigToml(const msg::JobSpec& m);
+void SetConfigToml(msg::JobSpec& m, const std::string& text);
+
 /// Builds the JobSpec: config_toml = io::ConfigToToml(config) (the config, and with it the
 /// time step, travels once, in this one form), both digests computed here,
 /// steps = cycle.Steps(). Throws std::invalid_argument if job_id is not IsValidId, epoch is 0

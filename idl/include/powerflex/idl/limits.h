@@ -13,27 +13,27 @@ namespace powerflex::idl {
 /// What a receiver accepts at most. The defaults cover every configuration the project's
 /// ProblemConfig::IsValid accepts, with a margin, while keeping one message below ~100 MB.
 struct Limits {
-  /// TaskMsg.count and the ResultMsg sequences: states of one task. [1, 10^7]. 10^5 states
+  /// TaskMsg.count and the ResultMsg sequences: states of one task. [1, 10^5] (IDL bound). 10^5 states
   /// are 2.4 MB of doubles; a step has at most 10^6 samples (AdpOptions.samples_per_step).
   std::int64_t max_states_per_task = 100000;
-  /// first_sample + count of a task: samples of one step. [1, 10^9]. AdpOptions allows 10^6.
+  /// first_sample + count of a task: samples of one step. [1, 10^6] (IDL bound). AdpOptions allows 10^6.
   std::int64_t max_samples_per_step = 1000000;
   /// Hidden layers of a network. [0, 6] (the IDL bounds layer_sizes to 8 entries).
   /// AdpOptions allows 1..4; an affine model (0) is a valid Mlp.
   int max_hidden_layers = 4;
   /// Width of a hidden layer. [1, 10^5]. AdpOptions allows 256.
   std::int64_t max_layer_width = 256;
-  /// Parameters of one network. [1, 10^9]. Four 256-wide layers have 198,401.
+  /// Parameters of one network. [1, 10^6] (IDL bound). Four 256-wide layers have 198,401.
   std::int64_t max_params = 1000000;
-  /// Cells of a reachable-set layer, nx * nv. [1, 10^9]. The paper's box (7 m x 5 m/s) with
+  /// Cells of a reachable-set layer, nx * nv. [1, 4 * 10^6] (IDL bound). The paper's box (7 m x 5 m/s) with
   /// the smallest cells ReachOptions is likely to see (1 cm x 1 cm/s) has 350,000; 4 * 10^6
   /// cells are 32 MB of floats per layer.
   std::int64_t max_cells = 4000000;
-  /// N, control steps of a job. [1, 10^6] (a 10^6 s cycle at 1 s is 11.6 days).
+  /// N, control steps of a job. [1, 10^6] (IDL bound) (a 10^6 s cycle at 1 s is 11.6 days).
   std::int64_t max_steps = 1000000;
-  /// Engine map grid points (speed x torque) and each map vector. [4, 10^8].
+  /// Engine map grid points (speed x torque) and each map vector. [4, 10^6] (IDL bound).
   std::int64_t max_map_points = 1000000;
-  /// Bytes of JobSpec.config_toml. [1, 10^9]. configs/paper.toml is about 2 KB.
+  /// Bytes of JobSpec.config_toml. [1, 2^20] (IDL bound). configs/paper.toml is about 2 KB.
   std::int64_t max_config_bytes = 1 << 20;
   /// WorkerStatusMsg.threads. [1, 10^6].
   std::int64_t max_threads = 4096;
