@@ -57,6 +57,12 @@
     </participant>
 
     <data_writer profile_name="powerflex_jobs_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -92,9 +98,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>32</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>32</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -113,6 +119,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_models_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -148,9 +160,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -169,6 +181,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_reach_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -204,9 +222,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -225,6 +243,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_tasks_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_ALL</kind>
@@ -259,9 +283,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>256</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>256</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -280,6 +304,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_results_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_ALL</kind>
@@ -314,9 +344,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>64</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>64</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -335,6 +365,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_status_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -392,6 +428,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_progress_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -449,6 +491,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_requests_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -484,9 +532,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>32</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>32</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>

@@ -41,6 +41,12 @@
     </participant>
 
     <data_writer profile_name="powerflex_jobs_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -76,9 +82,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>32</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>32</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -97,6 +103,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_models_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -132,9 +144,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -153,6 +165,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_reach_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -188,9 +206,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -209,6 +227,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_tasks_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_ALL</kind>
@@ -243,9 +267,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>256</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>256</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -264,6 +288,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_results_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_ALL</kind>
@@ -298,9 +328,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>64</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>64</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -319,6 +349,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_status_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -376,6 +412,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_progress_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -433,6 +475,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_requests_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -468,9 +516,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>32</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>32</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>

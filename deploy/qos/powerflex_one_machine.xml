@@ -43,6 +43,12 @@
     </participant>
 
     <data_writer profile_name="powerflex_jobs_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -78,9 +84,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>32</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>32</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -99,6 +105,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_models_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -134,9 +146,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -155,6 +167,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_reach_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -190,9 +208,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -211,6 +229,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_tasks_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_ALL</kind>
@@ -245,9 +269,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>256</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>256</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -266,6 +290,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_results_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_ALL</kind>
@@ -300,9 +330,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>64</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>64</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -321,6 +351,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_status_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -378,6 +414,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_progress_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -435,6 +477,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_requests_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -470,9 +518,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>32</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>32</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>

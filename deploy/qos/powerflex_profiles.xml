@@ -32,15 +32,17 @@
                           received; these types are large enough to be fragmented). RELIABLE,
                           TRANSIENT_LOCAL. Writers KEEP_LAST 1000 (jobs, requests) or 100000
                           (models, reach layers) samples for late joiners; a receiver keeps the
-                          newest per job and step itself. Readers KEEP_ALL, at most 32 / 1024
+                          newest per job and step itself. Readers KEEP_ALL, at most 16
                           samples not yet taken: a full reader refuses the next sample, which
-                          its writer sends again (reliable), so no peer can push a real sample
-                          out of a reader before the process has taken and validated it.
+                          its writer sends again (reliable, within a heartbeat period), so no
+                          peer can push a real sample out of a reader before the process has
+                          taken and validated it, nor make it hold more than 16 samples.
     powerflex_tasks_*     topic "task" (TaskMsg, no key)
                           RELIABLE, VOLATILE, KEEP_ALL (writer: at most 5000 unacknowledged
-                          samples; reader: at most 256 not yet taken)
+                          samples; reader: at most 16 not yet taken)
     powerflex_results_*   topic "result" (ResultMsg, no key)
-                          RELIABLE, VOLATILE, KEEP_ALL (writer 5000, reader 1024)
+                          RELIABLE, VOLATILE, KEEP_ALL (writer 5000, reader 64: the
+                          coordinator takes every worker's results)
     powerflex_status_*    topic "worker_status" (WorkerStatusMsg, key worker_id)
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 10000 workers
     powerflex_progress_*  topic "job_progress" (JobProgressMsg, key job_id)
@@ -56,6 +58,10 @@
   times the type's maximum (docs/fastdds.md lists both). Writers are DYNAMIC: each sample is
   allocated at its own size, so a TRANSIENT_LOCAL history of 100000 models costs what they are.
   allocated_samples 1: nothing is reserved before it is needed.
+
+  Writers announce what they hold every 0.2 s (heartbeatPeriod; Fast DDS's default is 3 s), so
+  a reader recovers a lost datagram, or a sample it refused while full, within 0.2 s: under
+  the hostile peer's flood a lost task or result otherwise cost 3 s each (issue 16).
 
   Common to all endpoints:
     - data sharing OFF: one delivery path (the transport) for every topic; bounded types would
@@ -129,6 +135,12 @@
     </participant>
 
     <data_writer profile_name="powerflex_jobs_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -164,9 +176,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>32</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>32</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -185,6 +197,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_models_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -220,9 +238,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -241,6 +259,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_reach_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -276,9 +300,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -297,6 +321,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_tasks_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_ALL</kind>
@@ -331,9 +361,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>256</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>256</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -352,6 +382,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_results_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_ALL</kind>
@@ -386,9 +422,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1024</max_samples>
+          <max_samples>64</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1024</max_samples_per_instance>
+          <max_samples_per_instance>64</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -407,6 +443,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_status_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -464,6 +506,12 @@
     </data_reader>
 
     <data_writer profile_name="powerflex_progress_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -520,6 +568,12 @@
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_reader>
     <data_writer profile_name="powerflex_requests_writer">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>200000000</nanosec>
+        </heartbeatPeriod>
+      </times>
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
@@ -554,9 +608,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>32</max_samples>
+          <max_samples>16</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>32</max_samples_per_instance>
+          <max_samples_per_instance>16</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>

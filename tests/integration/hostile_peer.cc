@@ -132,6 +132,8 @@ int main(int argc, char** argv) {
         node.MakeWriter<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
     auto result_r = node.MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
     auto model_r = node.MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+    auto progress_r =
+        node.MakeReader<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
 
     // A network of the right shape for step k, with finite parameters.
     AdpModelSet shaped(mode, n, config.adp.clamp_nonnegative, config.adp.target_log_scale_g);
@@ -316,10 +318,31 @@ int main(int argc, char** argv) {
     });
     // ---- echoes of what the real processes sent, within milliseconds of the original (its
     // own loop, not a round): most arrive while their step still runs (duplicates), the rest
-    // after it (stale)
+    // after it (stale). Every copy is invalid, or the same bits as the original, or (the altered
+    // one) sent only once the coordinator reports a later step: a valid forgery that could
+    // arrive before the original (a lost datagram delays the original) is what only DDS
+    // Security stops (the header), and would make this test depend on timing.
     threads.emplace_back([&] {
+      std::vector<msg::ResultMsg> to_alter;
+      int training = n;  // the coordinator's step (k counts down): the steps above it are over
       while (!powerflex::runtime::StopRequested()) {
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        msg::JobProgressMsg p;
+        std::string p_from;
+        while (progress_r->Take(&p, &p_from)) {
+          if (p_from.rfind(own_prefix, 0) == 0 || std::string(p.job_id()) != job_id) continue;
+          if (std::string(p.state()) == "done") training = -1;
+          if (std::string(p.state()) == "training") training = std::min(training, static_cast<int>(p.step()));
+        }
+        for (auto it = to_alter.begin(); it != to_alter.end();) {
+          if (it->step() <= training) {
+            ++it;
+            continue;
+          }
+          it->targets()[0] += 1.0;  // a forgery of a finished step: stale
+          sent.Add("result duplicate, altered", result_w->Write(*it));
+          it = to_alter.erase(it);
+        }
         msg::ResultMsg r;
         std::string from;
         while (result_r->Take(&r, &from)) {
@@ -328,8 +351,7 @@ int main(int argc, char** argv) {
           msg::ResultMsg d = r;
           sent.Add("result duplicate", result_w->Write(d));
           if (d.status() == 0 && !d.targets().empty()) {
-            d.targets()[0] += 1.0;  // a forgery, but later than the real answer: a duplicate
-            sent.Add("result duplicate, altered", result_w->Write(d));
+            to_alter.push_back(r);
             d = r;
             d.targets()[0] = kNaN;
             d.sample_status()[0] = 0;
@@ -402,6 +424,7 @@ int main(int argc, char** argv) {
                   Eigen::Matrix3Xd::Constant(3, static_cast<Eigen::Index>(std::max<std::size_t>(1, doubles / 3)), 0.6);
               msg::TaskMsg m = idl::ToTaskMsg(job_id, k, 8000000 + i, 0,
                                               workers[i % workers.size()], 0, states);
+              m.kind(7);  // invalid: memory, not work (a valid task is work only DDS Security stops)
               sent.Add("flood task", task_w->Write(m));
               break;
             }

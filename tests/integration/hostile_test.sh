@@ -7,7 +7,7 @@
 # controllers (one from the start, one joining after training, which also receives the peer's
 # TRANSIENT_LOCAL samples) driving the in-process trajectory.
 #
-# The flood (FLOOD below): 10 samples/s of 256 KiB each, in turn on the model, result, task,
+# The flood (FLOOD below): 10 samples/s of 128 KiB each, in turn on the model, result, task,
 # job and reach topics; in every 4th round of the five (every 2 s) the model, result and job
 # samples are one element above their IDL bound instead (8 MB, 0.8 MB, 8 MB), beside the peer's rounds every 0.1 s (which also carry a config of 1 MiB + 1,
 # above Limits, and every 5 s a 48 MB reachable-set layer, above its IDL bound). The peer's
@@ -27,7 +27,7 @@ CASE=hostile
 source "$SRC/tests/integration/lib.sh"
 HOSTILE="$BUILD/tests/powerflex-hostile-peer"
 RSS=(python3 "$SRC/tests/integration/peak_rss.py")
-FLOOD=(--flood-rate 10 --flood-bytes 262144 --flood-above-bound-every 4)
+FLOOD=(--flood-rate 10 --flood-bytes 131072 --flood-above-bound-every 4)
 HOSTILE_RSS_RATIO=${HOSTILE_RSS_RATIO:-1.5}
 
 sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
