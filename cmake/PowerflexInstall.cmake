@@ -63,6 +63,13 @@ if(POWERFLEX_BUILD_SERVICE)
           COMPONENT runtime)
   install(PROGRAMS ${PROJECT_SOURCE_DIR}/deploy/qos/make_profiles.py
           DESTINATION ${POWERFLEX_INSTALL_QOS_DIR} COMPONENT runtime)
+  # DDS Security: the PKI maker, its install-time step and the profile renderer, next to qos/
+  # (make-pki.sh reads ../qos/powerflex_profiles.xml). The container entrypoint renders each
+  # role's secured profile with make_profiles.py from here.
+  install(PROGRAMS ${PROJECT_SOURCE_DIR}/deploy/security/make-pki.sh
+                   ${PROJECT_SOURCE_DIR}/deploy/security/install-pki.sh
+                   ${PROJECT_SOURCE_DIR}/deploy/security/make_profiles.py
+          DESTINATION ${CMAKE_INSTALL_DATADIR}/powerflex/security COMPONENT runtime)
   install(TARGETS powerflex-coordinator powerflex-worker powerflex-controller
           RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
   # The container image's entrypoint (it calls make_profiles.py at the path above, under

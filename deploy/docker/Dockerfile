@@ -13,7 +13,9 @@
 # image's entrypoint), as cmake/PowerflexInstall.cmake lists them. The runtime stage has only
 # the shared libraries they link (Fast DDS 2.9, fastcdr, OpenMP, spdlog/fmt, toml++),
 # fastdds-tools for fast-discovery-server, python3 for the entrypoint's profile rendering and
-# the health check, and what the build stage installed.
+# the health check, openssl for the PKI (deploy/security/make-pki.sh, run by compose's pki
+# service), and what the build stage installed. No certificate or key is in the image: they are
+# made at install time (deploy/security/README.md, "Deployments").
 # Built and run with Debian's podman (no Docker engine where these files were written):
 # tests/container/container_test.sh builds this file as it is and runs compose.yaml with it.
 # Not tried with Docker itself. See docs/user-guide.md.
@@ -42,15 +44,20 @@ ENV OMP_WAIT_POLICY=passive
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       libfastrtps2.9 libfastcdr1 libgomp1 libspdlog1.10 libfmt9 libtomlplusplus3 \
-      fastdds-tools python3 \
+      fastdds-tools python3 openssl \
  && rm -rf /var/lib/apt/lists/*
 COPY --from=build /stage/ /
 # The processes find data/ and the default profiles under /usr/local/share/powerflex (the
 # install prefix compiled in); jobs and outputs go to the volume at /var/lib/powerflex; the
-# rendered profile and the health file to /run/powerflex.
+# rendered profile and the health file to /run/powerflex; a role's PKI files are mounted at
+# /etc/powerflex/pki; compose's pki service writes to volumes under /var/lib/powerflex-pki
+# (made here owned by powerflex, so that new volumes are).
 RUN useradd --system --uid 10001 --home-dir /var/lib/powerflex --shell /usr/sbin/nologin powerflex \
- && mkdir -p /var/lib/powerflex /run/powerflex \
- && chown powerflex:powerflex /var/lib/powerflex /run/powerflex
+ && mkdir -p /var/lib/powerflex /run/powerflex /etc/powerflex/pki \
+      /var/lib/powerflex-pki/ca /var/lib/powerflex-pki/coordinator /var/lib/powerflex-pki/worker \
+      /var/lib/powerflex-pki/controller /var/lib/powerflex-pki/client \
+ && chmod 700 /var/lib/powerflex-pki/ca \
+ && chown -R powerflex:powerflex /var/lib/powerflex /run/powerflex /var/lib/powerflex-pki
 USER powerflex
 WORKDIR /var/lib/powerflex
 VOLUME ["/var/lib/powerflex"]

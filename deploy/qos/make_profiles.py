@@ -26,6 +26,13 @@ Usage:
   make_profiles.py --discovery-server HOST:PORT [--server-id N] --out FILE
                                          one client file for that server; HOST may be a name, it
                                          is resolved to IPv4 here (retried for --resolve-timeout s)
+  make_profiles.py --peers HOST[,HOST...] --out FILE
+                                         the LAN variant with simple discovery sent by unicast to
+                                         these hosts (initial peers, resolved to IPv4 as above;
+                                         no port: the domain's discovery ports of participant ids
+                                         0-3). The secured deployments use it: Fast DDS 2.9.1's
+                                         discovery server aborts under DDS Security
+                                         (deploy/security/README.md).
 """
 
 import argparse
@@ -113,6 +120,28 @@ def _client_participant(lan_block, server_ip, server_port, server_id):
     return block
 
 
+def _peers_participant(lan_block, ips):
+    """The LAN participant announcing itself to these initial peers (and to every participant
+    it has discovered) instead of the multicast group: Fast DDS replaces its default initial
+    peer (the multicast locator) by the list. No port: UDPTransportInterface fills in the
+    discovery (metatraffic unicast) ports of participant ids 0..maxInitialPeersRange-1 (4) of
+    the domain, so the file works for any domain id."""
+    block = _as_default_participant(lan_block)
+    locators = "".join(
+        "            <locator>\n"
+        "              <udpv4>\n"
+        "                <address>%s</address>\n"
+        "              </udpv4>\n"
+        "            </locator>\n" % ip for ip in ips)
+    if "</discovery_config>\n" not in block:
+        raise ProfileError("participant profile has no <discovery_config> to follow")
+    block = block.replace("</discovery_config>\n", "</discovery_config>\n"
+                          "          <initialPeersList>\n%s          </initialPeersList>\n"
+                          % locators, 1)
+    block = re.sub(r" *<transport_id>powerflex_shm</transport_id>\n", "", block)
+    return block
+
+
 def _assemble(header, transports, participant_block, endpoints):
     missing = [t for t in _transport_ids(participant_block) if t not in transports]
     if missing:
@@ -174,6 +203,16 @@ def discovery_client(src, server_ip="127.0.0.1", server_port=11811, server_id=0,
                                          server_port, server_id), endpoints)
 
 
+def peers(src, ips):
+    transports, participants, endpoints = src
+    what = ("UDPv4 on every interface, no shared memory;\n"
+            "  simple discovery announced by unicast to the initial peers %s (the\n"
+            "  discovery ports of participant ids 0-3 of the domain) and to every participant\n"
+            "  found through them.") % ", ".join(ips)
+    return _assemble(_header("initial peers", what), transports,
+                     _peers_participant(participants[PARTICIPANT + "_lan"], ips), endpoints)
+
+
 COMMITTED = {
     "powerflex_one_machine.xml": one_machine,
     "powerflex_lan.xml": lan,
@@ -189,6 +228,15 @@ def parse_server(value):
     return m.group(1), int(m.group(2))
 
 
+def parse_peers(value):
+    hosts = (value or "").split(",")
+    for h in hosts:
+        if not re.fullmatch(r"[A-Za-z0-9.\-_]+", h):
+            raise ProfileError("--peers %r: expected HOST[,HOST...] (names or IPv4 addresses, "
+                               "no ports)" % value)
+    return hosts
+
+
 def resolve_ipv4(host, timeout_s):
     deadline = time.monotonic() + timeout_s
     while True:
@@ -196,9 +244,15 @@ def resolve_ipv4(host, timeout_s):
             return socket.getaddrinfo(host, None, socket.AF_INET)[0][4][0]
         except socket.gaierror as e:
             if time.monotonic() >= deadline:
-                raise ProfileError("discovery server host %r does not resolve to IPv4 (%s)"
-                                   % (host, e))
+                raise ProfileError("host %r does not resolve to IPv4 (%s)" % (host, e))
             time.sleep(1.0)
+
+
+def write_file(path, text):
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(tmp, path)
 
 
 def main(argv):
@@ -211,10 +265,20 @@ def main(argv):
     ap.add_argument("--server-id", type=int, default=0, help="the server's -i (0..255)")
     ap.add_argument("--resolve-timeout", type=float, default=0.0,
                     help="seconds to keep retrying name resolution of HOST")
-    ap.add_argument("--out", help="output file for --discovery-server")
+    ap.add_argument("--peers", metavar="HOST[,HOST...]",
+                    help="write one file with these initial peers to --out")
+    ap.add_argument("--out", help="output file for --discovery-server or --peers")
     a = ap.parse_args(argv)
     try:
         src = parse_source(a.source)
+        if a.discovery_server and a.peers:
+            raise ProfileError("--discovery-server and --peers exclude each other")
+        if a.peers:
+            if not a.out:
+                raise ProfileError("--peers needs --out FILE")
+            ips = list(dict.fromkeys(resolve_ipv4(h, a.resolve_timeout) for h in parse_peers(a.peers)))
+            write_file(a.out, peers(src, ips))
+            return 0
         if a.discovery_server:
             if not a.out:
                 raise ProfileError("--discovery-server needs --out FILE")
@@ -222,11 +286,7 @@ def main(argv):
                 raise ProfileError("--server-id %d: expected 0..255" % a.server_id)
             host, port = parse_server(a.discovery_server)
             ip = resolve_ipv4(host, a.resolve_timeout)
-            text = discovery_client(src, ip, port, a.server_id, placeholder=False)
-            tmp = a.out + ".tmp"
-            with open(tmp, "w", encoding="utf-8") as f:
-                f.write(text)
-            os.replace(tmp, a.out)
+            write_file(a.out, discovery_client(src, ip, port, a.server_id, placeholder=False))
             return 0
         stale = []
         for name, make in COMMITTED.items():

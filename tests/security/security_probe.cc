@@ -6,12 +6,24 @@
 //
 //   powerflex-security-probe --qos FILE --domain D --prefix P --topic NAME write|read
 //                            [--wait S] [--matches N] [--count N]
+//   powerflex-security-probe --qos FILE --domain D --prefix P intrude [--wait S] [--no-write]
 //
 //   write: creates a writer on "<P>/<NAME>" with the topic's writer profile, waits up to S s
 //          for N matched readers, writes --count default samples (keys 0..count-1) and waits
 //          for their acknowledgment.
 //   read:  creates a reader with the topic's reader profile and waits up to S s for --count
 //          samples.
+//   intrude: for S s (or until SIGINT/SIGTERM), a writer and a reader on every powerflex topic
+//          (the topic's profiles) and a participant listener that records every participant,
+//          writer and reader discovery (Fast DDS's discovery callbacks, fed by the builtin
+//          SPDP/SEDP topics); unless --no-write, one sample on every topic every 100 ms (job
+//          ids "probe<i>", worker ids "probe<i>", keys counting up). Then prints
+//          "participants: N" and one "participant: NAME" line per remote participant,
+//          "endpoints: N" and one "endpoint: writer|reader TOPIC" line per remote endpoint,
+//          "writers: N created", "readers: N created", "matched readers: N" (of its writers,
+//          ever), "matched writers: N" (of its readers, ever), "written: N", "samples: N"
+//          (received) and exits 0 (a writer or reader refused by access control is reported
+//          and skipped).
 //
 // Prints one "key: value" line per fact (participant, writer/reader, matched = writers/readers
 // ever matched, written/samples)
@@ -35,11 +47,15 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <functional>
 #include <memory>
+#include <mutex>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "powerflex/dds/log.h"
 #include "powerflex/idl/conversion.h"
@@ -64,13 +80,15 @@ struct Options {
   double wait_s = 10.0;
   int matches = 1;
   int count = 1;
+  bool no_write = false;
 };
 
 [[noreturn]] void Usage(const std::string& why) {
   std::fprintf(stderr,
                "powerflex-security-probe: %s\nusage: powerflex-security-probe --qos FILE "
                "--domain D --prefix P --topic NAME write|read [--wait S] [--matches N] "
-               "[--count N]\n",
+               "[--count N]\n       powerflex-security-probe --qos FILE --domain D --prefix P "
+               "intrude [--wait S] [--no-write]\n",
                why.c_str());
   std::exit(2);
 }
@@ -107,7 +125,9 @@ Options Parse(int argc, char** argv) {
       o.matches = static_cast<int>(number(value()));
     } else if (a == "--count") {
       o.count = static_cast<int>(number(value()));
-    } else if (a == "write" || a == "read") {
+    } else if (a == "--no-write") {
+      o.no_write = true;
+    } else if (a == "write" || a == "read" || a == "intrude") {
       o.mode = a;
     } else {
       Usage("unknown argument '" + a + "'");
@@ -116,7 +136,8 @@ Options Parse(int argc, char** argv) {
   if (o.qos_file.empty()) Usage("--qos is required");
   if (o.domain < 0 || o.domain > 232) Usage("--domain must be in [0, 232]");
   if (!idl::IsValidId(o.prefix)) Usage("--prefix must be 1-64 characters of [A-Za-z0-9._-]");
-  if (o.mode.empty()) Usage("write or read is required");
+  if (o.mode.empty()) Usage("write, read or intrude is required");
+  if (o.mode != "intrude" && o.topic.empty()) Usage("--topic is required for write and read");
   if (o.wait_s < 0 || o.matches < 0 || o.count < 0 || o.count > 1000) {
     Usage("--wait, --matches >= 0 and --count in [0, 1000] expected");
   }
@@ -210,8 +231,140 @@ bool WaitUntil(double seconds, const std::function<bool()>& done) {
   return true;
 }
 
+// What the intruder's participant learns through discovery (Fast DDS's listener threads).
+class DiscoveryLog : public fdds::DomainParticipantListener {
+ public:
+  void on_participant_discovery(fdds::DomainParticipant*,
+                                eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
+    using S = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
+    if (info.status != S::DISCOVERED_PARTICIPANT) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    participants_.insert(std::string(info.info.m_participantName.c_str()) + " " +
+                         GuidText(info.info.m_guid.guidPrefix));
+  }
+  void on_publisher_discovery(fdds::DomainParticipant*,
+                              eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
+    if (info.status != eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERED_WRITER) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    endpoints_.insert("writer " + std::string(info.info.topicName().c_str()));
+  }
+  void on_subscriber_discovery(fdds::DomainParticipant*,
+                               eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) override {
+    if (info.status != eprosima::fastrtps::rtps::ReaderDiscoveryInfo::DISCOVERED_READER) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    endpoints_.insert("reader " + std::string(info.info.topicName().c_str()));
+  }
+  std::set<std::string> participants() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return participants_;
+  }
+  std::set<std::string> endpoints() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return endpoints_;
+  }
+
+ private:
+  static std::string GuidText(const eprosima::fastrtps::rtps::GuidPrefix_t& p) {
+    std::string out;
+    char hex[3];
+    for (auto b : p.value) {
+      std::snprintf(hex, sizeof hex, "%02x", static_cast<unsigned>(b));
+      out += hex;
+    }
+    return out;
+  }
+  mutable std::mutex mu_;
+  std::set<std::string> participants_;
+  std::set<std::string> endpoints_;
+};
+
+// The intrude mode (see the header): every topic, discovery recorded, samples sent.
+int Intrude(const Options& o, fdds::DomainParticipantFactory* factory,
+            const fdds::DomainParticipantQos& qos) {
+  DiscoveryLog log;
+  // StatusMask::none(): the discovery callbacks are called whatever the mask; a mask with
+  // data_on_readers would swallow the readers' data (shared/FASTDDS_NOTES.md).
+  fdds::DomainParticipant* participant = factory->create_participant(
+      static_cast<fdds::DomainId_t>(o.domain), qos, &log, fdds::StatusMask::none());
+  if (participant == nullptr) {
+    std::printf("participant: refused\n");
+    return 3;
+  }
+  std::printf("participant: created\n");
+  std::fflush(stdout);
+  fdds::Publisher* pub = participant->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+  fdds::Subscriber* sub = participant->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  struct Endpoints {
+    TopicType type;
+    fdds::DataWriter* writer = nullptr;
+    fdds::DataReader* reader = nullptr;
+  };
+  std::vector<Endpoints> all;
+  int writers = 0;
+  int readers = 0;
+  for (const idl::TopicSpec& spec : idl::kAllTopics) {
+    Endpoints e{ForTopic(spec.name)};
+    fdds::TypeSupport ts(e.type.make());
+    ts.register_type(participant);
+    const std::string name = idl::TopicName(o.prefix, spec.name);
+    fdds::Topic* topic = participant->create_topic(name, ts.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+    if (topic == nullptr) {
+      std::printf("topic: refused (%s)\n", name.c_str());
+      continue;
+    }
+    if (pub != nullptr) e.writer = pub->create_datawriter_with_profile(topic, spec.writer_profile);
+    if (sub != nullptr) e.reader = sub->create_datareader_with_profile(topic, spec.reader_profile);
+    if (e.writer == nullptr) std::printf("writer: refused (%s)\n", name.c_str());
+    if (e.reader == nullptr) std::printf("reader: refused (%s)\n", name.c_str());
+    writers += e.writer != nullptr ? 1 : 0;
+    readers += e.reader != nullptr ? 1 : 0;
+    all.push_back(e);
+  }
+  std::printf("writers: %d created\nreaders: %d created\n", writers, readers);
+  std::fflush(stdout);
+  int written = 0;
+  int samples = 0;
+  int round = 0;
+  const auto deadline = Clock::now() + std::chrono::duration<double>(o.wait_s);
+  while (Clock::now() < deadline && !g_stop.load()) {
+    for (Endpoints& e : all) {
+      if (e.writer != nullptr && !o.no_write) written += e.type.write(e.writer, round) ? 1 : 0;
+      if (e.reader != nullptr) {
+        while (e.type.take(e.reader)) ++samples;
+      }
+    }
+    ++round;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  int matched_readers = 0;
+  int matched_writers = 0;
+  for (Endpoints& e : all) {
+    if (e.writer != nullptr) {
+      fdds::PublicationMatchedStatus st;
+      e.writer->get_publication_matched_status(st);
+      matched_readers += st.total_count;
+    }
+    if (e.reader != nullptr) {
+      fdds::SubscriptionMatchedStatus st;
+      e.reader->get_subscription_matched_status(st);
+      matched_writers += st.total_count;
+    }
+  }
+  const auto parts = log.participants();
+  const auto ends = log.endpoints();
+  std::printf("participants: %zu\n", parts.size());
+  for (const auto& p : parts) std::printf("participant: %s\n", p.c_str());
+  std::printf("endpoints: %zu\n", ends.size());
+  for (const auto& e : ends) std::printf("endpoint: %s\n", e.c_str());
+  std::printf("matched readers: %d\nmatched writers: %d\nwritten: %d\nsamples: %d\n",
+              matched_readers, matched_writers, written, samples);
+  std::fflush(stdout);
+  participant->delete_contained_entities();
+  factory->delete_participant(participant);
+  return 0;
+}
+
 int Run(const Options& o) {
-  const TopicType type = ForTopic(o.topic);
   auto* factory = fdds::DomainParticipantFactory::get_instance();
   if (factory->load_XML_profiles_file(o.qos_file) != ReturnCode_t::RETCODE_OK) {
     std::fprintf(stderr, "cannot load the profiles file %s\n", o.qos_file.c_str());
@@ -226,6 +379,8 @@ int Run(const Options& o) {
     return 2;
   }
   qos.name("security-probe");
+  if (o.mode == "intrude") return Intrude(o, factory, qos);
+  const TopicType type = ForTopic(o.topic);
   fdds::DomainParticipant* participant = factory->create_participant(
       static_cast<fdds::DomainId_t>(o.domain), qos, nullptr, fdds::StatusMask::none());
   if (participant == nullptr) {
