@@ -44,8 +44,14 @@ spec:
         - name: controller
           image: powerflex:0.1.0
           env:
-            - name: POWERFLEX_DISCOVERY_SERVER
-              valueFrom: {configMapKeyRef: {name: powerflex-job, key: discovery_server}}
+            # DDS Security (deploy/security/README.md, "Deployments"): the entrypoint renders
+            # the controller identity's profile from the Secret mounted at /etc/powerflex/pki.
+            - name: POWERFLEX_SECURITY
+              valueFrom: {configMapKeyRef: {name: powerflex-job, key: security}}
+            - name: POWERFLEX_ROLE
+              value: controller
+            - name: POWERFLEX_PEERS
+              valueFrom: {configMapKeyRef: {name: powerflex-job, key: peers}}
             - name: JOB
               valueFrom: {configMapKeyRef: {name: powerflex-job, key: job}}
             - name: DOMAIN
@@ -79,6 +85,9 @@ spec:
               mountPath: /run/powerflex
             - name: tmp
               mountPath: /tmp
+            - name: pki
+              mountPath: /etc/powerflex/pki
+              readOnly: true
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
@@ -96,3 +105,11 @@ spec:
           emptyDir: {}
         - name: tmp
           emptyDir: {}
+        # Only this role's files (deploy/k8s/make-secrets.sh): no other role's key, no CA key.
+        # Optional so that the unsecured overlay runs without it; secured, the entrypoint
+        # refuses to start without these files.
+        - name: pki
+          secret:
+            secretName: powerflex-pki-controller
+            defaultMode: 0440
+            optional: true

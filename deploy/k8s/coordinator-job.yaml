@@ -29,6 +29,7 @@ spec:
       labels:
         app.kubernetes.io/name: powerflex
         app.kubernetes.io/component: coordinator
+        powerflex/dds-peer: coordinator  # selected by the Service powerflex-coordinator
     spec:
       restartPolicy: OnFailure
       securityContext:
@@ -39,8 +40,12 @@ spec:
         - name: coordinator
           image: powerflex:0.1.0
           env:
-            - name: POWERFLEX_DISCOVERY_SERVER
-              valueFrom: {configMapKeyRef: {name: powerflex-job, key: discovery_server}}
+            # DDS Security (deploy/security/README.md, "Deployments"): the entrypoint renders
+            # the coordinator identity's profile from the Secret mounted at /etc/powerflex/pki.
+            - name: POWERFLEX_SECURITY
+              valueFrom: {configMapKeyRef: {name: powerflex-job, key: security}}
+            - name: POWERFLEX_ROLE
+              value: coordinator
             - name: JOB
               valueFrom: {configMapKeyRef: {name: powerflex-job, key: job}}
             - name: MODE
@@ -57,7 +62,7 @@ spec:
               valueFrom: {configMapKeyRef: {name: powerflex-job, key: domain}}
             - name: PREFIX
               valueFrom: {configMapKeyRef: {name: powerflex-job, key: prefix}}
-          # The image's entrypoint runs this after rendering the discovery-client profile.
+          # The image's entrypoint runs this after rendering the secured profile of its role.
           args:
             - powerflex-coordinator
             - --config
@@ -93,6 +98,9 @@ spec:
               mountPath: /run/powerflex
             - name: tmp
               mountPath: /tmp
+            - name: pki
+              mountPath: /etc/powerflex/pki
+              readOnly: true
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
@@ -110,3 +118,11 @@ spec:
           emptyDir: {}
         - name: tmp
           emptyDir: {}
+        # Only this role's files (deploy/k8s/make-secrets.sh): no other role's key, no CA key.
+        # Optional so that the unsecured overlay runs without it; secured, the entrypoint
+        # refuses to start without these files.
+        - name: pki
+          secret:
+            secretName: powerflex-pki-coordinator
+            defaultMode: 0440
+            optional: true

@@ -12,7 +12,11 @@ data:
   cycle: /usr/local/share/powerflex/data/cycle_udds.csv
   from_s: "190"
   to_s: "250"
+  # The PKI (deploy/k8s/make-secrets.sh) is made for this domain and prefix.
   domain: "0"
   prefix: powerflex
-  # Every process renders its discovery-client profile for this address (entrypoint).
-  discovery_server: powerflex-discovery:11811
+  # Every process but the coordinator announces itself to this Service (coordinator-service.yaml).
+  peers: powerflex-coordinator
+  # DDS Security: "on" (each pod mounts its role's Secret from make-secrets.sh); "off" only to
+  # debug (the overlay deploy/k8s-insecure sets it).
+  security: "on"

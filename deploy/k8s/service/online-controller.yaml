@@ -39,8 +39,14 @@ spec:
         - name: controller
           image: powerflex:0.1.0
           env:
-            - name: POWERFLEX_DISCOVERY_SERVER
-              valueFrom: {configMapKeyRef: {name: powerflex-job, key: discovery_server}}
+            # DDS Security (deploy/security/README.md, "Deployments"): the entrypoint renders
+            # the client identity's profile from the Secret mounted at /etc/powerflex/pki.
+            - name: POWERFLEX_SECURITY
+              valueFrom: {configMapKeyRef: {name: powerflex-job, key: security}}
+            - name: POWERFLEX_ROLE
+              value: client
+            - name: POWERFLEX_PEERS
+              valueFrom: {configMapKeyRef: {name: powerflex-job, key: peers}}
             - name: DOMAIN
               valueFrom: {configMapKeyRef: {name: powerflex-job, key: domain}}
             - name: PREFIX
@@ -83,6 +89,9 @@ spec:
               mountPath: /run/powerflex
             - name: tmp
               mountPath: /tmp
+            - name: pki
+              mountPath: /etc/powerflex/pki
+              readOnly: true
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
@@ -100,3 +109,11 @@ spec:
           emptyDir: {}
         - name: tmp
           emptyDir: {}
+        # Only this role's files (deploy/k8s/make-secrets.sh): no other role's key, no CA key.
+        # Optional so that the unsecured overlay runs without it; secured, the entrypoint
+        # refuses to start without these files.
+        - name: pki
+          secret:
+            secretName: powerflex-pki-client
+            defaultMode: 0440
+            optional: true

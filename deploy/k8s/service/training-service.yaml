@@ -33,6 +33,7 @@ spec:
       labels:
         app.kubernetes.io/name: powerflex
         app.kubernetes.io/component: training-service
+        powerflex/dds-peer: coordinator  # selected by the Service powerflex-coordinator
     spec:
       securityContext:
         runAsNonRoot: true
@@ -42,8 +43,12 @@ spec:
         - name: service
           image: powerflex:0.1.0
           env:
-            - name: POWERFLEX_DISCOVERY_SERVER
-              valueFrom: {configMapKeyRef: {name: powerflex-job, key: discovery_server}}
+            # DDS Security (deploy/security/README.md, "Deployments"): the entrypoint renders
+            # the coordinator identity's profile from the Secret mounted at /etc/powerflex/pki.
+            - name: POWERFLEX_SECURITY
+              valueFrom: {configMapKeyRef: {name: powerflex-job, key: security}}
+            - name: POWERFLEX_ROLE
+              value: coordinator
             - name: DOMAIN
               valueFrom: {configMapKeyRef: {name: powerflex-job, key: domain}}
             - name: PREFIX
@@ -76,6 +81,9 @@ spec:
               mountPath: /run/powerflex
             - name: tmp
               mountPath: /tmp
+            - name: pki
+              mountPath: /etc/powerflex/pki
+              readOnly: true
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
@@ -93,3 +101,11 @@ spec:
           emptyDir: {}
         - name: tmp
           emptyDir: {}
+        # Only this role's files (deploy/k8s/make-secrets.sh): no other role's key, no CA key.
+        # Optional so that the unsecured overlay runs without it; secured, the entrypoint
+        # refuses to start without these files.
+        - name: pki
+          secret:
+            secretName: powerflex-pki-coordinator
+            defaultMode: 0440
+            optional: true
