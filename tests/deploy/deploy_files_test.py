@@ -3,7 +3,15 @@
 
   compose   `docker-compose config` (Debian's docker-compose) accepts deploy/docker/compose.yaml;
             the services, a scalable worker (no container_name, hostname, fixed id or host
-            port), the job volume, every process pointed at the discovery server's port
+            port), the job volume, every process but the coordinator announcing itself to it
+  compose security  both compose files: a one-shot pki service runs install-pki.sh into one
+            volume per role (and the CA's); every DDS service runs as its role
+            (POWERFLEX_ROLE), secured unless POWERFLEX_SECURITY=off, after pki, and mounts
+            only its own role's volume, read-only, at the entrypoint's POWERFLEX_PKI_DIR; the
+            entrypoint, run here with each service's environment on the files the pki step
+            makes for that volume, renders a secured profile that names only files of that
+            volume, and refuses to run a DDS process without them (the checker is also run on
+            broken files, so it can fail)
   Dockerfile  every stage FROM debian:12, a build and a runtime stage, no non-Debian sources,
             runtime packages known to apt, files it copies exist, entrypoint parses (sh -n),
             the build stage installs with `cmake --install` (no hand-copied file list)
@@ -12,7 +20,7 @@
   k8s       every document has apiVersion/kind/metadata.name; selectors match template labels;
             containers have image and command/args, readiness probes, env for every $(VAR),
             mounts for declared volumes; claims and ConfigMap keys referenced exist; the Service
-            selects the discovery server's pods on its port
+            selects the coordinator's pods on the domain's discovery port
   systemd   `systemd-analyze verify` of the worker unit (binary path pointed at an executable
             that exists), restart policy, EnvironmentFile, hardening, variables defined
   check-health and make_profiles.py's argument errors
@@ -20,6 +28,7 @@
   deploy_files_test.py SOURCE_DIR
 """
 
+import copy
 import glob
 import json
 import os
@@ -58,14 +67,14 @@ class Compose(unittest.TestCase):
 
     def test_services_and_volume(self):
         s = self.doc["services"]
-        self.assertEqual(set(s), {"discovery-server", "coordinator", "worker", "controller"})
+        self.assertEqual(set(s), {"pki", "coordinator", "worker", "controller"})
         self.assertIn("powerflex-data", self.doc["volumes"])
         for name in ("coordinator", "controller"):
             vols = [v if isinstance(v, str) else "%s:%s" % (v["source"], v["target"])
                     for v in s[name].get("volumes", [])]
             self.assertTrue(any(v.startswith("powerflex-data:/var/lib/powerflex") for v in vols),
                             "%s: %s" % (name, vols))
-        self.assertIn("build", s["discovery-server"])
+        self.assertIn("build", s["pki"])
         images = {svc["image"] for svc in s.values()}
         self.assertEqual(len(images), 1, images)
 
@@ -80,17 +89,238 @@ class Compose(unittest.TestCase):
         with open(path("deploy/docker/entrypoint.sh")) as f:
             self.assertIn('POWERFLEX_WORKER_ID="${POWERFLEX_WORKER_ID:-$(hostname)}"', f.read())
 
-    def test_processes_use_the_discovery_server(self):
+    def test_processes_find_the_coordinator(self):
         s = self.doc["services"]
-        server = s["discovery-server"]["command"]
-        self.assertEqual(server[0], "fast-discovery-server")
-        port = server[server.index("-p") + 1]
-        self.assertEqual(server[server.index("-i") + 1], "0")  # the prefix the profile names
+        self.assertNotIn("POWERFLEX_PEERS", s["coordinator"]["environment"])
+        for name in ("worker", "controller"):
+            self.assertEqual(s[name]["environment"]["POWERFLEX_PEERS"], "coordinator", name)
         for name in ("coordinator", "worker", "controller"):
-            env = s[name]["environment"]
-            self.assertEqual(env["POWERFLEX_DISCOVERY_SERVER"], "discovery-server:" + port, name)
-            self.assertIn("discovery-server", s[name]["depends_on"])
+            self.assertNotIn("POWERFLEX_DISCOVERY_SERVER", s[name]["environment"], name)
             self.assertIn("--health-file", " ".join(s[name]["command"]), name)
+
+
+# The DDS services of each compose file and the identity each must run with.
+COMPOSE_ROLES = {
+    "deploy/docker/compose.yaml": {"coordinator": "coordinator", "worker": "worker",
+                                   "controller": "controller"},
+    "deploy/docker/compose.service.yaml": {"training-service": "coordinator", "worker": "worker",
+                                           "online-controller": "client"},
+}
+PKI_MOUNT = "/etc/powerflex/pki"  # the entrypoint's default POWERFLEX_PKI_DIR
+ROLE_FILES = lambda role: {"ca.pem", "governance.p7s", role + ".pem", role + ".key",
+                           "permissions_%s.p7s" % role}
+
+
+def compose_config(f, **env):
+    exe = shutil.which("docker-compose") or "/usr/bin/docker-compose"
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("POWERFLEX_")}
+    clean.update(env)
+    p = run([exe, "-f", path(f), "config"], env=clean)
+    if p.returncode != 0:
+        raise AssertionError("docker-compose config %s: %s" % (f, p.stderr))
+    return yaml.safe_load(p.stdout)
+
+
+def mounts(svc):
+    """[(source, target, read_only)] of a service's volumes, short or long syntax."""
+    out = []
+    for v in svc.get("volumes", []):
+        if isinstance(v, str):
+            parts = v.split(":")
+            out.append((parts[0], parts[1], len(parts) > 2 and "ro" in parts[2].split(",")))
+        else:
+            out.append((v.get("source"), v.get("target"), bool(v.get("read_only"))))
+    return out
+
+
+def compose_security_errors(doc, roles):
+    """Every way a `docker-compose config` document is not secured as deploy/security/README.md
+    says; roles: {service: role}. Returns (errors, {service: pki volume})."""
+    errors, volume_of = [], {}
+    s = doc["services"]
+    pki = s.get("pki")
+    if pki is None:
+        return ["no pki service"], volume_of
+    cmd = pki.get("command") or []
+    if not cmd or not cmd[0].endswith("/security/install-pki.sh") or len(cmd) < 3:
+        errors.append("pki: command %r is not install-pki.sh CA_DIR ROLES_DIR ..." % cmd)
+        return errors, volume_of
+    ca_dir, roles_dir = cmd[1], cmd[2]
+    if pki.get("restart", "no") != "no":
+        errors.append("pki: a one-shot service needs restart: \"no\"")
+    pki_vols = {t: src for src, t, _ in mounts(pki)}
+    if ca_dir not in pki_vols:
+        errors.append("pki: the CA directory %s is not on a volume (a new CA at every start)" % ca_dir)
+    ca_volume = pki_vols.get(ca_dir)
+    for name, svc in s.items():
+        if name == "pki":
+            continue
+        env = svc.get("environment") or {}
+        role = roles.get(name)
+        if role is None:
+            errors.append("%s: a service that is not a known DDS role" % name)
+            continue
+        if env.get("POWERFLEX_ROLE") != role:
+            errors.append("%s: POWERFLEX_ROLE %r, expected %r" % (name, env.get("POWERFLEX_ROLE"), role))
+        if env.get("POWERFLEX_SECURITY", "on") != "on":
+            errors.append("%s: POWERFLEX_SECURITY %r by default" % (name, env.get("POWERFLEX_SECURITY")))
+        if "POWERFLEX_QOS_FILE" in env or "POWERFLEX_PKI_DIR" in env:
+            errors.append("%s: sets the profile or PKI directory itself" % name)
+        if "pki" not in (svc.get("depends_on") or {}):
+            errors.append("%s: does not depend on pki" % name)
+        mine = [(src, t, ro) for src, t, ro in mounts(svc) if src in pki_vols.values()]
+        want = pki_vols.get("%s/%s" % (roles_dir, role))
+        if want is None:
+            errors.append("pki: no volume for role %s at %s/%s" % (role, roles_dir, role))
+        elif mine != [(want, PKI_MOUNT, True)]:
+            errors.append("%s: mounts %s of the pki volumes, expected only %s:%s:ro"
+                          % (name, mine, want, PKI_MOUNT))
+        if ca_volume is not None and any(src == ca_volume for src, _, _ in mounts(svc)):
+            errors.append("%s: mounts the CA volume %s" % (name, ca_volume))
+        volume_of[name] = want
+    return errors, volume_of
+
+
+ENTRYPOINT_SHARE = None
+
+
+def share_dir(tmp):
+    """The image's /usr/local/share/powerflex from the sources (the install rules' layout)."""
+    d = os.path.join(tmp, "share")
+    if not os.path.isdir(d):
+        os.makedirs(d)
+        os.symlink(path("deploy/qos"), os.path.join(d, "qos"))
+        os.symlink(path("deploy/security"), os.path.join(d, "security"))
+    return d
+
+
+def entrypoint(tmp, env, cmd):
+    """Runs deploy/docker/entrypoint.sh CMD... with env (and the sources as its share dir)."""
+    full = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "POWERFLEX_SHARE_DIR": share_dir(tmp),
+            "POWERFLEX_PKI_WAIT": "0", "SKIP_DEFAULT_XML_FILE": "1"}
+    full.update(env)
+    return run(["sh", path("deploy/docker/entrypoint.sh")] + cmd, env=full)
+
+
+def rendered_profile_errors(tmp, name, env, pki_dir, role):
+    """The entrypoint with a service's environment, its PKI directory at pki_dir (what the pki
+    step put in its volume) and host names replaced by 127.0.0.1 (no compose DNS here): the
+    profile it points POWERFLEX_QOS_FILE at must be secured with the role's files of pki_dir."""
+    env = dict(env)
+    if "POWERFLEX_PEERS" in env:
+        env["POWERFLEX_PEERS"] = "127.0.0.1"
+    env.update(POWERFLEX_PKI_DIR=pki_dir, POWERFLEX_RUN_DIR=os.path.join(tmp, "run-" + name))
+    p = entrypoint(tmp, env, ["sh", "-c", 'cat "$POWERFLEX_QOS_FILE"'])
+    if p.returncode != 0:
+        return ["%s: the entrypoint failed: %s" % (name, p.stderr.strip())]
+    uris = set(re.findall(r"file://([^<\s]+)", p.stdout))
+    errors = []
+    if {os.path.basename(u) for u in uris} != ROLE_FILES(role):
+        errors.append("%s: the profile names %s, expected the %s files" % (name, sorted(uris), role))
+    for u in uris:
+        if os.path.dirname(u) != pki_dir or not os.path.isfile(u):
+            errors.append("%s: the profile names %s, not a file of its PKI volume" % (name, u))
+    for plugin in ("builtin.PKI-DH", "builtin.Access-Permissions", "builtin.AES-GCM-GMAC"):
+        if plugin not in p.stdout:
+            errors.append("%s: the profile does not enable %s" % (name, plugin))
+    return errors
+
+
+class ComposeSecurity(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        # The pki service's step once (its command, paths moved under a scratch directory):
+        # the same command in both files (checked below).
+        cls.docs = {f: compose_config(f, POWERFLEX_DOMAIN="7", POWERFLEX_PREFIX="pf")
+                    for f in COMPOSE_ROLES}
+        cls.tmpdir = tempfile.TemporaryDirectory(prefix="deploy-pki-")
+        cls.tmp = cls.tmpdir.name
+        cmd = cls.docs["deploy/docker/compose.yaml"]["services"]["pki"]["command"]
+        cls.pki_cmd = cmd
+        cls.install = run(["bash", path("deploy/security/install-pki.sh"), cls.here(cmd[1]),
+                           cls.here(cmd[2])] + cmd[3:])
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmpdir.cleanup()
+
+    @classmethod
+    def here(cls, p):
+        return os.path.join(cls.tmp, p.lstrip("/"))
+
+    def test_secured_by_default(self):
+        for f, roles in COMPOSE_ROLES.items():
+            errors, _ = compose_security_errors(compose_config(f), roles)
+            self.assertEqual(errors, [], f)
+
+    def test_unsecured_only_when_asked(self):
+        for f, roles in COMPOSE_ROLES.items():
+            doc = compose_config(f, POWERFLEX_SECURITY="off")
+            for name in roles:
+                self.assertEqual(doc["services"][name]["environment"]["POWERFLEX_SECURITY"], "off")
+
+    def test_each_service_renders_its_own_secured_profile(self):
+        # The pki service's step (its command, paths moved under a scratch directory), then the
+        # entrypoint of each DDS service on the directory of the volume it mounts.
+        self.assertEqual(self.install.returncode, 0, self.install.stderr)
+        tmp, here = self.tmp, self.here
+        for f, roles in COMPOSE_ROLES.items():
+            doc = self.docs[f]
+            errors, volume_of = compose_security_errors(doc, roles)
+            self.assertEqual(errors, [], f)
+            cmd = doc["services"]["pki"]["command"]
+            self.assertEqual(cmd, self.pki_cmd, f)
+            self.assertEqual(cmd[3:], ["--prefix", "pf", "--domain", "7"], f)
+            targets = {src: t for src, t, _ in mounts(doc["services"]["pki"])}
+            for name, role in roles.items():
+                d = here(targets[volume_of[name]])
+                self.assertEqual(set(os.listdir(d)), ROLE_FILES(role), name)
+                env = doc["services"][name]["environment"]
+                self.assertEqual(rendered_profile_errors(tmp, name, env, d, role), [], f)
+            # Secured without the files, the entrypoint refuses to start a process.
+            env = dict(doc["services"]["worker"]["environment"], POWERFLEX_PEERS="127.0.0.1",
+                       POWERFLEX_PKI_DIR=here("empty"), POWERFLEX_RUN_DIR=here("run-x"))
+            p = entrypoint(tmp, env, ["powerflex-worker", "--id", "w1"])
+            self.assertEqual(p.returncode, 2)
+            self.assertIn("POWERFLEX_SECURITY=off", p.stderr)
+            env.pop("POWERFLEX_ROLE")
+            p = entrypoint(tmp, env, ["powerflex-worker", "--id", "w1"])
+            self.assertEqual(p.returncode, 2)
+            self.assertIn("needs POWERFLEX_ROLE", p.stderr)
+
+    def test_the_check_can_fail(self):
+        f = "deploy/docker/compose.yaml"
+        good = compose_config(f)
+        roles = COMPOSE_ROLES[f]
+
+        def errors_of(mutate):
+            doc = copy.deepcopy(good)
+            mutate(doc["services"])
+            return "\n".join(compose_security_errors(doc, roles)[0])
+
+        def mount(name, src, target, ro):
+            return lambda s: s[name].__setitem__("volumes", [
+                {"type": "volume", "source": src, "target": target, "read_only": ro}])
+        for mutate, why in (
+                (mount("worker", "powerflex-pki-coordinator", PKI_MOUNT, True), "expected only"),
+                (mount("worker", "powerflex-pki-worker", PKI_MOUNT, False), "expected only"),
+                (lambda s: s["controller"]["volumes"].append(
+                    {"type": "volume", "source": "powerflex-pki-ca", "target": "/x"}),
+                 "mounts the CA volume"),
+                (lambda s: s["worker"]["environment"].__setitem__("POWERFLEX_ROLE", "coordinator"),
+                 "POWERFLEX_ROLE 'coordinator'"),
+                (lambda s: s["worker"]["environment"].__setitem__("POWERFLEX_SECURITY", "off"),
+                 "POWERFLEX_SECURITY 'off' by default"),
+                (lambda s: s["controller"].pop("depends_on"), "does not depend on pki"),
+                (lambda s: s["pki"].__setitem__("volumes", s["pki"]["volumes"][1:]),
+                 "not on a volume")):
+            self.assertIn(why, errors_of(mutate))
+        # The rendered profile's check: the coordinator's files for a worker are refused.
+        self.assertEqual(self.install.returncode, 0, self.install.stderr)
+        env = dict(good["services"]["worker"]["environment"], POWERFLEX_ROLE="coordinator")
+        errs = rendered_profile_errors(self.tmp, "bad-worker", env,
+                                       self.here(self.pki_cmd[2] + "/coordinator"), "worker")
+        self.assertTrue(any("expected the worker files" in e for e in errs), errs)
 
 
 class Dockerfile(unittest.TestCase):
@@ -182,10 +412,9 @@ class Kubernetes(unittest.TestCase):
                 self.assertTrue(d.get(key), "%s: %s" % (f, key))
             self.assertTrue(d.get("metadata", {}).get("name"), f)
         kinds = {k: set(v) for k, v in self.by_kind.items()}
-        self.assertEqual(kinds["Deployment"], {"powerflex-discovery", "powerflex-worker",
-                                               "powerflex-controller"})
+        self.assertEqual(kinds["Deployment"], {"powerflex-worker", "powerflex-controller"})
         self.assertEqual(kinds["Job"], {"powerflex-coordinator"})
-        self.assertEqual(kinds["Service"], {"powerflex-discovery"})
+        self.assertEqual(kinds["Service"], {"powerflex-coordinator"})
         self.assertIn("powerflex-jobs", kinds["PersistentVolumeClaim"])
         self.assertGreater(self.by_kind["Deployment"]["powerflex-worker"]["spec"]["replicas"], 1)
 
@@ -225,14 +454,14 @@ class Kubernetes(unittest.TestCase):
                         self.assertIn(var, env, "%s: $(%s) undefined" % (where, var))
                 for m in c.get("volumeMounts", []):
                     self.assertIn(m["name"], vols, where)
-                if name != "powerflex-discovery":
-                    args = c.get("args")
-                    self.assertEqual(probe["exec"]["command"][0], "check-health", where)
-                    self.assertEqual(args[args.index("--health-file") + 1],
-                                     probe["exec"]["command"][1], where)
-                    mounted = [m["mountPath"] for m in c["volumeMounts"]]
-                    self.assertIn(os.path.dirname(probe["exec"]["command"][1]), mounted, where)
-                    self.assertIn("POWERFLEX_DISCOVERY_SERVER", env, where)
+                args = c.get("args")
+                self.assertEqual(probe["exec"]["command"][0], "check-health", where)
+                self.assertEqual(args[args.index("--health-file") + 1],
+                                 probe["exec"]["command"][1], where)
+                mounted = [m["mountPath"] for m in c["volumeMounts"]]
+                self.assertIn(os.path.dirname(probe["exec"]["command"][1]), mounted, where)
+                self.assertIn("POWERFLEX_ROLE", env, where)
+                self.assertNotIn("POWERFLEX_DISCOVERY_SERVER", env, where)
 
     def test_coordinator_job_dir_on_the_claim(self):
         spec = self.by_kind["Job"]["powerflex-coordinator"]["spec"]["template"]["spec"]
@@ -248,22 +477,26 @@ class Kubernetes(unittest.TestCase):
         pod = next(e for e in c["env"] if e["name"] == "POD_NAME")
         self.assertEqual(pod["valueFrom"]["fieldRef"]["fieldPath"], "metadata.name")
 
-    def test_service_selects_the_discovery_server(self):
-        svc = self.by_kind["Service"]["powerflex-discovery"]
-        dep = self.by_kind["Deployment"]["powerflex-discovery"]["spec"]["template"]
-        labels = dep["metadata"]["labels"]
+    def test_service_selects_the_coordinator(self):
+        # The Service every other process announces itself to (ConfigMap `peers`) selects the
+        # one-job coordinator's pod and the training service's, nothing else, on the discovery
+        # port of participant 0 of the ConfigMap's domain (7410 + 250 x domain, Fast DDS).
+        svc = self.by_kind["Service"]["powerflex-coordinator"]
         sel = svc["spec"]["selector"]
-        self.assertTrue(sel and all(labels.get(k) == v for k, v in sel.items()))
-        for other in ("powerflex-worker", "powerflex-controller"):
-            ol = self.by_kind["Deployment"][other]["spec"]["template"]["metadata"]["labels"]
-            self.assertFalse(all(ol.get(k) == v for k, v in sel.items()), other)
-        cmd = dep["spec"]["containers"][0]["command"]
-        port = int(cmd[cmd.index("-p") + 1])
-        self.assertEqual(cmd[cmd.index("-i") + 1], "0")
-        sport = svc["spec"]["ports"][0]
-        self.assertEqual((sport["port"], sport["targetPort"], sport["protocol"]), (port, port, "UDP"))
-        addr = self.by_kind["ConfigMap"]["powerflex-job"]["data"]["discovery_server"]
-        self.assertEqual(addr, "%s:%d" % (svc["metadata"]["name"], port))
+        with open(path("deploy/k8s/service/training-service.yaml")) as f:
+            service_docs = [d for d in yaml.safe_load_all(f) if d]
+        pods = {n: d["spec"]["template"]["metadata"]["labels"] for _, n, d in self.workloads()}
+        pods.update({d["metadata"]["name"]: d["spec"]["template"]["metadata"]["labels"]
+                     for d in service_docs if d["kind"] == "Deployment"})
+        selects = lambda labels: all(labels.get(k) == v for k, v in sel.items())
+        self.assertEqual({n for n, l in pods.items() if selects(l)},
+                         {"powerflex-coordinator", "powerflex-training-service"})
+        data = self.by_kind["ConfigMap"]["powerflex-job"]["data"]
+        port = 7410 + 250 * int(data["domain"])
+        sport = svc["spec"]["ports"]
+        self.assertEqual([(p["port"], p["targetPort"], p["protocol"]) for p in sport],
+                         [(port, port, "UDP")])
+        self.assertEqual(data["peers"], svc["metadata"]["name"])
 
 
 class Systemd(unittest.TestCase):

@@ -36,6 +36,27 @@
 #                          (proof that the search finds them when they are sent), and the secured
 #                          one at least 100 protected (SRTPS) RTPS messages with at least half the
 #                          bytes of the unsecured job (proof that it recorded the job).
+#         deployment       the secured container deployment (deploy/docker/compose.yaml, the
+#                          same wiring as deploy/k8s) run on this host from its own files: the
+#                          pki service's step (deploy/security/install-pki.sh with compose's
+#                          options), then each role started through the image's entrypoint
+#                          (deploy/docker/entrypoint.sh, POWERFLEX_ROLE, POWERFLEX_PEERS as
+#                          compose sets them, POWERFLEX_PKI_DIR = that role's directory only),
+#                          with compose's command lines (a 10 s window). Beside them for the whole
+#                          job, two unauthenticated participants in powerflex-security-probe's
+#                          intrude mode: one with the deployment's own profile made with
+#                          POWERFLEX_SECURITY=off (same peers, no security), one with the plain
+#                          deploy/qos/powerflex_profiles.xml. Each has a writer and a reader on all
+#                          8 topics, publishes on all of them every 100 ms and records every
+#                          endpoint discovery. Checked: each role's rendered profile names only its
+#                          own role's files; the intruders wrote samples, discovered no endpoint,
+#                          matched no reader and no writer, received nothing; the coordinator's
+#                          and the controller's dropped_messages are 0, the workers dropped 0
+#                          messages, no log of the deployment mentions the intruders' ids
+#                          ("probe"); the models are bit-identical to `powerflex solve` and the
+#                          controller's trajectory byte-identical. Positive control: a secured
+#                          client-identity probe (the online controller's role) started the same
+#                          way discovers the coordinator's model writer and receives models.
 # Exit 77 (skip, with the reason) when openssl, tcpdump or the right to capture is missing.
 set -euo pipefail
 BUILD=$1
@@ -429,6 +450,126 @@ if len(protected) < 100 or 2 * sum(map(len, protected)) < plain_bytes:
     ok = False
 sys.exit(0 if ok else 1)
 PY
+    ;;
+
+  deployment)
+    ENTRY="$SRC/deploy/docker/entrypoint.sh"
+    # The image's /usr/local/share/powerflex, from the sources (cmake/PowerflexInstall.cmake
+    # installs deploy/qos and deploy/security there).
+    mkdir -p "$TMP/share"
+    ln -s "$SRC/deploy/qos" "$TMP/share/qos"
+    ln -s "$SRC/deploy/security" "$TMP/share/security"
+    # The pki service of compose.yaml: install-pki.sh CA_DIR ROLES_DIR --prefix P --domain D.
+    "$SRC/deploy/security/install-pki.sh" "$TMP/pki-ca" "$TMP/pki" --prefix "$PREFIX" \
+      --domain "$DOMAIN" > "$TMP/install-pki.log" 2>&1 ||
+      fail "install-pki.sh failed: $(cat "$TMP/install-pki.log")"
+    for role in coordinator worker controller client; do
+      got=$(cd "$TMP/pki/$role" && ls -A | sort | tr '\n' ' ')
+      want=$(printf '%s\n' ca.pem governance.p7s "$role.key" "$role.pem" "permissions_$role.p7s" |
+        sort | tr '\n' ' ')
+      [ "$got" = "$want" ] || fail "$TMP/pki/$role holds '$got', expected '$want'"
+    done
+    # as NAME ROLE PEERS SECURITY CMD...: CMD through the entrypoint as compose runs service
+    # NAME (its own run directory for the rendered profile, only its role's PKI directory);
+    # output to NAME.log (a probe's stderr, Fast DDS's log, apart in NAME.stderr.log).
+    as() {
+      local name=$1 role=$2 peers=$3 sec=$4; shift 4
+      env -u POWERFLEX_QOS_FILE -u POWERFLEX_DISCOVERY_SERVER POWERFLEX_SHARE_DIR="$TMP/share" \
+        POWERFLEX_RUN_DIR="$TMP/run-$name" POWERFLEX_PKI_DIR="$TMP/pki/$role" \
+        POWERFLEX_ROLE="$role" POWERFLEX_PEERS="$peers" POWERFLEX_SECURITY="$sec" \
+        POWERFLEX_PKI_WAIT=0 POWERFLEX_WORKER_ID="$name" SKIP_DEFAULT_XML_FILE=1 \
+        timeout 200 sh "$ENTRY" "$@" > "$TMP/$name.log" 2> "$TMP/$name.$(
+          case "$name" in intruder-* | control) echo stderr. ;; esac)log" &
+      PIDS+=("$!")
+    }
+    PEER=127.0.0.1  # compose: POWERFLEX_PEERS=coordinator (the service's name)
+    "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
+    # The intruders first, there for the whole job: the deployment's own profile unsecured,
+    # and the plain one.
+    as intruder-deployment controller "$PEER" off sh -c \
+      'exec "$0" --qos "$POWERFLEX_QOS_FILE" "$@"' "$PROBE" "${NET[@]}" intrude --wait 150
+    intruders=("${PIDS[-1]}")
+    start_probe intruder-plain --qos "$PLAIN_QOS" "${NET[@]}" intrude --wait 150
+    intruders+=("${PIDS[-1]}")
+    # The positive control: the client identity (the online controller's), listening only.
+    as control client "$PEER" on sh -c 'exec "$0" --qos "$POWERFLEX_QOS_FILE" "$@"' "$PROBE" \
+      "${NET[@]}" intrude --wait 150 --no-write
+    intruders+=("${PIDS[-1]}")
+    # compose.yaml's services, their command lines with this host's paths and the small job.
+    as worker-1 worker "$PEER" on "$WORKER" --id worker-1 --threads 1 "${NET[@]}" \
+      --health-file "$TMP/run-worker-1/health.json"
+    as worker-2 worker "$PEER" on "$WORKER" --id worker-2 --threads 1 "${NET[@]}" \
+      --health-file "$TMP/run-worker-2/health.json"
+    as controller controller "$PEER" on "$CTRL" --job "$JOB" --out "$TMP/ctl" "${NET[@]}" \
+      --timeout 150 --health-file "$TMP/run-controller/health.json"
+    ctl=${PIDS[-1]}
+    for _ in $(seq 100); do
+      grep -q "^writers: " "$TMP/intruder-deployment.log" &&
+        grep -q "^writers: " "$TMP/intruder-plain.log" && break
+      sleep 0.1
+    done
+    sleep 2  # two announcement periods with everyone up but the coordinator
+    as coordinator coordinator "" on "$COORD" "${COMMON[@]}" --job "$JOB" --job-dir "$TMP/job" \
+      "${NET[@]}" --task-size 40 --health-file "$TMP/run-coordinator/health.json"
+    wait_for_file "$TMP/job/summary.json" 150
+    wait "$ctl" || fail "controller exited with $?"
+    forget "$ctl"
+    sleep 2  # the intruders keep publishing while the coordinator serves the models
+    for p in "${intruders[@]}"; do
+      kill -0 "$p" 2> /dev/null || fail "an intruder or the control probe ended early"
+    done
+    stop "${intruders[@]}"
+    stop "${PIDS[@]}"
+    check_same_as_inproc "$TMP/job" "$TMP/ctl"
+    # Each role ran its own secured profile: every file it names is in its role's directory.
+    for name in coordinator worker-1 worker-2 controller control; do
+      f="$TMP/run-$name/qos.xml"
+      [ -s "$f" ] || fail "$name: no rendered profile $f"
+      role=$(sed -n 's|.*file://'"$TMP"'/pki/\([a-z]*\)/.*|\1|p' "$f" | sort -u)
+      case "$name" in worker-*) want=worker ;; control) want=client ;; *) want=$name ;; esac
+      [ "$role" = "$want" ] || fail "$name: its profile names the files of '$role', expected $want"
+      [ "$(grep -c 'file://' "$f")" -ge 5 ] || fail "$name: its profile is not secured"
+      ! grep -q "file://$TMP/pki-ca" "$f" || fail "$name: its profile names the CA directory"
+    done
+    grep -q "dds.sec" "$TMP/run-intruder-deployment/qos.xml" &&
+      fail "the intruder's profile (POWERFLEX_SECURITY=off) is secured"
+    grep -q "POWERFLEX_SECURITY=off: running without DDS Security" \
+      "$TMP/intruder-deployment.stderr.log" || fail "the entrypoint did not say it runs unsecured"
+    # The deployment ran distributed: both workers did tasks.
+    for w in 1 2; do
+      grep -Eq "stopping: [1-9][0-9]* tasks done" "$TMP/worker-$w.log" ||
+        fail "worker-$w did no task"
+    done
+    # The control probe saw the secured deployment: so the intruders' checks can fail.
+    log=$TMP/control.log
+    grep -q "^endpoint: writer $PREFIX/model$" "$log" ||
+      fail "control: the coordinator's model writer was not discovered: $(tr '\n' ' ' < "$log")"
+    grep -Eq "^samples: [1-9]" "$log" || fail "control: no model received: $(tr '\n' ' ' < "$log")"
+    grep -Eq "^matched writers: [1-9]" "$log" || fail "control: matched no writer"
+    for name in intruder-deployment intruder-plain; do
+      log=$TMP/$name.log
+      grep -Eq "^written: [1-9][0-9]{2,}" "$log" ||
+        fail "$name: wrote fewer than 100 samples: $(tr '\n' ' ' < "$log")"
+      grep -q "^writers: 8 created" "$log" && grep -q "^readers: 8 created" "$log" ||
+        fail "$name: not all 8 writers and readers were created"
+      for fact in "endpoints: 0" "matched readers: 0" "matched writers: 0" "samples: 0"; do
+        grep -q "^$fact$" "$log" || fail "$name: expected '$fact': $(tr '\n' ' ' < "$log")"
+      done
+      echo "$name: $(grep -E '^(participants|endpoints|matched|written|samples)' "$log" | tr '\n' ' ')"
+    done
+    # Nothing the intruders sent was accepted: no drop counted, no id of theirs in any log.
+    for f in "$TMP/job/summary.json" "$TMP/ctl/summary.json"; do
+      [ "$(json "$f" dropped_messages)" = 0 ] ||
+        fail "$f: dropped_messages $(json "$f" dropped_messages), expected 0"
+    done
+    for w in 1 2; do
+      grep -q "0 messages dropped" "$TMP/worker-$w.log" || fail "worker-$w dropped messages"
+    done
+    for name in coordinator worker-1 worker-2 controller; do
+      ! grep -qi "probe" "$TMP/$name.log" ||
+        fail "$name's log mentions the intruders: $(grep -i probe "$TMP/$name.log" | head -n 3)"
+    done
+    echo "deployment: 0 messages dropped by the coordinator, the controller and both workers"
     ;;
 
   *) fail "unknown case $CASE" ;;
