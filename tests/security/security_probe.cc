@@ -18,12 +18,17 @@
 //          writer and reader discovery (Fast DDS's discovery callbacks, fed by the builtin
 //          SPDP/SEDP topics); unless --no-write, one sample on every topic every 100 ms (job
 //          ids "probe<i>", worker ids "probe<i>", keys counting up). Then prints
-//          "participants: N" and one "participant: NAME" line per remote participant,
+//          "participants: N" and one "participant: NAME GUIDPREFIX" line per remote participant,
 //          "endpoints: N" and one "endpoint: writer|reader TOPIC" line per remote endpoint,
 //          "writers: N created", "readers: N created", "matched readers: N" (of its writers,
 //          ever), "matched writers: N" (of its readers, ever), "written: N", "samples: N"
 //          (received) and exits 0 (a writer or reader refused by access control is reported
-//          and skipped).
+//          and skipped). Other probes (participants named "security-probe", as this one is)
+//          are left out of the endpoint and match counts and of the samples, as is the probe's
+//          own participant (its local endpoints, its writers matching its readers) (so that two
+//          intruders beside each other report only what the others gave them); their endpoints
+//          and matches are counted apart ("probe endpoints: N", "probe matches: N",
+//          "probe samples: N").
 //
 // Prints one "key: value" line per fact (participant, writer/reader, matched = writers/readers
 // ever matched, written/samples)
@@ -55,6 +60,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "powerflex/dds/log.h"
@@ -150,6 +156,8 @@ struct TopicType {
   std::function<fdds::TopicDataType*()> make;
   std::function<bool(fdds::DataWriter*, int)> write;
   std::function<bool(fdds::DataReader*)> take;
+  /// Takes every sample there is, appending the handle of the writer of each.
+  std::function<void(fdds::DataReader*, std::vector<fdds::InstanceHandle_t>*)> take_all;
 };
 
 template <class T, class P>
@@ -165,6 +173,13 @@ TopicType Typed(const idl::TopicSpec& spec, std::function<void(T*, int)> fill) {
             fdds::SampleInfo info;
             return r->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK &&
                    info.valid_data;
+          },
+          [](fdds::DataReader* r, std::vector<fdds::InstanceHandle_t>* writers) {
+            T sample;
+            fdds::SampleInfo info;
+            while (r->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK) {
+              if (info.valid_data) writers->push_back(info.publication_handle);
+            }
           }};
 }
 
@@ -238,29 +253,64 @@ class DiscoveryLog : public fdds::DomainParticipantListener {
                                 eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
     using S = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
     if (info.status != S::DISCOVERED_PARTICIPANT) return;
+    const std::string name = info.info.m_participantName.c_str();
     std::lock_guard<std::mutex> lock(mu_);
-    participants_.insert(std::string(info.info.m_participantName.c_str()) + " " +
-                         GuidText(info.info.m_guid.guidPrefix));
+    if (name == kProbeName) {
+      probes_.insert(GuidText(info.info.m_guid.guidPrefix));
+    } else {
+      participants_.insert(name + " " + GuidText(info.info.m_guid.guidPrefix));
+    }
   }
+  static constexpr const char* kProbeName = "security-probe";
   void on_publisher_discovery(fdds::DomainParticipant*,
                               eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
     if (info.status != eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERED_WRITER) return;
-    std::lock_guard<std::mutex> lock(mu_);
-    endpoints_.insert("writer " + std::string(info.info.topicName().c_str()));
+    Endpoint("writer " + std::string(info.info.topicName().c_str()), info.info.guid().guidPrefix);
   }
   void on_subscriber_discovery(fdds::DomainParticipant*,
                                eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) override {
     if (info.status != eprosima::fastrtps::rtps::ReaderDiscoveryInfo::DISCOVERED_READER) return;
+    Endpoint("reader " + std::string(info.info.topicName().c_str()), info.info.guid().guidPrefix);
+  }
+  // Is this remote entity (an instance handle of a match or a sample's writer) another
+  // probe's? Asked at the end: a participant's discovery callback may come after its endpoints'.
+  bool IsProbe(const fdds::InstanceHandle_t& handle) const {
+    return IsProbe(eprosima::fastrtps::rtps::iHandle2GUID(handle).guidPrefix);
+  }
+  bool IsProbe(const eprosima::fastrtps::rtps::GuidPrefix_t& prefix) const {
     std::lock_guard<std::mutex> lock(mu_);
-    endpoints_.insert("reader " + std::string(info.info.topicName().c_str()));
+    return probes_.count(GuidText(prefix)) != 0;
+  }
+  // The probe's own participant: Fast DDS reports its local endpoints to the listener too, and
+  // its writers match its own readers; none of that counts.
+  void SetSelf(const eprosima::fastrtps::rtps::GuidPrefix_t& prefix) {
+    std::lock_guard<std::mutex> lock(mu_);
+    self_ = GuidText(prefix);
+  }
+  bool IsSelf(const fdds::InstanceHandle_t& handle) const {
+    return IsSelf(eprosima::fastrtps::rtps::iHandle2GUID(handle).guidPrefix);
+  }
+  bool IsSelf(const eprosima::fastrtps::rtps::GuidPrefix_t& prefix) const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return GuidText(prefix) == self_;
+  }
+  // The endpoints of participants other than probes, and how many of probes there were.
+  std::set<std::string> endpoints(int* of_probes) const {
+    std::set<std::string> out;
+    *of_probes = 0;
+    for (const auto& [what, prefix] : Endpoints()) {
+      if (IsSelf(prefix)) continue;
+      if (IsProbe(prefix)) {
+        ++*of_probes;
+      } else {
+        out.insert(what);
+      }
+    }
+    return out;
   }
   std::set<std::string> participants() const {
     std::lock_guard<std::mutex> lock(mu_);
     return participants_;
-  }
-  std::set<std::string> endpoints() const {
-    std::lock_guard<std::mutex> lock(mu_);
-    return endpoints_;
   }
 
  private:
@@ -273,15 +323,57 @@ class DiscoveryLog : public fdds::DomainParticipantListener {
     }
     return out;
   }
+  void Endpoint(const std::string& what, const eprosima::fastrtps::rtps::GuidPrefix_t& prefix) {
+    std::lock_guard<std::mutex> lock(mu_);
+    endpoints_.emplace_back(what, prefix);
+  }
+  std::vector<std::pair<std::string, eprosima::fastrtps::rtps::GuidPrefix_t>> Endpoints() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return endpoints_;
+  }
   mutable std::mutex mu_;
   std::set<std::string> participants_;
-  std::set<std::string> endpoints_;
+  std::vector<std::pair<std::string, eprosima::fastrtps::rtps::GuidPrefix_t>> endpoints_;
+  std::set<std::string> probes_;  ///< GUID prefixes of other probes' participants
+  std::string self_;
+};
+
+// Matches of the intruder's writers and readers, those with other probes apart.
+class MatchLog : public fdds::DataWriterListener, public fdds::DataReaderListener {
+ public:
+  void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& st) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (st.current_count_change > 0) readers_.push_back(st.last_subscription_handle);
+  }
+  void on_subscription_matched(fdds::DataReader*,
+                               const fdds::SubscriptionMatchedStatus& st) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (st.current_count_change > 0) writers_.push_back(st.last_publication_handle);
+  }
+  // Matched remote readers / writers ever, those of other probes apart (*probes).
+  int readers(const DiscoveryLog& d, int* probes) const { return Count(readers_, d, probes); }
+  int writers(const DiscoveryLog& d, int* probes) const { return Count(writers_, d, probes); }
+
+ private:
+  int Count(const std::vector<fdds::InstanceHandle_t>& v, const DiscoveryLog& d,
+            int* probes) const {
+    std::lock_guard<std::mutex> lock(mu_);
+    int n = 0;
+    for (const auto& h : v) {
+      if (!d.IsSelf(h)) ++(d.IsProbe(h) ? *probes : n);
+    }
+    return n;
+  }
+  mutable std::mutex mu_;
+  std::vector<fdds::InstanceHandle_t> readers_;
+  std::vector<fdds::InstanceHandle_t> writers_;
 };
 
 // The intrude mode (see the header): every topic, discovery recorded, samples sent.
 int Intrude(const Options& o, fdds::DomainParticipantFactory* factory,
             const fdds::DomainParticipantQos& qos) {
   DiscoveryLog log;
+  MatchLog matches;
   // StatusMask::none(): the discovery callbacks are called whatever the mask; a mask with
   // data_on_readers would swallow the readers' data (shared/FASTDDS_NOTES.md).
   fdds::DomainParticipant* participant = factory->create_participant(
@@ -290,6 +382,7 @@ int Intrude(const Options& o, fdds::DomainParticipantFactory* factory,
     std::printf("participant: refused\n");
     return 3;
   }
+  log.SetSelf(participant->guid().guidPrefix);
   std::printf("participant: created\n");
   std::fflush(stdout);
   fdds::Publisher* pub = participant->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
@@ -312,8 +405,16 @@ int Intrude(const Options& o, fdds::DomainParticipantFactory* factory,
       std::printf("topic: refused (%s)\n", name.c_str());
       continue;
     }
-    if (pub != nullptr) e.writer = pub->create_datawriter_with_profile(topic, spec.writer_profile);
-    if (sub != nullptr) e.reader = sub->create_datareader_with_profile(topic, spec.reader_profile);
+    // Listeners for the matches only (a reader listener with data_available would be called
+    // for the data, which the loop below takes).
+    if (pub != nullptr) {
+      e.writer = pub->create_datawriter_with_profile(topic, spec.writer_profile, &matches,
+                                                     fdds::StatusMask::publication_matched());
+    }
+    if (sub != nullptr) {
+      e.reader = sub->create_datareader_with_profile(topic, spec.reader_profile, &matches,
+                                                     fdds::StatusMask::subscription_matched());
+    }
     if (e.writer == nullptr) std::printf("writer: refused (%s)\n", name.c_str());
     if (e.reader == nullptr) std::printf("reader: refused (%s)\n", name.c_str());
     writers += e.writer != nullptr ? 1 : 0;
@@ -323,41 +424,38 @@ int Intrude(const Options& o, fdds::DomainParticipantFactory* factory,
   std::printf("writers: %d created\nreaders: %d created\n", writers, readers);
   std::fflush(stdout);
   int written = 0;
-  int samples = 0;
+  std::vector<fdds::InstanceHandle_t> senders;  // the writer of each sample received
   int round = 0;
   const auto deadline = Clock::now() + std::chrono::duration<double>(o.wait_s);
   while (Clock::now() < deadline && !g_stop.load()) {
     for (Endpoints& e : all) {
       if (e.writer != nullptr && !o.no_write) written += e.type.write(e.writer, round) ? 1 : 0;
       if (e.reader != nullptr) {
-        while (e.type.take(e.reader)) ++samples;
+        e.type.take_all(e.reader, &senders);
       }
     }
     ++round;
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  int matched_readers = 0;
-  int matched_writers = 0;
-  for (Endpoints& e : all) {
-    if (e.writer != nullptr) {
-      fdds::PublicationMatchedStatus st;
-      e.writer->get_publication_matched_status(st);
-      matched_readers += st.total_count;
-    }
-    if (e.reader != nullptr) {
-      fdds::SubscriptionMatchedStatus st;
-      e.reader->get_subscription_matched_status(st);
-      matched_writers += st.total_count;
-    }
+  int probe_matches = 0;
+  int probe_endpoints = 0;
+  int probe_samples = 0;
+  const int matched_readers = matches.readers(log, &probe_matches);
+  const int matched_writers = matches.writers(log, &probe_matches);
+  int samples = 0;
+  for (const auto& h : senders) {
+    if (!log.IsSelf(h)) ++(log.IsProbe(h) ? probe_samples : samples);
   }
   const auto parts = log.participants();
-  const auto ends = log.endpoints();
+  const auto ends = log.endpoints(&probe_endpoints);
   std::printf("participants: %zu\n", parts.size());
   for (const auto& p : parts) std::printf("participant: %s\n", p.c_str());
   std::printf("endpoints: %zu\n", ends.size());
   for (const auto& e : ends) std::printf("endpoint: %s\n", e.c_str());
   std::printf("matched readers: %d\nmatched writers: %d\nwritten: %d\nsamples: %d\n",
               matched_readers, matched_writers, written, samples);
+  std::printf("probe endpoints: %d\nprobe matches: %d\nprobe samples: %d\n", probe_endpoints,
+              probe_matches, probe_samples);
   std::fflush(stdout);
   participant->delete_contained_entities();
   factory->delete_participant(participant);

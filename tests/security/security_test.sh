@@ -483,6 +483,9 @@ PY
       PIDS+=("$!")
     }
     PEER=127.0.0.1  # compose: POWERFLEX_PEERS=coordinator (the service's name)
+    # DEPLOYMENT_SECURITY=off runs the deployment's processes unsecured: the checks below must
+    # then fail (how the case was seen to fail; never set in CI).
+    SEC=${DEPLOYMENT_SECURITY:-on}
     "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
     # The intruders first, there for the whole job: the deployment's own profile unsecured,
     # and the plain one.
@@ -496,11 +499,11 @@ PY
       "${NET[@]}" intrude --wait 150 --no-write
     intruders+=("${PIDS[-1]}")
     # compose.yaml's services, their command lines with this host's paths and the small job.
-    as worker-1 worker "$PEER" on "$WORKER" --id worker-1 --threads 1 "${NET[@]}" \
+    as worker-1 worker "$PEER" "$SEC" "$WORKER" --id worker-1 --threads 1 "${NET[@]}" \
       --health-file "$TMP/run-worker-1/health.json"
-    as worker-2 worker "$PEER" on "$WORKER" --id worker-2 --threads 1 "${NET[@]}" \
+    as worker-2 worker "$PEER" "$SEC" "$WORKER" --id worker-2 --threads 1 "${NET[@]}" \
       --health-file "$TMP/run-worker-2/health.json"
-    as controller controller "$PEER" on "$CTRL" --job "$JOB" --out "$TMP/ctl" "${NET[@]}" \
+    as controller controller "$PEER" "$SEC" "$CTRL" --job "$JOB" --out "$TMP/ctl" "${NET[@]}" \
       --timeout 150 --health-file "$TMP/run-controller/health.json"
     ctl=${PIDS[-1]}
     for _ in $(seq 100); do
@@ -509,7 +512,7 @@ PY
       sleep 0.1
     done
     sleep 2  # two announcement periods with everyone up but the coordinator
-    as coordinator coordinator "" on "$COORD" "${COMMON[@]}" --job "$JOB" --job-dir "$TMP/job" \
+    as coordinator coordinator "" "$SEC" "$COORD" "${COMMON[@]}" --job "$JOB" --job-dir "$TMP/job" \
       "${NET[@]}" --task-size 40 --health-file "$TMP/run-coordinator/health.json"
     wait_for_file "$TMP/job/summary.json" 150
     wait "$ctl" || fail "controller exited with $?"
