@@ -523,9 +523,25 @@ PY
     done
     stop "${intruders[@]}"
     stop "${PIDS[@]}"
+    # The intruders: they sent, and got nothing back (checked first: the rest may fail because of
+    # them when security is off).
+    for name in intruder-deployment intruder-plain; do
+      log=$TMP/$name.log
+      grep -Eq "^written: [1-9][0-9]{2,}" "$log" ||
+        fail "$name: wrote fewer than 100 samples: $(tr '\n' ' ' < "$log")"
+      grep -q "^writers: 8 created" "$log" && grep -q "^readers: 8 created" "$log" ||
+        fail "$name: not all 8 writers and readers were created"
+      for fact in "endpoints: 0" "matched readers: 0" "matched writers: 0" "samples: 0"; do
+        grep -q "^$fact$" "$log" || fail "$name: expected '$fact': $(tr '\n' ' ' < "$log")"
+      done
+      echo "$name: $(grep -E '^(participants|endpoints|matched|written|samples)' "$log" | tr '\n' ' ')"
+    done
     check_same_as_inproc "$TMP/job" "$TMP/ctl"
     # Each role ran its own secured profile: every file it names is in its role's directory.
-    for name in coordinator worker-1 worker-2 controller control; do
+    # (With DEPLOYMENT_SECURITY=off only the control's: the intruder checks are the point.)
+    names=(control)
+    [ "$SEC" = off ] || names+=(coordinator worker-1 worker-2 controller)
+    for name in "${names[@]}"; do
       f="$TMP/run-$name/qos.xml"
       [ -s "$f" ] || fail "$name: no rendered profile $f"
       role=$(sed -n 's|.*file://'"$TMP"'/pki/\([a-z]*\)/.*|\1|p' "$f" | sort -u)
@@ -545,21 +561,12 @@ PY
     done
     # The control probe saw the secured deployment: so the intruders' checks can fail.
     log=$TMP/control.log
-    grep -q "^endpoint: writer $PREFIX/model$" "$log" ||
-      fail "control: the coordinator's model writer was not discovered: $(tr '\n' ' ' < "$log")"
-    grep -Eq "^samples: [1-9]" "$log" || fail "control: no model received: $(tr '\n' ' ' < "$log")"
-    grep -Eq "^matched writers: [1-9]" "$log" || fail "control: matched no writer"
-    for name in intruder-deployment intruder-plain; do
-      log=$TMP/$name.log
-      grep -Eq "^written: [1-9][0-9]{2,}" "$log" ||
-        fail "$name: wrote fewer than 100 samples: $(tr '\n' ' ' < "$log")"
-      grep -q "^writers: 8 created" "$log" && grep -q "^readers: 8 created" "$log" ||
-        fail "$name: not all 8 writers and readers were created"
-      for fact in "endpoints: 0" "matched readers: 0" "matched writers: 0" "samples: 0"; do
-        grep -q "^$fact$" "$log" || fail "$name: expected '$fact': $(tr '\n' ' ' < "$log")"
-      done
-      echo "$name: $(grep -E '^(participants|endpoints|matched|written|samples)' "$log" | tr '\n' ' ')"
-    done
+    if [ "$SEC" = on ]; then
+      grep -q "^endpoint: writer $PREFIX/model$" "$log" ||
+        fail "control: the coordinator's model writer was not discovered: $(tr '\n' ' ' < "$log")"
+      grep -Eq "^samples: [1-9]" "$log" || fail "control: no model received: $(tr '\n' ' ' < "$log")"
+      grep -Eq "^matched writers: [1-9]" "$log" || fail "control: matched no writer"
+    fi
     # Nothing the intruders sent was accepted: no drop counted, no id of theirs in any log.
     for f in "$TMP/job/summary.json" "$TMP/ctl/summary.json"; do
       [ "$(json "$f" dropped_messages)" = 0 ] ||
