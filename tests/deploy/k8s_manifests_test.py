@@ -21,13 +21,23 @@ This test walks each manifest against them:
             are there: read from the built binaries' --help (fast-discovery-server's and
             check-health's too)
   kustomize every resource of kustomization.yaml exists; `kubectl kustomize` renders the same
-            objects when a kubectl is installed (skipped otherwise)
+            objects when a kubectl is installed (skipped otherwise); deploy/k8s-insecure
+            renders the same objects with only the ConfigMap's `security` turned "off"
+  security  every DDS container (both directories) runs as its role (POWERFLEX_ROLE), takes
+            POWERFLEX_SECURITY from the ConfigMap, which says "on", and mounts exactly one
+            Secret, powerflex-pki-<its role>, read-only at the entrypoint's PKI directory,
+            readable by the pod's fsGroup; deploy/k8s/make-secrets.sh (run here) makes those
+            Secrets with exactly the role's five files (no CA key, no other role's key); the
+            image's entrypoint, run with each container's environment on its decoded Secret,
+            points POWERFLEX_QOS_FILE at a secured profile whose every file is a key of that
+            Secret (checked also on broken manifests, so it can fail)
 The checker itself is tested on broken manifests (a misspelt field, a wrong type, a missing
 required field), so it can fail.
 
   k8s_manifests_test.py SOURCE_DIR POWERFLEX COORDINATOR WORKER CONTROLLER   (binary paths)
 """
 
+import base64
 import copy
 import glob
 import os
@@ -36,6 +46,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import tempfile
 import unittest
 
 import yaml
@@ -400,7 +411,35 @@ def program_errors(argv, where):
         return discovery_server_errors(args, where)
     if prog in BASE_TOOLS:
         return []
+    if prog.startswith(IMAGE_SECURITY_DIR):
+        return image_security_script_errors(prog, args, where)
     return ["%s: %s is not a program of the image" % (where, prog)]
+
+
+# deploy/security's scripts, installed there by cmake/PowerflexInstall.cmake (runtime component).
+IMAGE_SECURITY_DIR = "/usr/local/share/powerflex/security/"
+
+
+def image_security_script_errors(prog, args, where):
+    name = prog[len(IMAGE_SECURITY_DIR):]
+    here = path("deploy/security", name)
+    with open(path("cmake/PowerflexInstall.cmake")) as f:
+        installed = re.search(r"deploy/security/%s\b[^)]*DESTINATION \$\{CMAKE_INSTALL_DATADIR\}"
+                              r"/powerflex/security COMPONENT runtime" % re.escape(name), f.read(), re.S)
+    if not (os.path.isfile(here) and os.access(here, os.X_OK)) or not installed:
+        return ["%s: %s is not a script the image installs" % (where, prog)]
+    if name != "install-pki.sh":
+        return []
+    # install-pki.sh CA_DIR ROLES_DIR [make-pki.sh options, each with a value]
+    errors = []
+    if len(args) < 2 or any(a.startswith("-") for a in args[:2]):
+        errors.append("%s: install-pki.sh needs CA_DIR ROLES_DIR first" % where)
+    opts = args[2:]
+    for i in range(0, len(opts), 2):
+        if opts[i] not in ("--prefix", "--domain", "--qos", "--days") or i + 1 >= len(opts):
+            errors.append("%s: install-pki.sh %s (make-pki.sh takes --prefix, --domain, --qos, "
+                          "--days with a value)" % (where, opts[i]))
+    return errors
 
 
 # Programs of Debian's Essential packages, in every debian:12 image (dash, grep).
@@ -543,9 +582,9 @@ class Image(unittest.TestCase):
                     errors.append("%s: image %s, the Dockerfile's is powerflex:%s"
                                   % (w, c.get("image"), self.version))
                 env = container_env(c, configmaps)
-                if "POWERFLEX_DISCOVERY_SERVER" in env and c.get("command"):
+                if "POWERFLEX_ROLE" in env and c.get("command"):
                     errors.append("%s: `command` replaces the image's entrypoint, which renders "
-                                  "the profile for POWERFLEX_DISCOVERY_SERVER" % w)
+                                  "the secured profile of POWERFLEX_ROLE" % w)
                 # With no command the image's ENTRYPOINT (powerflex-entrypoint) execs the args.
                 argv = [substitute(a, env) for a in (c.get("command") or []) + (c.get("args") or [])]
                 if argv and argv[0] not in set(BINARIES) | {"check-health", "fast-discovery-server", "sh"}:
@@ -620,6 +659,220 @@ class Kustomize(unittest.TestCase):
             rendered = sorted((x["kind"], x["metadata"]["name"]) for x in yaml.safe_load_all(p.stdout) if x)
             files = sorted((x["kind"], x["metadata"]["name"]) for _, x in manifests(d))
             self.assertEqual(rendered, files, d)
+
+
+    @unittest.skipUnless(shutil.which("kubectl"), "no kubectl installed")
+    def test_insecure_overlay_only_turns_security_off(self):
+        def objects(d):
+            p = run(["kubectl", "kustomize", path(d)])
+            self.assertEqual(p.returncode, 0, p.stderr)
+            return {(x["kind"], x["metadata"]["name"]): x for x in yaml.safe_load_all(p.stdout) if x}
+        secure, insecure = objects("deploy/k8s"), objects("deploy/k8s-insecure")
+        self.assertEqual(set(secure), set(insecure))
+        key = ("ConfigMap", "powerflex-job")
+        self.assertEqual(secure[key]["data"]["security"], "on")
+        self.assertEqual(insecure[key]["data"]["security"], "off")
+        insecure[key]["data"]["security"] = "on"
+        self.assertEqual(secure, insecure, "the overlay changes more than `security`")
+
+
+# ---- Security wiring -----------------------------------------------------------------------
+
+# The identity each DDS workload runs with (deploy/security/README.md, "Deployments").
+ROLES = {"powerflex-coordinator": "coordinator", "powerflex-worker": "worker",
+         "powerflex-controller": "controller", "powerflex-training-service": "coordinator",
+         "powerflex-online-controller": "client"}
+PKI_MOUNT = "/etc/powerflex/pki"  # the entrypoint's default POWERFLEX_PKI_DIR
+
+
+def role_files(role):
+    return {"ca.pem", "governance.p7s", role + ".pem", role + ".key", "permissions_%s.p7s" % role}
+
+
+def security_errors(docs):
+    """Every way the workloads of docs are not wired as secured by default."""
+    errors = []
+    configmaps = {d["metadata"]["name"]: d for _, d in docs if d["kind"] == "ConfigMap"}
+    for where, d in docs:
+        if d.get("kind") not in ("Deployment", "Job"):
+            continue
+        name = d["metadata"]["name"]
+        spec = d["spec"]["template"]["spec"]
+        role = ROLES.get(name)
+        if role is None:
+            errors.append("%s: %s is not a known DDS workload" % (where, name))
+            continue
+        volumes = {v["name"]: v for v in spec.get("volumes", [])}
+        secrets = {n: v["secret"] for n, v in volumes.items() if "secret" in v}
+        if spec.get("securityContext", {}).get("fsGroup") is None:
+            errors.append("%s: no fsGroup: the Secret's files are not readable by the process" % where)
+        for c in spec["containers"]:
+            w = "%s/%s" % (where, c["name"])
+            env = {e["name"]: e for e in c.get("env", [])}
+            if env.get("POWERFLEX_ROLE", {}).get("value") != role:
+                errors.append("%s: POWERFLEX_ROLE %r, expected %r"
+                              % (w, env.get("POWERFLEX_ROLE", {}).get("value"), role))
+            ref = env.get("POWERFLEX_SECURITY", {}).get("valueFrom", {}).get("configMapKeyRef")
+            if ref is None:
+                errors.append("%s: POWERFLEX_SECURITY does not come from the ConfigMap" % w)
+            elif configmaps.get(ref["name"], {}).get("data", {}).get(ref["key"]) != "on":
+                errors.append("%s: POWERFLEX_SECURITY is not \"on\" in ConfigMap %s" % (w, ref["name"]))
+            for bad in ("POWERFLEX_QOS_FILE", "POWERFLEX_PKI_DIR", "POWERFLEX_DISCOVERY_SERVER"):
+                if bad in env:
+                    errors.append("%s: sets %s (the entrypoint's secured profile is bypassed)" % (w, bad))
+            mounted = [(m["name"], m["mountPath"], bool(m.get("readOnly")))
+                       for m in c.get("volumeMounts", []) if m["name"] in secrets]
+            want = "powerflex-pki-" + role
+            if len(mounted) != 1 or mounted[0][1:] != (PKI_MOUNT, True) or \
+                    secrets[mounted[0][0]].get("secretName") != want:
+                errors.append("%s: mounts Secrets %s, expected only %s read-only at %s"
+                              % (w, [(m[0], secrets[m[0]].get("secretName"), m[1], m[2])
+                                     for m in mounted], want, PKI_MOUNT))
+                continue
+            sec = secrets[mounted[0][0]]
+            mode = sec.get("defaultMode", 0o644)
+            if mode & 0o040 == 0 or mode & 0o007:
+                errors.append("%s: defaultMode %o: expected group-readable, nothing for others"
+                              % (w, mode))
+            if sec.get("items"):
+                errors.append("%s: the Secret's items are renamed or filtered" % w)
+    return errors
+
+
+class Security(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.docs = manifests()
+        cls.tmpdir = tempfile.TemporaryDirectory(prefix="k8s-pki-")
+        cls.tmp = cls.tmpdir.name
+        # The documented install step: make-secrets.sh PKI_DIR | kubectl apply -f -
+        cls.make = run(["bash", path("deploy/k8s/make-secrets.sh"), os.path.join(cls.tmp, "pki"),
+                        "--prefix", "powerflex", "--domain", "0"])
+        cls.secrets = {}
+        if cls.make.returncode == 0:
+            for d in yaml.safe_load_all(cls.make.stdout):
+                if d:
+                    cls.secrets[d["metadata"]["name"]] = d
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmpdir.cleanup()
+
+    def test_workloads_are_secured(self):
+        self.assertEqual({d["metadata"]["name"] for _, d in self.docs
+                          if d["kind"] in ("Deployment", "Job")}, set(ROLES))
+        self.assertEqual(security_errors(self.docs), [])
+
+    def test_make_secrets(self):
+        self.assertEqual(self.make.returncode, 0, self.make.stderr)
+        self.assertEqual(set(self.secrets), {"powerflex-pki-" + r for r in
+                                             ("coordinator", "worker", "controller", "client")})
+        for name, d in self.secrets.items():
+            role = name[len("powerflex-pki-"):]
+            self.assertEqual((d["apiVersion"], d["kind"], d["type"]), ("v1", "Secret", "Opaque"))
+            self.assertEqual(set(d["data"]), role_files(role), name)
+            if kc is not None:
+                self.assertEqual(schema_errors(d, name), [])
+        # The Secrets hold the PKI's files (the CA key stays in PKI_DIR/ca).
+        pki = os.path.join(self.tmp, "pki")
+        self.assertTrue(os.path.isfile(os.path.join(pki, "ca", "ca.key")))
+        key = base64.b64decode(self.secrets["powerflex-pki-worker"]["data"]["worker.key"])
+        with open(os.path.join(pki, "ca", "worker.key"), "rb") as f:
+            self.assertEqual(key, f.read())
+        # A rerun keeps the PKI: the same Secrets.
+        again = run(["bash", path("deploy/k8s/make-secrets.sh"), pki])
+        self.assertEqual(again.returncode, 0, again.stderr)
+        self.assertEqual(again.stdout, self.make.stdout)
+        # Never into the repository.
+        bad = run(["bash", path("deploy/k8s/make-secrets.sh"), path("deploy/k8s/pki-here")])
+        self.assertEqual(bad.returncode, 2)
+        self.assertIn("private keys must stay out of it", bad.stderr)
+        self.assertFalse(os.path.exists(path("deploy/k8s/pki-here")))
+
+    def test_each_container_renders_its_secured_profile(self):
+        # The image's entrypoint with the container's environment (ConfigMap values, the pod
+        # name), its Secret decoded into a directory as the kubelet mounts it, and the peers'
+        # Service name replaced by 127.0.0.1 (no cluster DNS here).
+        self.assertEqual(self.make.returncode, 0, self.make.stderr)
+        configmaps = {d["metadata"]["name"]: d for _, d in self.docs if d["kind"] == "ConfigMap"}
+        share = os.path.join(self.tmp, "share")
+        if not os.path.isdir(share):
+            os.makedirs(share)
+            os.symlink(path("deploy/qos"), os.path.join(share, "qos"))
+            os.symlink(path("deploy/security"), os.path.join(share, "security"))
+        checked = 0
+        for where, spec in pod_specs(self.docs):
+            for c in spec["containers"]:
+                env = container_env(c, configmaps)
+                mount = next(m for m in c["volumeMounts"] if m["mountPath"] == PKI_MOUNT)
+                vol = next(v for v in spec["volumes"] if v["name"] == mount["name"])
+                secret = self.secrets[vol["secret"]["secretName"]]
+                d = os.path.join(self.tmp, "mnt-" + where.replace("#", "-"))
+                os.makedirs(d, exist_ok=True)
+                for k, v in secret["data"].items():
+                    with open(os.path.join(d, k), "wb") as f:
+                        f.write(base64.b64decode(v))
+                if "POWERFLEX_PEERS" in env:
+                    env["POWERFLEX_PEERS"] = "127.0.0.1"
+                env.update(PATH=os.environ.get("PATH", "/usr/bin:/bin"), POWERFLEX_SHARE_DIR=share,
+                           POWERFLEX_PKI_DIR=d, POWERFLEX_PKI_WAIT="0", SKIP_DEFAULT_XML_FILE="1",
+                           POWERFLEX_RUN_DIR=os.path.join(self.tmp, "run-" + where.replace("#", "-")))
+                p = run(["sh", path("deploy/docker/entrypoint.sh"), "sh", "-c",
+                         'echo "$POWERFLEX_QOS_FILE"; cat "$POWERFLEX_QOS_FILE"'], env=env)
+                self.assertEqual(p.returncode, 0, "%s: %s" % (where, p.stderr))
+                qos_file, text = p.stdout.split("\n", 1)
+                self.assertTrue(os.path.isfile(qos_file), where)
+                uris = set(re.findall(r"file://([^<\s]+)", text))
+                role = ROLES[next(dd for w, dd in self.docs if w == where)["metadata"]["name"]]
+                self.assertEqual({os.path.basename(u) for u in uris}, role_files(role), where)
+                self.assertEqual({os.path.dirname(u) for u in uris}, {d}, where)
+                self.assertTrue(set(map(os.path.basename, uris)) <= set(secret["data"]), where)
+                self.assertIn("builtin.AES-GCM-GMAC", text, where)
+                checked += 1
+        self.assertEqual(checked, len(ROLES))
+
+    def test_the_check_can_fail(self):
+        def errors_of(name, mutate):
+            docs = copy.deepcopy(self.docs)
+            d = next(d for _, d in docs if d["metadata"]["name"] == name and
+                     d["kind"] in ("Deployment", "Job"))
+            mutate(d["spec"]["template"]["spec"], docs)
+            return "\n".join(security_errors(docs))
+
+        def secret(name):
+            return lambda spec, docs: next(v for v in spec["volumes"] if v["name"] == "pki")[
+                "secret"].__setitem__("secretName", name)
+
+        def extra_mount(spec, docs):
+            spec["volumes"].append({"name": "other", "secret": {"secretName": "powerflex-pki-coordinator"}})
+            spec["containers"][0]["volumeMounts"].append({"name": "other", "mountPath": "/x"})
+
+        def env(name, value):
+            def f(spec, docs):
+                for e in spec["containers"][0]["env"]:
+                    if e["name"] == name:
+                        e.clear()
+                        e.update({"name": name, "value": value})
+            return f
+
+        def writable(spec, docs):
+            next(m for m in spec["containers"][0]["volumeMounts"] if m["name"] == "pki").pop("readOnly")
+
+        def security_off(spec, docs):
+            next(d for _, d in docs if d["kind"] == "ConfigMap")["data"]["security"] = "off"
+        for name, mutate, why in (
+                ("powerflex-worker", secret("powerflex-pki-coordinator"), "expected only powerflex-pki-worker"),
+                ("powerflex-controller", extra_mount, "expected only powerflex-pki-controller"),
+                ("powerflex-worker", writable, "read-only"),
+                ("powerflex-worker", env("POWERFLEX_ROLE", "coordinator"), "POWERFLEX_ROLE 'coordinator'"),
+                ("powerflex-coordinator", env("POWERFLEX_SECURITY", "off"), "does not come from the ConfigMap"),
+                ("powerflex-worker", security_off, "is not \"on\""),
+                ("powerflex-worker", lambda s, d: s["securityContext"].pop("fsGroup"), "no fsGroup"),
+                ("powerflex-worker", lambda s, d: next(v for v in s["volumes"] if v["name"] == "pki")[
+                    "secret"].__setitem__("defaultMode", 0o444), "nothing for others"),
+                ("powerflex-online-controller", lambda s, d: s["containers"][0]["env"].append(
+                    {"name": "POWERFLEX_QOS_FILE", "value": "/x.xml"}), "sets POWERFLEX_QOS_FILE")):
+            self.assertIn(why, errors_of(name, mutate), (name, why))
 
 
 if __name__ == "__main__":
