@@ -132,8 +132,9 @@ if(POWERFLEX_BUILD_SERVICE AND POWERFLEX_DEBIAN_PYTHON3)
   set_tests_properties(deploy_k8s_manifests PROPERTIES LABELS deploy TIMEOUT 300)
 endif()
 # The container deployment for real (tests/container/container_test.sh, rootful podman): the
-# image built from deploy/docker/Dockerfile, compose.yaml with a discovery server, a coordinator,
-# two workers and a controller, the job's model_digest against the in-process one. Label
+# image built from deploy/docker/Dockerfile, compose.yaml secured by default (the pki service, a
+# coordinator, two workers and a controller, each with its role's DDS Security identity), the
+# job's model_digest against the in-process one. Label
 # container: not in the default run; tests/run.sh --long runs it, .ci/run when its time allows.
 # About 20 minutes cold (base image, image build), 2 warm; skipped (77) without root or when
 # its Debian packages cannot be installed.

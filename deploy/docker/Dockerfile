@@ -51,13 +51,15 @@ COPY --from=build /stage/ /
 # install prefix compiled in); jobs and outputs go to the volume at /var/lib/powerflex; the
 # rendered profile and the health file to /run/powerflex; a role's PKI files are mounted at
 # /etc/powerflex/pki; compose's pki service writes to volumes under /var/lib/powerflex-pki
-# (made here owned by powerflex, so that new volumes are).
+# (both made here owned by powerflex, so that a new volume is, whichever container mounts it
+# first).
 RUN useradd --system --uid 10001 --home-dir /var/lib/powerflex --shell /usr/sbin/nologin powerflex \
  && mkdir -p /var/lib/powerflex /run/powerflex /etc/powerflex/pki \
       /var/lib/powerflex-pki/ca /var/lib/powerflex-pki/coordinator /var/lib/powerflex-pki/worker \
       /var/lib/powerflex-pki/controller /var/lib/powerflex-pki/client \
  && chmod 700 /var/lib/powerflex-pki/ca \
- && chown -R powerflex:powerflex /var/lib/powerflex /run/powerflex /var/lib/powerflex-pki
+ && chown -R powerflex:powerflex /var/lib/powerflex /run/powerflex /var/lib/powerflex-pki \
+      /etc/powerflex/pki
 USER powerflex
 WORKDIR /var/lib/powerflex
 VOLUME ["/var/lib/powerflex"]

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The container deployment for real, with Debian's podman (this machine kind has no Docker
 # engine): builds the image from deploy/docker/Dockerfile as it is, starts
-# deploy/docker/compose.yaml with podman-compose (a discovery server, a coordinator, two workers,
-# a controller) on a 30-step job (UDDS 190-220 s, configs/paper.toml), and checks
+# deploy/docker/compose.yaml with podman-compose (secured by default: the one-shot pki service,
+# a coordinator, two workers, a controller, each with its role's DDS Security identity) on a
+# 30-step job (UDDS 190-220 s, configs/paper.toml), and checks
 #   - the coordinator's model_digest (its log line and the job directory's summary.json) equals
 #     that of `powerflex solve --method adp` run in-process by the image's own binary, in a
 #     container of the same image: the same bits, so a difference can only come from the
@@ -10,7 +11,10 @@
 #   - the same digest from the build directory's `powerflex solve` on the host, when BUILD_DIR
 #     has one: the image builds the same models as the tested build;
 #   - the controller exited 0 having driven the whole window: its trajectory.csv and summary
-#     equal the in-process ones.
+#     equal the in-process ones;
+#   - the deployment ran secured: each role's volume holds exactly its own five PKI files (no
+#     CA key, no other role's key), the coordinator's rendered profile enables the three DDS
+#     Security plugins with its own files.
 # Prints the image size and the build time ("container: image ... MiB, built in ... s").
 #
 #   container_test.sh BUILD_DIR SOURCE_DIR        (ctest -L container; tests/run.sh --long)
@@ -49,9 +53,9 @@ skip() { echo "SKIP: $*"; exit 77; }
 json() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }
 
 # Removes what compose project $1 made: its containers, stopped with each one's stop signal
-# (SIGINT for the discovery server) and removed with their anonymous volumes (the image's VOLUME
+# and removed with their anonymous volumes (the image's VOLUME
 # /var/lib/powerflex, in every container without the named one; podman-compose's `down -v`
-# leaves those), its named volume and its network (which podman-compose 1.0.3's `down` leaves).
+# leaves those), its named volumes and its network (which podman-compose 1.0.3's `down` leaves).
 remove_project() {
   local p=$1
   podman ps -a -q --filter "label=io.podman.compose.project=$p" | xargs -r podman stop -t 5 \
@@ -220,8 +224,8 @@ say "in-process model_digest $D_IMAGE (the image's powerflex solve, ${SOLVE_S} s
 # ---- 5. The compose deployment -----------------------------------------------------------
 # podman-compose 1.0.3 ignores --scale (parsed, never used); replicas come from deploy.replicas
 # in an override file, merged onto compose.yaml. It also ignores depends_on's condition (only
-# the start order): the entrypoint waits for the server's name and Fast DDS clients keep
-# calling the server until it answers.
+# the start order): the entrypoint waits up to 60 s for the pki service's files, and for the
+# coordinator's name (POWERFLEX_PEERS).
 cat > "$TMP/override.yaml" <<'EOF'
 services:
   worker:
@@ -235,7 +239,7 @@ t=$SECONDS
 (cd "$SRC/deploy/docker" && "${COMPOSE[@]}" up -d --no-build) > "$TMP/compose-up.log" 2>&1 ||
   fail "podman-compose up (see compose-up.log)"
 names=$(podman ps -a --filter "label=io.podman.compose.project=$PROJECT" --format '{{.Names}}' | sort | tr '\n' ' ')
-want="${PROJECT}_controller_1 ${PROJECT}_coordinator_1 ${PROJECT}_discovery-server_1 ${PROJECT}_worker_1 ${PROJECT}_worker_2 "
+want="${PROJECT}_controller_1 ${PROJECT}_coordinator_1 ${PROJECT}_pki_1 ${PROJECT}_worker_1 ${PROJECT}_worker_2 "
 [ "$names" = "$want" ] || fail "containers started: '$names', expected '$want'"
 
 CTL=${PROJECT}_controller_1
@@ -271,7 +275,22 @@ for key in fuel_g terminal_soc terminal_dx_m terminal_dv_mps feasible; do
   [ "$(json "$CTLDIR/summary.json" $key)" = "$(json "$TMP/inproc/image/summary.json" $key)" ] ||
     fail "the controller's summary.json $key differs from powerflex solve's"
 done
+# Secured: each role's volume holds only its files, the coordinator ran its secured profile.
+for role in coordinator worker controller; do
+  dir=$(podman volume inspect --format '{{.Mountpoint}}' "${PROJECT}_powerflex-pki-$role") ||
+    fail "no volume ${PROJECT}_powerflex-pki-$role"
+  got=$(ls -A "$dir" | sort | tr '\n' ' ')
+  want=$(printf '%s\n' ca.pem governance.p7s "$role.key" "$role.pem" "permissions_$role.p7s" |
+    sort | tr '\n' ' ')
+  [ "$got" = "$want" ] || fail "volume powerflex-pki-$role holds '$got', expected '$want'"
+done
+podman exec "$COORD" cat /run/powerflex/qos.xml > "$TMP/coordinator-qos.xml" ||
+  fail "cannot read the coordinator's rendered profile"
+for want in builtin.PKI-DH builtin.Access-Permissions builtin.AES-GCM-GMAC \
+    file:///etc/powerflex/pki/coordinator.key file:///etc/powerflex/pki/permissions_coordinator.p7s; do
+  grep -q "$want" "$TMP/coordinator-qos.xml" || fail "the coordinator's profile lacks $want"
+done
 steps=$(($(wc -l < "$CTLDIR/trajectory.csv") - 1))
-say "compose: discovery server, coordinator, 2 workers, controller; job and drive in ${JOB_S} s"
+say "compose (secured): pki, coordinator, 2 workers, controller; job and drive in ${JOB_S} s"
 say "PASS: model_digest $D_IMAGE (coordinator log, job directory, controller, in-process); $steps trajectory rows"
 say "image $IMAGE ${SIZE_MIB} MiB, built in ${BUILD_S} s (base image debian:12 $BASE_NOTE); whole test $((SECONDS - T0)) s"
