@@ -271,9 +271,9 @@ def main(argv):
     a = ap.parse_args(argv)
     try:
         src = parse_source(a.source)
-        if a.discovery_server and a.peers:
+        if a.discovery_server and a.peers is not None:
             raise ProfileError("--discovery-server and --peers exclude each other")
-        if a.peers:
+        if a.peers is not None:
             if not a.out:
                 raise ProfileError("--peers needs --out FILE")
             ips = list(dict.fromkeys(resolve_ipv4(h, a.resolve_timeout) for h in parse_peers(a.peers)))

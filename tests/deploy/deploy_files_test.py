@@ -39,6 +39,7 @@ import sys
 import tempfile
 import time
 import unittest
+import xml.etree.ElementTree as ET
 
 import yaml
 
@@ -614,6 +615,35 @@ class MakeProfiles(unittest.TestCase):
             self.assertIn('<RemoteServer prefix="44.53.03.5f.45.50.52.4f.53.49.4d.41">', text)
             self.assertIn("<port>7777</port>", text)
             self.assertNotIn("PLACEHOLDER", text)
+
+    def test_peers(self):
+        # --peers: the LAN participant with these initial peers (resolved, deduplicated, no
+        # port: Fast DDS fills in the domain's discovery ports), the endpoints unchanged.
+        with tempfile.TemporaryDirectory(prefix="deploy-qos-") as d:
+            out = os.path.join(d, "p.xml")
+            script = path("deploy/qos/make_profiles.py")
+            for args, why in ((["--peers", "h:7410"], "no ports"), (["--peers", ""], "HOST[,HOST"),
+                              (["--peers", "no-such-host.invalid"], "does not resolve"),
+                              (["--peers", "a", "--discovery-server", "a:1"], "exclude each other")):
+                p = run(["/usr/bin/python3", script] + args + ["--out", out])
+                self.assertEqual(p.returncode, 2, args)
+                self.assertIn(why, p.stderr, args)
+                self.assertFalse(os.path.exists(out))
+            p = run(["/usr/bin/python3", script, "--peers", "localhost,127.0.0.1,10.1.2.3",
+                     "--out", out])
+            self.assertEqual(p.returncode, 0, p.stderr)
+            ns = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
+            root = ET.parse(out).getroot()
+            parts = root.findall("%sprofiles/%sparticipant" % (ns, ns))
+            self.assertEqual([x.get("profile_name") for x in parts], ["powerflex_participant"])
+            peers = parts[0].findall("%srtps/%sbuiltin/%sinitialPeersList/%slocator/%sudpv4"
+                                     % ((ns,) * 5))
+            self.assertEqual([(x.findtext(ns + "address"), x.find(ns + "port")) for x in peers],
+                             [("127.0.0.1", None), ("10.1.2.3", None)])
+            src = ET.parse(path("deploy/qos/powerflex_profiles.xml")).getroot()
+            canon = lambda r: sorted(ET.canonicalize(ET.tostring(e), strip_text=True)
+                                     for e in r.iter() if e.tag in (ns + "data_writer", ns + "data_reader"))
+            self.assertEqual(canon(root), canon(src))
 
 
 if __name__ == "__main__":
