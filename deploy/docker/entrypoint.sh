@@ -91,6 +91,10 @@ if [ "$SECURITY" = on ]; then
     --security ca="$PKI/ca.pem" certificate="$PKI/$ROLE.pem" private_key="$PKI/$ROLE.key" \
     governance="$PKI/governance.p7s" permissions="$PKI/permissions_$ROLE.p7s"
   export POWERFLEX_QOS_FILE="$RUN_DIR/qos.xml"
+  # No other profiles file for Fast DDS to load besides it (one from the environment or a
+  # DEFAULT_FASTRTPS_PROFILES.xml in the working directory could define the same profile names).
+  unset FASTRTPS_DEFAULT_PROFILES_FILE
+  export SKIP_DEFAULT_XML_FILE=1
 else
   echo "powerflex-entrypoint: POWERFLEX_SECURITY=off: running without DDS Security" >&2
   export POWERFLEX_QOS_FILE="$BASE"

@@ -167,6 +167,9 @@ def compose_security_errors(doc, roles):
             errors.append("%s: POWERFLEX_SECURITY %r by default" % (name, env.get("POWERFLEX_SECURITY")))
         if "POWERFLEX_QOS_FILE" in env or "POWERFLEX_PKI_DIR" in env:
             errors.append("%s: sets the profile or PKI directory itself" % name)
+        cmd = " ".join(svc.get("command") or [])
+        if re.search(r"(^|\s)--qos(=|\s|$)", cmd):
+            errors.append("%s: --qos in its command replaces the secured profile" % name)
         if "pki" not in (svc.get("depends_on") or {}):
             errors.append("%s: does not depend on pki" % name)
         mine = [(src, t, ro) for src, t, ro in mounts(svc) if src in pki_vols.values()]
@@ -313,6 +316,7 @@ class ComposeSecurity(unittest.TestCase):
                 (lambda s: s["worker"]["environment"].__setitem__("POWERFLEX_SECURITY", "off"),
                  "POWERFLEX_SECURITY 'off' by default"),
                 (lambda s: s["controller"].pop("depends_on"), "does not depend on pki"),
+                (lambda s: s["coordinator"]["command"].extend(["--qos", "/x.xml"]), "--qos in its command"),
                 (lambda s: s["pki"].__setitem__("volumes", s["pki"]["volumes"][1:]),
                  "not on a volume")):
             self.assertIn(why, errors_of(mutate))

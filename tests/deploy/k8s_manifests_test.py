@@ -720,6 +720,9 @@ def security_errors(docs):
             for bad in ("POWERFLEX_QOS_FILE", "POWERFLEX_PKI_DIR", "POWERFLEX_DISCOVERY_SERVER"):
                 if bad in env:
                     errors.append("%s: sets %s (the entrypoint's secured profile is bypassed)" % (w, bad))
+            if any(a == "--qos" or a.startswith("--qos=") for a in
+                   (c.get("command") or []) + (c.get("args") or [])):
+                errors.append("%s: --qos in its command line replaces the secured profile" % w)
             mounted = [(m["name"], m["mountPath"], bool(m.get("readOnly")))
                        for m in c.get("volumeMounts", []) if m["name"] in secrets]
             want = "powerflex-pki-" + role
@@ -870,6 +873,8 @@ class Security(unittest.TestCase):
                 ("powerflex-worker", lambda s, d: s["securityContext"].pop("fsGroup"), "no fsGroup"),
                 ("powerflex-worker", lambda s, d: next(v for v in s["volumes"] if v["name"] == "pki")[
                     "secret"].__setitem__("defaultMode", 0o444), "nothing for others"),
+                ("powerflex-worker", lambda s, d: s["containers"][0]["args"].extend(
+                    ["--qos", "/usr/local/share/powerflex/qos/powerflex_lan.xml"]), "--qos in its command line"),
                 ("powerflex-online-controller", lambda s, d: s["containers"][0]["env"].append(
                     {"name": "POWERFLEX_QOS_FILE", "value": "/x.xml"}), "sets POWERFLEX_QOS_FILE")):
             self.assertIn(why, errors_of(name, mutate), (name, why))
