@@ -45,6 +45,7 @@
 #include <cstring>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
@@ -52,7 +53,6 @@
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -249,8 +249,9 @@ bool WaitUntil(double seconds, const std::function<bool()>& done) {
 // What the intruder's participant learns through discovery (Fast DDS's listener threads).
 class DiscoveryLog : public fdds::DomainParticipantListener {
  public:
-  void on_participant_discovery(fdds::DomainParticipant*,
-                                eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
+  void on_participant_discovery(
+      fdds::DomainParticipant*,
+      eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
     using S = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo;
     if (info.status != S::DISCOVERED_PARTICIPANT) return;
     const std::string name = info.info.m_participantName.c_str();
@@ -341,7 +342,8 @@ class DiscoveryLog : public fdds::DomainParticipantListener {
 // Matches of the intruder's writers and readers, those with other probes apart.
 class MatchLog : public fdds::DataWriterListener, public fdds::DataReaderListener {
  public:
-  void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& st) override {
+  void on_publication_matched(fdds::DataWriter*,
+                              const fdds::PublicationMatchedStatus& st) override {
     std::lock_guard<std::mutex> lock(mu_);
     if (st.current_count_change > 0) readers_.push_back(st.last_subscription_handle);
   }
@@ -400,7 +402,8 @@ int Intrude(const Options& o, fdds::DomainParticipantFactory* factory,
     fdds::TypeSupport ts(e.type.make());
     ts.register_type(participant);
     const std::string name = idl::TopicName(o.prefix, spec.name);
-    fdds::Topic* topic = participant->create_topic(name, ts.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+    fdds::Topic* topic =
+        participant->create_topic(name, ts.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
     if (topic == nullptr) {
       std::printf("topic: refused (%s)\n", name.c_str());
       continue;
