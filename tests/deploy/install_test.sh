@@ -52,6 +52,14 @@ if [ "$WITH_IDL" = ON ]; then
   for d in include lib; do
     [ ! -e "$TMP/runtime/$d" ] || fail "--component runtime installs $d/"
   done
+  # DDS Security's scripts (the image's pki service and entrypoint run them from here), and
+  # make-pki.sh's default base profiles at ../qos from them.
+  for f in make-pki.sh install-pki.sh make_profiles.py; do
+    [ -x "$TMP/runtime/share/powerflex/security/$f" ] ||
+      fail "--component runtime: not installed: share/powerflex/security/$f"
+  done
+  [ -f "$TMP/runtime/share/powerflex/security/../qos/powerflex_profiles.xml" ] ||
+    fail "--component runtime: make-pki.sh's base profiles (../qos) missing"
 fi
 "$P/bin/powerflex" --version | grep -q "^powerflex " || fail "powerflex --version"
 
