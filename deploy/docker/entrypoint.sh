@@ -35,8 +35,10 @@ case "$SECURITY" in
   *) die "POWERFLEX_SECURITY='$SECURITY': expected on (the default) or off" ;;
 esac
 
-# Not a DDS process and no role (the pki service, a shell, check-health, --help): nothing to render.
+# Not a DDS process and no role (the pki service, a shell, check-health, --help, --version):
+# nothing to render.
 if [ "$SECURITY" = on ] && [ -z "${POWERFLEX_ROLE:-}" ]; then
+  case "${2:-}" in --help | -h | --version) exec "$@" ;; esac
   case "$(basename "${1:-}") ${2:-}" in
     "powerflex-coordinator "* | "powerflex-worker "* | "powerflex-controller "* | \
       "powerflex submit" | "powerflex jobs")
