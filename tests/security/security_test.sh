@@ -508,7 +508,8 @@ PY
     ctl=${PIDS[-1]}
     for _ in $(seq 100); do
       grep -q "^writers: " "$TMP/intruder-deployment.log" &&
-        grep -q "^writers: " "$TMP/intruder-plain.log" && break
+        grep -q "^writers: " "$TMP/intruder-plain.log" && grep -q "up:" "$TMP/worker-1.log" &&
+        grep -q "up:" "$TMP/worker-2.log" && break
       sleep 0.1
     done
     sleep 2  # two announcement periods with everyone up but the coordinator
@@ -554,11 +555,13 @@ PY
       fail "the intruder's profile (POWERFLEX_SECURITY=off) is secured"
     grep -q "POWERFLEX_SECURITY=off: running without DDS Security" \
       "$TMP/intruder-deployment.stderr.log" || fail "the entrypoint did not say it runs unsecured"
-    # The deployment ran distributed: both workers did tasks.
+    # The deployment ran distributed: both workers got the job, tasks were done by them (which
+    # worker does how many is a matter of timing).
     for w in 1 2; do
-      grep -Eq "stopping: [1-9][0-9]* tasks done" "$TMP/worker-$w.log" ||
-        fail "worker-$w did no task"
+      grep -q "job $JOB (epoch" "$TMP/worker-$w.log" || fail "worker-$w never got job $JOB"
     done
+    cat "$TMP/worker-1.log" "$TMP/worker-2.log" | grep -Eq "stopping: [1-9][0-9]* tasks done" ||
+      fail "the workers did no task"
     # The control probe saw the secured deployment: so the intruders' checks can fail.
     log=$TMP/control.log
     if [ "$SEC" = on ]; then
