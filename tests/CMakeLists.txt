@@ -84,6 +84,8 @@ if(POWERFLEX_BUILD_SERVICE)
   endforeach()
   # DDS Security as a deployment option (deploy/security): security_test.sh and its probe.
   add_subdirectory(security)
+  # Wire compatibility with Cyclone DDS: a C subscriber and a hostile writer (label interop).
+  add_subdirectory(interop)
 endif()
 
 # Deployment files (deploy/, tools/health, tools/plot): tests/deploy.

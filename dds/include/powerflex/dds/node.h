@@ -112,6 +112,15 @@ class Node {
     const std::string name = idl::TopicName(options_.topic_prefix, spec.name);
     if (fdds::Topic* t = FindTopicLocked(name)) return t;
     fdds::TypeSupport type(new P());
+    // No type information or TypeObject in the discovery data (PIDs 0x0075 TYPE_INFORMATION,
+    // 0x0072 TYPE_OBJECT, 0x0069 TYPE_IDENTIFIER): Fast DDS 2.9.1 writes a TypeInformation
+    // that Cyclone DDS 0.10 rejects as an invalid parameter list, so a participant of another
+    // implementation matched no powerflex endpoint (docs/user-guide.md, "Foreign DDS
+    // clients"). Endpoints then match by topic and type name. The content filter is not
+    // affected: the DDSSQL filter factory looks the TypeObject up by type name in the local
+    // TypeObjectFactory, which idl::RegisterTypeObjects() fills.
+    type->auto_fill_type_information(false);
+    type->auto_fill_type_object(false);
     if (participant_->find_type(type.get_type_name()).empty() &&
         type.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
       throw std::runtime_error("cannot register type " + type.get_type_name());

@@ -1,0 +1,150 @@
+// dds::Node against live Fast DDS participants in this process: its endpoint announcements
+// carry no type information (what a participant of another DDS implementation, Cyclone DDS
+// 0.10, refused: docs/user-guide.md "Foreign DDS clients"), and the task topic's content
+// filter still gives each worker its own tasks only.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/rtps/builtin/data/ReaderProxyData.h>
+#include <fastdds/rtps/builtin/data/WriterProxyData.h>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "powerflex/dds/node.h"
+#include "powerflex/idl/conversion.h"
+#include "powerflex/idl/powerflexPubSubTypes.h"
+
+namespace powerflex::dds {
+namespace {
+
+namespace rtps = eprosima::fastrtps::rtps;
+
+// What an endpoint announced about its type, as received by another participant.
+struct Announced {
+  std::string type_name;
+  bool type_information = false;  // PID_TYPE_INFORMATION (0x0075)
+  bool type_object = false;       // PID_TYPE_OBJECTV1 (0x0072)
+  bool type_identifier = false;   // PID_TYPE_IDV1 (0x0069)
+};
+
+template <class ProxyData>
+Announced FromProxy(const ProxyData& d) {
+  Announced a;
+  a.type_name = d.typeName().to_string();
+  a.type_information = d.has_type_information() && d.type_information().assigned();
+  a.type_object = d.has_type() && d.type().m_type_object._d() != 0;
+  a.type_identifier = d.has_type_id() && d.type_id().m_type_identifier._d() != 0;
+  return a;
+}
+
+// A participant that only records the endpoints it discovers, by "<reader|writer> <topic>".
+class Spy : public fdds::DomainParticipantListener {
+ public:
+  void on_subscriber_discovery(fdds::DomainParticipant*, rtps::ReaderDiscoveryInfo&& info) override {
+    if (info.status != rtps::ReaderDiscoveryInfo::DISCOVERED_READER) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    seen_["reader " + info.info.topicName().to_string()] = FromProxy(info.info);
+  }
+  void on_publisher_discovery(fdds::DomainParticipant*, rtps::WriterDiscoveryInfo&& info) override {
+    if (info.status != rtps::WriterDiscoveryInfo::DISCOVERED_WRITER) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    seen_["writer " + info.info.topicName().to_string()] = FromProxy(info.info);
+  }
+  std::map<std::string, Announced> seen() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return seen_;
+  }
+
+ private:
+  std::mutex mu_;
+  std::map<std::string, Announced> seen_;
+};
+
+bool WaitFor(const std::function<bool()>& done) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+  while (!done() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return done();
+}
+
+TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
+  const int pid = static_cast<int>(::getpid());
+  NodeOptions options;
+  options.domain_id = 170 + pid % 30;
+  options.topic_prefix = "pf-node-" + std::to_string(pid);
+  const std::string prefix = options.topic_prefix + "/";
+
+  Spy spy;
+  auto* factory = fdds::DomainParticipantFactory::get_instance();
+  ASSERT_EQ(factory->load_XML_profiles_file(DefaultProfilesFile()), ReturnCode_t::RETCODE_OK);
+  fdds::DomainParticipant* spy_participant = factory->create_participant_with_profile(
+      static_cast<fdds::DomainId_t>(options.domain_id), idl::kParticipantProfile, &spy,
+      fdds::StatusMask::none());
+  ASSERT_NE(spy_participant, nullptr);
+
+  options.name = "coordinator";
+  Node coordinator(options);
+  options.name = "w1";
+  Node w1(options);
+  options.name = "w2";
+  Node w2(options);
+  auto tasks = coordinator.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
+  auto models = coordinator.MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+  auto w1_tasks = w1.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic, "w1");
+  auto w2_tasks = w2.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic, "w2");
+  auto w1_models = w1.MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+  ASSERT_TRUE(WaitFor([&] { return tasks->Matched() >= 2 && models->Matched() >= 1; }));
+
+  // Every endpoint was announced with its type name and nothing else about its type.
+  const std::vector<std::string> expected = {"writer " + prefix + "task", "writer " + prefix + "model",
+                                             "reader " + prefix + "task", "reader " + prefix + "model"};
+  ASSERT_TRUE(WaitFor([&] {
+    const auto seen = spy.seen();
+    for (const auto& e : expected) {
+      if (seen.count(e) == 0) return false;
+    }
+    return true;
+  }));
+  for (const auto& [endpoint, a] : spy.seen()) {
+    if (endpoint.find(prefix) == std::string::npos) continue;
+    SCOPED_TRACE(endpoint);
+    EXPECT_FALSE(a.type_information);
+    EXPECT_FALSE(a.type_object);
+    EXPECT_FALSE(a.type_identifier);
+    EXPECT_EQ(a.type_name.rfind("powerflex::msg::", 0), 0u) << a.type_name;
+  }
+
+  // Tasks 0..7 alternate between w1 and w2; each worker's filtered reader gets its own only.
+  for (std::uint64_t id = 0; id < 8; ++id) {
+    msg::TaskMsg t = idl::ToTaskMsg("job-1", 0, id, 0, id % 2 == 0 ? "w1" : "w2",
+                                    static_cast<std::int64_t>(id), Eigen::Matrix3Xd::Zero(3, 1));
+    ASSERT_TRUE(tasks->Write(t)) << id;
+  }
+  std::map<std::string, std::vector<std::uint64_t>> got;
+  auto drain = [&] {
+    msg::TaskMsg t;
+    while (w1_tasks->Take(&t)) got["w1"].push_back(t.task_id());
+    while (w2_tasks->Take(&t)) got["w2"].push_back(t.task_id());
+    return got["w1"].size() + got["w2"].size() >= 8;
+  };
+  EXPECT_TRUE(WaitFor(drain));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // nothing else may arrive
+  drain();
+  EXPECT_EQ(got["w1"], (std::vector<std::uint64_t>{0, 2, 4, 6}));
+  EXPECT_EQ(got["w2"], (std::vector<std::uint64_t>{1, 3, 5, 7}));
+
+  EXPECT_EQ(spy_participant->delete_contained_entities(), ReturnCode_t::RETCODE_OK);
+  EXPECT_EQ(factory->delete_participant(spy_participant), ReturnCode_t::RETCODE_OK);
+}
+
+}  // namespace
+}  // namespace powerflex::dds

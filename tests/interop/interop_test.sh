@@ -1,0 +1,161 @@
+#!/usr/bin/env bash
+# Wire compatibility with another DDS implementation (issue 16): programs on Debian's Cyclone
+# DDS 0.10 C API, built from idl/powerflex.idl unchanged (tests/interop/CMakeLists.txt),
+# against real powerflex processes (Fast DDS 2.9.1) on the loopback interface.
+#
+#   interop_test.sh BUILD_DIR SOURCE_DIR CASE
+#   models   powerflex-cyclone-models subscribes to a job's models, job and job_progress, one
+#            instance from before the job starts (live) and one after the coordinator has
+#            finished (late joiner: TRANSIENT_LOCAL); both must hold every model of the job
+#            bit-identical to the coordinator's model_set.json and steps/phi_k.json
+#            (compare_models.py), which equal the in-process `powerflex solve` run.
+#            Cyclone's discovery trace must show no refused endpoint announcement.
+#   hostile  powerflex-cyclone-hostile publishes malformed, invalid and oversized samples on
+#            the model, job and reach topics before and during a job (and keeps them for late
+#            joiners); every process keeps running, the models and both controllers' drives
+#            (one from the start, one joining after training) equal the in-process run, and
+#            the receivers dropped and counted bad samples of each of the three topics.
+#   capture  tcpdump on lo while a worker (task reader with the content filter) and a Cyclone
+#            subscriber announce their endpoints: no Fast DDS announcement carries
+#            TYPE_INFORMATION, TYPE_OBJECT or TYPE_IDENTIFIER (sedp_pids.py). Skipped (77)
+#            without tcpdump or the right to capture.
+set -euo pipefail
+BUILD=$1
+SRC=$2
+CASE=$3
+source "$SRC/tests/integration/lib.sh"
+HERE="$SRC/tests/interop"
+MODELS="$BUILD/tests/interop/powerflex-cyclone-models"
+HOSTILE="$BUILD/tests/interop/powerflex-cyclone-hostile"
+for exe in "$PF" "$COORD" "$WORKER" "$CTRL" "$MODELS" "$HOSTILE"; do
+  [ -x "$exe" ] || fail "$exe is not built"
+done
+export CYCLONEDDS_URI="file://$HERE/cyclone_loopback.xml"
+# Cyclone's discovery trace of one program, in $TMP/NAME.trace (CYCLONEDDS_URI may list
+# several fragments): start NAME env "$(traced NAME)" CMD...
+traced() {
+  echo "CYCLONEDDS_URI=$CYCLONEDDS_URI,<Tracing><Category>discovery</Category><OutputFile>$TMP/$1.trace</OutputFile></Tracing>"
+}
+# Cyclone refuses an announcement it cannot parse with "invalid parameter list" (what it did
+# with Fast DDS's TYPE_INFORMATION, PID 0x0075); the trace must show the powerflex endpoints.
+expect_clean_trace() {  # expect_clean_trace TRACE
+  [ -s "$1" ] || fail "no Cyclone trace in $1"
+  if grep -i -m 3 "invalid parameter list\|malformed" "$1"; then
+    fail "Cyclone refused a discovery message ($1)"
+  fi
+  grep -q "SEDP ST0 .*$PREFIX/" "$1" || grep -q "$PREFIX/" "$1" ||
+    fail "Cyclone's trace shows no endpoint of prefix $PREFIX ($1)"
+}
+
+sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
+WINDOW=(--cycle "$SRC/data/cycle_udds.csv" --from 190 --to 220 --mode flexible)
+COMMON=(--config "$TMP/job.toml" "${WINDOW[@]}")
+JOB=j
+if [ "$CASE" != capture ]; then
+  "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
+  MODEL_COUNT=$(python3 -c "import json,sys; print(len(json.load(open(sys.argv[1]))['models']))" "$TMP/inproc/model_set.json")
+  STEPS=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['steps'])" "$TMP/inproc/model_set.json")
+fi
+
+case "$CASE" in
+models)
+  start cyclone-live env "$(traced cyclone-live)" "$MODELS" "${NET[@]}" --job $JOB --models "$MODEL_COUNT" \
+    --out "$TMP/live.jsonl" --timeout 300
+  LIVE=$LAST_PID
+  start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
+  start worker-2 "$WORKER" --id w2 --threads 1 --job $JOB "${NET[@]}"; W2=$LAST_PID
+  start coordinator "$COORD" "${COMMON[@]}" --job $JOB --job-dir "$TMP/job" "${NET[@]}" \
+    --task-size 40; CO=$LAST_PID
+  wait_for_file "$TMP/job/summary.json" 300
+  wait "$LIVE" || fail "the live Cyclone subscriber exited with $? (cyclone-live.log)"
+  # The late joiner starts once the job is done: all it gets is the coordinator's
+  # TRANSIENT_LOCAL history.
+  start cyclone-late env "$(traced cyclone-late)" "$MODELS" "${NET[@]}" --job $JOB --models "$MODEL_COUNT" \
+    --out "$TMP/late.jsonl" --timeout 60
+  wait "$LAST_PID" || fail "the late Cyclone subscriber exited with $? (cyclone-late.log)"
+  for p in "$W1" "$W2" "$CO"; do kill -0 "$p" 2>/dev/null || fail "a process died (pid $p)"; done
+  pf_stop_pids "$W1" "$W2" "$CO"
+  expect_same_models "$TMP/job" "$TMP/inproc"
+  python3 "$HERE/compare_models.py" "$TMP/job" "$TMP/live.jsonl" "$TMP/late.jsonl" ||
+    fail "the models Cyclone received differ from the job's"
+  grep -q '"topic":"job_progress".*"state":"training"' "$TMP/live.jsonl" ||
+    fail "the live subscriber saw no job_progress 'training' (was it live?)"
+  for t in live late; do expect_clean_trace "$TMP/cyclone-$t.trace"; done
+  echo "PASS: interop models ($MODEL_COUNT models, live and late, bit-identical; model_digest $(json "$TMP/inproc/summary.json" model_digest))"
+  ;;
+hostile)
+  start cyclone-hostile "$HOSTILE" "${NET[@]}" --job $JOB --steps "$STEPS" --mode 1 --period 0.5 \
+    --stats "$TMP/hostile.stats" ${INTEROP_HOSTILE_ARGS:-}
+  H=$LAST_PID
+  sleep 3  # bad samples are in the peer's TRANSIENT_LOCAL history before the job starts
+  start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
+  start worker-2 "$WORKER" --id w2 --threads 1 --job $JOB "${NET[@]}"; W2=$LAST_PID
+  start controller "$CTRL" --job $JOB "${NET[@]}" --out "$TMP/ctl" --timeout 300; CTL=$LAST_PID
+  start coordinator "$COORD" "${COMMON[@]}" --job $JOB --job-dir "$TMP/job" "${NET[@]}" \
+    --task-size 40; CO=$LAST_PID
+  wait_for_file "$TMP/job/summary.json" 300
+  wait "$CTL" || fail "controller exited with $?"
+  start controller-late "$CTRL" --job $JOB "${NET[@]}" --out "$TMP/ctl-late" --timeout 120
+  wait "$LAST_PID" || fail "late controller exited with $?"
+  for p in "$W1" "$W2" "$CO" "$H"; do kill -0 "$p" 2>/dev/null || fail "a process died (pid $p)"; done
+  echo "--- peak RSS (VmHWM):"
+  for pair in "coordinator:$CO" "worker-1:$W1" "worker-2:$W2"; do
+    child=$(pgrep -P "${pair#*:}" | head -n 1 || true)
+    [ -n "$child" ] && echo "${pair%%:*} $(grep VmHWM "/proc/$child/status" | tr -s ' ')"
+  done
+  pf_stop_pids "$H"
+  pf_stop_pids "$W1" "$W2" "$CO"
+  echo "--- the Cyclone peer sent:"; cat "$TMP/hostile.stats"
+  for kind in "model NaN parameter" "model oversized" "job config not TOML" "job oversized" \
+              "reach sizes" "reach oversized" "raw model string length" "raw job random" \
+              "raw reach truncated"; do
+    grep -q "^sent [1-9][0-9]* x $kind\$" "$TMP/hostile.stats" || fail "no '$kind' sample was sent"
+  done
+  expect_same_models "$TMP/job" "$TMP/inproc"
+  expect_same_drive "$TMP/ctl" "$TMP/inproc"
+  expect_same_drive "$TMP/ctl-late" "$TMP/inproc"
+  dropped() {  # dropped SUMMARY TOPIC -> count
+    python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['dropped_by_topic'].get(sys.argv[2], 0))" "$1" "$2"
+  }
+  for t in job reach model; do
+    n=$(dropped "$TMP/ctl/summary.json" $t)
+    echo "controller dropped $n $t messages"
+    [ "$n" -gt 0 ] || fail "the controller dropped no $t message"
+  done
+  for w in worker-1 worker-2; do
+    line=$(grep "stopping:" "$TMP/$w.log") || fail "$w did not stop cleanly"
+    echo "$w: ${line#*stopping: }"
+    for t in job reach model; do
+      echo "$line" | grep -Eq "[ (]$t [1-9]" || fail "$w dropped no $t message: $line"
+    done
+  done
+  grep -Eq "dropped a model message from [0-9a-f.]+\|[0-9a-f.]+" "$TMP/worker-1.log" || fail "no sender logged"
+  echo "PASS: interop hostile (model_digest $(json "$TMP/inproc/summary.json" model_digest))"
+  ;;
+capture)
+  command -v tcpdump > /dev/null || { echo "SKIP: tcpdump is not installed (apt-get install tcpdump)"; exit 77; }
+  base=$(( 7400 + 250 * DOMAIN ))
+  start tcpdump tcpdump -i lo -U -n -w "$TMP/sedp.pcap" udp portrange "$base-$(( base + 249 ))"
+  TD=$LAST_PID
+  for _ in $(seq 50); do grep -q "listening on" "$TMP/tcpdump.log" 2>/dev/null && break; sleep 0.1; done
+  if ! grep -q "listening on" "$TMP/tcpdump.log"; then
+    echo "SKIP: tcpdump cannot capture on lo: $(tail -n 1 "$TMP/tcpdump.log")"; exit 77
+  fi
+  start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
+  # The subscriber times out (exit 3): there is no job; it is here for its announcements and
+  # its trace of the worker's.
+  start cyclone env "$(traced cyclone)" "$MODELS" "${NET[@]}" --job $JOB --models 1 --out "$TMP/none.jsonl" --timeout 6
+  wait "$LAST_PID" && fail "the Cyclone subscriber found models of a job that does not exist" || true
+  pf_stop_pids "$W1"
+  sleep 0.5
+  pf_stop_pids "$TD"
+  grep -E "packets (captured|received|dropped)" "$TMP/tcpdump.log" || true
+  python3 "$HERE/sedp_pids.py" "$TMP/sedp.pcap" "$PREFIX" ||
+    fail "Fast DDS sent type information in its endpoint announcements (or none was captured)"
+  expect_clean_trace "$TMP/cyclone.trace"
+  echo "PASS: interop capture (no TYPE_INFORMATION/TYPE_OBJECT/TYPE_IDENTIFIER from Fast DDS)"
+  ;;
+*)
+  fail "unknown case '$CASE' (models, hostile, capture)"
+  ;;
+esac
