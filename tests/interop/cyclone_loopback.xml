@@ -14,6 +14,10 @@
     </General>
     <Discovery>
       <SPDPInterval>1 s</SPDPInterval>
+      <!-- Unicast ports 7410 + 250 x domain + 2 x index, as Fast DDS's, instead of ephemeral
+           ones: every RTPS message of the domain is on its 250 ports (a capture can filter). -->
+      <ParticipantIndex>auto</ParticipantIndex>
+      <MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>
     </Discovery>
   </Domain>
 </CycloneDDS>
