@@ -36,6 +36,7 @@ BUILD_PKGS=(
   clang libclang-rt-dev libomp-dev   # the libFuzzer build of tests/fuzz/run.sh (ctest fuzz_short)
   python3
   openssl tcpdump  # deploy/security/make-pki.sh; tests/security/security_test.sh capture
+  cyclonedds-dev cyclonedds-tools  # tests/interop: a Cyclone DDS client (C API, idlc) of the service
   # tests/deploy and `powerflex plot`: compose validation, manifest parsing, the figures
   docker-compose python3-yaml python3-matplotlib
   python3-kubernetes  # tests/deploy/k8s_manifests_test.py: the Kubernetes API schema (its models)

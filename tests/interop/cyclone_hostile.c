@@ -17,10 +17,12 @@
  * (deploy/security), not validation.
  *
  *   powerflex-cyclone-hostile --domain D --prefix P --job ID --steps N --mode 0|1
- *       [--period S] [--big-bytes B] [--big-every R] [--stats FILE]
- * Every round writes each kind once (one write per kind and round; a round every --period
- * seconds, default 0.5). Prints "sent <count> x <kind>" lines (and rewrites --stats FILE after
- * every round) when stopped by SIGINT/SIGTERM. Exit 0, 1 on a DDS error, 2 on a usage error. */
+ *       [--config-digest HEX] [--period S] [--big-bytes B] [--big-every R] [--stats FILE]
+ * With the job's N, mode and config digest (and epochs above any real one), each sample gets
+ * past the receivers' first checks to the defect it carries.
+ * Every round writes each kind once (a round every --period seconds, default 0.5). Prints
+ * "sent <count> x <kind>" and "matched <count> readers: <writer>" lines when stopped by
+ * SIGINT/SIGTERM, and rewrites --stats FILE with them after every round. Exit 0, 1 on a DDS error, 2 on a usage error. */
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -32,8 +34,8 @@
 #include "raw.h"
 
 static const char kUsage[] =
-    "--domain D --prefix P --job ID --steps N --mode 0|1 [--period S] [--big-bytes B] "
-    "[--big-every R] [--stats FILE]";
+    "--domain D --prefix P --job ID --steps N --mode 0|1 [--config-digest HEX] [--period S] "
+    "[--big-bytes B] [--big-every R] [--stats FILE]";
 
 static volatile sig_atomic_t g_stop = 0;
 static void on_signal(int sig) {
@@ -59,9 +61,21 @@ static const char* const kKindNames[kKinds] = {
     "raw job string length", "raw job truncated", "raw job random",
     "raw reach string length", "raw reach truncated", "raw reach random"};
 static long g_sent[kKinds];
+/* The writers, for their match counts: typed model, job, reach, then raw model, job, reach. */
+static dds_entity_t g_writers[6];
+static const char* const kWriterNames[6] = {"model", "job", "reach",
+                                            "raw model", "raw job", "raw reach"};
 
+/* "sent N x KIND" per kind, then "matched N readers: WRITER" per writer (readers matched
+ * since it started: the raw writers' prove that powerflex's readers took their type name). */
 static void print_stats(FILE* out) {
   for (int k = 0; k < kKinds; ++k) fprintf(out, "sent %ld x %s\n", g_sent[k], kKindNames[k]);
+  for (int w = 0; w < 6; ++w) {
+    dds_publication_matched_status_t st;
+    if (g_writers[w] > 0 && dds_get_publication_matched_status(g_writers[w], &st) == 0) {
+      fprintf(out, "matched %u readers: %s\n", (unsigned)st.total_count, kWriterNames[w]);
+    }
+  }
 }
 
 static void write_stats(const char* path) {
@@ -120,12 +134,14 @@ int main(int argc, char** argv) {
   const char* prefix = NULL;
   const char* job = NULL;
   const char* stats = NULL;
+  const char* config_digest = "aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa";
   static const struct option kOptions[] = {
       {"domain", required_argument, NULL, 'd'},    {"prefix", required_argument, NULL, 'p'},
       {"job", required_argument, NULL, 'j'},       {"steps", required_argument, NULL, 'n'},
       {"mode", required_argument, NULL, 'm'},      {"period", required_argument, NULL, 't'},
       {"big-bytes", required_argument, NULL, 'b'}, {"big-every", required_argument, NULL, 'e'},
-      {"stats", required_argument, NULL, 's'},     {NULL, 0, NULL, 0}};
+      {"stats", required_argument, NULL, 's'},     {"config-digest", required_argument, NULL, 'c'},
+      {NULL, 0, NULL, 0}};
   int c;
   while ((c = getopt_long(argc, argv, "", kOptions, NULL)) != -1) {
     switch (c) {
@@ -138,6 +154,7 @@ int main(int argc, char** argv) {
       case 'b': big_bytes = pf_parse_long(kUsage, "--big-bytes", optarg, 8, 256L << 20); break;
       case 'e': big_every = pf_parse_long(kUsage, "--big-every", optarg, 1, 1000000); break;
       case 's': stats = optarg; break;
+      case 'c': config_digest = optarg; break;
       default: pf_usage_error(kUsage, "unknown option");
     }
   }
@@ -146,6 +163,7 @@ int main(int argc, char** argv) {
     pf_usage_error(kUsage, "--domain, --prefix, --job, --steps and --mode are required");
   }
   if (strlen(job) > 64) pf_usage_error(kUsage, "--job: at most 64 characters");
+  if (strlen(config_digest) > 64) pf_usage_error(kUsage, "--config-digest: at most 64 characters");
   signal(SIGINT, on_signal);
   signal(SIGTERM, on_signal);
 
@@ -172,6 +190,10 @@ int main(int argc, char** argv) {
     raw_w[i] = make_writer(rawp, raw_desc[i], prefix, kRawTopics[i], qos);
   }
   dds_delete_qos(qos);
+  g_writers[0] = model_w;
+  g_writers[1] = job_w;
+  g_writers[2] = reach_w;
+  for (int i = 0; i < 3; ++i) g_writers[3 + i] = raw_w[i];
 
   const uint32_t inputs = mode == 1 ? 3u : 1u;
   const uint32_t n_params = 4u * (inputs + 1u) + 5u; /* layer_sizes {inputs, 4, 1} */
@@ -204,7 +226,7 @@ int main(int argc, char** argv) {
     strcpy(m.job_id, job);
     m.step = k;
     m.version = 1000000 + (uint64_t)round;
-    memset(m.config_digest, 'a', 64);
+    strcpy(m.config_digest, config_digest);
     m.mode = (uint8_t)mode;
     m.layer_sizes._length = m.layer_sizes._maximum = 3;
     m.layer_sizes._buffer = sizes;
@@ -237,10 +259,21 @@ int main(int argc, char** argv) {
 
     /* ---- job ---- */
     double speeds[4] = {0.0, 1.0, 2.0, 3.0};
+    /* A small plausible engine map, so that the config is what fails. */
+    double map_speed[2] = {100.0, 400.0};
+    double map_torque[2] = {0.0, 150.0};
+    double map_fuel[4] = {0.2, 1.0, 0.8, 4.0};
+    double full_speed[2] = {100.0, 400.0};
+    double full_torque[2] = {150.0, 150.0};
     powerflex_msg_JobSpec j;
     memset(&j, 0, sizeof j);
     strcpy(j.job_id, job);
-    j.epoch = 1000000 + (uint64_t)round;
+    j.epoch = (1ull << 62) + (uint64_t)round;  /* newer than any real epoch */
+    set_doubles(&j.map_speed_rad_s, map_speed, 2);
+    set_doubles(&j.map_torque_Nm, map_torque, 2);
+    set_doubles(&j.map_fuel_g_s, map_fuel, 4);
+    set_doubles(&j.full_load_speed_rad_s, full_speed, 2);
+    set_doubles(&j.full_load_torque_Nm, full_torque, 2);
     j.config_toml = "this is = not [TOML";
     memset(j.config_digest, '0', 64);
     strcpy(j.cycle_name, "hostile");

@@ -84,8 +84,9 @@ models)
   echo "PASS: interop models ($MODEL_COUNT models, live and late, bit-identical; model_digest $(json "$TMP/inproc/summary.json" model_digest))"
   ;;
 hostile)
-  start cyclone-hostile "$HOSTILE" "${NET[@]}" --job $JOB --steps "$STEPS" --mode 1 --period 0.5 \
-    --stats "$TMP/hostile.stats" ${INTEROP_HOSTILE_ARGS:-}
+  DIGEST=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['config_digest'])" "$TMP/inproc/model_set.json")
+  start cyclone-hostile "$HOSTILE" "${NET[@]}" --job $JOB --steps "$STEPS" --mode 1 \
+    --config-digest "$DIGEST" --period 0.5 --stats "$TMP/hostile.stats" ${INTEROP_HOSTILE_ARGS:-}
   H=$LAST_PID
   sleep 3  # bad samples are in the peer's TRANSIENT_LOCAL history before the job starts
   start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
@@ -110,6 +111,13 @@ hostile)
               "reach sizes" "reach oversized" "raw model string length" "raw job random" \
               "raw reach truncated"; do
     grep -q "^sent [1-9][0-9]* x $kind\$" "$TMP/hostile.stats" || fail "no '$kind' sample was sent"
+  done
+  # The raw samples never reach powerflex's validation (Fast DDS cannot deserialize them and
+  # drops them uncounted); that they were delivered shows in the matches: two workers and two
+  # controllers read each of the three topics.
+  for w in "raw model" "raw job" "raw reach"; do
+    n=$(sed -n "s/^matched \([0-9]*\) readers: $w\$/\1/p" "$TMP/hostile.stats")
+    [ "${n:-0}" -ge 4 ] || fail "the $w writer matched ${n:-0} readers, expected >= 4"
   done
   expect_same_models "$TMP/job" "$TMP/inproc"
   expect_same_drive "$TMP/ctl" "$TMP/inproc"
