@@ -5,12 +5,18 @@
 # install.
 set(POWERFLEX_INTEROP_CASES models hostile capture)
 find_package(CycloneDDS CONFIG QUIET)
-if(NOT CycloneDDS_FOUND)
-  message(STATUS "Cyclone DDS not found: the interop tests will skip "
-                 "(apt-get install cyclonedds-dev cyclonedds-tools)")
+# cyclonedds-dev only recommends cyclonedds-tools, and its idlc_generate() fails the whole
+# configuration without idlc: look for it first.
+find_program(POWERFLEX_CYCLONE_IDLC idlc)
+if(NOT CycloneDDS_FOUND OR NOT POWERFLEX_CYCLONE_IDLC)
+  if(NOT CycloneDDS_FOUND)
+    set(missing "Cyclone DDS is not installed (apt-get install cyclonedds-dev cyclonedds-tools)")
+  else()
+    set(missing "Cyclone DDS's idlc is not installed (apt-get install cyclonedds-tools)")
+  endif()
+  message(STATUS "${missing}: the interop tests will skip")
   foreach(case IN LISTS POWERFLEX_INTEROP_CASES)
-    add_test(NAME interop_${case}
-             COMMAND sh -c "echo 'SKIP: Cyclone DDS is not installed (apt-get install cyclonedds-dev cyclonedds-tools)'; exit 77")
+    add_test(NAME interop_${case} COMMAND sh -c "echo 'SKIP: ${missing}'; exit 77")
     set_tests_properties(interop_${case} PROPERTIES LABELS interop SKIP_RETURN_CODE 77)
   endforeach()
   return()

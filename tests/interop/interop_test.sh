@@ -113,11 +113,12 @@ hostile)
     grep -q "^sent [1-9][0-9]* x $kind\$" "$TMP/hostile.stats" || fail "no '$kind' sample was sent"
   done
   # The raw samples never reach powerflex's validation (Fast DDS cannot deserialize them and
-  # drops them uncounted); that they were delivered shows in the matches: two workers and two
-  # controllers read each of the three topics.
+  # drops them uncounted); that they were delivered shows in the matches: the two workers and
+  # the first controller read each of the three topics during the job (the late controller
+  # may be done before the peer has discovered it).
   for w in "raw model" "raw job" "raw reach"; do
     n=$(sed -n "s/^matched \([0-9]*\) readers: $w\$/\1/p" "$TMP/hostile.stats")
-    [ "${n:-0}" -ge 4 ] || fail "the $w writer matched ${n:-0} readers, expected >= 4"
+    [ "${n:-0}" -ge 3 ] || fail "the $w writer matched ${n:-0} readers, expected >= 3"
   done
   expect_same_models "$TMP/job" "$TMP/inproc"
   expect_same_drive "$TMP/ctl" "$TMP/inproc"
