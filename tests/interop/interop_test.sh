@@ -62,17 +62,20 @@ models)
   start cyclone-live env "$(traced cyclone-live)" "$MODELS" "${NET[@]}" --job $JOB --models "$MODEL_COUNT" \
     --out "$TMP/live.jsonl" --timeout 300
   LIVE=$LAST_PID
+  echo "[${SECONDS} s] in-process run done"
   start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
   start worker-2 "$WORKER" --id w2 --threads 1 --job $JOB "${NET[@]}"; W2=$LAST_PID
   start coordinator "$COORD" "${COMMON[@]}" --job $JOB --job-dir "$TMP/job" "${NET[@]}" \
     --task-size 40; CO=$LAST_PID
   wait_for_file "$TMP/job/summary.json" 300
+  echo "[${SECONDS} s] job trained"
   wait "$LIVE" || fail "the live Cyclone subscriber exited with $? (cyclone-live.log)"
   # The late joiner starts once the job is done: all it gets is the coordinator's
   # TRANSIENT_LOCAL history.
   start cyclone-late env "$(traced cyclone-late)" "$MODELS" "${NET[@]}" --job $JOB --models "$MODEL_COUNT" \
     --out "$TMP/late.jsonl" --timeout 60
   wait "$LAST_PID" || fail "the late Cyclone subscriber exited with $? (cyclone-late.log)"
+  echo "[${SECONDS} s] late subscriber done"
   for p in "$W1" "$W2" "$CO"; do kill -0 "$p" 2>/dev/null || fail "a process died (pid $p)"; done
   pf_stop_pids "$W1" "$W2" "$CO"
   expect_same_models "$TMP/job" "$TMP/inproc"
@@ -88,6 +91,7 @@ hostile)
   start cyclone-hostile "$HOSTILE" "${NET[@]}" --job $JOB --steps "$STEPS" --mode 1 \
     --config-digest "$DIGEST" --period 0.5 --stats "$TMP/hostile.stats" ${INTEROP_HOSTILE_ARGS:-}
   H=$LAST_PID
+  echo "[${SECONDS} s] in-process run done"
   sleep 3  # bad samples are in the peer's TRANSIENT_LOCAL history before the job starts
   start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
   start worker-2 "$WORKER" --id w2 --threads 1 --job $JOB "${NET[@]}"; W2=$LAST_PID
@@ -95,9 +99,11 @@ hostile)
   start coordinator "$COORD" "${COMMON[@]}" --job $JOB --job-dir "$TMP/job" "${NET[@]}" \
     --task-size 40; CO=$LAST_PID
   wait_for_file "$TMP/job/summary.json" 300
+  echo "[${SECONDS} s] job trained"
   wait "$CTL" || fail "controller exited with $?"
   start controller-late "$CTRL" --job $JOB "${NET[@]}" --out "$TMP/ctl-late" --timeout 120
   wait "$LAST_PID" || fail "late controller exited with $?"
+  echo "[${SECONDS} s] late controller done"
   for p in "$W1" "$W2" "$CO" "$H"; do kill -0 "$p" 2>/dev/null || fail "a process died (pid $p)"; done
   echo "--- peak RSS (VmHWM):"
   for pair in "coordinator:$CO" "worker-1:$W1" "worker-2:$W2"; do
@@ -106,6 +112,7 @@ hostile)
   done
   pf_stop_pids "$H"
   pf_stop_pids "$W1" "$W2" "$CO"
+  echo "[${SECONDS} s] processes stopped"
   echo "--- the Cyclone peer sent:"; cat "$TMP/hostile.stats"
   for kind in "model NaN parameter" "model oversized" "job config not TOML" "job oversized" \
               "reach sizes" "reach oversized" "raw model string length" "raw job random" \
@@ -120,17 +127,32 @@ hostile)
     n=$(sed -n "s/^matched \([0-9]*\) readers: $w\$/\1/p" "$TMP/hostile.stats")
     [ "${n:-0}" -ge 3 ] || fail "the $w writer matched ${n:-0} readers, expected >= 3"
   done
-  expect_same_models "$TMP/job" "$TMP/inproc"
-  expect_same_drive "$TMP/ctl" "$TMP/inproc"
-  expect_same_drive "$TMP/ctl-late" "$TMP/inproc"
-  dropped() {  # dropped SUMMARY TOPIC -> count
-    python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['dropped_by_topic'].get(sys.argv[2], 0))" "$1" "$2"
-  }
-  for t in job reach model; do
-    n=$(dropped "$TMP/ctl/summary.json" $t)
-    echo "controller dropped $n $t messages"
-    [ "$n" -gt 0 ] || fail "the controller dropped no $t message"
-  done
+  # lib.sh's expect_same_models and expect_same_drive (twice) and the controller's drop counts,
+  # in one interpreter: each python3 start took about 2 s on the loaded 2 cores here.
+  python3 - "$TMP" <<'PY' || fail "the job or a drive differs from the in-process run, or a drop is missing"
+import json, sys
+tmp = sys.argv[1]
+load = lambda d: json.load(open("%s/%s/summary.json" % (tmp, d)))
+inproc, ok = load("inproc"), True
+def check(what, good):
+    global ok
+    if not good:
+        print("FAIL:", what)
+        ok = False
+check("job model_digest equals the in-process one", load("job")["model_digest"] == inproc["model_digest"])
+for c in ("ctl", "ctl-late"):
+    s = load(c)
+    check(c + " model_digest", s["model_digest"] == inproc["model_digest"])
+    same = open("%s/%s/trajectory.csv" % (tmp, c), "rb").read() == open(tmp + "/inproc/trajectory.csv", "rb").read()
+    check(c + " trajectory.csv equals powerflex solve's", same)
+    for key in ("fuel_g", "terminal_soc", "terminal_dx_m", "terminal_dv_mps", "feasible"):
+        check("%s summary.json %s" % (c, key), s[key] == inproc[key])
+for t in ("job", "reach", "model"):
+    n = load("ctl")["dropped_by_topic"].get(t, 0)
+    print("controller dropped %d %s messages" % (n, t))
+    check("the controller dropped a %s message" % t, n > 0)
+sys.exit(0 if ok else 1)
+PY
   for w in worker-1 worker-2; do
     line=$(grep "stopping:" "$TMP/$w.log") || fail "$w did not stop cleanly"
     echo "$w: ${line#*stopping: }"
