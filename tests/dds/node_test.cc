@@ -3,14 +3,16 @@
 // 0.10, refused: docs/user-guide.md "Foreign DDS clients"), and the task topic's content
 // filter still gives each worker its own tasks only.
 
+#include "powerflex/dds/node.h"
+
+#include <fastdds/rtps/builtin/data/ReaderProxyData.h>
+#include <fastdds/rtps/builtin/data/WriterProxyData.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
-#include <fastdds/rtps/builtin/data/ReaderProxyData.h>
-#include <fastdds/rtps/builtin/data/WriterProxyData.h>
 #include <functional>
 #include <map>
 #include <mutex>
@@ -18,7 +20,6 @@
 #include <thread>
 #include <vector>
 
-#include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
 
@@ -48,7 +49,8 @@ Announced FromProxy(const ProxyData& d) {
 // A participant that only records the endpoints it discovers, by "<reader|writer> <topic>".
 class Spy : public fdds::DomainParticipantListener {
  public:
-  void on_subscriber_discovery(fdds::DomainParticipant*, rtps::ReaderDiscoveryInfo&& info) override {
+  void on_subscriber_discovery(fdds::DomainParticipant*,
+                               rtps::ReaderDiscoveryInfo&& info) override {
     if (info.status != rtps::ReaderDiscoveryInfo::DISCOVERED_READER) return;
     std::lock_guard<std::mutex> lock(mu_);
     seen_["reader " + info.info.topicName().to_string()] = FromProxy(info.info);
@@ -105,8 +107,9 @@ TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
   ASSERT_TRUE(WaitFor([&] { return tasks->Matched() >= 2 && models->Matched() >= 1; }));
 
   // Every endpoint was announced with its type name and nothing else about its type.
-  const std::vector<std::string> expected = {"writer " + prefix + "task", "writer " + prefix + "model",
-                                             "reader " + prefix + "task", "reader " + prefix + "model"};
+  const std::vector<std::string> expected = {
+      "writer " + prefix + "task", "writer " + prefix + "model", "reader " + prefix + "task",
+      "reader " + prefix + "model"};
   ASSERT_TRUE(WaitFor([&] {
     const auto seen = spy.seen();
     for (const auto& e : expected) {

@@ -112,7 +112,7 @@ void pf_put_json_string(FILE* out, const char* s, size_t max) {
     if (c == '"' || c == '\\') {
       fprintf(out, "\\%c", c);
     } else if (c < 0x20 || c >= 0x7f) {
-      fprintf(out, "\\u%04x", c);  /* bytes, not UTF-8: the ids are ASCII */
+      fprintf(out, "\\u%04x", c); /* bytes, not UTF-8: the ids are ASCII */
     } else {
       fputc(c, out);
     }

@@ -5,10 +5,9 @@
 #ifndef POWERFLEX_TESTS_INTEROP_CYCLONE_COMMON_H
 #define POWERFLEX_TESTS_INTEROP_CYCLONE_COMMON_H
 
+#include <dds/dds.h>
 #include <stdint.h>
 #include <stdio.h>
-
-#include <dds/dds.h>
 
 /* Exits with status 1 after printing "<program>: <what>: <dds_strretcode(rc)>". */
 void pf_die(const char* what, dds_return_t rc);

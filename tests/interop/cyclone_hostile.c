@@ -22,7 +22,8 @@
  * past the receivers' first checks to the defect it carries.
  * Every round writes each kind once (a round every --period seconds, default 0.5). Prints
  * "sent <count> x <kind>" and "matched <count> readers: <writer>" lines when stopped by
- * SIGINT/SIGTERM, and rewrites --stats FILE with them after every round. Exit 0, 1 on a DDS error, 2 on a usage error. */
+ * SIGINT/SIGTERM, and rewrites --stats FILE with them after every round. Exit 0, 1 on a DDS error,
+ * 2 on a usage error. */
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -45,25 +46,45 @@ static void on_signal(int sig) {
 
 /* The kinds of bad samples, in the order they are sent; counts of successful writes. */
 enum Kind {
-  kModelNaN, kModelCount, kModelWidth, kModelMode, kModelBig,
-  kJobNotToml, kJobConfigBig, kJobNaNSpeed, kJobBig,
-  kReachSizes, kReachCells, kReachNaN, kReachBig,
-  kRawModelLength, kRawModelTruncated, kRawModelRandom,
-  kRawJobLength, kRawJobTruncated, kRawJobRandom,
-  kRawReachLength, kRawReachTruncated, kRawReachRandom,
+  kModelNaN,
+  kModelCount,
+  kModelWidth,
+  kModelMode,
+  kModelBig,
+  kJobNotToml,
+  kJobConfigBig,
+  kJobNaNSpeed,
+  kJobBig,
+  kReachSizes,
+  kReachCells,
+  kReachNaN,
+  kReachBig,
+  kRawModelLength,
+  kRawModelTruncated,
+  kRawModelRandom,
+  kRawJobLength,
+  kRawJobTruncated,
+  kRawJobRandom,
+  kRawReachLength,
+  kRawReachTruncated,
+  kRawReachRandom,
   kKinds
 };
-static const char* const kKindNames[kKinds] = {
-    "model NaN parameter", "model parameter count", "model layer width", "model mode",
-    "model oversized", "job config not TOML", "job config above limit", "job NaN speed",
-    "job oversized", "reach sizes", "reach cells above limit", "reach NaN origin",
-    "reach oversized", "raw model string length", "raw model truncated", "raw model random",
-    "raw job string length", "raw job truncated", "raw job random",
-    "raw reach string length", "raw reach truncated", "raw reach random"};
+static const char* const kKindNames[kKinds] = {"model NaN parameter",     "model parameter count",
+                                               "model layer width",       "model mode",
+                                               "model oversized",         "job config not TOML",
+                                               "job config above limit",  "job NaN speed",
+                                               "job oversized",           "reach sizes",
+                                               "reach cells above limit", "reach NaN origin",
+                                               "reach oversized",         "raw model string length",
+                                               "raw model truncated",     "raw model random",
+                                               "raw job string length",   "raw job truncated",
+                                               "raw job random",          "raw reach string length",
+                                               "raw reach truncated",     "raw reach random"};
 static long g_sent[kKinds];
 /* The writers, for their match counts: typed model, job, reach, then raw model, job, reach. */
 static dds_entity_t g_writers[6];
-static const char* const kWriterNames[6] = {"model", "job", "reach",
+static const char* const kWriterNames[6] = {"model",     "job",     "reach",
                                             "raw model", "raw job", "raw reach"};
 
 /* "sent N x KIND" per kind, then "matched N readers: WRITER" per writer (readers matched
@@ -135,27 +156,52 @@ int main(int argc, char** argv) {
   const char* job = NULL;
   const char* stats = NULL;
   const char* config_digest = "aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa";
-  static const struct option kOptions[] = {
-      {"domain", required_argument, NULL, 'd'},    {"prefix", required_argument, NULL, 'p'},
-      {"job", required_argument, NULL, 'j'},       {"steps", required_argument, NULL, 'n'},
-      {"mode", required_argument, NULL, 'm'},      {"period", required_argument, NULL, 't'},
-      {"big-bytes", required_argument, NULL, 'b'}, {"big-every", required_argument, NULL, 'e'},
-      {"stats", required_argument, NULL, 's'},     {"config-digest", required_argument, NULL, 'c'},
-      {NULL, 0, NULL, 0}};
+  static const struct option kOptions[] = {{"domain", required_argument, NULL, 'd'},
+                                           {"prefix", required_argument, NULL, 'p'},
+                                           {"job", required_argument, NULL, 'j'},
+                                           {"steps", required_argument, NULL, 'n'},
+                                           {"mode", required_argument, NULL, 'm'},
+                                           {"period", required_argument, NULL, 't'},
+                                           {"big-bytes", required_argument, NULL, 'b'},
+                                           {"big-every", required_argument, NULL, 'e'},
+                                           {"stats", required_argument, NULL, 's'},
+                                           {"config-digest", required_argument, NULL, 'c'},
+                                           {NULL, 0, NULL, 0}};
   int c;
   while ((c = getopt_long(argc, argv, "", kOptions, NULL)) != -1) {
     switch (c) {
-      case 'd': domain = pf_parse_long(kUsage, "--domain", optarg, 0, 232); break;
-      case 'p': prefix = optarg; break;
-      case 'j': job = optarg; break;
-      case 'n': steps = pf_parse_long(kUsage, "--steps", optarg, 1, 1000000); break;
-      case 'm': mode = pf_parse_long(kUsage, "--mode", optarg, 0, 1); break;
-      case 't': period_s = pf_parse_double(kUsage, "--period", optarg, 0.001, 3600.0); break;
-      case 'b': big_bytes = pf_parse_long(kUsage, "--big-bytes", optarg, 8, 256L << 20); break;
-      case 'e': big_every = pf_parse_long(kUsage, "--big-every", optarg, 1, 1000000); break;
-      case 's': stats = optarg; break;
-      case 'c': config_digest = optarg; break;
-      default: pf_usage_error(kUsage, "unknown option");
+      case 'd':
+        domain = pf_parse_long(kUsage, "--domain", optarg, 0, 232);
+        break;
+      case 'p':
+        prefix = optarg;
+        break;
+      case 'j':
+        job = optarg;
+        break;
+      case 'n':
+        steps = pf_parse_long(kUsage, "--steps", optarg, 1, 1000000);
+        break;
+      case 'm':
+        mode = pf_parse_long(kUsage, "--mode", optarg, 0, 1);
+        break;
+      case 't':
+        period_s = pf_parse_double(kUsage, "--period", optarg, 0.001, 3600.0);
+        break;
+      case 'b':
+        big_bytes = pf_parse_long(kUsage, "--big-bytes", optarg, 8, 256L << 20);
+        break;
+      case 'e':
+        big_every = pf_parse_long(kUsage, "--big-every", optarg, 1, 1000000);
+        break;
+      case 's':
+        stats = optarg;
+        break;
+      case 'c':
+        config_digest = optarg;
+        break;
+      default:
+        pf_usage_error(kUsage, "unknown option");
     }
   }
   if (optind != argc) pf_usage_error(kUsage, "unexpected argument");
@@ -172,7 +218,8 @@ int main(int argc, char** argv) {
   const dds_entity_t typed = pf_participant(domain);
   const dds_entity_t rawp = pf_participant(domain);
   dds_qos_t* qos = pf_keyed_qos(1);
-  const dds_entity_t model_w = make_writer(typed, &powerflex_msg_ModelMsg_desc, prefix, "model", qos);
+  const dds_entity_t model_w =
+      make_writer(typed, &powerflex_msg_ModelMsg_desc, prefix, "model", qos);
   const dds_entity_t job_w = make_writer(typed, &powerflex_msg_JobSpec_desc, prefix, "job", qos);
   const dds_entity_t reach_w =
       make_writer(typed, &powerflex_msg_ReachLayerMsg_desc, prefix, "reach", qos);
@@ -206,7 +253,7 @@ int main(int argc, char** argv) {
     pf_die("malloc", DDS_RETCODE_OUT_OF_RESOURCES);
   }
   for (uint32_t i = 0; i < big_doubles; ++i) big[i] = 0.25 * i;
-  memset(big_text, '#', (size_t)big_bytes);  /* TOML comments: parses, but too long */
+  memset(big_text, '#', (size_t)big_bytes); /* TOML comments: parses, but too long */
   big_text[big_bytes] = '\0';
   memset(over_text, '#', (1u << 20) + 1);
   over_text[(1u << 20) + 1] = '\0';
@@ -268,7 +315,7 @@ int main(int argc, char** argv) {
     powerflex_msg_JobSpec j;
     memset(&j, 0, sizeof j);
     strcpy(j.job_id, job);
-    j.epoch = (1ull << 62) + (uint64_t)round;  /* newer than any real epoch */
+    j.epoch = (1ull << 62) + (uint64_t)round; /* newer than any real epoch */
     set_doubles(&j.map_speed_rad_s, map_speed, 2);
     set_doubles(&j.map_torque_Nm, map_torque, 2);
     set_doubles(&j.map_fuel_g_s, map_fuel, 4);
@@ -339,12 +386,12 @@ int main(int argc, char** argv) {
     for (int i = 0; i < 3; ++i) {
       powerflex_interop_Raw raw;
       memset(&raw, 0, sizeof raw);
-      raw.head = 0xfffffff0u;  /* a first string 4 GB long */
+      raw.head = 0xfffffff0u; /* a first string 4 GB long */
       raw.body._length = raw.body._maximum = 16;
       for (int b = 0; b < 16; ++b) bytes[b] = next_byte();
       raw.body._buffer = bytes;
       put(raw_w[i], &raw, (enum Kind)(kRawModelLength + 3 * i));
-      raw.head = 40u;  /* a 40-byte string, then nothing: the payload ends */
+      raw.head = 40u; /* a 40-byte string, then nothing: the payload ends */
       raw.body._length = raw.body._maximum = 0;
       put(raw_w[i], &raw, (enum Kind)(kRawModelTruncated + 3 * i));
       raw.head = 4u + (uint32_t)(round % 60);

@@ -20,8 +20,7 @@
 #include "cyclone_common.h"
 #include "powerflex.h"
 
-static const char kUsage[] =
-    "--domain D --prefix P --job ID --models M --out FILE [--timeout S]";
+static const char kUsage[] = "--domain D --prefix P --job ID --models M --out FILE [--timeout S]";
 
 enum { kMaxSteps = 1000000, kBatch = 16 };
 
@@ -60,7 +59,8 @@ static void put_model(FILE* out, const powerflex_msg_ModelMsg* m) {
   pf_put_hex_double(out, m->output_offset);
   fputs(",\"output_scale\":", out);
   pf_put_hex_double(out, m->output_scale);
-  fprintf(out, ",\"clamp_nonnegative\":%s,\"log_scale_g\":", m->clamp_nonnegative ? "true" : "false");
+  fprintf(out,
+          ",\"clamp_nonnegative\":%s,\"log_scale_g\":", m->clamp_nonnegative ? "true" : "false");
   pf_put_hex_double(out, m->log_scale_g);
   fprintf(out, ",\"fit_iterations\":%" PRId32 ",\"fit_termination\":", m->fit_iterations);
   pf_put_json_string(out, m->fit_termination, sizeof m->fit_termination);
@@ -96,8 +96,9 @@ static void put_job(FILE* out, const powerflex_msg_JobSpec* j) {
 static void put_progress(FILE* out, const powerflex_msg_JobProgressMsg* p) {
   fputs("{\"topic\":\"job_progress\",\"job_id\":", out);
   pf_put_json_string(out, p->job_id, sizeof p->job_id);
-  fprintf(out, ",\"step\":%" PRId32 ",\"steps_total\":%" PRId32 ",\"tasks_done\":%" PRIu64
-               ",\"tasks_total\":%" PRIu64 ",\"state\":",
+  fprintf(out,
+          ",\"step\":%" PRId32 ",\"steps_total\":%" PRId32 ",\"tasks_done\":%" PRIu64
+          ",\"tasks_total\":%" PRIu64 ",\"state\":",
           p->step, p->steps_total, p->tasks_done, p->tasks_total);
   pf_put_json_string(out, p->state, sizeof p->state);
   fputs("}\n", out);
@@ -111,21 +112,36 @@ int main(int argc, char** argv) {
   const char* prefix = NULL;
   const char* job = NULL;
   const char* out_path = NULL;
-  static const struct option kOptions[] = {
-      {"domain", required_argument, NULL, 'd'}, {"prefix", required_argument, NULL, 'p'},
-      {"job", required_argument, NULL, 'j'},    {"models", required_argument, NULL, 'm'},
-      {"out", required_argument, NULL, 'o'},    {"timeout", required_argument, NULL, 't'},
-      {NULL, 0, NULL, 0}};
+  static const struct option kOptions[] = {{"domain", required_argument, NULL, 'd'},
+                                           {"prefix", required_argument, NULL, 'p'},
+                                           {"job", required_argument, NULL, 'j'},
+                                           {"models", required_argument, NULL, 'm'},
+                                           {"out", required_argument, NULL, 'o'},
+                                           {"timeout", required_argument, NULL, 't'},
+                                           {NULL, 0, NULL, 0}};
   int c;
   while ((c = getopt_long(argc, argv, "", kOptions, NULL)) != -1) {
     switch (c) {
-      case 'd': domain = pf_parse_long(kUsage, "--domain", optarg, 0, 232); break;
-      case 'p': prefix = optarg; break;
-      case 'j': job = optarg; break;
-      case 'm': models = pf_parse_long(kUsage, "--models", optarg, 1, kMaxSteps); break;
-      case 'o': out_path = optarg; break;
-      case 't': timeout_s = pf_parse_double(kUsage, "--timeout", optarg, 0.1, 86400.0); break;
-      default: pf_usage_error(kUsage, "unknown option");
+      case 'd':
+        domain = pf_parse_long(kUsage, "--domain", optarg, 0, 232);
+        break;
+      case 'p':
+        prefix = optarg;
+        break;
+      case 'j':
+        job = optarg;
+        break;
+      case 'm':
+        models = pf_parse_long(kUsage, "--models", optarg, 1, kMaxSteps);
+        break;
+      case 'o':
+        out_path = optarg;
+        break;
+      case 't':
+        timeout_s = pf_parse_double(kUsage, "--timeout", optarg, 0.1, 86400.0);
+        break;
+      default:
+        pf_usage_error(kUsage, "unknown option");
     }
   }
   if (optind != argc) pf_usage_error(kUsage, "unexpected argument");
@@ -149,7 +165,7 @@ int main(int argc, char** argv) {
                 {"job", &powerflex_msg_JobSpec_desc, 0},
                 {"job_progress", &powerflex_msg_JobProgressMsg_desc, 0}};
   enum { kModel, kJob, kProgress, kTopics };
-  dds_qos_t* qos = pf_keyed_qos(8);  /* the depth of powerflex_models_reader */
+  dds_qos_t* qos = pf_keyed_qos(8); /* the depth of powerflex_models_reader */
   const dds_entity_t waitset = dds_create_waitset(participant);
   if (waitset < 0) pf_die("dds_create_waitset", waitset);
   for (int t = 0; t < kTopics; ++t) {

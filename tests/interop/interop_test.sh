@@ -37,14 +37,27 @@ traced() {
   echo "CYCLONEDDS_URI=$CYCLONEDDS_URI,<Tracing><Category>discovery</Category><OutputFile>$TMP/$1.trace</OutputFile></Tracing>"
 }
 # Cyclone refuses an announcement it cannot parse with "invalid parameter list" (what it did
-# with Fast DDS's TYPE_INFORMATION, PID 0x0075); the trace must show the powerflex endpoints.
+# with Fast DDS's TYPE_INFORMATION, PID 0x0075); the trace must show Fast DDS endpoints of the
+# prefix accepted: "SEDP ST0 <GUID> ... <topic>/<type> ... NEW", a Fast DDS GUID beginning
+# with its vendor id 01.0f.
 expect_clean_trace() {  # expect_clean_trace TRACE
   [ -s "$1" ] || fail "no Cyclone trace in $1"
   if grep -i -m 3 "invalid parameter list\|malformed" "$1"; then
     fail "Cyclone refused a discovery message ($1)"
   fi
-  grep -q "SEDP ST0 .*$PREFIX/" "$1" || grep -q "$PREFIX/" "$1" ||
-    fail "Cyclone's trace shows no endpoint of prefix $PREFIX ($1)"
+  grep -q "SEDP ST0 10f[0-9a-f]*:[0-9a-f:]* .*[ .]$PREFIX/.* NEW" "$1" ||
+    fail "Cyclone's trace shows no Fast DDS endpoint of prefix $PREFIX ($1)"
+}
+
+# Peak RSS (VmHWM) of processes started with `start` (the child of its `timeout`), for the log.
+peak_rss() {  # peak_rss NAME:PID...
+  local pair child
+  echo "--- peak RSS (VmHWM):"
+  for pair in "$@"; do
+    child=$(pgrep -P "${pair#*:}" | head -n 1 || true)
+    [ -n "$child" ] && echo "${pair%%:*} $(grep VmHWM "/proc/$child/status" | tr -s ' ')"
+  done
+  return 0
 }
 
 sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
@@ -77,6 +90,7 @@ models)
   wait "$LAST_PID" || fail "the late Cyclone subscriber exited with $? (cyclone-late.log)"
   echo "[${SECONDS} s] late subscriber done"
   for p in "$W1" "$W2" "$CO"; do kill -0 "$p" 2>/dev/null || fail "a process died (pid $p)"; done
+  peak_rss coordinator:$CO worker-1:$W1 worker-2:$W2
   pf_stop_pids "$W1" "$W2" "$CO"
   expect_same_models "$TMP/job" "$TMP/inproc"
   python3 "$HERE/compare_models.py" "$TMP/job" "$TMP/live.jsonl" "$TMP/late.jsonl" ||
@@ -105,11 +119,7 @@ hostile)
   wait "$LAST_PID" || fail "late controller exited with $?"
   echo "[${SECONDS} s] late controller done"
   for p in "$W1" "$W2" "$CO" "$H"; do kill -0 "$p" 2>/dev/null || fail "a process died (pid $p)"; done
-  echo "--- peak RSS (VmHWM):"
-  for pair in "coordinator:$CO" "worker-1:$W1" "worker-2:$W2"; do
-    child=$(pgrep -P "${pair#*:}" | head -n 1 || true)
-    [ -n "$child" ] && echo "${pair%%:*} $(grep VmHWM "/proc/$child/status" | tr -s ' ')"
-  done
+  peak_rss coordinator:$CO worker-1:$W1 worker-2:$W2
   pf_stop_pids "$H"
   pf_stop_pids "$W1" "$W2" "$CO"
   echo "[${SECONDS} s] processes stopped"
