@@ -82,6 +82,7 @@ static const char* const kKindNames[kKinds] = {"model NaN parameter",     "model
                                                "raw job random",          "raw reach string length",
                                                "raw reach truncated",     "raw reach random"};
 static long g_sent[kKinds];
+static long g_refused[kKinds];
 /* The writers, for their match counts: typed model, job, reach, then raw model, job, reach. */
 static dds_entity_t g_writers[6];
 static const char* const kWriterNames[6] = {"model",     "job",     "reach",
@@ -91,6 +92,9 @@ static const char* const kWriterNames[6] = {"model",     "job",     "reach",
  * since it started: the raw writers' prove that powerflex's readers took their type name). */
 static void print_stats(FILE* out) {
   for (int k = 0; k < kKinds; ++k) fprintf(out, "sent %ld x %s\n", g_sent[k], kKindNames[k]);
+  for (int k = 0; k < kKinds; ++k) {
+    if (g_refused[k] > 0) fprintf(out, "refused %ld x %s\n", g_refused[k], kKindNames[k]);
+  }
   for (int w = 0; w < 6; ++w) {
     dds_publication_matched_status_t st;
     if (g_writers[w] > 0 && dds_get_publication_matched_status(g_writers[w], &st) == 0) {
@@ -108,10 +112,14 @@ static void write_stats(const char* path) {
 }
 
 /* One write; a timeout (a reader that does not acknowledge) is not fatal, it is not counted. */
+/* A sample that Cyclone refuses to serialize (a sequence or string above its IDL bound, once
+ * the IDL bounds it) is counted as refused, not sent. */
 static void put(dds_entity_t writer, const void* sample, enum Kind kind) {
   const dds_return_t rc = dds_write(writer, sample);
   if (rc == DDS_RETCODE_OK) {
     ++g_sent[kind];
+  } else if (rc == DDS_RETCODE_BAD_PARAMETER || rc == DDS_RETCODE_ERROR) {
+    ++g_refused[kind];
   } else if (rc != DDS_RETCODE_TIMEOUT) {
     pf_die(kKindNames[kind], rc);
   }

@@ -127,7 +127,9 @@ hostile)
   for kind in "model NaN parameter" "model oversized" "job config not TOML" "job oversized" \
               "reach sizes" "reach oversized" "raw model string length" "raw job random" \
               "raw reach truncated"; do
-    grep -q "^sent [1-9][0-9]* x $kind\$" "$TMP/hostile.stats" || fail "no '$kind' sample was sent"
+    # "refused": Cyclone would not serialize it (above a bound of the IDL), which also holds.
+    grep -Eq "^(sent|refused) [1-9][0-9]* x $kind\$" "$TMP/hostile.stats" ||
+      fail "no '$kind' sample was sent"
   done
   # The raw samples never reach powerflex's validation (Fast DDS cannot deserialize them and
   # drops them uncounted); that they were delivered shows in the matches: the two workers and
