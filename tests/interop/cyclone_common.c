@@ -73,7 +73,11 @@ dds_qos_t* pf_keyed_qos(int32_t depth) {
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(5));
   dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
-  dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, depth);
+  if (depth > 0) {
+    dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, depth);
+  } else {
+    dds_qset_history(qos, DDS_HISTORY_KEEP_ALL, 0);
+  }
   const dds_data_representation_id_t xcdr1 = DDS_DATA_REPRESENTATION_XCDR1;
   dds_qset_data_representation(qos, 1, &xcdr1);
   return qos;

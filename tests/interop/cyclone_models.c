@@ -1,8 +1,7 @@
 /* powerflex-cyclone-models: a foreign DDS client of the powerflex service, on Debian's Cyclone
  * DDS 0.10 C API and the idlc-generated C types of idl/powerflex.idl (unchanged). It
  * subscribes to one job's topics "<prefix>/model", "<prefix>/job" and "<prefix>/job_progress"
- * with the QoS of the project's readers (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 8 per key,
- * XCDR1), so it gets the models both live and as a late joiner, and writes one JSON line per
+ * with the QoS of the project's readers (RELIABLE, TRANSIENT_LOCAL, KEEP_ALL, XCDR1), so it gets the models both live and as a late joiner, and writes one JSON line per
  * sample of that job: every double as the 16 hex digits of its IEEE-754 bits, so that
  * tests/interop/compare_models.py compares them bit for bit with the coordinator's files.
  *
@@ -165,7 +164,7 @@ int main(int argc, char** argv) {
                 {"job", &powerflex_msg_JobSpec_desc, 0},
                 {"job_progress", &powerflex_msg_JobProgressMsg_desc, 0}};
   enum { kModel, kJob, kProgress, kTopics };
-  dds_qos_t* qos = pf_keyed_qos(8); /* the depth of powerflex_models_reader */
+  dds_qos_t* qos = pf_keyed_qos(0); /* KEEP_ALL, as powerflex_models_reader: the topic has no key */
   const dds_entity_t waitset = dds_create_waitset(participant);
   if (waitset < 0) pf_die("dds_create_waitset", waitset);
   for (int t = 0; t < kTopics; ++t) {
