@@ -94,8 +94,8 @@ int main(int argc, char** argv) {
   cli.add_option("--flood-bytes", flood_bytes, "Bulk bytes of each flood sample (within the IDL bounds)")
       ->check(CLI::Range(std::size_t{8}, std::size_t{1} << 23));
   cli.add_option("--flood-above-bound-every", flood_above_bound_every,
-                 "In every Nth round of the five topics, make the model, result and job samples "
-                 "one element longer than their IDL bound (0: never)");
+                 "In every Nth round of the five topics, make the model and result samples "
+                 "larger than their type's maximum serialized size (0: never)");
   cli.add_option("--domain", node_options.domain_id);
   cli.add_option("--prefix", node_options.topic_prefix);
   CLI11_PARSE(cli, argc, argv);
@@ -381,14 +381,18 @@ int main(int argc, char** argv) {
       }
     });
     // ---- a flood of large samples: --flood-rate per second of --flood-bytes each, in turn on
-    // five topics; in every --flood-above-bound-every-th round, the model, result and job
-    // samples one element above their IDL bound (a reader refuses those before it stores a
-    // byte; the others are stored, taken and dropped by validation)
+    // five topics; in every --flood-above-bound-every-th round, the model and result samples
+    // above their type's maximum (a reader refuses those before it stores a byte; the others
+    // are stored, taken and dropped by validation)
     if (flood_rate > 0) {
       threads.emplace_back([&] {
         const auto gap = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
             std::chrono::duration<double>(1.0 / flood_rate));
         const std::size_t doubles = flood_bytes / 8;
+        // One sequence alone larger than the whole type's maximum serialized size, which is
+        // what a reader's slot holds: refused before a byte is stored (8 MB, 10.5 MB).
+        const std::size_t max_model_doubles = msg::ModelMsgPubSubType().m_typeSize / 8 + 1;
+        const std::size_t max_result_doubles = msg::ResultMsgPubSubType().m_typeSize / 8 + 1;
         auto next = std::chrono::steady_clock::now();
         for (std::uint64_t i = 0; !powerflex::runtime::StopRequested(); ++i) {
           // Every Nth round of the five topics, the model, result and job samples of that round.
@@ -396,11 +400,11 @@ int main(int argc, char** argv) {
           const bool above = flood_above_bound_every > 0 &&
                              round5 % flood_above_bound_every == flood_above_bound_every - 1;
           const int k = static_cast<int>(i % static_cast<std::uint64_t>(n));
-          const std::string tag = above ? " above its IDL bound" : "";
+          const std::string tag = above ? " above its type's maximum" : "";
           switch (i % 5) {
             case 0: {
               msg::ModelMsg m = idl::ToModelMsg(job_id, shaped, k, 1000000, digest);
-              m.params(std::vector<double>(above ? msg::MAX_PARAMS + 1 : doubles, 0.5));
+              m.params(std::vector<double>(above ? max_model_doubles : doubles, 0.5));
               sent.Add("flood model" + tag, model_w->Write(m));
               break;
             }
@@ -410,12 +414,12 @@ int main(int argc, char** argv) {
               m.step(k);
               m.task_id(9000000 + i);
               m.worker_id(workers.front());
-              const std::size_t count =
-                  above ? msg::MAX_STATES_PER_TASK + 1 : std::min<std::size_t>(doubles / 3, msg::MAX_STATES_PER_TASK);
+              const std::size_t count = std::min<std::size_t>(doubles / 3, msg::MAX_STATES_PER_TASK);
               m.targets(std::vector<double>(count, 1.0));
               m.argmin_w_e(std::vector<double>(count, 100.0));
               m.argmin_dT(std::vector<double>(count, 0.0));
               m.sample_status(std::vector<std::uint8_t>(count, 0));
+              if (above) m.params(std::vector<double>(max_result_doubles, 0.5));
               sent.Add("flood result" + tag, result_w->Write(m));
               break;
             }
@@ -431,8 +435,8 @@ int main(int argc, char** argv) {
             case 3: {
               msg::JobSpec m = real_job;
               m.epoch(std::numeric_limits<std::uint64_t>::max());
-              m.cycle_speeds_mps(std::vector<double>(above ? msg::MAX_CYCLE_SAMPLES + 1 : doubles, 1.0));
-              sent.Add("flood job" + tag, job_w->Write(m));
+              m.cycle_speeds_mps(std::vector<double>(doubles, 1.0));
+              sent.Add("flood job", job_w->Write(m));
               break;
             }
             default: {

@@ -8,8 +8,8 @@
 # TRANSIENT_LOCAL samples) driving the in-process trajectory.
 #
 # The flood (FLOOD below): 10 samples/s of 128 KiB each, in turn on the model, result, task,
-# job and reach topics; in every 4th round of the five (every 2 s) the model, result and job
-# samples are one element above their IDL bound instead (8 MB, 0.8 MB, 8 MB), beside the peer's rounds every 0.1 s (which also carry a config of 1 MiB + 1,
+# job and reach topics; in every 4th round of the five (every 2 s) the model and result samples
+# are larger than their type's maximum instead (8 MB, 10.5 MB: refused unread), beside the peer's rounds every 0.1 s (which also carry a config of 1 MiB + 1,
 # above Limits, and every 5 s a 48 MB reachable-set layer, above its IDL bound). The peer's
 # writers keep their last 16 samples for late joiners.
 # Memory: the same job runs first without the peer; every process's peak RSS with the peer

@@ -145,6 +145,14 @@ static uint8_t next_byte(void) {
   return (uint8_t)((g_rng * 0x2545f4914f6cdd1dull) >> 56);
 }
 
+/* JobSpec.config_toml is a bounded sequence of char (idl/powerflex.idl), not a string. */
+static void set_text(dds_sequence_char* seq, const char* text) {
+  seq->_buffer = (char*)text;
+  seq->_length = (uint32_t)strlen(text);
+  seq->_maximum = seq->_length;
+  seq->_release = false;
+}
+
 static void set_doubles(dds_sequence_double* s, double* buf, uint32_t n) {
   s->_maximum = n;
   s->_length = n;
@@ -329,7 +337,7 @@ int main(int argc, char** argv) {
     set_doubles(&j.map_fuel_g_s, map_fuel, 4);
     set_doubles(&j.full_load_speed_rad_s, full_speed, 2);
     set_doubles(&j.full_load_torque_Nm, full_torque, 2);
-    j.config_toml = "this is = not [TOML";
+    set_text(&j.config_toml, "this is = not [TOML");
     memset(j.config_digest, '0', 64);
     strcpy(j.cycle_name, "hostile");
     set_doubles(&j.cycle_speeds_mps, speeds, 4);
@@ -338,15 +346,15 @@ int main(int argc, char** argv) {
     j.steps = 3;
     put(job_w, &j, kJobNotToml);
     if (big_round) {
-      j.config_toml = over_text;
+      set_text(&j.config_toml, over_text);
       put(job_w, &j, kJobConfigBig);
     }
-    j.config_toml = "[vehicle]\n";
+    set_text(&j.config_toml, "[vehicle]\n");
     speeds[2] = NAN;
     put(job_w, &j, kJobNaNSpeed);
     speeds[2] = 2.0;
     if (big_round) {
-      j.config_toml = big_text;
+      set_text(&j.config_toml, big_text);
       put(job_w, &j, kJobBig);
     }
 

@@ -88,7 +88,7 @@ static void put_job(FILE* out, const powerflex_msg_JobSpec* j) {
   fprintf(out,
           ",\"config_bytes\":%zu,\"cycle_speeds\":%" PRIu32 ",\"map_points\":%" PRIu32
           ",\"mode\":%u,\"steps\":%" PRId32 "}\n",
-          j->config_toml != NULL ? strlen(j->config_toml) : 0u, j->cycle_speeds_mps._length,
+          (size_t)j->config_toml._length, j->cycle_speeds_mps._length,
           j->map_fuel_g_s._length, (unsigned)j->mode, j->steps);
 }
 
