@@ -49,13 +49,14 @@ add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(runtime)
 add_subdirectory(tools)
-add_subdirectory(fuzz)
 option(POWERFLEX_BUILD_SERVICE "Build the DDS service (needs Fast DDS and fastddsgen)" ON)
 if(POWERFLEX_BUILD_SERVICE)
   add_subdirectory(idl)
   add_subdirectory(dds)
   add_subdirectory(worker)
 endif()
+# After idl/: the message fuzz targets link powerflex::idl when the service is built.
+add_subdirectory(fuzz)
 
 
 if(POWERFLEX_BUILD_TESTS)

@@ -164,9 +164,19 @@ endif()
 # through the fuzz target bodies with the normal compiler (label io), and a short bounded
 # libFuzzer run of every target, built with clang in a build dir of its own (label fuzz;
 # skipped, exit 77, without clang).
+# With the service, the message targets (network input, issue 16) are replayed too.
 add_executable(fuzz_replay_test fuzz/replay_test.cc)
 target_link_libraries(fuzz_replay_test PRIVATE powerflex::fuzz_targets powerflex_test_util
                       GTest::gtest_main)
+if(POWERFLEX_BUILD_SERVICE)
+  target_compile_definitions(fuzz_replay_test PRIVATE POWERFLEX_FUZZ_MESSAGES=1)
+  target_link_libraries(fuzz_replay_test PRIVATE powerflex::fuzz_message_targets)
+  # Records the payloads real processes put on the wire (tests/fuzz/capture.sh), or sends one.
+  add_executable(powerflex-capture-samples fuzz/capture_samples.cc)
+  target_link_libraries(powerflex-capture-samples PRIVATE powerflex::dds powerflex::runtime
+                        CLI11::CLI11)
+  powerflex_set_warnings(powerflex-capture-samples)
+endif()
 powerflex_set_warnings(fuzz_replay_test)
 gtest_discover_tests(fuzz_replay_test DISCOVERY_TIMEOUT 60 PROPERTIES LABELS io)
 add_test(NAME fuzz_short

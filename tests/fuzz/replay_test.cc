@@ -3,7 +3,9 @@
 // normal compiler: no input may crash or throw anything but io::LoadError, a rejection must
 // carry a message naming the source, and a load must pass the target's invariants. Files
 // named "ok-*" must load and "bad-*" must be rejected (the hand-made seeds and reproducers say
-// which they are); fuzzer-found files (hash names) may do either.
+// which they are); fuzzer-found files (hash names) may do either. With the service built, the
+// message targets (message_targets.h: captured CDR payloads, "ok-*" as real processes sent
+// them) are replayed the same way.
 
 #include <gtest/gtest.h>
 
@@ -16,6 +18,9 @@
 #include <vector>
 
 #include "powerflex/fuzz/targets.h"
+#ifdef POWERFLEX_FUZZ_MESSAGES
+#include "powerflex/fuzz/message_targets.h"
+#endif
 
 namespace powerflex::fuzz {
 namespace {
@@ -75,11 +80,20 @@ Counts Replay(const Target& target, const std::vector<fs::path>& files) {
 
 class ReplayTest : public ::testing::TestWithParam<const char*> {};
 
+const Target* FindAnyTarget(const char* name) {
+  if (const Target* t = FindTarget(name)) return t;
+#ifdef POWERFLEX_FUZZ_MESSAGES
+  if (const Target* t = FindMessageTarget(name)) return t;
+#endif
+  return nullptr;
+}
+
 TEST_P(ReplayTest, CorpusAndRegressions) {
-  const Target* target = FindTarget(GetParam());
+  const Target* target = FindAnyTarget(GetParam());
   ASSERT_NE(target, nullptr);
   const std::vector<fs::path> corpus = Inputs("corpus", target->name);
-  // The seeds from data/ and configs/ must be there, some loading and some rejected.
+  // The seeds (from data/ and configs/, or captured) must be there, some loading and some
+  // rejected.
   ASSERT_FALSE(corpus.empty()) << "no corpus for " << target->name << " under " << kFuzzDir;
   const Counts c = Replay(*target, corpus);
   EXPECT_GT(c.loaded, 0);
@@ -98,6 +112,21 @@ TEST(ReplayTest, EveryTargetIsReplayed) {
   // A new target must be added to the list above.
   EXPECT_EQ(Targets().size(), 5u);
 }
+
+#ifdef POWERFLEX_FUZZ_MESSAGES
+INSTANTIATE_TEST_SUITE_P(MessageTargets, ReplayTest,
+                         ::testing::Values("job_spec_cdr", "reach_layer_cdr", "task_cdr",
+                                           "result_cdr", "model_cdr", "worker_status_cdr",
+                                           "job_progress_cdr", "job_request_cdr"),
+                         [](const ::testing::TestParamInfo<const char*>& param) {
+                           return std::string(param.param);
+                         });
+
+TEST(ReplayTest, EveryMessageTargetIsReplayed) {
+  // One per message type of idl/powerflex.idl; a new one must be added to the list above.
+  EXPECT_EQ(MessageTargets().size(), 8u);
+}
+#endif
 
 }  // namespace
 }  // namespace powerflex::fuzz
