@@ -89,8 +89,8 @@ const CapturedJob& Job() {
     j.context = j.content.Context();
     j.samples_per_step = j.content.config.adp.samples_per_step;
     j.ensemble_size = j.content.config.adp.ensemble_size;
-    j.params = Mlp(AdpModelSet::Inputs(j.content.mode), j.content.config.adp.hidden_layers)
-                   .num_params();
+    j.params = static_cast<int>(
+        Mlp(AdpModelSet::Inputs(j.content.mode), j.content.config.adp.hidden_layers).num_params());
     return j;
   }();
   return job;
@@ -334,7 +334,7 @@ const std::vector<Target>& MessageTargets() {
   // longer than what real messages are only slows it).
   static const std::vector<Target> kTargets = {
       {"job_spec_cdr", &FuzzJobSpecCdr, 16384},
-      {"reach_layer_cdr", &FuzzReachLayerCdr, 4096},
+      {"reach_layer_cdr", &FuzzReachLayerCdr, 8192},
       {"task_cdr", &FuzzTaskCdr, 4096},
       {"result_cdr", &FuzzResultCdr, 4096},
       {"model_cdr", &FuzzModelCdr, 4096},

@@ -8,7 +8,9 @@
 // of the catalogue with the project's reader profiles, and writes each sample to
 // OUT/<target>/ok-<topic>-<n>.cdr: per topic the first --per-topic samples, then any sample of
 // a size not kept yet (a fit task after targets tasks, a final progress report), up to
-// --max-per-topic in all, each at most --max-bytes. It stops on SIGINT/SIGTERM or after --seconds and prints how many samples it saw,
+// --max-per-topic in all, each at most --max-bytes. A sample equal to a file already in the
+// directory is not kept again (durable topics resend), and numbering goes on after the files
+// there, so a second capture (--only TOPIC) adds to the first. It stops on SIGINT/SIGTERM or after --seconds and prints how many samples it saw,
 // kept and skipped per topic.
 //
 // With --send TOPIC --file F it instead publishes the bytes of F, unchanged, as one sample of
@@ -16,7 +18,7 @@
 // raw payloads, to check a finding of the fuzzers against real processes.
 //
 //   powerflex-capture-samples --domain D --prefix P --out DIR [--per-topic N]
-//                             [--max-per-topic M] [--max-bytes B] [--seconds S]
+//                             [--max-per-topic M] [--max-bytes B] [--seconds S] [--only TOPIC]...
 //   powerflex-capture-samples --domain D --prefix P --send TOPIC --file F [--seconds S]
 
 #include <CLI/CLI.hpp>
@@ -146,19 +148,24 @@ class ReaderOf final : public AnyReader {
 };
 
 template <class P>
-std::unique_ptr<AnyReader> MakeRawReader(dds::Node& node, const idl::TopicSpec& spec) {
-  return std::make_unique<ReaderOf<dds::Reader<RawSample>>>(
+std::unique_ptr<AnyReader> MakeRawReader(powerflex::dds::Node& node, const idl::TopicSpec& spec) {
+  return std::make_unique<ReaderOf<powerflex::dds::Reader<RawSample>>>(
       node.MakeReader<RawSample, RawType<P>>(spec));
 }
 
 template <class P>
-std::unique_ptr<dds::Writer<RawSample>> MakeRawWriter(dds::Node& node,
+std::unique_ptr<powerflex::dds::Writer<RawSample>> MakeRawWriter(powerflex::dds::Node& node,
                                                       const idl::TopicSpec& spec) {
   return node.MakeWriter<RawSample, RawType<P>>(spec);
 }
 
-int Capture(dds::Node& node, const std::string& out, int per_topic, int max_per_topic,
-            std::size_t max_bytes, double seconds) {
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+int Capture(powerflex::dds::Node& node, const std::string& out, int per_topic, int max_per_topic,
+            std::size_t max_bytes, double seconds, const std::vector<std::string>& only) {
   std::vector<std::pair<const idl::TopicSpec*, std::unique_ptr<AnyReader>>> readers;
   readers.emplace_back(&idl::kJobTopic, MakeRawReader<msg::JobSpecPubSubType>(node, idl::kJobTopic));
   readers.emplace_back(&idl::kReachTopic,
@@ -174,6 +181,15 @@ int Capture(dds::Node& node, const std::string& out, int per_topic, int max_per_
                                                     node, idl::kJobProgressTopic));
   readers.emplace_back(&idl::kJobRequestTopic,
                        MakeRawReader<msg::JobRequestMsgPubSubType>(node, idl::kJobRequestTopic));
+  if (!only.empty()) {
+    readers.erase(std::remove_if(readers.begin(), readers.end(),
+                                 [&](const auto& r) {
+                                   return std::find(only.begin(), only.end(), r.first->name) ==
+                                          only.end();
+                                 }),
+                  readers.end());
+    if (readers.empty()) throw std::invalid_argument("--only: no such topic");
+  }
   std::map<std::string, Counts> counts;
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] {
@@ -195,7 +211,16 @@ int Capture(dds::Node& node, const std::string& out, int per_topic, int max_per_
         c.sizes.insert(s.bytes.size());
         const fs::path dir = fs::path(out) / TargetOfTopic().at(spec->name);
         fs::create_directories(dir);
-        const fs::path file = dir / ("ok-" + std::string(spec->name) + "-" + std::to_string(c.kept) + ".cdr");
+        const std::string bytes(s.bytes.begin(), s.bytes.end());
+        const std::string stem = "ok-" + std::string(spec->name) + "-";
+        int number = 0;
+        bool duplicate = false;
+        for (const auto& e : fs::directory_iterator(dir)) {
+          if (e.path().filename().string().rfind(stem, 0) == 0) ++number;
+          if (ReadFile(e.path()) == bytes) duplicate = true;
+        }
+        if (duplicate) continue;
+        const fs::path file = dir / (stem + std::to_string(number) + ".cdr");
         std::ofstream(file, std::ios::binary)
             .write(reinterpret_cast<const char*>(s.bytes.data()),
                    static_cast<std::streamsize>(s.bytes.size()));
@@ -211,12 +236,12 @@ int Capture(dds::Node& node, const std::string& out, int per_topic, int max_per_
   return 0;
 }
 
-int Send(dds::Node& node, const std::string& topic, const std::string& file, double seconds) {
+int Send(powerflex::dds::Node& node, const std::string& topic, const std::string& file, double seconds) {
   std::ifstream in(file, std::ios::binary);
   if (!in) throw std::runtime_error("cannot read " + file);
   RawSample s;
   s.bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  std::unique_ptr<dds::Writer<RawSample>> w;
+  std::unique_ptr<powerflex::dds::Writer<RawSample>> w;
   if (topic == idl::kJobTopic.name) w = MakeRawWriter<msg::JobSpecPubSubType>(node, idl::kJobTopic);
   if (topic == idl::kReachTopic.name)
     w = MakeRawWriter<msg::ReachLayerMsgPubSubType>(node, idl::kReachTopic);
@@ -254,9 +279,10 @@ int Send(dds::Node& node, const std::string& topic, const std::string& file, dou
 
 int main(int argc, char** argv) {
   CLI::App app{"Records (or sends) raw powerflex payloads"};
-  dds::NodeOptions node_options;
+  powerflex::dds::NodeOptions node_options;
   node_options.name = "capture-samples";
   std::string out, send, file;
+  std::vector<std::string> only;
   int per_topic = 3;
   int max_per_topic = 8;
   std::size_t max_bytes = 16384;
@@ -271,6 +297,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-bytes", max_bytes, "capture: larger samples are not kept");
   app.add_option("--seconds", seconds, "capture: stop after this long (0: at SIGINT/SIGTERM); "
                                        "send: how long to wait for readers and stay");
+  app.add_option("--only", only, "capture: only these topics (repeatable)");
   app.add_option("--send", send, "send: the topic (job, reach, task, ...)");
   app.add_option("--file", file, "send: the payload to send");
   CLI11_PARSE(app, argc, argv);
@@ -278,8 +305,8 @@ int main(int argc, char** argv) {
     if (send.empty() == out.empty()) throw std::invalid_argument("give either --out or --send");
     if (!send.empty() && file.empty()) throw std::invalid_argument("--send needs --file");
     runtime::InstallSignalHandlers();
-    dds::Node node(node_options);
-    return send.empty() ? Capture(node, out, per_topic, std::max(per_topic, max_per_topic), max_bytes, seconds)
+    powerflex::dds::Node node(node_options);
+    return send.empty() ? Capture(node, out, per_topic, std::max(per_topic, max_per_topic), max_bytes, seconds, only)
                         : Send(node, send, file, seconds > 0 ? seconds : 5.0);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "powerflex-capture-samples: %s\n", e.what());

@@ -64,7 +64,8 @@ max_len() {
     model_set_json) echo 16384 ;;
     model_step_json) echo 8192 ;;
     job_spec_cdr|job_request_cdr) echo 16384 ;;
-    reach_layer_cdr|task_cdr|result_cdr|model_cdr) echo 4096 ;;
+    reach_layer_cdr) echo 8192 ;;
+    task_cdr|result_cdr|model_cdr) echo 4096 ;;
     worker_status_cdr) echo 512 ;;
     job_progress_cdr) echo 1024 ;;
     *) echo "tests/fuzz/run.sh: unknown target $1 (known: ${ALL_TARGETS[*]})" >&2; exit 2 ;;
