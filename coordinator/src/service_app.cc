@@ -18,6 +18,7 @@
 #include "powerflex/core/reachable_set.h"
 #include "powerflex/core/vehicle_model.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
+#include "powerflex/idl/wire.h"
 #include "powerflex/io/atomic_file.h"
 #include "powerflex/io/digest.h"
 #include "powerflex/io/job_directory.h"
@@ -48,7 +49,7 @@ std::string EncodeJobSpec(const msg::JobSpec& spec) {
 }
 
 bool DecodeJobSpec(const std::string& bytes, msg::JobSpec* spec) {
-  msg::JobSpecPubSubType type;
+  idl::WireType<msg::JobSpecPubSubType> type;  // a torn or foreign file: false, not a throw
   eprosima::fastrtps::rtps::SerializedPayload_t payload(static_cast<std::uint32_t>(bytes.size()));
   std::copy(bytes.begin(), bytes.end(), payload.data);
   payload.length = static_cast<std::uint32_t>(bytes.size());

@@ -61,9 +61,10 @@ struct RawSample {
 /// A TopicDataType that matches the generated type P (same name, same key kind, same maximum
 /// size) but keeps the bytes instead of decoding them. The key of a sample, when Fast DDS asks
 /// for it (the writer side of --send; a reader whose writer sent no key hash), is P's key of
-/// the decoded bytes, or all zeros when they do not decode.
+/// the decoded bytes, or all zeros when they do not decode. (Node registers it as
+// idl::WireType<RawType<P>>, whose deserialize() is this one's: nothing throws here.)
 template <class P>
-class RawType final : public eprosima::fastdds::dds::TopicDataType {
+class RawType : public eprosima::fastdds::dds::TopicDataType {
  public:
   RawType() {
     setName(real_.getName());

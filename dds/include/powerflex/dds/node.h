@@ -30,6 +30,7 @@
 
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/inbox.h"
+#include "powerflex/idl/wire.h"
 
 namespace powerflex::dds {
 
@@ -105,13 +106,15 @@ class Node {
   /// The underlying participant (its GUID, for tests and diagnostics).
   fdds::DomainParticipant* participant() { return participant_; }
 
-  /// Registers the type (once) and creates the topic "<prefix>/<spec.name>" (once).
+  /// Registers the type (once) and creates the topic "<prefix>/<spec.name>" (once). The type
+  /// registered is idl::WireType<P> (wire.h): P whose deserialize() refuses, instead of
+  /// throwing, a payload Fast CDR cannot decode.
   template <class P>
   fdds::Topic* TopicFor(const idl::TopicSpec& spec) {
     std::lock_guard<std::mutex> lock(mu_);
     const std::string name = idl::TopicName(options_.topic_prefix, spec.name);
     if (fdds::Topic* t = FindTopicLocked(name)) return t;
-    fdds::TypeSupport type(new P());
+    fdds::TypeSupport type(new idl::WireType<P>());
     if (participant_->find_type(type.get_type_name()).empty() &&
         type.register_type(participant_) != ReturnCode_t::RETCODE_OK) {
       throw std::runtime_error("cannot register type " + type.get_type_name());
