@@ -181,5 +181,23 @@ powerflex_set_warnings(fuzz_replay_test)
 gtest_discover_tests(fuzz_replay_test DISCOVERY_TIMEOUT 60 PROPERTIES LABELS io)
 add_test(NAME fuzz_short
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --seconds 15
-                 --build ${PROJECT_BINARY_DIR}/fuzz-build)
-set_tests_properties(fuzz_short PROPERTIES LABELS fuzz TIMEOUT 1800 SKIP_RETURN_CODE 77)
+                 --build ${PROJECT_BINARY_DIR}/fuzz-build --target config_toml
+                 --target drive_cycle_csv --target engine_data_csv --target model_set_json
+                 --target model_step_json)
+set_tests_properties(fuzz_short PROPERTIES LABELS fuzz TIMEOUT 1800 SKIP_RETURN_CODE 77
+                     RESOURCE_LOCK fuzz_build)
+# The message targets (network input, issue 16): 10^6 executions each (about 1-2 min per target
+# on this 2-core machine; tests/fuzz/README.md); the 300 s per target only bound a slow machine,
+# and a target that reaches it first fails the test.
+if(POWERFLEX_BUILD_SERVICE)
+  set(fuzz_message_args)
+  foreach(t job_spec_cdr reach_layer_cdr task_cdr result_cdr model_cdr worker_status_cdr
+            job_progress_cdr job_request_cdr)
+    list(APPEND fuzz_message_args --target ${t})
+  endforeach()
+  add_test(NAME fuzz_messages
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --runs 1000000 --seconds 300
+                   --build ${PROJECT_BINARY_DIR}/fuzz-build ${fuzz_message_args})
+  set_tests_properties(fuzz_messages PROPERTIES LABELS fuzz TIMEOUT 3000 SKIP_RETURN_CODE 77
+                       RESOURCE_LOCK fuzz_build)
+endif()

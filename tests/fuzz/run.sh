@@ -6,8 +6,8 @@
 #                     [--no-build]
 #
 #   --seconds S     run time per target (default 60)
-#   --runs N        also stop a target after N executions (libFuzzer -runs; whichever of S and
-#                   N comes first); a target that stops on S before N is reported, not failed
+#   --runs N        stop a target after N executions (libFuzzer -runs), S then only bounds a
+#                   slow machine: a target stopped by S before N fails the run (exit 1)
 #   --build DIR     the clang build dir (default build-fuzz/ in the source tree)
 #   --target NAME   only this target (repeatable; default all: the file loaders config_toml
 #                   drive_cycle_csv engine_data_csv model_set_json model_step_json and the
@@ -151,7 +151,10 @@ done
 
 echo "== summary (${SECONDS_PER_TARGET} s${runs:+ or $RUNS runs} per target)"
 printf '%s\n' "${summary[@]}"
-[ ${#short[@]} -gt 0 ] && echo "tests/fuzz/run.sh: stopped on time before --runs: ${short[*]}"
+if [ ${#short[@]} -gt 0 ]; then
+  echo "tests/fuzz/run.sh: FAILED: stopped by --seconds before --runs: ${short[*]}" >&2
+  exit 1
+fi
 if [ ${#found[@]} -gt 0 ]; then
   echo "tests/fuzz/run.sh: FOUND problems in: ${found[*]}" >&2
   exit 1
