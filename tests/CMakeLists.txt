@@ -176,6 +176,12 @@ if(POWERFLEX_BUILD_SERVICE)
   target_link_libraries(powerflex-capture-samples PRIVATE powerflex::dds powerflex::runtime
                         CLI11::CLI11)
   powerflex_set_warnings(powerflex-capture-samples)
+  # A real worker survives the message targets' reproducers sent on its topics.
+  add_test(NAME fuzz_raw_payloads
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/raw_payload_test.sh
+                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(fuzz_raw_payloads PROPERTIES LABELS integration TIMEOUT 120
+                       RESOURCE_LOCK dds_processes)
 endif()
 powerflex_set_warnings(fuzz_replay_test)
 gtest_discover_tests(fuzz_replay_test DISCOVERY_TIMEOUT 60 PROPERTIES LABELS io)

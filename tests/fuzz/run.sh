@@ -85,7 +85,10 @@ fi
 
 if [ "$BUILD" -eq 1 ]; then
   echo "== configuring and building $BUILD_DIR (clang, ASan + UBSan + libFuzzer)"
+  # -O1 -g1: ASan's advice (as tests/run.sh --sanitize), and the clang build of core, io and the
+  # generated idl code takes about half as long on 2 cores as with the default -O2 -g.
   cmake -S "$ROOT" -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" \
     -DCMAKE_CXX_COMPILER="$CXX_BIN" -DPOWERFLEX_FUZZ=ON -DPOWERFLEX_BUILD_TESTS=OFF \
     -DPOWERFLEX_BUILD_SERVICE=ON -DPOWERFLEX_BUILD_BENCH=OFF >/dev/null
   cmake --build "$BUILD_DIR" -j "${JOBS:-2}" --target "${TARGETS[@]/#/fuzz_}"
