@@ -146,5 +146,38 @@ TEST(WireType, RefusesAnUnknownEncapsulationKindOnEveryType) {
         "JobRequestMsg");
 }
 
+TEST(WireType, ARefusedPayloadLeavesNothingAllocatedInTheSample) {
+  // A TaskMsg whose states sequence declares as many doubles as there are bytes after its
+  // length: Fast CDR's check (length <= bytes left) passes, it resizes states to 8 times the
+  // payload and then refuses. WireType must not leave that allocation in the sample.
+  msg::TaskMsg header;
+  header.job_id("job-1");
+  header.worker_id("w1");
+  header.count(3);
+  msg::TaskMsg one = header;
+  one.states({1.0});
+  const std::vector<std::uint8_t> a = Encode<msg::TaskMsgPubSubType>(header);
+  const std::vector<std::uint8_t> b = Encode<msg::TaskMsgPubSubType>(one);
+  std::size_t at = 0;  // the states length: the first byte in which the two differ
+  while (at < a.size() && a[at] == b[at]) ++at;
+  ASSERT_LT(at + 4, a.size());
+  const std::uint32_t declared = 1u << 20;  // 1 MiB of payload after it, 8 MiB if believed
+  std::vector<std::uint8_t> bytes(a.begin(), a.begin() + static_cast<std::ptrdiff_t>(at));
+  bytes.resize(at + 4 + declared, 0);
+  std::memcpy(bytes.data() + at, &declared, 4);  // little-endian host, CDR_LE payload
+  ASSERT_EQ(a[1], 0x01) << "expected a little-endian encapsulation";
+
+  msg::TaskMsg generated_out;
+  SerializedPayload_t p1 = Payload(bytes);
+  EXPECT_FALSE(msg::TaskMsgPubSubType().deserialize(&p1, &generated_out));
+  EXPECT_GE(generated_out.states().capacity(), declared);  // what the generated type keeps
+
+  msg::TaskMsg out = ToTaskMsg("job-2", 1, 1, 0, "w2", 0, Eigen::Matrix3Xd::Ones(3, 4));
+  SerializedPayload_t p2 = Payload(bytes);
+  EXPECT_FALSE(WireType<msg::TaskMsgPubSubType>().deserialize(&p2, &out));
+  EXPECT_EQ(out.states().capacity(), 0u);
+  EXPECT_EQ(out, msg::TaskMsg());
+}
+
 }  // namespace
 }  // namespace powerflex::idl

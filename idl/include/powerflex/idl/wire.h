@@ -26,11 +26,20 @@ template <class P>
 class WireType : public P {
  public:
   bool deserialize(eprosima::fastrtps::rtps::SerializedPayload_t* payload, void* data) override {
+    bool ok = false;
     try {
-      return P::deserialize(payload, data);
+      ok = P::deserialize(payload, data);
     } catch (const eprosima::fastcdr::exception::Exception&) {
-      return false;
+      ok = false;
     }
+    // A refused payload may have left a large sequence in the sample: Fast CDR checks a
+    // declared length against the bytes left, not against length * sizeof(element), so a
+    // 16 MiB payload can make it resize a sequence<double> to 128 MiB before it refuses. The
+    // caller's sample (reused across take()s) is reset so that none of it stays allocated.
+    if (!ok && data != nullptr) {
+      *static_cast<typename P::type*>(data) = typename P::type();
+    }
+    return ok;
   }
 };
 
