@@ -170,6 +170,20 @@ ValidationResult ValidateModelMsg(const msg::ModelMsg& m, const JobContext& job,
       return ValidationResult::Fail("ModelMsg.config_digest: " + Quoted(Str(m.config_digest())) +
                                     ", expected the job's " + Quoted(job.config_digest));
     }
+    // The digest is the sender's word; these two decide whether the model fits the job's model
+    // set at all (ApplyModelMsg), so a model that passed could not be stored (found by
+    // fuzz_model_cdr: a worker died on one with clamp_nonnegative flipped).
+    if (job.clamp_nonnegative && m.clamp_nonnegative() != *job.clamp_nonnegative) {
+      return ValidationResult::Fail(
+          Why("ModelMsg.clamp_nonnegative", m.clamp_nonnegative() ? "true" : "false",
+              std::string("expected the job's adp.clamp_nonnegative = ") +
+                  (*job.clamp_nonnegative ? "true" : "false")));
+    }
+    if (job.log_scale_g && !(m.log_scale_g() == *job.log_scale_g)) {
+      return ValidationResult::Fail(
+          Why("ModelMsg.log_scale_g", m.log_scale_g(),
+              "expected the job's adp.target_log_scale_g = " + std::to_string(*job.log_scale_g)));
+    }
     return internal::CheckModelStructure(m, limits);
   });
 }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # A worker survives payloads Fast CDR cannot decode (tests/fuzz/regressions/README.md, message
-# targets): each reproducer of tests/fuzz/regressions/{model_cdr,job_spec_cdr}/ is sent
+# targets): the three reproducers of tests/fuzz/regressions/{model_cdr,job_spec_cdr}/ that Fast
+# CDR cannot decode are each sent
 # once, unchanged, on its topic by powerflex-capture-samples --send, and the worker must still
 # be running afterwards and stop cleanly (exit 0) on SIGTERM. Before idl::WireType it aborted
 # on the first one ("terminate called after throwing ... BadParamException").
@@ -17,8 +18,9 @@ start worker "$WORKER" --id w1 --threads 1 "${NET[@]}"
 W=$LAST_PID
 wait_for_log "$TMP/worker.log" "up:" 30
 sent=0
-for f in "$SRC"/tests/fuzz/regressions/model_cdr/bad-*.cdr \
-         "$SRC"/tests/fuzz/regressions/job_spec_cdr/bad-*.cdr; do
+for f in "$SRC"/tests/fuzz/regressions/model_cdr/bad-model-clamp-2.cdr \
+         "$SRC"/tests/fuzz/regressions/model_cdr/bad-model-xcdr2-encapsulation.cdr \
+         "$SRC"/tests/fuzz/regressions/job_spec_cdr/bad-job-xcdr2-encapsulation.cdr; do
   case "$f" in */model_cdr/*) topic=model ;; *) topic=job ;; esac
   # Waits up to 3 s for the worker's reader to match, writes once, stays until 3 s are up.
   "$CAPTURE" "${NET[@]}" --send "$topic" --file "$f" --seconds 3 >> "$TMP/send.log" 2>&1 ||

@@ -89,6 +89,46 @@ TEST(ValidateModel, WrongModeOrDigest) {
   EXPECT_TRUE(ValidateModelMsg(m, unchecked, 0).ok);
 }
 
+TEST(ValidateModel, ClampOrLogScaleOfAnotherJobIsRefused) {
+  // tests/fuzz/regressions/model_cdr/bad-model-clamp-0.cdr: a model whose clamp_nonnegative
+  // (or log_scale_g) differs from the job's passed, and ApplyModelMsg into the job's set then
+  // threw out of the worker's intake. Whatever the context with the job's clamp and scale
+  // accepts must fit the job's set.
+  JobContext job = kJob;
+  job.clamp_nonnegative = true;  // ValidModel's set: AdpModelSet's defaults (true, 0.0)
+  job.log_scale_g = 0.0;
+  auto fits_job_set = [&](const msg::ModelMsg& m) {
+    AdpModelSet set(job.mode, job.steps, *job.clamp_nonnegative, *job.log_scale_g);
+    ApplyModelMsg(m, &set);  // throws std::invalid_argument when it does not fit
+    return set.Has(m.step());
+  };
+  const msg::ModelMsg valid = ValidModel();
+  ASSERT_TRUE(ValidateModelMsg(valid, job, 0).ok);
+  EXPECT_TRUE(fits_job_set(valid));
+
+  msg::ModelMsg flipped = valid;
+  flipped.clamp_nonnegative(false);
+  EXPECT_REJECTED(ValidateModelMsg(flipped, job, 0), "ModelMsg.clamp_nonnegative");
+  EXPECT_THROW(fits_job_set(flipped), std::invalid_argument);  // why it must be refused
+  msg::ModelMsg scaled = valid;
+  scaled.log_scale_g(1.0);
+  EXPECT_REJECTED(ValidateModelMsg(scaled, job, 0), "ModelMsg.log_scale_g");
+  EXPECT_THROW(fits_job_set(scaled), std::invalid_argument);
+
+  // A context without them (as built by hand before) does not check them.
+  EXPECT_TRUE(ValidateModelMsg(flipped, kJob, 0).ok);
+}
+
+TEST(ValidateModel, JobContentContextCarriesClampAndLogScale) {
+  JobContent content;
+  content.config.adp.clamp_nonnegative = false;
+  content.config.adp.target_log_scale_g = 2.5;
+  const JobContext c = content.Context();
+  ASSERT_TRUE(c.clamp_nonnegative.has_value() && c.log_scale_g.has_value());
+  EXPECT_FALSE(*c.clamp_nonnegative);
+  EXPECT_EQ(*c.log_scale_g, 2.5);
+}
+
 TEST(ValidateModel, WrongParamCount) {
   msg::ModelMsg m = ValidModel();
   m.params().pop_back();

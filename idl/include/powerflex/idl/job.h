@@ -26,7 +26,10 @@ struct JobContent {
   int steps = 0;  ///< cycle.Steps()
 
   /// The JobContext of this job for the other Validate* calls.
-  JobContext Context() const { return {job_id, steps, mode, config_digest}; }
+  JobContext Context() const {
+    return {job_id, steps, mode, config_digest, config.adp.clamp_nonnegative,
+            config.adp.target_log_scale_g};
+  }
 };
 
 /// Builds the JobSpec: config_toml = io::ConfigToToml(config) (the config, and with it the

@@ -2,6 +2,7 @@
 // What a receiver accepts (Limits), the outcome of a validation, the job a message must belong to (conversion.h says how the functions behave).
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <utility>
 
@@ -73,6 +74,11 @@ struct JobContext {
   int steps = 0;       ///< N of the job: model steps 0..N-1, reach steps 0..N
   Mode mode = Mode::kFlexible;
   std::string config_digest;  ///< ModelMsg.config_digest must equal it; empty: not checked
+  /// The job's adp.clamp_nonnegative and adp.target_log_scale_g: ModelMsg.clamp_nonnegative
+  /// and log_scale_g must equal them (a model of other ones cannot be stored in the job's
+  /// model set: ApplyModelMsg throws); unset: not checked. JobContent::Context() sets both.
+  std::optional<bool> clamp_nonnegative;
+  std::optional<double> log_scale_g;
 };
 
 }  // namespace powerflex::idl

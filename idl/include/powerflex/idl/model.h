@@ -19,6 +19,7 @@ msg::ModelMsg ToModelMsg(const std::string& job_id, const AdpModelSet& set, int 
 
 /// Validates a received model: job id, steps_total == job.steps, step in [0, job.steps),
 /// mode equal to job.mode, config_digest equal to job.config_digest (when that is not empty),
+/// clamp_nonnegative and log_scale_g equal to the job's (when set in `job`),
 /// version >= 1 and >= held_version (0: none held; equal is accepted, it is a re-delivery),
 /// layer_sizes = {Inputs(mode), h_1..h_H, 1} with 0 <= H <= limits.max_hidden_layers and each
 /// h in [1, limits.max_layer_width], params.size() equal to what the sizes imply (sum of
