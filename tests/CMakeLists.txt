@@ -192,9 +192,10 @@ add_test(NAME fuzz_short
                  --target model_step_json)
 set_tests_properties(fuzz_short PROPERTIES LABELS fuzz TIMEOUT 1800 SKIP_RETURN_CODE 77
                      RESOURCE_LOCK fuzz_build)
-# The message targets (network input, issue 16): 10^6 executions each (about 1-2 min per target
-# on this 2-core machine; tests/fuzz/README.md); the 300 s per target only bound a slow machine,
-# and a target that reaches it first fails the test.
+# The message targets (network input, issue 16): 10^6 executions each, at most 600 s per target;
+# a target stopped by the time first fails the test. Measured on this 2-core machine while
+# shared (load ~15): 650-1000 exec/s per target under ASan + UBSan, so 10^6 did NOT fit in 600 s
+# there (tests/fuzz/README.md has the figures).
 if(POWERFLEX_BUILD_SERVICE)
   set(fuzz_message_args)
   foreach(t job_spec_cdr reach_layer_cdr task_cdr result_cdr model_cdr worker_status_cdr
@@ -202,8 +203,8 @@ if(POWERFLEX_BUILD_SERVICE)
     list(APPEND fuzz_message_args --target ${t})
   endforeach()
   add_test(NAME fuzz_messages
-           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --runs 1000000 --seconds 300
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --runs 1000000 --seconds 600
                    --build ${PROJECT_BINARY_DIR}/fuzz-build ${fuzz_message_args})
-  set_tests_properties(fuzz_messages PROPERTIES LABELS fuzz TIMEOUT 3000 SKIP_RETURN_CODE 77
+  set_tests_properties(fuzz_messages PROPERTIES LABELS fuzz TIMEOUT 6000 SKIP_RETURN_CODE 77
                        RESOURCE_LOCK fuzz_build)
 endif()
