@@ -77,8 +77,8 @@ struct JobContext {
   /// The job's adp.clamp_nonnegative and adp.target_log_scale_g: ModelMsg.clamp_nonnegative
   /// and log_scale_g must equal them (a model of other ones cannot be stored in the job's
   /// model set: ApplyModelMsg throws); unset: not checked. JobContent::Context() sets both.
-  std::optional<bool> clamp_nonnegative;
-  std::optional<double> log_scale_g;
+  std::optional<bool> clamp_nonnegative{};
+  std::optional<double> log_scale_g{};
 };
 
 }  // namespace powerflex::idl
