@@ -166,12 +166,47 @@ endif()
 # through the fuzz target bodies with the normal compiler (label io), and a short bounded
 # libFuzzer run of every target, built with clang in a build dir of its own (label fuzz;
 # skipped, exit 77, without clang).
+# With the service, the message targets (network input, issue 16) are replayed too.
 add_executable(fuzz_replay_test fuzz/replay_test.cc)
 target_link_libraries(fuzz_replay_test PRIVATE powerflex::fuzz_targets powerflex_test_util
                       GTest::gtest_main)
+if(POWERFLEX_BUILD_SERVICE)
+  target_compile_definitions(fuzz_replay_test PRIVATE POWERFLEX_FUZZ_MESSAGES=1)
+  target_link_libraries(fuzz_replay_test PRIVATE powerflex::fuzz_message_targets)
+  # Records the payloads real processes put on the wire (tests/fuzz/capture.sh), or sends one.
+  add_executable(powerflex-capture-samples fuzz/capture_samples.cc)
+  target_link_libraries(powerflex-capture-samples PRIVATE powerflex::dds powerflex::runtime
+                        CLI11::CLI11)
+  powerflex_set_warnings(powerflex-capture-samples)
+  # A real worker survives the message targets' reproducers sent on its topics.
+  add_test(NAME fuzz_raw_payloads
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/raw_payload_test.sh
+                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(fuzz_raw_payloads PROPERTIES LABELS integration TIMEOUT 120
+                       RESOURCE_LOCK dds_processes)
+endif()
 powerflex_set_warnings(fuzz_replay_test)
 gtest_discover_tests(fuzz_replay_test DISCOVERY_TIMEOUT 60 PROPERTIES LABELS io)
 add_test(NAME fuzz_short
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --seconds 15
-                 --build ${PROJECT_BINARY_DIR}/fuzz-build)
-set_tests_properties(fuzz_short PROPERTIES LABELS fuzz TIMEOUT 1800 SKIP_RETURN_CODE 77)
+                 --build ${PROJECT_BINARY_DIR}/fuzz-build --target config_toml
+                 --target drive_cycle_csv --target engine_data_csv --target model_set_json
+                 --target model_step_json)
+set_tests_properties(fuzz_short PROPERTIES LABELS fuzz TIMEOUT 1800 SKIP_RETURN_CODE 77
+                     RESOURCE_LOCK fuzz_build)
+# The message targets (network input, issue 16): 10^6 executions each, at most 600 s per target;
+# a target stopped by the time first fails the test. Measured on this 2-core machine while
+# shared (load ~15): 650-1000 exec/s per target under ASan + UBSan, so 10^6 did NOT fit in 600 s
+# there (tests/fuzz/README.md has the figures).
+if(POWERFLEX_BUILD_SERVICE)
+  set(fuzz_message_args)
+  foreach(t job_spec_cdr reach_layer_cdr task_cdr result_cdr model_cdr worker_status_cdr
+            job_progress_cdr job_request_cdr)
+    list(APPEND fuzz_message_args --target ${t})
+  endforeach()
+  add_test(NAME fuzz_messages
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh --runs 1000000 --seconds 600
+                   --build ${PROJECT_BINARY_DIR}/fuzz-build ${fuzz_message_args})
+  set_tests_properties(fuzz_messages PROPERTIES LABELS fuzz TIMEOUT 6000 SKIP_RETURN_CODE 77
+                       RESOURCE_LOCK fuzz_build)
+endif()

@@ -31,6 +31,7 @@
 
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/inbox.h"
+#include "powerflex/idl/wire.h"
 
 namespace powerflex::dds {
 
@@ -106,13 +107,15 @@ class Node {
   /// The underlying participant (its GUID, for tests and diagnostics).
   fdds::DomainParticipant* participant() { return participant_; }
 
-  /// Registers the type (once) and creates the topic "<prefix>/<spec.name>" (once).
+  /// Registers the type (once) and creates the topic "<prefix>/<spec.name>" (once). The type
+  /// registered is idl::WireType<P> (wire.h): P whose deserialize() refuses, instead of
+  /// throwing, a payload Fast CDR cannot decode.
   template <class P>
   fdds::Topic* TopicFor(const idl::TopicSpec& spec) {
     std::lock_guard<std::mutex> lock(mu_);
     const std::string name = idl::TopicName(options_.topic_prefix, spec.name);
     if (fdds::Topic* t = FindTopicLocked(name)) return t;
-    fdds::TypeSupport type(new P());
+    fdds::TypeSupport type(new idl::WireType<P>());
     // No type information or TypeObject in the discovery data (PIDs 0x0075 TYPE_INFORMATION,
     // 0x0072 TYPE_OBJECT, 0x0069 TYPE_IDENTIFIER): Fast DDS 2.9.1 writes a TypeInformation
     // that Cyclone DDS 0.10 rejects as an invalid parameter list, so a participant of another
