@@ -25,6 +25,22 @@ if(POWERFLEX_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# ThreadSanitizer (clang, in a build dir of its own: tests/run.sh --tsan). OpenMP is then
+# LLVM's libomp, whose synchronisation TSan learns from libarcher at run time
+# (OMP_TOOL_LIBRARIES=.../libarcher.so), so the OpenMP kernels are checked too.
+option(POWERFLEX_TSAN "Build with ThreadSanitizer (needs clang)" OFF)
+if(POWERFLEX_TSAN)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "POWERFLEX_TSAN needs clang (libomp + libarcher): configure with "
+                        "-DCMAKE_CXX_COMPILER=clang++ in a separate build directory")
+  endif()
+  if(POWERFLEX_SANITIZE)
+    message(FATAL_ERROR "POWERFLEX_TSAN and POWERFLEX_SANITIZE cannot be combined")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
+endif()
+
 # libFuzzer targets of fuzz/ (clang only, in a build dir of its own: tests/fuzz/run.sh). Every
 # target is then instrumented for coverage and built with ASan + UBSan.
 option(POWERFLEX_FUZZ "Build the libFuzzer targets of fuzz/ (needs clang)" OFF)

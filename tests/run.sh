@@ -21,10 +21,12 @@ cd "$(dirname "$0")/.."
 ROOT=$(pwd)
 LONG=0
 SANITIZE=0
+TSAN=0
 for arg in "$@"; do
   case "$arg" in
     --long) LONG=1 ;;
     --sanitize) SANITIZE=1 ;;
+    --tsan) TSAN=1 ;;
     -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
     *) echo "tests/run.sh: unknown option $arg" >&2; exit 2 ;;
   esac
@@ -35,6 +37,21 @@ JOBS=${JOBS:-$(nproc)}
 # Idle OpenMP threads sleep instead of spinning, as in up.sh and bench/run.sh: with ctest -j
 # and libgomp's default, one ADP run under load took 122 s instead of 16 s (issue 12 session).
 export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
+
+# Every sanitizer report of any process fails the stage: the report files of log_path, listed
+# with their first lines.
+check_reports() {  # check_reports DIR STAGE
+  if compgen -G "$1/*" > /dev/null; then
+    echo "tests/run.sh $2: sanitizer reports:" >&2
+    for f in "$1"/*; do echo "== $f" >&2; head -n 60 "$f" >&2; done
+    return 1
+  fi
+}
+# The process tests of the sanitizer stages: every one (label integration) less the long ones.
+# 10 to 30 times slower there, the jobs that must last long enough to be killed mid-way use
+# h = 200 instead of paper.toml's 1000 (tests/integration/faults_test.sh,
+# training_service_test.sh): the same code paths, each step still far longer than a Release one.
+export POWERFLEX_TEST_LONG_H_SANITIZED=200
 
 if [ "$SANITIZE" -eq 1 ]; then
   BUILD_DIR=${BUILD_DIR:-$ROOT/build-asan}
@@ -57,23 +74,59 @@ if [ "$SANITIZE" -eq 1 ]; then
   #    runs that take minutes under ASan (they run in the default suite).
   ASAN_OPTIONS=$ASAN_BASE ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" \
     --timeout 900 -L "^(core|io|runtime|service|app)$" -E "EndToEnd|fuzz_short" || rc=$?
-  # 2. With DDS: the idl and dds tests, then real processes (a job with a controller, a killed
-  #    worker, a coordinator killed and restarted, the service with three jobs). new_delete_type_mismatch=0 here only: Fast
-  #    DDS 2.9.1 itself deletes each DataReader's 64-byte statistics::StatisticsReaderImpl through its
-  #    56-byte RTPSReader base (a sized delete inside libfastrtps when a participant deletes its
-  #    readers), which would abort every DDS process at exit.
-  SANITIZE_TESTS='^(service_integration_equal|faults_worker_kill|faults_coordinator_restart|training_service_jobs)$'
+  # 2. With DDS: the idl, dds and intake tests, then every process test, one at a time.
+  #    new_delete_type_mismatch=0 here only: Fast DDS 2.9.1 itself deletes each DataReader's
+  #    64-byte statistics::StatisticsReaderImpl through its 56-byte RTPSReader base (a sized
+  #    delete inside libfastrtps when a participant deletes its readers), which would abort
+  #    every DDS process at exit.
   export ASAN_OPTIONS="$ASAN_BASE:new_delete_type_mismatch=0"
   ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
     -L "^(idl|dds|intake)$" || rc=$?
-  ctest --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
-    -R "$SANITIZE_TESTS" || rc=$?
-  if compgen -G "$REPORTS/*" > /dev/null; then
-    echo "tests/run.sh --sanitize: sanitizer reports:" >&2
-    for f in "$REPORTS"/*; do echo "== $f" >&2; head -n 60 "$f" >&2; done
-    rc=1
-  fi
+  POWERFLEX_TEST_LONG_H=$POWERFLEX_TEST_LONG_H_SANITIZED \
+    ctest --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
+    -L integration -LE long || rc=$?
+  check_reports "$REPORTS" --sanitize || rc=1
   [ "$rc" -eq 0 ] && echo "tests/run.sh --sanitize: passed, no sanitizer report"
+  exit "$rc"
+fi
+
+if [ "$TSAN" -eq 1 ]; then
+  BUILD_DIR=${BUILD_DIR:-$ROOT/build-tsan}
+  # clang (ThreadSanitizer with OpenMP needs LLVM's libomp, and libarcher of the same LLVM).
+  CXX_BIN=$(command -v clang++ || true)
+  LLVM_LIB=$( [ -n "$CXX_BIN" ] && dirname "$(dirname "$(readlink -f "$CXX_BIN")")" )/lib
+  ARCHER="$LLVM_LIB/libarcher.so"
+  if [ -z "$CXX_BIN" ] || [ ! -e "$ARCHER" ]; then
+    echo "tests/run.sh --tsan: needs clang++ and libarcher.so (Debian: clang libomp-dev)" >&2
+    exit 1
+  fi
+  # -O1 -g: TSan's advice (usable speed, exact stacks).
+  cmake -S "$ROOT" -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug \
+    -DCMAKE_CXX_COMPILER="$CXX_BIN" "-DCMAKE_CXX_FLAGS_DEBUG=-O1 -g" -DPOWERFLEX_TSAN=ON \
+    -DPOWERFLEX_BUILD_BENCH=OFF -DPOWERFLEX_WERROR=ON > /dev/null
+  cmake --build "$BUILD_DIR" -j "$JOBS"
+  REPORTS="$BUILD_DIR/sanitizer-reports"
+  rm -rf "$REPORTS"
+  mkdir -p "$REPORTS"
+  # Reports go to files (a worker whose exit code a test ignores still counts); every process
+  # goes on after a report (exit code 66 at its end) so that one run shows them all.
+  # tests/tsan.supp names the third-party frames suppressed, each with its reason.
+  export TSAN_OPTIONS="log_path=$REPORTS/tsan:suppressions=$ROOT/tests/tsan.supp:halt_on_error=0:second_deadlock_stack=1:history_size=4"
+  # libomp's own synchronisation (barriers, reductions, tasks) is told to TSan by libarcher,
+  # loaded as an OMPT tool: without it every parallel loop would be a false race.
+  export OMP_TOOL_LIBRARIES="$ARCHER"
+  export ARCHER_OPTIONS="verbose=0"
+  rc=0
+  # 1. The unit tests, less the end-to-end runs (minutes under TSan; in the default suite).
+  ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
+    -L "^(core|io|runtime|service|app|idl|dds|intake)$" -E "EndToEnd|fuzz_short" || rc=$?
+  # 2. The process tests of the training service (training_service_*, service_integration_*),
+  #    the faults and the command lines, one at a time.
+  POWERFLEX_TEST_LONG_H=$POWERFLEX_TEST_LONG_H_SANITIZED \
+    ctest --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
+    -R "^(training_service_|service_integration_|faults_|cli_)" -LE long || rc=$?
+  check_reports "$REPORTS" --tsan || rc=1
+  [ "$rc" -eq 0 ] && echo "tests/run.sh --tsan: passed, no ThreadSanitizer report"
   exit "$rc"
 fi
 

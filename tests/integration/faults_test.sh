@@ -28,9 +28,10 @@ echo "seed $SEED"
 # under the sanitizers). The two cases that kill workers mid-job run at paper.toml's h = 1000,
 # about 7 s of training with one worker: since the speed-ups of session 13 an h = 200 job
 # trained in 0.9 s, before the second worker had even joined, and worker_kill had nothing
-# left to kill.
+# left to kill. The sanitizer stages (tests/run.sh --sanitize, --tsan), 10 to 30 times
+# slower, set POWERFLEX_TEST_LONG_H lower for these two: the same code paths and kills.
 H=200
-case "$CASE" in worker_kill|workers_gone) H=1000 ;; esac
+case "$CASE" in worker_kill|workers_gone) H=${POWERFLEX_TEST_LONG_H:-1000} ;; esac
 sed -e "s/^samples_per_step = .*/samples_per_step = $H/" "$SRC/configs/paper.toml" > "$TMP/job.toml"
 COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 --to 250 --mode flexible)
 N=60

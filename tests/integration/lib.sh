@@ -17,8 +17,8 @@ cleanup() {
   pf_stop_pids "${PIDS[@]}"
   # A sanitizer report of any process fails the test, even of one whose exit code is not checked
   # (a worker that died of it is survived by design). UBSan next to ASan ignores log_path, so its
-  # reports are in the process logs.
-  if grep -l -E "runtime error: |==[0-9]+==ERROR: " "$TMP"/*.log 2>/dev/null; then
+  # reports are in the process logs; ASan's and TSan's are there too when log_path is not set.
+  if grep -l -E "runtime error: |==[0-9]+==ERROR: |WARNING: ThreadSanitizer: " "$TMP"/*.log 2>/dev/null; then
     echo "FAIL: sanitizer report in the logs above"
     [ $rc -eq 0 ] && rc=1
   fi

@@ -30,8 +30,11 @@ source "$SRC/tests/integration/lib.sh"
 
 sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/small.toml"
 sed -e 's/^ensemble_size = .*/ensemble_size = 3/' "$TMP/small.toml" > "$TMP/ensemble.toml"
-# paper.toml's h = 1000: long enough (a few seconds) to kill or cancel mid-job.
-cp "$SRC/configs/paper.toml" "$TMP/long.toml"
+# paper.toml's h = 1000: long enough (a few seconds) to kill or cancel mid-job. The sanitizer
+# stages (tests/run.sh --sanitize, --tsan), 10 to 30 times slower, set POWERFLEX_TEST_LONG_H
+# lower: the same code paths, still long enough to be caught mid-job.
+sed -e "s/^samples_per_step = .*/samples_per_step = ${POWERFLEX_TEST_LONG_H:-1000}/" \
+  "$SRC/configs/paper.toml" > "$TMP/long.toml"
 CYCLE=(--cycle "$SRC/data/cycle_udds.csv")
 # Job specs: id config from to mode
 JOBS_A=("fa small 190 200 flexible" "xb small 200 210 fixed" "ec ensemble 190 200 flexible")
