@@ -8,13 +8,24 @@
 #                               the bounded fuzzing run (label "fuzz", ~4 min) and the
 #                               container deployment (label "container": podman, ~20 min
 #                               cold, ~2 min warm; tests/container/container_test.sh)
-#   ./tests/run.sh --sanitize   the sanitizer stage instead (CI runs both): an ASan + UBSan build
-#                               in build-asan/ and, under it, the core, io, service, app, idl
-#                               and dds unit tests (less the slow end-to-end ones) and the
-#                               process tests of SANITIZE_TESTS below. Every sanitizer report of any process fails
-#                               the stage (ASan's go to files, UBSan's are looked for in the
-#                               process logs, so a report from a worker whose exit code a test
-#                               ignores still counts).
+#   ./tests/run.sh --sanitize   the ASan + UBSan stage instead (CI runs all three): a build in
+#                               build-asan/ and, under it, the core, io, runtime, service, app,
+#                               idl, dds and intake unit tests (less the slow end-to-end ones)
+#                               and every process test (label integration, less long), one at
+#                               a time. Every sanitizer report of any process fails the stage
+#                               (ASan's go to files, UBSan's are looked for in the process logs,
+#                               so a report from a worker whose exit code a test ignores still
+#                               counts).
+#   ./tests/run.sh --tsan       the ThreadSanitizer stage instead: a clang build in build-tsan/
+#                               (OpenMP through libomp, whose synchronisation libarcher tells
+#                               TSan) and, under it, the same unit tests and the process tests
+#                               of the training service, the faults and the command lines
+#                               (training_service_*, service_integration_*, faults_*, cli_*).
+#                               Reports go to files; each fails the stage. tests/tsan.supp
+#                               suppresses named third-party frames only, each with its reason.
+#   In both sanitizer stages the jobs that must last long enough to be killed mid-way run at
+#   h = POWERFLEX_TEST_LONG_H = 200 instead of paper.toml's 1000 (each step is 10 to 30 times
+#   slower there): the same code paths.
 #   BUILD_DIR=... ./tests/run.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,7 +38,7 @@ for arg in "$@"; do
     --long) LONG=1 ;;
     --sanitize) SANITIZE=1 ;;
     --tsan) TSAN=1 ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
     *) echo "tests/run.sh: unknown option $arg" >&2; exit 2 ;;
   esac
 done
