@@ -48,6 +48,11 @@ JOBS=${JOBS:-$(nproc)}
 # Idle OpenMP threads sleep instead of spinning, as in up.sh and bench/run.sh: with ctest -j
 # and libgomp's default, one ADP run under load took 122 s instead of 16 s (issue 12 session).
 export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
+# CTEST_STOP_TIME=HH:MM:SS (as .ci/run sets it): no test runs past it (ctest --stop-time; a
+# test stopped or not started fails the stage), so a slow machine fails CI instead of
+# overrunning its limit.
+STOP=()
+[ -n "${CTEST_STOP_TIME:-}" ] && STOP=(--stop-time "$CTEST_STOP_TIME")
 
 # Every sanitizer report of any process fails the stage: the report files of log_path, listed
 # with their first lines.
@@ -83,7 +88,7 @@ if [ "$SANITIZE" -eq 1 ]; then
   rc=0
   # 1. Unit tests of core, io, runtime, service and app (no DDS), with every ASan check; less the end-to-end
   #    runs that take minutes under ASan (they run in the default suite).
-  ASAN_OPTIONS=$ASAN_BASE ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" \
+  ASAN_OPTIONS=$ASAN_BASE ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" \
     --timeout 900 -L "^(core|io|runtime|service|app)$" -E "EndToEnd|fuzz_short" || rc=$?
   # 2. With DDS: the idl, dds and intake tests, then every process test, one at a time.
   #    new_delete_type_mismatch=0 here only: Fast DDS 2.9.1 itself deletes each DataReader's
@@ -91,10 +96,10 @@ if [ "$SANITIZE" -eq 1 ]; then
   #    delete inside libfastrtps when a participant deletes its readers), which would abort
   #    every DDS process at exit.
   export ASAN_OPTIONS="$ASAN_BASE:new_delete_type_mismatch=0"
-  ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
+  ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
     -L "^(idl|dds|intake)$" || rc=$?
   POWERFLEX_TEST_LONG_H=$POWERFLEX_TEST_LONG_H_SANITIZED \
-    ctest --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
+    ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
     -L integration -LE long || rc=$?
   check_reports "$REPORTS" --sanitize || rc=1
   [ "$rc" -eq 0 ] && echo "tests/run.sh --sanitize: passed, no sanitizer report"
@@ -129,12 +134,12 @@ if [ "$TSAN" -eq 1 ]; then
   export ARCHER_OPTIONS="verbose=0"
   rc=0
   # 1. The unit tests, less the end-to-end runs (minutes under TSan; in the default suite).
-  ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
+  ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
     -L "^(core|io|runtime|service|app|idl|dds|intake)$" -E "EndToEnd|fuzz_short" || rc=$?
   # 2. The process tests of the training service (training_service_*, service_integration_*),
   #    the faults and the command lines, one at a time.
   POWERFLEX_TEST_LONG_H=$POWERFLEX_TEST_LONG_H_SANITIZED \
-    ctest --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
+    ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
     -R "^(training_service_|service_integration_|faults_|cli_)" -LE long || rc=$?
   check_reports "$REPORTS" --tsan || rc=1
   [ "$rc" -eq 0 ] && echo "tests/run.sh --tsan: passed, no ThreadSanitizer report"
@@ -145,7 +150,7 @@ BUILD_DIR=${BUILD_DIR:-$ROOT/build}
 cmake -S "$ROOT" -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DPOWERFLEX_WERROR=ON >/dev/null
 cmake --build "$BUILD_DIR" -j "$JOBS"
 
-CTEST_ARGS=(--test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600)
+CTEST_ARGS=("${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600)
 if [ "$LONG" -eq 0 ]; then
   # long: soak/scale, the flaky-by-Fast-DDS hostile flood and bench_quick_run; fuzz: the bounded libFuzzer run
   # (its corpus replay is in the default run, label io); container: the image built and the
