@@ -102,7 +102,7 @@ if(POWERFLEX_DEBIAN_PYTHON3)
                        PROPERTIES LABELS deploy TIMEOUT 300)
   # The benchmark suite end to end: `powerflex experiment --suite configs/suite.toml --quick`
   # (about 4 minutes on 2 shared cores), then --resume --gate. "EndToEnd" keeps it out of the
-  # sanitizer stage (tests/run.sh --sanitize), where it would take far longer.
+  # sanitizer stages (tests/run.sh --sanitize, --tsan), where it would take far longer.
   add_test(NAME app_experiment_suite_quick_EndToEnd
            COMMAND ${POWERFLEX_DEBIAN_PYTHON3}
                    ${CMAKE_CURRENT_SOURCE_DIR}/app/experiment_suite_e2e_test.py
