@@ -127,7 +127,13 @@ if [ "$TSAN" -eq 1 ]; then
   # Reports go to files (a worker whose exit code a test ignores still counts); every process
   # goes on after a report (exit code 66 at its end) so that one run shows them all.
   # tests/tsan.supp names the third-party frames suppressed, each with its reason.
-  export TSAN_OPTIONS="log_path=$REPORTS/tsan:suppressions=$ROOT/tests/tsan.supp:halt_on_error=0:second_deadlock_stack=1:history_size=4"
+  # ignore_noninstrumented_modules twice: libarcher reads the first (=1; otherwise it prints a
+  # warning into every process's output, failing cli_output's --quiet) and cannot parse the
+  # quoted last one, which TSan reads (='0', the last wins): libomp alone is ignored, by name
+  # in tests/tsan.supp, and every other library's locks stay visible to TSan.
+  TSAN_FLAGS="log_path=$REPORTS/tsan:suppressions=$ROOT/tests/tsan.supp:halt_on_error=0"
+  TSAN_FLAGS+=":second_deadlock_stack=1:history_size=4"
+  export TSAN_OPTIONS="ignore_noninstrumented_modules=1:$TSAN_FLAGS:ignore_noninstrumented_modules='0'"
   # libomp's own synchronisation (barriers, reductions, tasks) is told to TSan by libarcher,
   # loaded as an OMPT tool: without it every parallel loop would be a false race.
   export OMP_TOOL_LIBRARIES="$ARCHER"
@@ -137,10 +143,13 @@ if [ "$TSAN" -eq 1 ]; then
   ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
     -L "^(core|io|runtime|service|app|idl|dds|intake)$" -E "EndToEnd|fuzz_short" || rc=$?
   # 2. The process tests of the training service (training_service_*, service_integration_*),
-  #    the faults and the command lines, one at a time.
+  #    the faults and the command lines, one at a time; less training_service_online, whose
+  #    controller drives on a clock 2x real time: under TSan its horizons' jobs cannot keep up
+  #    (it ran into its 600 s timeout here; it runs in the default suite and under ASan).
   POWERFLEX_TEST_LONG_H=$POWERFLEX_TEST_LONG_H_SANITIZED \
     ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
-    -R "^(training_service_|service_integration_|faults_|cli_)" -LE long || rc=$?
+    -R "^(training_service_|service_integration_|faults_|cli_)" -E "^training_service_online$" \
+    -LE long || rc=$?
   check_reports "$REPORTS" --tsan || rc=1
   [ "$rc" -eq 0 ] && echo "tests/run.sh --tsan: passed, no ThreadSanitizer report"
   exit "$rc"
