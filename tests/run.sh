@@ -56,10 +56,18 @@ STOP=()
 
 # Every sanitizer report of any process fails the stage: the report files of log_path, listed
 # with their first lines.
+# A file that holds only "Can't read from symbolizer" (the symbolizer subprocess of a process
+# that was being killed; seen under TSan in cli_options) is listed but is no report.
 check_reports() {  # check_reports DIR STAGE
-  if compgen -G "$1/*" > /dev/null; then
-    echo "tests/run.sh $2: sanitizer reports:" >&2
-    for f in "$1"/*; do echo "== $f" >&2; head -n 60 "$f" >&2; done
+  local f found=0
+  for f in "$1"/*; do
+    [ -e "$f" ] || continue
+    echo "== $f" >&2
+    head -n 60 "$f" >&2
+    grep -qv "WARNING: Can't read from symbolizer" "$f" && found=1
+  done
+  if [ "$found" -eq 1 ]; then
+    echo "tests/run.sh $2: sanitizer reports above" >&2
     return 1
   fi
 }
