@@ -98,9 +98,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>1000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>1000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -160,9 +160,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>100000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>100000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -222,9 +222,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>100000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>100000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -283,9 +283,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>5000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -344,9 +344,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>64</max_samples>
+          <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>64</max_samples_per_instance>
+          <max_samples_per_instance>5000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -532,9 +532,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>1000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>1000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>

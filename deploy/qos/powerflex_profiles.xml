@@ -32,17 +32,16 @@
                           received; these types are large enough to be fragmented). RELIABLE,
                           TRANSIENT_LOCAL. Writers KEEP_LAST 1000 (jobs, requests) or 100000
                           (models, reach layers) samples for late joiners; a receiver keeps the
-                          newest per job and step itself. Readers KEEP_ALL, at most 16
-                          samples not yet taken: a full reader refuses the next sample, which
-                          its writer sends again (reliable, within a heartbeat period), so no
-                          peer can push a real sample out of a reader before the process has
-                          taken and validated it, nor make it hold more than 16 samples.
+                          newest per job and step itself. Readers KEEP_ALL, as many samples
+                          as a writer keeps: no peer can push a real sample out of a reader
+                          before the process has taken and validated it. (A smaller reader
+                          limit is not safe in 2.9.1: a late joiner whose reader refused part of
+                          a TRANSIENT_LOCAL burst did not always get the rest, docs/fastdds.md.)
     powerflex_tasks_*     topic "task" (TaskMsg, no key)
                           RELIABLE, VOLATILE, KEEP_ALL (writer: at most 5000 unacknowledged
-                          samples; reader: at most 16 not yet taken)
+                          samples; reader: as many)
     powerflex_results_*   topic "result" (ResultMsg, no key)
-                          RELIABLE, VOLATILE, KEEP_ALL (writer 5000, reader 64: the
-                          coordinator takes every worker's results)
+                          RELIABLE, VOLATILE, KEEP_ALL (writer and reader 5000)
     powerflex_status_*    topic "worker_status" (WorkerStatusMsg, key worker_id)
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 10000 workers
     powerflex_progress_*  topic "job_progress" (JobProgressMsg, key job_id)
@@ -176,9 +175,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>1000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>1000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -238,9 +237,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>100000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>100000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -300,9 +299,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>100000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>100000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -361,9 +360,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>5000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -422,9 +421,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>64</max_samples>
+          <max_samples>5000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>64</max_samples_per_instance>
+          <max_samples_per_instance>5000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -608,9 +607,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>16</max_samples>
+          <max_samples>1000</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>16</max_samples_per_instance>
+          <max_samples_per_instance>1000</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>

@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "powerflex/core/vehicle_model.h"
 #include "powerflex/io/config_loader.h"
 #include "powerflex/io/digest.h"
 #include "checks.h"
@@ -154,6 +155,15 @@ ValidationResult ValidateJobSpecImpl(const msg::JobSpec& m, const std::string& e
   if (job.cycle_digest != Str(m.cycle_digest())) {
     return ValidationResult::Fail("JobSpec.cycle_digest: " + Quoted(Str(m.cycle_digest())) +
                                   ", expected the digest of the cycle " + Quoted(job.cycle_digest));
+  }
+  // Every receiver builds the job's VehicleModel from it: a job it could not build (core's own
+  // checks, e.g. fewer than two feasible torques at some speed of the map; found by
+  // fuzz/job_spec_cdr) is refused here rather than thrown where the job is taken.
+  try {
+    const VehicleModel model(job.config, job.engine, job.cycle);
+  } catch (const std::exception& e) {
+    return ValidationResult::Fail(std::string("JobSpec: no vehicle model can be built from it: ") +
+                                  e.what());
   }
   if (content) *content = std::move(job);
   return ValidationResult::Ok();

@@ -66,6 +66,7 @@ struct RawSample {
 template <class P>
 class RawType : public eprosima::fastdds::dds::TopicDataType {
  public:
+  using type = RawSample;  // what idl::WireType resets a refused sample to
   RawType() {
     setName(real_.getName());
     m_typeSize = real_.m_typeSize;

@@ -543,6 +543,16 @@ TEST(ValidateJob, DigestsMustMatchTheContent) {
   EXPECT_REJECTED(ValidateJobSpec(m, "job-1", 0), "JobSpec.cycle_digest");
 }
 
+// A job whose engine map passes EngineMapData::Validate but from which no VehicleModel can be
+// built (the full-load torque near zero at one speed: fewer than two feasible torques there) is
+// refused, not thrown where a receiver takes it (found by fuzz/job_spec_cdr).
+TEST(ValidateJob, JobWithoutAVehicleModelIsRefused) {
+  msg::JobSpec m = ValidJob();
+  ASSERT_GE(m.full_load_torque_Nm().size(), 2u);
+  m.full_load_torque_Nm()[m.full_load_torque_Nm().size() - 1] = 1e-76;
+  EXPECT_REJECTED(ValidateJobSpec(m, "job-1", 0), "no vehicle model can be built");
+}
+
 TEST(ValidateJob, BadConfigText) {
   msg::JobSpec m = ValidJob();
   SetConfigToml(m, "this is = = not toml");

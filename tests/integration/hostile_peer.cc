@@ -132,8 +132,6 @@ int main(int argc, char** argv) {
         node.MakeWriter<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
     auto result_r = node.MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
     auto model_r = node.MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
-    auto progress_r =
-        node.MakeReader<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
 
     // A network of the right shape for step k, with finite parameters.
     AdpModelSet shaped(mode, n, config.adp.clamp_nonnegative, config.adp.target_log_scale_g);
@@ -152,6 +150,9 @@ int main(int argc, char** argv) {
       own_prefix = os.str();
     }
     std::set<std::pair<std::uint64_t, std::uint32_t>> echoed;
+    // Steps whose model the coordinator has published: their results are stale from then on.
+    std::mutex trained_mutex;
+    std::set<int> trained;
     // One thread per group of messages, so that a write blocked on one topic (see the header)
     // does not stop the others.
     std::vector<std::thread> threads;
@@ -319,25 +320,20 @@ int main(int argc, char** argv) {
     // ---- echoes of what the real processes sent, within milliseconds of the original (its
     // own loop, not a round): most arrive while their step still runs (duplicates), the rest
     // after it (stale). Every copy is invalid, or the same bits as the original, or (the altered
-    // one) sent only once the coordinator reports a later step: a valid forgery that could
+    // one) sent only once the step's model has been published: a valid forgery that could
     // arrive before the original (a lost datagram delays the original) is what only DDS
     // Security stops (the header), and would make this test depend on timing.
     threads.emplace_back([&] {
       std::vector<msg::ResultMsg> to_alter;
-      int training = n;  // the coordinator's step (k counts down): the steps above it are over
       while (!powerflex::runtime::StopRequested()) {
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
-        msg::JobProgressMsg p;
-        std::string p_from;
-        while (progress_r->Take(&p, &p_from)) {
-          if (p_from.rfind(own_prefix, 0) == 0 || std::string(p.job_id()) != job_id) continue;
-          if (std::string(p.state()) == "done") training = -1;
-          if (std::string(p.state()) == "training") training = std::min(training, static_cast<int>(p.step()));
-        }
         for (auto it = to_alter.begin(); it != to_alter.end();) {
-          if (it->step() <= training) {
-            ++it;
-            continue;
+          {
+            std::lock_guard<std::mutex> lock(trained_mutex);
+            if (trained.count(it->step()) == 0) {
+              ++it;
+              continue;
+            }
           }
           it->targets()[0] += 1.0;  // a forgery of a finished step: stale
           sent.Add("result duplicate, altered", result_w->Write(*it));
@@ -457,8 +453,14 @@ int main(int argc, char** argv) {
       (void)round;
       (void)k;
         msg::ModelMsg mm;
-        while (model_r->Take(&mm)) {
-          if (mm.version() >= 1000000 || mm.version() < 2) continue;  // ours, or no older one exists
+        std::string from;
+        while (model_r->Take(&mm, &from)) {
+          if (from.rfind(own_prefix, 0) == 0) continue;  // its own (and its echoes)
+          {
+            std::lock_guard<std::mutex> lock(trained_mutex);
+            if (std::string(mm.job_id()) == job_id) trained.insert(mm.step());
+          }
+          if (mm.version() < 2) continue;  // no older one exists
           msg::ModelMsg d = mm;
           d.version(mm.version() - 1);
           for (double& p : d.params()) p = -p;
