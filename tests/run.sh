@@ -3,20 +3,22 @@
 # Installs missing Debian packages first (as root). Idempotent.
 #
 #   ./tests/run.sh              default suite (Release build in build/)
-#   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood, the
-#                               whole bench/run.sh --quick),
-#                               the bounded fuzzing run (label "fuzz", ~4 min) and the
+#   ./tests/run.sh --long       also the long tests (label "long": the whole
+#                               bench/run.sh --quick), the bounded fuzzing runs (label "fuzz":
+#                               fuzz_short, 15 s per file loader; fuzz_messages, 10^6
+#                               executions per message type, up to 600 s each) and the
 #                               container deployment (label "container": podman, ~20 min
 #                               cold, ~2 min warm; tests/container/container_test.sh)
-#   ./tests/run.sh --sanitize   the ASan + UBSan stage instead (CI runs all three): a build in
+#   ./tests/run.sh --sanitize   the ASan + UBSan stage instead (CI runs it): a build in
 #                               build-asan/ and, under it, the core, io, runtime, service, app,
 #                               idl, dds and intake unit tests (less the slow end-to-end ones)
-#                               and every process test (label integration, less long), one at
-#                               a time. Every sanitizer report of any process fails the stage
+#                               and four process tests, one at a time; every process test
+#                               (label integration, less long) with SANITIZE_PROCESSES=all
+#                               (longer than CI's time). Every sanitizer report of any process fails the stage
 #                               (ASan's go to files, UBSan's are looked for in the process logs,
 #                               so a report from a worker whose exit code a test ignores still
 #                               counts).
-#   ./tests/run.sh --tsan       the ThreadSanitizer stage instead: a clang build in build-tsan/
+#   ./tests/run.sh --tsan       the ThreadSanitizer stage instead (CI: only if time allows): a clang build in build-tsan/
 #                               (OpenMP through libomp, whose synchronisation libarcher tells
 #                               TSan) and, under it, the same unit tests and the process tests
 #                               of the training service, the faults and the command lines
@@ -106,9 +108,17 @@ if [ "$SANITIZE" -eq 1 ]; then
   export ASAN_OPTIONS="$ASAN_BASE:new_delete_type_mismatch=0"
   ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
     -L "^(idl|dds|intake)$" || rc=$?
+  # Every process test with SANITIZE_PROCESSES=all (not measured whole; estimated 60+ minutes
+  # on 2 cores, more than CI has); by default the four of issue 5 (a job with a controller, a
+  # killed worker, a restarted coordinator, the service with three jobs: ~17 min, CI's stage).
+  if [ "${SANITIZE_PROCESSES:-ci}" = all ]; then
+    PROCESS_TESTS=(-L integration -LE long)
+  else
+    PROCESS_TESTS=(-R '^(service_integration_equal|faults_worker_kill|faults_coordinator_restart|training_service_jobs)$')
+  fi
   POWERFLEX_TEST_LONG_H=$POWERFLEX_TEST_LONG_H_SANITIZED \
     ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
-    -L integration -LE long || rc=$?
+    "${PROCESS_TESTS[@]}" || rc=$?
   check_reports "$REPORTS" --sanitize || rc=1
   [ "$rc" -eq 0 ] && echo "tests/run.sh --sanitize: passed, no sanitizer report"
   exit "$rc"
@@ -169,7 +179,7 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 
 CTEST_ARGS=("${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600)
 if [ "$LONG" -eq 0 ]; then
-  # long: soak/scale, the flaky-by-Fast-DDS hostile flood and bench_quick_run; fuzz: the bounded libFuzzer run
+  # long: soak/scale and bench_quick_run; fuzz: the bounded libFuzzer runs
   # (its corpus replay is in the default run, label io); container: the image built and the
   # compose deployment run with podman.
   CTEST_ARGS+=(-LE "long|fuzz|container")
