@@ -85,7 +85,9 @@ kill9 "$H"  # its writes may be blocked (see hostile_peer.cc); the counts are in
 for p in worker-1 worker-2 controller controller-late coordinator; do cp "$TMP/hostile-$p.log" "$TMP/$p.log"; done
 cp -r "$TMP/hostile/job" "$TMP/job"; cp -r "$TMP/hostile/ctl" "$TMP/ctl"
 echo "--- the peer sent:"; cat "$TMP/hostile.stats"
-for kind in "model stale version" "result duplicate" "task oversized (count)" "flood model" \
+# (Its stale copies of the real models and its altered results depend on what its own readers
+# got in time; they are sent in most runs and reported above, not required.)
+for kind in "result duplicate" "task oversized (count)" "flood model" \
     "flood model above its type's maximum" "flood result above its type's maximum"; do
   grep -q "^sent [1-9][0-9]* x $kind\$" "$TMP/hostile.stats" || fail "no '$kind' message was sent"
 done
