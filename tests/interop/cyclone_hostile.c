@@ -1,7 +1,7 @@
 /* powerflex-cyclone-hostile: a hostile participant of another DDS implementation (Debian's
  * Cyclone DDS 0.10, C API, idlc-generated types of idl/powerflex.idl) that publishes, until
  * stopped, bad samples of one job on "<prefix>/model", "<prefix>/job" and "<prefix>/reach"
- * with the QoS of the project's writers (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key,
+ * with the QoS of the project's writers (RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 (no key),
  * XCDR1), so late joiners get them too:
  *   - typed samples that deserialize but fail powerflex's validation, each one field away
  *     from plausible (a NaN parameter, a parameter count that does not match the layers, a
