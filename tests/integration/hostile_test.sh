@@ -65,6 +65,13 @@ run_job() {
   start "$name-controller-late" "${RSS[@]}" "$d/rss.controller-late" "$CTRL" --job j "${NET[@]}" \
     --out "$d/ctl-late" --timeout 120
   wait "$LAST_PID" || fail "$name: late controller exited with $?"
+  if [ -n "${H:-}" ]; then
+    # The coordinator has met the peer on both topics it reads (a short job can end before
+    # the peer's writers match it; it keeps reading while it serves the models).
+    for t in result worker_status; do
+      wait_for_log "$TMP/$name-coordinator.log" "dropped a $t message from" 120
+    done
+  fi
   for p in "$W1" "$W2" "$CO" ${H:-}; do kill -0 "$p" 2>/dev/null || fail "$name: a process died (pid $p)"; done
   pf_stop_pids "$W1" "$W2" "$CO"
   for p in "$W1" "$W2" "$CO"; do wait "$p" 2>/dev/null || true; done
@@ -100,10 +107,8 @@ done
 dropped() {  # dropped SUMMARY TOPIC -> count
   python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['dropped_by_topic'].get(sys.argv[2], 0))" "$1" "$2"
 }
-for t in result worker_status; do
-  n=$(dropped "$TMP/job/summary.json" $t)
-  echo "coordinator dropped $n $t messages"
-  [ "$n" -gt 0 ] || fail "the coordinator dropped no $t message"
+for t in result worker_status; do  # required above (its log); counted here until the job's end
+  echo "coordinator dropped $(dropped "$TMP/job/summary.json" $t) $t messages during the job"
 done
 # The late controller may finish before the peer's samples reach it: it is checked for its
 # result only.
