@@ -68,10 +68,12 @@ if(POWERFLEX_BUILD_SERVICE)
   add_test(NAME hostile_messages
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/hostile_test.sh
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-  # In the default run since issue 16: the Fast DDS 2.9.1 abort it used to meet one run in three
-  # (DataReaderHistory.cpp:822) cannot happen with the topics' keys as they are now
-  # (docs/fastdds.md).
-  set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults" TIMEOUT 600
+  # Label "long" (tests/run.sh --long): the Fast DDS 2.9.1 abort it met one run in three
+  # (DataReaderHistory.cpp:822) cannot happen with the topics' keys as they are now, but in 1 of
+  # about 35 runs a worker aborted in another 2.9.1 race, PDP::check_remote_participant_liveliness
+  # (a lease timer for a participant proxy already released, as processes stopped; the hostile
+  # peer met it 3 times). docs/fastdds.md.
+  set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults;long" TIMEOUT 600
                        RESOURCE_LOCK dds_processes)
   # The command lines of the three processes: health files, options files, --json/--quiet.
   foreach(case health options output)

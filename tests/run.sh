@@ -3,8 +3,8 @@
 # Installs missing Debian packages first (as root). Idempotent.
 #
 #   ./tests/run.sh              default suite (Release build in build/)
-#   ./tests/run.sh --long       also the long tests (label "long": the whole
-#                               bench/run.sh --quick), the bounded fuzzing runs (label "fuzz":
+#   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood, the
+#                               whole bench/run.sh --quick), the bounded fuzzing runs (label "fuzz":
 #                               fuzz_short, 15 s per file loader; fuzz_messages, 10^6
 #                               executions per message type, up to 600 s each) and the
 #                               container deployment (label "container": podman, ~20 min
@@ -179,7 +179,7 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 
 CTEST_ARGS=("${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600)
 if [ "$LONG" -eq 0 ]; then
-  # long: soak/scale and bench_quick_run; fuzz: the bounded libFuzzer runs
+  # long: the hostile flood (a Fast DDS race, docs/fastdds.md) and bench_quick_run; fuzz: the bounded libFuzzer runs
   # (its corpus replay is in the default run, label io); container: the image built and the
   # compose deployment run with podman.
   CTEST_ARGS+=(-LE "long|fuzz|container")
