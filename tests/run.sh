@@ -40,7 +40,7 @@ for arg in "$@"; do
     --long) LONG=1 ;;
     --sanitize) SANITIZE=1 ;;
     --tsan) TSAN=1 ;;
-    -h|--help) sed -n '2,29p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,31p' "$0"; exit 0 ;;
     *) echo "tests/run.sh: unknown option $arg" >&2; exit 2 ;;
   esac
 done
