@@ -69,7 +69,7 @@ dds_entity_t pf_participant(long domain) {
   return p;
 }
 
-dds_qos_t* pf_keyed_qos(int32_t depth) {
+dds_qos_t* pf_topic_qos(int32_t depth) {
   dds_qos_t* qos = dds_create_qos();
   dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(5));
   dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);

@@ -30,9 +30,9 @@ char* pf_topic_name(const char* prefix, const char* name);
 dds_entity_t pf_participant(long domain);
 
 /* A new QoS of the project's model, reach and job topics: RELIABLE (max blocking 5 s),
- * TRANSIENT_LOCAL, KEEP_LAST `depth` per key (KEEP_ALL if depth <= 0), data representation XCDR1 only (Fast DDS 2.9.1
+ * TRANSIENT_LOCAL, KEEP_LAST `depth` (KEEP_ALL if depth <= 0), data representation XCDR1 only (Fast DDS 2.9.1
  * neither sends nor accepts XCDR2). The caller deletes it (dds_delete_qos). */
-dds_qos_t* pf_keyed_qos(int32_t depth);
+dds_qos_t* pf_topic_qos(int32_t depth);
 
 /* Waits until `entity` (a reader or writer) has matched at least `count` remote endpoints or
  * `timeout_s` passes; returns the number matched. */

@@ -233,7 +233,7 @@ int main(int argc, char** argv) {
    * hold two topics of one name with different types. */
   const dds_entity_t typed = pf_participant(domain);
   const dds_entity_t rawp = pf_participant(domain);
-  dds_qos_t* qos = pf_keyed_qos(1);
+  dds_qos_t* qos = pf_topic_qos(1);
   const dds_entity_t model_w =
       make_writer(typed, &powerflex_msg_ModelMsg_desc, prefix, "model", qos);
   const dds_entity_t job_w = make_writer(typed, &powerflex_msg_JobSpec_desc, prefix, "job", qos);

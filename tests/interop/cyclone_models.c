@@ -164,7 +164,7 @@ int main(int argc, char** argv) {
                 {"job", &powerflex_msg_JobSpec_desc, 0},
                 {"job_progress", &powerflex_msg_JobProgressMsg_desc, 0}};
   enum { kModel, kJob, kProgress, kTopics };
-  dds_qos_t* qos = pf_keyed_qos(0); /* KEEP_ALL, as powerflex_models_reader: the topic has no key */
+  dds_qos_t* qos = pf_topic_qos(0); /* KEEP_ALL, as powerflex_models_reader: the topic has no key */
   const dds_entity_t waitset = dds_create_waitset(participant);
   if (waitset < 0) pf_die("dds_create_waitset", waitset);
   for (int t = 0; t < kTopics; ++t) {
