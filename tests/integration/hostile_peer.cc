@@ -98,6 +98,7 @@ int main(int argc, char** argv) {
                  "larger than their type's maximum serialized size (0: never)");
   cli.add_option("--domain", node_options.domain_id);
   cli.add_option("--prefix", node_options.topic_prefix);
+  cli.add_option("--qos", node_options.profiles_file, "Fast DDS XML profiles file (as the processes')");
   CLI11_PARSE(cli, argc, argv);
 
   try {

@@ -23,6 +23,13 @@
 # topic is logged), and the peer echoes each real result within milliseconds, so each echo is
 # counted either as a duplicate (its step still runs) or as stale (it has ended); those two
 # counts are reported.
+# Discovery: every participant of a run, the peer's too, is a CLIENT of a discovery server of
+# its own (Fast DDS's fast-discovery-server, the deploy/qos/powerflex_discovery_client.xml
+# variant). A client never checks the lease of another client, so Fast DDS 2.9.1's lease-check
+# race (PDP.cpp:1140, a participant leaving while a peer's lease timer for it fires; it aborted
+# processes of this test in simple discovery, docs/fastdds.md) cannot happen in any powerflex
+# process. The server itself can still meet it as clients leave: it runs under a loop that
+# restarts it, as a deployment's restart policy would, and each restart is reported.
 #
 #   hostile_test.sh BUILD_DIR SOURCE_DIR
 set -euo pipefail
@@ -33,6 +40,7 @@ source "$SRC/tests/integration/lib.sh"
 HOSTILE="$BUILD/tests/powerflex-hostile-peer"
 RSS=(python3 "$SRC/tests/integration/peak_rss.py")
 FLOOD=(--flood-rate 10 --flood-bytes 131072 --flood-above-bound-every 4)
+command -v fast-discovery-server > /dev/null || fail "no fast-discovery-server (package fastdds-tools)"
 HOSTILE_RSS_RATIO=${HOSTILE_RSS_RATIO:-}
 
 sed -e 's/^samples_per_step = .*/samples_per_step = 200/' "$SRC/configs/paper.toml" > "$TMP/job.toml"
@@ -40,14 +48,32 @@ WINDOW=(--cycle "$SRC/data/cycle_udds.csv" --from 190 --to 220 --mode flexible)
 COMMON=(--config "$TMP/job.toml" "${WINDOW[@]}")
 "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
 
+# start_server NAME: a discovery server for run NAME (restarted whenever it exits, each exit
+# logged in $TMP/NAME-server.log) on a port of this run's domain that no participant uses
+# (participant i's ports are 7400 + 250 x domain + 0, 1, 10 + 2i, 11 + 2i), and QOS, the client
+# profile for it.
+start_server() {
+  local name=$1 port=$(( 7400 + 250 * DOMAIN + ${2} ))
+  python3 "$SRC/deploy/qos/make_profiles.py" --discovery-server "127.0.0.1:$port" \
+    --out "$TMP/$name-client.xml" > /dev/null
+  QOS=(--qos "$TMP/$name-client.xml")
+  start "$name-server" bash -c 'trap "kill -INT \$sp 2>/dev/null; wait \$sp; exit 0" INT TERM
+    while :; do
+      fast-discovery-server -i 0 -l 127.0.0.1 -p "$1" & sp=$!
+      wait $sp; echo "discovery server exited with $?: restarted"; sleep 0.2
+    done' server "$port"
+  SERVER=$LAST_PID
+}
+
 # run_job NAME: coordinator, two workers, a controller from the start and one joining after
-# training; outputs in $TMP/NAME, peak RSS of each process in $TMP/NAME/rss.<process>.
+# training, clients of the discovery server started by start_server NAME; outputs in
+# $TMP/NAME, peak RSS of each process in $TMP/NAME/rss.<process>.
 run_job() {
   local name=$1 d="$TMP/$1" w
   mkdir -p "$d"
-  start "$name-worker-1" "${RSS[@]}" "$d/rss.worker-1" "$WORKER" --id w1 --threads 1 --job j "${NET[@]}"; W1=$LAST_PID
-  start "$name-worker-2" "${RSS[@]}" "$d/rss.worker-2" "$WORKER" --id w2 --threads 1 --job j "${NET[@]}"; W2=$LAST_PID
-  start "$name-controller" "${RSS[@]}" "$d/rss.controller" "$CTRL" --job j "${NET[@]}" --out "$d/ctl" --timeout 300; CTL=$LAST_PID
+  start "$name-worker-1" "${RSS[@]}" "$d/rss.worker-1" "$WORKER" --id w1 --threads 1 --job j "${NET[@]}" "${QOS[@]}"; W1=$LAST_PID
+  start "$name-worker-2" "${RSS[@]}" "$d/rss.worker-2" "$WORKER" --id w2 --threads 1 --job j "${NET[@]}" "${QOS[@]}"; W2=$LAST_PID
+  start "$name-controller" "${RSS[@]}" "$d/rss.controller" "$CTRL" --job j "${NET[@]}" "${QOS[@]}" --out "$d/ctl" --timeout 300; CTL=$LAST_PID
   if [ -n "${H:-}" ]; then
     # Every receiver has met the peer on every topic it reads before the job starts.
     for w in 1 2; do
@@ -59,11 +85,11 @@ run_job() {
   fi
   # Version 3, so that the peer's stale copies (version 2) are plausible.
   start "$name-coordinator" "${RSS[@]}" "$d/rss.coordinator" "$COORD" "${COMMON[@]}" --job j \
-    --job-dir "$d/job" "${NET[@]}" --task-size 40 --model-version 3; CO=$LAST_PID
+    --job-dir "$d/job" "${NET[@]}" "${QOS[@]}" --task-size 40 --model-version 3; CO=$LAST_PID
   wait_for_file "$d/job/summary.json" 300
   wait "$CTL" || fail "$name: controller exited with $?"
   start "$name-controller-late" "${RSS[@]}" "$d/rss.controller-late" "$CTRL" --job j "${NET[@]}" \
-    --out "$d/ctl-late" --timeout 120
+    "${QOS[@]}" --out "$d/ctl-late" --timeout 120
   wait "$LAST_PID" || fail "$name: late controller exited with $?"
   if [ -n "${H:-}" ]; then
     # The coordinator has met the peer on both topics it reads (a short job can end before
@@ -75,18 +101,18 @@ run_job() {
   for p in "$W1" "$W2" "$CO" ${H:-}; do kill -0 "$p" 2>/dev/null || fail "$name: a process died (pid $p)"; done
   pf_stop_pids "$W1" "$W2" "$CO"
   for p in "$W1" "$W2" "$CO"; do wait "$p" 2>/dev/null || true; done
+  pf_stop_pids "$SERVER"; wait "$SERVER" 2>/dev/null || true
+  echo "$name: discovery server restarted $(grep -c "restarted" "$TMP/$name-server.log") times"
   expect_same_models "$d/job" "$TMP/inproc"
   expect_same_drive "$d/ctl" "$TMP/inproc"
   expect_same_drive "$d/ctl-late" "$TMP/inproc"
 }
 
 H=
+start_server calm 200
 run_job calm
-# The undisturbed run's participants are gone (their lease is 3 s) before the peer joins: a
-# Fast DDS 2.9.1 participant that discovers one as it leaves can abort in its lease check
-# (docs/fastdds.md).
-sleep 4
-start hostile "$HOSTILE" "${COMMON[@]}" --job j --worker w1 --worker w2 "${NET[@]}" --period 0.1 \
+start_server hostile 201
+start hostile "$HOSTILE" "${COMMON[@]}" --job j --worker w1 --worker w2 "${NET[@]}" "${QOS[@]}" --period 0.1 \
   "${FLOOD[@]}" --stats "$TMP/hostile.stats" ${HOSTILE_ARGS:-}
 H=$LAST_PID
 run_job hostile
