@@ -28,8 +28,9 @@
 # variant). A client never checks the lease of another client, so Fast DDS 2.9.1's lease-check
 # race (PDP.cpp:1140, a participant leaving while a peer's lease timer for it fires; it aborted
 # processes of this test in simple discovery, docs/fastdds.md) cannot happen in any powerflex
-# process. The server itself can still meet it as clients leave: it runs under a loop that
-# restarts it, as a deployment's restart policy would, and each restart is reported.
+# process. The server itself can still meet it as a client leaves: the test fails, saying so,
+# if it died before the late controller joins (the first controller has left by then), and
+# reports it if it died afterwards.
 #
 #   hostile_test.sh BUILD_DIR SOURCE_DIR
 set -euo pipefail
@@ -48,20 +49,15 @@ WINDOW=(--cycle "$SRC/data/cycle_udds.csv" --from 190 --to 220 --mode flexible)
 COMMON=(--config "$TMP/job.toml" "${WINDOW[@]}")
 "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
 
-# start_server NAME: a discovery server for run NAME (restarted whenever it exits, each exit
-# logged in $TMP/NAME-server.log) on a port of this run's domain that no participant uses
-# (participant i's ports are 7400 + 250 x domain + 0, 1, 10 + 2i, 11 + 2i), and QOS, the client
-# profile for it.
+# start_server NAME PORT_OFFSET: a discovery server for run NAME on a port of this run's
+# domain that no participant uses (participant i's ports are 7400 + 250 x domain + 0, 1,
+# 10 + 2i, 11 + 2i), and QOS, the client profile for it.
 start_server() {
-  local name=$1 port=$(( 7400 + 250 * DOMAIN + ${2} ))
+  local name=$1 port=$(( 7400 + 250 * DOMAIN + $2 ))
   python3 "$SRC/deploy/qos/make_profiles.py" --discovery-server "127.0.0.1:$port" \
     --out "$TMP/$name-client.xml" > /dev/null
   QOS=(--qos "$TMP/$name-client.xml")
-  start "$name-server" bash -c 'trap "kill -INT \$sp 2>/dev/null; wait \$sp; exit 0" INT TERM
-    while :; do
-      fast-discovery-server -i 0 -l 127.0.0.1 -p "$1" & sp=$!
-      wait $sp; echo "discovery server exited with $?: restarted"; sleep 0.2
-    done' server "$port"
+  start "$name-server" fast-discovery-server -i 0 -l 127.0.0.1 -p "$port"
   SERVER=$LAST_PID
 }
 
@@ -88,6 +84,9 @@ run_job() {
     --job-dir "$d/job" "${NET[@]}" "${QOS[@]}" --task-size 40 --model-version 3; CO=$LAST_PID
   wait_for_file "$d/job/summary.json" 300
   wait "$CTL" || fail "$name: controller exited with $?"
+  # Not a powerflex process, but the late controller cannot join without it.
+  kill -0 "$SERVER" 2>/dev/null ||
+    fail "$name: the discovery server died (Fast DDS's own; see its log and docs/fastdds.md)"
   start "$name-controller-late" "${RSS[@]}" "$d/rss.controller-late" "$CTRL" --job j "${NET[@]}" \
     "${QOS[@]}" --out "$d/ctl-late" --timeout 120
   wait "$LAST_PID" || fail "$name: late controller exited with $?"
@@ -99,10 +98,10 @@ run_job() {
     done
   fi
   for p in "$W1" "$W2" "$CO" ${H:-}; do kill -0 "$p" 2>/dev/null || fail "$name: a process died (pid $p)"; done
+  kill -0 "$SERVER" 2>/dev/null || echo "$name: the discovery server died after the late controller joined"
   pf_stop_pids "$W1" "$W2" "$CO"
   for p in "$W1" "$W2" "$CO"; do wait "$p" 2>/dev/null || true; done
   pf_stop_pids "$SERVER"; wait "$SERVER" 2>/dev/null || true
-  echo "$name: discovery server restarted $(grep -c "restarted" "$TMP/$name-server.log") times"
   expect_same_models "$d/job" "$TMP/inproc"
   expect_same_drive "$d/ctl" "$TMP/inproc"
   expect_same_drive "$d/ctl-late" "$TMP/inproc"
