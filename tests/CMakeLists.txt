@@ -29,6 +29,10 @@ if(POWERFLEX_BUILD_SERVICE)
   powerflex_add_test_dir(idl powerflex::idl)
   powerflex_add_test_dir(dds powerflex::dds)
   powerflex_add_test_dir(intake powerflex::job_intake)
+  # A real worker process, stopped, leaves without a participant DISPOSE.
+  target_compile_definitions(dds_departure_test PRIVATE
+                             POWERFLEX_WORKER_BIN="$<TARGET_FILE:powerflex-worker>")
+  add_dependencies(dds_departure_test powerflex-worker)
 endif()
 
 # Real processes over Fast DDS (isolated by domain id and topic prefix from the process id).

@@ -5,6 +5,8 @@
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
 
+#include "powerflex/dds/node.h"
+#include "powerflex/runtime/process.h"
 #include "powerflex/runtime/signals.h"
 
 namespace powerflex::dds {
@@ -20,6 +22,8 @@ void RouteFastDdsLogToStderr() {
 void PrepareServiceProcess() {
   RouteFastDdsLogToStderr();  // stdout: results and --json only
   runtime::InstallSignalHandlers();
+  KeepParticipantsUntilExit();
+  runtime::SetExitHook(ExitKeepingParticipants);
 }
 
 }  // namespace powerflex::dds

@@ -1,8 +1,23 @@
 #include "powerflex/dds/node.h"
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <iostream>
+#include <mutex>
 #include <sstream>
+#include <vector>
+
+#if defined(__SANITIZE_ADDRESS__)
+#define POWERFLEX_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define POWERFLEX_ASAN 1
+#endif
+#endif
+#if defined(POWERFLEX_ASAN)
+#include <sanitizer/lsan_interface.h>
+#endif
 
 #include <fastdds/rtps/common/Guid.h>
 
@@ -65,9 +80,40 @@ Node::Node(const NodeOptions& options) : options_(options) {
   }
 }
 
+namespace {
+
+std::mutex kept_mu;
+bool keep_participants = false;
+std::vector<fdds::DomainParticipant*> kept;  // never deleted: the process ends with them
+
+}  // namespace
+
+void KeepParticipantsUntilExit() {
+  std::lock_guard<std::mutex> lock(kept_mu);
+  keep_participants = true;
+}
+
+void ExitKeepingParticipants(int code) {
+  {
+    std::lock_guard<std::mutex> lock(kept_mu);
+    if (kept.empty()) return;
+  }
+  std::cout.flush();
+  std::cerr.flush();
+  std::fflush(nullptr);
+#if defined(POWERFLEX_ASAN)
+  __lsan_do_leak_check();  // exits with ASan's exit code if there is a leak
+#endif
+  std::_Exit(code);
+}
+
 Node::~Node() {
-  if (participant_ != nullptr) {
-    participant_->delete_contained_entities();
+  if (participant_ == nullptr) return;
+  participant_->delete_contained_entities();
+  std::lock_guard<std::mutex> lock(kept_mu);
+  if (keep_participants) {
+    kept.push_back(participant_);
+  } else {
     fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
   }
 }

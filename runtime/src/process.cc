@@ -10,7 +10,14 @@
 
 namespace powerflex::runtime {
 
-int RunMain(const std::string& program, Reporter& reporter, const std::function<int()>& body) {
+namespace {
+
+std::function<void(int)>& ExitHook() {
+  static std::function<void(int)> hook;
+  return hook;
+}
+
+int RunBody(const std::string& program, Reporter& reporter, const std::function<int()>& body) {
   try {
     return body();
   } catch (const io::LoadError& e) {
@@ -24,6 +31,16 @@ int RunMain(const std::string& program, Reporter& reporter, const std::function<
     return kExitFailure;
   }
 }
+
+}  // namespace
+
+int RunMain(const std::string& program, Reporter& reporter, const std::function<int()>& body) {
+  const int rc = RunBody(program, reporter, body);
+  if (ExitHook()) ExitHook()(rc);
+  return rc;
+}
+
+void SetExitHook(std::function<void(int)> hook) { ExitHook() = std::move(hook); }
 
 long long PeakRssBytes() {
   struct rusage usage {};

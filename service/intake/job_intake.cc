@@ -82,7 +82,6 @@ bool JobIntake::TakeJobs(idl::Inbox<msg::JobSpec>& jobs) {
   msg::JobSpec spec;
   std::string sender;
   while (jobs.Take(&spec, &sender)) {
-    if (job_ && !options_.follow_epochs) continue;  // the first job stays
     const bool same_id = job_ && job_->content.job_id == spec.job_id().to_string();
     if (same_id && spec.epoch() == job_->content.epoch) continue;  // a re-delivery
     idl::JobContent content;
@@ -97,6 +96,15 @@ bool JobIntake::TakeJobs(idl::Inbox<msg::JobSpec>& jobs) {
       log_->info("job {} re-announced (epoch {}), same content: keeping its inputs",
                  content.job_id, content.epoch);
       job_->content.epoch = content.epoch;
+      continue;
+    }
+    if (job_ && !options_.follow_epochs) {
+      // Still validated above, so that a peer's bad announcements are counted like any other.
+      drops_->Drop("job", sender,
+                   "JobSpec of job '" + content.job_id + "' (epoch " +
+                       std::to_string(content.epoch) +
+                       ") with other content than the job this controller drives (epoch " +
+                       std::to_string(job_->content.epoch) + "): its job does not change");
       continue;
     }
     Job job;

@@ -154,13 +154,32 @@ TEST(JobIntakeTest, AControllerKeepsItsJobAndEachVersionApart) {
   EXPECT_EQ(intake.newest_complete_version(), 2u);  // version 1 complete too, but older
   EXPECT_NE(intake.version(1), nullptr);
   EXPECT_EQ(intake.version(7), nullptr);
-  // A later announcement, even a newer epoch, does not change the controller's job.
+  // A later announcement of other content, even a newer epoch, does not change the
+  // controller's job: it is dropped and counted.
   Fixture g;
   g.config.vehicle.mass_kg += 1.0;
   in.jobs.Push(g.Job("job-1", 5));
   EXPECT_FALSE(intake.Poll(in.All()));
   EXPECT_EQ(intake.content().epoch, 1u);
-  EXPECT_EQ(drops.total(), 0u);
+  EXPECT_EQ(drops.total(), 1u);
+  EXPECT_EQ(drops.by_topic().at("job"), 1u);
+  // The same content under a newer epoch (a restarted coordinator) keeps every input and
+  // moves the held epoch on, so an older epoch is then refused as such.
+  in.jobs.Push(f.Job("job-1", 6));
+  EXPECT_FALSE(intake.Poll(in.All()));
+  EXPECT_EQ(intake.content().epoch, 6u);
+  EXPECT_EQ(intake.newest_complete_version(), 2u);
+  EXPECT_EQ(drops.total(), 1u);
+  in.jobs.Push(f.Job("job-1", 2));
+  EXPECT_FALSE(intake.Poll(in.All()));
+  EXPECT_EQ(drops.by_topic().at("job"), 2u);
+  // A malformed announcement after the job is fixed is counted too.
+  msg::JobSpec bad = f.Job("job-1", 7);
+  bad.epoch(0);
+  in.jobs.Push(bad);
+  EXPECT_FALSE(intake.Poll(in.All()));
+  EXPECT_EQ(drops.by_topic().at("job"), 3u);
+  EXPECT_EQ(intake.content().epoch, 6u);
 }
 
 TEST(JobIntakeTest, OptionsAreChecked) {

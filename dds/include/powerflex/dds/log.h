@@ -8,8 +8,10 @@ namespace powerflex::dds {
 /// process's results (the table, the --json lines). Call once, before the first participant.
 void RouteFastDdsLogToStderr();
 
-/// What every service process does before its first participant: RouteFastDdsLogToStderr and
-/// runtime::InstallSignalHandlers.
+/// What every service process does before its first participant: RouteFastDdsLogToStderr,
+/// runtime::InstallSignalHandlers, and KeepParticipantsUntilExit (node.h) with
+/// ExitKeepingParticipants as runtime::RunMain's exit hook, so that the process's participants
+/// leave the domain without a DISPOSE.
 void PrepareServiceProcess();
 
 }  // namespace powerflex::dds

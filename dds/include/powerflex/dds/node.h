@@ -48,6 +48,20 @@ struct NodeOptions {
 /// The profile file bundled with the sources or the installation.
 std::string DefaultProfilesFile();
 
+/// From now on, a Node being destroyed deletes its endpoints (their peers unmatch them at once)
+/// but keeps its participant until the process ends by ExitKeepingParticipants, which sends no
+/// DISPOSE of it. Why: Fast DDS 2.9.1 can abort a peer that receives a participant's DISPOSE
+/// at the instant its lease timer for that participant fires (PDP.cpp:1140, docs/fastdds.md).
+/// Without the DISPOSE the peers drop the participant when its lease (3 s) expires, as they do
+/// a killed process's, on the one thread where that race cannot happen. For processes only
+/// (PrepareServiceProcess calls it): in a test binary the participants would pile up.
+void KeepParticipantsUntilExit();
+
+/// If a participant was kept (above), ends the process with `code`: stdout and stderr flushed,
+/// AddressSanitizer's leak check run (it would run at exit), then std::_Exit, which runs no
+/// static destructor, so Fast DDS never deletes the participant. Otherwise returns.
+void ExitKeepingParticipants(int code);
+
 /// A printable id of the writer that sent a sample (its GUID).
 std::string SenderOf(const fdds::SampleInfo& info);
 

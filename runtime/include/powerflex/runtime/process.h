@@ -13,7 +13,13 @@ namespace powerflex::runtime {
 /// report through `reporter` ("<program>: <message>" on stderr; in --json mode also the error
 /// event): io::LoadError and std::invalid_argument (bad input: a file, a key, an option) give
 /// kExitUsage, any other std::exception kExitFailure.
+/// Then, if an exit hook is set, calls it with that code before returning it.
 int RunMain(const std::string& program, Reporter& reporter, const std::function<int()>& body);
+
+/// The function RunMain calls with the exit code once body has returned or failed (one per
+/// process; a later call replaces it; empty: none). It may end the process itself with that
+/// code: dds::PrepareServiceProcess sets one (dds/log.h).
+void SetExitHook(std::function<void(int)> hook);
 
 /// Peak resident set size of this process, bytes.
 long long PeakRssBytes();

@@ -36,7 +36,8 @@ struct JobIntakeOptions {
   /// The job to take; empty: any job (a worker started without --job).
   std::string job_id;
   /// true: a newer epoch of the held job replaces it (the worker); false: the first valid job
-  /// stays, later announcements are ignored (the controller).
+  /// stays (the controller): a later announcement of the same content only moves the held
+  /// epoch on, and one of other content is dropped and counted, like an invalid one.
   bool follow_epochs = true;
   /// false: one set with the newest version of each step (the worker); true: one set per
   /// version, each validated on its own (the controller picks a complete version).
