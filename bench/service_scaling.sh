@@ -119,7 +119,7 @@ for w in (1, 2):
     queued, started, trained = {}, {}, {}
     stamp = lambda line: datetime.datetime.strptime(line[:23], "%Y-%m-%dT%H:%M:%S.%f").timestamp()
     for line in open(f"{tmp}/jobs4-service{w}.log"):
-        m = re.search(r"service stopping: .* (\d+) tasks sent, cpu ([0-9.]+) s", line)
+        m = re.search(r"service stopping: .* (\d+) tasks sent, .*cpu ([0-9.]+) s", line)
         if m:
             cpu = float(m.group(2))
         for what, table in (("queued", queued), ("started", started), ("trained in", trained)):

@@ -75,6 +75,15 @@ if(POWERFLEX_BUILD_SERVICE)
   # peer met it 3 times). docs/fastdds.md.
   set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults;long" TIMEOUT 600
                        RESOURCE_LOCK dds_processes)
+  # The chaos soak (issue 16 item 4, docs/chaos.md): the training service with random SIGKILLs
+  # and SIGSTOPs of its processes, link cuts and the hostile peer for CHAOS_SECONDS (600 by
+  # default); label long (tests/run.sh --long). 600 s of soak, ~60 s of in-process solves,
+  # up to 420 s of drain (a few s in practice).
+  add_test(NAME chaos_soak
+           COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/chaos_test.py
+                   ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(chaos_soak PROPERTIES LABELS "integration;faults;long" TIMEOUT 1200
+                       RESOURCE_LOCK dds_processes)
   # The command lines of the three processes: health files, options files, --json/--quiet.
   foreach(case health options output)
     add_test(NAME cli_${case}

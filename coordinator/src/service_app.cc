@@ -213,8 +213,9 @@ int ServiceApp::Run() {
   }
   std::int64_t tasks = 0;
   for (const auto& [id, j] : jobs_) tasks += j->last.counters.tasks_sent;
-  log_->info("service stopping: {} jobs known, {} training; {} tasks sent, cpu {:.3f} s, "
-             "peak rss {} bytes", jobs_.size(), Running(), tasks, runtime::CpuSeconds(),
+  log_->info("service stopping: {} jobs known, {} training; {} tasks sent, {} messages dropped "
+             "({}), cpu {:.3f} s, peak rss {} bytes", jobs_.size(), Running(), tasks,
+             transport_->dropped(), transport_->drops().Describe(), runtime::CpuSeconds(),
              runtime::PeakRssBytes());
   return 0;
 }

@@ -1,0 +1,756 @@
+#!/usr/bin/python3
+"""The chaos soak (issue 16 item 4; docs/chaos.md).
+
+For CHAOS_SECONDS (default 600) the long-running training service trains job after job (six
+job contents: flexible and fixed, h = 200 and 1000, an ensemble of 3; a new job is submitted
+whenever fewer than --max-running + 1 are unfinished), each job followed by a controller that
+drives its models. Meanwhile a seeded random schedule, every 2 to 6 s, SIGKILLs or SIGSTOPs
+(SIGCONT after 0.5 to 8 s, often longer than the 3 s lease) one of the workers, the service
+or a controller: never the last running worker, never every controller; a killed process is
+restarted after 0.5 to 4 s (the service on its same state directory, a worker under its same
+id, a controller on its same output directory). With root and `ip netns`, one worker runs in a
+second network namespace and its veth link is cut twice for 5 to 9 s (longer than the lease);
+otherwise the output and the JSON say "link cut skipped: <reason>". powerflex-hostile-peer
+floods every topic (moderately) all along.
+
+Every powerflex process is a CLIENT of one fast-discovery-server (never stopped): the Fast DDS
+2.9.1 lease-check race on a participant DISPOSE (docs/fastdds.md) cannot happen to them.
+
+At the end, every job is done and its model_digest is `powerflex solve`'s (bit-identical); no
+checkpoint is lost (every step's steps/phi_k.json, fits.csv has each step once, model_set.json,
+no checkpoint refused); every controller's drive is the in-process one; no process died
+unbidden or aborted; peak RSS is flat (see rss_growth below); every chaos action is in
+events.log. The figures go to chaos.json in the scratch dir (and to CHAOS_JSON if set).
+
+  chaos_test.py BUILD_DIR SOURCE_DIR
+  env: CHAOS_SECONDS (600), CHAOS_SEED (random; printed), CHAOS_JSON (copy of the figures),
+       KEEP_TMP (keep the scratch dir)
+"""
+import csv
+import json
+import os
+import random
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+BUILD, SRC = sys.argv[1], sys.argv[2]
+SECONDS = float(os.environ.get("CHAOS_SECONDS", "600"))
+SEED = int(os.environ.get("CHAOS_SEED", str(int.from_bytes(os.urandom(4), "little") % 1000000)))
+LEASE_S = 3.0
+# RSS: an instance counts once it has lived RSS_MIN_LIFE_S; its first RSS_WARMUP_S are not
+# compared (start-up: discovery, the first job's buffers).
+RSS_WARMUP_S = 30.0
+RSS_MIN_LIFE_S = 120.0
+RSS_MAX_GROWTH = 0.10
+
+PF = f"{BUILD}/tools/powerflex"
+COORD = f"{BUILD}/coordinator/powerflex-coordinator"
+WORKER = f"{BUILD}/worker/powerflex-worker"
+CTRL = f"{BUILD}/controller/powerflex-controller"
+HOSTILE = f"{BUILD}/tests/powerflex-hostile-peer"
+CYCLE = f"{SRC}/data/cycle_udds.csv"
+TMP = tempfile.mkdtemp(prefix="pf-it-chaos-")
+DOMAIN = os.getpid() % 180 + 30
+PREFIX = f"ch{os.getpid()}"
+NET = ["--domain", str(DOMAIN), "--prefix", PREFIX]
+T0 = time.monotonic()
+failures = []
+events = []
+EVENTS_LOG = open(f"{TMP}/events.log", "w")
+
+
+def now():
+    return time.monotonic() - T0
+
+
+def event(kind, **fields):
+    """Every action and observation, timestamped, in events.log and the JSON."""
+    e = {"t_s": round(now(), 3), "utc": time.strftime("%H:%M:%S", time.gmtime()), "event": kind}
+    e.update(fields)
+    events.append(e)
+    EVENTS_LOG.write(json.dumps(e) + "\n")
+    EVENTS_LOG.flush()
+
+
+def fail(msg):
+    failures.append(msg)
+    print(f"FAIL: {msg}", flush=True)
+
+
+def say(msg):
+    print(f"[{now():7.1f} s] {msg}", flush=True)
+
+
+# ---------------------------------------------------------------- network namespaces
+NS_A = NS_B = None
+VETH_A, VETH_B = f"ca{os.getpid()}", f"cb{os.getpid()}"
+link_cut_skipped = None
+
+
+def sh(*cmd):
+    return subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def setup_netns():
+    global NS_A, NS_B, link_cut_skipped
+    if os.geteuid() != 0:
+        link_cut_skipped = "needs root (ip netns)"
+    elif shutil.which("ip") is None:
+        link_cut_skipped = "no ip command (iproute2)"
+    elif sh("ip", "netns", "add", f"cha{os.getpid()}").returncode != 0:
+        link_cut_skipped = "cannot create network namespaces here (ip netns add failed)"
+    if link_cut_skipped:
+        return "127.0.0.1"
+    NS_A, NS_B = f"cha{os.getpid()}", f"chb{os.getpid()}"
+    net = f"10.{100 + os.getpid() % 100}.{(os.getpid() // 100) % 250}"
+    for cmd in (["ip", "netns", "add", NS_B],
+                ["ip", "link", "add", VETH_A, "type", "veth", "peer", "name", VETH_B],
+                ["ip", "link", "set", VETH_A, "netns", NS_A],
+                ["ip", "link", "set", VETH_B, "netns", NS_B],
+                ["ip", "-n", NS_A, "addr", "add", f"{net}.1/30", "dev", VETH_A],
+                ["ip", "-n", NS_B, "addr", "add", f"{net}.2/30", "dev", VETH_B],
+                ["ip", "-n", NS_A, "link", "set", "lo", "up"],
+                ["ip", "-n", NS_B, "link", "set", "lo", "up"],
+                ["ip", "-n", NS_A, "link", "set", VETH_A, "up"],
+                ["ip", "-n", NS_B, "link", "set", VETH_B, "up"]):
+        r = sh(*cmd)
+        if r.returncode != 0:
+            raise SystemExit(f"netns setup failed: {' '.join(cmd)}: {r.stdout}")
+    return f"{net}.1"
+
+
+def in_ns(ns, cmd):
+    return (["ip", "netns", "exec", ns] + cmd) if ns else cmd
+
+
+# ---------------------------------------------------------------- processes
+class Proc:
+    """One instance of a process; `slot` is its role's name (w1, service, ctl-j03, ...)."""
+
+    def __init__(self, role, slot, instance, cmd, ns=None):
+        self.role, self.slot, self.instance = role, slot, instance
+        self.name = f"{slot}-{instance}"
+        self.log_path = f"{TMP}/{self.name}.log"
+        self.log = open(self.log_path, "w")
+        self.p = subprocess.Popen(in_ns(ns, cmd), stdout=self.log, stderr=subprocess.STDOUT,
+                                  stdin=subprocess.DEVNULL, env=ENV)
+        self.pid = self.p.pid
+        self.start_s = now()
+        self.end_s = None
+        self.stopped_until = None  # SIGSTOPped until then (monotonic s since T0)
+        self.killed = False        # by the chaos schedule
+        self.rss = []              # (t_s, VmRSS kB)
+        self.rc = None
+
+    def alive(self):
+        if self.rc is None and self.p.poll() is not None:
+            self.rc = self.p.returncode
+            self.end_s = now()
+        return self.rc is None
+
+    def running(self):
+        return self.alive() and self.stopped_until is None
+
+    def signal(self, sig):
+        try:
+            os.kill(self.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def sample_rss(self):
+        try:
+            with open(f"/proc/{self.pid}/status") as f:
+                for line in f:
+                    if line.startswith("VmRSS:"):
+                        self.rss.append((round(now(), 1), int(line.split()[1])))
+                        return
+        except OSError:
+            pass
+
+
+procs = []       # every instance ever started
+current = {}     # slot -> its newest instance
+instances = {}   # slot -> instances started
+
+
+def launch(role, slot, cmd, ns=None):
+    instances[slot] = instances.get(slot, 0) + 1
+    p = Proc(role, slot, instances[slot], cmd, ns)
+    procs.append(p)
+    current[slot] = p
+    event("start", role=role, slot=slot, instance=p.instance, pid=p.pid)
+    return p
+
+
+def stop_gracefully(ps, wait_s=10):
+    for p in ps:
+        if p.alive():
+            p.signal(signal.SIGCONT)
+            p.signal(signal.SIGINT)
+    deadline = time.monotonic() + wait_s
+    for p in ps:
+        while p.alive() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        if p.alive():
+            p.signal(signal.SIGKILL)
+            p.p.wait()
+            p.alive()
+
+
+# ---------------------------------------------------------------- set-up
+DS_ADDR = setup_netns()
+PORT = 20000 + os.getpid() % 10000
+if NS_A is None:  # a free loopback port in the shared namespace
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    PORT = s.getsockname()[1]
+    s.close()
+subprocess.run(["python3", f"{SRC}/deploy/qos/make_profiles.py", "--discovery-server",
+                f"{DS_ADDR}:{PORT}", "--out", f"{TMP}/client.xml"], check=True,
+               stdout=subprocess.DEVNULL)
+ENV = dict(os.environ, POWERFLEX_QOS_FILE=f"{TMP}/client.xml",
+           OMP_WAIT_POLICY=os.environ.get("OMP_WAIT_POLICY", "passive"))
+
+
+def cleanup():
+    for p in procs:
+        if p.alive():
+            p.signal(signal.SIGCONT)
+    stop_gracefully([p for p in procs if p.role != "discovery"], 8)
+    stop_gracefully([p for p in procs if p.role == "discovery"], 5)
+    for ns in (NS_A, NS_B):
+        if ns:
+            sh("ip", "netns", "del", ns)
+
+
+rng = random.Random(SEED)
+say(f"chaos soak: seed {SEED}, {SECONDS:.0f} s, domain {DOMAIN}, prefix {PREFIX}, "
+    f"scratch {TMP}")
+if link_cut_skipped:
+    say(f"link cut skipped: {link_cut_skipped}")
+event("seed", seed=SEED, seconds=SECONDS, link_cut_skipped=link_cut_skipped)
+
+paper = open(f"{SRC}/configs/paper.toml").read()
+
+
+def config(name, h, ensemble=None):
+    s = re.sub(r"(?m)^samples_per_step = .*", f"samples_per_step = {h}", paper)
+    if ensemble:
+        s = re.sub(r"(?m)^ensemble_size = .*", f"ensemble_size = {ensemble}", s)
+    path = f"{TMP}/{name}.toml"
+    open(path, "w").write(s)
+    return path
+
+
+CONFIGS = {"small": config("small", 200), "long": config("long", 1000),
+           "ensemble": config("ensemble", 200, 3)}
+# The job contents (config, from, to, mode); job i has content i % 6.
+SPECS = [("long", 190, 250, "flexible"), ("small", 200, 260, "fixed"),
+         ("long", 250, 310, "flexible"), ("ensemble", 190, 220, "flexible"),
+         ("long", 300, 360, "fixed"), ("small", 420, 480, "flexible")]
+inproc_digest = []
+for i, (cfg, a, b, mode) in enumerate(SPECS):
+    out = f"{TMP}/inproc-{i}"
+    t = time.monotonic()
+    subprocess.run([PF, "solve", "--config", CONFIGS[cfg], "--cycle", CYCLE, "--from", str(a),
+                    "--to", str(b), "--mode", mode, "--method", "adp", "--out", out, "--quiet",
+                    "--threads", "2"], check=True, stdout=subprocess.DEVNULL)
+    inproc_digest.append(json.load(open(f"{out}/summary.json"))["model_digest"])
+    say(f"in-process solve of content {i} ({cfg} {a}-{b} {mode}) in "
+        f"{time.monotonic() - t:.1f} s: {inproc_digest[i][:16]}")
+
+STATE = f"{TMP}/state"
+WORKERS = ["w1", "w2", "w3"]
+NS_OF = {w: NS_A for w in WORKERS}
+if NS_B:
+    NS_OF["w3"] = NS_B  # across the veth link
+
+
+def start_service():
+    return launch("service", "service", [COORD, "--service", "--state-dir", STATE,
+                                         "--max-running", "2"] + NET, NS_A)
+
+
+def start_worker(w):
+    return launch("worker", w, [WORKER, "--id", w, "--threads", "1"] + NET, NS_OF[w])
+
+
+def start_controller(job_id, content):
+    return launch("controller", f"ctl-{job_id}",
+                  [CTRL, "--job", job_id, "--out", f"{TMP}/ctl-{job_id}", "--timeout", "0",
+                   "--step-period", "0.3"] + NET, NS_A)
+
+
+launch("discovery", "discovery", ["fast-discovery-server", "-i", "0", "-l", DS_ADDR,
+                                  "-p", str(PORT)], NS_A)
+time.sleep(1)
+start_service()
+for w in WORKERS:
+    start_worker(w)
+
+jobs = {}        # id -> {"content": i, "submitted_s", "done_s", "controller": True}
+submitting = {}  # id -> Popen of powerflex submit
+next_job = 0
+retry_at = {}
+
+
+def submit(job_id, content):
+    cfg, a, b, mode = SPECS[content]
+    log = open(f"{TMP}/submit-{job_id}.log", "a")
+    submitting[job_id] = subprocess.Popen(
+        in_ns(NS_A, [PF, "submit", "--config", CONFIGS[cfg], "--cycle", CYCLE, "--from", str(a),
+                     "--to", str(b), "--mode", mode, "--job", job_id, "--connect-timeout", "10"]
+              + NET), stdout=log, stderr=subprocess.STDOUT, env=ENV)
+
+
+def job_done(job_id):
+    return os.path.exists(f"{STATE}/jobs/{job_id}/summary.json")
+
+
+def feed(accept_new):
+    """Keeps max_running + 1 jobs unfinished; retries a submit the service did not answer."""
+    global next_job
+    for job_id, sp in list(submitting.items()):
+        rc = sp.poll()
+        if rc is None:
+            continue
+        del submitting[job_id]
+        if rc == 0:
+            jobs[job_id]["queued_s"] = round(now(), 1)
+            event("job_queued", job=job_id)
+        else:
+            jobs[job_id]["submit_retries"] += 1
+            event("submit_retry", job=job_id, rc=rc)
+            retry_at[job_id] = now() + 2
+    for job_id, t in list(retry_at.items()):
+        if now() >= t:
+            del retry_at[job_id]
+            submit(job_id, jobs[job_id]["content"])
+    for job_id, j in jobs.items():
+        if "done_s" not in j and job_done(job_id):
+            j["done_s"] = round(now(), 1)
+            event("job_done", job=job_id)
+    unfinished = sum(1 for j in jobs.values() if "done_s" not in j)
+    if accept_new and unfinished < 3:
+        job_id = f"j{next_job:02d}"
+        content = next_job % len(SPECS)
+        next_job += 1
+        jobs[job_id] = {"content": content, "submitted_s": round(now(), 1), "submit_retries": 0}
+        event("job_submitted", job=job_id, content=content)
+        submit(job_id, content)
+        start_controller(job_id, content)
+        if job_id == "j00":
+            start_hostile()
+
+
+def start_hostile():
+    cfg, a, b, mode = SPECS[0]
+    w_args = sum((["--worker", w] for w in WORKERS), [])
+    launch("hostile", "hostile", [HOSTILE, "--config", CONFIGS[cfg], "--cycle", CYCLE, "--from",
+                                  str(a), "--to", str(b), "--mode", mode, "--job", "j00"]
+           + w_args + NET + ["--period", "0.5", "--flood-rate", "4", "--flood-bytes", "65536",
+                             "--flood-above-bound-every", "4", "--stats", f"{TMP}/hostile.stats"],
+           NS_A)
+
+
+# ---------------------------------------------------------------- the chaos
+counts = {}  # "kill worker" -> n
+
+
+def count(action, role):
+    counts[f"{action} {role}"] = counts.get(f"{action} {role}", 0) + 1
+
+
+pending_restart = {}  # slot -> (t, role, restart function)
+link_cuts = []
+link_down_until = None
+cut_times = [] if link_cut_skipped else [SECONDS * 0.3, SECONDS * 0.65]
+
+
+def restart(slot):
+    role = current[slot].role
+    if role == "service":
+        start_service()
+    elif role == "worker":
+        start_worker(slot)
+    else:
+        job_id = slot[len("ctl-"):]
+        start_controller(job_id, jobs[job_id]["content"])
+    count("restart", role)
+
+
+def pick_target():
+    live_workers = [w for w in WORKERS if current[w].running() and w not in pending_restart]
+    candidates = []
+    for w in live_workers:
+        if len(live_workers) >= 2 and not (w == "w3" and link_down_until is not None):
+            candidates.append((0.5 / len(live_workers), current[w]))
+    svc = current["service"]
+    if svc.running() and "service" not in pending_restart:
+        candidates.append((0.25, svc))
+    ctls = [p for s, p in current.items() if p.role == "controller" and p.running()
+            and s not in pending_restart]
+    if ctls:
+        candidates += [(0.25 / len(ctls), p) for p in ctls]
+    if not candidates:
+        return None
+    x = rng.random() * sum(w for w, _ in candidates)
+    for w, p in candidates:
+        x -= w
+        if x <= 0:
+            return p
+    return candidates[-1][1]
+
+
+def watch(chaos_on):
+    """Unbidden deaths (a crash or an abort) are failures; processes are restarted."""
+    for slot, p in list(current.items()):
+        if p.alive() or p.killed or slot in pending_restart:
+            continue
+        if p.role == "controller" and p.rc == 0:
+            continue  # drove its job to the end
+        if p.role == "hostile" or p.role == "discovery":
+            fail(f"{p.name} exited with {p.rc} (not a powerflex process; nothing was done to it)")
+            continue
+        fail(f"{p.name} (pid {p.pid}) died unbidden with exit code {p.rc}")
+        event("unbidden_exit", slot=slot, instance=p.instance, rc=p.rc)
+        restart(slot)
+
+
+def chaos_step():
+    global link_down_until
+    t = now()
+    # SIGCONT those whose pause is over; restart those killed.
+    for p in procs:
+        if p.stopped_until is not None and t >= p.stopped_until:
+            p.signal(signal.SIGCONT)
+            p.stopped_until = None
+            event("sigcont", role=p.role, slot=p.slot, instance=p.instance, pid=p.pid)
+    for slot, (at, _) in list(pending_restart.items()):
+        if t >= at:
+            del pending_restart[slot]
+            restart(slot)
+    if link_down_until is not None and t >= link_down_until:
+        sh("ip", "-n", NS_B, "link", "set", VETH_B, "up")
+        link_down_until = None
+        event("link_restored", worker="w3")
+        say("link of w3 restored")
+    if cut_times and t >= cut_times[0] and link_down_until is None:
+        cut_times.pop(0)
+        dur = rng.uniform(5, 9)
+        sh("ip", "-n", NS_B, "link", "set", VETH_B, "down")
+        link_down_until = t + dur
+        link_cuts.append({"t_s": round(t, 1), "seconds": round(dur, 1)})
+        event("link_cut", worker="w3", seconds=round(dur, 1))
+        say(f"link of w3 cut for {dur:.1f} s")
+
+
+def act():
+    p = pick_target()
+    if p is None:
+        event("no_target")
+        return
+    if rng.random() < 0.6:
+        p.killed = True
+        p.signal(signal.SIGKILL)
+        p.p.wait()
+        p.alive()
+        delay = rng.uniform(0.5, 4)
+        pending_restart[p.slot] = (now() + delay, p.role)
+        count("kill", p.role)
+        event("sigkill", role=p.role, slot=p.slot, instance=p.instance, pid=p.pid,
+              restart_in_s=round(delay, 1))
+    else:
+        pause = rng.uniform(0.5, 8)
+        p.signal(signal.SIGSTOP)
+        p.stopped_until = now() + pause
+        count("stop", p.role)
+        if pause > LEASE_S:
+            count("stop longer than the lease", p.role)
+        event("sigstop", role=p.role, slot=p.slot, instance=p.instance, pid=p.pid,
+              pause_s=round(pause, 1))
+
+
+def sample_all():
+    for p in procs:
+        if p.alive():
+            p.sample_rss()
+
+
+try:
+    say("soak started")
+    event("soak_start")
+    soak_start = now()
+    next_action = now() + rng.uniform(2, 6)
+    next_sample = now()
+    while now() - soak_start < SECONDS:
+        feed(True)
+        chaos_step()
+        watch(True)
+        if now() >= next_action:
+            act()
+            next_action = now() + rng.uniform(2, 6)
+        if now() >= next_sample:
+            sample_all()
+            next_sample += 1.0
+        time.sleep(0.1)
+    soak_end = now()
+    event("soak_end")
+    say(f"soak over: {sum(v for k, v in counts.items() if k.startswith('kill'))} kills, "
+        f"{sum(v for k, v in counts.items() if k.startswith('stop '))} stops; draining")
+    # Every pause ends, every killed process is back, the link is up; the jobs submitted finish.
+    for p in procs:
+        if p.stopped_until is not None:
+            p.stopped_until = 0
+    cut_times.clear()
+    if link_down_until is not None:
+        link_down_until = 0
+    chaos_step()
+    for slot in list(pending_restart):
+        pending_restart[slot] = (0, pending_restart[slot][1])
+    chaos_step()
+    drain_deadline = now() + 420
+    while now() < drain_deadline:
+        feed(False)
+        watch(False)
+        if now() >= next_sample:
+            sample_all()
+            next_sample += 1.0
+        if not submitting and not retry_at and all("done_s" in j for j in jobs.values()) and \
+                not any(p.alive() for p in current.values() if p.role == "controller"):
+            break
+        time.sleep(0.2)
+    for job_id, j in jobs.items():
+        if "done_s" not in j:
+            fail(f"job {job_id} did not finish within 420 s of the soak's end")
+    for slot, p in current.items():
+        if p.role == "controller" and p.alive():
+            fail(f"{p.name} had not finished its drive 420 s after the soak")
+    drained = now()
+    say(f"drained in {drained - soak_end:.1f} s")
+    listing = sh(*in_ns(NS_A, [PF, "jobs", "--connect-timeout", "10"] + NET)).stdout
+    open(f"{TMP}/jobs.txt", "w").write(listing)
+    for job_id in jobs:
+        if not re.search(rf"(?m)^{job_id} +done, ", listing):
+            fail(f"powerflex jobs does not list {job_id} done")
+    # Graceful stops: the last instances report their drop counts.
+    hostile = current.get("hostile")
+    if hostile is not None and hostile.alive():
+        hostile.killed = True
+        hostile.signal(signal.SIGKILL)  # its writes may block (hostile_peer.cc)
+        hostile.p.wait()
+        hostile.alive()
+    finals = [current[s] for s in ["service"] + WORKERS]
+    for p in finals:
+        if not p.alive():
+            fail(f"{p.name} is not running at the end (exit code {p.rc})")
+    stop_gracefully(finals, 15)
+    for p in finals:
+        if p.rc not in (0,):
+            fail(f"{p.name} exited with {p.rc} when stopped with SIGINT")
+finally:
+    cleanup()
+
+# ---------------------------------------------------------------- checks and figures
+for p in procs:
+    p.alive()
+# Aborts and crashes in any log (also of instances the schedule killed later).
+for p in procs:
+    text = open(p.log_path, errors="replace").read()
+    for pat in ("Assertion", "terminate called", "Segmentation fault", "runtime error: ",
+                "ERROR: AddressSanitizer", "WARNING: ThreadSanitizer"):
+        if pat in text:
+            fail(f"{p.name}: '{pat}' in its log")
+
+digests = {}
+for job_id, j in sorted(jobs.items()):
+    d = f"{STATE}/jobs/{job_id}"
+    want = inproc_digest[j["content"]]
+    try:
+        s = json.load(open(f"{d}/summary.json"))
+    except OSError:
+        fail(f"job {job_id}: no summary.json")
+        continue
+    got = s["model_digest"]
+    digests[job_id] = {"content": j["content"], "model_digest": got, "inproc": want,
+                       "identical": got == want, "resumed_steps": s.get("resumed_steps"),
+                       "scheduler": s.get("scheduler")}
+    if got != want:
+        fail(f"job {job_id}: model_digest {got} differs from powerflex solve's {want}")
+    n = s["steps"]
+    missing = [k for k in range(n) if not os.path.exists(f"{d}/steps/phi_{k}.json")]
+    if missing:
+        fail(f"job {job_id}: checkpoints lost: steps {missing}")
+    if not os.path.exists(f"{d}/model_set.json"):
+        fail(f"job {job_id}: no model_set.json")
+
+    steps = sorted(int(r["step"]) for r in csv.DictReader(open(f"{d}/fits.csv")))
+    if steps != list(range(n)):
+        fail(f"job {job_id}: fits.csv does not hold each of its {n} steps once")
+    corrupt = [f for f in os.listdir(f"{d}/steps") if f.endswith(".corrupt")]
+    if corrupt:
+        fail(f"job {job_id}: checkpoints refused: {corrupt}")
+    digests[job_id]["checkpoints"] = n - len(missing)
+
+
+def jload(path):
+    return json.load(open(path))
+
+
+drives = {}
+for job_id, j in sorted(jobs.items()):
+    c, ref = f"{TMP}/ctl-{job_id}", f"{TMP}/inproc-{j['content']}"
+    ok = True
+    why = []
+    try:
+        cs, rs = jload(f"{c}/summary.json"), jload(f"{ref}/summary.json")
+        for key in ("model_digest", "fuel_g", "terminal_soc", "terminal_dx_m",
+                    "terminal_dv_mps", "feasible"):
+            if cs.get(key) != rs.get(key):
+                ok = False
+                why.append(key)
+        if open(f"{c}/trajectory.csv", "rb").read() != open(f"{ref}/trajectory.csv", "rb").read():
+            ok = False
+            why.append("trajectory.csv")
+        drives[job_id] = {"identical": ok, "instances": instances.get(f"ctl-{job_id}", 0),
+                          "dropped_by_topic": cs.get("dropped_by_topic", {})}
+    except OSError as e:
+        ok = False
+        why.append(str(e))
+    if not ok:
+        fail(f"controller of {job_id}: drive differs from powerflex solve's ({', '.join(why)})")
+
+# Drops by kind: the final counts of every instance that stopped itself (the last service and
+# workers on SIGINT, the controllers at the end of their drives); an instance SIGKILLed
+# reported none, and its log lines (the first 10 per topic) are a lower bound.
+drops_exact = {}
+drops_killed_lower_bound = {}
+for p in procs:
+    text = open(p.log_path, errors="replace").read()
+    if p.role in ("service", "worker") and not p.killed:
+        m = re.search(r"stopping: .*? (\d+) messages dropped \(([^)]*)\)", text)
+        if m and m.group(2) != "none":
+            for part in m.group(2).split(", "):
+                topic, n = part.rsplit(" ", 1)
+                key = f"{p.role}:{topic}"
+                drops_exact[key] = drops_exact.get(key, 0) + int(n)
+        continue
+    if p.role in ("service", "worker", "controller"):
+        if p.role == "controller" and not p.killed and p.rc == 0:
+            continue  # counted from its summary.json below
+        for topic in re.findall(r"dropped an? (\w+) message from", text):
+            key = f"{p.role}:{topic}"
+            drops_killed_lower_bound[key] = drops_killed_lower_bound.get(key, 0) + 1
+for job_id, d in drives.items():
+    for topic, n in d["dropped_by_topic"].items():
+        drops_exact[f"controller:{topic}"] = drops_exact.get(f"controller:{topic}", 0) + n
+hostile_sent = {}
+if os.path.exists(f"{TMP}/hostile.stats"):
+    for line in open(f"{TMP}/hostile.stats"):
+        m = re.match(r"sent (\d+) x (.*)", line.strip())
+        if m:
+            hostile_sent[m.group(2)] = int(m.group(1))
+
+
+# RSS. Per instance that lived RSS_MIN_LIFE_S or more: growth = max VmRSS over the last third
+# of its life / max over the first third after its first RSS_WARMUP_S, minus 1. Per slot
+# (each worker id, the service, across restarts): the same over the soak's thirds, the max
+# over whichever instances were up. Both must stay below RSS_MAX_GROWTH for the powerflex
+# processes (the discovery server and the hostile peer are reported only).
+def growth(samples, t_from, t_to):
+    span = (t_to - t_from) / 3
+    first = [r for t, r in samples if t_from <= t <= t_from + span]
+    last = [r for t, r in samples if t_to - span <= t <= t_to]
+    if not first or not last:
+        return None, None, None
+    return max(first), max(last), max(last) / max(first) - 1
+
+
+rss = []
+for p in procs:
+    if not p.rss:
+        continue
+    t0, t1 = p.rss[0][0], p.rss[-1][0]
+    e = {"name": p.name, "role": p.role, "pid": p.pid, "life_s": round(t1 - t0, 1),
+         "start_kB": p.rss[0][1], "peak_kB": max(r for _, r in p.rss),
+         "killed": p.killed}
+    if t1 - t0 >= RSS_MIN_LIFE_S:
+        f, l, g = growth(p.rss, t0 + RSS_WARMUP_S, t1)
+        e.update({"first_third_max_kB": f, "last_third_max_kB": l,
+                  "growth": None if g is None else round(g, 4)})
+        if g is not None and g >= RSS_MAX_GROWTH and p.role in ("service", "worker", "controller"):
+            fail(f"{p.name}: peak RSS grew {100 * g:.1f} % over its life ({f} -> {l} kB)")
+    rss.append(e)
+rss_slots = {}
+for slot in ["service"] + WORKERS:
+    samples = sorted(s for p in procs if p.slot == slot for s in p.rss)
+    f, l, g = growth(samples, soak_start + RSS_WARMUP_S, soak_end)
+    rss_slots[slot] = {"instances": instances[slot], "first_third_max_kB": f,
+                       "last_third_max_kB": l, "growth": None if g is None else round(g, 4)}
+    if g is not None and g >= RSS_MAX_GROWTH:
+        fail(f"{slot}: peak RSS grew {100 * g:.1f} % over the soak ({f} -> {l} kB)")
+
+kills = {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("kill ")}
+stops = {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("stop ") and
+         "lease" not in k}
+figures = {
+    "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    "seed": SEED, "soak_s": round(soak_end - soak_start, 1), "drain_s": round(drained - soak_end, 1),
+    "load_avg_at_end": os.getloadavg(), "nproc": os.cpu_count(),
+    "kills_survived": kills, "stops_survived": stops,
+    "stops_longer_than_lease": {k.rsplit(" ", 1)[1]: v for k, v in counts.items()
+                                if "lease" in k},
+    "restarts": {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("restart ")},
+    "link_cuts": link_cuts, "link_cut_skipped": link_cut_skipped,
+    "jobs": len(jobs), "jobs_identical": sum(1 for d in digests.values() if d["identical"]),
+    "drives_identical": sum(1 for d in drives.values() if d["identical"]),
+    "job_digests": digests, "drives": {k: {"identical": v["identical"],
+                                           "instances": v["instances"]}
+                                       for k, v in drives.items()},
+    "drops_counted_by_kind": drops_exact,
+    "drops_logged_by_killed_instances_lower_bound": drops_killed_lower_bound,
+    "hostile_sent": hostile_sent,
+    "rss_rule": f"growth = max VmRSS over the last third / max over the first third (after "
+                f"{RSS_WARMUP_S:.0f} s) - 1, per instance living >= {RSS_MIN_LIFE_S:.0f} s and per "
+                f"slot over the soak; < {RSS_MAX_GROWTH:.0%} required of powerflex processes",
+    "rss_slots": rss_slots, "rss": rss,
+    "events": len(events), "failures": failures,
+}
+json.dump(figures, open(f"{TMP}/chaos.json", "w"), indent=1)
+if os.environ.get("CHAOS_JSON"):
+    shutil.copy(f"{TMP}/chaos.json", os.environ["CHAOS_JSON"])
+
+print(f"---- chaos soak: seed {SEED}, {figures['soak_s']} s (+{figures['drain_s']} s drain)")
+print(f"kills survived:  {kills}")
+print(f"stops survived:  {stops} (longer than the lease: {figures['stops_longer_than_lease']})")
+print(f"restarts:        {figures['restarts']}")
+print(f"link cuts:       {link_cuts or 'skipped: ' + str(link_cut_skipped)}")
+print(f"jobs:            {len(jobs)} submitted, {figures['jobs_identical']} bit-identical; "
+      f"drives {figures['drives_identical']} of {len(drives)} identical")
+print(f"drops counted:   {drops_exact}")
+print(f"drops (killed, lower bound): {drops_killed_lower_bound}")
+print(f"{'process':<14} {'instances':>9} {'first kB':>9} {'last kB':>9} {'growth':>7}")
+for slot, r in rss_slots.items():
+    g = "-" if r["growth"] is None else f"{100 * r['growth']:.1f}%"
+    print(f"{slot:<14} {r['instances']:>9} {r['first_third_max_kB'] or '-':>9} "
+          f"{r['last_third_max_kB'] or '-':>9} {g:>7}")
+for e in rss:
+    if "growth" in e:
+        g = "-" if e["growth"] is None else f"{100 * e['growth']:.1f}%"
+        print(f"  {e['name']:<16} life {e['life_s']:>6} s  start {e['start_kB']} kB  "
+              f"peak {e['peak_kB']} kB  growth {g}")
+print(f"figures: {TMP}/chaos.json; events: {TMP}/events.log ({len(events)})")
+if failures:
+    print(f"FAIL: {len(failures)} failures (logs kept in {TMP})")
+    for f in failures:
+        print(f"  - {f}")
+    sys.exit(1)
+print("PASS: chaos soak")
+if not os.environ.get("KEEP_TMP"):
+    shutil.rmtree(TMP, ignore_errors=True)
