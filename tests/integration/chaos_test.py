@@ -26,6 +26,7 @@ events.log. The figures go to chaos.json in the scratch dir (and to CHAOS_JSON i
   env: CHAOS_SECONDS (600), CHAOS_SEED (random; printed), CHAOS_JSON (copy of the figures),
        KEEP_TMP (keep the scratch dir)
 """
+import atexit
 import csv
 import json
 import os
@@ -218,7 +219,15 @@ ENV = dict(os.environ, POWERFLEX_QOS_FILE=f"{TMP}/client.xml",
            OMP_WAIT_POLICY=os.environ.get("OMP_WAIT_POLICY", "passive"))
 
 
+cleaned = False
+
+
 def cleanup():
+    """Every process started is stopped and the namespaces deleted (once; also at exit)."""
+    global cleaned
+    if cleaned:
+        return
+    cleaned = True
     for p in procs:
         if p.alive():
             p.signal(signal.SIGCONT)
@@ -229,6 +238,13 @@ def cleanup():
             sh("ip", "netns", "del", ns)
 
 
+def on_term(signum, _frame):
+    raise SystemExit(f"chaos_test.py: signal {signum}")
+
+
+atexit.register(cleanup)
+signal.signal(signal.SIGTERM, on_term)
+signal.signal(signal.SIGINT, on_term)
 rng = random.Random(SEED)
 say(f"chaos soak: seed {SEED}, {SECONDS:.0f} s, domain {DOMAIN}, prefix {PREFIX}, "
     f"scratch {TMP}")
@@ -251,9 +267,11 @@ def config(name, h, ensemble=None):
 CONFIGS = {"small": config("small", 200), "long": config("long", 1000),
            "ensemble": config("ensemble", 200, 3)}
 # The job contents (config, from, to, mode); job i has content i % 6.
-SPECS = [("long", 190, 250, "flexible"), ("small", 200, 260, "fixed"),
-         ("long", 250, 310, "flexible"), ("ensemble", 190, 220, "flexible"),
-         ("long", 300, 360, "fixed"), ("small", 420, 480, "flexible")]
+# Small enough that the in-process solves (~1 min in all on a quiet machine) and the soak's
+# jobs keep up on a loaded one; each lasts long enough to be hit mid-way by the schedule.
+SPECS = [("small", 190, 250, "flexible"), ("small", 200, 230, "fixed"),
+         ("long", 250, 280, "flexible"), ("ensemble", 190, 220, "flexible"),
+         ("small", 300, 360, "flexible"), ("small", 420, 450, "fixed")]
 inproc_digest = []
 for i, (cfg, a, b, mode) in enumerate(SPECS):
     out = f"{TMP}/inproc-{i}"
@@ -367,10 +385,13 @@ def count(action, role):
     counts[f"{action} {role}"] = counts.get(f"{action} {role}", 0) + 1
 
 
-pending_restart = {}  # slot -> (t, role, restart function)
+DRAIN_JOBS_S = 300.0
+DRAIN_DRIVES_S = 90.0
+stuck_controllers = []
+pending_restart = {}  # slot -> (t, role)
 link_cuts = []
 link_down_until = None
-cut_times = [] if link_cut_skipped else [SECONDS * 0.3, SECONDS * 0.65]
+cut_times = [] if link_cut_skipped else [0.3, 0.65]  # fractions of the soak
 
 
 def restart(slot):
@@ -487,6 +508,7 @@ try:
     say("soak started")
     event("soak_start")
     soak_start = now()
+    cut_times = [soak_start + f * SECONDS for f in cut_times]
     next_action = now() + rng.uniform(2, 6)
     next_sample = now()
     while now() - soak_start < SECONDS:
@@ -515,23 +537,44 @@ try:
     for slot in list(pending_restart):
         pending_restart[slot] = (0, pending_restart[slot][1])
     chaos_step()
-    drain_deadline = now() + 420
+    # The jobs get DRAIN_JOBS_S to finish, then the controllers DRAIN_DRIVES_S more (a drive
+    # is 0.3 s x at most 60 steps).
+    drain_deadline = now() + DRAIN_JOBS_S
+    jobs_done_at = None
     while now() < drain_deadline:
         feed(False)
         watch(False)
         if now() >= next_sample:
             sample_all()
             next_sample += 1.0
-        if not submitting and not retry_at and all("done_s" in j for j in jobs.values()) and \
+        if jobs_done_at is None and not submitting and not retry_at and \
+                all("done_s" in j for j in jobs.values()):
+            jobs_done_at = now()
+            drain_deadline = now() + DRAIN_DRIVES_S
+        if jobs_done_at is not None and \
                 not any(p.alive() for p in current.values() if p.role == "controller"):
             break
         time.sleep(0.2)
     for job_id, j in jobs.items():
         if "done_s" not in j:
-            fail(f"job {job_id} did not finish within 420 s of the soak's end")
-    for slot, p in current.items():
-        if p.role == "controller" and p.alive():
-            fail(f"{p.name} had not finished its drive 420 s after the soak")
+            fail(f"job {job_id} did not finish within {DRAIN_JOBS_S:.0f} s of the soak's end")
+    stuck = [p for p in current.values() if p.role == "controller" and p.alive()]
+    for p in stuck:
+        last = [l for l in open(p.log_path, errors="replace") if "waiting for" in l][-1:]
+        fail(f"{p.name} had not finished its drive {DRAIN_DRIVES_S:.0f} s after the last job "
+             f"was done (last: {last[0].strip() if last else '-'})")
+        # A fresh controller for the same job: does the service still serve it?
+        job_id = p.slot[len("ctl-"):]
+        probe = launch("probe", f"probe-{job_id}", [CTRL, "--job", job_id, "--out",
+                                                    f"{TMP}/probe-{job_id}", "--timeout", "60",
+                                                    "--step-period", "0"] + NET, NS_A)
+        probe.p.wait()
+        probe.alive()
+        got = os.path.exists(f"{TMP}/probe-{job_id}/summary.json")
+        stuck_controllers.append({"name": p.name, "job": job_id,
+                                  "fresh_controller_got_the_job": got})
+        say(f"{p.name} stuck; a fresh controller for {job_id} "
+            f"{'drove it' if got else 'did not get it either'}")
     drained = now()
     say(f"drained in {drained - soak_end:.1f} s")
     listing = sh(*in_ns(NS_A, [PF, "jobs", "--connect-timeout", "10"] + NET)).stdout
@@ -720,6 +763,7 @@ figures = {
                 f"{RSS_WARMUP_S:.0f} s) - 1, per instance living >= {RSS_MIN_LIFE_S:.0f} s and per "
                 f"slot over the soak; < {RSS_MAX_GROWTH:.0%} required of powerflex processes",
     "rss_slots": rss_slots, "rss": rss,
+    "stuck_controllers": stuck_controllers,
     "events": len(events), "failures": failures,
 }
 json.dump(figures, open(f"{TMP}/chaos.json", "w"), indent=1)
