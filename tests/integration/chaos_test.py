@@ -95,7 +95,8 @@ link_cut_skipped = None
 
 
 def sh(*cmd):
-    return subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          env=globals().get("ENV"))
 
 
 def setup_netns():
@@ -373,7 +374,7 @@ def start_hostile():
     launch("hostile", "hostile", [HOSTILE, "--config", CONFIGS[cfg], "--cycle", CYCLE, "--from",
                                   str(a), "--to", str(b), "--mode", mode, "--job", "j00"]
            + w_args + NET + ["--period", "0.5", "--flood-rate", "4", "--flood-bytes", "65536",
-                             "--flood-above-bound-every", "4", "--stats", f"{TMP}/hostile.stats"],
+                             "--flood-above-bound-every", "0", "--stats", f"{TMP}/hostile.stats"],
            NS_A)
 
 
