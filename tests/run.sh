@@ -4,7 +4,10 @@
 #
 #   ./tests/run.sh              default suite (Release build in build/)
 #   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood, the
-#                               whole bench/run.sh --quick), the bounded fuzzing runs (label "fuzz":
+#                               chaos soak chaos_soak (~12 min: 10 min of random SIGKILLs and
+#                               SIGSTOPs of the training service's processes, link cuts and the
+#                               hostile peer; CHAOS_SECONDS, CHAOS_SEED, CHAOS_JSON; docs/chaos.md),
+#                               the whole bench/run.sh --quick), the bounded fuzzing runs (label "fuzz":
 #                               fuzz_short, 15 s per file loader; fuzz_messages, 10^6
 #                               executions per message type, up to 600 s each) and the
 #                               container deployment (label "container": podman, ~20 min
@@ -40,7 +43,7 @@ for arg in "$@"; do
     --long) LONG=1 ;;
     --sanitize) SANITIZE=1 ;;
     --tsan) TSAN=1 ;;
-    -h|--help) sed -n '2,31p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,34p' "$0"; exit 0 ;;
     *) echo "tests/run.sh: unknown option $arg" >&2; exit 2 ;;
   esac
 done

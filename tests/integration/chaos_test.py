@@ -562,10 +562,12 @@ try:
     stuck = [p for p in current.values() if p.role == "controller" and p.alive()]
     for p in stuck:
         last = [l for l in open(p.log_path, errors="replace") if "waiting for" in l][-1:]
-        fail(f"{p.name} had not finished its drive {DRAIN_DRIVES_S:.0f} s after the last job "
-             f"was done (last: {last[0].strip() if last else '-'})")
+        fail(f"{p.name} had not finished its drive by the end of the drain "
+             f"(last: {last[0].strip() if last else '-'})")
         # A fresh controller for the same job: does the service still serve it?
         job_id = p.slot[len("ctl-"):]
+        if not job_done(job_id):
+            continue
         probe = launch("probe", f"probe-{job_id}", [CTRL, "--job", job_id, "--out",
                                                     f"{TMP}/probe-{job_id}", "--timeout", "60",
                                                     "--step-period", "0"] + NET, NS_A)
