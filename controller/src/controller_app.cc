@@ -73,7 +73,9 @@ class Session : SessionBase {
       rep_.Progress(runtime::ProgressEvent{
           "waiting_for_models", intake_->most_version_steps(), std::max(intake_->steps(), 0),
           std::string(intake_->has_job() ? "job known" : "job not yet announced") + ", " +
-              std::to_string(intake_->reach_count()) + " reachable sets"});
+              std::to_string(intake_->reach_count()) + " reachable sets; writers matched: " +
+              std::to_string(job_reader_->Matched()) + " job, " +
+              std::to_string(model_reader_->Matched()) + " model"});
     }
     // Phase 2: Algorithm 2, stepping the plant; newer complete versions swap in between
     // decisions.

@@ -32,6 +32,10 @@ class SessionBase {
   }
   /// The exit code 130, reported.
   int Stopped() {
+    // What it dropped, as a worker's stop line says (a controller stopped mid-wait reports no
+    // summary.json).
+    log_->info("stopped before finishing: {} messages dropped ({})", drops_.total(),
+               drops_.Describe());
     rep_.Event("error", {{"exit_code", 130}, {"message", "stopped by a signal before finishing"}});
     return 130;
   }
