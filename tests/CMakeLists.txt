@@ -77,12 +77,14 @@ if(POWERFLEX_BUILD_SERVICE)
                        RESOURCE_LOCK dds_processes)
   # The chaos soak (issue 16 item 4, docs/chaos.md): the training service with random SIGKILLs
   # and SIGSTOPs of its processes, link cuts and the hostile peer for CHAOS_SECONDS (600 by
-  # default); label long (tests/run.sh --long). 600 s of soak, ~60 s of in-process solves,
-  # up to 420 s of drain (a few s in practice).
+  # default); label long (tests/run.sh --long). 600 s of soak, 100-700 s of in-process solves
+  # (quiet to heavily loaded machine), a drain of a few s when all is well and up to ~500 s
+  # when jobs or drives hang (300 s for the jobs, 90 s for the drives, 30 s per probe): the
+  # first full run, which hung, took 1194 s.
   add_test(NAME chaos_soak
            COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/chaos_test.py
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-  set_tests_properties(chaos_soak PROPERTIES LABELS "integration;faults;long" TIMEOUT 1200
+  set_tests_properties(chaos_soak PROPERTIES LABELS "integration;faults;long" TIMEOUT 1800
                        RESOURCE_LOCK dds_processes)
   # The command lines of the three processes: health files, options files, --json/--quiet.
   foreach(case health options output)

@@ -569,7 +569,7 @@ try:
         if not job_done(job_id):
             continue
         probe = launch("probe", f"probe-{job_id}", [CTRL, "--job", job_id, "--out",
-                                                    f"{TMP}/probe-{job_id}", "--timeout", "60",
+                                                    f"{TMP}/probe-{job_id}", "--timeout", "30",
                                                     "--step-period", "0"] + NET, NS_A)
         probe.p.wait()
         probe.alive()
