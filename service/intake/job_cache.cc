@@ -6,6 +6,15 @@
 #include <utility>
 
 namespace powerflex::service {
+namespace {
+
+// The bulk bytes of a message held before its job (JobCacheOptions::max_early_bytes).
+std::size_t BulkBytes(const msg::ReachLayerMsg& m) {
+  return (m.soc_lo().size() + m.soc_hi().size()) * sizeof(float);
+}
+std::size_t BulkBytes(const msg::ModelMsg& m) { return m.params().size() * sizeof(double); }
+
+}  // namespace
 
 JobCache::JobCache(JobCacheOptions options, runtime::DropCounter* drops,
                    std::shared_ptr<spdlog::logger> log)
@@ -24,6 +33,9 @@ JobCache::JobCache(JobCacheOptions options, runtime::DropCounter* drops,
     throw std::invalid_argument("JobCacheOptions.max_early = " +
                                 std::to_string(options_.max_early) +
                                 ": must be in [1, 10000000]");
+  }
+  if (options_.max_early_bytes < 1) {
+    throw std::invalid_argument("JobCacheOptions.max_early_bytes = 0: must be >= 1");
   }
   if (!options_.only_job.empty() && !idl::IsValidId(options_.only_job)) {
     throw std::invalid_argument("job id '" + options_.only_job +
@@ -128,12 +140,22 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
     if (e.intake->Poll({&e.jobs, nullptr, nullptr})) announced.push_back(id);
     if (!e.intake->has_job()) entries_.erase(id);  // its announcement was refused (and counted)
   }
-  // Layers and models: to their job, or held until it is announced.
-  auto route = [&](auto* inbox, auto& held, const char* topic, auto queue_of) {
+  // Layers and models: to their job, or held until it is announced. The bytes held are
+  // counted again as the held ones are placed.
+  early_bytes_ = 0;
+  auto route = [&](auto* inbox, auto& held, const char* topic, const char* type,
+                   auto queue_of) {
     using Message = typename std::decay_t<decltype(held)>::value_type::first_type;
     std::decay_t<decltype(held)> still;
     auto place = [&](Message&& m, std::string&& sender) {
       const std::string id = m.job_id().to_string();
+      if (!options_.only_job.empty() && id != options_.only_job) {
+        // Never announced to this worker (its announcements are dropped): not held.
+        drops_->Drop(topic, sender, std::string(type) + ".job_id: '" + id.substr(0, 64) +
+                                        "', expected this worker's job '" + options_.only_job +
+                                        "'");
+        return;
+      }
       auto it = entries_.find(id);
       if (it != entries_.end()) {
         queue_of(it->second).Push(std::move(m), std::move(sender));
@@ -143,7 +165,12 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       } else if (still.size() >= options_.max_early) {
         drops_->Drop(topic, sender, "more than " + std::to_string(options_.max_early) +
                                         " held before their job is announced");
+      } else if (early_bytes_ + BulkBytes(m) > options_.max_early_bytes) {
+        drops_->Drop(topic, sender, "more than " + std::to_string(options_.max_early_bytes) +
+                                        " bytes of layers and models held before their job "
+                                        "is announced");
       } else {
+        early_bytes_ += BulkBytes(m);
         still.emplace_back(std::move(m), std::move(sender));
       }
     };
@@ -155,8 +182,10 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
     }
     held = std::move(still);
   };
-  route(in.reach, early_reach_, "reach", [](Entry& e) -> auto& { return e.reach; });
-  route(in.models, early_models_, "model", [](Entry& e) -> auto& { return e.models; });
+  route(in.reach, early_reach_, "reach", "ReachLayerMsg",
+        [](Entry& e) -> auto& { return e.reach; });
+  route(in.models, early_models_, "model", "ModelMsg",
+        [](Entry& e) -> auto& { return e.models; });
   for (const std::string& id : touched) {
     auto it = entries_.find(id);
     if (it == entries_.end()) continue;

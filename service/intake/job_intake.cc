@@ -175,11 +175,18 @@ bool JobIntake::Poll(const JobInboxes& in) {
   bool new_job = false;
   if (in.jobs != nullptr) new_job = TakeJobs(*in.jobs);
   // Layers and models: straight to the job when it is known, else held (up to the cap).
-  auto take = [&](auto* inbox, auto& held, const char* topic, auto apply) {
+  auto take = [&](auto* inbox, auto& held, const char* topic, const char* type, auto apply) {
     if (inbox == nullptr) return;
     typename std::decay_t<decltype(held)>::value_type::first_type m;
     std::string sender;
     while (inbox->Take(&m, &sender)) {
+      if (!options_.job_id.empty() && m.job_id().to_string() != options_.job_id) {
+        // Of another job: never applied, so not held before the job is known either.
+        drops_->Drop(topic, sender, std::string(type) + ".job_id: '" +
+                                        m.job_id().to_string().substr(0, 64) + "', expected '" +
+                                        options_.job_id + "'");
+        continue;
+      }
       if (job_) {
         apply(m, sender);
       } else if (held.size() >= options_.max_early) {
@@ -197,9 +204,9 @@ bool JobIntake::Poll(const JobInboxes& in) {
     early_reach_.clear();
     early_models_.clear();
   }
-  take(in.reach, early_reach_, "reach",
+  take(in.reach, early_reach_, "reach", "ReachLayerMsg",
        [this](const msg::ReachLayerMsg& m, const std::string& s) { ApplyLayer(m, s); });
-  take(in.models, early_models_, "model",
+  take(in.models, early_models_, "model", "ModelMsg",
        [this](const msg::ModelMsg& m, const std::string& s) { ApplyModel(m, s); });
   return new_job;
 }

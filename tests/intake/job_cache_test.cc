@@ -1,7 +1,8 @@
 // service::JobCache (a worker's jobs) fed through idl::QueueInbox: several jobs side by side
 // each with its own inputs, messages routed by job id and held before their job, the bounds in
 // jobs and bytes with the least recently used idle job evicted (and a busy one never), an
-// evicted job's later messages dropped with the reason, and a worker of one job.
+// evicted job's later messages dropped with the reason, a worker of one job (which holds
+// nothing of another job), and the bytes held before their job bounded.
 #include "powerflex/service/job_cache.h"
 
 #include <gtest/gtest.h>
@@ -139,6 +140,62 @@ TEST(JobCacheTest, OnlyJobAndInvalidAnnouncementsAreDropped) {
   cache.Poll(in.All());
   EXPECT_NE(cache.Find("mine"), nullptr);
   o.max_jobs = 0;
+  EXPECT_THROW(JobCache(o, &drops, NullLog()), std::invalid_argument);
+}
+
+TEST(JobCacheTest, AWorkerOfOneJobHoldsNothingOfAnotherJob) {
+  // What the hostile peer sends every 0.1 s (tests/integration/hostile_peer.cc): layers and
+  // models of a job never announced. A worker of one job can never see it announced, so
+  // holding them (up to max_early, 100000 of each) grew a flooded worker's memory without
+  // bound: 30 MB -> 97 MB in 40 s, with no task at all.
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCacheOptions o;
+  o.only_job = "mine";
+  JobCache cache(o, &drops, NullLog());
+  Inboxes in;
+  for (int k = 0; k <= 3; ++k) in.reach.Push(f.Layer("intruder", k));
+  in.models.Push(f.Model("intruder", 2));
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.held_early(), 0u);
+  EXPECT_EQ(cache.held_early_bytes(), 0u);
+  EXPECT_EQ(drops.by_topic().at("reach"), 4u);
+  EXPECT_EQ(drops.by_topic().at("model"), 1u);
+  // Its own job's inputs before its announcement are still held, then routed.
+  in.reach.Push(f.Layer("mine", 3));
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.held_early(), 1u);
+  in.jobs.Push(f.Job("mine"));
+  cache.Poll(in.All());
+  ASSERT_NE(cache.Find("mine"), nullptr);
+  EXPECT_TRUE(cache.Find("mine")->HasReach(3));
+  EXPECT_EQ(cache.held_early(), 0u);
+  EXPECT_EQ(drops.total(), 5u);
+}
+
+TEST(JobCacheTest, WhatIsHeldBeforeItsJobIsBoundedInBytes) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  const msg::ReachLayerMsg layer = f.Layer("late", 1);
+  const std::size_t layer_bytes = (layer.soc_lo().size() + layer.soc_hi().size()) * sizeof(float);
+  ASSERT_GT(layer_bytes, 0u);
+  JobCacheOptions o;
+  o.max_early_bytes = 2 * layer_bytes;  // two layers
+  JobCache cache(o, &drops, NullLog());
+  Inboxes in;
+  for (int i = 0; i < 3; ++i) in.reach.Push(layer);
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.held_early(), 2u);
+  EXPECT_EQ(cache.held_early_bytes(), 2 * layer_bytes);
+  EXPECT_EQ(drops.by_topic().at("reach"), 1u);
+  // Announced: what was held goes to the job, and the bound is free again.
+  in.jobs.Push(f.Job("late"));
+  cache.Poll(in.All());
+  ASSERT_NE(cache.Find("late"), nullptr);
+  EXPECT_TRUE(cache.Find("late")->HasReach(1));
+  EXPECT_EQ(cache.held_early(), 0u);
+  EXPECT_EQ(cache.held_early_bytes(), 0u);
+  o.max_early_bytes = 0;
   EXPECT_THROW(JobCache(o, &drops, NullLog()), std::invalid_argument);
 }
 

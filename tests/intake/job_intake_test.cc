@@ -68,6 +68,24 @@ TEST(JobIntakeTest, OneCapForWhatIsHeldBeforeTheJob) {
   EXPECT_EQ(drops.by_topic().at("model"), 1u);
 }
 
+TEST(JobIntakeTest, AnotherJobsLayersAndModelsAreNotHeldBeforeTheJob) {
+  // An intake of one job (a controller's --job) drops another job's inputs at once instead of
+  // holding them until its job is known.
+  const Fixture f;
+  Inboxes in;
+  runtime::DropCounter drops(NullLog());
+  JobIntakeOptions o;
+  o.job_id = "job-1";
+  JobIntake intake(o, &drops, NullLog());
+  in.reach.Push(f.Layer("intruder", 0));
+  in.models.Push(f.Model("intruder", 1));
+  in.reach.Push(f.Layer("job-1", 0));
+  intake.Poll(in.All());
+  EXPECT_EQ(intake.held_early(), 1u);  // job-1's layer only
+  EXPECT_EQ(drops.by_topic().at("reach"), 1u);
+  EXPECT_EQ(drops.by_topic().at("model"), 1u);
+}
+
 TEST(JobIntakeTest, ForeignAndMalformedMessagesAreDroppedWithTheirTopic) {
   const Fixture f;
   Inboxes in;

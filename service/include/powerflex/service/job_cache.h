@@ -7,7 +7,10 @@
 // used least recently (their last task longest ago, the newest job last) that have no task
 // held; a new job with no room left is dropped with the reason. An evicted job's later layers and models are dropped (counted, with
 // the reason), and its later tasks find no job: they are answered as missing inputs, so the
-// coordinator gives them to another worker.
+// coordinator gives them to another worker. What is held before its job is announced is
+// bounded in messages and in bytes, and a worker of one job holds nothing of another job (it
+// could never be announced to it): a peer that sends layers and models of jobs never announced
+// cannot make the cache grow without bound (issue 16).
 
 #include <cstddef>
 #include <cstdint>
@@ -37,6 +40,10 @@ struct JobCacheOptions {
   /// Layers and models held before their job is announced, each kind over all jobs,
   /// [1, 10^7].
   std::size_t max_early = 100000;
+  /// Bytes of those (their bulk sequences: a layer's cells, a model's parameters), both kinds
+  /// together, >= 1. 256 MiB hold the R(k) of six whole-UDDS jobs of the default grid (38 MB
+  /// each) that a late-joining worker may receive before their announcements.
+  std::size_t max_early_bytes = std::size_t{256} << 20;
 };
 
 class JobCache {
@@ -60,6 +67,9 @@ class JobCache {
   std::size_t jobs() const { return entries_.size(); }
   /// Estimated bytes of every job held (JobIntake::MemoryBytes), as of the last Poll.
   std::size_t bytes() const;
+  /// Layers and models held before their job is announced, and their bytes (max_early_bytes).
+  std::size_t held_early() const { return early_reach_.size() + early_models_.size(); }
+  std::size_t held_early_bytes() const { return early_bytes_; }
   std::uint64_t evictions() const { return evictions_; }
   const JobCacheOptions& options() const { return options_; }
 
@@ -87,6 +97,7 @@ class JobCache {
   Held<msg::ReachLayerMsg> early_reach_;
   Held<msg::ModelMsg> early_models_;
   std::set<std::string> evicted_;  ///< their messages are dropped (bounded: max_jobs ids)
+  std::size_t early_bytes_ = 0;  ///< of early_reach_ and early_models_
   std::uint64_t tick_ = 0;
   std::uint64_t evictions_ = 0;
   bool over_said_ = false;
