@@ -69,6 +69,9 @@ case "$CASE" in
   ensemble)
     start controller "$CTRL" --job j "${NET[@]}" --out "$TMP/ctl" --timeout 240
     CTL_PID=${PIDS[-1]}
+    # Both workers must fit members: both have their endpoints before the 1 s job starts (under
+    # load a worker that started late once joined after the job had ended).
+    for w in 1 2; do wait_for_log "$TMP/worker-$w.log" "up: " 60; done
     start coordinator "$COORD" "${COMMON[@]}" --job j --job-dir "$TMP/job" "${NET[@]}"
     wait_for_file "$TMP/job/summary.json" 240
     wait "$CTL_PID" || fail "controller exited with $?"
