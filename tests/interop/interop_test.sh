@@ -76,10 +76,14 @@ models)
     --out "$TMP/live.jsonl" --timeout 300
   LIVE=$LAST_PID
   echo "[${SECONDS} s] in-process run done"
-  start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
-  start worker-2 "$WORKER" --id w2 --threads 1 --job $JOB "${NET[@]}"; W2=$LAST_PID
   start coordinator "$COORD" "${COMMON[@]}" --job $JOB --job-dir "$TMP/job" "${NET[@]}" \
     --task-size 40; CO=$LAST_PID
+  # The workers join once the subscriber has the job: it is then live through the whole
+  # training, which lasts under a second (started at once, it matched the coordinator after
+  # the end of training under load once, and saw only the final progress).
+  wait_for_log "$TMP/live.jsonl" '"topic":"job"' 120
+  start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
+  start worker-2 "$WORKER" --id w2 --threads 1 --job $JOB "${NET[@]}"; W2=$LAST_PID
   wait_for_file "$TMP/job/summary.json" 300
   echo "[${SECONDS} s] job trained"
   wait "$LIVE" || fail "the live Cyclone subscriber exited with $? (cyclone-live.log)"
