@@ -72,12 +72,11 @@ if(POWERFLEX_BUILD_SERVICE)
   add_test(NAME hostile_messages
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/hostile_test.sh
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
-  # Label "long" (tests/run.sh --long): the Fast DDS 2.9.1 abort it met one run in three
-  # (DataReaderHistory.cpp:822) cannot happen with the topics' keys as they are now, but in 1 of
-  # about 35 runs a worker aborted in another 2.9.1 race, PDP::check_remote_participant_liveliness
-  # (a lease timer for a participant proxy already released, as processes stopped; the hostile
-  # peer met it 3 times). docs/fastdds.md.
-  set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults;long" TIMEOUT 600
+  # In the default stage since issue 16: neither Fast DDS 2.9.1 abort it met can happen now
+  # (DataReaderHistory.cpp:822: the bulk topics have no key; PDP.cpp:1140: no powerflex process
+  # sends a participant DISPOSE, and every participant of the test is a discovery-server
+  # client). docs/fastdds.md.
+  set_tests_properties(hostile_messages PROPERTIES LABELS "integration;faults" TIMEOUT 600
                        RESOURCE_LOCK dds_processes)
   # The chaos soak (issue 16 item 4, docs/chaos.md): the training service with random SIGKILLs
   # and SIGSTOPs of its processes, link cuts and the hostile peer for CHAOS_SECONDS (600 by

@@ -3,7 +3,7 @@
 # Installs missing Debian packages first (as root). Idempotent.
 #
 #   ./tests/run.sh              default suite (Release build in build/)
-#   ./tests/run.sh --long       also the long tests (label "long": the hostile-peer flood, the
+#   ./tests/run.sh --long       also the long tests (label "long": the
 #                               chaos soak chaos_soak (~12 min: 10 min of random SIGKILLs and
 #                               SIGSTOPs of the training service's processes, link cuts and the
 #                               hostile peer; CHAOS_SECONDS, CHAOS_SEED, CHAOS_JSON; docs/chaos.md),
@@ -182,7 +182,7 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 
 CTEST_ARGS=("${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 600)
 if [ "$LONG" -eq 0 ]; then
-  # long: the hostile flood (a Fast DDS race, docs/fastdds.md) and bench_quick_run; fuzz: the bounded libFuzzer runs
+  # long: the chaos soak and bench_quick_run; fuzz: the bounded libFuzzer runs
   # (its corpus replay is in the default run, label io); container: the image built and the
   # compose deployment run with podman.
   CTEST_ARGS+=(-LE "long|fuzz|container")
