@@ -8,6 +8,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -32,6 +33,19 @@ Outcome RunCaptured(OutputMode mode, const std::function<int()>& body) {
   o.out = testing::internal::GetCapturedStdout();
   o.err = testing::internal::GetCapturedStderr();
   return o;
+}
+
+TEST(RunMainTest, TheExitHookGetsTheExitCodeOfEveryOutcome) {
+  std::vector<int> seen;
+  SetExitHook([&](int rc) { seen.push_back(rc); });
+  EXPECT_EQ(RunCaptured(OutputMode::kPlain, [] { return kExitInfeasible; }).rc, kExitInfeasible);
+  EXPECT_EQ(RunCaptured(OutputMode::kPlain, []() -> int { throw std::invalid_argument("x"); }).rc,
+            kExitUsage);
+  EXPECT_EQ(RunCaptured(OutputMode::kPlain, []() -> int { throw std::runtime_error("y"); }).rc,
+            kExitFailure);
+  SetExitHook({});  // none: RunMain only returns
+  EXPECT_EQ(RunCaptured(OutputMode::kPlain, [] { return kExitOk; }).rc, kExitOk);
+  EXPECT_EQ(seen, (std::vector<int>{kExitInfeasible, kExitUsage, kExitFailure}));
 }
 
 TEST(RunMainTest, TheBodysExitCodePassesThroughWithoutAReport) {
