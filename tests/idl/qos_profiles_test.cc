@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -293,8 +294,8 @@ TEST_F(QosProfiles, TaskFilterAndLateJoinerOnModels) {
   }
   EXPECT_EQ(received, (std::vector<std::uint64_t>{0, 2, 4}));
 
-  // 20 keys (steps), two versions of step 0: a reader created afterwards gets 20 samples,
-  // version 2 for step 0.
+  // 20 steps, two versions of step 0 (the topic has no key): a reader created afterwards gets
+  // all 21 samples of the writer's history, so version 2 for step 0.
   AdpModelSet set(Mode::kFixed, 20);
   for (int k = 0; k < 20; ++k) set.Set(k, Mlp(1, {2}), FitSummary{});
   for (int k = 0; k < 20; ++k) {
@@ -306,15 +307,19 @@ TEST_F(QosProfiles, TaskFilterAndLateJoinerOnModels) {
   dds::DataReader* model_reader =
       sub->create_datareader_with_profile(model_topic, kModelTopic.reader_profile);
   ASSERT_NE(model_reader, nullptr);
-  std::map<int, std::uint64_t> versions;
+  std::map<int, std::uint64_t> versions;  // the newest per step, as a receiver keeps it
+  int samples = 0;
   EXPECT_TRUE(wait_for([&] {
     msg::ModelMsg m;
     dds::SampleInfo si;
     while (model_reader->take_next_sample(&m, &si) == ReturnCode_t::RETCODE_OK) {
-      if (si.valid_data) versions[m.step()] = m.version();
+      if (!si.valid_data) continue;
+      ++samples;
+      versions[m.step()] = std::max(versions[m.step()], m.version());
     }
-    return versions.size() >= 20;
+    return samples >= 21;  // not versions.size() >= 20: step 0's version 2 can come last
   }));
+  EXPECT_EQ(samples, 21);
   EXPECT_EQ(versions.size(), 20u);
   EXPECT_EQ(versions[0], 2u);
   EXPECT_EQ(versions[19], 1u);
