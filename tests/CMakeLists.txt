@@ -211,9 +211,10 @@ add_test(NAME fuzz_short
 set_tests_properties(fuzz_short PROPERTIES LABELS fuzz TIMEOUT 1800 SKIP_RETURN_CODE 77
                      RESOURCE_LOCK fuzz_build)
 # The message targets (network input, issue 16): 10^6 executions each, at most 600 s per target;
-# a target stopped by the time first fails the test. Measured on this 2-core machine while
-# shared (load ~15): 650-1000 exec/s per target under ASan + UBSan, so 10^6 did NOT fit in 600 s
-# there (tests/fuzz/README.md has the figures).
+# a target stopped by the time first fails the test. Measured on this 2-core machine, quiet
+# (load ~1): 3,400-14,900 exec/s per target under ASan + UBSan, 69-296 s per target, 1,154 s for
+# all eight. Shared (load ~15) it was 200-2,100 exec/s, and 10^6 did not fit in 600 s
+# (tests/fuzz/README.md has the figures).
 if(POWERFLEX_BUILD_SERVICE)
   set(fuzz_message_args)
   foreach(t job_spec_cdr reach_layer_cdr task_cdr result_cdr model_cdr worker_status_cdr
