@@ -11,18 +11,17 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <chrono>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <functional>
 #include <mutex>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
+#include "test_util.h"
 
 extern char** environ;
 
@@ -30,7 +29,7 @@ namespace powerflex::dds {
 namespace {
 
 namespace rtps = eprosima::fastrtps::rtps;
-using Clock = std::chrono::steady_clock;
+using test::WaitFor;
 
 // Records, in order, what happens to the participant named `name` and to its writers.
 class Watch : public fdds::DomainParticipantListener {
@@ -74,12 +73,6 @@ class Watch : public fdds::DomainParticipantListener {
   rtps::GuidPrefix_t prefix_;
   std::vector<std::string> events_;
 };
-
-bool WaitFor(const std::function<bool()>& done, int seconds) {
-  const auto deadline = Clock::now() + std::chrono::seconds(seconds);
-  while (!done() && Clock::now() < deadline) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  return done();
-}
 
 bool Has(const std::vector<std::string>& events, const std::string& e) {
   for (const auto& x : events) {

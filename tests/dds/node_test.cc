@@ -22,6 +22,7 @@
 
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
+#include "test_util.h"
 
 namespace powerflex::dds {
 namespace {
@@ -70,13 +71,7 @@ class Spy : public fdds::DomainParticipantListener {
   std::map<std::string, Announced> seen_;
 };
 
-bool WaitFor(const std::function<bool()>& done) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(15);
-  while (!done() && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  return done();
-}
+bool WaitFor(const std::function<bool()>& done) { return test::WaitFor(done, 15); }
 
 TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
   const int pid = static_cast<int>(::getpid());

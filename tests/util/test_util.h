@@ -5,6 +5,7 @@
 
 #include <Eigen/Dense>
 #include <cstdint>
+#include <functional>
 #include <string>
 
 namespace powerflex::test {
@@ -23,6 +24,10 @@ std::string MakeTempDir(const std::string& prefix);
 
 /// The whole content of a file, bytes as they are ("" when it cannot be read).
 std::string ReadFile(const std::string& path);
+
+/// Polls `done` every 10 ms until it is true or `seconds` have passed; its last answer.
+/// (For what other threads or processes do: discovery, delivery, an exit.)
+bool WaitFor(const std::function<bool()>& done, int seconds);
 
 }  // namespace powerflex::test
 
