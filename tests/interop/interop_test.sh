@@ -110,10 +110,23 @@ hostile)
     --config-digest "$DIGEST" --period 0.5 --stats "$TMP/hostile.stats" ${INTEROP_HOSTILE_ARGS:-}
   H=$LAST_PID
   echo "[${SECONDS} s] in-process run done"
+  # wait_matched N: until the peer (which rewrites its stats every round) has matched at least
+  # N readers with each of its six writers. A process matched only then may be done before
+  # the peer has discovered it (a controller runs under a second once the job is trained).
+  wait_matched() {
+    local w
+    for w in model job reach "raw model" "raw job" "raw reach"; do
+      wait_for_log "$TMP/hostile.stats" "^matched \([$1-9]\|[1-9][0-9][0-9]*\) readers: $w\$" 60
+    done
+  }
   sleep 3  # bad samples are in the peer's TRANSIENT_LOCAL history before the job starts
+  # The first controller reads the three topics before the job exists, the workers join once
+  # the peer has matched it, the coordinator once the peer has matched all three.
+  start controller "$CTRL" --job $JOB "${NET[@]}" --out "$TMP/ctl" --timeout 300; CTL=$LAST_PID
+  wait_matched 1
   start worker-1 "$WORKER" --id w1 --threads 1 --job $JOB "${NET[@]}"; W1=$LAST_PID
   start worker-2 "$WORKER" --id w2 --threads 1 --job $JOB "${NET[@]}"; W2=$LAST_PID
-  start controller "$CTRL" --job $JOB "${NET[@]}" --out "$TMP/ctl" --timeout 300; CTL=$LAST_PID
+  wait_matched 3
   start coordinator "$COORD" "${COMMON[@]}" --job $JOB --job-dir "$TMP/job" "${NET[@]}" \
     --task-size 40; CO=$LAST_PID
   wait_for_file "$TMP/job/summary.json" 300
@@ -128,20 +141,19 @@ hostile)
   pf_stop_pids "$W1" "$W2" "$CO"
   echo "[${SECONDS} s] processes stopped"
   echo "--- the Cyclone peer sent:"; cat "$TMP/hostile.stats"
+  # The raw samples never reach powerflex's validation (Fast DDS cannot deserialize them and
+  # drops them uncounted); that they were delivered to the first controller and the two
+  # workers shows in the matches (wait_matched 3 above; checked again in the final stats).
+  for w in "raw model" "raw job" "raw reach"; do
+    n=$(sed -n "s/^matched \([0-9]*\) readers: $w\$/\1/p" "$TMP/hostile.stats")
+    [ "${n:-0}" -ge 3 ] || fail "the $w writer matched ${n:-0} readers, expected >= 3"
+  done
   for kind in "model NaN parameter" "model oversized" "job config not TOML" "job oversized" \
               "reach sizes" "reach oversized" "raw model string length" "raw job random" \
               "raw reach truncated"; do
     # "refused": Cyclone would not serialize it (above a bound of the IDL), which also holds.
     grep -Eq "^(sent|refused) [1-9][0-9]* x $kind\$" "$TMP/hostile.stats" ||
       fail "no '$kind' sample was sent"
-  done
-  # The raw samples never reach powerflex's validation (Fast DDS cannot deserialize them and
-  # drops them uncounted); that they were delivered shows in the matches: the two workers and
-  # the first controller read each of the three topics during the job (the late controller
-  # may be done before the peer has discovered it).
-  for w in "raw model" "raw job" "raw reach"; do
-    n=$(sed -n "s/^matched \([0-9]*\) readers: $w\$/\1/p" "$TMP/hostile.stats")
-    [ "${n:-0}" -ge 3 ] || fail "the $w writer matched ${n:-0} readers, expected >= 3"
   done
   # lib.sh's expect_same_models and expect_same_drive (twice) and the controller's drop counts,
   # in one interpreter: each python3 start took about 2 s on the loaded 2 cores here.
