@@ -52,7 +52,7 @@ if(POWERFLEX_BUILD_SERVICE)
                          RESOURCE_LOCK dds_processes)
   endforeach()
   # Faults (issue 5): processes killed at random steps; the models must come out bit-identical.
-  foreach(case worker_kill workers_gone coordinator_restart controller_restart limits)
+  foreach(case worker_kill workers_gone coordinator_restart controller_restart pause limits)
     add_test(NAME faults_${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/faults_test.sh
                      ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})

@@ -48,6 +48,7 @@ class Session : SessionBase {
     intake_ = std::make_unique<service::JobIntake>(intake, &drops_, log_);
     dds::NodeOptions no = opt_.node;
     no.name = "powerflex-controller";  // sent in clear in discovery: no job id
+    no.log = log_;
     node_ = std::make_unique<dds::Node>(no);
     job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
     reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);

@@ -105,6 +105,7 @@ class OnlineSession : SessionBase {
 
     dds::NodeOptions no = opt_.node;
     no.name = "powerflex-controller";
+    no.log = log_;
     dds::Node node(no);
     auto writer = node.MakeWriter<msg::JobRequestMsg, msg::JobRequestMsgPubSubType>(idl::kJobRequestTopic);
     auto progress =

@@ -95,6 +95,7 @@ int CoordinatorApp::Run() {
   dds::NodeOptions node_options = opt_.node;
   // The participant name goes out unencrypted in discovery even with DDS Security: no job id.
   node_options.name = "powerflex-coordinator";
+  node_options.log = log_;
   {
     std::lock_guard<std::mutex> lock(node_mu_);
     node_ = std::make_unique<dds::Node>(node_options);

@@ -164,6 +164,7 @@ int ServiceApp::Run() {
   fs::create_directories(fs::path(opt_.state_dir) / "jobs");
   dds::NodeOptions node_options = opt_.node;
   node_options.name = "powerflex-coordinator";
+  node_options.log = log_;
   {
     std::lock_guard<std::mutex> lock(node_mu_);
     node_ = std::make_unique<dds::Node>(node_options);

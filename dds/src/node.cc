@@ -64,8 +64,11 @@ Node::Node(const NodeOptions& options) : options_(options) {
                              file);
   }
   qos.name(options_.name);
+  if (options_.log) peer_listener_ = std::make_unique<PeerListener>(options_.log);
+  // Discovery callbacks are not status-masked; StatusMask::none() keeps every reader and
+  // writer status with the endpoints' own listeners.
   participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(options_.domain_id),
-                                             qos, nullptr, fdds::StatusMask::none());
+                                             qos, peer_listener_.get(), fdds::StatusMask::none());
   if (participant_ == nullptr) {
     throw std::runtime_error("cannot create the DDS participant (domain " +
                              std::to_string(options_.domain_id) + ", profile " +
@@ -112,9 +115,76 @@ Node::~Node() {
   participant_->delete_contained_entities();
   std::lock_guard<std::mutex> lock(kept_mu);
   if (keep_participants) {
+    // Its listener must outlive it: the participant keeps discovering until the process ends.
+    participant_->set_listener(nullptr);
     kept.push_back(participant_);
   } else {
     fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+  }
+}
+
+namespace {
+
+std::string PrefixOf(const eprosima::fastrtps::rtps::GUID_t& guid) {
+  std::ostringstream os;
+  os << guid.guidPrefix;
+  return os.str();
+}
+
+// A peer's participant name or topic name as sent (any peer chooses it): printable ASCII
+// only, at most 64 characters, so that no peer can forge or break a log line.
+std::string Printable(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (out.size() == 64) return out + "...";
+    out += (c >= 0x20 && c < 0x7f) ? c : '?';
+  }
+  return out;
+}
+
+}  // namespace
+
+void Node::PeerListener::on_participant_discovery(
+    fdds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) {
+  using Status = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo::DISCOVERY_STATUS;
+  const char* what = nullptr;
+  switch (info.status) {
+    case Status::DISCOVERED_PARTICIPANT: what = "joined"; break;
+    case Status::REMOVED_PARTICIPANT: what = "left"; break;
+    case Status::DROPPED_PARTICIPANT: what = "dropped (lease expired)"; break;
+    case Status::CHANGED_QOS_PARTICIPANT: return;  // periodic re-announcements
+  }
+  if (what == nullptr || !log_->should_log(spdlog::level::debug)) return;
+  try {
+    log_->debug("peer {} {} {}", Printable(info.info.m_participantName.to_string()),
+                PrefixOf(info.info.m_guid), what);
+  } catch (...) {
+  }
+}
+
+void Node::PeerListener::on_subscriber_discovery(
+    fdds::DomainParticipant*, eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) {
+  using Status = eprosima::fastrtps::rtps::ReaderDiscoveryInfo::DISCOVERY_STATUS;
+  if (info.status == Status::CHANGED_QOS_READER || !log_->should_log(spdlog::level::debug)) return;
+  try {
+    std::ostringstream guid;
+    guid << info.info.guid();
+    log_->debug("peer reader {} on {}: {}", guid.str(), Printable(info.info.topicName().to_string()),
+                info.status == Status::DISCOVERED_READER ? "found" : "removed");
+  } catch (...) {
+  }
+}
+
+void Node::PeerListener::on_publisher_discovery(
+    fdds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) {
+  using Status = eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERY_STATUS;
+  if (info.status == Status::CHANGED_QOS_WRITER || !log_->should_log(spdlog::level::debug)) return;
+  try {
+    std::ostringstream guid;
+    guid << info.info.guid();
+    log_->debug("peer writer {} on {}: {}", guid.str(), Printable(info.info.topicName().to_string()),
+                info.status == Status::DISCOVERED_WRITER ? "found" : "removed");
+  } catch (...) {
   }
 }
 

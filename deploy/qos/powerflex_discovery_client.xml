@@ -42,7 +42,7 @@
               </RemoteServer>
             </discoveryServersList>
             <leaseDuration>
-              <sec>3</sec>
+              <sec>20</sec>
             </leaseDuration>
             <leaseAnnouncement>
               <sec>1</sec>

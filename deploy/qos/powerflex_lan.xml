@@ -26,7 +26,7 @@
         <builtin>
           <discovery_config>
             <leaseDuration>
-              <sec>3</sec>
+              <sec>20</sec>
             </leaseDuration>
             <leaseAnnouncement>
               <sec>1</sec>

@@ -9,8 +9,14 @@
   Participant profiles
     powerflex_participant       default profile. One machine: UDPv4 restricted to 127.0.0.1
                                 (4 MiB socket buffers), no builtin transports. Announcement
-                                every 1 s, lease 3 s: a dead peer is unmatched after about 3 s
-                                (default lease is 20 s).
+                                every 1 s, lease 20 s (Fast DDS's default): a participant is
+                                dropped only after 20 s of silence. Why not shorter: a peer
+                                dropped by one side only (a process paused, or a link cut,
+                                for just over the lease) can stay cut off for good in 2.9.1
+                                (docs/fastdds.md, "A peer dropped on one side only"). A
+                                stopped process's endpoints unmatch at once (their DISPOSEs);
+                                a dead worker is found by the coordinator's own 3 s heartbeat
+                                (its worker-lease option), not by this lease.
     powerflex_participant_lan   the same timing, UDPv4 on every interface (several hosts).
 
   No shared memory by default: in Fast DDS 2.9.1 a process restarted after a SIGKILL can reuse
@@ -99,7 +105,7 @@
         <builtin>
           <discovery_config>
             <leaseDuration>
-              <sec>3</sec>
+              <sec>20</sec>
             </leaseDuration>
             <leaseAnnouncement>
               <sec>1</sec>
@@ -119,7 +125,7 @@
         <builtin>
           <discovery_config>
             <leaseDuration>
-              <sec>3</sec>
+              <sec>20</sec>
             </leaseDuration>
             <leaseAnnouncement>
               <sec>1</sec>

@@ -122,11 +122,11 @@ TEST(Departure, AStoppedWorkerSendsNoParticipantDisposeAndIsDroppedByItsLease) {
   ASSERT_TRUE(up);
   EXPECT_TRUE(WIFEXITED(wstatus) && WEXITSTATUS(wstatus) == 0) << "wait status " << wstatus;
 
-  // Gone from the domain: by its lease (3 s in the profile), after its endpoints.
+  // Gone from the domain: by its lease (20 s in the profile), after its endpoints.
   ASSERT_TRUE(WaitFor([&] {
     const auto e = watch.events();
     return Has(e, "participant dropped (lease)") || Has(e, "participant removed (DISPOSE)");
-  }, 30)) << "the worker's participant was never removed";
+  }, 60)) << "the worker's participant was never removed";
   const std::vector<std::string> events = watch.events();
   std::string all;
   for (const auto& e : events) all += e + "; ";

@@ -1,5 +1,5 @@
-// dds::Node against live Fast DDS participants in this process: its endpoint announcements
-// carry no type information (what a participant of another DDS implementation, Cyclone DDS
+// dds::Node against live Fast DDS participants in this process: it logs its peers (at debug
+// only, names made printable), its endpoint announcements carry no type information (what a participant of another DDS implementation, Cyclone DDS
 // 0.10, refused: docs/user-guide.md "Foreign DDS clients"), and the task topic's content
 // filter still gives each worker its own tasks only.
 
@@ -8,6 +8,7 @@
 #include <fastdds/rtps/builtin/data/ReaderProxyData.h>
 #include <fastdds/rtps/builtin/data/WriterProxyData.h>
 #include <gtest/gtest.h>
+#include <spdlog/sinks/ostream_sink.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -15,7 +16,9 @@
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -142,6 +145,57 @@ TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
 
   EXPECT_EQ(spy_participant->delete_contained_entities(), ReturnCode_t::RETCODE_OK);
   EXPECT_EQ(factory->delete_participant(spy_participant), ReturnCode_t::RETCODE_OK);
+}
+
+// NodeOptions::log: at level debug, the other participants joining and leaving, and their
+// endpoints; a peer's name reduced to printable ASCII. At level info, nothing of them.
+TEST(Node, LogsPeersAtDebugWithPrintableNamesOnly) {
+  const int pid = static_cast<int>(::getpid());
+  auto lines = std::make_shared<std::ostringstream>();
+  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(*lines);
+  auto log = std::make_shared<spdlog::logger>("node-test", sink);
+  log->set_pattern("%v");
+  auto quiet_lines = std::make_shared<std::ostringstream>();
+  auto quiet = std::make_shared<spdlog::logger>(
+      "node-test-quiet", std::make_shared<spdlog::sinks::ostream_sink_mt>(*quiet_lines));
+  quiet->set_level(spdlog::level::info);
+
+  NodeOptions options;
+  options.domain_id = 170 + (pid + 7) % 30;
+  options.topic_prefix = "pf-peers-" + std::to_string(pid);
+  options.name = "watcher";
+  options.log = log;
+  log->set_level(spdlog::level::debug);
+  Node watcher(options);
+  options.name = "quiet";
+  options.log = quiet;
+  Node quiet_node(options);
+  std::string guid;
+  {
+    options.name = "evil\npeer\x1b[31m";
+    options.log = nullptr;
+    Node peer(options);
+    std::ostringstream os;
+    os << peer.participant()->guid().guidPrefix;
+    guid = os.str();
+    auto writer = peer.MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+    ASSERT_TRUE(WaitFor([&] {
+      const std::string all = lines->str();
+      return all.find("peer evil?peer?[31m " + guid + " joined") != std::string::npos &&
+             all.find("/model: found") != std::string::npos;
+    })) << lines->str();
+  }  // deleted: its participant's DISPOSE (this is a test binary: no KeepParticipantsUntilExit)
+  ASSERT_TRUE(WaitFor([&] {
+    return lines->str().find("peer evil?peer?[31m " + guid + " left") != std::string::npos;
+  })) << lines->str();
+  const std::string all = lines->str();
+  EXPECT_NE(all.find("peer writer " + guid), std::string::npos) << all;
+  EXPECT_NE(all.find("peer quiet "), std::string::npos) << all;
+  EXPECT_EQ(all.find('\x1b'), std::string::npos);
+  for (size_t at = all.find("peer "); at != std::string::npos; at = all.find("peer ", at + 1)) {
+    EXPECT_TRUE(at == 0 || all[at - 1] == '\n') << "a peer line was broken: " << all;
+  }
+  EXPECT_EQ(quiet_lines->str(), "") << "logged at level info";
 }
 
 }  // namespace

@@ -82,7 +82,7 @@ TEST_F(QosVariant, ParticipantProfileIsTheClaimedVariant) {
             ReturnCode_t::RETCODE_OK);
   // The variants keep the source's failure-detection timing.
   const auto& disc = qos.wire_protocol().builtin.discovery_config;
-  EXPECT_EQ(disc.leaseDuration, eprosima::fastrtps::Duration_t(3, 0));
+  EXPECT_EQ(disc.leaseDuration, eprosima::fastrtps::Duration_t(20, 0));
   EXPECT_EQ(disc.leaseDuration_announcementperiod, eprosima::fastrtps::Duration_t(1, 0));
   EXPECT_FALSE(qos.transport().use_builtin_transports);
 

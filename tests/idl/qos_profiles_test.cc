@@ -48,7 +48,7 @@ class QosProfiles : public ::testing::Test {
   }
 };
 
-TEST_F(QosProfiles, ParticipantsHaveFastLeaseAndTunedTransports) {
+TEST_F(QosProfiles, ParticipantsHaveThe20sLeaseAndTunedTransports) {
   for (const char* name : {kParticipantProfile, kParticipantProfileLan}) {
     SCOPED_TRACE(name);
     dds::DomainParticipantQos qos;
@@ -56,7 +56,7 @@ TEST_F(QosProfiles, ParticipantsHaveFastLeaseAndTunedTransports) {
         dds::DomainParticipantFactory::get_instance()->get_participant_qos_from_profile(name, qos),
         ReturnCode_t::RETCODE_OK);
     const auto& disc = qos.wire_protocol().builtin.discovery_config;
-    EXPECT_EQ(disc.leaseDuration, eprosima::fastrtps::Duration_t(3, 0));
+    EXPECT_EQ(disc.leaseDuration, eprosima::fastrtps::Duration_t(20, 0));
     EXPECT_EQ(disc.leaseDuration_announcementperiod, eprosima::fastrtps::Duration_t(1, 0));
     EXPECT_FALSE(qos.transport().use_builtin_transports);
     // UDP only (no shared memory: its ports do not survive a SIGKILL and restart in Fast DDS

@@ -12,6 +12,14 @@
 #                              torn temp file left behind. A controller started before the first
 #                              kill drives the final models.
 #         controller_restart   SIGKILL a controller mid-drive; restarted, it gets every model again
+#         pause                SIGSTOP the coordinator for 8 s mid-job, then a worker for 8 s:
+#                              longer than the coordinator's 3 s worker heartbeat (the paused
+#                              worker is lost and found again), shorter than the 20 s DDS
+#                              lease, so no participant drops another (at --log-level
+#                              debug every process logs its peers: no "dropped", no "left").
+#                              With the lease of 3 s of before, the workers dropped the paused
+#                              coordinator; one side only, and 1 run in 7 then never finished
+#                              (docs/fastdds.md, "A peer dropped on one side only").
 #         limits               jobs beyond --max-samples-per-step/--max-tasks-per-step/--max-params
 #                              are refused before they start, naming the bound
 # SEED (default: random) picks the kill points; it is printed so a failure can be replayed.
@@ -31,7 +39,7 @@ echo "seed $SEED"
 # left to kill. The sanitizer stages (tests/run.sh --sanitize, --tsan), 10 to 30 times
 # slower, set POWERFLEX_TEST_LONG_H lower for these two: the same code paths and kills.
 H=200
-case "$CASE" in worker_kill|workers_gone) H=${POWERFLEX_TEST_LONG_H:-1000} ;; esac
+case "$CASE" in worker_kill|workers_gone|pause) H=${POWERFLEX_TEST_LONG_H:-1000} ;; esac
 sed -e "s/^samples_per_step = .*/samples_per_step = $H/" "$SRC/configs/paper.toml" > "$TMP/job.toml"
 COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 --to 250 --mode flexible)
 N=60
@@ -161,6 +169,35 @@ assert sorted(steps) == list(range(int(sys.argv[2]))), steps
 PY
     wait "$CTL" || fail "the controller started before the kills exited with $?"
     expect_same_drive "$TMP/ctl" "$TMP/inproc"
+    ;;
+  pause)
+    DEBUG=(--log-level debug)
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}" "${DEBUG[@]}"; W1=$LAST_PID
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}" "${DEBUG[@]}"
+    start coordinator "${CO[@]}" "${DEBUG[@]}"; CO_PID=$LAST_PID
+    wait_for_log "$TMP/coordinator.log" "worker w1 joined" 60
+    wait_for_log "$TMP/coordinator.log" "worker w2 joined" 60
+    joins() { grep -c "worker $1 joined" "$TMP/coordinator.log" || true; }
+    AT=$(( 2 + RANDOM % 6 ))
+    wait_for_fits "$TMP/job/fits.csv" "$AT" 120
+    pkill -STOP -P "$CO_PID"; sleep 8; pkill -CONT -P "$CO_PID"
+    # On SIGCONT the coordinator may read the workers' queued heartbeats before it checks
+    # them, and so lose neither: what counts is that steps finish again.
+    echo "paused the coordinator for 8 s after $AT steps"
+    wait_for_fits "$TMP/job/fits.csv" "$(( $(fits_rows "$TMP/job/fits.csv") + 1 ))" 60
+    [ ! -e "$TMP/job/summary.json" ] || fail "the job ended before the worker's pause"
+    pkill -STOP -P "$W1"; sleep 8; pkill -CONT -P "$W1"
+    echo "paused w1 for 8 s after $(fits_rows "$TMP/job/fits.csv") steps"
+    wait_for_log "$TMP/coordinator.log" "worker w1 lost" 30
+    for _ in $(seq 300); do [ "$(joins w1)" -ge 2 ] && break; sleep 0.1; done
+    [ "$(joins w1)" -ge 2 ] || fail "w1 did not join again after its pause"
+    wait_for_file "$TMP/job/summary.json" 240
+    for name in coordinator worker-1 worker-2; do
+      grep -q "peer .* joined" "$TMP/$name.log" || fail "$name logged no peer (log level debug?)"
+      ! grep -E "peer .* (dropped|left)" "$TMP/$name.log" ||
+        fail "$name dropped a peer that was only paused (above)"
+    done
+    echo "no participant dropped another; the workers were lost and found again by heartbeat"
     ;;
   controller_restart)
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"

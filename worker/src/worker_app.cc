@@ -37,6 +37,7 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
   tasks.missing_inputs_timeout_s = options_.missing_inputs_timeout_s;
   processor_ = std::make_unique<service::TaskProcessor>(tasks, &clock_, &drops_, log_);
   options_.node.name = "worker-" + options_.worker_id;
+  options_.node.log = log_;
   node_ = std::make_unique<dds::Node>(options_.node);
   job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
   reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -28,6 +29,8 @@
 #include <fastdds/dds/topic/ContentFilteredTopic.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include <spdlog/spdlog.h>
 
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/inbox.h"
@@ -43,6 +46,12 @@ struct NodeOptions {
   std::string profiles_file;            ///< Fast DDS XML profiles; empty: the installed default
   std::string participant_profile = idl::kParticipantProfile;
   std::string name = "powerflex";       ///< participant name (role-id), shown in discovery
+  /// If set, and at level debug, the domain's other participants joining and leaving are
+  /// logged ("peer <name> <guid prefix> joined / left / dropped (lease expired)"), and their
+  /// endpoints found and removed. Debug only: any participant, an unauthenticated one on a
+  /// secured domain too, would otherwise put lines of its choosing in the log (the names are
+  /// reduced to printable ASCII).
+  std::shared_ptr<spdlog::logger> log;
 };
 
 /// The profile file bundled with the sources or the installation.
@@ -52,7 +61,7 @@ std::string DefaultProfilesFile();
 /// but keeps its participant until the process ends by ExitKeepingParticipants, which sends no
 /// DISPOSE of it. Why: Fast DDS 2.9.1 can abort a peer that receives a participant's DISPOSE
 /// at the instant its lease timer for that participant fires (PDP.cpp:1140, docs/fastdds.md).
-/// Without the DISPOSE the peers drop the participant when its lease (3 s) expires, as they do
+/// Without the DISPOSE the peers drop the participant when its lease (20 s) expires, as they do
 /// a killed process's, on the one thread where that race cannot happen. For processes only
 /// (PrepareServiceProcess calls it): in a test binary the participants would pile up.
 void KeepParticipantsUntilExit();
@@ -216,10 +225,25 @@ class Node {
    private:
     Node* node_;
   };
+  /// Logs discovery events (NodeOptions::log); called on Fast DDS's threads, never throws.
+  class PeerListener : public fdds::DomainParticipantListener {
+   public:
+    explicit PeerListener(std::shared_ptr<spdlog::logger> log) : log_(std::move(log)) {}
+    void on_participant_discovery(fdds::DomainParticipant*,
+                                  eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override;
+    void on_subscriber_discovery(fdds::DomainParticipant*,
+                                 eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) override;
+    void on_publisher_discovery(fdds::DomainParticipant*,
+                                eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override;
+
+   private:
+    std::shared_ptr<spdlog::logger> log_;
+  };
   void Notify();
   fdds::Topic* FindTopicLocked(const std::string& name);
 
   NodeOptions options_;
+  std::unique_ptr<PeerListener> peer_listener_;  // outlives the participant (kept ones too)
   fdds::DomainParticipant* participant_ = nullptr;
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
