@@ -5,11 +5,12 @@ For CHAOS_SECONDS (default 600) the long-running training service trains job aft
 job contents: flexible and fixed, h = 200 and 1000, an ensemble of 3; a new job is submitted
 whenever fewer than --max-running + 1 are unfinished), each job followed by a controller that
 drives its models. Meanwhile a seeded random schedule, every 2 to 6 s, SIGKILLs or SIGSTOPs
-(SIGCONT after 0.5 to 8 s, often longer than the 3 s lease) one of the workers, the service
+(SIGCONT after 0.5 to 8 s, often longer than the coordinator's 3 s worker heartbeat, always
+shorter than the 20 s DDS lease) one of the workers, the service
 or a controller: never the last running worker, never every controller; a killed process is
 restarted after 0.5 to 4 s (the service on its same state directory, a worker under its same
 id, a controller on its same output directory). With root and `ip netns`, one worker runs in a
-second network namespace and its veth link is cut twice for 5 to 9 s (longer than the lease);
+second network namespace and its veth link is cut twice for 5 to 9 s (longer than the heartbeat);
 otherwise the output and the JSON say "link cut skipped: <reason>". powerflex-hostile-peer
 floods every topic (moderately) all along.
 
@@ -43,7 +44,7 @@ import time
 BUILD, SRC = sys.argv[1], sys.argv[2]
 SECONDS = float(os.environ.get("CHAOS_SECONDS", "600"))
 SEED = int(os.environ.get("CHAOS_SEED", str(int.from_bytes(os.urandom(4), "little") % 1000000)))
-LEASE_S = 3.0
+HEARTBEAT_S = 3.0  # the service's --worker-lease (the DDS lease is 20 s, docs/fastdds.md)
 # RSS: an instance counts once it has lived RSS_MIN_LIFE_S; its first RSS_WARMUP_S are not
 # compared (start-up: discovery, the first job's buffers).
 RSS_WARMUP_S = 30.0
@@ -493,8 +494,8 @@ def act():
         p.signal(signal.SIGSTOP)
         p.stopped_until = now() + pause
         count("stop", p.role)
-        if pause > LEASE_S:
-            count("stop longer than the lease", p.role)
+        if pause > HEARTBEAT_S:
+            count("stop longer than the heartbeat", p.role)
         event("sigstop", role=p.role, slot=p.slot, instance=p.instance, pid=p.pid,
               pause_s=round(pause, 1))
 
@@ -744,14 +745,14 @@ for slot in ["service"] + WORKERS:
 
 kills = {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("kill ")}
 stops = {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("stop ") and
-         "lease" not in k}
+         "heartbeat" not in k}
 figures = {
     "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     "seed": SEED, "soak_s": round(soak_end - soak_start, 1), "drain_s": round(drained - soak_end, 1),
     "load_avg_at_end": os.getloadavg(), "nproc": os.cpu_count(),
     "kills_survived": kills, "stops_survived": stops,
-    "stops_longer_than_lease": {k.rsplit(" ", 1)[1]: v for k, v in counts.items()
-                                if "lease" in k},
+    "stops_longer_than_heartbeat": {k.rsplit(" ", 1)[1]: v for k, v in counts.items()
+                                    if "heartbeat" in k},
     "restarts": {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("restart ")},
     "link_cuts": link_cuts, "link_cut_skipped": link_cut_skipped,
     "jobs": len(jobs), "jobs_identical": sum(1 for d in digests.values() if d["identical"]),
@@ -775,7 +776,8 @@ if os.environ.get("CHAOS_JSON"):
 
 print(f"---- chaos soak: seed {SEED}, {figures['soak_s']} s (+{figures['drain_s']} s drain)")
 print(f"kills survived:  {kills}")
-print(f"stops survived:  {stops} (longer than the lease: {figures['stops_longer_than_lease']})")
+print(f"stops survived:  {stops} (longer than the heartbeat: "
+      f"{figures['stops_longer_than_heartbeat']})")
 print(f"restarts:        {figures['restarts']}")
 print(f"link cuts:       {link_cuts or 'skipped: ' + str(link_cut_skipped)}")
 print(f"jobs:            {len(jobs)} submitted, {figures['jobs_identical']} bit-identical; "
