@@ -10,7 +10,8 @@
 //       [--plan-seed N] [--job-prefix P] [--threads N] [--connect-timeout S] [DDS options]
 //
 // Exit codes: 0 done (feasible), 3 done but infeasible, 2 bad options, 1 failure or timeout,
-// 130 stopped by SIGINT/SIGTERM before finishing.
+// 130 stopped by SIGINT/SIGTERM before finishing, 75 suspended for longer than its DDS peers
+// wait (runtime::kExitSuspended: start it again).
 
 #include <CLI/CLI.hpp>
 
@@ -103,7 +104,8 @@ int main(int argc, char** argv) {
   powerflex::runtime::ProcessOptions p;
   powerflex::runtime::AddProcessOptions(cli, &p);
   cli.footer(runtime::ExitCodesFooter(", 3 done but infeasible, 130 stopped by SIGINT/SIGTERM "
-                                  "before finishing"));
+                                      "before finishing" +
+                                      std::string(runtime::kExitSuspendedFooter)));
   if (const int rc = runtime::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
   o.log_level = p.EffectiveLogLevel(o.log_level);
   runtime::Reporter reporter(p.output.Mode(), "controller");

@@ -8,7 +8,8 @@
 //
 // Restarted on the same --job-dir, it resumes from the checkpoints steps/phi_k.json.
 //
-// Exit codes: 0 done (or stopped after finishing), 2 bad options or input, 1 failure.
+// Exit codes: 0 done (or stopped after finishing), 2 bad options or input, 1 failure, 75
+// suspended for longer than its DDS peers wait (runtime::kExitSuspended: start it again).
 
 #include <CLI/CLI.hpp>
 
@@ -81,7 +82,7 @@ int main(int argc, char** argv) {
   cli.add_flag("--exit-when-done", o.exit_when_done, "Exit after writing the job directory");
   powerflex::runtime::ProcessOptions p;
   powerflex::runtime::AddProcessOptions(cli, &p);
-  cli.footer(runtime::ExitCodesFooter());
+  cli.footer(runtime::ExitCodesFooter(runtime::kExitSuspendedFooter));
   if (const int rc = runtime::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
   o.log_level = p.EffectiveLogLevel(o.log_level);
   runtime::Reporter reporter(p.output.Mode(), "coordinator");

@@ -3,7 +3,8 @@
 //   powerflex-worker --id ID [--threads N] [--domain D] [--prefix P] [--qos FILE] [--job JOB]
 //       [--health-file PATH] [--quiet] [--json] [--log-level L] [--options FILE]
 //
-// Exit codes: 0 stopped by SIGINT/SIGTERM, 2 bad options, 1 a failure (message on stderr).
+// Exit codes: 0 stopped by SIGINT/SIGTERM, 2 bad options, 1 a failure (message on stderr),
+// 75 suspended for longer than its DDS peers wait (runtime::kExitSuspended: start it again).
 
 #include <unistd.h>
 
@@ -34,7 +35,8 @@ int main(int argc, char** argv) {
   cli.add_option("--cache-mib", cache_mib, "Memory for the jobs' inputs (R(k), networks), MiB")->check(CLI::Range(1, 1 << 24))->capture_default_str();
   powerflex::runtime::ProcessOptions p;
   powerflex::runtime::AddProcessOptions(cli, &p);
-  cli.footer(runtime::ExitCodesFooter("; stopped by SIGINT/SIGTERM is 0"));
+  cli.footer(runtime::ExitCodesFooter(std::string(runtime::kExitSuspendedFooter) +
+                                      "; stopped by SIGINT/SIGTERM is 0"));
   if (const int rc = runtime::ParseCommandLine(cli, argc, argv); rc >= 0) return rc;
   o.cache_max_bytes = cache_mib << 20;
   o.log_level = p.EffectiveLogLevel(o.log_level);

@@ -21,6 +21,7 @@
 
 #include <fastdds/rtps/common/Guid.h>
 
+#include "powerflex/runtime/cli.h"
 #include "powerflex/runtime/signals.h"
 
 namespace powerflex::dds {
@@ -40,6 +41,30 @@ std::string SenderOf(const fdds::SampleInfo& info) {
   os << info.sample_identity.writer_guid();
   return os.str();
 }
+
+namespace {
+
+std::mutex kept_mu;
+bool keep_participants = false;
+std::vector<fdds::DomainParticipant*> kept;  // never deleted: the process ends with them
+
+// Ends the process with `code` now: stdout and stderr flushed, AddressSanitizer's leak check
+// run (it would run at exit), then std::_Exit: no static destructor, no participant DISPOSE.
+[[noreturn]] void ExitNow(int code) {
+  std::cout.flush();
+  std::cerr.flush();
+  std::fflush(nullptr);
+#if defined(POWERFLEX_ASAN)
+  __lsan_do_leak_check();  // exits with ASan's exit code if there is a leak
+#endif
+  std::_Exit(code);
+}
+
+double Seconds(const eprosima::fastrtps::Duration_t& d) {
+  return d.seconds + d.nanosec * 1e-9;
+}
+
+}  // namespace
 
 Node::Node(const NodeOptions& options) : options_(options) {
   if (options_.domain_id < 0 || options_.domain_id > 232) {
@@ -74,6 +99,36 @@ Node::Node(const NodeOptions& options) : options_(options) {
                              std::to_string(options_.domain_id) + ", profile " +
                              options_.participant_profile + ")");
   }
+  // A service process suspended for longer than its peers may wait before they drop it
+  // (lease less one announcement period) exits, for its supervisor to start it afresh.
+  const auto& disc = qos.wire_protocol().builtin.discovery_config;
+  const double silence_s = Seconds(disc.leaseDuration) - Seconds(disc.leaseDuration_announcementperiod);
+  bool watch = false;
+  {
+    std::lock_guard<std::mutex> lock(kept_mu);
+    watch = keep_participants;
+  }
+  if (watch && disc.leaseDuration != eprosima::fastrtps::c_TimeInfinite && silence_s > 0.5) {
+    suspension_watch_ = std::make_unique<runtime::SuspensionWatch>(
+        silence_s, [log = options_.log, silence_s](double gap_s) {
+          const std::string what = fmt::format(
+              "this process was suspended for {:.1f} s, longer than its DDS peers wait before "
+              "they drop it ({:.1f} s: the lease less one announcement period); a peer that "
+              "dropped it may never hear from it again (docs/fastdds.md, \"A peer dropped on "
+              "one side only stays cut off\"): exiting with code {} to be started afresh",
+              gap_s, silence_s, runtime::kExitSuspended);
+          try {
+            if (log) {
+              log->error(what);
+              log->flush();
+            } else {
+              std::cerr << what << std::endl;
+            }
+          } catch (...) {
+          }
+          ExitNow(runtime::kExitSuspended);
+        });
+  }
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
   if (publisher_ == nullptr || subscriber_ == nullptr) {
@@ -82,14 +137,6 @@ Node::Node(const NodeOptions& options) : options_(options) {
     throw std::runtime_error("cannot create the DDS publisher/subscriber");
   }
 }
-
-namespace {
-
-std::mutex kept_mu;
-bool keep_participants = false;
-std::vector<fdds::DomainParticipant*> kept;  // never deleted: the process ends with them
-
-}  // namespace
 
 void KeepParticipantsUntilExit() {
   std::lock_guard<std::mutex> lock(kept_mu);
@@ -101,13 +148,7 @@ void ExitKeepingParticipants(int code) {
     std::lock_guard<std::mutex> lock(kept_mu);
     if (kept.empty()) return;
   }
-  std::cout.flush();
-  std::cerr.flush();
-  std::fflush(nullptr);
-#if defined(POWERFLEX_ASAN)
-  __lsan_do_leak_check();  // exits with ASan's exit code if there is a leak
-#endif
-  std::_Exit(code);
+  ExitNow(code);
 }
 
 Node::~Node() {

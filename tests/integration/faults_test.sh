@@ -20,6 +20,8 @@
 #                              With the lease of 3 s of before, the workers dropped the paused
 #                              coordinator; one side only, and 1 run in 7 then never finished
 #                              (docs/fastdds.md, "A peer dropped on one side only").
+#                              Then a worker with a lease of 4 s, paused for 5 s, must exit
+#                              with 75 (suspended for longer than its peers wait).
 #         limits               jobs beyond --max-samples-per-step/--max-tasks-per-step/--max-params
 #                              are refused before they start, naming the bound
 # SEED (default: random) picks the kill points; it is printed so a failure can be replayed.
@@ -198,6 +200,19 @@ PY
         fail "$name dropped a peer that was only paused (above)"
     done
     echo "no participant dropped another; the workers were lost and found again by heartbeat"
+    # Suspended for longer than its peers wait (lease less one announcement period), a process
+    # exits with 75, saying why, for its supervisor to start it afresh: w3 with a lease of 4 s
+    # (3 s of silence), paused for 5 s.
+    sed 's#<sec>20</sec>#<sec>4</sec>#' "$SRC/deploy/qos/powerflex_one_machine.xml" > "$TMP/lease4.xml"
+    grep -q "<sec>4</sec>" "$TMP/lease4.xml" || fail "no lease in powerflex_one_machine.xml"
+    start worker-3 "$WORKER" --id w3 --threads 1 "${NET[@]}" --qos "$TMP/lease4.xml"; W3=$LAST_PID
+    wait_for_log "$TMP/worker-3.log" "up:" 60
+    pkill -STOP -P "$W3"; sleep 5; pkill -CONT -P "$W3"
+    rc=0; wait "$W3" || rc=$?
+    [ "$rc" = 75 ] || fail "w3, suspended for 5 s with a 4 s lease, exited with $rc, expected 75"
+    grep -q "was suspended for .* exiting with code 75" "$TMP/worker-3.log" ||
+      fail "w3 did not say why it exited"
+    echo "w3, suspended for 5 s with a lease of 4 s: exit code 75, $(grep -o 'suspended for [0-9.]* s' "$TMP/worker-3.log")"
     ;;
   controller_restart)
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"

@@ -35,6 +35,7 @@
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/inbox.h"
 #include "powerflex/idl/wire.h"
+#include "powerflex/runtime/suspension.h"
 
 namespace powerflex::dds {
 
@@ -64,6 +65,11 @@ std::string DefaultProfilesFile();
 /// Without the DISPOSE the peers drop the participant when its lease (20 s) expires, as they do
 /// a killed process's, on the one thread where that race cannot happen. For processes only
 /// (PrepareServiceProcess calls it): in a test binary the participants would pile up.
+/// Also from now on, a Node watches for the process being suspended (runtime::SuspensionWatch)
+/// for longer than its lease less one announcement period (19 s with the profiles' 20 s and
+/// 1 s), after which a peer may have dropped it on one side only (docs/fastdds.md): it then
+/// logs why and ends the process with runtime::kExitSuspended (75), for its supervisor
+/// (systemd, compose, Kubernetes) to start it afresh, as after a crash.
 void KeepParticipantsUntilExit();
 
 /// If a participant was kept (above), ends the process with `code`: stdout and stderr flushed,
@@ -243,6 +249,7 @@ class Node {
   fdds::Topic* FindTopicLocked(const std::string& name);
 
   NodeOptions options_;
+  std::unique_ptr<runtime::SuspensionWatch> suspension_watch_;  // service processes only
   std::unique_ptr<PeerListener> peer_listener_;  // outlives the participant (kept ones too)
   fdds::DomainParticipant* participant_ = nullptr;
   fdds::Publisher* publisher_ = nullptr;

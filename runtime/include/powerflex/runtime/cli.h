@@ -16,6 +16,8 @@ inline constexpr int kExitOk = 0;          ///< done
 inline constexpr int kExitFailure = 1;     ///< a failure at run time (message on stderr)
 inline constexpr int kExitUsage = 2;       ///< bad usage or input (the message names it)
 inline constexpr int kExitInfeasible = 3;  ///< done, but no admissible control sequence
+inline constexpr int kExitSuspended = 75;  ///< suspended for longer than the DDS lease
+                                           ///< allows: start again (EX_TEMPFAIL; dds/node.h)
 inline constexpr int kExitSignal = 130;    ///< stopped by SIGINT/SIGTERM before finishing
 
 /// --quiet and --json (see console.h for what each mode prints).
@@ -48,6 +50,10 @@ inline std::string ExitCodesFooter(const std::string& extra = "") {
          "file, line or key)" +
          extra + ".";
 }
+
+/// The footer's words for kExitSuspended, in the processes that take part in DDS.
+inline constexpr const char* kExitSuspendedFooter =
+    ", 75 suspended for longer than its DDS peers wait (start it again)";
 
 /// --log-level: debug, info, warn or error.
 inline void AddLogLevelOption(CLI::App& cli, std::string* log_level) {
