@@ -102,7 +102,8 @@ Node::Node(const NodeOptions& options) : options_(options) {
   // A service process suspended for longer than its peers may wait before they drop it
   // (lease less one announcement period) exits, for its supervisor to start it afresh.
   const auto& disc = qos.wire_protocol().builtin.discovery_config;
-  const double silence_s = Seconds(disc.leaseDuration) - Seconds(disc.leaseDuration_announcementperiod);
+  const double silence_s =
+      Seconds(disc.leaseDuration) - Seconds(disc.leaseDuration_announcementperiod);
   bool watch = false;
   {
     std::lock_guard<std::mutex> lock(kept_mu);
@@ -156,7 +157,7 @@ Node::~Node() {
   participant_->delete_contained_entities();
   std::lock_guard<std::mutex> lock(kept_mu);
   if (keep_participants) {
-    // Its listener must outlive it: the participant keeps discovering until the process ends.
+    // Kept, it goes on discovering until the process ends; its listener dies with this Node.
     participant_->set_listener(nullptr);
     kept.push_back(participant_);
   } else {
