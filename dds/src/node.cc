@@ -204,30 +204,31 @@ void Node::PeerListener::on_participant_discovery(
   }
 }
 
-void Node::PeerListener::on_subscriber_discovery(
-    fdds::DomainParticipant*, eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) {
-  using Status = eprosima::fastrtps::rtps::ReaderDiscoveryInfo::DISCOVERY_STATUS;
-  if (info.status == Status::CHANGED_QOS_READER || !log_->should_log(spdlog::level::debug)) return;
+void Node::PeerListener::LogEndpoint(const char* kind, const std::string& topic,
+                                     const eprosima::fastrtps::rtps::GUID_t& guid, bool found) {
+  if (!log_->should_log(spdlog::level::debug)) return;
   try {
-    std::ostringstream guid;
-    guid << info.info.guid();
-    log_->debug("peer reader {} on {}: {}", guid.str(), Printable(info.info.topicName().to_string()),
-                info.status == Status::DISCOVERED_READER ? "found" : "removed");
+    std::ostringstream id;
+    id << guid;
+    log_->debug("peer {} {} on {}: {}", kind, id.str(), Printable(topic), found ? "found" : "removed");
   } catch (...) {
   }
 }
 
+void Node::PeerListener::on_subscriber_discovery(
+    fdds::DomainParticipant*, eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) {
+  using Info = eprosima::fastrtps::rtps::ReaderDiscoveryInfo;
+  if (info.status == Info::CHANGED_QOS_READER) return;
+  LogEndpoint("reader", info.info.topicName().to_string(), info.info.guid(),
+              info.status == Info::DISCOVERED_READER);
+}
+
 void Node::PeerListener::on_publisher_discovery(
     fdds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) {
-  using Status = eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERY_STATUS;
-  if (info.status == Status::CHANGED_QOS_WRITER || !log_->should_log(spdlog::level::debug)) return;
-  try {
-    std::ostringstream guid;
-    guid << info.info.guid();
-    log_->debug("peer writer {} on {}: {}", guid.str(), Printable(info.info.topicName().to_string()),
-                info.status == Status::DISCOVERED_WRITER ? "found" : "removed");
-  } catch (...) {
-  }
+  using Info = eprosima::fastrtps::rtps::WriterDiscoveryInfo;
+  if (info.status == Info::CHANGED_QOS_WRITER) return;
+  LogEndpoint("writer", info.info.topicName().to_string(), info.info.guid(),
+              info.status == Info::DISCOVERED_WRITER);
 }
 
 fdds::Topic* Node::FindTopicLocked(const std::string& name) {

@@ -243,6 +243,8 @@ class Node {
                                 eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override;
 
    private:
+    void LogEndpoint(const char* kind, const std::string& topic,
+                     const eprosima::fastrtps::rtps::GUID_t& guid, bool found);
     std::shared_ptr<spdlog::logger> log_;
   };
   void Notify();
