@@ -1,7 +1,8 @@
 // dds::Node against live Fast DDS participants in this process: it logs its peers (at debug
 // only, names made printable), its endpoint announcements carry no type information (what a participant of another DDS implementation, Cyclone DDS
-// 0.10, refused: docs/user-guide.md "Foreign DDS clients"), and the task topic's content
-// filter still gives each worker its own tasks only.
+// 0.10, refused: docs/user-guide.md "Foreign DDS clients"), the task topic's content
+// filter still gives each worker its own tasks only, and a Delivery::kOnArrival reader takes
+// its samples as they arrive.
 
 #include "powerflex/dds/node.h"
 
@@ -145,6 +146,41 @@ TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
 
   EXPECT_EQ(spy_participant->delete_contained_entities(), ReturnCode_t::RETCODE_OK);
   EXPECT_EQ(factory->delete_participant(spy_participant), ReturnCode_t::RETCODE_OK);
+}
+
+// Delivery::kOnArrival: the samples are taken on Fast DDS's thread as they arrive, without a
+// Take, up to the reader's max_samples (the task reader's 5000); the rest wait in the reader,
+// and Take gives them all in the order written.
+TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
+  const int pid = static_cast<int>(::getpid());
+  NodeOptions options;
+  options.domain_id = 170 + (pid + 7) % 30;
+  options.topic_prefix = "pf-node-arrival-" + std::to_string(pid);
+  options.name = "coordinator";
+  Node coordinator(options);
+  options.name = "w1";
+  Node w1(options);
+  auto tasks = coordinator.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
+  auto mine = w1.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic, "",
+                                                                   Delivery::kOnArrival);
+  ASSERT_TRUE(WaitFor([&] { return tasks->Matched() >= 1 && mine->Matched() >= 1; }));
+  constexpr std::uint64_t kQueued = 5000;  // powerflex_tasks_reader's max_samples
+  constexpr std::uint64_t kWritten = kQueued + 100;
+  for (std::uint64_t id = 0; id < kWritten; ++id) {
+    ASSERT_TRUE(tasks->Write(idl::ToTaskMsg("job-1", 0, id, 0, "w1", 0,
+                                            Eigen::Matrix3Xd::Zero(3, 1))))
+        << id;
+  }
+  EXPECT_TRUE(WaitFor([&] { return mine->queued() == kQueued; })) << mine->queued();
+  std::vector<std::uint64_t> got;
+  msg::TaskMsg t;
+  EXPECT_TRUE(WaitFor([&] {
+    while (mine->Take(&t)) got.push_back(t.task_id());
+    return got.size() >= kWritten;
+  }));
+  ASSERT_EQ(got.size(), kWritten);
+  for (std::uint64_t id = 0; id < kWritten; ++id) ASSERT_EQ(got[id], id);
+  EXPECT_EQ(mine->queued(), 0u);
 }
 
 // NodeOptions::log: at level debug, the other participants joining and leaving, and their

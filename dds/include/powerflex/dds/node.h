@@ -10,6 +10,9 @@
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
+#include <cstddef>
+#include <cstdint>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -94,29 +97,110 @@ class Writer final : public idl::Outbox<T> {
   fdds::DataWriter* writer_;
 };
 
-/// Typed reader; samples are taken by the owner's loop.
+/// How a reader's samples leave its DDS history (Node::MakeReader).
+enum class Delivery {
+  /// When the owner's loop calls Take.
+  kPolled,
+  /// As they arrive, on Fast DDS's thread, into a queue of at most the reader's max_samples
+  /// that Take empties first (in arrival order; when the queue is full the rest wait in the
+  /// reader). Why: a PREALLOCATED reader's slot stays resident at the largest sample it ever
+  /// held, so the slots a reader uses cost the number of samples it held at once times the
+  /// largest one sent; taken at once, a flood of large samples makes it use a few slots, not
+  /// one per sample that arrived since the owner's last poll (issue 16, docs/fastdds.md
+  /// "Memory").
+  kOnArrival,
+};
+
+namespace internal {
+
+/// The next valid sample of `reader`; false when there is none.
+template <class T>
+bool TakeNextValid(fdds::DataReader* reader, T* sample, std::string* sender) {
+  fdds::SampleInfo info;
+  while (reader->take_next_sample(sample, &info) == ReturnCode_t::RETCODE_OK) {
+    if (!info.valid_data) continue;  // disposals and unregistrations
+    if (sender != nullptr) *sender = SenderOf(info);
+    return true;
+  }
+  return false;
+}
+
+/// The samples of a Delivery::kOnArrival reader taken as they arrived; its listener. Owned by
+/// the Node (shared with the Reader), so that it outlives the DataReader.
+template <class T>
+class Arrivals final : public fdds::DataReaderListener {
+ public:
+  Arrivals(std::size_t max_queued, std::function<void()> notify)
+      : max_queued_(max_queued), notify_(std::move(notify)) {}
+
+  /// Fast DDS calls this holding the reader's mutex, and Take holds mu_ while it takes from the
+  /// reader (which takes that mutex), so this only tries mu_: while the owner takes, what
+  /// arrived waits for that Take or the next arrival. Never throws.
+  void on_data_available(fdds::DataReader* reader) override {
+    try {
+      std::unique_lock<std::mutex> lock(mu_, std::try_to_lock);
+      while (lock.owns_lock() && queue_.size() < max_queued_) {
+        Item item;
+        if (!TakeNextValid(reader, &item.sample, &item.sender)) break;
+        queue_.push_back(std::move(item));
+      }
+    } catch (...) {
+      // Out of memory: what was not taken waits in the reader.
+    }
+    notify_();
+  }
+
+  /// The oldest sample taken, else the next one in the reader.
+  bool Take(fdds::DataReader* reader, T* sample, std::string* sender) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (queue_.empty()) return TakeNextValid(reader, sample, sender);
+    *sample = std::move(queue_.front().sample);
+    if (sender != nullptr) *sender = std::move(queue_.front().sender);
+    queue_.pop_front();
+    return true;
+  }
+
+  std::size_t queued() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return queue_.size();
+  }
+
+ private:
+  struct Item {
+    T sample;
+    std::string sender;
+  };
+  const std::size_t max_queued_;
+  const std::function<void()> notify_;
+  std::mutex mu_;
+  std::deque<Item> queue_;
+};
+
+}  // namespace internal
+
+/// Typed reader; samples are taken by the owner's loop (Take), from the reader itself or, with
+/// Delivery::kOnArrival, from what was taken as it arrived.
 template <class T>
 class Reader final : public idl::Inbox<T> {
  public:
-  explicit Reader(fdds::DataReader* r) : reader_(r) {}
-  /// Takes the next valid sample; false when there is none.
+  explicit Reader(fdds::DataReader* r, std::shared_ptr<internal::Arrivals<T>> arrivals = nullptr)
+      : reader_(r), arrivals_(std::move(arrivals)) {}
+  /// Takes the next valid sample, in arrival order; false when there is none.
   bool Take(T* sample, std::string* sender = nullptr) override {
-    fdds::SampleInfo info;
-    while (reader_->take_next_sample(sample, &info) == ReturnCode_t::RETCODE_OK) {
-      if (!info.valid_data) continue;  // disposals and unregistrations
-      if (sender != nullptr) *sender = SenderOf(info);
-      return true;
-    }
-    return false;
+    if (arrivals_) return arrivals_->Take(reader_, sample, sender);
+    return internal::TakeNextValid(reader_, sample, sender);
   }
   int Matched() const {
     fdds::SubscriptionMatchedStatus s;
     reader_->get_subscription_matched_status(s);
     return s.current_count;
   }
+  /// Samples taken on arrival and not yet by Take (0 for Delivery::kPolled).
+  std::size_t queued() const { return arrivals_ ? arrivals_->queued() : 0; }
 
  private:
   fdds::DataReader* reader_;
+  std::shared_ptr<internal::Arrivals<T>> arrivals_;
 };
 
 class Node {
@@ -189,7 +273,8 @@ class Node {
   /// A reader; with a non-empty worker_id filter, only tasks addressed to that worker.
   template <class T, class P>
   std::unique_ptr<Reader<T>> MakeReader(const idl::TopicSpec& spec,
-                                        const std::string& worker_filter = "") {
+                                        const std::string& worker_filter = "",
+                                        Delivery delivery = Delivery::kPolled) {
     fdds::Topic* topic = TopicFor<P>(spec);
     fdds::TopicDescription* desc = topic;
     if (!worker_filter.empty()) {
@@ -200,14 +285,30 @@ class Node {
       if (cft == nullptr) throw std::runtime_error("cannot create content filter " + name);
       desc = cft;
     }
+    std::shared_ptr<internal::Arrivals<T>> arrivals;
+    fdds::DataReaderListener* listener = &listener_;
+    if (delivery == Delivery::kOnArrival) {
+      fdds::DataReaderQos qos;
+      if (subscriber_->get_datareader_qos_from_profile(spec.reader_profile, qos) !=
+          ReturnCode_t::RETCODE_OK) {
+        throw std::runtime_error(std::string("no data reader profile ") + spec.reader_profile +
+                                 " for topic " + spec.name);
+      }
+      const std::int32_t max = qos.resource_limits().max_samples;
+      arrivals = std::make_shared<internal::Arrivals<T>>(
+          max > 0 ? static_cast<std::size_t>(max) : std::size_t{1000}, [this] { Notify(); });
+      listener = arrivals.get();
+      std::lock_guard<std::mutex> lock(mu_);
+      arrivals_.push_back(arrivals);
+    }
     fdds::DataReader* r =
-        subscriber_->create_datareader_with_profile(desc, spec.reader_profile, &listener_,
+        subscriber_->create_datareader_with_profile(desc, spec.reader_profile, listener,
                                                     fdds::StatusMask::data_available());
     if (r == nullptr) {
       throw std::runtime_error(std::string("cannot create data reader for topic ") + spec.name +
                                " with profile " + spec.reader_profile);
     }
-    return std::make_unique<Reader<T>>(r);
+    return std::make_unique<Reader<T>>(r, std::move(arrivals));
   }
 
   /// Sleeps until data arrives on any reader, `timeout` passes or Stop() is called.
@@ -249,6 +350,9 @@ class Node {
   fdds::Subscriber* subscriber_ = nullptr;
   std::vector<fdds::Topic*> topics_;
   Listener listener_{this};
+  /// The listeners of the Delivery::kOnArrival readers; they outlive the readers (~Node
+  /// deletes the readers first).
+  std::vector<std::shared_ptr<fdds::DataReaderListener>> arrivals_;
   std::mutex mu_;
   std::mutex wait_mu_;
   std::condition_variable cv_;
