@@ -101,7 +101,6 @@ JobCache::Entry* JobCache::Create(const std::string& job_id) {
 
 std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
   std::vector<std::string> announced;
-  std::set<std::string> touched;
   // Jobs first: a layer or model of a job announced in this poll goes straight to it.
   if (in.jobs != nullptr) {
     msg::JobSpec spec;
@@ -131,14 +130,15 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
         e = Create(id);
         evicted_.erase(id);  // announced again: taken again
       }
+      // To its intake at once, so that a poll holds one announcement at a time, however many
+      // the reader had (a peer's flood of 1 MiB ones, issue 16).
       e->jobs.Push(std::move(spec), std::move(sender));
-      touched.insert(id);
+      if (e->intake->Poll({&e->jobs, nullptr, nullptr}) &&
+          std::find(announced.begin(), announced.end(), id) == announced.end()) {
+        announced.push_back(id);
+      }
+      if (!e->intake->has_job()) entries_.erase(id);  // its announcement was refused (and counted)
     }
-  }
-  for (const std::string& id : touched) {
-    Entry& e = entries_.at(id);
-    if (e.intake->Poll({&e.jobs, nullptr, nullptr})) announced.push_back(id);
-    if (!e.intake->has_job()) entries_.erase(id);  // its announcement was refused (and counted)
   }
   // Layers and models: to their job, or held until it is announced. The bytes held are
   // counted again as the held ones are placed.
@@ -158,8 +158,10 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       }
       auto it = entries_.find(id);
       if (it != entries_.end()) {
-        queue_of(it->second).Push(std::move(m), std::move(sender));
-        touched.insert(id);
+        // Applied at once, like the announcements above.
+        Entry& e = it->second;
+        queue_of(e).Push(std::move(m), std::move(sender));
+        e.intake->Poll({nullptr, &e.reach, &e.models});
       } else if (evicted_.count(id) != 0) {
         drops_->Drop(topic, sender, "job '" + id + "' was evicted from the job cache");
       } else if (still.size() >= options_.max_early) {
@@ -186,12 +188,6 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
         [](Entry& e) -> auto& { return e.reach; });
   route(in.models, early_models_, "model", "ModelMsg",
         [](Entry& e) -> auto& { return e.models; });
-  for (const std::string& id : touched) {
-    auto it = entries_.find(id);
-    if (it == entries_.end()) continue;
-    Entry& e = it->second;
-    e.intake->Poll({nullptr, &e.reach, &e.models});
-  }
   // What was taken may have grown the jobs past the byte bound: the least recently used idle
   // ones go (the newest last).
   if (!MakeRoom("the inputs received", options_.max_jobs) && !over_said_) {

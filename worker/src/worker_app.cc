@@ -147,8 +147,14 @@ void WorkerApp::ProcessTasks() {
         last_task_at_ = Clock::now();
         in_flight_ = static_cast<std::int32_t>(held);
         cache_->Touch(job_id);
-        std::lock_guard<std::mutex> lock(status_mutex_);
-        status_job_id_ = job_id;  // the job last worked on
+        {
+          std::lock_guard<std::mutex> lock(status_mutex_);
+          status_job_id_ = job_id;  // the job last worked on
+        }
+        // The inputs between two tasks too, not only between two rounds of them: what the
+        // readers hold waits at most one task (issue 16, docs/fastdds.md "Memory"). Safe here:
+        // Process looks each task's job up again, and a job with tasks held is never evicted.
+        PollInputs();
       });
   busy_ = processor_->held() > 0;
   in_flight_ = static_cast<std::int32_t>(processor_->held());
