@@ -52,12 +52,15 @@ void TaskProcessor::Take(idl::Inbox<msg::TaskMsg>& tasks) {
   msg::TaskMsg t;
   std::string sender;
   while (tasks.Take(&t, &sender)) {
+    // Every worker receives every task (no writer or reader filter, worker/src/worker_app.cc):
+    // another worker's is not a fault, and is not counted.
+    if (t.worker_id().to_string() != options_.worker_id) continue;
     if (pending_.size() >= options_.max_pending) {
       drops_->Drop("task", sender,
                    "more than " + std::to_string(options_.max_pending) + " tasks pending");
       continue;
     }
-    pending_.push_back(Pending{t, clock_->Now(), sender});
+    pending_.push_back(Pending{std::move(t), clock_->Now(), std::move(sender)});
   }
 }
 

@@ -154,17 +154,18 @@ TEST(TaskProcessorTest, ATaskWaitsForItsInputsThenIsAnsweredMissingInputs) {
   EXPECT_EQ(w.processor.done(), 1u);
 }
 
-TEST(TaskProcessorTest, ForeignTasksAndTasksBeyondTheCapAreDropped) {
+TEST(TaskProcessorTest, ForeignTasksAreIgnoredAndTasksBeyondTheCapDropped) {
   TaskProcessorOptions o = Wiring::Options();
   o.max_pending = 2;
   Wiring w(o);
   w.AnnounceJob();
-  w.Task(2, 31, w.job.States(2, 2), "w2");  // another worker's
+  w.Task(2, 31, w.job.States(2, 2), "w2");  // another worker's: not held, not counted
   w.Task(2, 32, w.job.States(2, 2));
-  w.Task(2, 33, w.job.States(2, 2));  // beyond the cap of 2
+  w.Task(2, 33, w.job.States(2, 2));
+  w.Task(2, 34, w.job.States(2, 2));  // beyond the cap of 2
   w.Step();
-  EXPECT_EQ(w.results.sent.size(), 1u);
-  EXPECT_EQ(w.drops.by_topic().at("task"), 2u);
+  EXPECT_EQ(w.results.sent.size(), 2u);
+  EXPECT_EQ(w.drops.by_topic().at("task"), 1u);
   // A task of no job, after the timeout, is dropped (not answered: there is no job to name).
   Wiring none;
   none.Task(1, 41, none.job.States(1, 2));

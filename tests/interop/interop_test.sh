@@ -15,7 +15,7 @@
 #            joiners); every process keeps running, the models and both controllers' drives
 #            (one from the start, one joining after training) equal the in-process run, and
 #            the receivers dropped and counted bad samples of each of the three topics.
-#   capture  tcpdump on lo while a worker (task reader with the content filter) and a Cyclone
+#   capture  tcpdump on lo while a worker (its types' TypeObjects registered) and a Cyclone
 #            subscriber announce their endpoints: no Fast DDS announcement carries
 #            TYPE_INFORMATION, TYPE_OBJECT or TYPE_IDENTIFIER (sedp_pids.py). Skipped (77)
 #            without tcpdump or the right to capture.

@@ -39,11 +39,23 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
   options_.node.name = "worker-" + options_.worker_id;
   options_.node.log = log_;
   node_ = std::make_unique<dds::Node>(options_.node);
-  job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
-  reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
-  model_reader_ = node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
-  task_reader_ = node_->MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic,
-                                                                         options_.worker_id);
+  // Every reader takes its samples as they arrive (dds::Delivery::kOnArrival): under a flood
+  // of large samples, a reader that waits for the next poll keeps one PREALLOCATED slot
+  // resident per sample held (issue 16, docs/fastdds.md "Memory").
+  constexpr dds::Delivery kOnArrival = dds::Delivery::kOnArrival;
+  job_reader_ =
+      node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, "", kOnArrival);
+  reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
+      idl::kReachTopic, "", kOnArrival);
+  model_reader_ =
+      node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, "", kOnArrival);
+  // No content filter: Fast DDS 2.9.1 evaluates the SQL filter on its receive thread by
+  // decoding each sample into dynamic types, which under the hostile peer's flood of 128 KiB
+  // tasks cost this worker several MB and enough time to lose datagrams (measured,
+  // docs/fastdds.md "Memory"). The writer does not filter either (dds::Node::MakeWriter), so
+  // the same tasks arrive; TaskProcessor::Take ignores those addressed to other workers.
+  task_reader_ = node_->MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic, "",
+                                                                         kOnArrival);
   result_writer_ = node_->MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
   status_writer_ =
       node_->MakeWriter<msg::WorkerStatusMsg, msg::WorkerStatusMsgPubSubType>(idl::kWorkerStatusTopic);

@@ -25,7 +25,7 @@
 namespace powerflex::service {
 
 struct TaskProcessorOptions {
-  std::string worker_id;                   ///< tasks addressed to another worker are dropped
+  std::string worker_id;                   ///< tasks addressed to another worker are ignored
   int threads = 1;                         ///< of ComputeBellmanTargets, [1, 256]
   double missing_inputs_timeout_s = 60.0;  ///< > 0
   std::size_t max_pending = 10000;         ///< tasks held; more are dropped, [1, 10^7]
@@ -39,7 +39,8 @@ class TaskProcessor {
   TaskProcessor(TaskProcessorOptions options, const Clock* clock, runtime::DropCounter* drops,
                 std::shared_ptr<spdlog::logger> log);
 
-  /// Takes the tasks that arrived (up to max_pending held).
+  /// Takes the tasks that arrived (up to max_pending held); those addressed to another worker
+  /// are ignored, not counted as drops (every worker receives every task).
   void Take(idl::Inbox<msg::TaskMsg>& tasks);
   /// Computes every held task whose inputs are there, in arrival order, and answers it on
   /// `results`; keeps the others until their timeout. `find` gives the intake of a task's job
