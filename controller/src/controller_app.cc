@@ -50,9 +50,14 @@ class Session : SessionBase {
     no.name = "powerflex-controller";  // sent in clear in discovery: no job id
     no.log = log_;
     node_ = std::make_unique<dds::Node>(no);
-    job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
-    reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
-    model_reader_ = node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+    // Taken as they arrive, as the worker's (issue 16, docs/fastdds.md "Memory").
+    constexpr dds::Delivery kOnArrival = dds::Delivery::kOnArrival;
+    job_reader_ =
+        node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, "", kOnArrival);
+    reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
+        idl::kReachTopic, "", kOnArrival);
+    model_reader_ =
+        node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, "", kOnArrival);
   }
 
   int Run() {
