@@ -15,9 +15,10 @@
 # Memory: the same job runs first without the peer, and every process's peak RSS with the peer
 # is reported against its own without. With HOSTILE_RSS_RATIO=R, a process above R times fails
 # the test. Not by default: how much a flood makes a process hold depends on how fast it takes
-# what arrives, so on the load of the machine (docs/fastdds.md: on a quiet machine the
-# coordinator and the controllers stay within 1.5x and the workers reach 1.56x; beside a build,
-# the workers reached 2.1x).
+# what arrives and how many datagrams it loses, so on the load of the machine (docs/fastdds.md,
+# "Memory": 10 runs in a row within 1.5x at load 2.7-6.7, workers 1.17-1.41x, controllers
+# 1.01-1.28x, coordinator 1.01-1.03x; before the workers' readers took their samples on arrival
+# and lost their task filter, the workers reached 1.50-1.84x).
 # Deterministic by construction: the coordinator starts only after every worker and the first
 # controller have dropped the peer's messages of every topic they read (their first drop of a
 # topic is logged), and the peer echoes each real result within milliseconds, so each echo is
