@@ -39,11 +39,23 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
   options_.node.name = "worker-" + options_.worker_id;
   options_.node.log = log_;
   node_ = std::make_unique<dds::Node>(options_.node);
-  job_reader_ = node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
-  reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
-  model_reader_ = node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
-  task_reader_ = node_->MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic,
-                                                                         options_.worker_id);
+  // Every reader takes its samples as they arrive (dds::Delivery::kOnArrival): under a flood
+  // of large samples, a reader that waits for the next poll keeps one PREALLOCATED slot
+  // resident per sample held (issue 16, docs/fastdds.md "Memory").
+  constexpr dds::Delivery kOnArrival = dds::Delivery::kOnArrival;
+  job_reader_ =
+      node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, "", kOnArrival);
+  reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
+      idl::kReachTopic, "", kOnArrival);
+  model_reader_ =
+      node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, "", kOnArrival);
+  // No content filter: Fast DDS 2.9.1 evaluates the SQL filter on its receive thread by
+  // decoding each sample into dynamic types, which under the hostile peer's flood of 128 KiB
+  // tasks cost this worker several MB and enough time to lose datagrams (measured,
+  // docs/fastdds.md "Memory"). The writer does not filter either (dds::Node::MakeWriter), so
+  // the same tasks arrive; TaskProcessor::Take ignores those addressed to other workers.
+  task_reader_ = node_->MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic, "",
+                                                                         kOnArrival);
   result_writer_ = node_->MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
   status_writer_ =
       node_->MakeWriter<msg::WorkerStatusMsg, msg::WorkerStatusMsgPubSubType>(idl::kWorkerStatusTopic);
@@ -147,8 +159,14 @@ void WorkerApp::ProcessTasks() {
         last_task_at_ = Clock::now();
         in_flight_ = static_cast<std::int32_t>(held);
         cache_->Touch(job_id);
-        std::lock_guard<std::mutex> lock(status_mutex_);
-        status_job_id_ = job_id;  // the job last worked on
+        {
+          std::lock_guard<std::mutex> lock(status_mutex_);
+          status_job_id_ = job_id;  // the job last worked on
+        }
+        // The inputs between two tasks too, not only between two rounds of them: what the
+        // readers hold waits at most one task (issue 16, docs/fastdds.md "Memory"). Safe here:
+        // Process looks each task's job up again, and a job with tasks held is never evicted.
+        PollInputs();
       });
   busy_ = processor_->held() > 0;
   in_flight_ = static_cast<std::int32_t>(processor_->held());
