@@ -24,6 +24,14 @@ COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 -
 if [ "$CASE" = ensemble ]; then
   sed -i -e 's/^ensemble_size = .*/ensemble_size = 3/' "$TMP/job.toml"
   grep -q '^ensemble_size = 3' "$TMP/job.toml" || fail "could not set ensemble_size in $TMP/job.toml"
+  # 60 steps at h = 1000 (POWERFLEX_TEST_LONG_H in the sanitizer stages), not 10 at 200: the
+  # coordinator starts on its first worker, and the second can join up to about a second later
+  # (one discovery announcement period). The 10-step job (0.2 s of training) was done before
+  # the second worker joined in the fresh-clone run of session 19, and a 60-step one at
+  # h = 200 (1 s) in 2 of 3 runs here. This makes it unlikely, not impossible; what would
+  # make it impossible is a coordinator that waits for N workers before it starts (not built).
+  sed -i -e "s/^samples_per_step = .*/samples_per_step = ${POWERFLEX_TEST_LONG_H:-1000}/" "$TMP/job.toml"
+  COMMON=(--config "$TMP/job.toml" --cycle "$SRC/data/cycle_udds.csv" --from 190 --to 250 --mode flexible)
 fi
 
 # In-process with 2 threads (targets and fits); the workers below fit with 1 thread each and
