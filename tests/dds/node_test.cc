@@ -9,7 +9,7 @@
 #include <fastdds/rtps/builtin/data/ReaderProxyData.h>
 #include <fastdds/rtps/builtin/data/WriterProxyData.h>
 #include <gtest/gtest.h>
-#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/sinks/ringbuffer_sink.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -187,13 +187,20 @@ TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
 // endpoints; a peer's name reduced to printable ASCII. At level info, nothing of them.
 TEST(Node, LogsPeersAtDebugWithPrintableNamesOnly) {
   const int pid = static_cast<int>(::getpid());
-  auto lines = std::make_shared<std::ostringstream>();
-  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(*lines);
+  // Ring-buffer sinks: Fast DDS's threads log while this thread reads, and last_formatted()
+  // reads under the sink's mutex (an ostringstream read here raced with them, ThreadSanitizer).
+  auto sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(10000);
+  const auto text = [](const std::shared_ptr<spdlog::sinks::ringbuffer_sink_mt>& s) {
+    std::string all;
+    for (const std::string& line : s->last_formatted()) all += line;
+    return all;
+  };
+  const auto lines = [&] { return text(sink); };
   auto log = std::make_shared<spdlog::logger>("node-test", sink);
   log->set_pattern("%v");
-  auto quiet_lines = std::make_shared<std::ostringstream>();
+  auto quiet_sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(10000);
   auto quiet = std::make_shared<spdlog::logger>(
-      "node-test-quiet", std::make_shared<spdlog::sinks::ostream_sink_mt>(*quiet_lines));
+      "node-test-quiet", quiet_sink);
   quiet->set_level(spdlog::level::info);
 
   NodeOptions options;
@@ -216,22 +223,22 @@ TEST(Node, LogsPeersAtDebugWithPrintableNamesOnly) {
     guid = os.str();
     auto writer = peer.MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
     ASSERT_TRUE(WaitFor([&] {
-      const std::string all = lines->str();
+      const std::string all = lines();
       return all.find("peer evil?peer?[31m " + guid + " joined") != std::string::npos &&
              all.find("/model: found") != std::string::npos;
-    })) << lines->str();
+    })) << lines();
   }  // deleted: its participant's DISPOSE (this is a test binary: no KeepParticipantsUntilExit)
   ASSERT_TRUE(WaitFor([&] {
-    return lines->str().find("peer evil?peer?[31m " + guid + " left") != std::string::npos;
-  })) << lines->str();
-  const std::string all = lines->str();
+    return lines().find("peer evil?peer?[31m " + guid + " left") != std::string::npos;
+  })) << lines();
+  const std::string all = lines();
   EXPECT_NE(all.find("peer writer " + guid), std::string::npos) << all;
   EXPECT_NE(all.find("peer quiet "), std::string::npos) << all;
   EXPECT_EQ(all.find('\x1b'), std::string::npos);
   for (size_t at = all.find("peer "); at != std::string::npos; at = all.find("peer ", at + 1)) {
     EXPECT_TRUE(at == 0 || all[at - 1] == '\n') << "a peer line was broken: " << all;
   }
-  EXPECT_EQ(quiet_lines->str(), "") << "logged at level info";
+  EXPECT_EQ(text(quiet_sink), "") << "logged at level info";
 }
 
 }  // namespace
