@@ -58,6 +58,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000))->capture_default_str();
   cli.add_option("--max-queued", so.max_queued, "--service: jobs waiting to start; more are refused")
       ->check(CLI::Range(0, 100000))->capture_default_str();
+  cli.add_option("--retain-finished", so.retain_finished,
+                 "--service: jobs ended (done, failed or cancelled) whose inputs and models stay "
+                 "served to late joiners, the ones that ended last; an older job is served "
+                 "again when submitted again")
+      ->check(CLI::Range(0, 100000))->capture_default_str();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--data-dir", data_dir, "Directory of the engine data (default: bundled)");
   cli.add_option("--threads", o.threads, "Threads for R(k) and, with --fit-on coordinator, the fits (the models do not depend on it; with workers on the same cores set OMP_WAIT_POLICY=passive)")->check(CLI::Range(1, 256))->capture_default_str();

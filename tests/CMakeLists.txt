@@ -37,7 +37,7 @@ endif()
 
 # Real processes over Fast DDS (isolated by domain id and topic prefix from the process id).
 if(POWERFLEX_BUILD_SERVICE)
-  foreach(case jobs refuse restart cancel online)
+  foreach(case jobs refuse restart cancel online retain)
     add_test(NAME training_service_${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/integration/training_service_test.sh
                      ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})

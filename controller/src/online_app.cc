@@ -116,7 +116,9 @@ class OnlineSession : SessionBase {
                "jobs {}-h0 ..; waiting for a training service on domain {}, prefix '{}'",
                opt_.road.name, n, count, opt_.online.horizon_steps * dt, renew_s, opt_.time_scale,
                opt_.job_prefix, opt_.node.domain_id, opt_.node.topic_prefix);
-    while (writer->Matched() == 0 || model_reader->Matched() == 0) {
+    // A service is there once its request reader and its progress writer are matched (its
+    // model writers come and go with its jobs, and what they publish is durable).
+    while (writer->Matched() == 0 || progress->Matched() == 0) {
       if (runtime::StopRequested()) return Stopped();
       if (Since(t_start) > opt_.connect_timeout_s) {
         rep_.Error("powerflex-controller",

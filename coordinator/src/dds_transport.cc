@@ -22,6 +22,18 @@ void DdsTransport::AddJob(const idl::JobContext& job, const AdpOptions& adp) {
   jobs_.insert_or_assign(
       job.job_id,
       Job{job, AdpModelSet(job.mode, job.steps, adp.clamp_nonnegative, adp.target_log_scale_g)});
+  std::unique_ptr<dds::Writer<msg::ModelMsg>>& w = model_writers_[job.job_id];
+  if (w == nullptr) w = node_->MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+}
+
+void DdsTransport::RetireJob(const std::string& job_id) {
+  RemoveJob(job_id);
+  auto it = model_writers_.find(job_id);
+  if (it == model_writers_.end()) return;
+  if (!node_->DeleteWriter(std::move(it->second))) {
+    log_->error("could not delete the model writer of job {}", job_id);
+  }
+  model_writers_.erase(it);
 }
 
 void DdsTransport::RemoveJob(const std::string& job_id) {
@@ -34,7 +46,6 @@ void DdsTransport::RemoveJob(const std::string& job_id) {
 DdsTransport::DdsTransport(dds::Node* node, std::shared_ptr<spdlog::logger> log, double lease_s)
     : node_(node), log_(std::move(log)), lease_s_(lease_s), drops_(log_) {
   task_writer_ = node_->MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
-  model_writer_ = node_->MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
   result_reader_ = node_->MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
   status_reader_ = node_->MakeReader<msg::WorkerStatusMsg, msg::WorkerStatusMsgPubSubType>(
       idl::kWorkerStatusTopic);
@@ -177,7 +188,7 @@ void DdsTransport::Publish(const std::string& job_id, int step, std::uint64_t ve
   Job& job = jobs_.at(job_id);  // only jobs added publish
   job.staging.Set(step, net, fit);
   if (on_publish_) on_publish_(job_id, step, net, fit);
-  if (!model_writer_->Write(
+  if (!model_writers_.at(job_id)->Write(
           idl::ToModelMsg(job_id, job.staging, step, version, job.context.config_digest))) {
     log_->error("could not write model {} of job {}", step, job_id);
   }

@@ -8,6 +8,7 @@
 #include <iterator>
 #include <limits>
 #include <random>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <utility>
@@ -84,6 +85,11 @@ bool SameJob(const idl::JobContent& a, const idl::JobContent& b) {
          a.engine.speed_rad_s == b.engine.speed_rad_s && a.engine.torque_Nm == b.engine.torque_Nm;
 }
 
+std::string RetiredMessage(int retain) {
+  return "retired (its models are no longer served: the service serves the " +
+         std::to_string(retain) + " jobs that ended last); submit it again to have them served";
+}
+
 }  // namespace
 
 // One job of the service.
@@ -91,7 +97,8 @@ struct ServiceApp::Job {
   std::string id;
   std::uint64_t order = 0;
   idl::JobContent content;
-  msg::JobSpec spec;  // as submitted (epoch replaced at each announcement)
+  msg::JobSpec spec;  // as submitted (epoch replaced at each announcement); empty once retired
+  std::set<std::uint64_t> request_ids;  // the requests taken for it (the requests file)
   std::string state = idl::kJobQueued;
   std::string message;
   fs::path dir_path;
@@ -105,6 +112,12 @@ struct ServiceApp::Job {
   service::StepProgress last;
   Clock::time_point t_start{};
   Clock::time_point last_published{};
+  // Its inputs on the wire while it is served (from Start until retired); its models are on
+  // the transport's writer of the job.
+  std::unique_ptr<dds::Writer<msg::JobSpec>> job_writer;
+  std::unique_ptr<dds::Writer<msg::ReachLayerMsg>> reach_writer;
+  bool served = false;
+  std::uint64_t ended = 0;  // when it ended, in ServiceApp::next_end_'s order; 0 while not
   bool terminal() const {
     return state == idl::kJobDone || state == idl::kJobFailed || state == idl::kJobCancelled;
   }
@@ -128,6 +141,10 @@ ServiceApp::ServiceApp(const ServiceOptions& options)
   }
   if (opt_.max_queued < 0 || opt_.max_queued > 100000) {
     throw std::invalid_argument("--max-queued " + std::to_string(opt_.max_queued) +
+                                " outside [0, 100000]");
+  }
+  if (opt_.retain_finished < 0 || opt_.retain_finished > 100000) {
+    throw std::invalid_argument("--retain-finished " + std::to_string(opt_.retain_finished) +
                                 " outside [0, 100000]");
   }
   std::string error;
@@ -170,9 +187,6 @@ int ServiceApp::Run() {
     node_ = std::make_unique<dds::Node>(node_options);
     if (stop_.load()) node_->Stop();
   }
-  job_writer_ = node_->MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
-  reach_writer_ =
-      node_->MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
   progress_writer_ =
       node_->MakeWriter<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
   request_reader_ =
@@ -192,9 +206,9 @@ int ServiceApp::Run() {
         job.dir->SaveCheckpoint(*job.staged, k);
       });
   Recover();
-  log_->info("service up: state in {}, at most {} jobs at once and {} queued; domain {}, prefix '{}'",
-             opt_.state_dir, opt_.max_running, opt_.max_queued, opt_.node.domain_id,
-             opt_.node.topic_prefix);
+  log_->info("service up: state in {}, at most {} jobs at once and {} queued, the {} that ended "
+             "last served; domain {}, prefix '{}'", opt_.state_dir, opt_.max_running,
+             opt_.max_queued, opt_.retain_finished, opt_.node.domain_id, opt_.node.topic_prefix);
   if (opt_.health != nullptr) opt_.health->Set("serving", true);
   while (!Stopping()) {
     if (opt_.health != nullptr) opt_.health->Beat();
@@ -213,9 +227,13 @@ int ServiceApp::Run() {
     }
   }
   std::int64_t tasks = 0;
-  for (const auto& [id, j] : jobs_) tasks += j->last.counters.tasks_sent;
-  log_->info("service stopping: {} jobs known, {} training; {} tasks sent, {} messages dropped "
-             "({}), cpu {:.3f} s, peak rss {} bytes", jobs_.size(), Running(), tasks,
+  int served = 0;
+  for (const auto& [id, j] : jobs_) {
+    tasks += j->last.counters.tasks_sent;
+    served += j->served ? 1 : 0;
+  }
+  log_->info("service stopping: {} jobs known, {} training, {} served; {} tasks sent, {} messages "
+             "dropped ({}), cpu {:.3f} s, peak rss {} bytes", jobs_.size(), Running(), served, tasks,
              transport_->dropped(), transport_->drops().Describe(), runtime::CpuSeconds(),
              runtime::PeakRssBytes());
   return 0;
@@ -232,6 +250,11 @@ void ServiceApp::Recover() {
     found.emplace_back(order, e.path());
   }
   std::sort(found.begin(), found.end());
+  // The finished jobs submitted last are served again; older ones are retired at once.
+  int finished_left = 0;
+  for (const auto& [order, path] : found) {
+    finished_left += fs::exists(path / "summary.json") && !fs::exists(path / "cancelled") ? 1 : 0;
+  }
   for (const auto& [order, path] : found) {
     msg::JobSpec spec;
     idl::JobContent content;
@@ -251,9 +274,22 @@ void ServiceApp::Recover() {
     job->spec = spec;
     job->content = std::move(content);
     job->dir_path = path;
+    {
+      std::ifstream ids(path / "requests");
+      for (std::uint64_t id = 0; ids >> id;) job->request_ids.insert(id);
+    }
     next_order_ = std::max(next_order_, order + 1);
+    const bool finished = fs::exists(path / "summary.json");
     if (fs::exists(path / "cancelled")) {
       job->state = idl::kJobCancelled;
+      job->ended = next_end_++;
+    } else if (finished && finished_left-- > opt_.retain_finished) {
+      job->state = idl::kJobDone;
+      job->ended = next_end_++;
+      job->spec = msg::JobSpec();
+      job->message = RetiredMessage(opt_.retain_finished);
+      log_->info("job {} not served again: {} finished jobs were submitted after it "
+                 "(--retain-finished {})", job->id, finished_left, opt_.retain_finished);
     } else {
       log_->info("job {} taken up again from {}", job->id, path.string());
     }
@@ -290,8 +326,24 @@ void ServiceApp::Submit(const idl::JobRequest& request, const msg::JobSpec& spec
   const int steps = request.job.steps;
   auto it = jobs_.find(id);
   if (it != jobs_.end()) {
-    // A re-delivery (the topic is durable) or a second submit of the same job: nothing to do.
-    if (SameJob(it->second->content, request.job)) return;
+    Job& known = *it->second;
+    if (SameJob(known.content, request.job)) {
+      // A re-delivery (the topic is durable: the same request id) or a second submit of a job
+      // being served: nothing to do. A new submit of a retired job serves it again, from its
+      // checkpoints (its models the same bits).
+      if (known.served || known.state != idl::kJobDone ||
+          known.request_ids.count(request.request_id) != 0) {
+        return;
+      }
+      AddRequestId(&known, request.request_id);
+      known.state = idl::kJobQueued;
+      known.message.clear();
+      known.ended = 0;
+      log_->info("job {} queued to be served again (from {})", id,
+                 request.requester.empty() ? sender : request.requester);
+      Publish(known, true);
+      return;
+    }
     // The refusal goes out on the job's key, then the job's own state again (job_progress keeps
     // one sample per job): a submitter that still sees only the job's state follows a job
     // whose models its own JobSpec refuses (their config digest differs), so it never reports
@@ -336,6 +388,7 @@ void ServiceApp::Submit(const idl::JobRequest& request, const msg::JobSpec& spec
   fs::create_directories(job->dir_path);
   io::WriteFileAtomically((job->dir_path / "order").string(), std::to_string(job->order) + "\n",
                           io::Durability::kDurable);
+  AddRequestId(job.get(), request.request_id);
   // The request last: a directory with request.cdr is a job to take up after a restart.
   io::WriteFileAtomically((job->dir_path / "request.cdr").string(), EncodeJobSpec(spec),
                           io::Durability::kDurable);
@@ -356,7 +409,9 @@ void ServiceApp::Cancel(const std::string& job_id, const std::string& sender) {
   io::WriteFileAtomically((job.dir_path / "cancelled").string(), sender + "\n",
                           io::Durability::kDurable);
   log_->info("job {} cancelled (by {})", job_id, sender);
+  job.ended = next_end_++;
   Publish(job, true);
+  Retain();
 }
 
 void ServiceApp::StartQueued() {
@@ -381,6 +436,10 @@ void ServiceApp::Start(Job* job) {
   job->t_start = Clock::now();
   Publish(*job, true);
   const idl::JobContent& c = job->content;
+  if (job->spec.job_id().to_string().empty() &&
+      !DecodeJobSpec(ReadAll(job->dir_path / "request.cdr"), &job->spec)) {
+    throw std::runtime_error((job->dir_path / "request.cdr").string() + " is not a JobSpec any more");
+  }
   job->model = std::make_unique<VehicleModel>(c.config, c.engine, c.cycle);
   const int n = job->model->steps();
   job->reach = std::make_unique<ReachableSets>(
@@ -392,9 +451,15 @@ void ServiceApp::Start(Job* job) {
   spec.epoch(static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::milliseconds>(
                                             std::chrono::system_clock::now().time_since_epoch())
                                             .count()));
-  if (!job_writer_->Write(spec)) throw std::runtime_error("could not publish the job");
+  if (job->job_writer == nullptr) {
+    job->job_writer = node_->MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+    job->reach_writer =
+        node_->MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
+  }
+  job->served = true;
+  if (!job->job_writer->Write(spec)) throw std::runtime_error("could not publish the job");
   for (int k = 0; k <= n; ++k) {
-    if (!reach_writer_->Write(idl::ToReachLayerMsg(job->id, *job->reach, k))) {
+    if (!job->reach_writer->Write(idl::ToReachLayerMsg(job->id, *job->reach, k))) {
       throw std::runtime_error("could not publish R(" + std::to_string(k) + ")");
     }
   }
@@ -485,10 +550,12 @@ void ServiceApp::Finish(Job* job) {
     log_->info("job {} trained in {:.1f} s; model_digest {}; wrote {}", job->id,
                Since(job->t_start), s["model_digest"].get<std::string>(), job->dir_path.string());
   } else {
-    log_->info("job {} served again (finished before the restart)", job->id);
+    log_->info("job {} served again from its checkpoints (it had finished before)", job->id);
   }
   job->state = idl::kJobDone;
+  job->ended = next_end_++;
   Publish(*job, true);
+  Retain();
 }
 
 void ServiceApp::Fail(Job* job, const std::string& why) {
@@ -497,8 +564,53 @@ void ServiceApp::Fail(Job* job, const std::string& why) {
   if (job->dir != nullptr) job->dir->CloseFits();
   job->state = idl::kJobFailed;
   job->message = why;
+  job->ended = next_end_++;
   log_->error("job {} failed: {}", job->id, why);
   Publish(*job, true);
+  Retain();
+}
+
+void ServiceApp::Retain() {
+  std::vector<Job*> ended;
+  for (const auto& [id, j] : jobs_) {
+    if (j->served && j->terminal()) ended.push_back(j.get());
+  }
+  if (ended.size() <= static_cast<std::size_t>(opt_.retain_finished)) return;
+  std::sort(ended.begin(), ended.end(), [](const Job* a, const Job* b) { return a->ended > b->ended; });
+  for (std::size_t i = static_cast<std::size_t>(opt_.retain_finished); i < ended.size(); ++i) {
+    Retire(ended[i]);
+  }
+}
+
+void ServiceApp::Retire(Job* job) {
+  // Its writers go: every reader unmatches them, and nothing keeps the job's samples for late
+  // joiners any more (a worker drops the job once its announcing writer is gone).
+  bool deleted = node_->DeleteWriter(std::move(job->job_writer));
+  deleted = node_->DeleteWriter(std::move(job->reach_writer)) && deleted;
+  if (!deleted) log_->error("job {}: could not delete its writers", job->id);
+  transport_->RetireJob(job->id);
+  job->served = false;
+  // What it held in memory, too; its content stays (a new submit is compared with it) and its
+  // JobSpec is read again from request.cdr if it is served again.
+  job->model.reset();
+  job->reach.reset();
+  job->staged.reset();
+  job->dir.reset();
+  job->reports = {};
+  job->spec = msg::JobSpec();
+  if (job->state == idl::kJobDone) {
+    job->message = RetiredMessage(opt_.retain_finished);
+    Publish(*job, true);
+  }
+  log_->info("job {} retired: its inputs and models are no longer served (--retain-finished {})",
+             job->id, opt_.retain_finished);
+}
+
+void ServiceApp::AddRequestId(Job* job, std::uint64_t request_id) {
+  job->request_ids.insert(request_id);
+  std::string text;
+  for (std::uint64_t id : job->request_ids) text += std::to_string(id) + "\n";
+  io::WriteFileAtomically((job->dir_path / "requests").string(), text, io::Durability::kDurable);
 }
 
 void ServiceApp::Publish(Job& job, bool force) {

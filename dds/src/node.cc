@@ -42,6 +42,12 @@ std::string SenderOf(const fdds::SampleInfo& info) {
   return os.str();
 }
 
+std::string SenderOf(const eprosima::fastrtps::rtps::InstanceHandle_t& writer) {
+  std::ostringstream os;
+  os << eprosima::fastrtps::rtps::iHandle2GUID(writer);
+  return os.str();
+}
+
 namespace {
 
 std::mutex kept_mu;

@@ -101,6 +101,18 @@ JobCache::Entry* JobCache::Create(const std::string& job_id) {
 
 std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
   std::vector<std::string> announced;
+  // The writers that left, before anything is taken: what they sent before is taken below.
+  std::set<std::string> gone_jobs;
+  std::set<std::string> gone_inputs;
+  if (in.jobs != nullptr) {
+    for (std::string& g : in.jobs->TakeGone()) gone_jobs.insert(std::move(g));
+  }
+  if (in.reach != nullptr) {
+    for (std::string& g : in.reach->TakeGone()) gone_inputs.insert(std::move(g));
+  }
+  if (in.models != nullptr) {
+    for (std::string& g : in.models->TakeGone()) gone_inputs.insert(std::move(g));
+  }
   // Jobs first: a layer or model of a job announced in this poll goes straight to it.
   if (in.jobs != nullptr) {
     msg::JobSpec spec;
@@ -132,10 +144,14 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       }
       // To its intake at once, so that a poll holds one announcement at a time, however many
       // the reader had (a peer's flood of 1 MiB ones, issue 16).
+      const std::string from = sender;
       e->jobs.Push(std::move(spec), std::move(sender));
-      if (e->intake->Poll({&e->jobs, nullptr, nullptr}) &&
-          std::find(announced.begin(), announced.end(), id) == announced.end()) {
-        announced.push_back(id);
+      if (e->intake->Poll({&e->jobs, nullptr, nullptr})) {
+        e->announced_by = from;
+        e->retiring = false;
+        if (std::find(announced.begin(), announced.end(), id) == announced.end()) {
+          announced.push_back(id);
+        }
       }
       if (!e->intake->has_job()) entries_.erase(id);  // its announcement was refused (and counted)
     }
@@ -188,6 +204,39 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
         [](Entry& e) -> auto& { return e.reach; });
   route(in.models, early_models_, "model", "ModelMsg",
         [](Entry& e) -> auto& { return e.models; });
+  // A job whose announcing writer left is no longer served: it goes once no task of it is
+  // held (not as evicted: announced again, by a service restarted or asked again, it is taken
+  // again with whatever layers and models arrive first). What is held for a job not yet
+  // announced from a writer that left will never be claimed: it goes now.
+  if (!gone_jobs.empty()) {
+    for (auto& [id, e] : entries_) {
+      if (gone_jobs.count(e.announced_by) != 0) e.retiring = true;
+    }
+  }
+  if (!gone_inputs.empty()) {
+    auto drop_held = [&](auto& held) {
+      for (auto it = held.begin(); it != held.end();) {
+        if (gone_inputs.count(it->second) != 0) {
+          early_bytes_ -= BulkBytes(it->first);
+          it = held.erase(it);
+        } else {
+          ++it;
+        }
+      }
+    };
+    drop_held(early_reach_);
+    drop_held(early_models_);
+  }
+  for (auto it = entries_.begin(); it != entries_.end();) {
+    if (it->second.retiring && busy_.count(it->first) == 0) {
+      log_->info("job {} retired: the writer that announced it left (no longer served); {} "
+                 "jobs held", it->first, entries_.size() - 1);
+      it = entries_.erase(it);
+      ++retirements_;
+    } else {
+      ++it;
+    }
+  }
   // What was taken may have grown the jobs past the byte bound: the least recently used idle
   // ones go (the newest last).
   if (!MakeRoom("the inputs received", options_.max_jobs) && !over_said_) {

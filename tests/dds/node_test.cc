@@ -183,6 +183,58 @@ TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
   EXPECT_EQ(mine->queued(), 0u);
 }
 
+// Node::DeleteWriter: the writer's readers unmatch it at once, and an on-arrival reader reports
+// it gone (TakeGone) under the id its samples came with, once, after the samples it sent (what
+// the workers' job cache retires a job by). A polled reader reports nothing.
+TEST(Node, AWriterDeletedIsReportedGoneByTheSenderIdOfItsSamples) {
+  const int pid = static_cast<int>(::getpid());
+  NodeOptions options;
+  options.domain_id = 170 + (pid + 11) % 30;
+  options.topic_prefix = "pf-node-gone-" + std::to_string(pid);
+  options.name = "service";
+  Node service(options);
+  options.name = "w1";
+  Node w1(options);
+  auto kept = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  auto retired = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  auto jobs = w1.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, "",
+                                                                   Delivery::kOnArrival);
+  auto polled = w1.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  ASSERT_TRUE(WaitFor([&] { return jobs->Matched() == 2 && polled->Matched() == 2; }));
+  msg::JobSpec a;
+  a.job_id("a");
+  msg::JobSpec b;
+  b.job_id("b");
+  ASSERT_TRUE(kept->Write(a));
+  ASSERT_TRUE(retired->Write(b));
+  std::map<std::string, std::string> sender_of;  // job id -> sender
+  msg::JobSpec got;
+  std::string sender;
+  ASSERT_TRUE(WaitFor([&] {
+    while (jobs->Take(&got, &sender)) sender_of[got.job_id().to_string()] = sender;
+    return sender_of.size() == 2;
+  }));
+  ASSERT_NE(sender_of["a"], sender_of["b"]);
+  EXPECT_TRUE(jobs->TakeGone().empty());
+  ASSERT_TRUE(service.DeleteWriter(std::move(retired)));
+  EXPECT_EQ(retired, nullptr);
+  ASSERT_TRUE(WaitFor([&] { return jobs->Matched() == 1 && polled->Matched() == 1; }));
+  std::vector<std::string> gone;
+  EXPECT_TRUE(WaitFor([&] {
+    for (std::string& g : jobs->TakeGone()) gone.push_back(std::move(g));
+    return !gone.empty();
+  }));
+  EXPECT_EQ(gone, (std::vector<std::string>{sender_of["b"]}));
+  EXPECT_TRUE(jobs->TakeGone().empty());
+  EXPECT_TRUE(polled->TakeGone().empty());
+  EXPECT_TRUE(kept->Write(a));  // the other writer is untouched
+  bool again = false;
+  EXPECT_TRUE(WaitFor([&] {
+    while (jobs->Take(&got, &sender)) again = again || sender == sender_of["a"];
+    return again;
+  }));
+}
+
 // NodeOptions::log: at level debug, the other participants joining and leaving, and their
 // endpoints; a peer's name reduced to printable ASCII. At level info, nothing of them.
 TEST(Node, LogsPeersAtDebugWithPrintableNamesOnly) {

@@ -2,7 +2,8 @@
 // each with its own inputs, messages routed by job id and held before their job, the bounds in
 // jobs and bytes with the least recently used idle job evicted (and a busy one never), an
 // evicted job's later messages dropped with the reason, a worker of one job (which holds
-// nothing of another job), and the bytes held before their job bounded.
+// nothing of another job), the bytes held before their job bounded, and a job retired once the
+// writer that announced it left.
 #include "powerflex/service/job_cache.h"
 
 #include <gtest/gtest.h>
@@ -197,6 +198,72 @@ TEST(JobCacheTest, WhatIsHeldBeforeItsJobIsBoundedInBytes) {
   EXPECT_EQ(cache.held_early_bytes(), 0u);
   o.max_early_bytes = 0;
   EXPECT_THROW(JobCache(o, &drops, NullLog()), std::invalid_argument);
+}
+
+TEST(JobCacheTest, AJobWhoseAnnouncingWriterLeftGoesOnceNoTaskOfItIsHeld) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCache cache({}, &drops, NullLog());
+  Inboxes in;
+  in.jobs.Push(f.Job("a"), "job-writer-a");
+  in.jobs.Push(f.Job("b"), "job-writer-b");
+  for (int k = 0; k <= 3; ++k) in.reach.Push(f.Layer("a", k), "reach-writer-a");
+  cache.Poll(in.All());
+  ASSERT_EQ(cache.jobs(), 2u);
+  // a's writer leaves while a task of a is held: a stays until the task is done.
+  cache.SetBusy({"a"});
+  in.jobs.Leave("job-writer-a");
+  cache.Poll(in.All());
+  ASSERT_NE(cache.Find("a"), nullptr);
+  EXPECT_EQ(cache.retirements(), 0u);
+  cache.SetBusy({});
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.Find("a"), nullptr);
+  ASSERT_NE(cache.Find("b"), nullptr);  // its writer is still there
+  EXPECT_EQ(cache.retirements(), 1u);
+  EXPECT_EQ(cache.evictions(), 0u);
+  // Retired, not evicted: what comes of a afterwards is held for its next announcement (a
+  // service restarted or asked again), not dropped.
+  in.reach.Push(f.Layer("a", 3), "reach-writer-a2");
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.held_early(), 1u);
+  in.jobs.Push(f.Job("a", 2), "job-writer-a2");
+  cache.Poll(in.All());
+  ASSERT_NE(cache.Find("a"), nullptr);
+  EXPECT_TRUE(cache.Find("a")->HasReach(3));
+  // The first writer's departure, reported again late, concerns the job no more.
+  in.jobs.Leave("job-writer-a");
+  cache.Poll(in.All());
+  EXPECT_NE(cache.Find("a"), nullptr);
+  // An announcement sent just before its writer left, taken in the same poll: not held.
+  in.jobs.Push(f.Job("c"), "job-writer-c");
+  in.jobs.Leave("job-writer-c");
+  EXPECT_TRUE(cache.Poll(in.All()).empty());
+  EXPECT_EQ(cache.Find("c"), nullptr);
+  EXPECT_EQ(cache.job_ids(), (std::vector<std::string>{"a", "b"}));
+  EXPECT_EQ(cache.retirements(), 2u);
+  EXPECT_EQ(drops.total(), 0u);
+}
+
+TEST(JobCacheTest, WhatIsHeldBeforeItsJobFromAWriterThatLeftGoes) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCache cache({}, &drops, NullLog());
+  Inboxes in;
+  for (int k = 0; k <= 3; ++k) in.reach.Push(f.Layer("late", k), "reach-writer");
+  const msg::ModelMsg model = f.Model("late", 2);
+  in.models.Push(model, "model-writer");
+  cache.Poll(in.All());
+  ASSERT_EQ(cache.held_early(), 5u);
+  in.reach.Leave("reach-writer");
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.held_early(), 1u);
+  EXPECT_EQ(cache.held_early_bytes(), model.params().size() * sizeof(double));
+  in.models.Leave("model-writer");
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.held_early(), 0u);
+  EXPECT_EQ(cache.held_early_bytes(), 0u);
+  EXPECT_EQ(drops.total(), 0u);
 }
 
 }  // namespace

@@ -293,8 +293,12 @@ if NS_B:
 
 
 def start_service():
+    # The 6 jobs that ended last stay served (about 80 s of the soak's jobs: a controller
+    # restarted late still gets its job); older ones are retired, so that no process holds
+    # every job of the soak (the RSS rule).
     return launch("service", "service", [COORD, "--service", "--state-dir", STATE,
-                                         "--max-running", "2"] + NET, NS_A)
+                                         "--max-running", "2", "--retain-finished", "6"]
+                  + NET, NS_A)
 
 
 def start_worker(w):

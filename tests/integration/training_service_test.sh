@@ -19,6 +19,11 @@
 #                  every step is decided by the newest complete set that covers it (or the
 #                  fallback, counted), and two intermediate horizons' models are `powerflex
 #                  solve`'s with the zero-cost boxes widened to the terminal set
+#         retain   --retain-finished 1: three jobs one after the other; each older one is
+#                  retired (its writers deleted) and the worker drops it, a late worker receives
+#                  only the job still served, a new submit of a retired job serves it again
+#                  (bit-identical, from its checkpoints), and a restart serves only the finished
+#                  job submitted last
 #         cancel   a job cancelled with `powerflex jobs --cancel` ends cancelled (and stays so
 #                  after a restart); the other job trains undisturbed; cancelling a finished
 #                  or an unknown job fails and says which
@@ -198,6 +203,55 @@ PY
     "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
     cat "$TMP/jobs.txt"
     for id in r1 r2 r3 r4; do grep -Eq "^$id +done, " "$TMP/jobs.txt" || fail "$id is not done after the restart"; done
+    ;;
+  retain)
+    JOBS_T=("ta small 190 200 flexible" "tb small 200 210 fixed" "tc small 210 220 flexible")
+    for spec in "${JOBS_T[@]}"; do inproc $spec; done
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
+    service service --retain-finished 1
+    for spec in "${JOBS_T[@]}"; do
+      read -r id _ <<< "$spec"
+      submit $spec --wait --timeout 200
+      wait "$LAST_PID" || fail "submit $id exited with $?"
+      expect_job_done "$id" "$TMP/state"
+      [ "$(submit_digest "$id")" = "$(json "$TMP/inproc-$id/summary.json" model_digest)" ] ||
+        fail "the models $id's submitter received differ from powerflex solve's"
+    done
+    # ta retired when tb ended, tb when tc did; tc is served.
+    for id in ta tb; do
+      wait_for_log "$TMP/service.log" "job $id retired: its inputs and models are no longer served" 30
+      wait_for_log "$TMP/worker-1.log" "job $id retired: the writer that announced it left" 30
+    done
+    ! grep -q "job tc retired" "$TMP/service.log" || fail "tc was retired, though it ended last"
+    # A late worker receives the job served, and nothing of the retired ones (no process keeps
+    # their samples any more).
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
+    wait_for_log "$TMP/worker-2.log" "job tc (epoch" 60
+    sleep 3
+    for id in ta tb; do
+      ! grep -q "job $id (epoch" "$TMP/worker-2.log" || fail "the late worker received retired job $id"
+    done
+    "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
+    cat "$TMP/jobs.txt"
+    grep -Eq "^ta +done, .*retired" "$TMP/jobs.txt" || fail "powerflex jobs does not list ta done and retired"
+    # Submitted again: served again from its checkpoints, the same bits; tc is retired then.
+    rm -rf "$TMP/submit-ta.log"
+    submit ta small 190 200 flexible --wait --timeout 200
+    wait "$LAST_PID" || fail "the second submit of ta exited with $?"
+    [ "$(submit_digest ta)" = "$(json "$TMP/inproc-ta/summary.json" model_digest)" ] ||
+      fail "the models of ta served again differ from powerflex solve's"
+    grep -q "job ta queued to be served again" "$TMP/service.log" || fail "ta was not queued to be served again"
+    wait_for_log "$TMP/service.log" "job ta served again" 30
+    wait_for_log "$TMP/service.log" "job tc retired" 30
+    for w in 1 2; do wait_for_log "$TMP/worker-$w.log" "job tc retired: the writer" 30; done
+    wait_for_log "$TMP/worker-2.log" "job ta (epoch" 30
+    # Restarted: the finished job submitted last is served again, the older ones are not.
+    kill9 "$SVC"
+    service service-2 --retain-finished 1
+    wait_for_log "$TMP/service-2.log" "job tc served again" 60
+    for id in ta tb; do
+      grep -q "job $id not served again" "$TMP/service-2.log" || fail "$id was served again after the restart"
+    done
     ;;
   cancel)
     inproc keep small 200 210 fixed

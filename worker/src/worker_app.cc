@@ -124,14 +124,17 @@ void WorkerApp::Run() {
   heartbeat_cv_.notify_all();
   heartbeat.join();
   PublishStatus(idl::kWorkerStopping);
-  log_->info("stopping: {} tasks done ({} fits), {} messages dropped ({})", tasks_done_.load(),
-             processor_->fits_done(), drops_.total(),
-             drops_.Describe());
+  log_->info("stopping: {} tasks done ({} fits), {} messages dropped ({}); jobs held {}, "
+             "retired {}, evicted {}", tasks_done_.load(), processor_->fits_done(), drops_.total(),
+             drops_.Describe(), cache_->jobs(), cache_->retirements(), cache_->evictions());
   if (options_.reporter != nullptr) {
     options_.reporter->Summary({{"id", options_.worker_id},
                                 {"tasks_done", tasks_done_.load()},
                                 {"fits_done", processor_->fits_done()},
                                 {"dropped_messages", drops_.total()},
+                                {"jobs_held", cache_->jobs()},
+                                {"jobs_retired", cache_->retirements()},
+                                {"jobs_evicted", cache_->evictions()},
                                 {"dropped_by_topic", drops_.by_topic()}},
                                0);
   }

@@ -2,8 +2,9 @@
 // The service transport (service/transport.h) over DDS, for the jobs added to it: tasks out (addressed by worker id,
 // which the workers' content filter selects), results in (validated against the task as it
 // was issued, then converted), workers known from their WorkerStatus heartbeats (a worker whose
-// heartbeat is older than `lease` or that says "stopping" is lost), models out (keyed by job and
-// step, RELIABLE + TRANSIENT_LOCAL).
+// heartbeat is older than `lease` or that says "stopping" is lost), models out (one
+// RELIABLE + TRANSIENT_LOCAL writer per job, so that a job retired takes its models off the
+// topic, and with them what every process kept of it: RetireJob).
 
 #include <functional>
 #include <map>
@@ -36,6 +37,10 @@ class DdsTransport final : public service::TaskSink,
   void AddJob(const idl::JobContext& job, const AdpOptions& adp);
   /// Its later results are dropped as of no job; its published models stay on the topic.
   void RemoveJob(const std::string& job_id);
+  /// RemoveJob, and its models off the topic: its model writer is deleted (late joiners get
+  /// none of them; a worker drops what it held of the job once its service's writers of it
+  /// are gone, service::JobCache).
+  void RetireJob(const std::string& job_id);
 
   void Send(const service::TaskAssignment& task) override;
   std::vector<service::TaskOutcome> Wait(service::Duration timeout) override;
@@ -80,7 +85,7 @@ class DdsTransport final : public service::TaskSink,
   double fit_compute_s_ = 0.0;
   OnPublish on_publish_;
   std::unique_ptr<dds::Writer<msg::TaskMsg>> task_writer_;
-  std::unique_ptr<dds::Writer<msg::ModelMsg>> model_writer_;
+  std::map<std::string, std::unique_ptr<dds::Writer<msg::ModelMsg>>> model_writers_;  // by job
   std::unique_ptr<dds::Reader<msg::ResultMsg>> result_reader_;
   std::unique_ptr<dds::Reader<msg::WorkerStatusMsg>> status_reader_;
   std::map<std::pair<std::string, std::uint64_t>, msg::TaskMsg> issued_;  ///< by (job, task id)

@@ -5,13 +5,20 @@
 // reason on job_progress, trains up to max_running at once over one shared pool of workers
 // (service::TrainingPool: the fits on the workers, each job's models the bits of `powerflex
 // solve`), writes each job's directory under the state directory as the one-job coordinator
-// does (checkpoints, fits.csv, reach.csv, model_set.json, summary.json), and keeps serving every
-// job's inputs and models to late joiners (TRANSIENT_LOCAL). Restarted on the same state
-// directory, it takes every job up again in submission order: unfinished ones resume from
-// their checkpoints (bit-identical), finished ones are served again.
+// does (checkpoints, fits.csv, reach.csv, model_set.json, summary.json), and serves the inputs
+// and models of its running jobs and of the --retain-finished jobs that ended last to late
+// joiners (TRANSIENT_LOCAL; each job has writers of its own). An older job is retired: its
+// writers are deleted, so that no process keeps its samples any more (the service's histories,
+// the workers' caches: service::JobCache), and submitted again with the same content (a new
+// request) it is served again from its checkpoints. So the service's memory, and every
+// worker's, is bounded by the jobs served, not by every job ever trained (issue 16). Restarted
+// on the same state directory, it takes every job up again in submission order: unfinished
+// ones resume from their checkpoints (bit-identical), the --retain-finished finished ones
+// submitted last are served again, older finished ones are retired.
 //
 // State directory: jobs/<job id>/ per job, with request.cdr (the submitted JobSpec, CDR as on
-// the wire), cancelled (present once cancelled) and the job directory's files.
+// the wire), requests (the request ids taken for it, one per line: a request delivered again
+// is not a new one), cancelled (present once cancelled) and the job directory's files.
 
 #include <atomic>
 #include <chrono>
@@ -38,6 +45,7 @@ struct ServiceOptions {
   int max_running = 4;              ///< jobs trained at once, [1, 1000]
   int max_queued = 64;              ///< jobs waiting to start beyond max_running, [0, 100000];
                                     ///< more are refused
+  int retain_finished = 16;         ///< ended jobs still served, the last to end, [0, 100000]
   int threads = 1;                  ///< for R(k)
   service::SchedulerOptions scheduler;
   idl::Limits limits;               ///< what one job may be
@@ -74,6 +82,10 @@ class ServiceApp {
   void Start(Job* job);
   void Finish(Job* job);
   void Fail(Job* job, const std::string& why);
+  /// After a job ended: the ended jobs beyond the retain_finished that ended last are retired.
+  void Retain();
+  void Retire(Job* job);
+  void AddRequestId(Job* job, std::uint64_t request_id);
   /// The job's progress (at most once a second unless forced).
   void Publish(Job& job, bool force);
   void PublishRefusal(const std::string& job_id, int steps, const std::string& why);
@@ -87,8 +99,6 @@ class ServiceApp {
   std::atomic<bool> stop_{false};
   std::mutex node_mu_;
   std::unique_ptr<dds::Node> node_;
-  std::unique_ptr<dds::Writer<msg::JobSpec>> job_writer_;
-  std::unique_ptr<dds::Writer<msg::ReachLayerMsg>> reach_writer_;
   std::unique_ptr<dds::Writer<msg::JobProgressMsg>> progress_writer_;
   std::unique_ptr<dds::Reader<msg::JobRequestMsg>> request_reader_;
   std::unique_ptr<DdsTransport> transport_;
@@ -96,6 +106,7 @@ class ServiceApp {
   std::unique_ptr<Pool> pool_;
   std::map<std::string, std::unique_ptr<Job>> jobs_;
   std::uint64_t next_order_ = 1;
+  std::uint64_t next_end_ = 1;  ///< the order in which jobs end (Retain)
 };
 
 }  // namespace powerflex::coordinator

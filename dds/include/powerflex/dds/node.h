@@ -82,6 +82,9 @@ void ExitKeepingParticipants(int code);
 
 /// A printable id of the writer that sent a sample (its GUID).
 std::string SenderOf(const fdds::SampleInfo& info);
+/// The same id of a writer known by its instance handle (a matched status's
+/// last_publication_handle).
+std::string SenderOf(const eprosima::fastrtps::rtps::InstanceHandle_t& writer);
 
 class Node;
 
@@ -100,7 +103,7 @@ class Writer final : public idl::Outbox<T> {
   fdds::DataWriter* raw() { return writer_; }
 
  private:
-  fdds::DataWriter* writer_;
+  fdds::DataWriter* writer_;  // deleted by Node::DeleteWriter, else with the Node
 };
 
 /// How a reader's samples leave its DDS history (Node::MakeReader).
@@ -131,8 +134,9 @@ bool TakeNextValid(fdds::DataReader* reader, T* sample, std::string* sender) {
   return false;
 }
 
-/// The samples of a Delivery::kOnArrival reader taken as they arrived; its listener. Owned by
-/// the Node (shared with the Reader), so that it outlives the DataReader.
+/// The samples of a Delivery::kOnArrival reader taken as they arrived, and the writers that
+/// left it; its listener. Owned by the Node (shared with the Reader), so that it outlives the
+/// DataReader.
 template <class T>
 class Arrivals final : public fdds::DataReaderListener {
  public:
@@ -156,6 +160,30 @@ class Arrivals final : public fdds::DataReaderListener {
     notify_();
   }
 
+  /// A writer unmatched (deleted, or its participant gone): kept for TakeGone, at most
+  /// kMaxGone of them (the oldest go first: a peer creating and deleting writers in a loop
+  /// cannot make the list grow). Never throws.
+  void on_subscription_matched(fdds::DataReader*,
+                               const fdds::SubscriptionMatchedStatus& status) override {
+    if (status.current_count_change >= 0) return;
+    try {
+      std::lock_guard<std::mutex> lock(gone_mu_);
+      if (gone_.size() >= kMaxGone) gone_.pop_front();
+      gone_.push_back(SenderOf(status.last_publication_handle));
+    } catch (...) {
+      // Out of memory: that writer's departure is not reported.
+    }
+    notify_();
+  }
+
+  std::vector<std::string> TakeGone() {
+    std::lock_guard<std::mutex> lock(gone_mu_);
+    std::vector<std::string> out(std::make_move_iterator(gone_.begin()),
+                                 std::make_move_iterator(gone_.end()));
+    gone_.clear();
+    return out;
+  }
+
   /// The oldest sample taken, else the next one in the reader.
   bool Take(fdds::DataReader* reader, T* sample, std::string* sender) {
     std::lock_guard<std::mutex> lock(mu_);
@@ -176,10 +204,13 @@ class Arrivals final : public fdds::DataReaderListener {
     T sample;
     std::string sender;
   };
+  static constexpr std::size_t kMaxGone = 10000;
   const std::size_t max_queued_;
   const std::function<void()> notify_;
   std::mutex mu_;
   std::deque<Item> queue_;
+  std::mutex gone_mu_;  // never held while calling into Fast DDS
+  std::deque<std::string> gone_;
 };
 
 }  // namespace internal
@@ -200,6 +231,12 @@ class Reader final : public idl::Inbox<T> {
     fdds::SubscriptionMatchedStatus s;
     reader_->get_subscription_matched_status(s);
     return s.current_count;
+  }
+  /// With Delivery::kOnArrival, the writers that left this reader since the last call (their
+  /// SenderOf ids); every sample they sent before is taken after this call. A kPolled reader
+  /// reports none.
+  std::vector<std::string> TakeGone() override {
+    return arrivals_ ? arrivals_->TakeGone() : std::vector<std::string>{};
   }
   /// Samples taken on arrival and not yet by Take (0 for Delivery::kPolled).
   std::size_t queued() const { return arrivals_ ? arrivals_->queued() : 0; }
@@ -276,6 +313,18 @@ class Node {
     return std::make_unique<Writer<T>>(w);
   }
 
+  /// Deletes a writer made by MakeWriter now (its readers unmatch it, and what it kept for late
+  /// joiners is freed); false, with the writer kept, if Fast DDS refused.
+  template <class T>
+  bool DeleteWriter(std::unique_ptr<Writer<T>> writer) {
+    if (writer == nullptr) return true;
+    if (publisher_->delete_datawriter(writer->raw()) != ReturnCode_t::RETCODE_OK) {
+      writer.release();  // still owned by the publisher, deleted with the Node
+      return false;
+    }
+    return true;
+  }
+
   /// A reader; with a non-empty worker_id filter, only tasks addressed to that worker.
   template <class T, class P>
   std::unique_ptr<Reader<T>> MakeReader(const idl::TopicSpec& spec,
@@ -308,8 +357,11 @@ class Node {
       arrivals_.push_back(arrivals);
     }
     fdds::DataReader* r =
-        subscriber_->create_datareader_with_profile(desc, spec.reader_profile, listener,
-                                                    fdds::StatusMask::data_available());
+        subscriber_->create_datareader_with_profile(
+            desc, spec.reader_profile, listener,
+            delivery == Delivery::kOnArrival
+                ? fdds::StatusMask::data_available() << fdds::StatusMask::subscription_matched()
+                : fdds::StatusMask::data_available());
     if (r == nullptr) {
       throw std::runtime_error(std::string("cannot create data reader for topic ") + spec.name +
                                " with profile " + spec.reader_profile);

@@ -16,6 +16,10 @@ class Inbox {
   virtual ~Inbox() = default;
   /// The next message and who sent it (the writer's GUID); false when there is none.
   virtual bool Take(T* message, std::string* sender) = 0;
+  /// The senders that have left since the last call (a writer deleted, or its participant
+  /// gone), in the order they left; every message a sender sent before it left is taken after
+  /// this call, so call it before taking. None by default.
+  virtual std::vector<std::string> TakeGone() { return {}; }
 };
 
 /// An Inbox that hands out what was pushed into it, in order (tests, in-process wiring).
@@ -32,10 +36,18 @@ class QueueInbox final : public Inbox<T> {
     queue_.pop_front();
     return true;
   }
+  /// `sender` has left (TakeGone).
+  void Leave(std::string sender) { gone_.push_back(std::move(sender)); }
+  std::vector<std::string> TakeGone() override {
+    std::vector<std::string> out;
+    out.swap(gone_);
+    return out;
+  }
   std::size_t size() const { return queue_.size(); }
 
  private:
   std::deque<std::pair<T, std::string>> queue_;
+  std::vector<std::string> gone_;
 };
 
 template <class T>

@@ -11,6 +11,12 @@
 // bounded in messages and in bytes, and a worker of one job holds nothing of another job (it
 // could never be announced to it): a peer that sends layers and models of jobs never announced
 // cannot make the cache grow without bound (issue 16).
+//
+// A job is held while it is served: once the writer that announced it leaves (the service
+// retired the job, or stopped), the job goes as soon as no task of it is held, and what is held
+// for jobs not yet announced from writers that left goes at once. So a long-lived worker holds
+// the jobs its services still serve, not every job it ever saw (issue 16, the chaos soak's
+// memory rule).
 
 #include <cstddef>
 #include <cstdint>
@@ -71,6 +77,8 @@ class JobCache {
   std::size_t held_early() const { return early_reach_.size() + early_models_.size(); }
   std::size_t held_early_bytes() const { return early_bytes_; }
   std::uint64_t evictions() const { return evictions_; }
+  /// Jobs dropped because the writer that announced them left.
+  std::uint64_t retirements() const { return retirements_; }
   const JobCacheOptions& options() const { return options_; }
 
  private:
@@ -80,6 +88,8 @@ class JobCache {
     idl::QueueInbox<msg::ReachLayerMsg> reach;
     idl::QueueInbox<msg::ModelMsg> models;
     std::uint64_t used = 0;  ///< the tick of the last Touch or announcement
+    std::string announced_by;  ///< the writer (SenderOf) of the announcement taken last
+    bool retiring = false;     ///< that writer left: the job goes once it holds no task
   };
   template <class T>
   using Held = std::vector<std::pair<T, std::string>>;
@@ -100,6 +110,7 @@ class JobCache {
   std::size_t early_bytes_ = 0;  ///< of early_reach_ and early_models_
   std::uint64_t tick_ = 0;
   std::uint64_t evictions_ = 0;
+  std::uint64_t retirements_ = 0;
   bool over_said_ = false;
 };
 
