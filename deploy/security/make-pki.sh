@@ -167,7 +167,7 @@ PERM
   } > "permissions_$role.xml"
 }
 permissions coordinator "job reach task model job_progress" "result worker_status job_request"
-permissions worker "result worker_status" "job reach model task"
+permissions worker "result worker_status" "job reach model task job_progress"
 permissions controller "" "job reach model job_progress"
 permissions client "job_request" "job_progress model"
 

@@ -5,6 +5,9 @@
 #include <stdexcept>
 #include <utility>
 
+#include "powerflex/idl/catalogue.h"
+#include "powerflex/idl/status.h"
+
 namespace powerflex::service {
 namespace {
 
@@ -13,6 +16,13 @@ std::size_t BulkBytes(const msg::ReachLayerMsg& m) {
   return (m.soc_lo().size() + m.soc_hi().size()) * sizeof(float);
 }
 std::size_t BulkBytes(const msg::ModelMsg& m) { return m.params().size() * sizeof(double); }
+
+// The participant part of a sender (SenderOf: "<GUID prefix>|<entity id>").
+std::string ParticipantOf(const std::string& sender) { return sender.substr(0, sender.find('|')); }
+
+bool Ended(const std::string& state) {
+  return state == idl::kJobDone || state == idl::kJobFailed || state == idl::kJobCancelled;
+}
 
 }  // namespace
 
@@ -113,6 +123,40 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
   if (in.models != nullptr) {
     for (std::string& g : in.models->TakeGone()) gone_inputs.insert(std::move(g));
   }
+  // The jobs' progress: a job that ended, by the word of the participant that announced it,
+  // is no longer needed here (tasks come only while a job trains). Kept by job id, since its
+  // announcement may come after its end (a worker that joins late gets both from durable
+  // writers, in either order); forgotten when that participant says the job runs again.
+  // Another participant's word is ignored: a peer cannot end a job it did not announce, and
+  // a restarted service's word counts once it has announced the job again.
+  if (in.progress != nullptr) {
+    msg::JobProgressMsg p;
+    std::string sender;
+    while (in.progress->Take(&p, &sender)) {
+      if (const idl::ValidationResult v = idl::ValidateJobProgressMsg(p, ""); !v) {
+        drops_->Drop("job_progress", sender, v.reason);
+        continue;
+      }
+      const std::string state = p.state().to_string();
+      if (state == idl::kJobRefused) continue;  // about a request, not the job
+      const std::string id = p.job_id().to_string();
+      const std::string from = ParticipantOf(sender);
+      auto it = ended_.find(id);
+      if (Ended(state)) {
+        if (it == ended_.end()) {
+          if (ended_.size() >= kMaxEnded) {  // bounded: the oldest ends are forgotten
+            ended_.erase(ended_order_.front());
+            ended_order_.pop_front();
+          }
+          ended_order_.push_back(id);
+        }
+        ended_[id] = from;
+      } else if (it != ended_.end() && it->second == from) {
+        ended_.erase(it);
+        ended_order_.erase(std::find(ended_order_.begin(), ended_order_.end(), id));
+      }
+    }
+  }
   // Jobs first: a layer or model of a job announced in this poll goes straight to it.
   if (in.jobs != nullptr) {
     msg::JobSpec spec;
@@ -145,13 +189,18 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       // To its intake at once, so that a poll holds one announcement at a time, however many
       // the reader had (a peer's flood of 1 MiB ones, issue 16).
       const std::string from = sender;
+      const std::uint64_t epoch = spec.epoch();
       e->jobs.Push(std::move(spec), std::move(sender));
       if (e->intake->Poll({&e->jobs, nullptr, nullptr})) {
-        e->announced_by = from;
-        e->retiring = false;
+        // A new job, or new content: only its writer serves it.
+        e->announced_by = {from};
         if (std::find(announced.begin(), announced.end(), id) == announced.end()) {
           announced.push_back(id);
         }
+      } else if (e->intake->has_job() && e->intake->content().epoch == epoch) {
+        // The held job announced again: delivered again, or by a restarted service (same
+        // content, a new epoch) whose writer serves it from now on.
+        e->announced_by.insert(from);
       }
       if (!e->intake->has_job()) entries_.erase(id);  // its announcement was refused (and counted)
     }
@@ -204,13 +253,18 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
         [](Entry& e) -> auto& { return e.reach; });
   route(in.models, early_models_, "model", "ModelMsg",
         [](Entry& e) -> auto& { return e.models; });
-  // A job whose announcing writer left is no longer served: it goes once no task of it is
+  // A job whose announcing writers all left is no longer served (or that ended, above): it goes
+  // once no task of it is
   // held (not as evicted: announced again, by a service restarted or asked again, it is taken
   // again with whatever layers and models arrive first). What is held for a job not yet
   // announced from a writer that left will never be claimed: it goes now.
-  if (!gone_jobs.empty()) {
-    for (auto& [id, e] : entries_) {
-      if (gone_jobs.count(e.announced_by) != 0) e.retiring = true;
+  for (auto& [id, e] : entries_) {
+    for (const std::string& g : gone_jobs) e.announced_by.erase(g);
+    auto ended = ended_.find(id);
+    if (ended != ended_.end() &&
+        std::any_of(e.announced_by.begin(), e.announced_by.end(),
+                    [&](const std::string& w) { return ParticipantOf(w) == ended->second; })) {
+      e.announced_by.clear();
     }
   }
   if (!gone_inputs.empty()) {
@@ -228,9 +282,9 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
     drop_held(early_models_);
   }
   for (auto it = entries_.begin(); it != entries_.end();) {
-    if (it->second.retiring && busy_.count(it->first) == 0) {
-      log_->info("job {} retired: the writer that announced it left (no longer served); {} "
-                 "jobs held", it->first, entries_.size() - 1);
+    if (it->second.announced_by.empty() && busy_.count(it->first) == 0) {
+      log_->info("job {} retired: it ended, or every writer that announced it left; {} jobs "
+                 "held", it->first, entries_.size() - 1);
       it = entries_.erase(it);
       ++retirements_;
     } else {

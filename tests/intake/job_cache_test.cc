@@ -3,17 +3,19 @@
 // jobs and bytes with the least recently used idle job evicted (and a busy one never), an
 // evicted job's later messages dropped with the reason, a worker of one job (which holds
 // nothing of another job), the bytes held before their job bounded, and a job retired once the
-// writer that announced it left.
+// writer that announced it left or its progress said it ended.
 #include "powerflex/service/job_cache.h"
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <memory>
 #include <string>
 
 #include <spdlog/sinks/null_sink.h>
 
 #include "powerflex/core/reachable_set.h"
+#include "powerflex/idl/catalogue.h"
 #include "powerflex/io/digest.h"
 #include "intake_fixture.h"
 #include "test_util.h"
@@ -235,14 +237,96 @@ TEST(JobCacheTest, AJobWhoseAnnouncingWriterLeftGoesOnceNoTaskOfItIsHeld) {
   in.jobs.Leave("job-writer-a");
   cache.Poll(in.All());
   EXPECT_NE(cache.Find("a"), nullptr);
+  // b announced again with the same content by a restarted service (a new epoch, another
+  // writer): the old writer's departure leaves it held, the new one's retires it.
+  in.jobs.Push(f.Job("b", 2), "job-writer-b2");
+  cache.Poll(in.All());
+  in.jobs.Leave("job-writer-b");
+  cache.Poll(in.All());
+  ASSERT_NE(cache.Find("b"), nullptr);
+  EXPECT_EQ(cache.Find("b")->content().epoch, 2u);
+  in.jobs.Leave("job-writer-b2");
+  cache.Poll(in.All());
+  EXPECT_EQ(cache.Find("b"), nullptr);
+  in.jobs.Push(f.Job("b", 3), "job-writer-b3");
+  cache.Poll(in.All());
+  ASSERT_NE(cache.Find("b"), nullptr);
   // An announcement sent just before its writer left, taken in the same poll: not held.
   in.jobs.Push(f.Job("c"), "job-writer-c");
   in.jobs.Leave("job-writer-c");
   EXPECT_TRUE(cache.Poll(in.All()).empty());
   EXPECT_EQ(cache.Find("c"), nullptr);
   EXPECT_EQ(cache.job_ids(), (std::vector<std::string>{"a", "b"}));
-  EXPECT_EQ(cache.retirements(), 2u);
+  EXPECT_EQ(cache.retirements(), 3u);
   EXPECT_EQ(drops.total(), 0u);
+}
+
+msg::JobProgressMsg Progress(const std::string& job_id, const char* state) {
+  msg::JobProgressMsg p;
+  p.job_id(job_id);
+  p.steps_total(3);
+  p.step(0);
+  p.state(state);
+  p.last_fit_rmse(std::numeric_limits<double>::quiet_NaN());
+  p.eta_s(std::numeric_limits<double>::quiet_NaN());
+  return p;
+}
+
+// Senders are "<participant>|<entity>" (dds::SenderOf): the service "svc" announces its jobs
+// with its job writer "svc|1" and says how they go with its progress writer "svc|5".
+TEST(JobCacheTest, AJobThatEndedByTheWordOfItsAnnouncerGoes) {
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCache cache({}, &drops, NullLog());
+  Inboxes in;
+  idl::QueueInbox<msg::JobProgressMsg> progress;
+  JobInboxes all = in.All();
+  all.progress = &progress;
+  in.jobs.Push(f.Job("a"), "svc|1");
+  cache.Poll(all);
+  ASSERT_NE(cache.Find("a"), nullptr);
+  // Another participant cannot end it.
+  progress.Push(Progress("a", idl::kJobDone), "peer|5");
+  cache.Poll(all);
+  ASSERT_NE(cache.Find("a"), nullptr);
+  // Its service can, once no task of it is held.
+  cache.SetBusy({"a"});
+  progress.Push(Progress("a", idl::kJobDone), "svc|5");
+  cache.Poll(all);
+  ASSERT_NE(cache.Find("a"), nullptr);
+  cache.SetBusy({});
+  cache.Poll(all);
+  EXPECT_EQ(cache.Find("a"), nullptr);
+  EXPECT_EQ(cache.retirements(), 1u);
+  // A late worker may get a job's end before its announcement: the job is not kept.
+  progress.Push(Progress("c", idl::kJobCancelled), "svc|5");
+  cache.Poll(all);
+  in.jobs.Push(f.Job("c"), "svc|1");
+  cache.Poll(all);
+  EXPECT_EQ(cache.Find("c"), nullptr);
+  // Served again: its service says it runs, then announces it; it is held.
+  progress.Push(Progress("c", idl::kJobStarting), "svc|5");
+  in.jobs.Push(f.Job("c", 2), "svc|7");
+  cache.Poll(all);
+  ASSERT_NE(cache.Find("c"), nullptr);
+  // A restarted service's word counts once it has announced the job again.
+  in.jobs.Push(f.Job("d"), "old|1");
+  progress.Push(Progress("d", idl::kJobFailed), "new|5");
+  cache.Poll(all);
+  ASSERT_NE(cache.Find("d"), nullptr);
+  in.jobs.Push(f.Job("d", 2), "new|1");  // the same content, a new epoch
+  cache.Poll(all);
+  EXPECT_EQ(cache.Find("d"), nullptr);
+  // A refusal is about a request, not the job; a malformed progress is dropped, counted.
+  progress.Push(Progress("c", idl::kJobRefused), "svc|5");
+  msg::JobProgressMsg bad = Progress("c", idl::kJobDone);
+  bad.step(7);  // beyond steps_total
+  progress.Push(bad, "svc|5");
+  cache.Poll(all);
+  ASSERT_NE(cache.Find("c"), nullptr);
+  EXPECT_EQ(drops.total(), 1u);
+  EXPECT_EQ(drops.by_topic().at("job_progress"), 1u);
+  EXPECT_EQ(cache.retirements(), 3u);  // a, c (at its late announcement), d
 }
 
 TEST(JobCacheTest, WhatIsHeldBeforeItsJobFromAWriterThatLeftGoes) {

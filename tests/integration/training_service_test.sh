@@ -19,11 +19,11 @@
 #                  every step is decided by the newest complete set that covers it (or the
 #                  fallback, counted), and two intermediate horizons' models are `powerflex
 #                  solve`'s with the zero-cost boxes widened to the terminal set
-#         retain   --retain-finished 1: three jobs one after the other; each older one is
-#                  retired (its writers deleted) and the worker drops it, a late worker receives
-#                  only the job still served, a new submit of a retired job serves it again
-#                  (bit-identical, from its checkpoints), and a restart serves only the finished
-#                  job submitted last
+#         retain   --retain-finished 1: three jobs one after the other; a worker drops each job
+#                  once it ended, the service retires each older one (its writers deleted), a
+#                  late worker receives only the job still served, a new submit of a retired
+#                  job serves it again (bit-identical, from its checkpoints), a restart serves
+#                  only the finished job submitted last, and the workers end holding no job
 #         cancel   a job cancelled with `powerflex jobs --cancel` ends cancelled (and stays so
 #                  after a restart); the other job trains undisturbed; cancelling a finished
 #                  or an unknown job fails and says which
@@ -207,7 +207,7 @@ PY
   retain)
     JOBS_T=("ta small 190 200 flexible" "tb small 200 210 fixed" "tc small 210 220 flexible")
     for spec in "${JOBS_T[@]}"; do inproc $spec; done
-    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"; W1=$LAST_PID
     service service --retain-finished 1
     for spec in "${JOBS_T[@]}"; do
       read -r id _ <<< "$spec"
@@ -217,15 +217,16 @@ PY
       [ "$(submit_digest "$id")" = "$(json "$TMP/inproc-$id/summary.json" model_digest)" ] ||
         fail "the models $id's submitter received differ from powerflex solve's"
     done
-    # ta retired when tb ended, tb when tc did; tc is served.
+    # The worker dropped each job once it ended; the service retired ta when tb ended and tb
+    # when tc did; tc is served.
     for id in ta tb; do
       wait_for_log "$TMP/service.log" "job $id retired: its inputs and models are no longer served" 30
-      wait_for_log "$TMP/worker-1.log" "job $id retired: the writer that announced it left" 30
+      wait_for_log "$TMP/worker-1.log" "job $id retired: it ended" 30
     done
     ! grep -q "job tc retired" "$TMP/service.log" || fail "tc was retired, though it ended last"
     # A late worker receives the job served, and nothing of the retired ones (no process keeps
     # their samples any more).
-    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"; W2=$LAST_PID
     wait_for_log "$TMP/worker-2.log" "job tc (epoch" 60
     sleep 3
     for id in ta tb; do
@@ -243,7 +244,7 @@ PY
     grep -q "job ta queued to be served again" "$TMP/service.log" || fail "ta was not queued to be served again"
     wait_for_log "$TMP/service.log" "job ta served again" 30
     wait_for_log "$TMP/service.log" "job tc retired" 30
-    for w in 1 2; do wait_for_log "$TMP/worker-$w.log" "job tc retired: the writer" 30; done
+    for w in 1 2; do wait_for_log "$TMP/worker-$w.log" "job tc retired: it ended" 30; done
     wait_for_log "$TMP/worker-2.log" "job ta (epoch" 30
     # Restarted: the finished job submitted last is served again, the older ones are not.
     kill9 "$SVC"
@@ -251,6 +252,20 @@ PY
     wait_for_log "$TMP/service-2.log" "job tc served again" 60
     for id in ta tb; do
       grep -q "job $id not served again" "$TMP/service-2.log" || fail "$id was served again after the restart"
+    done
+    # Every job has ended: neither worker holds one once each has dropped tc, served again by
+    # the restarted service, a second time.
+    for w in 1 2; do
+      for _ in $(seq 600); do
+        [ "$(grep -c "job tc retired: it ended" "$TMP/worker-$w.log")" -ge 2 ] && break
+        sleep 0.1
+      done
+    done
+    kill -INT "$W1" "$W2"
+    wait "$W1" "$W2" || true
+    for w in 1 2; do
+      grep -q "stopping: .*; jobs held 0, " "$TMP/worker-$w.log" ||
+        fail "worker-$w still holds jobs at its end: $(grep stopping "$TMP/worker-$w.log")"
     done
     ;;
   cancel)

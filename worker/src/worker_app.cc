@@ -49,6 +49,8 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
       idl::kReachTopic, "", kOnArrival);
   model_reader_ =
       node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, "", kOnArrival);
+  progress_reader_ = node_->MakeReader<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(
+      idl::kJobProgressTopic, "", kOnArrival);
   // No content filter: Fast DDS 2.9.1 evaluates the SQL filter on its receive thread by
   // decoding each sample into dynamic types, which under the hostile peer's flood of 128 KiB
   // tasks cost this worker several MB and enough time to lose datagrams (measured,
@@ -142,7 +144,8 @@ void WorkerApp::Run() {
 
 void WorkerApp::PollInputs() {
   const std::vector<std::string> announced =
-      cache_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get()});
+      cache_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get(),
+                    progress_reader_.get()});
   if (!announced.empty()) {
     std::lock_guard<std::mutex> lock(status_mutex_);
     if (status_job_id_.empty()) status_job_id_ = announced.back();

@@ -12,14 +12,17 @@
 // could never be announced to it): a peer that sends layers and models of jobs never announced
 // cannot make the cache grow without bound (issue 16).
 //
-// A job is held while it is served: once the writer that announced it leaves (the service
-// retired the job, or stopped), the job goes as soon as no task of it is held, and what is held
+// A job is held while it trains: once its progress (job_progress, from the participant that
+// announced it) says it ended, or once the writers that announced it have left (the service
+// retired the job, or stopped for good), the job goes as soon as no task of it is held, and what is held
 // for jobs not yet announced from writers that left goes at once. So a long-lived worker holds
-// the jobs its services still serve, not every job it ever saw (issue 16, the chaos soak's
-// memory rule).
+// the jobs its services train, not every job it ever saw (issue 16, the chaos soak's memory
+// rule). Both signals: a Fast DDS 2.9.1 discovery server relays the deletion of a writer to
+// its clients only sometimes (docs/fastdds.md), a participant's end always.
 
 #include <cstddef>
 #include <cstdint>
+#include <deque>
 #include <map>
 #include <memory>
 #include <set>
@@ -88,8 +91,9 @@ class JobCache {
     idl::QueueInbox<msg::ReachLayerMsg> reach;
     idl::QueueInbox<msg::ModelMsg> models;
     std::uint64_t used = 0;  ///< the tick of the last Touch or announcement
-    std::string announced_by;  ///< the writer (SenderOf) of the announcement taken last
-    bool retiring = false;     ///< that writer left: the job goes once it holds no task
+    /// The writers (SenderOf) that announced the job as held (its epoch), still there; once
+    /// none is, the job goes as soon as it holds no task.
+    std::set<std::string> announced_by;
   };
   template <class T>
   using Held = std::vector<std::pair<T, std::string>>;
@@ -107,6 +111,10 @@ class JobCache {
   Held<msg::ReachLayerMsg> early_reach_;
   Held<msg::ModelMsg> early_models_;
   std::set<std::string> evicted_;  ///< their messages are dropped (bounded: max_jobs ids)
+  /// Jobs whose progress said they ended: id -> the participant that said so (bounded).
+  static constexpr std::size_t kMaxEnded = 10000;
+  std::map<std::string, std::string> ended_;
+  std::deque<std::string> ended_order_;
   std::size_t early_bytes_ = 0;  ///< of early_reach_ and early_models_
   std::uint64_t tick_ = 0;
   std::uint64_t evictions_ = 0;

@@ -51,6 +51,8 @@ struct JobInboxes {
   idl::Inbox<msg::JobSpec>* jobs = nullptr;
   idl::Inbox<msg::ReachLayerMsg>* reach = nullptr;
   idl::Inbox<msg::ModelMsg>* models = nullptr;
+  /// JobCache only (a JobIntake ignores it): the jobs' progress, whose end retires them.
+  idl::Inbox<msg::JobProgressMsg>* progress = nullptr;
 };
 
 class JobIntake {

@@ -71,6 +71,7 @@ class WorkerApp {
   std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
   std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;
   std::unique_ptr<dds::Reader<msg::ModelMsg>> model_reader_;
+  std::unique_ptr<dds::Reader<msg::JobProgressMsg>> progress_reader_;  // ends retire jobs
   std::unique_ptr<dds::Reader<msg::TaskMsg>> task_reader_;
   std::unique_ptr<dds::Writer<msg::ResultMsg>> result_writer_;
   std::unique_ptr<dds::Writer<msg::WorkerStatusMsg>> status_writer_;
