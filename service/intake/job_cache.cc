@@ -97,6 +97,11 @@ bool JobCache::MakeRoom(const std::string& for_job, std::size_t jobs) {
   }
 }
 
+bool JobCache::EndedBy(const std::string& job_id, const std::string& sender) const {
+  auto it = ended_.find(job_id);
+  return it != ended_.end() && it->second == ParticipantOf(sender);
+}
+
 JobCache::Entry* JobCache::Create(const std::string& job_id) {
   JobIntakeOptions o;
   o.job_id = job_id;
@@ -174,6 +179,7 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       }
       auto it = entries_.find(id);
       Entry* e = it == entries_.end() ? nullptr : &it->second;
+      if (e == nullptr && EndedBy(id, sender)) continue;  // ended (a late join): not needed
       if (e == nullptr) {
         if (!MakeRoom(id, options_.max_jobs - 1)) {
           drops_->Drop("job", sender,
@@ -229,6 +235,8 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
         e.intake->Poll({nullptr, &e.reach, &e.models});
       } else if (evicted_.count(id) != 0) {
         drops_->Drop(topic, sender, "job '" + id + "' was evicted from the job cache");
+      } else if (EndedBy(id, sender)) {
+        return;  // of a job that ended (a late join gets the served jobs' inputs): not needed
       } else if (still.size() >= options_.max_early) {
         drops_->Drop(topic, sender, "more than " + std::to_string(options_.max_early) +
                                         " held before their job is announced");
@@ -253,11 +261,10 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
         [](Entry& e) -> auto& { return e.reach; });
   route(in.models, early_models_, "model", "ModelMsg",
         [](Entry& e) -> auto& { return e.models; });
-  // A job whose announcing writers all left is no longer served (or that ended, above): it goes
-  // once no task of it is
-  // held (not as evicted: announced again, by a service restarted or asked again, it is taken
-  // again with whatever layers and models arrive first). What is held for a job not yet
-  // announced from a writer that left will never be claimed: it goes now.
+  // A job whose announcing writers all left, or that ended by the word of one of their
+  // participants (above), is no longer needed: it goes once no task of it is held (not as
+  // evicted: announced again, by a service restarted or asked again, it is taken again with
+  // whatever layers and models arrive first).
   for (auto& [id, e] : entries_) {
     for (const std::string& g : gone_jobs) e.announced_by.erase(g);
     auto ended = ended_.find(id);
@@ -267,10 +274,13 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       e.announced_by.clear();
     }
   }
-  if (!gone_inputs.empty()) {
+  // Held for a job not yet announced: what came from a writer that left, or of a job that its
+  // sender's participant said ended, will never be needed.
+  {
     auto drop_held = [&](auto& held) {
       for (auto it = held.begin(); it != held.end();) {
-        if (gone_inputs.count(it->second) != 0) {
+        if (gone_inputs.count(it->second) != 0 ||
+            EndedBy(it->first.job_id().to_string(), it->second)) {
           early_bytes_ -= BulkBytes(it->first);
           it = held.erase(it);
         } else {

@@ -298,12 +298,19 @@ TEST(JobCacheTest, AJobThatEndedByTheWordOfItsAnnouncerGoes) {
   cache.Poll(all);
   EXPECT_EQ(cache.Find("a"), nullptr);
   EXPECT_EQ(cache.retirements(), 1u);
-  // A late worker may get a job's end before its announcement: the job is not kept.
+  // A late worker may get a job's end before its announcement and inputs: none is kept, and
+  // what came before the end goes with it.
+  in.reach.Push(f.Layer("c", 1), "svc|2");
+  cache.Poll(all);
+  EXPECT_EQ(cache.held_early(), 1u);
   progress.Push(Progress("c", idl::kJobCancelled), "svc|5");
   cache.Poll(all);
+  EXPECT_EQ(cache.held_early(), 0u);
   in.jobs.Push(f.Job("c"), "svc|1");
-  cache.Poll(all);
+  in.reach.Push(f.Layer("c", 2), "svc|2");
+  EXPECT_TRUE(cache.Poll(all).empty());
   EXPECT_EQ(cache.Find("c"), nullptr);
+  EXPECT_EQ(cache.held_early(), 0u);
   // Served again: its service says it runs, then announces it; it is held.
   progress.Push(Progress("c", idl::kJobStarting), "svc|5");
   in.jobs.Push(f.Job("c", 2), "svc|7");
@@ -326,7 +333,7 @@ TEST(JobCacheTest, AJobThatEndedByTheWordOfItsAnnouncerGoes) {
   ASSERT_NE(cache.Find("c"), nullptr);
   EXPECT_EQ(drops.total(), 1u);
   EXPECT_EQ(drops.by_topic().at("job_progress"), 1u);
-  EXPECT_EQ(cache.retirements(), 3u);  // a, c (at its late announcement), d
+  EXPECT_EQ(cache.retirements(), 2u);  // a, d (c was never taken)
 }
 
 TEST(JobCacheTest, WhatIsHeldBeforeItsJobFromAWriterThatLeftGoes) {

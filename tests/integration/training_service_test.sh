@@ -224,14 +224,20 @@ PY
       wait_for_log "$TMP/worker-1.log" "job $id retired: it ended" 30
     done
     ! grep -q "job tc retired" "$TMP/service.log" || fail "tc was retired, though it ended last"
-    # A late worker receives the job served, and nothing of the retired ones (no process keeps
-    # their samples any more).
-    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"; W2=$LAST_PID
-    wait_for_log "$TMP/worker-2.log" "job tc (epoch" 60
+    # A late worker finds the writers of the job served only (those of the retired ones are
+    # deleted), and keeps nothing of it, since it ended. At debug it logs the writers it finds.
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}" --log-level debug; W2=$LAST_PID
+    wait_for_log "$TMP/worker-2.log" "peer writer .* on $PREFIX/job: found" 60
     sleep 3
-    for id in ta tb; do
-      ! grep -q "job $id (epoch" "$TMP/worker-2.log" || fail "the late worker received retired job $id"
+    for topic in job reach model; do
+      n=$(grep -c "peer writer .* on $PREFIX/$topic: found" "$TMP/worker-2.log" || true)
+      [ "$n" = 1 ] || fail "the late worker found $n writers of $topic, expected 1 (tc's)"
     done
+    ! grep -q "job t[ab] (epoch" "$TMP/worker-2.log" || fail "the late worker took a retired job"
+    # tc's announcement may come before its end (two writers): then it is taken, and dropped.
+    if grep -q "job tc (epoch" "$TMP/worker-2.log"; then
+      wait_for_log "$TMP/worker-2.log" "job tc retired: it ended" 30
+    fi
     "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
     cat "$TMP/jobs.txt"
     grep -Eq "^ta +done, .*retired" "$TMP/jobs.txt" || fail "powerflex jobs does not list ta done and retired"
@@ -244,8 +250,6 @@ PY
     grep -q "job ta queued to be served again" "$TMP/service.log" || fail "ta was not queued to be served again"
     wait_for_log "$TMP/service.log" "job ta served again" 30
     wait_for_log "$TMP/service.log" "job tc retired" 30
-    for w in 1 2; do wait_for_log "$TMP/worker-$w.log" "job tc retired: it ended" 30; done
-    wait_for_log "$TMP/worker-2.log" "job ta (epoch" 30
     # Restarted: the finished job submitted last is served again, the older ones are not.
     kill9 "$SVC"
     service service-2 --retain-finished 1
@@ -253,13 +257,15 @@ PY
     for id in ta tb; do
       grep -q "job $id not served again" "$TMP/service-2.log" || fail "$id was served again after the restart"
     done
-    # Every job has ended: neither worker holds one once each has dropped tc, served again by
-    # the restarted service, a second time.
-    for w in 1 2; do
-      for _ in $(seq 600); do
-        [ "$(grep -c "job tc retired: it ended" "$TMP/worker-$w.log")" -ge 2 ] && break
-        sleep 0.1
-      done
+    # Every job has ended: neither worker holds one once it has dropped every job it took (the
+    # restarted service serves tc again; a worker takes it, or not if its end came first).
+    settled() {  # settled LOG: as many jobs dropped as taken
+      [ "$(grep -c "job t[abc] (epoch" "$1")" = "$(grep -c "job t[abc] retired: it ended" "$1")" ]
+    }
+    sleep 5  # for service-2's announcement of tc, out since before "served again", to arrive
+    for _ in $(seq 600); do
+      settled "$TMP/worker-1.log" && settled "$TMP/worker-2.log" && break
+      sleep 0.1
     done
     kill -INT "$W1" "$W2"
     wait "$W1" "$W2" || true

@@ -49,8 +49,16 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
       idl::kReachTopic, "", kOnArrival);
   model_reader_ =
       node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, "", kOnArrival);
-  progress_reader_ = node_->MakeReader<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(
-      idl::kJobProgressTopic, "", kOnArrival);
+  // A job's end (its progress) frees its inputs here (service::JobCache). Permissions made
+  // before issue 16's worker grant (deploy/security/make-pki.sh) refuse this reader: the worker
+  // then goes on, and frees a job's inputs only once its writers are gone.
+  try {
+    progress_reader_ = node_->MakeReader<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(
+        idl::kJobProgressTopic, "", kOnArrival);
+  } catch (const std::runtime_error& e) {
+    log_->warn("{}: a job's inputs are kept until its writers are gone (with DDS Security, "
+               "make the permissions again with deploy/security/make-pki.sh)", e.what());
+  }
   // No content filter: Fast DDS 2.9.1 evaluates the SQL filter on its receive thread by
   // decoding each sample into dynamic types, which under the hostile peer's flood of 128 KiB
   // tasks cost this worker several MB and enough time to lose datagrams (measured,

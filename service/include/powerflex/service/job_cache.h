@@ -102,6 +102,8 @@ class JobCache {
   /// bytes are within the bound; false if that cannot be reached.
   bool MakeRoom(const std::string& for_job, std::size_t jobs);
   Entry* Create(const std::string& job_id);
+  /// Whether the participant of `sender` said the job ended (and not since that it runs).
+  bool EndedBy(const std::string& job_id, const std::string& sender) const;
 
   JobCacheOptions options_;
   runtime::DropCounter* drops_;
