@@ -233,8 +233,8 @@ int ServiceApp::Run() {
     served += j->served ? 1 : 0;
   }
   log_->info("service stopping: {} jobs known, {} training, {} served; {} tasks sent, {} messages "
-             "dropped ({}), cpu {:.3f} s, peak rss {} bytes", jobs_.size(), Running(), served, tasks,
-             transport_->dropped(), transport_->drops().Describe(), runtime::CpuSeconds(),
+             "dropped ({}), cpu {:.3f} s, peak rss {} bytes", jobs_.size(), Running(), served,
+             tasks, transport_->dropped(), transport_->drops().Describe(), runtime::CpuSeconds(),
              runtime::PeakRssBytes());
   return 0;
 }
@@ -438,7 +438,8 @@ void ServiceApp::Start(Job* job) {
   const idl::JobContent& c = job->content;
   if (job->spec.job_id().to_string().empty() &&
       !DecodeJobSpec(ReadAll(job->dir_path / "request.cdr"), &job->spec)) {
-    throw std::runtime_error((job->dir_path / "request.cdr").string() + " is not a JobSpec any more");
+    throw std::runtime_error((job->dir_path / "request.cdr").string() +
+                             " is not a JobSpec any more");
   }
   job->model = std::make_unique<VehicleModel>(c.config, c.engine, c.cycle);
   const int n = job->model->steps();
@@ -576,7 +577,8 @@ void ServiceApp::Retain() {
     if (j->served && j->terminal()) ended.push_back(j.get());
   }
   if (ended.size() <= static_cast<std::size_t>(opt_.retain_finished)) return;
-  std::sort(ended.begin(), ended.end(), [](const Job* a, const Job* b) { return a->ended > b->ended; });
+  std::sort(ended.begin(), ended.end(),
+            [](const Job* a, const Job* b) { return a->ended > b->ended; });
   for (std::size_t i = static_cast<std::size_t>(opt_.retain_finished); i < ended.size(); ++i) {
     Retire(ended[i]);
   }
@@ -584,7 +586,7 @@ void ServiceApp::Retain() {
 
 void ServiceApp::Retire(Job* job) {
   // Its writers go: every reader unmatches them, and nothing keeps the job's samples for late
-  // joiners any more (a worker drops the job once its announcing writer is gone).
+  // joiners any more (a worker dropped the job when it ended: service::JobCache).
   bool deleted = node_->DeleteWriter(std::move(job->job_writer));
   deleted = node_->DeleteWriter(std::move(job->reach_writer)) && deleted;
   if (!deleted) log_->error("job {}: could not delete its writers", job->id);
