@@ -60,6 +60,8 @@ services:
       - "${POWERFLEX_MAX_RUNNING:-4}"
       - --max-queued
       - "${POWERFLEX_MAX_QUEUED:-64}"
+      - --retain-finished
+      - "${POWERFLEX_RETAIN_FINISHED:-16}"
       - --domain
       - "${POWERFLEX_DOMAIN:-0}"
       - --prefix

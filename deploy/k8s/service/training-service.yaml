@@ -62,6 +62,8 @@ spec:
             - "4"
             - --max-queued
             - "64"
+            - --retain-finished
+            - "16"
             - --domain
             - $(DOMAIN)
             - --prefix
