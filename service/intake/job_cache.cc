@@ -196,6 +196,7 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       // the reader had (a peer's flood of 1 MiB ones, issue 16).
       const std::string from = sender;
       const std::uint64_t epoch = spec.epoch();
+      const std::uint64_t held = e->intake->has_job() ? e->intake->content().epoch : 0;
       e->jobs.Push(std::move(spec), std::move(sender));
       if (e->intake->Poll({&e->jobs, nullptr, nullptr})) {
         // A new job, or new content: only its writer serves it.
@@ -204,9 +205,13 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
           announced.push_back(id);
         }
       } else if (e->intake->has_job() && e->intake->content().epoch == epoch) {
-        // The held job announced again: delivered again, or by a restarted service (same
-        // content, a new epoch) whose writer serves it from now on.
-        e->announced_by.insert(from);
+        if (epoch != held) {
+          // The same content in a newer epoch (a restarted service): its writer serves the
+          // job from now on, not whoever announced an older epoch.
+          e->announced_by = {from};
+        } else {
+          e->announced_by.insert(from);  // the held epoch delivered again, by another writer
+        }
       }
       if (!e->intake->has_job()) entries_.erase(id);  // its announcement was refused (and counted)
     }

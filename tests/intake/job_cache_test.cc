@@ -245,7 +245,13 @@ TEST(JobCacheTest, AJobWhoseAnnouncingWriterLeftGoesOnceNoTaskOfItIsHeld) {
   cache.Poll(in.All());
   ASSERT_NE(cache.Find("b"), nullptr);
   EXPECT_EQ(cache.Find("b")->content().epoch, 2u);
+  // The held epoch delivered again by a third writer: either one keeps it.
+  in.jobs.Push(f.Job("b", 2), "job-writer-b2-copy");
+  cache.Poll(in.All());
   in.jobs.Leave("job-writer-b2");
+  cache.Poll(in.All());
+  ASSERT_NE(cache.Find("b"), nullptr);
+  in.jobs.Leave("job-writer-b2-copy");
   cache.Poll(in.All());
   EXPECT_EQ(cache.Find("b"), nullptr);
   in.jobs.Push(f.Job("b", 3), "job-writer-b3");
@@ -316,6 +322,15 @@ TEST(JobCacheTest, AJobThatEndedByTheWordOfItsAnnouncerGoes) {
   in.jobs.Push(f.Job("c", 2), "svc|7");
   cache.Poll(all);
   ASSERT_NE(cache.Find("c"), nullptr);
+  // Whoever announced an older epoch has no word once a newer one is held (a peer that
+  // announced the job's content first, with epoch 1).
+  in.jobs.Push(f.Job("e", 1), "peer|1");
+  in.jobs.Push(f.Job("e", 2), "svc|1");
+  cache.Poll(all);
+  progress.Push(Progress("e", idl::kJobDone), "peer|5");
+  cache.Poll(all);
+  ASSERT_NE(cache.Find("e"), nullptr);
+  EXPECT_EQ(cache.Find("e")->content().epoch, 2u);
   // A restarted service's word counts once it has announced the job again.
   in.jobs.Push(f.Job("d"), "old|1");
   progress.Push(Progress("d", idl::kJobFailed), "new|5");
