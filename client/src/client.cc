@@ -30,6 +30,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// How long a refusal must stand before `powerflex submit` takes it as the answer (RunSubmit).
+constexpr double kRefusalGraceS = 3.0;
+
 double Since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
@@ -94,7 +97,8 @@ CLI::App* AddSubmitCommand(CLI::App& cli, SubmitArgs* a) {
   AddClientNodeOptions(s, &a->node, &a->log_level, &a->output);
   s->footer(runtime::ExitCodesFooter(
       "; 1 also: the job failed or was cancelled, or no service took the request; 2 also: the "
-      "service refused the job (the reason is printed)"));
+      "service refused the job (the reason is printed)" +
+      std::string(runtime::kExitSuspendedFooter)));
   return s;
 }
 
@@ -110,6 +114,7 @@ CLI::App* AddJobsCommand(CLI::App& cli, JobsArgs* a) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   AddClientNodeOptions(j, &a->node, &a->log_level, &a->output);
+  j->footer(runtime::ExitCodesFooter(runtime::kExitSuspendedFooter));
   return j;
 }
 
@@ -190,6 +195,8 @@ int RunSubmit(const SubmitArgs& a, runtime::Reporter* rep) {
   std::string state;
   std::string last_line;
   msg::JobProgressMsg last;
+  bool refused_seen = false;  // the newest state is a refusal, since refused_since
+  Clock::time_point refused_since;
   const auto t_wait = Clock::now();
   // Without --wait: until the service has taken it (queued, or its first answer).
   while (!runtime::StopRequested()) {
@@ -209,11 +216,20 @@ int RunSubmit(const SubmitArgs& a, runtime::Reporter* rep) {
       }
     }
     if (models != nullptr) intake.Poll({nullptr, nullptr, models.get()});
-    if (state == idl::kJobRefused) break;
-    if (!a.wait && !state.empty()) break;
-    if (a.wait && Terminal(state) &&
-        (state != idl::kJobDone || intake.latest().Complete())) {
-      break;
+    if (state == idl::kJobRefused) {
+      // A refusal may answer an earlier request of this job id (job_progress is durable, and
+      // arrives as soon as it matches, before the service has taken this request): it stands
+      // once no newer state has come for kRefusalGraceS.
+      if (!refused_seen) refused_since = Clock::now();
+      refused_seen = true;
+      if (Since(refused_since) >= kRefusalGraceS) break;
+    } else {
+      refused_seen = false;
+      if (!a.wait && !state.empty()) break;
+      if (a.wait && Terminal(state) &&
+          (state != idl::kJobDone || intake.latest().Complete())) {
+        break;
+      }
     }
     if (Since(t_wait) > (a.wait ? a.timeout_s : a.connect_timeout_s)) {
       rep->Error("powerflex submit",

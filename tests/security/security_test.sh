@@ -187,7 +187,7 @@ errors = []
 expected = {
     "coordinator": ({"job", "reach", "task", "model", "job_progress"},
                     {"result", "worker_status", "job_request"}),
-    "worker": ({"result", "worker_status"}, {"job", "reach", "model", "task"}),
+    "worker": ({"result", "worker_status"}, {"job", "reach", "model", "task", "job_progress"}),
     "controller": (set(), {"job", "reach", "model", "job_progress"}),
     "client": ({"job_request"}, {"job_progress", "model"}),
 }
