@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "powerflex/core/adp.h"
+#include "powerflex/dds/job_readers.h"
 #include "powerflex/core/controller.h"
 #include "powerflex/core/fuel_compensation.h"
 #include "powerflex/core/reachable_set.h"
@@ -50,14 +51,7 @@ class Session : SessionBase {
     no.name = "powerflex-controller";  // sent in clear in discovery: no job id
     no.log = log_;
     node_ = std::make_unique<dds::Node>(no);
-    // Taken as they arrive, as the worker's (issue 16, docs/fastdds.md "Memory").
-    constexpr dds::Delivery kOnArrival = dds::Delivery::kOnArrival;
-    job_reader_ =
-        node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, "", kOnArrival);
-    reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
-        idl::kReachTopic, "", kOnArrival);
-    model_reader_ =
-        node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, "", kOnArrival);
+    inputs_ = dds::MakeJobInputReaders(*node_);
   }
 
   int Run() {
@@ -80,8 +74,8 @@ class Session : SessionBase {
           "waiting_for_models", intake_->most_version_steps(), std::max(intake_->steps(), 0),
           std::string(intake_->has_job() ? "job known" : "job not yet announced") + ", " +
               std::to_string(intake_->reach_count()) + " reachable sets; writers matched: " +
-              std::to_string(job_reader_->Matched()) + " job, " +
-              std::to_string(model_reader_->Matched()) + " model"});
+              std::to_string(inputs_.job->Matched()) + " job, " +
+              std::to_string(inputs_.model->Matched()) + " model"});
     }
     // Phase 2: Algorithm 2, stepping the plant; newer complete versions swap in between
     // decisions.
@@ -176,13 +170,11 @@ class Session : SessionBase {
     return std::make_shared<AdpModelSet>(*intake_->version(version));
   }
 
-  void Poll() { intake_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get()}); }
+  void Poll() { intake_->Poll({inputs_.job.get(), inputs_.reach.get(), inputs_.model.get()}); }
 
   ControllerOptions opt_;
   std::unique_ptr<dds::Node> node_;
-  std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
-  std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;
-  std::unique_ptr<dds::Reader<msg::ModelMsg>> model_reader_;
+  dds::JobInputReaders inputs_;
   std::unique_ptr<service::JobIntake> intake_;
 };
 

@@ -43,12 +43,7 @@ WorkerApp::WorkerApp(const WorkerOptions& options)
   // of large samples, a reader that waits for the next poll keeps one PREALLOCATED slot
   // resident per sample held (issue 16, docs/fastdds.md "Memory").
   constexpr dds::Delivery kOnArrival = dds::Delivery::kOnArrival;
-  job_reader_ =
-      node_->MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, "", kOnArrival);
-  reach_reader_ = node_->MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
-      idl::kReachTopic, "", kOnArrival);
-  model_reader_ =
-      node_->MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, "", kOnArrival);
+  inputs_ = dds::MakeJobInputReaders(*node_);
   // A job's end (its progress) frees its inputs here (service::JobCache). Permissions made
   // before issue 16's worker grant (deploy/security/make-pki.sh) refuse this reader: the worker
   // then goes on, and frees a job's inputs only once its writers are gone.
@@ -152,7 +147,7 @@ void WorkerApp::Run() {
 
 void WorkerApp::PollInputs() {
   const std::vector<std::string> announced =
-      cache_->Poll({job_reader_.get(), reach_reader_.get(), model_reader_.get(),
+      cache_->Poll({inputs_.job.get(), inputs_.reach.get(), inputs_.model.get(),
                     progress_reader_.get()});
   if (!announced.empty()) {
     std::lock_guard<std::mutex> lock(status_mutex_);

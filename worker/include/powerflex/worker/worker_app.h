@@ -23,6 +23,7 @@
 #include "powerflex/service/clock.h"
 #include "powerflex/service/job_cache.h"
 #include "powerflex/service/task_processor.h"
+#include "powerflex/dds/job_readers.h"
 #include "powerflex/dds/node.h"
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
@@ -68,9 +69,7 @@ class WorkerApp {
   std::shared_ptr<spdlog::logger> log_;
   std::unique_ptr<dds::Node> node_;
   runtime::DropCounter drops_;
-  std::unique_ptr<dds::Reader<msg::JobSpec>> job_reader_;
-  std::unique_ptr<dds::Reader<msg::ReachLayerMsg>> reach_reader_;
-  std::unique_ptr<dds::Reader<msg::ModelMsg>> model_reader_;
+  dds::JobInputReaders inputs_;
   std::unique_ptr<dds::Reader<msg::JobProgressMsg>> progress_reader_;  // ends retire jobs
   std::unique_ptr<dds::Reader<msg::TaskMsg>> task_reader_;
   std::unique_ptr<dds::Writer<msg::ResultMsg>> result_writer_;
