@@ -156,6 +156,7 @@ int RunSubmit(const SubmitArgs& a, runtime::Reporter* rep) {
   dds::PrepareServiceProcess();
   dds::NodeOptions node_options = a.node;
   node_options.name = "powerflex-client";
+  node_options.read_served = a.wait;  // the models of a job that ended are in the served partition
   dds::Node node(node_options);
   auto writer = node.MakeWriter<msg::JobRequestMsg, msg::JobRequestMsgPubSubType>(idl::kJobRequestTopic);
   auto progress =

@@ -50,6 +50,7 @@ class Session : SessionBase {
     dds::NodeOptions no = opt_.node;
     no.name = "powerflex-controller";  // sent in clear in discovery: no job id
     no.log = log_;
+    no.read_served = true;  // its job may have ended: the service serves it from there
     node_ = std::make_unique<dds::Node>(no);
     inputs_ = dds::MakeJobInputReaders(*node_);
   }

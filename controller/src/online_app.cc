@@ -106,6 +106,7 @@ class OnlineSession : SessionBase {
     dds::NodeOptions no = opt_.node;
     no.name = "powerflex-controller";
     no.log = log_;
+    no.read_served = true;  // a horizon's job ends before its models all arrive here
     dds::Node node(no);
     auto writer = node.MakeWriter<msg::JobRequestMsg, msg::JobRequestMsgPubSubType>(idl::kJobRequestTopic);
     auto progress =

@@ -23,7 +23,10 @@ void DdsTransport::AddJob(const idl::JobContext& job, const AdpOptions& adp) {
       job.job_id,
       Job{job, AdpModelSet(job.mode, job.steps, adp.clamp_nonnegative, adp.target_log_scale_g)});
   std::unique_ptr<dds::Writer<msg::ModelMsg>>& w = model_writers_[job.job_id];
-  if (w == nullptr) w = node_->MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+  // In the job's writer group (ServiceApp moves it to the served partition when it ends).
+  if (w == nullptr) {
+    w = node_->MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic, {}, job.job_id);
+  }
 }
 
 void DdsTransport::RetireJob(const std::string& job_id) {

@@ -409,9 +409,7 @@ void ServiceApp::Cancel(const std::string& job_id, const std::string& sender) {
   io::WriteFileAtomically((job.dir_path / "cancelled").string(), sender + "\n",
                           io::Durability::kDurable);
   log_->info("job {} cancelled (by {})", job_id, sender);
-  job.ended = next_end_++;
-  Publish(job, true);
-  Retain();
+  Ended(&job);
 }
 
 void ServiceApp::StartQueued() {
@@ -453,9 +451,12 @@ void ServiceApp::Start(Job* job) {
                                             std::chrono::system_clock::now().time_since_epoch())
                                             .count()));
   if (job->job_writer == nullptr) {
-    job->job_writer = node_->MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
-    job->reach_writer =
-        node_->MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
+    // In the job's writer group (with its model writer, DdsTransport::AddJob): they move to
+    // the served partition together when it ends (Ended).
+    job->job_writer =
+        node_->MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, {}, job->id);
+    job->reach_writer = node_->MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
+        idl::kReachTopic, {}, job->id);
   }
   job->served = true;
   if (!job->job_writer->Write(spec)) throw std::runtime_error("could not publish the job");
@@ -554,9 +555,7 @@ void ServiceApp::Finish(Job* job) {
     log_->info("job {} served again from its checkpoints (it had finished before)", job->id);
   }
   job->state = idl::kJobDone;
-  job->ended = next_end_++;
-  Publish(*job, true);
-  Retain();
+  Ended(job);
 }
 
 void ServiceApp::Fail(Job* job, const std::string& why) {
@@ -565,8 +564,19 @@ void ServiceApp::Fail(Job* job, const std::string& why) {
   if (job->dir != nullptr) job->dir->CloseFits();
   job->state = idl::kJobFailed;
   job->message = why;
-  job->ended = next_end_++;
   log_->error("job {} failed: {}", job->id, why);
+  Ended(job);
+}
+
+void ServiceApp::Ended(Job* job) {
+  // Its writers leave the default partition for the served one: the controllers and clients
+  // keep them (they read both), the workers unmatch them, and a worker that joins from now on
+  // never receives the job's inputs (idl::kServedPartition).
+  if (job->served && !node_->MoveGroup(job->id, idl::kServedPartition)) {
+    log_->error("job {}: could not move its writers to partition '{}'; workers that join "
+                "still receive it", job->id, idl::kServedPartition);
+  }
+  job->ended = next_end_++;
   Publish(*job, true);
   Retain();
 }

@@ -137,12 +137,46 @@ Node::Node(const NodeOptions& options) : options_(options) {
         });
   }
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
-  subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  fdds::SubscriberQos sub_qos = participant_->get_default_subscriber_qos();
+  if (options_.read_served) {
+    // The default partition is the empty name; with it listed, the readers match both.
+    sub_qos.partition().push_back("");
+    sub_qos.partition().push_back(idl::kServedPartition);
+  }
+  subscriber_ = participant_->create_subscriber(sub_qos);
   if (publisher_ == nullptr || subscriber_ == nullptr) {
     participant_->delete_contained_entities();
     factory->delete_participant(participant_);
     throw std::runtime_error("cannot create the DDS publisher/subscriber");
   }
+}
+
+fdds::Publisher* Node::GroupPublisher(const std::string& group) {
+  auto it = groups_.find(group);
+  if (it != groups_.end()) return it->second;
+  fdds::Publisher* p = participant_->create_publisher(participant_->get_default_publisher_qos());
+  if (p == nullptr) throw std::runtime_error("cannot create the publisher of writer group " + group);
+  groups_.emplace(group, p);
+  return p;
+}
+
+void Node::DropGroupIfEmpty(fdds::Publisher* publisher) {
+  if (publisher == publisher_ || publisher->has_datawriters()) return;
+  for (auto it = groups_.begin(); it != groups_.end(); ++it) {
+    if (it->second != publisher) continue;
+    // Refused (it has entities after all): it stays, deleted with the participant.
+    if (participant_->delete_publisher(publisher) == ReturnCode_t::RETCODE_OK) groups_.erase(it);
+    return;
+  }
+}
+
+bool Node::MoveGroup(const std::string& group, const std::string& partition) {
+  auto it = groups_.find(group);
+  if (it == groups_.end()) return true;
+  fdds::PublisherQos qos = it->second->get_qos();
+  qos.partition().clear();
+  qos.partition().push_back(partition.c_str());
+  return it->second->set_qos(qos) == ReturnCode_t::RETCODE_OK;
 }
 
 void KeepParticipantsUntilExit() {

@@ -131,8 +131,19 @@ topics() {  # topics NAME...: a <topics> element with "<prefix>/<name>" for each
   for t in "$@"; do printf '            <topic>%s/%s</topic>\n' "$PREFIX" "$t"; done
   printf '          </topics>\n'
 }
-permissions() {  # permissions ROLE "PUBLISHED TOPICS" "SUBSCRIBED TOPICS"
-  local role=$1 pub=$2 sub=$3 subject
+# The partitions of a rule that also covers the served partition (idl/catalogue.h,
+# kServedPartition): the default one (the empty name) and "served". A rule without
+# <partitions> covers the default partition only (DDS Security; Fast DDS 2.9.1 checks every
+# partition of a writer's publisher and of a reader's subscriber against it).
+served_partitions() {
+  printf '          <partitions>\n            <partition></partition>\n'
+  printf '            <partition>served</partition>\n          </partitions>\n'
+}
+# permissions ROLE "PUBLISHED TOPICS" "SUBSCRIBED TOPICS" [pub|sub]: the last names the side
+# whose rule also covers the served partition (the service publishes its ended jobs' writers
+# there; controllers and clients read it).
+permissions() {
+  local role=$1 pub=$2 sub=$3 served=${4:-} subject
   subject=$(openssl x509 -in "$role.pem" -noout -subject -nameopt RFC2253 | sed 's/^subject=//')
   {
     cat <<PERM
@@ -152,10 +163,14 @@ permissions() {  # permissions ROLE "PUBLISHED TOPICS" "SUBSCRIBED TOPICS"
         <domains>$DOMAINS</domains>
 PERM
     if [ -n "$pub" ]; then
-      printf '        <publish>\n'; topics $pub; printf '        </publish>\n'
+      printf '        <publish>\n'; topics $pub
+      [ "$served" = pub ] && served_partitions
+      printf '        </publish>\n'
     fi
     if [ -n "$sub" ]; then
-      printf '        <subscribe>\n'; topics $sub; printf '        </subscribe>\n'
+      printf '        <subscribe>\n'; topics $sub
+      [ "$served" = sub ] && served_partitions
+      printf '        </subscribe>\n'
     fi
     cat <<PERM
       </allow_rule>
@@ -166,10 +181,10 @@ PERM
 PERM
   } > "permissions_$role.xml"
 }
-permissions coordinator "job reach task model job_progress" "result worker_status job_request"
+permissions coordinator "job reach task model job_progress" "result worker_status job_request" pub
 permissions worker "result worker_status" "job reach model task job_progress"
-permissions controller "" "job reach model job_progress"
-permissions client "job_request" "job_progress model"
+permissions controller "" "job reach model job_progress" sub
+permissions client "job_request" "job_progress model" sub
 
 # ---- signatures ------------------------------------------------------------------------------
 # Each signature is verified the way Fast DDS does it (PKCS7_verify against the CA, text mode).

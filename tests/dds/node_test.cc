@@ -12,6 +12,7 @@
 #include <spdlog/sinks/ringbuffer_sink.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
@@ -233,6 +234,125 @@ TEST(Node, AWriterDeletedIsReportedGoneByTheSenderIdOfItsSamples) {
     while (jobs->Take(&got, &sender)) again = again || sender == sender_of["a"];
     return again;
   }));
+}
+
+// Node::MoveGroup (what the service does with an ended job's writers): the group's writers
+// move to the served partition together, a default-partition reader (a worker) unmatches them
+// and one made afterwards never receives their samples, while a read_served reader (a
+// controller) stays matched and one made afterwards receives every sample, once. A writer
+// outside the group stays in the default partition; the group goes with its last writer.
+TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
+  const int pid = static_cast<int>(::getpid());
+  NodeOptions options;
+  options.domain_id = 170 + (pid + 17) % 30;
+  options.topic_prefix = "pf-node-served-" + std::to_string(pid);
+  options.name = "service";
+  Node service(options);
+  options.name = "worker";
+  Node worker(options);
+  options.name = "controller";
+  options.read_served = true;
+  Node controller(options);
+  auto other = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  auto job = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, {}, "j");
+  auto layers =
+      service.MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic, {}, "j");
+  EXPECT_EQ(service.group_count(), 1u);
+  auto w_jobs = worker.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, "",
+                                                                       Delivery::kOnArrival);
+  auto w_reach = worker.MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
+  auto c_jobs = controller.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  ASSERT_TRUE(WaitFor([&] {
+    return w_jobs->Matched() == 2 && w_reach->Matched() == 1 && c_jobs->Matched() == 2;
+  }));
+  msg::JobSpec a;
+  a.job_id("a");
+  msg::JobSpec j;
+  j.job_id("j");
+  msg::ReachLayerMsg layer;
+  layer.job_id("j");
+  layer.step(3);
+  ASSERT_TRUE(other->Write(a));
+  ASSERT_TRUE(job->Write(j));
+  ASSERT_TRUE(layers->Write(layer));
+  // Drains a reader: the job ids it took, in order.
+  auto ids = [](Reader<msg::JobSpec>& r) {
+    std::vector<std::string> out;
+    msg::JobSpec m;
+    while (r.Take(&m, nullptr)) out.push_back(m.job_id().to_string());
+    std::sort(out.begin(), out.end());
+    return out;
+  };
+  std::vector<std::string> w_got, c_got;
+  ASSERT_TRUE(WaitFor([&] {
+    for (std::string& s : ids(*w_jobs)) w_got.push_back(s);
+    for (std::string& s : ids(*c_jobs)) c_got.push_back(s);
+    return w_got.size() == 2 && c_got.size() == 2;
+  }));
+  ASSERT_TRUE(service.MoveGroup("j", idl::kServedPartition));
+  EXPECT_TRUE(service.MoveGroup("no-such-group", idl::kServedPartition));
+  ASSERT_TRUE(WaitFor([&] { return w_jobs->Matched() == 1 && w_reach->Matched() == 0; }));
+  std::vector<std::string> gone;
+  EXPECT_TRUE(WaitFor([&] {
+    for (std::string& g : w_jobs->TakeGone()) gone.push_back(std::move(g));
+    return gone.size() == 1;
+  }));
+  // Late joiners: a worker gets only the writer outside the group, a controller both, and the
+  // controller that stayed matched receives nothing twice.
+  options.name = "late-worker";
+  options.read_served = false;
+  Node late_worker(options);
+  options.name = "late-controller";
+  options.read_served = true;
+  Node late_controller(options);
+  auto lw_jobs = late_worker.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  auto lw_reach =
+      late_worker.MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
+  auto lc_jobs = late_controller.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  auto lc_reach =
+      late_controller.MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
+  std::vector<std::string> lc_got;
+  msg::ReachLayerMsg got_layer;
+  bool lc_layer = false;
+  ASSERT_TRUE(WaitFor([&] {
+    for (std::string& s : ids(*lc_jobs)) lc_got.push_back(s);
+    lc_layer = lc_layer || lc_reach->Take(&got_layer, nullptr);
+    return lc_got.size() == 2 && lc_layer && lw_jobs->Matched() == 1;
+  }));
+  EXPECT_EQ(got_layer.step(), 3);
+  std::sort(lc_got.begin(), lc_got.end());
+  EXPECT_EQ(lc_got, (std::vector<std::string>{"a", "j"}));
+  std::vector<std::string> lw_got;
+  EXPECT_TRUE(WaitFor([&] {
+    for (std::string& s : ids(*lw_jobs)) lw_got.push_back(s);
+    return !lw_got.empty();
+  }));
+  // Time for anything wrongly matched to arrive: the late controller got the group's samples
+  // within this much, and the writers announce themselves once a second.
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  for (std::string& s : ids(*lw_jobs)) lw_got.push_back(s);
+  EXPECT_EQ(lw_got, (std::vector<std::string>{"a"}));
+  EXPECT_EQ(lw_jobs->Matched(), 1);
+  EXPECT_EQ(lw_reach->Matched(), 0);
+  EXPECT_FALSE(lw_reach->Take(&got_layer, nullptr));
+  EXPECT_TRUE(ids(*c_jobs).empty());
+  EXPECT_EQ(c_jobs->Matched(), 2);
+  // A write after the move reaches the controllers only.
+  j.epoch(7);
+  ASSERT_TRUE(job->Write(j));
+  std::vector<std::string> c_after;
+  EXPECT_TRUE(WaitFor([&] {
+    for (std::string& s : ids(*c_jobs)) c_after.push_back(s);
+    return !c_after.empty();
+  }));
+  EXPECT_EQ(c_after, (std::vector<std::string>{"j"}));
+  EXPECT_TRUE(ids(*w_jobs).empty());
+  // The group's publisher goes with its last writer.
+  ASSERT_TRUE(service.DeleteWriter(std::move(job)));
+  EXPECT_EQ(service.group_count(), 1u);
+  ASSERT_TRUE(service.DeleteWriter(std::move(layers)));
+  EXPECT_EQ(service.group_count(), 0u);
+  EXPECT_TRUE(WaitFor([&] { return c_jobs->Matched() == 1 && lc_jobs->Matched() == 1; }));
 }
 
 // NodeOptions::log: at level debug, the other participants joining and leaving, and their

@@ -21,7 +21,8 @@
 #                  solve`'s with the zero-cost boxes widened to the terminal set
 #         retain   --retain-finished 1: three jobs one after the other; a worker drops each job
 #                  once it ended, the service retires each older one (its writers deleted), a
-#                  late worker receives only the job still served, a new submit of a retired
+#                  late worker finds the writers of the job still served and receives nothing
+#                  of it (they moved to the served partition when it ended), a new submit of a retired
 #                  job serves it again (bit-identical, from its checkpoints), a restart serves
 #                  only the finished job submitted last, and the workers end holding no job
 #         cancel   a job cancelled with `powerflex jobs --cancel` ends cancelled (and stays so
@@ -225,7 +226,8 @@ PY
     done
     ! grep -q "job tc retired" "$TMP/service.log" || fail "tc was retired, though it ended last"
     # A late worker finds the writers of the job served only (those of the retired ones are
-    # deleted), and keeps nothing of it, since it ended. At debug it logs the writers it finds.
+    # deleted; at debug it logs the writers it finds), and receives nothing of it: tc ended, so
+    # its writers are in the served partition, which a worker does not read.
     start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}" --log-level debug; W2=$LAST_PID
     wait_for_log "$TMP/worker-2.log" "peer writer .* on $PREFIX/job: found" 60
     sleep 3
@@ -234,10 +236,8 @@ PY
       [ "$n" = 1 ] || fail "the late worker found $n writers of $topic, expected 1 (tc's)"
     done
     ! grep -q "job t[ab] (epoch" "$TMP/worker-2.log" || fail "the late worker took a retired job"
-    # tc's announcement may come before its end (two writers): then it is taken, and dropped.
-    if grep -q "job tc (epoch" "$TMP/worker-2.log"; then
-      wait_for_log "$TMP/worker-2.log" "job tc retired: it ended" 30
-    fi
+    ! grep -q "job tc (epoch" "$TMP/worker-2.log" ||
+      fail "the late worker took tc, which had ended (its writers are in the served partition)"
     "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
     cat "$TMP/jobs.txt"
     grep -Eq "^ta +done, .*retired" "$TMP/jobs.txt" || fail "powerflex jobs does not list ta done and retired"

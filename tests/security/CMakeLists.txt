@@ -5,7 +5,7 @@ target_link_libraries(powerflex-security-probe PRIVATE powerflex::idl powerflex:
 powerflex_set_warnings(powerflex-security-probe)
 
 # Exit code 77 (a tool or root missing) is a skip, reported by ctest, never a silent pass.
-foreach(case pki job unauthenticated permissions capture deployment)
+foreach(case pki job served unauthenticated permissions capture deployment)
   add_test(NAME security_${case}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/security_test.sh
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${case})

@@ -12,6 +12,11 @@
 #         job              coordinator + 2 workers + controller, all with their secured
 #                          profiles: the job completes and model_digest equals the in-process
 #                          `powerflex solve --method adp`; the controller drives the same trajectory.
+#         served           the training service, a worker and `powerflex submit --wait`, secured:
+#                          once the job ended (its writers in the served partition), a secured
+#                          controller that joins drives with its models (bit-identical, the
+#                          trajectory of `powerflex solve`) and a secured worker that joins
+#                          takes nothing of it.
 #         unauthenticated  a worker (and a model reader probe) with the plain
 #                          deploy/qos/powerflex_profiles.xml beside a secured job: it never gets a
 #                          job or a task, the coordinator never lists it, the probe gets no model;
@@ -191,6 +196,10 @@ expected = {
     "controller": (set(), {"job", "reach", "model", "job_progress"}),
     "client": ({"job_request"}, {"job_progress", "model"}),
 }
+# The rules that also cover the served partition (idl/catalogue.h kServedPartition: the
+# ended jobs' writers); every other rule covers the default partition only (no <partitions>).
+# The default partition is the empty name: an empty <partition/>.
+served = {("coordinator", "publish"), ("controller", "subscribe"), ("client", "subscribe")}
 g = ET.parse(os.path.join(pki, "governance.xml")).getroot().find("domain_access_rules/domain_rule")
 for tag, want in (("allow_unauthenticated_participants", "false"),
                   ("enable_join_access_control", "true"), ("discovery_protection_kind", "ENCRYPT"),
@@ -213,6 +222,10 @@ for role, (pub, sub) in expected.items():
         got = {t.text for t in grant.findall("allow_rule/%s/topics/topic" % kind)}
         if got != {prefix + "/" + t for t in want}:
             errors.append("%s %s %s, expected %s" % (role, kind, sorted(got), sorted(want)))
+        parts = sorted((p.text or "") for p in grant.findall("allow_rule/%s/partitions/partition" % kind))
+        want_parts = ["", "served"] if (role, kind) in served else []
+        if want and parts != want_parts:
+            errors.append("%s %s partitions %s, expected %s" % (role, kind, parts, want_parts))
     if grant.findtext("allow_rule/domains/id") != domain or grant.findtext("default") != "DENY":
         errors.append("%s: domain or default wrong" % role)
     # The profile file: the base file plus one propertiesPolicy per participant profile.
@@ -272,6 +285,36 @@ PY
     "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
     run_job secure "$TMP/pki/coordinator.xml" "$TMP/pki/worker.xml" "$TMP/pki/controller.xml"
     check_same_as_inproc "$TMP/secure-job" "$TMP/secure-ctl"
+    ;;
+
+  served)
+    make_pki "$TMP/pki"
+    "$PF" solve "${COMMON[@]}" --method adp --out "$TMP/inproc" --quiet > /dev/null
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}" --qos "$TMP/pki/worker.xml"
+    start service "$COORD" --service --state-dir "$TMP/state" "${NET[@]}" \
+      --qos "$TMP/pki/coordinator.xml" --task-size 40
+    start submit "$PF" submit "${COMMON[@]}" --job "$JOB" "${NET[@]}" --qos "$TMP/pki/client.xml" \
+      --wait --timeout 150
+    sub=${PIDS[-1]}
+    wait "$sub" || fail "the secured submit exited with $?"
+    forget "$sub"
+    wait_for_file "$TMP/state/jobs/$JOB/summary.json" 30
+    # After its end: the job's writers are in the served partition. A secured controller that
+    # joins now drives with its models (its permissions cover that partition, and the
+    # service's do), and a secured worker that joins now receives nothing of it.
+    start controller "$CTRL" --job "$JOB" "${NET[@]}" --qos "$TMP/pki/controller.xml" \
+      --out "$TMP/ctl" --timeout 120
+    ctl=${PIDS[-1]}
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}" --qos "$TMP/pki/worker.xml"
+    wait "$ctl" || fail "the late secured controller exited with $?"
+    forget "$ctl"
+    sleep 3  # what a wrongly matched writer would have sent the late worker has arrived
+    grep -q "job $JOB (epoch" "$TMP/worker-1.log" || fail "worker-1 never took the job (the check below could not fail)"
+    ! grep -q "job $JOB (epoch" "$TMP/worker-2.log" ||
+      fail "the late worker took the job, which had ended (served partition)"
+    grep -q "job $JOB: .*partition" "$TMP/service.log" && fail "the service could not move the job's writers"
+    stop "${PIDS[@]}"
+    check_same_as_inproc "$TMP/state/jobs/$JOB" "$TMP/ctl"
     ;;
 
   unauthenticated)

@@ -82,6 +82,9 @@ class ServiceApp {
   void Start(Job* job);
   void Finish(Job* job);
   void Fail(Job* job, const std::string& why);
+  /// A job has just ended (done, failed or cancelled): its writers move to the served
+  /// partition, its end is published and the jobs beyond --retain-finished are retired.
+  void Ended(Job* job);
   /// After a job ended: the ended jobs beyond the retain_finished that ended last are retired.
   void Retain();
   void Retire(Job* job);

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
@@ -56,6 +57,10 @@ struct NodeOptions {
   /// secured domain too, would otherwise put lines of its choosing in the log (the names are
   /// reduced to printable ASCII).
   std::shared_ptr<spdlog::logger> log;
+  /// Readers also match writers of partition idl::kServedPartition (besides the default one):
+  /// the inputs and models of the jobs a service serves after they ended. Controllers and
+  /// clients set it; a worker does not, so it never receives an ended job's R(k).
+  bool read_served = false;
 };
 
 /// The profile file bundled with the sources or the installation.
@@ -286,13 +291,19 @@ class Node {
   }
 
   /// A writer with the topic's profile; `adjust`, if given, changes its QoS first (tests only:
-  /// the hostile peer keeps a shorter history than the service's writers).
+  /// the hostile peer keeps a shorter history than the service's writers). With a `group`
+  /// name, the writer is made in that group's publisher (made with its first writer, in the
+  /// default partition), so that the group's writers change partition together (MoveGroup);
+  /// the group goes with its last writer (DeleteWriter). Not thread-safe: one thread makes and
+  /// deletes a Node's writers.
   template <class T, class P>
   std::unique_ptr<Writer<T>> MakeWriter(const idl::TopicSpec& spec,
-                                        const std::function<void(fdds::DataWriterQos&)>& adjust = {}) {
+                                        const std::function<void(fdds::DataWriterQos&)>& adjust = {},
+                                        const std::string& group = "") {
     fdds::Topic* topic = TopicFor<P>(spec);
+    fdds::Publisher* publisher = group.empty() ? publisher_ : GroupPublisher(group);
     fdds::DataWriterQos qos;
-    if (publisher_->get_datawriter_qos_from_profile(spec.writer_profile, qos) !=
+    if (publisher->get_datawriter_qos_from_profile(spec.writer_profile, qos) !=
         ReturnCode_t::RETCODE_OK) {
       throw std::runtime_error(std::string("no data writer profile ") + spec.writer_profile +
                                " for topic " + spec.name);
@@ -305,8 +316,9 @@ class Node {
     // coordinator crashed (SEGV in ReaderFilterCollection::update_filter_info) writing a task
     // while a killed worker's reader was being unmatched. The setting has no XML form.
     qos.writer_resource_limits().reader_filters_allocation.maximum = 0;
-    fdds::DataWriter* w = publisher_->create_datawriter(topic, qos);
+    fdds::DataWriter* w = publisher->create_datawriter(topic, qos);
     if (w == nullptr) {
+      DropGroupIfEmpty(publisher);
       throw std::runtime_error(std::string("cannot create data writer for topic ") + spec.name +
                                " with profile " + spec.writer_profile);
     }
@@ -318,12 +330,22 @@ class Node {
   template <class T>
   bool DeleteWriter(std::unique_ptr<Writer<T>> writer) {
     if (writer == nullptr) return true;
-    if (publisher_->delete_datawriter(writer->raw()) != ReturnCode_t::RETCODE_OK) {
+    fdds::Publisher* publisher = const_cast<fdds::Publisher*>(writer->raw()->get_publisher());
+    if (publisher->delete_datawriter(writer->raw()) != ReturnCode_t::RETCODE_OK) {
       writer.release();  // still owned by the publisher, deleted with the Node
       return false;
     }
+    DropGroupIfEmpty(publisher);
     return true;
   }
+
+  /// Moves every writer of `group` (MakeWriter) from the default partition into `partition`,
+  /// at once and for good: each announces its new partition, and the readers of a subscriber
+  /// that is not in it unmatch it (a late joiner never matches it), while those that are keep
+  /// what they received. A group that has no writer: nothing to do. False if Fast DDS refused.
+  bool MoveGroup(const std::string& group, const std::string& partition);
+  /// The writer groups that exist (tests).
+  std::size_t group_count() const { return groups_.size(); }
 
   /// A reader; with a non-empty worker_id filter, only tasks addressed to that worker.
   template <class T, class P>
@@ -402,6 +424,10 @@ class Node {
   };
   void Notify();
   fdds::Topic* FindTopicLocked(const std::string& name);
+  /// The publisher of a writer group, made if it is new (throws if Fast DDS refuses).
+  fdds::Publisher* GroupPublisher(const std::string& group);
+  /// Deletes a group's publisher once it has no writer; the default publisher stays.
+  void DropGroupIfEmpty(fdds::Publisher* publisher);
 
   NodeOptions options_;
   std::unique_ptr<runtime::SuspensionWatch> suspension_watch_;  // service processes only
@@ -409,6 +435,7 @@ class Node {
   fdds::DomainParticipant* participant_ = nullptr;
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
+  std::map<std::string, fdds::Publisher*> groups_;  // MakeWriter's groups, by name
   std::vector<fdds::Topic*> topics_;
   Listener listener_{this};
   /// The listeners of the Delivery::kOnArrival readers; they outlive the readers (~Node

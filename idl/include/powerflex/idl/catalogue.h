@@ -33,6 +33,13 @@ inline constexpr TopicSpec kAllTopics[] = {kJobTopic,         kReachTopic, kTask
                                            kResultTopic,      kModelTopic, kWorkerStatusTopic,
                                            kJobProgressTopic, kJobRequestTopic};
 
+/// The partition of the writers of the jobs a training service still serves after they ended
+/// (done, failed or cancelled; --retain-finished): their job, reach and model writers move
+/// there from the default partition when the job ends (dds::Node::MoveGroup). Controllers and
+/// clients read both partitions (dds::NodeOptions::read_served); a worker reads the default
+/// one only, so a worker that joins late never receives the inputs of a job that ended.
+inline constexpr char kServedPartition[] = "served";
+
 /// Participant profiles: loopback UDP + 16 MiB shared memory (one machine, the default), and
 /// UDP on every interface + shared memory (several hosts).
 inline constexpr char kParticipantProfile[] = "powerflex_participant";
