@@ -51,7 +51,12 @@
     powerflex_status_*    topic "worker_status" (WorkerStatusMsg, key worker_id)
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 10000 workers
     powerflex_progress_*  topic "job_progress" (JobProgressMsg, key job_id)
-                          RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 1000 jobs
+                          RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 1000 jobs; readers
+                          KEEP_LAST 8 per key: an instance's history is shared by every
+                          writer, so with 1 a peer's malformed sample on a job's key replaced
+                          the service's before the reader took it, and `powerflex jobs` did
+                          not list the job (the chaos soak, issue 16); the reader keeps the
+                          newest valid one itself
                           These two are keyed: their types are bounded small (a few hundred
                           bytes), so no DDS writer fragments them, and a reader refuses any
                           larger sample before it stores a fragment of it.
@@ -550,12 +555,12 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>8</depth>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
+          <max_samples>8000</max_samples>
           <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
+          <max_samples_per_instance>8</max_samples_per_instance>
           <allocated_samples>100</allocated_samples>
         </resourceLimitsQos>
       </topic>

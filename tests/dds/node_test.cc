@@ -17,6 +17,7 @@
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -27,6 +28,7 @@
 
 #include "powerflex/idl/conversion.h"
 #include "powerflex/idl/powerflexPubSubTypes.h"
+#include "powerflex/idl/status.h"
 #include "test_util.h"
 
 namespace powerflex::dds {
@@ -353,6 +355,58 @@ TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
   ASSERT_TRUE(service.DeleteWriter(std::move(layers)));
   EXPECT_EQ(service.group_count(), 0u);
   EXPECT_TRUE(WaitFor([&] { return c_jobs->Matched() == 1 && lc_jobs->Matched() == 1; }));
+}
+
+// The job_progress readers keep 8 samples per key (powerflex_progress_reader): every writer
+// shares a key's history, and with 1 a peer's malformed sample on a job's key replaced the
+// service's before the reader took it (the chaos soak: `powerflex jobs` did not list j00, whose
+// key the hostile peer writes). Here the service's report and then 7 of the peer's arrive
+// before any take: the service's is still there.
+TEST(Node, APeersSamplesOnAJobsProgressKeyDoNotPushTheServicesOut) {
+  const int pid = static_cast<int>(::getpid());
+  NodeOptions options;
+  options.domain_id = 170 + (pid + 23) % 30;
+  options.topic_prefix = "pf-node-key-" + std::to_string(pid);
+  options.name = "service";
+  Node service(options);
+  options.name = "peer";
+  Node peer(options);
+  options.name = "client";
+  Node client(options);
+  auto real = service.MakeWriter<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
+  auto fake = peer.MakeWriter<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
+  auto reader =
+      client.MakeReader<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
+  ASSERT_TRUE(WaitFor([&] { return reader->Matched() == 2; }));
+  msg::JobProgressMsg done;
+  done.job_id("j00");
+  done.state(idl::kJobDone);
+  done.steps_total(30);
+  done.step(0);
+  done.eta_s(std::numeric_limits<double>::quiet_NaN());
+  done.last_fit_rmse(0.5);
+  ASSERT_TRUE(idl::ValidateJobProgressMsg(done, ""));
+  ASSERT_TRUE(real->Write(done));
+  ASSERT_TRUE(WaitFor([&] { return reader->raw()->get_unread_count() == 1; }));
+  msg::JobProgressMsg bogus;
+  bogus.job_id("j00");
+  bogus.state("bogus");
+  bogus.step(-7);
+  ASSERT_FALSE(idl::ValidateJobProgressMsg(bogus, ""));
+  for (int i = 0; i < 7; ++i) ASSERT_TRUE(fake->Write(bogus));
+  ASSERT_TRUE(WaitFor([&] { return reader->raw()->get_unread_count() == 8; }));
+  int valid = 0;
+  int taken = 0;
+  msg::JobProgressMsg got;
+  while (reader->Take(&got)) {
+    ++taken;
+    if (idl::ValidateJobProgressMsg(got, "")) {
+      ++valid;
+      EXPECT_EQ(got.state().to_string(), idl::kJobDone);
+    }
+  }
+  EXPECT_EQ(taken, 8);
+  EXPECT_EQ(valid, 1);
 }
 
 // NodeOptions::log: at level debug, the other participants joining and leaving, and their

@@ -173,7 +173,9 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
       EXPECT_EQ(wq.history().kind, dds::KEEP_LAST_HISTORY_QOS);
       EXPECT_EQ(rq.history().kind, dds::KEEP_LAST_HISTORY_QOS);
       EXPECT_EQ(wq.history().depth, 1);
-      EXPECT_EQ(rq.history().depth, 1);
+      // A job's progress: 8 per key at the reader, so that a peer's sample on the key cannot
+      // replace the service's before it is taken (every writer shares an instance's history).
+      EXPECT_EQ(rq.history().depth, spec.name == std::string(kJobProgressTopic.name) ? 8 : 1);
       for (const dds::ResourceLimitsQosPolicy& rl : {wq.resource_limits(), rq.resource_limits()}) {
         EXPECT_TRUE(AtLeast(rl.max_instances, want.writer_samples)) << rl.max_instances;
         // max_samples must hold every instance's samples (or entity creation fails).

@@ -245,6 +245,7 @@ class Reader final : public idl::Inbox<T> {
   }
   /// Samples taken on arrival and not yet by Take (0 for Delivery::kPolled).
   std::size_t queued() const { return arrivals_ ? arrivals_->queued() : 0; }
+  fdds::DataReader* raw() { return reader_; }
 
  private:
   fdds::DataReader* reader_;
