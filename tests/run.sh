@@ -15,9 +15,9 @@
 #   ./tests/run.sh --sanitize   the ASan + UBSan stage instead (CI runs it): a build in
 #                               build-asan/ and, under it, the core, io, runtime, service, app,
 #                               idl, dds and intake unit tests (less the slow end-to-end ones)
-#                               and four process tests, one at a time; every process test
-#                               (label integration, less long) with SANITIZE_PROCESSES=all
-#                               (longer than CI's time). Every sanitizer report of any process fails the stage
+#                               and every process test (label integration, less long), one at
+#                               a time; SANITIZE_PROCESSES=four: only the four of issue 5 (a
+#                               quicker local run). Every sanitizer report of any process fails the stage
 #                               (ASan's go to files, UBSan's are looked for in the process logs,
 #                               so a report from a worker whose exit code a test ignores still
 #                               counts).
@@ -111,13 +111,15 @@ if [ "$SANITIZE" -eq 1 ]; then
   export ASAN_OPTIONS="$ASAN_BASE:new_delete_type_mismatch=0"
   ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
     -L "^(idl|dds|intake)$" || rc=$?
-  # Every process test with SANITIZE_PROCESSES=all (not measured whole; estimated 60+ minutes
-  # on 2 cores, more than CI has); by default the four of issue 5 (a job with a controller, a
-  # killed worker, a restarted coordinator, the service with three jobs: ~17 min, CI's stage).
-  if [ "${SANITIZE_PROCESSES:-ci}" = all ]; then
-    PROCESS_TESTS=(-L integration -LE long)
-  else
+  # Every process test (MEASURED_ASAN_PROCESSES) less training_service_online, whose controller
+  # drives on a clock 2x real time: sanitized, a horizon's job took 112 s instead of 5.6, so
+  # the drive ended on the fallback before any horizon arrived (as under TSan; it runs in the
+  # default suite). SANITIZE_PROCESSES=four: the four of issue 5 only (a job with a
+  # controller, a killed worker, a restarted coordinator, the service with three jobs).
+  if [ "${SANITIZE_PROCESSES:-all}" = four ]; then
     PROCESS_TESTS=(-R '^(service_integration_equal|faults_worker_kill|faults_coordinator_restart|training_service_jobs)$')
+  else
+    PROCESS_TESTS=(-L integration -LE long -E '^training_service_online$')
   fi
   POWERFLEX_TEST_LONG_H=$POWERFLEX_TEST_LONG_H_SANITIZED \
     ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j 1 --timeout 900 \
