@@ -15,8 +15,9 @@
 #   ./tests/run.sh --sanitize   the ASan + UBSan stage instead (CI runs it): a build in
 #                               build-asan/ and, under it, the core, io, runtime, service, app,
 #                               idl, dds and intake unit tests (less the slow end-to-end ones)
-#                               and every process test (label integration, less long), one at
-#                               a time; SANITIZE_PROCESSES=four: only the four of issue 5 (a
+#                               and every process test (label integration, less long and
+#                               less training_service_online, whose drive cannot keep its clock
+#                               sanitized), one at a time; SANITIZE_PROCESSES=four: only the four of issue 5 (a
 #                               quicker local run). Every sanitizer report of any process fails the stage
 #                               (ASan's go to files, UBSan's are looked for in the process logs,
 #                               so a report from a worker whose exit code a test ignores still
@@ -43,7 +44,7 @@ for arg in "$@"; do
     --long) LONG=1 ;;
     --sanitize) SANITIZE=1 ;;
     --tsan) TSAN=1 ;;
-    -h|--help) sed -n '2,34p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,35p' "$0"; exit 0 ;;
     *) echo "tests/run.sh: unknown option $arg" >&2; exit 2 ;;
   esac
 done
@@ -111,7 +112,9 @@ if [ "$SANITIZE" -eq 1 ]; then
   export ASAN_OPTIONS="$ASAN_BASE:new_delete_type_mismatch=0"
   ctest "${STOP[@]}" --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 \
     -L "^(idl|dds|intake)$" || rc=$?
-  # Every process test (MEASURED_ASAN_PROCESSES) less training_service_online, whose controller
+  # Every process test (28 of them: 640 s here on 2 cores, the unit tests before them 122 s; the
+  # process tests wait on heartbeats and timeouts more than they compute, so ASan costs them
+  # 10-30 % only) less training_service_online, whose controller
   # drives on a clock 2x real time: sanitized, a horizon's job took 112 s instead of 5.6, so
   # the drive ended on the fallback before any horizon arrived (as under TSan; it runs in the
   # default suite). SANITIZE_PROCESSES=four: the four of issue 5 only (a job with a
