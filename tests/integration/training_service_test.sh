@@ -278,7 +278,9 @@ PY
     inproc keep small 200 210 fixed
     start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"
     service service
-    submit gone long 190 250 flexible --wait --timeout 200; SG=$LAST_PID
+    # 300 steps, so that it is still training when the cancel comes (it is cancelled after 2;
+    # under TSan a 60-step job at h = 200 ended before `powerflex jobs --cancel` had listened).
+    submit gone long 190 490 flexible --wait --timeout 200; SG=$LAST_PID
     wait_for_fits "$TMP/state/jobs/gone/fits.csv" 2 120
     "$PF" jobs --cancel gone "${NET[@]}" || fail "powerflex jobs --cancel failed"
     set +e; wait "$SG"; rc=$?; set -e
