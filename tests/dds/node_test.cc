@@ -80,11 +80,18 @@ class Spy : public fdds::DomainParticipantListener {
 
 bool WaitFor(const std::function<bool()>& done) { return test::WaitFor(done, 15); }
 
-TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
+// Options of a test's participants: a domain id in [170, 200) and a topic prefix of this
+// process (`salt` spreads the tests of one process over domains; `what` names the test).
+NodeOptions TestNodeOptions(int salt, const std::string& what) {
   const int pid = static_cast<int>(::getpid());
   NodeOptions options;
-  options.domain_id = 170 + pid % 30;
-  options.topic_prefix = "pf-node-" + std::to_string(pid);
+  options.domain_id = 170 + (pid + salt) % 30;
+  options.topic_prefix = "pf-" + what + "-" + std::to_string(pid);
+  return options;
+}
+
+TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
+  NodeOptions options = TestNodeOptions(0, "node");
   const std::string prefix = options.topic_prefix + "/";
 
   Spy spy;
@@ -155,10 +162,7 @@ TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
 // Take, up to the reader's max_samples (the task reader's 5000); the rest wait in the reader,
 // and Take gives them all in the order written.
 TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
-  const int pid = static_cast<int>(::getpid());
-  NodeOptions options;
-  options.domain_id = 170 + (pid + 7) % 30;
-  options.topic_prefix = "pf-node-arrival-" + std::to_string(pid);
+  NodeOptions options = TestNodeOptions(7, "node-arrival");
   options.name = "coordinator";
   Node coordinator(options);
   options.name = "w1";
@@ -190,10 +194,7 @@ TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
 // it gone (TakeGone) under the id its samples came with, once, after the samples it sent (what
 // the workers' job cache retires a job by). A polled reader reports nothing.
 TEST(Node, AWriterDeletedIsReportedGoneByTheSenderIdOfItsSamples) {
-  const int pid = static_cast<int>(::getpid());
-  NodeOptions options;
-  options.domain_id = 170 + (pid + 11) % 30;
-  options.topic_prefix = "pf-node-gone-" + std::to_string(pid);
+  NodeOptions options = TestNodeOptions(11, "node-gone");
   options.name = "service";
   Node service(options);
   options.name = "w1";
@@ -244,10 +245,7 @@ TEST(Node, AWriterDeletedIsReportedGoneByTheSenderIdOfItsSamples) {
 // controller) stays matched and one made afterwards receives every sample, once. A writer
 // outside the group stays in the default partition; the group goes with its last writer.
 TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
-  const int pid = static_cast<int>(::getpid());
-  NodeOptions options;
-  options.domain_id = 170 + (pid + 17) % 30;
-  options.topic_prefix = "pf-node-served-" + std::to_string(pid);
+  NodeOptions options = TestNodeOptions(17, "node-served");
   options.name = "service";
   Node service(options);
   options.name = "worker";
@@ -363,10 +361,7 @@ TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
 // key the hostile peer writes). Here the service's report and then 7 of the peer's arrive
 // before any take: the service's is still there.
 TEST(Node, APeersSamplesOnAJobsProgressKeyDoNotPushTheServicesOut) {
-  const int pid = static_cast<int>(::getpid());
-  NodeOptions options;
-  options.domain_id = 170 + (pid + 23) % 30;
-  options.topic_prefix = "pf-node-key-" + std::to_string(pid);
+  NodeOptions options = TestNodeOptions(23, "node-key");
   options.name = "service";
   Node service(options);
   options.name = "peer";
@@ -412,7 +407,6 @@ TEST(Node, APeersSamplesOnAJobsProgressKeyDoNotPushTheServicesOut) {
 // NodeOptions::log: at level debug, the other participants joining and leaving, and their
 // endpoints; a peer's name reduced to printable ASCII. At level info, nothing of them.
 TEST(Node, LogsPeersAtDebugWithPrintableNamesOnly) {
-  const int pid = static_cast<int>(::getpid());
   // Ring-buffer sinks: Fast DDS's threads log while this thread reads, and last_formatted()
   // reads under the sink's mutex (an ostringstream read here raced with them, ThreadSanitizer).
   auto sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(10000);
@@ -429,9 +423,7 @@ TEST(Node, LogsPeersAtDebugWithPrintableNamesOnly) {
       "node-test-quiet", quiet_sink);
   quiet->set_level(spdlog::level::info);
 
-  NodeOptions options;
-  options.domain_id = 170 + (pid + 7) % 30;
-  options.topic_prefix = "pf-peers-" + std::to_string(pid);
+  NodeOptions options = TestNodeOptions(7, "peers");
   options.name = "watcher";
   options.log = log;
   log->set_level(spdlog::level::debug);
