@@ -451,12 +451,12 @@
       <topic>
         <historyQos>
           <kind>KEEP_LAST</kind>
-          <depth>1</depth>
+          <depth>8</depth>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
+          <max_samples>8000</max_samples>
           <max_instances>1000</max_instances>
-          <max_samples_per_instance>1</max_samples_per_instance>
+          <max_samples_per_instance>8</max_samples_per_instance>
           <allocated_samples>100</allocated_samples>
         </resourceLimitsQos>
       </topic>
