@@ -12,17 +12,18 @@
 #                               executions per message type, up to 600 s each) and the
 #                               container deployment (label "container": podman, ~20 min
 #                               cold, ~2 min warm; tests/container/container_test.sh)
-#   ./tests/run.sh --sanitize   the ASan + UBSan stage instead (CI runs it): a build in
+#   ./tests/run.sh --sanitize   the ASan + UBSan stage instead (CI: on even days): a build in
 #                               build-asan/ and, under it, the core, io, runtime, service, app,
 #                               idl, dds and intake unit tests (less the slow end-to-end ones)
 #                               and every process test (label integration, less long and
 #                               less training_service_online, whose drive cannot keep its clock
-#                               sanitized), one at a time; SANITIZE_PROCESSES=four: only the four of issue 5 (a
-#                               quicker local run). Every sanitizer report of any process fails the stage
+#                               sanitized), one at a time; SANITIZE_PROCESSES=four: only the
+#                               four of issue 5 (a quicker local run). Every sanitizer report
+#                               of any process fails the stage
 #                               (ASan's go to files, UBSan's are looked for in the process logs,
 #                               so a report from a worker whose exit code a test ignores still
 #                               counts).
-#   ./tests/run.sh --tsan       the ThreadSanitizer stage instead (CI: only if time allows): a clang build in build-tsan/
+#   ./tests/run.sh --tsan       the ThreadSanitizer stage instead (CI: on odd days): a clang build in build-tsan/
 #                               (OpenMP through libomp, whose synchronisation libarcher tells
 #                               TSan) and, under it, the same unit tests and the process tests
 #                               of the training service, the faults and the command lines
@@ -44,7 +45,7 @@ for arg in "$@"; do
     --long) LONG=1 ;;
     --sanitize) SANITIZE=1 ;;
     --tsan) TSAN=1 ;;
-    -h|--help) sed -n '2,35p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,36p' "$0"; exit 0 ;;
     *) echo "tests/run.sh: unknown option $arg" >&2; exit 2 ;;
   esac
 done
