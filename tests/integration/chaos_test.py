@@ -50,6 +50,7 @@ HEARTBEAT_S = 3.0  # the service's --worker-lease (the DDS lease is 20 s, docs/f
 RSS_WARMUP_S = 30.0
 RSS_MIN_LIFE_S = 120.0
 RSS_MAX_GROWTH = 0.10
+RSS_SAME_AGE_S = 30.0
 
 PF = f"{BUILD}/tools/powerflex"
 COORD = f"{BUILD}/coordinator/powerflex-coordinator"
@@ -293,11 +294,13 @@ if NS_B:
 
 
 def start_service():
-    # The 6 jobs that ended last stay served (about 80 s of the soak's jobs: a controller
-    # restarted late still gets its job); older ones are retired, so that no process holds
-    # every job of the soak (the RSS rule).
+    # The 24 jobs that ended last stay served, so that a controller restarted late still gets
+    # its job; older ones are retired, so that no process holds every job of the soak (the RSS
+    # rule). With 6 (about 80 s of jobs on a loaded machine), a quiet machine ended six jobs
+    # within 10 to 30 s, and a controller the chaos kept restarting found its job retired and
+    # waited for ever (docs/chaos.md, 2026-12-21).
     return launch("service", "service", [COORD, "--service", "--state-dir", STATE,
-                                         "--max-running", "2", "--retain-finished", "6"]
+                                         "--max-running", "2", "--retain-finished", "24"]
                   + NET, NS_A)
 
 
@@ -728,9 +731,14 @@ for p in procs:
     if not p.rss:
         continue
     t0, t1 = p.rss[0][0], p.rss[-1][0]
-    e = {"name": p.name, "role": p.role, "pid": p.pid, "life_s": round(t1 - t0, 1),
+    e = {"name": p.name, "role": p.role, "pid": p.pid, "t0_s": t0, "life_s": round(t1 - t0, 1),
          "start_kB": p.rss[0][1], "peak_kB": max(r for _, r in p.rss),
          "killed": p.killed}
+    # The same age for every instance (reported, no rule yet): the highest VmRSS of its first
+    # RSS_SAME_AGE_S, for instances that lived that long. Compared in start order, it tells a
+    # growth across restarts apart from instances that merely lived longer (docs/chaos.md).
+    if t1 - t0 >= RSS_SAME_AGE_S:
+        e["max_kB_first_30s"] = max(r for t, r in p.rss if t <= t0 + RSS_SAME_AGE_S)
     if t1 - t0 >= RSS_MIN_LIFE_S:
         f, l, g = growth(p.rss, t0 + RSS_WARMUP_S, t1)
         e.update({"first_third_max_kB": f, "last_third_max_kB": l,
@@ -743,7 +751,10 @@ for slot in ["service"] + WORKERS:
     samples = sorted(s for p in procs if p.slot == slot for s in p.rss)
     f, l, g = growth(samples, soak_start + RSS_WARMUP_S, soak_end)
     rss_slots[slot] = {"instances": instances[slot], "first_third_max_kB": f,
-                       "last_third_max_kB": l, "growth": None if g is None else round(g, 4)}
+                       "last_third_max_kB": l, "growth": None if g is None else round(g, 4),
+                       "same_age_kB_in_start_order": [
+                           e["max_kB_first_30s"] for e in sorted(rss, key=lambda e: e["t0_s"])
+                           if e["name"].rsplit("-", 1)[0] == slot and "max_kB_first_30s" in e]}
     if g is not None and g >= RSS_MAX_GROWTH:
         fail(f"{slot}: peak RSS grew {100 * g:.1f} % over the soak ({f} -> {l} kB)")
 
@@ -793,6 +804,9 @@ for slot, r in rss_slots.items():
     g = "-" if r["growth"] is None else f"{100 * r['growth']:.1f}%"
     print(f"{slot:<14} {r['instances']:>9} {r['first_third_max_kB'] or '-':>9} "
           f"{r['last_third_max_kB'] or '-':>9} {g:>7}")
+for slot, r in rss_slots.items():
+    print(f"{slot:<14} max VmRSS of the first {RSS_SAME_AGE_S:.0f} s, in start order (kB): "
+          f"{r['same_age_kB_in_start_order']}")
 for e in rss:
     if "growth" in e:
         g = "-" if e["growth"] is None else f"{100 * e['growth']:.1f}%"
