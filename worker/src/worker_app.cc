@@ -129,6 +129,9 @@ void WorkerApp::Run() {
   heartbeat_cv_.notify_all();
   heartbeat.join();
   PublishStatus(idl::kWorkerStopping);
+  // The last status event, whatever the second-long spacing of the others held back: a job of
+  // a few tens of milliseconds between two of them was otherwise never reported (cli_output).
+  ReportStatus(true);
   log_->info("stopping: {} tasks done ({} fits), {} messages dropped ({}); jobs held {}, "
              "retired {}, evicted {}", tasks_done_.load(), processor_->fits_done(), drops_.total(),
              drops_.Describe(), cache_->jobs(), cache_->retirements(), cache_->evictions());
