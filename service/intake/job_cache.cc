@@ -102,16 +102,15 @@ bool JobCache::EndedBy(const std::string& job_id, const std::string& sender) con
   return it != ended_.end() && it->second == ParticipantOf(sender);
 }
 
-JobCache::Entry* JobCache::Create(const std::string& job_id) {
+JobCache::Entry JobCache::NewEntry(const std::string& job_id) {
   JobIntakeOptions o;
   o.job_id = job_id;
   o.follow_epochs = true;
   o.keep_versions = false;
   o.max_early = options_.max_early;
-  Entry& e = entries_[job_id];
+  Entry e;
   e.intake = std::make_unique<JobIntake>(o, drops_, log_);
-  e.used = ++tick_;
-  return &e;
+  return e;
 }
 
 std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
@@ -180,21 +179,32 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       auto it = entries_.find(id);
       Entry* e = it == entries_.end() ? nullptr : &it->second;
       if (e == nullptr && EndedBy(id, sender)) continue;  // ended (a late join): not needed
+      const std::string from = sender;
       if (e == nullptr) {
+        // A new job is validated (by its own intake) before any held job is evicted for it:
+        // a peer's invalid announcements under new ids evict nothing (issue 16).
+        Entry fresh = NewEntry(id);
+        fresh.jobs.Push(std::move(spec), std::move(sender));
+        if (!fresh.intake->Poll({&fresh.jobs, nullptr, nullptr})) continue;  // refused, counted
         if (!MakeRoom(id, options_.max_jobs - 1)) {
-          drops_->Drop("job", sender,
+          drops_->Drop("job", from,
                        "job cache full: " + std::to_string(entries_.size()) + " jobs of " +
                            std::to_string(bytes()) + " bytes, all with tasks held (limits " +
                            std::to_string(options_.max_jobs) + " jobs, " +
                            std::to_string(options_.max_bytes) + " bytes)");
           continue;
         }
-        e = Create(id);
+        e = &(entries_[id] = std::move(fresh));
+        e->used = ++tick_;
         evicted_.erase(id);  // announced again: taken again
+        e->announced_by = {from};
+        if (std::find(announced.begin(), announced.end(), id) == announced.end()) {
+          announced.push_back(id);
+        }
+        continue;
       }
       // To its intake at once, so that a poll holds one announcement at a time, however many
       // the reader had (a peer's flood of 1 MiB ones, issue 16).
-      const std::string from = sender;
       const std::uint64_t epoch = spec.epoch();
       const std::uint64_t held = e->intake->has_job() ? e->intake->content().epoch : 0;
       e->jobs.Push(std::move(spec), std::move(sender));
@@ -213,7 +223,6 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
           e->announced_by.insert(from);  // the held epoch delivered again, by another writer
         }
       }
-      if (!e->intake->has_job()) entries_.erase(id);  // its announcement was refused (and counted)
     }
   }
   // Layers and models: to their job, or held until it is announced. The bytes held are

@@ -100,6 +100,38 @@ TEST(JobCacheTest, AFullCacheEvictsTheLeastRecentlyUsedIdleJobAndNeverABusyOne) 
   EXPECT_TRUE(cache.Find("b")->InputsReady(1));
 }
 
+TEST(JobCacheTest, AnInvalidAnnouncementEvictsNothing) {
+  // A peer's announcements under new ids, each invalid: before issue 16's fix, each evicted a
+  // held job before its own intake refused it.
+  const Fixture f;
+  runtime::DropCounter drops(NullLog());
+  JobCacheOptions o;
+  o.max_jobs = 2;
+  JobCache cache(o, &drops, NullLog());
+  Inboxes in;
+  in.Everything(f, "a");
+  in.Everything(f, "b");
+  cache.Poll(in.All());
+  for (int i = 0; i < 5; ++i) {
+    msg::JobSpec bad = f.Job("peer" + std::to_string(i));
+    bad.epoch(0);  // not a valid epoch
+    in.jobs.Push(bad);
+  }
+  EXPECT_TRUE(cache.Poll(in.All()).empty());
+  EXPECT_EQ(cache.job_ids(), (std::vector<std::string>{"a", "b"}));
+  EXPECT_EQ(cache.evictions(), 0u);
+  EXPECT_EQ(drops.by_topic().at("job"), 5u);
+  EXPECT_TRUE(cache.Find("a")->InputsReady(1));
+  EXPECT_TRUE(cache.Find("b")->InputsReady(1));
+  // A valid one still makes room, and its inputs reach it.
+  in.Everything(f, "c");
+  EXPECT_EQ(cache.Poll(in.All()), (std::vector<std::string>{"c"}));
+  EXPECT_EQ(cache.evictions(), 1u);
+  EXPECT_EQ(cache.jobs(), 2u);
+  ASSERT_NE(cache.Find("c"), nullptr);
+  EXPECT_TRUE(cache.Find("c")->InputsReady(1));
+}
+
 TEST(JobCacheTest, TheByteBoundEvictsToo) {
   const Fixture f;
   runtime::DropCounter drops(NullLog());

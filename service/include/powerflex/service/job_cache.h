@@ -101,7 +101,8 @@ class JobCache {
   /// Evicts idle jobs, least recently used first, until at most `jobs` are held and their
   /// bytes are within the bound; false if that cannot be reached.
   bool MakeRoom(const std::string& for_job, std::size_t jobs);
-  Entry* Create(const std::string& job_id);
+  /// A job's entry, not yet held (its intake has taken nothing).
+  Entry NewEntry(const std::string& job_id);
   /// Whether the participant of `sender` said the job ended (and not since that it runs).
   bool EndedBy(const std::string& job_id, const std::string& sender) const;
 
