@@ -445,26 +445,6 @@ void ServiceApp::Start(Job* job) {
       ReachableSets::Compute(*job->model, c.mode, opt_.threads, [&](int, int) {
         if (opt_.health != nullptr) opt_.health->Beat();
       }));
-  // The job and its sets out (TRANSIENT_LOCAL: late joiners get them); a new epoch per start.
-  msg::JobSpec spec = job->spec;
-  spec.epoch(static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::milliseconds>(
-                                            std::chrono::system_clock::now().time_since_epoch())
-                                            .count()));
-  if (job->job_writer == nullptr) {
-    // In the job's writer group (with its model writer, DdsTransport::AddJob): they move to
-    // the served partition together when it ends (Ended).
-    job->job_writer =
-        node_->MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, {}, job->id);
-    job->reach_writer = node_->MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
-        idl::kReachTopic, {}, job->id);
-  }
-  job->served = true;
-  if (!job->job_writer->Write(spec)) throw std::runtime_error("could not publish the job");
-  for (int k = 0; k <= n; ++k) {
-    if (!job->reach_writer->Write(idl::ToReachLayerMsg(job->id, *job->reach, k))) {
-      throw std::runtime_error("could not publish R(" + std::to_string(k) + ")");
-    }
-  }
   job->dir = std::make_unique<io::JobDirectory>(job->dir_path.string(), c.config_digest,
                                                 c.cycle_digest);
   {
@@ -479,6 +459,39 @@ void ServiceApp::Start(Job* job) {
     log_->warn("job {}: checkpoint refused, step {} will be retrained: {}", job->id, r.step, r.why);
   }
   job->resumed = resumed.steps;
+  // The job and its sets out (TRANSIENT_LOCAL: late joiners get them); a new epoch per start.
+  msg::JobSpec spec = job->spec;
+  spec.epoch(static_cast<std::uint64_t>(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                            std::chrono::system_clock::now().time_since_epoch())
+                                            .count()));
+  if (job->job_writer == nullptr) {
+    // Every step from its checkpoints (a finished job served again, after a restart or a new
+    // submit): no worker needs it, so its writers are in the served partition from the start
+    // and no worker ever receives it. Before, each restart of the service made every worker
+    // take up and drop every job it served again (the chaos soak, issue 16).
+    if (resumed.steps == n) {
+      if (node_->MoveGroup(job->id, idl::kServedPartition)) {
+        log_->info("job {}: every step from its checkpoints: its writers are made in partition "
+                   "'{}', for controllers and clients only", job->id, idl::kServedPartition);
+      } else {
+        log_->error("job {}: could not make its writers in partition '{}': workers receive it",
+                    job->id, idl::kServedPartition);
+      }
+    }
+    // In the job's writer group (with its model writer, DdsTransport::AddJob): they move to
+    // the served partition together when it ends (Ended).
+    job->job_writer =
+        node_->MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, {}, job->id);
+    job->reach_writer = node_->MakeWriter<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(
+        idl::kReachTopic, {}, job->id);
+  }
+  job->served = true;
+  if (!job->job_writer->Write(spec)) throw std::runtime_error("could not publish the job");
+  for (int k = 0; k <= n; ++k) {
+    if (!job->reach_writer->Write(idl::ToReachLayerMsg(job->id, *job->reach, k))) {
+      throw std::runtime_error("could not publish R(" + std::to_string(k) + ")");
+    }
+  }
   job->dir->OpenFits(*job->staged);
   service::DistributedTrainingOptions dopt;
   dopt.job_id = job->id;

@@ -290,7 +290,8 @@ TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
     return w_got.size() == 2 && c_got.size() == 2;
   }));
   ASSERT_TRUE(service.MoveGroup("j", idl::kServedPartition));
-  EXPECT_TRUE(service.MoveGroup("no-such-group", idl::kServedPartition));
+  ASSERT_TRUE(service.MoveGroup("j", idl::kServedPartition));  // there already: nothing to do
+  EXPECT_EQ(service.group_count(), 1u);
   ASSERT_TRUE(WaitFor([&] { return w_jobs->Matched() == 1 && w_reach->Matched() == 0; }));
   std::vector<std::string> gone;
   EXPECT_TRUE(WaitFor([&] {
@@ -353,6 +354,52 @@ TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
   ASSERT_TRUE(service.DeleteWriter(std::move(layers)));
   EXPECT_EQ(service.group_count(), 0u);
   EXPECT_TRUE(WaitFor([&] { return c_jobs->Matched() == 1 && lc_jobs->Matched() == 1; }));
+}
+
+// Node::MoveGroup before the group's first writer (what the service does with a job served
+// again from its checkpoints): the group's publisher is made in the served partition, so a
+// default-partition reader (a worker), there from the start, never matches its writers nor
+// receives a sample, while a read_served reader (a controller) receives them.
+TEST(Node, AGroupPlacedInTheServedPartitionBeforeItsWritersNeverReachesAWorker) {
+  NodeOptions options = TestNodeOptions(18, "node-placed");
+  options.name = "service";
+  Node service(options);
+  options.name = "worker";
+  Node worker(options);
+  options.name = "controller";
+  options.read_served = true;
+  Node controller(options);
+  auto w_jobs = worker.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  auto c_jobs = controller.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  auto other = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
+  ASSERT_TRUE(service.MoveGroup("j", idl::kServedPartition));
+  EXPECT_EQ(service.group_count(), 1u);
+  auto job = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, {}, "j");
+  EXPECT_EQ(service.group_count(), 1u);
+  msg::JobSpec a;
+  a.job_id("a");
+  msg::JobSpec j;
+  j.job_id("j");
+  ASSERT_TRUE(other->Write(a));
+  ASSERT_TRUE(job->Write(j));
+  std::vector<std::string> w_got, c_got;
+  msg::JobSpec m;
+  ASSERT_TRUE(WaitFor([&] {
+    while (c_jobs->Take(&m, nullptr)) c_got.push_back(m.job_id().to_string());
+    while (w_jobs->Take(&m, nullptr)) w_got.push_back(m.job_id().to_string());
+    return c_got.size() == 2 && !w_got.empty();
+  }));
+  std::sort(c_got.begin(), c_got.end());
+  EXPECT_EQ(c_got, (std::vector<std::string>{"a", "j"}));
+  // Time for anything wrongly matched to arrive (the controller got both within the wait).
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  while (w_jobs->Take(&m, nullptr)) w_got.push_back(m.job_id().to_string());
+  EXPECT_EQ(w_got, (std::vector<std::string>{"a"}));
+  EXPECT_EQ(w_jobs->Matched(), 1);
+  EXPECT_EQ(c_jobs->Matched(), 2);
+  // The group still goes with its last writer.
+  ASSERT_TRUE(service.DeleteWriter(std::move(job)));
+  EXPECT_EQ(service.group_count(), 0u);
 }
 
 // The job_progress readers keep 8 samples per key (powerflex_progress_reader): every writer

@@ -257,16 +257,20 @@ PY
     for id in ta tb; do
       grep -q "job $id not served again" "$TMP/service-2.log" || fail "$id was served again after the restart"
     done
-    # Every job has ended: neither worker holds one once it has dropped every job it took (the
-    # restarted service serves tc again; a worker takes it, or not if its end came first).
-    settled() {  # settled LOG: as many jobs dropped as taken
-      [ "$(grep -c "job t[abc] (epoch" "$1")" = "$(grep -c "job t[abc] retired: it ended" "$1")" ]
-    }
+    # A job served again from its checkpoints (ta submitted again, tc after the restart) has
+    # its writers in the served partition from the start: no worker takes it up again (before,
+    # each restart of the service made every worker take up and drop every job it served
+    # again: the chaos soak). worker-1 took each job once, to train it; worker-2 none.
+    grep -q "job tc: every step from its checkpoints" "$TMP/service-2.log" ||
+      fail "the restarted service did not serve tc from its checkpoints"
     sleep 5  # for service-2's announcement of tc, out since before "served again", to arrive
-    for _ in $(seq 600); do
-      settled "$TMP/worker-1.log" && settled "$TMP/worker-2.log" && break
-      sleep 0.1
+    for id in ta tb tc; do
+      n=$(grep -c "job $id (epoch" "$TMP/worker-1.log" || true)
+      [ "$n" = 1 ] || fail "worker-1 took $id $n times, expected once (to train it)"
     done
+    ! grep -q "job t[abc] (epoch" "$TMP/worker-2.log" ||
+      fail "worker-2 took a job served again from its checkpoints: $(grep "job t[abc] (epoch" "$TMP/worker-2.log")"
+    # Every job has ended: neither worker holds one.
     kill -INT "$W1" "$W2"
     wait "$W1" "$W2" || true
     for w in 1 2; do

@@ -294,7 +294,8 @@ class Node {
   /// A writer with the topic's profile; `adjust`, if given, changes its QoS first (tests only:
   /// the hostile peer keeps a shorter history than the service's writers). With a `group`
   /// name, the writer is made in that group's publisher (made with its first writer, in the
-  /// default partition), so that the group's writers change partition together (MoveGroup);
+  /// default partition, unless MoveGroup made it first), so that the group's writers change
+  /// partition together (MoveGroup);
   /// the group goes with its last writer (DeleteWriter). Not thread-safe: one thread makes and
   /// deletes a Node's writers.
   template <class T, class P>
@@ -343,7 +344,9 @@ class Node {
   /// Moves every writer of `group` (MakeWriter) from the default partition into `partition`,
   /// at once and for good: each announces its new partition, and the readers of a subscriber
   /// that is not in it unmatch it (a late joiner never matches it), while those that are keep
-  /// what they received. A group that has no writer: nothing to do. False if Fast DDS refused.
+  /// what they received. A group that has no writer yet is made in `partition`: its writers
+  /// are never announced in the default one (the group still goes with its last writer). A
+  /// group already there: nothing is announced again. False if Fast DDS refused.
   bool MoveGroup(const std::string& group, const std::string& partition);
   /// The writer groups that exist (tests).
   std::size_t group_count() const { return groups_.size(); }
