@@ -251,7 +251,8 @@
       </times>
       <topic>
         <historyQos>
-          <kind>KEEP_ALL</kind>
+          <kind>KEEP_LAST</kind>
+          <depth>5000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>5000</max_samples>
@@ -312,7 +313,8 @@
       </times>
       <topic>
         <historyQos>
-          <kind>KEEP_ALL</kind>
+          <kind>KEEP_LAST</kind>
+          <depth>5000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>5000</max_samples>

@@ -235,7 +235,8 @@
       </times>
       <topic>
         <historyQos>
-          <kind>KEEP_ALL</kind>
+          <kind>KEEP_LAST</kind>
+          <depth>5000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>5000</max_samples>
@@ -296,7 +297,8 @@
       </times>
       <topic>
         <historyQos>
-          <kind>KEEP_ALL</kind>
+          <kind>KEEP_LAST</kind>
+          <depth>5000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>5000</max_samples>

@@ -237,7 +237,8 @@
       </times>
       <topic>
         <historyQos>
-          <kind>KEEP_ALL</kind>
+          <kind>KEEP_LAST</kind>
+          <depth>5000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>5000</max_samples>
@@ -298,7 +299,8 @@
       </times>
       <topic>
         <historyQos>
-          <kind>KEEP_ALL</kind>
+          <kind>KEEP_LAST</kind>
+          <depth>5000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>5000</max_samples>

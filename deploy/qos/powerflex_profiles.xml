@@ -44,10 +44,15 @@
                           limit is not safe in 2.9.1: a late joiner whose reader refused part of
                           a TRANSIENT_LOCAL burst did not always get the rest, docs/fastdds.md.)
     powerflex_tasks_*     topic "task" (TaskMsg, no key)
-                          RELIABLE, VOLATILE, KEEP_ALL (writer: at most 5000 unacknowledged
-                          samples; reader: as many)
+                          RELIABLE, VOLATILE; writer KEEP_LAST 5000, reader KEEP_ALL 5000
     powerflex_results_*   topic "result" (ResultMsg, no key)
-                          RELIABLE, VOLATILE, KEEP_ALL (writer and reader 5000)
+                          RELIABLE, VOLATILE; writer KEEP_LAST 5000, reader KEEP_ALL 5000
+                          Writers KEEP_LAST, not KEEP_ALL: a KEEP_ALL writer whose history is
+                          full waits for every reliable reader's acknowledgement, so one reader
+                          that falls behind or never takes (any peer's) stopped every worker's
+                          results, and with them all training (the chaos soak without kills,
+                          issue 16). KEEP_LAST drops the oldest sample for that reader instead;
+                          a task or result it misses is sent again by the scheduler's deadline.
     powerflex_status_*    topic "worker_status" (WorkerStatusMsg, key worker_id)
                           RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per key, 10000 workers
     powerflex_progress_*  topic "job_progress" (JobProgressMsg, key job_id)
@@ -339,7 +344,8 @@
       </times>
       <topic>
         <historyQos>
-          <kind>KEEP_ALL</kind>
+          <kind>KEEP_LAST</kind>
+          <depth>5000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>5000</max_samples>
@@ -400,7 +406,8 @@
       </times>
       <topic>
         <historyQos>
-          <kind>KEEP_ALL</kind>
+          <kind>KEEP_LAST</kind>
+          <depth>5000</depth>
         </historyQos>
         <resourceLimitsQos>
           <max_samples>5000</max_samples>

@@ -402,6 +402,58 @@ TEST(Node, AGroupPlacedInTheServedPartitionBeforeItsWritersNeverReachesAWorker) 
   EXPECT_EQ(service.group_count(), 0u);
 }
 
+// The task and result writers are KEEP_LAST (powerflex_tasks_writer, powerflex_results_writer):
+// a reliable reader that never takes (any peer's) fills its 5000 samples, then acknowledges no
+// more, and a KEEP_ALL writer waited for it once its own 5000 were unacknowledged: each write
+// blocked max_blocking_time (5 s) and failed. The chaos soak without kills met it: every
+// worker stuck in its result write, all training stopped (issue 16). KEEP_LAST drops the
+// oldest sample for that reader instead, and the writer goes on.
+TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
+  NodeOptions options = TestNodeOptions(19, "node-stuck");
+  options.name = "service";
+  Node service(options);
+  options.name = "worker";
+  Node worker(options);
+  options.name = "stuck-peer";
+  Node peer(options);
+  auto tasks = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
+  auto results = worker.MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
+  auto stuck_tasks = peer.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
+  auto stuck_results = peer.MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
+  ASSERT_TRUE(WaitFor([&] { return tasks->Matched() == 1 && results->Matched() == 1; }));
+  msg::TaskMsg t;
+  t.job_id("j");
+  msg::ResultMsg r;
+  r.job_id("j");
+  // Twice the reader's 5000 and the writer's 5000, and some: with KEEP_ALL the write after
+  // 10000 is the first to fail.
+  const int n = 10200;
+  int tasks_written = 0;
+  int results_written = 0;
+  for (int i = 0; i < n; ++i) {
+    t.task_id(static_cast<std::uint64_t>(i) + 1);
+    r.task_id(static_cast<std::uint64_t>(i) + 1);
+    if (tasks->Write(t)) ++tasks_written;
+    if (results->Write(r)) ++results_written;
+    if (tasks_written <= i || results_written <= i) break;  // one failed: the rest would wait too
+  }
+  EXPECT_EQ(tasks_written, n);
+  EXPECT_EQ(results_written, n);
+  // A reader that takes still gets what is written from now on.
+  auto taker = worker.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
+  ASSERT_TRUE(WaitFor([&] { return tasks->Matched() == 2; }));
+  t.task_id(999999);
+  ASSERT_TRUE(tasks->Write(t));
+  msg::TaskMsg got;
+  bool seen = false;
+  EXPECT_TRUE(WaitFor([&] {
+    while (!seen && taker->Take(&got, nullptr)) seen = got.task_id() == 999999;
+    return seen;
+  }));
+  (void)stuck_tasks;
+  (void)stuck_results;
+}
+
 // The job_progress readers keep 8 samples per key (powerflex_progress_reader): every writer
 // shares a key's history, and with 1 a peer's malformed sample on a job's key replaced the
 // service's before the reader took it (the chaos soak: `powerflex jobs` did not list j00, whose

@@ -183,13 +183,11 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
                   static_cast<std::int64_t>(rl.max_instances) * rl.max_samples_per_instance);
       }
     } else {
-      // Writers: a TRANSIENT_LOCAL history of the last writer_samples samples (KEEP_ALL for the
-      // volatile task and result topics), each allocated at its own size.
-      EXPECT_EQ(wq.history().kind, want.durability == kTransient ? dds::KEEP_LAST_HISTORY_QOS
-                                                                 : dds::KEEP_ALL_HISTORY_QOS);
-      if (want.durability == kTransient) {
-        EXPECT_EQ(wq.history().depth, want.writer_samples);
-      }
+      // Writers: a history of the last writer_samples samples, each allocated at its own size.
+      // KEEP_LAST for the volatile task and result topics too: a full KEEP_ALL writer waits
+      // for every reliable reader, so one that never takes (any peer's) blocked it.
+      EXPECT_EQ(wq.history().kind, dds::KEEP_LAST_HISTORY_QOS);
+      EXPECT_EQ(wq.history().depth, want.writer_samples);
       EXPECT_EQ(wq.resource_limits().max_samples, want.writer_samples);
       EXPECT_EQ(wq.endpoint().history_memory_policy,
                 eprosima::fastrtps::rtps::DYNAMIC_RESERVE_MEMORY_MODE);
