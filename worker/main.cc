@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
   cli.add_option("--threads", o.threads, "OpenMP threads")->check(CLI::Range(1, 256))->capture_default_str();
   powerflex::dds::AddNodeOptions(cli, &o.node, &o.log_level);
   cli.add_option("--job", o.job_id, "Serve only this job id (default: every job announced)");
-  cli.add_option("--cache-jobs", o.cache_max_jobs, "Jobs whose inputs are held at most (the least recently used idle one is evicted for a new one)")->check(CLI::Range(1, 100000))->capture_default_str();
+  cli.add_option("--cache-jobs", o.cache_max_jobs, "Jobs whose inputs are held at most (the least recently used idle one is evicted for a new one, once that is validated)")->check(CLI::Range(1, 100000))->capture_default_str();
   std::size_t cache_mib = o.cache_max_bytes >> 20;
   cli.add_option("--cache-mib", cache_mib, "Memory for the jobs' inputs (R(k), networks), MiB")->check(CLI::Range(1, 1 << 24))->capture_default_str();
   powerflex::runtime::ProcessOptions p;
