@@ -51,6 +51,11 @@ RSS_WARMUP_S = 30.0
 RSS_MIN_LIFE_S = 120.0
 RSS_MAX_GROWTH = 0.10
 RSS_SAME_AGE_S = 30.0
+# Diagnostics (docs/chaos.md): CHAOS_ACTIONS=0 runs the same jobs, controllers and peer with
+# no kill, stop or link cut (every process lives the whole soak: a baseline of its memory);
+# CHAOS_HOSTILE=0 starts no hostile peer.
+ACTIONS = os.environ.get("CHAOS_ACTIONS", "1") != "0"
+HOSTILE_PEER = os.environ.get("CHAOS_HOSTILE", "1") != "0"
 
 PF = f"{BUILD}/tools/powerflex"
 COORD = f"{BUILD}/coordinator/powerflex-coordinator"
@@ -253,7 +258,8 @@ say(f"chaos soak: seed {SEED}, {SECONDS:.0f} s, domain {DOMAIN}, prefix {PREFIX}
     f"scratch {TMP}")
 if link_cut_skipped:
     say(f"link cut skipped: {link_cut_skipped}")
-event("seed", seed=SEED, seconds=SECONDS, link_cut_skipped=link_cut_skipped)
+event("seed", seed=SEED, seconds=SECONDS, link_cut_skipped=link_cut_skipped, actions=ACTIONS,
+      hostile_peer=HOSTILE_PEER)
 
 paper = open(f"{SRC}/configs/paper.toml").read()
 
@@ -372,7 +378,7 @@ def feed(accept_new):
         event("job_submitted", job=job_id, content=content)
         submit(job_id, content)
         start_controller(job_id, content)
-        if job_id == "j00":
+        if job_id == "j00" and HOSTILE_PEER:
             start_hostile()
 
 
@@ -400,7 +406,7 @@ stuck_controllers = []
 pending_restart = {}  # slot -> (t, role)
 link_cuts = []
 link_down_until = None
-cut_times = [] if link_cut_skipped else [0.3, 0.65]  # fractions of the soak
+cut_times = [] if link_cut_skipped or not ACTIONS else [0.3, 0.65]  # fractions of the soak
 
 
 def restart(slot):
@@ -524,7 +530,7 @@ try:
         feed(True)
         chaos_step()
         watch(True)
-        if now() >= next_action:
+        if ACTIONS and now() >= next_action:
             act()
             next_action = now() + rng.uniform(2, 6)
         if now() >= next_sample:
@@ -763,7 +769,8 @@ stops = {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("stop 
          "heartbeat" not in k}
 figures = {
     "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    "seed": SEED, "soak_s": round(soak_end - soak_start, 1), "drain_s": round(drained - soak_end, 1),
+    "seed": SEED, "actions": ACTIONS, "hostile_peer": HOSTILE_PEER,
+    "soak_s": round(soak_end - soak_start, 1), "drain_s": round(drained - soak_end, 1),
     "load_avg_at_end": os.getloadavg(), "nproc": os.cpu_count(),
     "kills_survived": kills, "stops_survived": stops,
     "stops_longer_than_heartbeat": {k.rsplit(" ", 1)[1]: v for k, v in counts.items()
