@@ -80,6 +80,13 @@ class Spy : public fdds::DomainParticipantListener {
 
 bool WaitFor(const std::function<bool()>& done) { return test::WaitFor(done, 15); }
 
+// `options` for one participant: its name, and whether it reads the served partition too.
+NodeOptions As(NodeOptions options, const std::string& name, bool read_served = false) {
+  options.name = name;
+  options.read_served = read_served;
+  return options;
+}
+
 // Options of a test's participants: a domain id in [170, 200) and a topic prefix of this
 // process (`salt` spreads the tests of one process over domains; `what` names the test).
 NodeOptions TestNodeOptions(int salt, const std::string& what) {
@@ -102,12 +109,9 @@ TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
       fdds::StatusMask::none());
   ASSERT_NE(spy_participant, nullptr);
 
-  options.name = "coordinator";
-  Node coordinator(options);
-  options.name = "w1";
-  Node w1(options);
-  options.name = "w2";
-  Node w2(options);
+  Node coordinator(As(options, "coordinator"));
+  Node w1(As(options, "w1"));
+  Node w2(As(options, "w2"));
   auto tasks = coordinator.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
   auto models = coordinator.MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
   auto w1_tasks = w1.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic, "w1");
@@ -163,10 +167,8 @@ TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
 // and Take gives them all in the order written.
 TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
   NodeOptions options = TestNodeOptions(7, "node-arrival");
-  options.name = "coordinator";
-  Node coordinator(options);
-  options.name = "w1";
-  Node w1(options);
+  Node coordinator(As(options, "coordinator"));
+  Node w1(As(options, "w1"));
   auto tasks = coordinator.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
   auto mine = w1.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic, "",
                                                                    Delivery::kOnArrival);
@@ -195,10 +197,8 @@ TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
 // the workers' job cache retires a job by). A polled reader reports nothing.
 TEST(Node, AWriterDeletedIsReportedGoneByTheSenderIdOfItsSamples) {
   NodeOptions options = TestNodeOptions(11, "node-gone");
-  options.name = "service";
-  Node service(options);
-  options.name = "w1";
-  Node w1(options);
+  Node service(As(options, "service"));
+  Node w1(As(options, "w1"));
   auto kept = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
   auto retired = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
   auto jobs = w1.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, "",
@@ -246,13 +246,9 @@ TEST(Node, AWriterDeletedIsReportedGoneByTheSenderIdOfItsSamples) {
 // outside the group stays in the default partition; the group goes with its last writer.
 TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
   NodeOptions options = TestNodeOptions(17, "node-served");
-  options.name = "service";
-  Node service(options);
-  options.name = "worker";
-  Node worker(options);
-  options.name = "controller";
-  options.read_served = true;
-  Node controller(options);
+  Node service(As(options, "service"));
+  Node worker(As(options, "worker"));
+  Node controller(As(options, "controller", true));
   auto other = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
   auto job = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic, {}, "j");
   auto layers =
@@ -300,12 +296,8 @@ TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
   }));
   // Late joiners: a worker gets only the writer outside the group, a controller both, and the
   // controller that stayed matched receives nothing twice.
-  options.name = "late-worker";
-  options.read_served = false;
-  Node late_worker(options);
-  options.name = "late-controller";
-  options.read_served = true;
-  Node late_controller(options);
+  Node late_worker(As(options, "late-worker"));
+  Node late_controller(As(options, "late-controller", true));
   auto lw_jobs = late_worker.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
   auto lw_reach =
       late_worker.MakeReader<msg::ReachLayerMsg, msg::ReachLayerMsgPubSubType>(idl::kReachTopic);
@@ -362,13 +354,9 @@ TEST(Node, AWriterGroupMovedToTheServedPartitionReachesOnlyReadersOfIt) {
 // receives a sample, while a read_served reader (a controller) receives them.
 TEST(Node, AGroupPlacedInTheServedPartitionBeforeItsWritersNeverReachesAWorker) {
   NodeOptions options = TestNodeOptions(18, "node-placed");
-  options.name = "service";
-  Node service(options);
-  options.name = "worker";
-  Node worker(options);
-  options.name = "controller";
-  options.read_served = true;
-  Node controller(options);
+  Node service(As(options, "service"));
+  Node worker(As(options, "worker"));
+  Node controller(As(options, "controller", true));
   auto w_jobs = worker.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
   auto c_jobs = controller.MakeReader<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
   auto other = service.MakeWriter<msg::JobSpec, msg::JobSpecPubSubType>(idl::kJobTopic);
@@ -410,12 +398,9 @@ TEST(Node, AGroupPlacedInTheServedPartitionBeforeItsWritersNeverReachesAWorker) 
 // oldest sample for that reader instead, and the writer goes on.
 TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   NodeOptions options = TestNodeOptions(19, "node-stuck");
-  options.name = "service";
-  Node service(options);
-  options.name = "worker";
-  Node worker(options);
-  options.name = "stuck-peer";
-  Node peer(options);
+  Node service(As(options, "service"));
+  Node worker(As(options, "worker"));
+  Node peer(As(options, "stuck-peer"));
   auto tasks = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
   auto results = worker.MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
   auto stuck_tasks = peer.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
@@ -461,12 +446,9 @@ TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
 // before any take: the service's is still there.
 TEST(Node, APeersSamplesOnAJobsProgressKeyDoNotPushTheServicesOut) {
   NodeOptions options = TestNodeOptions(23, "node-key");
-  options.name = "service";
-  Node service(options);
-  options.name = "peer";
-  Node peer(options);
-  options.name = "client";
-  Node client(options);
+  Node service(As(options, "service"));
+  Node peer(As(options, "peer"));
+  Node client(As(options, "client"));
   auto real = service.MakeWriter<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
   auto fake = peer.MakeWriter<msg::JobProgressMsg, msg::JobProgressMsgPubSubType>(idl::kJobProgressTopic);
   auto reader =
