@@ -391,11 +391,13 @@ TEST(Node, AGroupPlacedInTheServedPartitionBeforeItsWritersNeverReachesAWorker) 
 }
 
 // The task and result writers are KEEP_LAST (powerflex_tasks_writer, powerflex_results_writer):
-// a reliable reader that never takes (any peer's) fills its 5000 samples, then acknowledges no
-// more, and a KEEP_ALL writer waited for it once its own 5000 were unacknowledged: each write
-// blocked max_blocking_time (5 s) and failed. The chaos soak without kills met it: every
-// worker stuck in its result write, all training stopped (issue 16). KEEP_LAST drops the
-// oldest sample for that reader instead, and the writer goes on.
+// a reliable reader that never takes (any peer's) fills its history, then acknowledges no more,
+// and a KEEP_ALL writer waited for it once its own 5000 were unacknowledged: each write blocked
+// max_blocking_time (5 s) and failed. The chaos soak without kills met it: every worker stuck
+// in its result write, all training stopped (issue 16). KEEP_LAST drops the oldest sample for
+// that reader instead, and the writer goes on. The peer's readers hold one sample each here:
+// with the profile's 5000 slots of the types' maxima (about 2.4 and 10 MB) the test process
+// was once killed by the kernel for its memory.
 TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   NodeOptions options = TestNodeOptions(19, "node-stuck");
   Node service(As(options, "service"));
@@ -403,16 +405,22 @@ TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   Node peer(As(options, "stuck-peer"));
   auto tasks = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
   auto results = worker.MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
-  auto stuck_tasks = peer.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
-  auto stuck_results = peer.MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
+  auto one_sample = [](eprosima::fastdds::dds::DataReaderQos& q) {
+    q.resource_limits().max_samples = 1;
+    q.resource_limits().max_samples_per_instance = 1;
+  };
+  auto stuck_tasks = peer.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(
+      idl::kTaskTopic, "", Delivery::kPolled, one_sample);
+  auto stuck_results = peer.MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(
+      idl::kResultTopic, "", Delivery::kPolled, one_sample);
   ASSERT_TRUE(WaitFor([&] { return tasks->Matched() == 1 && results->Matched() == 1; }));
   msg::TaskMsg t;
   t.job_id("j");
   msg::ResultMsg r;
   r.job_id("j");
-  // Twice the reader's 5000 and the writer's 5000, and some: with KEEP_ALL the write after
-  // 10000 is the first to fail.
-  const int n = 10200;
+  // The reader's one and the writer's 5000, and some: with KEEP_ALL the write after 5001 is
+  // the first to fail.
+  const int n = 5200;
   int tasks_written = 0;
   int results_written = 0;
   for (int i = 0; i < n; ++i) {

@@ -352,10 +352,13 @@ class Node {
   std::size_t group_count() const { return groups_.size(); }
 
   /// A reader; with a non-empty worker_id filter, only tasks addressed to that worker.
+  /// `adjust`, if given, changes the profile's QoS first (tests only: a peer's reader that
+  /// holds one sample and never takes).
   template <class T, class P>
-  std::unique_ptr<Reader<T>> MakeReader(const idl::TopicSpec& spec,
-                                        const std::string& worker_filter = "",
-                                        Delivery delivery = Delivery::kPolled) {
+  std::unique_ptr<Reader<T>> MakeReader(
+      const idl::TopicSpec& spec, const std::string& worker_filter = "",
+      Delivery delivery = Delivery::kPolled,
+      const std::function<void(fdds::DataReaderQos&)>& adjust = {}) {
     fdds::Topic* topic = TopicFor<P>(spec);
     fdds::TopicDescription* desc = topic;
     if (!worker_filter.empty()) {
@@ -382,12 +385,21 @@ class Node {
       std::lock_guard<std::mutex> lock(mu_);
       arrivals_.push_back(arrivals);
     }
-    fdds::DataReader* r =
-        subscriber_->create_datareader_with_profile(
-            desc, spec.reader_profile, listener,
-            delivery == Delivery::kOnArrival
-                ? fdds::StatusMask::data_available() << fdds::StatusMask::subscription_matched()
-                : fdds::StatusMask::data_available());
+    const fdds::StatusMask mask =
+        delivery == Delivery::kOnArrival
+            ? fdds::StatusMask::data_available() << fdds::StatusMask::subscription_matched()
+            : fdds::StatusMask::data_available();
+    fdds::DataReader* r = nullptr;
+    if (adjust) {
+      fdds::DataReaderQos qos;
+      if (subscriber_->get_datareader_qos_from_profile(spec.reader_profile, qos) ==
+          ReturnCode_t::RETCODE_OK) {
+        adjust(qos);
+        r = subscriber_->create_datareader(desc, qos, listener, mask);
+      }
+    } else {
+      r = subscriber_->create_datareader_with_profile(desc, spec.reader_profile, listener, mask);
+    }
     if (r == nullptr) {
       throw std::runtime_error(std::string("cannot create data reader for topic ") + spec.name +
                                " with profile " + spec.reader_profile);
