@@ -68,8 +68,9 @@
 
   Memory (issue 16): every type is bounded (idl/powerflex.idl). Every reader of the six bulk
   topics is PREALLOCATED: it holds each sample in a slot of the type's maximum serialized size
-  (calloc'd: only the bytes of the samples it held are resident) and refuses any larger sample
-  before storing a byte of it, so what a peer can make a reader hold is at most its max_samples
+  (calloc'd: only the bytes of the samples it held are resident while glibc serves it fresh
+  pages; memory it reuses is cleared, so resident in full: docs/fastdds.md) and refuses any
+  larger sample before storing a byte of it, so what a peer can make a reader hold is at most its max_samples
   times the type's maximum (docs/fastdds.md lists both). Writers are DYNAMIC: each sample is
   allocated at its own size, so a TRANSIENT_LOCAL history of 100000 models costs what they are.
   allocated_samples 1: nothing is reserved before it is needed.
