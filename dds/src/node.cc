@@ -171,26 +171,22 @@ void Node::DropGroupIfEmpty(fdds::Publisher* publisher) {
 }
 
 bool Node::MoveGroup(const std::string& group, const std::string& partition) {
-  fdds::PublisherQos qos = participant_->get_default_publisher_qos();
-  qos.partition().clear();
-  qos.partition().push_back(partition.c_str());
   auto it = groups_.find(group);
-  if (it == groups_.end()) {
-    // No writer yet: the group's publisher is made in the partition, so that its writers are
-    // never announced in the default one.
-    fdds::Publisher* p = participant_->create_publisher(qos);
-    if (p == nullptr) return false;
-    groups_.emplace(group, p);
-    return true;
-  }
-  const fdds::PublisherQos held = it->second->get_qos();
-  if (held.partition().size() == 1 && partition == held.partition().begin()->name()) {
+  fdds::PublisherQos qos =
+      it == groups_.end() ? participant_->get_default_publisher_qos() : it->second->get_qos();
+  if (it != groups_.end() && qos.partition().size() == 1 &&
+      partition == qos.partition().begin()->name()) {
     return true;  // there already: not announced again
   }
-  qos = held;
   qos.partition().clear();
   qos.partition().push_back(partition.c_str());
-  return it->second->set_qos(qos) == ReturnCode_t::RETCODE_OK;
+  if (it != groups_.end()) return it->second->set_qos(qos) == ReturnCode_t::RETCODE_OK;
+  // No writer yet: the group's publisher is made in the partition, so that its writers are
+  // never announced in the default one.
+  fdds::Publisher* p = participant_->create_publisher(qos);
+  if (p == nullptr) return false;
+  groups_.emplace(group, p);
+  return true;
 }
 
 void KeepParticipantsUntilExit() {

@@ -180,6 +180,9 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
       Entry* e = it == entries_.end() ? nullptr : &it->second;
       if (e == nullptr && EndedBy(id, sender)) continue;  // ended (a late join): not needed
       const std::string from = sender;
+      const std::uint64_t epoch = spec.epoch();
+      std::uint64_t held = 0;
+      bool taken = false;  // a new job, or new content
       if (e == nullptr) {
         // A new job is validated (by its own intake) before any held job is evicted for it:
         // a peer's invalid announcements under new ids evict nothing (issue 16).
@@ -197,19 +200,16 @@ std::vector<std::string> JobCache::Poll(const JobInboxes& in) {
         e = &(entries_[id] = std::move(fresh));
         e->used = ++tick_;
         evicted_.erase(id);  // announced again: taken again
-        e->announced_by = {from};
-        if (std::find(announced.begin(), announced.end(), id) == announced.end()) {
-          announced.push_back(id);
-        }
-        continue;
+        taken = true;
+      } else {
+        // To its intake at once, so that a poll holds one announcement at a time, however
+        // many the reader had (a peer's flood of 1 MiB ones, issue 16).
+        held = e->intake->has_job() ? e->intake->content().epoch : 0;
+        e->jobs.Push(std::move(spec), std::move(sender));
+        taken = e->intake->Poll({&e->jobs, nullptr, nullptr});
       }
-      // To its intake at once, so that a poll holds one announcement at a time, however many
-      // the reader had (a peer's flood of 1 MiB ones, issue 16).
-      const std::uint64_t epoch = spec.epoch();
-      const std::uint64_t held = e->intake->has_job() ? e->intake->content().epoch : 0;
-      e->jobs.Push(std::move(spec), std::move(sender));
-      if (e->intake->Poll({&e->jobs, nullptr, nullptr})) {
-        // A new job, or new content: only its writer serves it.
+      if (taken) {
+        // Only its writer serves it.
         e->announced_by = {from};
         if (std::find(announced.begin(), announced.end(), id) == announced.end()) {
           announced.push_back(id);
