@@ -5,8 +5,9 @@
 #
 #   training_service_test.sh BUILD_DIR SOURCE_DIR CASE
 #   CASE: jobs     three jobs (flexible, fixed, an ensemble of 3) submitted at once, in
-#                  random order, trained side by side; `powerflex jobs` lists them done; a
-#                  worker is SIGKILLed while it holds tasks of two jobs (a third worker joins)
+#                  random order, all started before a worker joins, then trained side by
+#                  side; `powerflex jobs` lists them done; a worker is SIGKILLed while it
+#                  holds tasks of two jobs (a third worker joins)
 #         refuse   a submit with no service says so (exit 1); a job beyond the service's
 #                  --max-steps is refused with the bound named
 #                  (exit 2), a full queue refuses with --max-queued named, and the jobs taken
@@ -88,16 +89,24 @@ service() {  # service NAME [ARGS...]
 case "$CASE" in
   jobs)
     for spec in "${JOBS_A[@]}"; do inproc $spec; done
-    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"; W1=$LAST_PID
-    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
     # Submitted at once, in a random order, before the service is up: each submitter waits
-    # for it, so the three requests reach it together (however long each submitter took to
-    # start) and the jobs start side by side.
+    # for it. The service starts with no worker, so no job can finish (its Bellman targets
+    # come from workers only) until all three have started: a service that ran them one at a
+    # time would start only one, and the wait below fails. (Before, the workers were up first
+    # and the test read the log's order; under CI's load one request came 0.6 s after the
+    # others, when a 10-step job had already finished.)
     mapfile -t order < <(printf '%s\n' "${JOBS_A[@]}" | shuf)
     SUBMITS=()
     for spec in "${order[@]}"; do submit $spec --wait --timeout 200; SUBMITS+=("$LAST_PID"); done
     sleep 3
     service service
+    for spec in "${JOBS_A[@]}"; do
+      read -r id _ <<< "$spec"
+      wait_for_log "$TMP/service.log" "job $id started" 60
+    done
+    ! grep -q "job [a-z]* trained in" "$TMP/service.log" || fail "a job finished with no worker"
+    start worker-1 "$WORKER" --id w1 --threads 1 "${NET[@]}"; W1=$LAST_PID
+    start worker-2 "$WORKER" --id w2 --threads 1 "${NET[@]}"
     for p in "${SUBMITS[@]}"; do wait "$p" || fail "a submit exited with $?"; done
     for spec in "${JOBS_A[@]}"; do
       read -r id _ <<< "$spec"
@@ -105,15 +114,6 @@ case "$CASE" in
       [ "$(submit_digest "$id")" = "$(json "$TMP/inproc-$id/summary.json" model_digest)" ] ||
         fail "the models $id's submitter received differ from powerflex solve's"
     done
-    # The three ran side by side: each started before any of them finished.
-    python3 - "$TMP/service.log" <<'PY' || fail "the jobs did not run side by side"
-import re, sys
-started, first_done = [], None
-for i, line in enumerate(open(sys.argv[1])):
-    if re.search(r"job \w+ started", line): started.append(i)
-    if first_done is None and re.search(r"job \w+ trained in", line): first_done = i
-sys.exit(0 if len(started) == 3 and first_done is not None and max(started) < first_done else 1)
-PY
     "$PF" jobs "${NET[@]}" > "$TMP/jobs.txt"
     cat "$TMP/jobs.txt"
     for id in fa xb ec; do grep -Eq "^$id +done, " "$TMP/jobs.txt" || fail "powerflex jobs does not list $id done"; done
