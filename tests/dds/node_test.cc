@@ -396,7 +396,7 @@ TEST(Node, AGroupPlacedInTheServedPartitionBeforeItsWritersNeverReachesAWorker) 
 // max_blocking_time (5 s) and failed. The chaos soak without kills met it: every worker stuck
 // in its result write, all training stopped (issue 16). KEEP_LAST drops the oldest sample for
 // that reader instead, and the writer goes on. The peer's readers hold one sample each here:
-// with the profile's 5000 slots of the types' maxima (about 2.4 and 10 MB) the test process
+// with the profile's 5000 slots of the types' maxima (33 and 10.5 MB, docs/fastdds.md) the test process
 // was once killed by the kernel for its memory.
 TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   NodeOptions options = TestNodeOptions(19, "node-stuck");
@@ -445,6 +445,72 @@ TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   }));
   (void)stuck_tasks;
   (void)stuck_results;
+}
+
+// A Fast DDS 2.9.1 behaviour the reader limits of deploy/qos/powerflex_profiles.xml rest on
+// (docs/fastdds.md, "A reader that refused samples may get nothing more from their writer"): a
+// reliable KEEP_ALL reader of H samples sent a burst of many more than H, and emptied as fast as
+// its owner can, got 2H of them (H = 4 and 16; H of 2048 for H = 256), and then nothing more
+// from that writer: not the rest, which the writer keeps, and not a sample written afterwards.
+// Another writer still reaches it. (Measured beside this test: the same with a PREALLOCATED or
+// DYNAMIC reader, a KEEP_LAST or KEEP_ALL writer, polled or on arrival, and 90 s of waiting.)
+// So no reader may be smaller than what its writers can send it between two takes, and the
+// task and result readers stay at 5000 (issue 16, item 5). If this test fails after an upgrade
+// of Fast DDS, the readers can be made smaller.
+TEST(Node, AReaderThatRefusedABurstGetsNothingMoreFromItsWriter) {
+  NodeOptions options = TestNodeOptions(29, "node-refused");
+  Node service(As(options, "service"));
+  Node worker(As(options, "worker"));
+  auto tasks = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
+  constexpr int kHeld = 16;
+  constexpr std::uint64_t kBurst = 8 * kHeld;  // within the writer's 5000: it keeps them all
+  auto reader = worker.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(
+      idl::kTaskTopic, "", Delivery::kPolled, [](eprosima::fastdds::dds::DataReaderQos& q) {
+        q.resource_limits().max_samples = kHeld;
+        q.resource_limits().max_samples_per_instance = kHeld;
+      });
+  ASSERT_TRUE(WaitFor([&] { return tasks->Matched() == 1 && reader->Matched() == 1; }));
+  msg::TaskMsg t;
+  t.job_id("j");
+  for (std::uint64_t id = 1; id <= kBurst; ++id) {
+    t.task_id(id);
+    ASSERT_TRUE(tasks->Write(t)) << id;
+  }
+  std::vector<std::uint64_t> got;
+  msg::TaskMsg in;
+  auto take_all = [&] {
+    while (reader->Take(&in, nullptr)) got.push_back(in.task_id());
+  };
+  ASSERT_TRUE(WaitFor([&] {
+    take_all();
+    return got.size() >= static_cast<std::size_t>(kHeld);
+  }));
+  // 3 s more of taking: the writer's heartbeat (0.2 s) comes 15 times.
+  test::WaitFor([&] {
+    take_all();
+    return false;
+  }, 3);
+  const std::size_t before = got.size();
+  EXPECT_LT(before, kBurst) << "every sample of the burst arrived: Fast DDS resends now";
+  for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], i + 1) << i;  // in order
+  // A sample written now does not arrive either.
+  t.task_id(1000);
+  ASSERT_TRUE(tasks->Write(t));
+  test::WaitFor([&] {
+    take_all();
+    return false;
+  }, 3);
+  EXPECT_EQ(got.size(), before) << "a later sample arrived: got " << got.back();
+  // A second writer reaches the same reader at once.
+  auto other = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
+  ASSERT_TRUE(WaitFor([&] { return other->Matched() == 1; }));
+  t.task_id(2000);
+  ASSERT_TRUE(other->Write(t));
+  EXPECT_TRUE(WaitFor([&] {
+    take_all();
+    return !got.empty() && got.back() == 2000;
+  }));
+  EXPECT_EQ(got.size(), before + 1);
 }
 
 // The job_progress readers keep 8 samples per key (powerflex_progress_reader): every writer
