@@ -12,7 +12,8 @@ restarted after 0.5 to 4 s (the service on its same state directory, a worker un
 id, a controller on its same output directory). With root and `ip netns`, one worker runs in a
 second network namespace and its veth link is cut twice for 5 to 9 s (longer than the heartbeat);
 otherwise the output and the JSON say "link cut skipped: <reason>". powerflex-hostile-peer
-floods every topic (moderately) all along.
+floods every topic (moderately) all along. A fourth worker, the witness, is never touched: it
+lives the whole soak amid the chaos, so that the RSS rule always checks one long life.
 
 Every powerflex process is a CLIENT of one fast-discovery-server (never stopped): the Fast DDS
 2.9.1 lease-check race on a participant DISPOSE (docs/fastdds.md) cannot happen to them.
@@ -46,9 +47,12 @@ SECONDS = float(os.environ.get("CHAOS_SECONDS", "600"))
 SEED = int(os.environ.get("CHAOS_SEED", str(int.from_bytes(os.urandom(4), "little") % 1000000)))
 HEARTBEAT_S = 3.0  # the service's --worker-lease (the DDS lease is 20 s, docs/fastdds.md)
 # RSS: an instance counts once it has lived RSS_MIN_LIFE_S; its first RSS_WARMUP_S are not
-# compared (start-up: discovery, the first job's buffers).
-RSS_WARMUP_S = 30.0
-RSS_MIN_LIFE_S = 120.0
+# compared (start-up: discovery, the first jobs' buffers, and the readers' slots for the
+# hostile peer's flood: a worker under the peer rises for about its first 100 s, then stays
+# flat; measured in calm runs, docs/chaos.md). The witness worker lives the whole soak, so the
+# rule always has an instance to check.
+RSS_WARMUP_S = 100.0
+RSS_MIN_LIFE_S = 250.0
 RSS_MAX_GROWTH = 0.10
 RSS_SAME_AGE_S = 30.0
 # Diagnostics (docs/chaos.md): CHAOS_ACTIONS=0 runs the same jobs, controllers and peer with
@@ -293,8 +297,15 @@ for i, (cfg, a, b, mode) in enumerate(SPECS):
         f"{time.monotonic() - t:.1f} s: {inproc_digest[i][:16]}")
 
 STATE = f"{TMP}/state"
-WORKERS = ["w1", "w2", "w3"]
-NS_OF = {w: NS_A for w in WORKERS}
+WORKERS = ["w1", "w2", "w3"]  # the chaos's
+# The witness: a fourth worker that no action targets (never killed, stopped or cut off). It
+# trains and takes the peer's flood like the others, through every restart of the service and
+# every loss of a worker around it, for the whole soak: the instance that tells a process that
+# grows over a long life (a leak) from the others, whose lives the chaos keeps short and whose
+# pauses raise their memory to a bounded high-water mark (docs/chaos.md, session 22).
+WITNESS = "w4"
+ALL_WORKERS = WORKERS + [WITNESS]
+NS_OF = {w: NS_A for w in ALL_WORKERS}
 if NS_B:
     NS_OF["w3"] = NS_B  # across the veth link
 
@@ -324,7 +335,7 @@ launch("discovery", "discovery", ["fast-discovery-server", "-i", "0", "-l", DS_A
                                   "-p", str(PORT)], NS_A)
 time.sleep(1)
 start_service()
-for w in WORKERS:
+for w in ALL_WORKERS:
     start_worker(w)
 
 jobs = {}        # id -> {"content": i, "submitted_s", "done_s", "controller": True}
@@ -384,7 +395,7 @@ def feed(accept_new):
 
 def start_hostile():
     cfg, a, b, mode = SPECS[0]
-    w_args = sum((["--worker", w] for w in WORKERS), [])
+    w_args = sum((["--worker", w] for w in ALL_WORKERS), [])
     launch("hostile", "hostile", [HOSTILE, "--config", CONFIGS[cfg], "--cycle", CYCLE, "--from",
                                   str(a), "--to", str(b), "--mode", mode, "--job", "j00"]
            + w_args + NET + ["--period", "0.5", "--flood-rate", "4", "--flood-bytes", "65536",
@@ -606,7 +617,7 @@ try:
         hostile.signal(signal.SIGKILL)  # its writes may block (hostile_peer.cc)
         hostile.p.wait()
         hostile.alive()
-    finals = [current[s] for s in ["service"] + WORKERS]
+    finals = [current[s] for s in ["service"] + ALL_WORKERS]
     for p in finals:
         if not p.alive():
             fail(f"{p.name} is not running at the end (exit code {p.rc})")
@@ -722,7 +733,8 @@ if os.path.exists(f"{TMP}/hostile.stats"):
 # of its life / max over the first third after its first RSS_WARMUP_S, minus 1. Per slot
 # (each worker id, the service, across restarts): the same over the soak's thirds, the max
 # over whichever instances were up. Both must stay below RSS_MAX_GROWTH for the powerflex
-# processes (the discovery server and the hostile peer are reported only).
+# processes (the discovery server and the hostile peer are reported only). The witness must be
+# among the instances checked.
 def growth(samples, t_from, t_to):
     span = (t_to - t_from) / 3
     first = [r for t, r in samples if t_from <= t <= t_from + span]
@@ -752,8 +764,12 @@ for p in procs:
         if g is not None and g >= RSS_MAX_GROWTH and p.role in ("service", "worker", "controller"):
             fail(f"{p.name}: peak RSS grew {100 * g:.1f} % over its life ({f} -> {l} kB)")
     rss.append(e)
+witness = [e for e in rss if e["name"].rsplit("-", 1)[0] == WITNESS]
+if len(witness) != 1 or witness[0].get("growth") is None:
+    fail(f"the witness {WITNESS} did not live the soak in one instance of at least "
+         f"{RSS_MIN_LIFE_S:.0f} s: {[(e['name'], e['life_s']) for e in witness]}")
 rss_slots = {}
-for slot in ["service"] + WORKERS:
+for slot in ["service"] + ALL_WORKERS:
     samples = sorted(s for p in procs if p.slot == slot for s in p.rss)
     f, l, g = growth(samples, soak_start + RSS_WARMUP_S, soak_end)
     rss_slots[slot] = {"instances": instances[slot], "first_third_max_kB": f,
@@ -786,8 +802,10 @@ figures = {
     "drops_logged_by_killed_instances_lower_bound": drops_killed_lower_bound,
     "hostile_sent": hostile_sent,
     "rss_rule": f"growth = max VmRSS over the last third / max over the first third (after "
-                f"{RSS_WARMUP_S:.0f} s) - 1, per instance living >= {RSS_MIN_LIFE_S:.0f} s and per "
-                f"slot over the soak; < {RSS_MAX_GROWTH:.0%} required of powerflex processes",
+                f"{RSS_WARMUP_S:.0f} s) - 1, per instance living >= {RSS_MIN_LIFE_S:.0f} s (the "
+                f"witness {WITNESS} always) and per slot over the soak; < {RSS_MAX_GROWTH:.0%} "
+                f"required of powerflex processes",
+    "witness": WITNESS,
     "rss_slots": rss_slots, "rss": rss,
     "stuck_controllers": stuck_controllers,
     "events": len(events), "failures": failures,
