@@ -55,6 +55,7 @@ RSS_WARMUP_S = 100.0
 RSS_MIN_LIFE_S = 250.0
 RSS_MAX_GROWTH = 0.10
 RSS_SAME_AGE_S = 30.0
+RSS_SERIES_S = 5.0
 # Diagnostics (docs/chaos.md): CHAOS_ACTIONS=0 runs the same jobs, controllers and peer with
 # no kill, stop or link cut (every process lives the whole soak: a baseline of its memory);
 # CHAOS_HOSTILE=0 starts no hostile peer.
@@ -757,6 +758,13 @@ for p in procs:
     # growth across restarts apart from instances that merely lived longer (docs/chaos.md).
     if t1 - t0 >= RSS_SAME_AGE_S:
         e["max_kB_first_30s"] = max(r for t, r in p.rss if t <= t0 + RSS_SAME_AGE_S)
+    # The series itself, every RSS_SERIES_S (the max of each interval), for rules tried offline
+    # (docs/chaos.md): [seconds since the instance's start, kB].
+    series = {}
+    for t, r in p.rss:
+        k = int((t - t0) // RSS_SERIES_S)
+        series[k] = max(series.get(k, 0), r)
+    e["series_kB"] = [[k * RSS_SERIES_S, r] for k, r in sorted(series.items())]
     if t1 - t0 >= RSS_MIN_LIFE_S:
         f, l, g = growth(p.rss, t0 + RSS_WARMUP_S, t1)
         e.update({"first_third_max_kB": f, "last_third_max_kB": l,
