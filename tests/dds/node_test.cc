@@ -396,8 +396,8 @@ TEST(Node, AGroupPlacedInTheServedPartitionBeforeItsWritersNeverReachesAWorker) 
 // max_blocking_time (5 s) and failed. The chaos soak without kills met it: every worker stuck
 // in its result write, all training stopped (issue 16). KEEP_LAST drops the oldest sample for
 // that reader instead, and the writer goes on. The peer's readers hold one sample each here:
-// with the profile's 5000 slots of the types' maxima (33 and 10.5 MB, docs/fastdds.md) the test process
-// was once killed by the kernel for its memory.
+// with the profile's 5000 slots of the types' maxima (33 and 10.5 MB, docs/fastdds.md) the
+// test process was once killed by the kernel for its memory.
 TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   NodeOptions options = TestNodeOptions(19, "node-stuck");
   Node service(As(options, "service"));
