@@ -183,13 +183,26 @@ for t in ("job", "reach", "model"):
     check("the controller dropped a %s message" % t, n > 0 or t == "job")
 sys.exit(0 if ok else 1)
 PY
+  # Every worker drops the peer's bad job messages. The bad reach and model ones are dropped by
+  # a worker that received the job: one that held none yet keeps them for a job still to be
+  # announced, and one that met the coordinator only after the job ended never gets it (its
+  # writers are then in the served partition). That happened once (session 23): the job
+  # trained in 0.3 s, worker-2 joined 0.7 s later. worker-1 at least must have the job.
+  took_part=0
   for w in worker-1 worker-2; do
     line=$(grep "stopping:" "$TMP/$w.log") || fail "$w did not stop cleanly"
     echo "$w: ${line#*stopping: }"
-    for t in job reach model; do
+    kinds=job
+    if grep -q "\] job $JOB (epoch" "$TMP/$w.log"; then
+      kinds="job reach model"; took_part=$(( took_part + 1 ))
+    else
+      echo "$w never received job $JOB (it joined after the end): its job drops only"
+    fi
+    for t in $kinds; do
       echo "$line" | grep -Eq "[ (]$t [1-9]" || fail "$w dropped no $t message: $line"
     done
   done
+  [ "$took_part" -ge 1 ] || fail "no worker received job $JOB"
   grep -Eq "dropped a model message from [0-9a-f.]+\|[0-9a-f.]+" "$TMP/worker-1.log" || fail "no sender logged"
   echo "PASS: interop hostile (model_digest $(json "$TMP/inproc/summary.json" model_digest))"
   ;;
