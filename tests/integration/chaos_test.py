@@ -773,7 +773,9 @@ for p in procs:
             fail(f"{p.name}: peak RSS grew {100 * g:.1f} % over its life ({f} -> {l} kB)")
     rss.append(e)
 witness = [e for e in rss if e["name"].rsplit("-", 1)[0] == WITNESS]
-if len(witness) != 1 or witness[0].get("growth") is None:
+if soak_end - soak_start < RSS_MIN_LIFE_S:
+    say(f"the witness {WITNESS} is not checked: the soak is shorter than {RSS_MIN_LIFE_S:.0f} s")
+elif len(witness) != 1 or witness[0].get("growth") is None:
     fail(f"the witness {WITNESS} did not live the soak in one instance of at least "
          f"{RSS_MIN_LIFE_S:.0f} s: {[(e['name'], e['life_s']) for e in witness]}")
 rss_slots = {}
