@@ -87,6 +87,14 @@ NodeOptions As(NodeOptions options, const std::string& name, bool read_served = 
   return options;
 }
 
+// A reader QoS adjustment (Node::MakeReader's `adjust`): a history of at most `n` samples.
+std::function<void(eprosima::fastdds::dds::DataReaderQos&)> HoldAtMost(int n) {
+  return [n](eprosima::fastdds::dds::DataReaderQos& q) {
+    q.resource_limits().max_samples = n;
+    q.resource_limits().max_samples_per_instance = n;
+  };
+}
+
 // Options of a test's participants: a domain id in [170, 200) and a topic prefix of this
 // process (`salt` spreads the tests of one process over domains; `what` names the test).
 NodeOptions TestNodeOptions(int salt, const std::string& what) {
@@ -405,14 +413,10 @@ TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   Node peer(As(options, "stuck-peer"));
   auto tasks = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
   auto results = worker.MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
-  auto one_sample = [](eprosima::fastdds::dds::DataReaderQos& q) {
-    q.resource_limits().max_samples = 1;
-    q.resource_limits().max_samples_per_instance = 1;
-  };
   auto stuck_tasks = peer.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(
-      idl::kTaskTopic, "", Delivery::kPolled, one_sample);
+      idl::kTaskTopic, "", Delivery::kPolled, HoldAtMost(1));
   auto stuck_results = peer.MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(
-      idl::kResultTopic, "", Delivery::kPolled, one_sample);
+      idl::kResultTopic, "", Delivery::kPolled, HoldAtMost(1));
   ASSERT_TRUE(WaitFor([&] { return tasks->Matched() == 1 && results->Matched() == 1; }));
   msg::TaskMsg t;
   t.job_id("j");
@@ -465,10 +469,7 @@ TEST(Node, AReaderThatRefusedABurstGetsNothingMoreFromItsWriter) {
   constexpr int kHeld = 16;
   constexpr std::uint64_t kBurst = 8 * kHeld;  // within the writer's 5000: it keeps them all
   auto reader = worker.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(
-      idl::kTaskTopic, "", Delivery::kPolled, [](eprosima::fastdds::dds::DataReaderQos& q) {
-        q.resource_limits().max_samples = kHeld;
-        q.resource_limits().max_samples_per_instance = kHeld;
-      });
+      idl::kTaskTopic, "", Delivery::kPolled, HoldAtMost(kHeld));
   ASSERT_TRUE(WaitFor([&] { return tasks->Matched() == 1 && reader->Matched() == 1; }));
   msg::TaskMsg t;
   t.job_id("j");
@@ -485,21 +486,21 @@ TEST(Node, AReaderThatRefusedABurstGetsNothingMoreFromItsWriter) {
     take_all();
     return got.size() >= static_cast<std::size_t>(kHeld);
   }));
-  // 3 s more of taking: the writer's heartbeat (0.2 s) comes 15 times.
-  test::WaitFor([&] {
-    take_all();
-    return false;
-  }, 3);
+  // Taking for 3 s: the writer's heartbeat (0.2 s) comes 15 times.
+  auto take_for_3s = [&] {
+    test::WaitFor([&] {
+      take_all();
+      return false;
+    }, 3);
+  };
+  take_for_3s();
   const std::size_t before = got.size();
   EXPECT_LT(before, kBurst) << "every sample of the burst arrived: Fast DDS resends now";
   for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], i + 1) << i;  // in order
   // A sample written now does not arrive either.
   t.task_id(1000);
   ASSERT_TRUE(tasks->Write(t));
-  test::WaitFor([&] {
-    take_all();
-    return false;
-  }, 3);
+  take_for_3s();
   EXPECT_EQ(got.size(), before) << "a later sample arrived: got " << got.back();
   // A second writer reaches the same reader at once.
   auto other = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
