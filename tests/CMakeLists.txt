@@ -89,6 +89,11 @@ if(POWERFLEX_BUILD_SERVICE)
                    ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
   set_tests_properties(chaos_soak PROPERTIES LABELS "integration;faults;long" TIMEOUT 1800
                        RESOURCE_LOCK dds_processes)
+  # The soak's memory rules on series whose verdict is known (leaks, transients, a start-up
+  # rise): a second, in the default stage.
+  add_test(NAME chaos_rss_rule
+           COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/integration/rss_rule_test.py)
+  set_tests_properties(chaos_rss_rule PROPERTIES LABELS chaos TIMEOUT 60)
   # The command lines of the three processes: health files, options files, --json/--quiet.
   foreach(case health options output)
     add_test(NAME cli_${case}

@@ -42,20 +42,21 @@ import sys
 import tempfile
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import rss_rule  # noqa: E402
+
 BUILD, SRC = sys.argv[1], sys.argv[2]
 SECONDS = float(os.environ.get("CHAOS_SECONDS", "600"))
 SEED = int(os.environ.get("CHAOS_SEED", str(int.from_bytes(os.urandom(4), "little") % 1000000)))
 HEARTBEAT_S = 3.0  # the service's --worker-lease (the DDS lease is 20 s, docs/fastdds.md)
-# RSS: an instance counts once it has lived RSS_MIN_LIFE_S; its first RSS_WARMUP_S are not
-# compared (start-up: discovery, the first jobs' buffers, and the readers' slots for the
-# hostile peer's flood: a worker under the peer rises for about its first 100 s, then stays
+# RSS (rss_rule.py): an instance is checked once it has lived RSS_MIN_LIFE_S; its first
+# RSS_WARMUP_S are not (start-up: discovery, the first jobs' buffers, and the readers' slots for
+# the hostile peer's flood: a worker under the peer rises for about its first 100 s, then stays
 # flat; measured in calm runs, docs/chaos.md). The witness worker lives the whole soak, so the
 # rule always has an instance to check.
-RSS_WARMUP_S = 100.0
-RSS_MIN_LIFE_S = 250.0
-RSS_MAX_GROWTH = 0.10
-RSS_SAME_AGE_S = 30.0
-RSS_SERIES_S = 5.0
+RSS_WARMUP_S = rss_rule.WARMUP_S
+RSS_MIN_LIFE_S = rss_rule.MIN_LIFE_S
+RSS_MAX_GROWTH = rss_rule.MAX_GROWTH
 # Diagnostics (docs/chaos.md): CHAOS_ACTIONS=0 runs the same jobs, controllers and peer with
 # no kill, stop or link cut (every process lives the whole soak: a baseline of its memory);
 # CHAOS_HOSTILE=0 starts no hostile peer.
@@ -730,13 +731,20 @@ if os.path.exists(f"{TMP}/hostile.stats"):
             hostile_sent[m.group(2)] = int(m.group(1))
 
 
-# RSS. Per instance that lived RSS_MIN_LIFE_S or more: growth = max VmRSS over the last third
-# of its life / max over the first third after its first RSS_WARMUP_S, minus 1. Per slot
-# (each worker id, the service, across restarts): the same over the soak's thirds, the max
-# over whichever instances were up. Both must stay below RSS_MAX_GROWTH for the powerflex
-# processes (the discovery server and the hostile peer are reported only). The witness must be
-# among the instances checked.
-def growth(samples, t_from, t_to):
+# RSS (rss_rule.py has the rules and their reasons; docs/chaos.md the runs behind them).
+# - Per instance that lived RSS_MIN_LIFE_S or more (the witness always): the Theil-Sen trend of
+#   its series after RSS_WARMUP_S grows less than RSS_MAX_GROWTH, and its highest point there is
+#   at most PEAK_RATIO times its median there.
+# - Per worker slot the chaos touches: every instance's highest point is at most PEAK_RATIO
+#   times the witness's median. Their lives (2 to 140 s) are too short for a growth of their
+#   own, and the highest VmRSS of a slot's last third over that of its first third swung from
+#   -11 % to +23 % over the 14 soaks of sessions 22 and 23, with no leak behind it.
+# - The service's slot: the highest VmRSS over the soak's last third / that over its first
+#   third (after RSS_WARMUP_S), minus 1, below RSS_MAX_GROWTH: a restarted service that held
+#   more for the jobs it has done would show here (-7 % to +4 % in those 14 soaks).
+# The discovery server and the hostile peer are reported only. The old rule's per-instance and
+# per-slot figures (max of the last third / max of the first third) are reported beside.
+def growth_max_of_thirds(samples, t_from, t_to):
     span = (t_to - t_from) / 3
     first = [r for t, r in samples if t_from <= t <= t_from + span]
     last = [r for t, r in samples if t_to - span <= t <= t_to]
@@ -745,50 +753,68 @@ def growth(samples, t_from, t_to):
     return max(first), max(last), max(last) / max(first) - 1
 
 
+def round4(x):
+    return None if x is None else round(x, 4)
+
+
+def pct(g):
+    return "-" if g is None else f"{100 * g:+.1f}%"
+
+
+POWERFLEX_ROLES = ("service", "worker", "controller")
 rss = []
 for p in procs:
     if not p.rss:
         continue
     t0, t1 = p.rss[0][0], p.rss[-1][0]
-    e = {"name": p.name, "role": p.role, "pid": p.pid, "t0_s": t0, "life_s": round(t1 - t0, 1),
-         "start_kB": p.rss[0][1], "peak_kB": max(r for _, r in p.rss),
-         "killed": p.killed}
-    # The same age for every instance (reported, no rule yet): the highest VmRSS of its first
-    # RSS_SAME_AGE_S, for instances that lived that long. Compared in start order, it tells a
-    # growth across restarts apart from instances that merely lived longer (docs/chaos.md).
-    if t1 - t0 >= RSS_SAME_AGE_S:
-        e["max_kB_first_30s"] = max(r for t, r in p.rss if t <= t0 + RSS_SAME_AGE_S)
-    # The series itself, every RSS_SERIES_S (the max of each interval), for rules tried offline
-    # (docs/chaos.md): [seconds since the instance's start, kB].
-    series = {}
-    for t, r in p.rss:
-        k = int((t - t0) // RSS_SERIES_S)
-        series[k] = max(series.get(k, 0), r)
-    e["series_kB"] = [[k * RSS_SERIES_S, r] for k, r in sorted(series.items())]
+    e = {"name": p.name, "role": p.role, "slot": p.slot, "pid": p.pid, "t0_s": t0,
+         "life_s": round(t1 - t0, 1), "start_kB": p.rss[0][1],
+         "peak_kB": max(r for _, r in p.rss), "killed": p.killed,
+         "series_kB": rss_rule.series(p.rss, t0)}
     if t1 - t0 >= RSS_MIN_LIFE_S:
-        f, l, g = growth(p.rss, t0 + RSS_WARMUP_S, t1)
-        e.update({"first_third_max_kB": f, "last_third_max_kB": l,
-                  "growth": None if g is None else round(g, 4)})
-        if g is not None and g >= RSS_MAX_GROWTH and p.role in ("service", "worker", "controller"):
-            fail(f"{p.name}: peak RSS grew {100 * g:.1f} % over its life ({f} -> {l} kB)")
+        g, ratio = rss_rule.growth(e["series_kB"]), rss_rule.peak_ratio(e["series_kB"])
+        e.update({"growth": round4(g),
+                  "median_kB": rss_rule.median_after_warmup(e["series_kB"]),
+                  "peak_ratio": round4(ratio),
+                  "growth_max_of_thirds": round4(growth_max_of_thirds(
+                      p.rss, t0 + RSS_WARMUP_S, t1)[2])})
+        if p.role in POWERFLEX_ROLES:
+            if g is not None and g >= RSS_MAX_GROWTH:
+                fail(f"{p.name}: RSS grew {100 * g:.1f} % over its life after its first "
+                     f"{RSS_WARMUP_S:.0f} s (Theil-Sen trend of its series)")
+            if ratio is not None and ratio > rss_rule.PEAK_RATIO:
+                fail(f"{p.name}: peak RSS {e['peak_kB']} kB is {ratio:.2f} times its median "
+                     f"{e['median_kB']} kB (at most {rss_rule.PEAK_RATIO})")
     rss.append(e)
-witness = [e for e in rss if e["name"].rsplit("-", 1)[0] == WITNESS]
+witness = [e for e in rss if e["slot"] == WITNESS]
+witness_median = None
 if soak_end - soak_start < RSS_MIN_LIFE_S:
     say(f"the witness {WITNESS} is not checked: the soak is shorter than {RSS_MIN_LIFE_S:.0f} s")
 elif len(witness) != 1 or witness[0].get("growth") is None:
     fail(f"the witness {WITNESS} did not live the soak in one instance of at least "
          f"{RSS_MIN_LIFE_S:.0f} s: {[(e['name'], e['life_s']) for e in witness]}")
+else:
+    witness_median = witness[0]["median_kB"]
 rss_slots = {}
 for slot in ["service"] + ALL_WORKERS:
     samples = sorted(s for p in procs if p.slot == slot for s in p.rss)
-    f, l, g = growth(samples, soak_start + RSS_WARMUP_S, soak_end)
-    rss_slots[slot] = {"instances": instances[slot], "first_third_max_kB": f,
-                       "last_third_max_kB": l, "growth": None if g is None else round(g, 4),
-                       "same_age_kB_in_start_order": [
-                           e["max_kB_first_30s"] for e in sorted(rss, key=lambda e: e["t0_s"])
-                           if e["name"].rsplit("-", 1)[0] == slot and "max_kB_first_30s" in e]}
-    if g is not None and g >= RSS_MAX_GROWTH:
-        fail(f"{slot}: peak RSS grew {100 * g:.1f} % over the soak ({f} -> {l} kB)")
+    f, l, g = growth_max_of_thirds(samples, soak_start + RSS_WARMUP_S, soak_end)
+    peaks = [e["peak_kB"] for e in rss if e["slot"] == slot]
+    r = {"instances": instances[slot], "first_third_max_kB": f, "last_third_max_kB": l,
+         "growth_max_of_thirds": round4(g),
+         "peak_kB": max(peaks) if peaks else None}
+    if slot == "service":
+        r["rule"] = f"growth_max_of_thirds < {RSS_MAX_GROWTH:.0%}"
+        if g is not None and g >= RSS_MAX_GROWTH:
+            fail(f"service: peak RSS grew {100 * g:.1f} % over the soak ({f} -> {l} kB)")
+    elif slot in WORKERS and witness_median is not None and peaks:
+        r["peak_over_witness_median"] = round(max(peaks) / witness_median, 3)
+        r["rule"] = f"peak_over_witness_median <= {rss_rule.PEAK_RATIO}"
+        if max(peaks) > rss_rule.PEAK_RATIO * witness_median:
+            fail(f"{slot}: an instance peaked at {max(peaks)} kB, "
+                 f"{max(peaks) / witness_median:.2f} times the witness's median "
+                 f"{witness_median} kB (at most {rss_rule.PEAK_RATIO})")
+    rss_slots[slot] = r
 
 kills = {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("kill ")}
 stops = {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("stop ") and
@@ -811,10 +837,12 @@ figures = {
     "drops_counted_by_kind": drops_exact,
     "drops_logged_by_killed_instances_lower_bound": drops_killed_lower_bound,
     "hostile_sent": hostile_sent,
-    "rss_rule": f"growth = max VmRSS over the last third / max over the first third (after "
-                f"{RSS_WARMUP_S:.0f} s) - 1, per instance living >= {RSS_MIN_LIFE_S:.0f} s (the "
-                f"witness {WITNESS} always) and per slot over the soak; < {RSS_MAX_GROWTH:.0%} "
-                f"required of powerflex processes",
+    "rss_rule": f"per powerflex instance living >= {RSS_MIN_LIFE_S:.0f} s (the witness "
+                f"{WITNESS} always): Theil-Sen growth of its series after {RSS_WARMUP_S:.0f} s "
+                f"< {RSS_MAX_GROWTH:.0%} and peak <= {rss_rule.PEAK_RATIO} x its median there; "
+                f"per chaos worker slot: every peak <= {rss_rule.PEAK_RATIO} x the witness's "
+                f"median; the service's slot: max of the soak's last third / max of its first "
+                f"third - 1 < {RSS_MAX_GROWTH:.0%} (tests/integration/rss_rule.py)",
     "witness": WITNESS,
     "rss_slots": rss_slots, "rss": rss,
     "stuck_controllers": stuck_controllers,
@@ -834,19 +862,19 @@ print(f"jobs:            {len(jobs)} submitted, {figures['jobs_identical']} bit-
       f"drives {figures['drives_identical']} of {len(drives)} identical")
 print(f"drops counted:   {drops_exact}")
 print(f"drops (killed, lower bound): {drops_killed_lower_bound}")
-print(f"{'process':<14} {'instances':>9} {'first kB':>9} {'last kB':>9} {'growth':>7}")
+print(f"{'slot':<9} {'instances':>9} {'peak kB':>9}  rule")
 for slot, r in rss_slots.items():
-    g = "-" if r["growth"] is None else f"{100 * r['growth']:.1f}%"
-    print(f"{slot:<14} {r['instances']:>9} {r['first_third_max_kB'] or '-':>9} "
-          f"{r['last_third_max_kB'] or '-':>9} {g:>7}")
-for slot, r in rss_slots.items():
-    print(f"{slot:<14} max VmRSS of the first {RSS_SAME_AGE_S:.0f} s, in start order (kB): "
-          f"{r['same_age_kB_in_start_order']}")
+    verdict = {"service": f"max of thirds {pct(r['growth_max_of_thirds'])}"}.get(
+        slot, f"peak / witness median {r.get('peak_over_witness_median', '-')}")
+    if slot == WITNESS:
+        verdict = "its instance, below"
+    print(f"{slot:<9} {r['instances']:>9} {r['peak_kB'] or '-':>9}  {verdict} "
+          f"(max of thirds {pct(r['growth_max_of_thirds'])})")
 for e in rss:
     if "growth" in e:
-        g = "-" if e["growth"] is None else f"{100 * e['growth']:.1f}%"
-        print(f"  {e['name']:<16} life {e['life_s']:>6} s  start {e['start_kB']} kB  "
-              f"peak {e['peak_kB']} kB  growth {g}")
+        print(f"  {e['name']:<16} life {e['life_s']:>6} s  start {e['start_kB']} kB  median "
+              f"{e['median_kB']} kB  peak {e['peak_kB']} kB ({e['peak_ratio']} x)  growth "
+              f"{pct(e['growth'])} (max of thirds {pct(e['growth_max_of_thirds'])})")
 print(f"figures: {TMP}/chaos.json; events: {TMP}/events.log ({len(events)})")
 if failures:
     print(f"FAIL: {len(failures)} failures (logs kept in {TMP})")
