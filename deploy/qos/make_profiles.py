@@ -81,7 +81,11 @@ def parse_source(path):
             raise ProfileError("%s: no participant profile '%s'" % (path, name))
     if not endpoints:
         raise ProfileError("%s: no data_writer/data_reader profiles" % path)
-    return transports, participants, endpoints
+    library = _blocks(text, "library_settings")
+    if len(library) != 1:
+        raise ProfileError("%s: expected one <library_settings> (intraprocess delivery OFF, "
+                           "see its comment), found %d" % (path, len(library)))
+    return transports, participants, endpoints, library[0][1]
 
 
 def _as_default_participant(block):
@@ -142,7 +146,7 @@ def _peers_participant(lan_block, ips):
     return block
 
 
-def _assemble(header, transports, participant_block, endpoints):
+def _assemble(header, transports, participant_block, endpoints, library):
     missing = [t for t in _transport_ids(participant_block) if t not in transports]
     if missing:
         raise ProfileError("participant uses undefined transports: %s" % ", ".join(missing))
@@ -152,7 +156,8 @@ def _assemble(header, transports, participant_block, endpoints):
             "  <profiles>\n"
             "    <transport_descriptors>\n%s    </transport_descriptors>\n\n"
             "%s\n%s"
-            "  </profiles>\n</dds>\n") % (header, used, participant_block, "\n".join(endpoints))
+            "  </profiles>\n%s</dds>\n") % (header, used, participant_block, "\n".join(endpoints),
+                                            library)
     if "--" in header:
         raise ProfileError("an XML comment cannot hold '--'")
     try:
@@ -172,23 +177,24 @@ def _header(variant, what):
 
 
 def one_machine(src):
-    transports, participants, endpoints = src
+    transports, participants, endpoints, library = src
     return _assemble(_header("one machine", "UDPv4 on 127.0.0.1 only (no shared memory,\n"
                              "  see powerflex_profiles.xml); the same as the processes' default."),
-                     transports, _as_default_participant(participants[PARTICIPANT]), endpoints)
+                     transports, _as_default_participant(participants[PARTICIPANT]), endpoints,
+                     library)
 
 
 def lan(src):
-    transports, participants, endpoints = src
+    transports, participants, endpoints, library = src
     return _assemble(_header("LAN", "UDPv4 on every interface (no shared memory, see\n"
                              "  powerflex_profiles.xml); simple discovery (UDP multicast on the\n"
                              "  LAN, ports 7400 + 250 x domain)."),
                      transports, _as_default_participant(participants[PARTICIPANT + "_lan"]),
-                     endpoints)
+                     endpoints, library)
 
 
 def discovery_client(src, server_ip="127.0.0.1", server_port=11811, server_id=0, placeholder=True):
-    transports, participants, endpoints = src
+    transports, participants, endpoints, library = src
     where = ("%s:%d is a PLACEHOLDER (works on one machine);\n"
              "  render a file for your server with deploy/qos/make_profiles.py\n"
              "  (option discovery-server HOST:PORT, see its usage)"
@@ -200,17 +206,18 @@ def discovery_client(src, server_ip="127.0.0.1", server_port=11811, server_id=0,
             "  Server %s.") % (server_id, server_port, where)
     return _assemble(_header("discovery-server client", what), transports,
                      _client_participant(participants[PARTICIPANT + "_lan"], server_ip,
-                                         server_port, server_id), endpoints)
+                                         server_port, server_id), endpoints, library)
 
 
 def peers(src, ips):
-    transports, participants, endpoints = src
+    transports, participants, endpoints, library = src
     what = ("UDPv4 on every interface, no shared memory;\n"
             "  simple discovery announced by unicast to the initial peers %s (the\n"
             "  discovery ports of participant ids 0-3 of the domain) and to every participant\n"
             "  found through them.") % ", ".join(ips)
     return _assemble(_header("initial peers", what), transports,
-                     _peers_participant(participants[PARTICIPANT + "_lan"], ips), endpoints)
+                     _peers_participant(participants[PARTICIPANT + "_lan"], ips), endpoints,
+                     library)
 
 
 COMMITTED = {

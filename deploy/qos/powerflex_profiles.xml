@@ -40,13 +40,18 @@
                           (models, reach layers) samples for late joiners; a receiver keeps the
                           newest per job and step itself. Readers KEEP_ALL, as many samples
                           as a writer keeps: no peer can push a real sample out of a reader
-                          before the process has taken and validated it. (A smaller reader
-                          limit is not safe in 2.9.1: a late joiner whose reader refused part of
-                          a TRANSIENT_LOCAL burst did not always get the rest, docs/fastdds.md.)
+                          before the process has taken and validated it. (A late joiner whose
+                          reader refused part of a TRANSIENT_LOCAL burst did not always get the
+                          rest, in a test of one process, before intraprocess delivery was
+                          turned off; docs/fastdds.md.)
     powerflex_tasks_*     topic "task" (TaskMsg, no key)
-                          RELIABLE, VOLATILE; writer KEEP_LAST 5000, reader KEEP_ALL 5000
+                          RELIABLE, VOLATILE; writer KEEP_LAST 5000, reader KEEP_ALL 256
     powerflex_results_*   topic "result" (ResultMsg, no key)
-                          RELIABLE, VOLATILE; writer KEEP_LAST 5000, reader KEEP_ALL 5000
+                          RELIABLE, VOLATILE; writer KEEP_LAST 5000, reader KEEP_ALL 256
+                          A full reader refuses a sample and asks for it again at the writer's
+                          next heartbeat once its process has taken (0.2 s, below), so 256 is
+                          what a peer can make it hold, not what a writer may send between two
+                          takes (docs/fastdds.md, item 5).
                           Writers KEEP_LAST, not KEEP_ALL: a KEEP_ALL writer whose history is
                           full waits for every reliable reader's acknowledgement, so one reader
                           that falls behind or never takes (any peer's) stopped every worker's
@@ -378,9 +383,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
+          <max_samples_per_instance>256</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -440,9 +445,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>5000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>5000</max_samples_per_instance>
+          <max_samples_per_instance>256</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -646,4 +651,13 @@
       <historyMemoryPolicy>PREALLOCATED</historyMemoryPolicy>
     </data_reader>
   </profiles>
+  <!-- No intraprocess delivery: two participants of one process exchange samples over the
+       transport, as two processes do (issue 16; docs/fastdds.md, "A reader that refused samples
+       got nothing more from a writer of its own process"). Fast DDS 2.9.1 otherwise hands a
+       sample to a reader of the same process directly, and on that path a sample the reader
+       refused, its history full, is never offered again, nor anything its writer sends after
+       it: the reader asks for nothing (no ACKNACK to a writer of its own process). -->
+  <library_settings>
+    <intraprocess_delivery>OFF</intraprocess_delivery>
+  </library_settings>
 </dds>

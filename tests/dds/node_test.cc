@@ -171,8 +171,10 @@ TEST(Node, AnnouncesNoTypeInformationAndTheTaskFilterStillFilters) {
 }
 
 // Delivery::kOnArrival: the samples are taken on Fast DDS's thread as they arrive, without a
-// Take, up to the reader's max_samples (the task reader's 5000); the rest wait in the reader,
-// and Take gives them all in the order written.
+// Take, up to the reader's max_samples (the task reader's 256); the rest wait in the reader, or
+// in the writer, refused by the full reader and sent again once there is room, and Take gives
+// them all in the order written. (With intraprocess delivery on, Fast DDS's default, the
+// refused ones never came: 512 of 2048, docs/fastdds.md.)
 TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
   NodeOptions options = TestNodeOptions(7, "node-arrival");
   Node coordinator(As(options, "coordinator"));
@@ -181,8 +183,8 @@ TEST(Node, AnOnArrivalReaderTakesWhatArrivesAndGivesItInOrder) {
   auto mine = w1.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic, "",
                                                                    Delivery::kOnArrival);
   ASSERT_TRUE(WaitFor([&] { return tasks->Matched() >= 1 && mine->Matched() >= 1; }));
-  constexpr std::uint64_t kQueued = 5000;  // powerflex_tasks_reader's max_samples
-  constexpr std::uint64_t kWritten = kQueued + 100;
+  constexpr std::uint64_t kQueued = 256;  // powerflex_tasks_reader's max_samples
+  constexpr std::uint64_t kWritten = 8 * kQueued;
   for (std::uint64_t id = 0; id < kWritten; ++id) {
     ASSERT_TRUE(tasks->Write(idl::ToTaskMsg("job-1", 0, id, 0, "w1", 0,
                                             Eigen::Matrix3Xd::Zero(3, 1))))
@@ -451,17 +453,16 @@ TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   (void)stuck_results;
 }
 
-// A Fast DDS 2.9.1 behaviour the reader limits of deploy/qos/powerflex_profiles.xml rest on
-// (docs/fastdds.md, "A reader that refused samples may get nothing more from their writer"): a
-// reliable KEEP_ALL reader of H samples sent a burst of many more than H, and emptied as fast as
-// its owner can, got 2H of them (H = 4 and 16; H of 2048 for H = 256), and then nothing more
-// from that writer: not the rest, which the writer keeps, and not a sample written afterwards.
-// Another writer still reaches it. (Measured beside this test: the same with a PREALLOCATED or
-// DYNAMIC reader, a KEEP_LAST or KEEP_ALL writer, polled or on arrival, and 90 s of waiting.)
-// So no reader may be smaller than what its writers can send it between two takes, and the
-// task and result readers stay at 5000 (issue 16, item 5). If this test fails after an upgrade
-// of Fast DDS, the readers can be made smaller.
-TEST(Node, AReaderThatRefusedABurstGetsNothingMoreFromItsWriter) {
+// A reliable KEEP_ALL reader of H samples, sent a burst of many more than H by a writer of its
+// own process and emptied as fast as its owner can, gets the whole burst in order (the writer
+// keeps it: KEEP_LAST 5000), then what that writer sends afterwards, and a second writer's.
+// The samples the full reader refused are asked for again at the writer's heartbeats (0.2 s).
+// This holds because the profiles turn intraprocess delivery off: with Fast DDS 2.9.1's
+// default, the reader got 2H of the burst (H = 4 and 16; H of 2048 for H = 256) and then
+// nothing more from that writer, not even a later sample; a second writer still reached it
+// (session 23; docs/fastdds.md, "A reader that refused samples got nothing more from a writer
+// of its own process"). Between two processes the samples always go through the transport.
+TEST(Node, AReaderThatRefusedABurstGetsAllOfItAndWhatFollows) {
   NodeOptions options = TestNodeOptions(29, "node-refused");
   Node service(As(options, "service"));
   Node worker(As(options, "worker"));
@@ -479,39 +480,31 @@ TEST(Node, AReaderThatRefusedABurstGetsNothingMoreFromItsWriter) {
   }
   std::vector<std::uint64_t> got;
   msg::TaskMsg in;
-  auto take_all = [&] {
-    while (reader->Take(&in, nullptr)) got.push_back(in.task_id());
+  auto take_until = [&](std::size_t n) {
+    return WaitFor([&] {
+      while (reader->Take(&in, nullptr)) got.push_back(in.task_id());
+      return got.size() >= n;
+    });
   };
-  ASSERT_TRUE(WaitFor([&] {
-    take_all();
-    return got.size() >= static_cast<std::size_t>(kHeld);
-  }));
-  // Taking for 3 s: the writer's heartbeat (0.2 s) comes 15 times.
-  auto take_for_3s = [&] {
-    test::WaitFor([&] {
-      take_all();
-      return false;
-    }, 3);
-  };
-  take_for_3s();
-  const std::size_t before = got.size();
-  EXPECT_LT(before, kBurst) << "every sample of the burst arrived: Fast DDS resends now";
-  for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], i + 1) << i;  // in order
-  // A sample written now does not arrive either.
+  EXPECT_TRUE(take_until(kBurst)) << "got " << got.size() << " of the burst of " << kBurst
+                                  << ": is intraprocess delivery on?";
+  ASSERT_EQ(got.size(), kBurst);
+  for (std::size_t i = 0; i < got.size(); ++i) ASSERT_EQ(got[i], i + 1) << i;  // in order
   t.task_id(1000);
   ASSERT_TRUE(tasks->Write(t));
-  take_for_3s();
-  EXPECT_EQ(got.size(), before) << "a later sample arrived: got " << got.back();
-  // A second writer reaches the same reader at once.
+  EXPECT_TRUE(take_until(kBurst + 1));
   auto other = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
   ASSERT_TRUE(WaitFor([&] { return other->Matched() == 1; }));
   t.task_id(2000);
   ASSERT_TRUE(other->Write(t));
-  EXPECT_TRUE(WaitFor([&] {
-    take_all();
-    return !got.empty() && got.back() == 2000;
-  }));
-  EXPECT_EQ(got.size(), before + 1);
+  EXPECT_TRUE(take_until(kBurst + 2));
+  EXPECT_EQ(got, [&] {
+    std::vector<std::uint64_t> want;
+    for (std::uint64_t id = 1; id <= kBurst; ++id) want.push_back(id);
+    want.push_back(1000);
+    want.push_back(2000);
+    return want;
+  }());
 }
 
 // The job_progress readers keep 8 samples per key (powerflex_progress_reader): every writer

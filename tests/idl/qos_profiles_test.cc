@@ -4,6 +4,7 @@
 
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastrtps/xmlparser/XMLProfileManager.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -88,6 +89,16 @@ TEST_F(QosProfiles, ParticipantsHaveThe20sLeaseAndTunedTransports) {
             ReturnCode_t::RETCODE_OK);
 }
 
+// Two participants of one process exchange samples over the transport, as two processes do:
+// with Fast DDS's default (INTRAPROCESS_FULL), a sample a reader refused, its history full, is
+// never offered again by a writer of its own process (docs/fastdds.md;
+// Node.AReaderThatRefusedABurstGetsAllOfItAndWhatFollows). Loading the file sets it.
+TEST_F(QosProfiles, IntraprocessDeliveryIsOff) {
+  EXPECT_EQ(eprosima::fastrtps::xmlparser::XMLProfileManager::library_settings()
+                .intraprocess_delivery,
+            eprosima::fastrtps::INTRAPROCESS_OFF);
+}
+
 // The design of deploy/qos/powerflex_profiles.xml (its header says why).
 struct Expected {
   dds::DurabilityQosPolicyKind durability;
@@ -133,8 +144,8 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
       {kJobTopic.name, {kTransient, false, 1000, 1000}},
       {kReachTopic.name, {kTransient, false, 100000, 100000}},
       {kModelTopic.name, {kTransient, false, 100000, 100000}},
-      {kTaskTopic.name, {kVolatile, false, 5000, 5000}},
-      {kResultTopic.name, {kVolatile, false, 5000, 5000}},
+      {kTaskTopic.name, {kVolatile, false, 5000, 256}},
+      {kResultTopic.name, {kVolatile, false, 5000, 256}},
       {kWorkerStatusTopic.name, {kTransient, true, 1000, 0}},
       {kJobProgressTopic.name, {kTransient, true, 100, 0}},
       {kJobRequestTopic.name, {kTransient, false, 1000, 1000}},
