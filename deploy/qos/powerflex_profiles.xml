@@ -38,20 +38,18 @@
                           received; these types are large enough to be fragmented). RELIABLE,
                           TRANSIENT_LOCAL. Writers KEEP_LAST 1000 (jobs, requests) or 100000
                           (models, reach layers) samples for late joiners; a receiver keeps the
-                          newest per job and step itself. Readers KEEP_ALL, as many samples
-                          as a writer keeps: no peer can push a real sample out of a reader
-                          before the process has taken and validated it. (A late joiner whose
-                          reader refused part of a TRANSIENT_LOCAL burst did not always get the
-                          rest, in a test of one process, before intraprocess delivery was
-                          turned off; docs/fastdds.md.)
+                          newest per job and step itself. Readers KEEP_ALL 256: no peer can
+                          push a real sample out of a reader before the process has taken and
+                          validated it. A full reader refuses a sample and asks for it again
+                          at the writer's next heartbeat once its process has taken, so a late
+                          joiner takes a longer history in rounds (docs/fastdds.md: 2048
+                          models through a reader of 256 in a test).
     powerflex_tasks_*     topic "task" (TaskMsg, no key)
                           RELIABLE, VOLATILE; writer KEEP_LAST 5000, reader KEEP_ALL 256
     powerflex_results_*   topic "result" (ResultMsg, no key)
                           RELIABLE, VOLATILE; writer KEEP_LAST 5000, reader KEEP_ALL 256
-                          A full reader refuses a sample and asks for it again at the writer's
-                          next heartbeat once its process has taken (0.2 s, below), so 256 is
-                          what a peer can make it hold, not what a writer may send between two
-                          takes (docs/fastdds.md, item 5).
+                          As above, 256 is what a peer can make a reader hold, not what a
+                          writer may send between two takes (docs/fastdds.md, issue 16 item 5).
                           Writers KEEP_LAST, not KEEP_ALL: a KEEP_ALL writer whose history is
                           full waits for every reliable reader's acknowledgement, so one reader
                           that falls behind or never takes (any peer's) stopped every worker's
@@ -197,9 +195,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1000</max_samples_per_instance>
+          <max_samples_per_instance>256</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -259,9 +257,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>100000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>100000</max_samples_per_instance>
+          <max_samples_per_instance>256</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -321,9 +319,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>100000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>100000</max_samples_per_instance>
+          <max_samples_per_instance>256</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>
@@ -631,9 +629,9 @@
           <kind>KEEP_ALL</kind>
         </historyQos>
         <resourceLimitsQos>
-          <max_samples>1000</max_samples>
+          <max_samples>256</max_samples>
           <max_instances>1</max_instances>
-          <max_samples_per_instance>1000</max_samples_per_instance>
+          <max_samples_per_instance>256</max_samples_per_instance>
           <allocated_samples>1</allocated_samples>
         </resourceLimitsQos>
       </topic>

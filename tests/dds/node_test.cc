@@ -507,6 +507,35 @@ TEST(Node, AReaderThatRefusedABurstGetsAllOfItAndWhatFollows) {
   }());
 }
 
+// A late joiner whose reader is far smaller than the history it joins (TRANSIENT_LOCAL: the
+// writer keeps 100000 models, the profile's reader 256) gets all of it, in order, in rounds:
+// the samples its full reader refused are asked for again at the writer's heartbeats. With
+// intraprocess delivery on (Fast DDS's default), a polled reader of 16 got 16 or 43 of 512
+// and never the rest (session 24; docs/fastdds.md).
+TEST(Node, ALateJoinerWithASmallReaderGetsTheWholeHistory) {
+  NodeOptions options = TestNodeOptions(31, "node-late");
+  Node service(As(options, "service"));
+  Node controller(As(options, "controller"));
+  auto models = service.MakeWriter<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+  constexpr int kReader = 256;  // powerflex_models_reader's max_samples
+  constexpr int kHistory = 8 * kReader;
+  msg::ModelMsg m;
+  m.job_id("j");
+  for (int step = 0; step < kHistory; ++step) {
+    m.step(step);
+    ASSERT_TRUE(models->Write(m)) << step;
+  }
+  auto late = controller.MakeReader<msg::ModelMsg, msg::ModelMsgPubSubType>(idl::kModelTopic);
+  std::vector<int> got;
+  msg::ModelMsg in;
+  EXPECT_TRUE(WaitFor([&] {
+    while (late->Take(&in, nullptr)) got.push_back(in.step());
+    return got.size() >= static_cast<std::size_t>(kHistory);
+  })) << "got " << got.size() << " of " << kHistory;
+  ASSERT_EQ(got.size(), static_cast<std::size_t>(kHistory));
+  for (int step = 0; step < kHistory; ++step) ASSERT_EQ(got[step], step);
+}
+
 // The job_progress readers keep 8 samples per key (powerflex_progress_reader): every writer
 // shares a key's history, and with 1 a peer's malformed sample on a job's key replaced the
 // service's before the reader took it (the chaos soak: `powerflex jobs` did not list j00, whose

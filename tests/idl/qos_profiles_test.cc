@@ -141,14 +141,14 @@ TEST_F(QosProfiles, EndpointProfilesMatchTheDesignAndCreateEntities) {
   const auto kTransient = dds::TRANSIENT_LOCAL_DURABILITY_QOS;
   const auto kVolatile = dds::VOLATILE_DURABILITY_QOS;
   const std::map<std::string, Expected> expected{
-      {kJobTopic.name, {kTransient, false, 1000, 1000}},
-      {kReachTopic.name, {kTransient, false, 100000, 100000}},
-      {kModelTopic.name, {kTransient, false, 100000, 100000}},
+      {kJobTopic.name, {kTransient, false, 1000, 256}},
+      {kReachTopic.name, {kTransient, false, 100000, 256}},
+      {kModelTopic.name, {kTransient, false, 100000, 256}},
       {kTaskTopic.name, {kVolatile, false, 5000, 256}},
       {kResultTopic.name, {kVolatile, false, 5000, 256}},
       {kWorkerStatusTopic.name, {kTransient, true, 1000, 0}},
       {kJobProgressTopic.name, {kTransient, true, 100, 0}},
-      {kJobRequestTopic.name, {kTransient, false, 1000, 1000}},
+      {kJobRequestTopic.name, {kTransient, false, 1000, 256}},
   };
   ASSERT_EQ(std::size(kAllTopics), expected.size());
 
