@@ -21,8 +21,8 @@ Every powerflex process is a CLIENT of one fast-discovery-server (never stopped)
 At the end, every job is done and its model_digest is `powerflex solve`'s (bit-identical); no
 checkpoint is lost (every step's steps/phi_k.json, fits.csv has each step once, model_set.json,
 no checkpoint refused); every controller's drive is the in-process one; no process died
-unbidden or aborted; peak RSS is flat (see rss_growth below); every chaos action is in
-events.log. The figures go to chaos.json in the scratch dir (and to CHAOS_JSON if set).
+unbidden or aborted; memory is flat (rss_rule.py, and the RSS section below); every chaos
+action is in events.log. The figures go to chaos.json in the scratch dir (and to CHAOS_JSON if set).
 
   chaos_test.py BUILD_DIR SOURCE_DIR
   env: CHAOS_SECONDS (600), CHAOS_SEED (random; printed), CHAOS_JSON (copy of the figures),
@@ -864,12 +864,14 @@ print(f"drops counted:   {drops_exact}")
 print(f"drops (killed, lower bound): {drops_killed_lower_bound}")
 print(f"{'slot':<9} {'instances':>9} {'peak kB':>9}  rule")
 for slot, r in rss_slots.items():
-    verdict = {"service": f"max of thirds {pct(r['growth_max_of_thirds'])}"}.get(
-        slot, f"peak / witness median {r.get('peak_over_witness_median', '-')}")
-    if slot == WITNESS:
-        verdict = "its instance, below"
-    print(f"{slot:<9} {r['instances']:>9} {r['peak_kB'] or '-':>9}  {verdict} "
-          f"(max of thirds {pct(r['growth_max_of_thirds'])})")
+    thirds = f"max of thirds {pct(r['growth_max_of_thirds'])}"
+    if slot == "service":
+        verdict = thirds
+    elif slot == WITNESS:
+        verdict = f"its instance, below ({thirds})"
+    else:
+        verdict = f"peak / witness median {r.get('peak_over_witness_median', '-')} ({thirds})"
+    print(f"{slot:<9} {r['instances']:>9} {r['peak_kB'] or '-':>9}  {verdict}")
 for e in rss:
     if "growth" in e:
         print(f"  {e['name']:<16} life {e['life_s']:>6} s  start {e['start_kB']} kB  median "
