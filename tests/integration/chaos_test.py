@@ -875,7 +875,7 @@ for slot, r in rss_slots.items():
 for e in rss:
     if "growth" in e:
         print(f"  {e['name']:<16} life {e['life_s']:>6} s  start {e['start_kB']} kB  median "
-              f"{e['median_kB']} kB  peak {e['peak_kB']} kB ({e['peak_ratio']} x)  growth "
+              f"{e['median_kB']:.0f} kB  peak {e['peak_kB']} kB ({e['peak_ratio']} x)  growth "
               f"{pct(e['growth'])} (max of thirds {pct(e['growth_max_of_thirds'])})")
 print(f"figures: {TMP}/chaos.json; events: {TMP}/events.log ({len(events)})")
 if failures:
