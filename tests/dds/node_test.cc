@@ -510,8 +510,8 @@ TEST(Node, AReaderThatRefusedABurstGetsAllOfItAndWhatFollows) {
 // A late joiner whose reader is far smaller than the history it joins (TRANSIENT_LOCAL: the
 // writer keeps 100000 models, the profile's reader 256) gets all of it, in order, in rounds:
 // the samples its full reader refused are asked for again at the writer's heartbeats. With
-// intraprocess delivery on (Fast DDS's default), a polled reader of 16 got 16 or 43 of 512
-// and never the rest (session 24; docs/fastdds.md).
+// intraprocess delivery on (Fast DDS's default), this reader got 414 of the 2048 and never the
+// rest, and a polled reader of 16 got 16 or 43 of 512 (session 24; docs/fastdds.md).
 TEST(Node, ALateJoinerWithASmallReaderGetsTheWholeHistory) {
   NodeOptions options = TestNodeOptions(31, "node-late");
   Node service(As(options, "service"));
