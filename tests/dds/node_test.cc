@@ -8,6 +8,7 @@
 
 #include <fastdds/rtps/builtin/data/ReaderProxyData.h>
 #include <fastdds/rtps/builtin/data/WriterProxyData.h>
+#include <fastrtps/xmlparser/XMLProfileManager.h>
 #include <gtest/gtest.h>
 #include <spdlog/sinks/ringbuffer_sink.h>
 #include <unistd.h>
@@ -94,6 +95,26 @@ std::function<void(eprosima::fastdds::dds::DataReaderQos&)> HoldAtMost(int n) {
     q.resource_limits().max_samples_per_instance = n;
   };
 }
+
+// Sets Fast DDS's intraprocess delivery for the endpoints matched while it lives, and restores
+// the profiles' setting after (the profiles file is parsed once per process, so a Node made
+// later would not set it again).
+class IntraprocessDelivery {
+ public:
+  explicit IntraprocessDelivery(eprosima::fastrtps::IntraprocessDeliveryType kind)
+      : saved_(Manager::library_settings()) {
+    eprosima::fastrtps::LibrarySettingsAttributes s = saved_;
+    s.intraprocess_delivery = kind;
+    Manager::library_settings(s);
+  }
+  ~IntraprocessDelivery() { Manager::library_settings(saved_); }
+  IntraprocessDelivery(const IntraprocessDelivery&) = delete;
+  IntraprocessDelivery& operator=(const IntraprocessDelivery&) = delete;
+
+ private:
+  using Manager = eprosima::fastrtps::xmlparser::XMLProfileManager;
+  eprosima::fastrtps::LibrarySettingsAttributes saved_;
+};
 
 // Options of a test's participants: a domain id in [170, 200) and a topic prefix of this
 // process (`salt` spreads the tests of one process over domains; `what` names the test).
@@ -408,16 +429,22 @@ TEST(Node, AGroupPlacedInTheServedPartitionBeforeItsWritersNeverReachesAWorker) 
 // that reader instead, and the writer goes on. The peer's readers hold one sample each here:
 // with the profile's 5000 slots of the types' maxima (33 and 10.5 MB, docs/fastdds.md) the
 // test process was once killed by the kernel for its memory.
+// The three participants exchange samples directly (Fast DDS's default intraprocess
+// delivery), as before the profiles turned it off: over the transport, the stuck readers ask
+// for the writers' 5000 samples without end, and Fast DDS 2.9.1 deadlocked removing such a
+// reader from its writer (1 run in 5 to 8; docs/fastdds.md, "Removing a reader that never
+// acknowledges can deadlock its writer's process").
 TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
   NodeOptions options = TestNodeOptions(19, "node-stuck");
   Node service(As(options, "service"));
   Node worker(As(options, "worker"));
-  Node peer(As(options, "stuck-peer"));
+  auto peer = std::make_unique<Node>(As(options, "stuck-peer"));
+  IntraprocessDelivery direct(eprosima::fastrtps::INTRAPROCESS_FULL);
   auto tasks = service.MakeWriter<msg::TaskMsg, msg::TaskMsgPubSubType>(idl::kTaskTopic);
   auto results = worker.MakeWriter<msg::ResultMsg, msg::ResultMsgPubSubType>(idl::kResultTopic);
-  auto stuck_tasks = peer.MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(
+  auto stuck_tasks = peer->MakeReader<msg::TaskMsg, msg::TaskMsgPubSubType>(
       idl::kTaskTopic, "", Delivery::kPolled, HoldAtMost(1));
-  auto stuck_results = peer.MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(
+  auto stuck_results = peer->MakeReader<msg::ResultMsg, msg::ResultMsgPubSubType>(
       idl::kResultTopic, "", Delivery::kPolled, HoldAtMost(1));
   ASSERT_TRUE(WaitFor([&] { return tasks->Matched() == 1 && results->Matched() == 1; }));
   msg::TaskMsg t;
@@ -449,8 +476,11 @@ TEST(Node, AReaderThatNeverTakesCannotBlockTheTaskAndResultWriters) {
     while (!seen && taker->Take(&got, nullptr)) seen = got.task_id() == 999999;
     return seen;
   }));
-  (void)stuck_tasks;
-  (void)stuck_results;
+  // The stuck peer goes first, and the writers see it go, before the other two are deleted.
+  stuck_tasks.reset();
+  stuck_results.reset();
+  peer.reset();
+  EXPECT_TRUE(WaitFor([&] { return tasks->Matched() == 1 && results->Matched() == 0; }));
 }
 
 // A reliable KEEP_ALL reader of H samples, sent a burst of many more than H by a writer of its
