@@ -808,12 +808,12 @@ for slot in ["service"] + ALL_WORKERS:
         if g is not None and g >= RSS_MAX_GROWTH:
             fail(f"service: peak RSS grew {100 * g:.1f} % over the soak ({f} -> {l} kB)")
     elif slot in WORKERS and witness_median is not None and peaks:
-        r["peak_over_witness_median"] = round(max(peaks) / witness_median, 3)
+        ratio = r["peak_kB"] / witness_median
+        r["peak_over_witness_median"] = round(ratio, 3)
         r["rule"] = f"peak_over_witness_median <= {rss_rule.PEAK_RATIO}"
-        if max(peaks) > rss_rule.PEAK_RATIO * witness_median:
-            fail(f"{slot}: an instance peaked at {max(peaks)} kB, "
-                 f"{max(peaks) / witness_median:.2f} times the witness's median "
-                 f"{witness_median} kB (at most {rss_rule.PEAK_RATIO})")
+        if ratio > rss_rule.PEAK_RATIO:
+            fail(f"{slot}: an instance peaked at {r['peak_kB']} kB, {ratio:.2f} times the "
+                 f"witness's median {witness_median} kB (at most {rss_rule.PEAK_RATIO})")
     rss_slots[slot] = r
 
 kills = {k.split(" ", 1)[1]: v for k, v in counts.items() if k.startswith("kill ")}
